@@ -1,0 +1,108 @@
+"""Budgets: time, iteration and collision-check limits, and cancellation.
+
+One :class:`Budget` covers a whole query (planning and every post-processing
+stage together). :meth:`Budget.start` gives a :class:`BudgetClock` that every
+stage polls.
+"""
+
+from __future__ import annotations
+
+import enum
+import threading
+import time
+from dataclasses import dataclass, field
+
+from manip_planner.errors import check_positive
+
+
+class StopReason(enum.Enum):
+    """Why a budget clock says stop."""
+
+    TIME = "time"
+    ITERATIONS = "iterations"
+    CHECKS = "checks"
+    CANCELLED = "cancelled"
+
+
+class CancelToken:
+    """A thread-safe flag to stop a running query from another thread."""
+
+    def __init__(self) -> None:
+        self._event = threading.Event()
+
+    def cancel(self) -> None:
+        """Ask the running query to stop; it returns with status CANCELLED."""
+        self._event.set()
+
+    @property
+    def cancelled(self) -> bool:
+        return self._event.is_set()
+
+
+@dataclass(frozen=True)
+class Budget:
+    """Limits for one query.
+
+    Attributes:
+        time_limit: wall-clock seconds for the whole query (all stages); ``None`` for no limit.
+        max_iterations: planner iterations (one sample each); ``None`` for no limit.
+        max_checks: state validity checks, counted by the space; ``None`` for no limit.
+        cancel: optional token to stop the query from another thread.
+    """
+
+    time_limit: float | None = 1.0
+    max_iterations: int | None = None
+    max_checks: int | None = None
+    cancel: CancelToken | None = field(default=None, compare=False)
+
+    def __post_init__(self) -> None:
+        if self.time_limit is not None:
+            check_positive("time_limit", self.time_limit)
+        if self.max_iterations is not None:
+            check_positive("max_iterations", self.max_iterations)
+        if self.max_checks is not None:
+            check_positive("max_checks", self.max_checks)
+
+    def start(self, check_counter: "callable[[], int] | None" = None) -> "BudgetClock":
+        """Start the clock now. ``check_counter`` returns the space's current state-check count."""
+        return BudgetClock(self, check_counter)
+
+
+class BudgetClock:
+    """A running budget. Cheap to poll from hot loops."""
+
+    def __init__(self, budget: Budget, check_counter=None) -> None:
+        self.budget = budget
+        self.t0 = time.perf_counter()
+        self.deadline = None if budget.time_limit is None else self.t0 + budget.time_limit
+        self._checks0 = check_counter() if check_counter else 0
+        self._check_counter = check_counter
+        self.iterations = 0
+
+    def elapsed(self) -> float:
+        """Seconds since the clock started."""
+        return time.perf_counter() - self.t0
+
+    def remaining(self) -> float:
+        """Seconds left (``inf`` without a time limit)."""
+        if self.deadline is None:
+            return float("inf")
+        return self.deadline - time.perf_counter()
+
+    def stop_reason(self) -> StopReason | None:
+        """The reason to stop now, or ``None`` to go on."""
+        b = self.budget
+        if b.cancel is not None and b.cancel.cancelled:
+            return StopReason.CANCELLED
+        if self.deadline is not None and time.perf_counter() >= self.deadline:
+            return StopReason.TIME
+        if b.max_iterations is not None and self.iterations >= b.max_iterations:
+            return StopReason.ITERATIONS
+        if b.max_checks is not None and self._check_counter is not None:
+            if self._check_counter() - self._checks0 >= b.max_checks:
+                return StopReason.CHECKS
+        return None
+
+    def exhausted(self) -> bool:
+        """True when any limit is reached."""
+        return self.stop_reason() is not None

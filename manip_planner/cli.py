@@ -1,0 +1,42 @@
+"""The ``manip-planner`` command line. Each sub-command lives in :mod:`manip_planner.commands`."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from manip_planner.commands import EXIT_BAD_INPUT, EXIT_CANCELLED
+from manip_planner.errors import ManipPlannerError
+
+#: Sub-command modules under manip_planner.commands, in the order ``--help`` lists them.
+COMMANDS = ("maze_study",)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="manip-planner",
+        description="Collision-free motion planning for robot arms (APF-guided RRT-Connect).",
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for name in COMMANDS:
+        importlib.import_module(f"manip_planner.commands.{name}").add_parser(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the command line; returns the exit code (see :mod:`manip_planner.commands`)."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.run(args))
+    except ManipPlannerError as exc:
+        print(f"manip-planner {args.command}: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print(f"manip-planner {args.command}: cancelled", file=sys.stderr)
+        return EXIT_CANCELLED
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,67 @@
+"""``manip-planner maze-study``: the 2D reproduction study of Zhu et al."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from manip_planner.commands import EXIT_OK
+from manip_planner.planners import Attraction
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "maze-study",
+        help="run the 2D maze study (4 cases x 2 planners)",
+        description="Run the four cases of the original 2D study with plain and APF-guided RRT-Connect.",
+    )
+    p.add_argument("--runs", type=int, default=50, help="runs per case and planner (default 50)")
+    p.add_argument("--cases", default="1,2,3,4", help="comma-separated case numbers (default 1,2,3,4)")
+    p.add_argument("--time-limit", type=float, default=1.0, help="budget per query in s (default 1)")
+    p.add_argument("--seed", type=int, default=0, help="seed of run 0; run i uses seed+i (default 0)")
+    p.add_argument(
+        "--attraction",
+        choices=[a.value for a in Attraction],
+        default=Attraction.SAMPLE.value,
+        help="APF attraction mode (default: sample)",
+    )
+    p.add_argument("--json", type=Path, help="write the aggregated results as JSON here")
+    p.add_argument("--rrd", type=Path, help="write a rerun recording of one run per case here")
+    p.add_argument("--spawn", action="store_true", help="open the rerun viewer with the recording")
+    p.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from manip_planner.bench.maze_study import format_table, run_study, study_json
+    from manip_planner.errors import InvalidParameterError
+
+    try:
+        cases = [int(c) for c in args.cases.split(",") if c.strip()]
+    except ValueError:
+        raise InvalidParameterError(f"--cases must be comma-separated integers, got {args.cases!r}") from None
+    if args.json is not None and not args.json.parent.is_dir():
+        raise InvalidParameterError(f"--json: folder {args.json.parent} does not exist")
+
+    def progress(done: int, total: int) -> None:
+        if sys.stderr.isatty():
+            print(f"\r{done}/{total} queries", end="" if done < total else "\n", file=sys.stderr)
+
+    stats = run_study(
+        runs=args.runs,
+        cases=cases,
+        time_limit=args.time_limit,
+        seed=args.seed,
+        attraction=Attraction(args.attraction),
+        progress=progress,
+    )
+    print(format_table(stats))
+    if args.json is not None:
+        args.json.write_text(json.dumps(study_json(stats), indent=2) + "\n")
+        print(f"wrote {args.json}")
+    if args.rrd is not None or args.spawn:
+        from manip_planner.commands.recording import write_maze_recording
+
+        write_maze_recording(stats, args.rrd, spawn=args.spawn)
+    return EXIT_OK

@@ -1,0 +1,134 @@
+"""Finding and safely reading the project's data files (robot and scene descriptions).
+
+Files are TOML, read with :mod:`tomllib` (no code execution, no pickle). Sizes
+are capped, and a name never resolves to a path outside its folder.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from collections.abc import Sequence
+from pathlib import Path
+
+from manip_planner.errors import SceneFileError, UnknownNameError
+
+#: Largest description file read, in bytes.
+MAX_FILE_BYTES = 4 * 1024 * 1024
+
+_PACKAGE = Path(__file__).resolve().parent
+
+
+def data_dir(kind: str) -> Path:
+    """The folder of ``kind`` (``"scenes"`` or ``"robots"``): inside the installed
+    package (wheel) or at the top of the source tree (editable install)."""
+    for candidate in (_PACKAGE / "_data" / kind, _PACKAGE.parent / kind):
+        if candidate.is_dir():
+            return candidate
+    raise FileNotFoundError(f"no {kind}/ folder found next to the manip_planner package")
+
+
+def available(kind: str, suffix: str = ".toml") -> list[str]:
+    """Names of the files of ``kind`` (without suffix)."""
+    return sorted(p.stem for p in data_dir(kind).glob(f"*{suffix}"))
+
+
+def resolve(kind: str, name_or_path: str | Path, suffix: str = ".toml") -> Path:
+    """A file of ``kind`` by bare name (``"maze_2d"``) or by an explicit path to an existing file.
+
+    A bare name must be one of :func:`available`; ``..`` and separators are not
+    names, so a name cannot escape the folder.
+    """
+    text = str(name_or_path)
+    candidate = Path(text)
+    if candidate.suffix == suffix and candidate.is_file():
+        return candidate
+    if "/" in text or "\\" in text or text.startswith(".") or text not in available(kind, suffix):
+        raise UnknownNameError(kind.rstrip("s"), text, available(kind, suffix))
+    return data_dir(kind) / f"{text}{suffix}"
+
+
+def read_toml(path: str | Path) -> dict:
+    """Parse a TOML file, with the size cap; errors name the file."""
+    path = Path(path)
+    try:
+        size = path.stat().st_size
+    except OSError as exc:
+        raise SceneFileError(path, "(file)", f"cannot be read: {exc.strerror}") from None
+    if size > MAX_FILE_BYTES:
+        raise SceneFileError(path, "(file)", f"is {size} bytes; the limit is {MAX_FILE_BYTES}")
+    try:
+        with path.open("rb") as fh:
+            return tomllib.load(fh)
+    except tomllib.TOMLDecodeError as exc:
+        raise SceneFileError(path, "(syntax)", str(exc)) from None
+    except UnicodeDecodeError:
+        raise SceneFileError(path, "(file)", "is not UTF-8 text") from None
+
+
+class Fields:
+    """Typed access to one table of a parsed file; every error names the file and the field."""
+
+    def __init__(self, table: object, path: str | Path, prefix: str = "") -> None:
+        if not isinstance(table, dict):
+            raise SceneFileError(path, prefix or "(top)", f"must be a table, got {type(table).__name__}")
+        self.table, self.path, self.prefix = table, path, prefix
+
+    def _name(self, key: str) -> str:
+        return f"{self.prefix}.{key}" if self.prefix else key
+
+    def error(self, key: str, problem: str) -> SceneFileError:
+        return SceneFileError(self.path, self._name(key), problem)
+
+    def has(self, key: str) -> bool:
+        return key in self.table
+
+    def get(self, key: str, default: object = ...) -> object:
+        if key not in self.table:
+            if default is ...:
+                raise self.error(key, "is missing")
+            return default
+        return self.table[key]
+
+    def number(self, key: str, default: object = ..., *, positive: bool = False) -> float:
+        value = self.get(key, default)
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise self.error(key, f"must be a finite number, got {value!r}")
+        if positive and value <= 0:
+            raise self.error(key, f"must be > 0, got {value!r}")
+        return float(value)
+
+    def text(self, key: str, default: object = ...) -> str:
+        value = self.get(key, default)
+        if not isinstance(value, str):
+            raise self.error(key, f"must be a string, got {value!r}")
+        return value
+
+    def vector(self, key: str, length: int | None = None, default: object = ...) -> list[float]:
+        value = self.get(key, default)
+        return check_vector(value, self.path, self._name(key), length)
+
+    def tables(self, key: str, max_items: int = 10_000) -> list["Fields"]:
+        value = self.get(key, [])
+        if not isinstance(value, list):
+            raise self.error(key, "must be an array of tables")
+        if len(value) > max_items:
+            raise self.error(key, f"has {len(value)} entries; the limit is {max_items}")
+        return [Fields(v, self.path, f"{self._name(key)}[{i}]") for i, v in enumerate(value)]
+
+    def sub(self, key: str) -> "Fields":
+        return Fields(self.get(key, {}), self.path, self._name(key))
+
+
+def check_vector(value: object, path: str | Path, field: str, length: int | None = None) -> list[float]:
+    """``value`` as a list of finite floats (of ``length`` if given), else :class:`SceneFileError`."""
+    if not isinstance(value, Sequence) or isinstance(value, str):
+        raise SceneFileError(path, field, f"must be a list of numbers, got {value!r}")
+    out = []
+    for v in value:
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise SceneFileError(path, field, f"must hold finite numbers, got {v!r}")
+        out.append(float(v))
+    if length is not None and len(out) != length:
+        raise SceneFileError(path, field, f"must have {length} numbers, got {len(out)}")
+    return out

@@ -1,0 +1,76 @@
+"""Typed errors. Every error derives from :class:`ManipPlannerError`.
+
+Messages say what was wrong and what is allowed, so that a user can fix the
+call without reading the source.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+
+class ManipPlannerError(Exception):
+    """Base class of every error raised by manip_planner."""
+
+
+class InvalidStateError(ManipPlannerError, ValueError):
+    """A configuration is malformed: wrong dimension, NaN/inf, or out of bounds."""
+
+
+class StateDimensionError(InvalidStateError):
+    """A configuration has the wrong number of coordinates."""
+
+
+class NonFiniteStateError(InvalidStateError):
+    """A configuration holds NaN or infinity."""
+
+
+class OutOfBoundsError(InvalidStateError):
+    """A configuration lies outside the space's bounds (joint limits, map size)."""
+
+
+class InvalidParameterError(ManipPlannerError, ValueError):
+    """A setting is out of its allowed range (for example a non-positive step size)."""
+
+
+class UnknownNameError(ManipPlannerError, KeyError):
+    """A name (robot, scene, planner, configuration ...) is not known.
+
+    The message lists the valid names.
+    """
+
+    def __init__(self, kind: str, name: object, valid: Iterable[str]) -> None:
+        self.kind = kind
+        self.name = name
+        self.valid = sorted(valid)
+        super().__init__(f"unknown {kind} {name!r}; valid {kind} names: {', '.join(self.valid) or '(none)'}")
+
+    def __str__(self) -> str:  # KeyError would otherwise quote the message
+        return str(self.args[0])
+
+
+class SceneFileError(ManipPlannerError, ValueError):
+    """A scene, robot or suite file is malformed. The message names the file and the field."""
+
+    def __init__(self, path: object, field: str, problem: str) -> None:
+        self.path = str(path)
+        self.field = field
+        self.problem = problem
+        super().__init__(f"{self.path}: field {field!r}: {problem}")
+
+
+class PlanningFailedError(ManipPlannerError, RuntimeError):
+    """Raised by :meth:`PlanResult.raise_for_status` when a query was not solved."""
+
+
+def check_positive(name: str, value: float, *, allow_zero: bool = False) -> float:
+    """Return ``value`` as float, or raise :class:`InvalidParameterError` if it is not > 0 (or >= 0)."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise InvalidParameterError(f"{name} must be a number, got {value!r}") from None
+    ok = v >= 0 if allow_zero else v > 0
+    if not (ok and v == v and v != float("inf")):
+        bound = ">= 0" if allow_zero else "> 0"
+        raise InvalidParameterError(f"{name} must be finite and {bound}, got {value!r}")
+    return v

@@ -1,0 +1,185 @@
+"""RRT-Connect (Kuffner and LaValle, 2000) with a pluggable steering rule.
+
+With :class:`~manip_planner.planners.steering.StraightSteering` this is the
+classic planner (the baseline); with
+:class:`~manip_planner.planners.steering.APFSteering` it is the improved
+APF-RRT-Connect of Zhu et al. The tree machinery is the same for both.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from manip_planner.budget import BudgetClock
+from manip_planner.errors import check_positive
+from manip_planner.planners.steering import APFSteering, Steering, StraightSteering
+from manip_planner.planners.tree import Tree
+from manip_planner.result import Status, TreeData
+from manip_planner.space import PlanningSpace
+
+
+#: Samples are drawn from the generator this many at a time (cheaper than one by one).
+_SAMPLE_BATCH = 256
+
+
+class ExtendResult(enum.Enum):
+    """Outcome of one EXTEND."""
+
+    TRAPPED = "trapped"
+    ADVANCED = "advanced"
+    REACHED = "reached"
+
+
+@dataclass
+class PlannerOutput:
+    """What a planner hands to the query runner: a status, the raw path and the trees."""
+
+    status: Status
+    path: np.ndarray | None
+    trees: tuple[TreeData, ...]
+    iterations: int
+    nearest_queries: int
+    message: str = ""
+
+
+@dataclass(frozen=True)
+class RRTConnect:
+    """Bidirectional RRT with EXTEND/CONNECT and tree swapping.
+
+    Attributes:
+        steering: how a new node is placed (straight or APF).
+        max_connect_steps: cap on EXTEND calls within one CONNECT; CONNECT also
+            stops when a step does not bring the tree closer to its target.
+        name: label used in results and reports.
+    """
+
+    steering: Steering = field(default_factory=StraightSteering)
+    max_connect_steps: int = 10_000
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        check_positive("max_connect_steps", self.max_connect_steps)
+        if not self.name:
+            label = "apf-rrt-connect" if isinstance(self.steering, APFSteering) else "rrt-connect"
+            object.__setattr__(self, "name", label)
+
+    # ------------------------------------------------------------------ core
+    def _extend(
+        self,
+        space: PlanningSpace,
+        tree: Tree,
+        target: np.ndarray,
+        tree_goal: np.ndarray,
+        step: float,
+        it: int,
+        near: tuple[int, float] | None = None,
+    ) -> tuple[ExtendResult, int, float]:
+        """EXTEND ``tree`` toward ``target``; returns the outcome, the new (or nearest) node and its distance.
+
+        ``near`` is the nearest node and its distance when the caller already knows them.
+        """
+        if near is None:
+            i_near = tree.nearest(target)
+            d = space.distance(tree.node(i_near), target)
+        else:
+            i_near, d = near
+        q_near = tree.node(i_near)
+        if d <= step:
+            q_new, reached = target, True
+        else:
+            q_new = self.steering.steer(space, q_near, target, tree_goal, step)
+            reached = False
+            if space.distance(q_near, q_new) < 1e-12:
+                return ExtendResult.TRAPPED, i_near, d
+        if not space.is_motion_valid(q_near, q_new):
+            return ExtendResult.TRAPPED, i_near, d
+        i_new = tree.add(q_new, i_near, it)
+        if reached:
+            return ExtendResult.REACHED, i_new, 0.0
+        return ExtendResult.ADVANCED, i_new, space.distance(q_new, target)
+
+    def _connect(
+        self,
+        space: PlanningSpace,
+        tree: Tree,
+        target: np.ndarray,
+        tree_goal: np.ndarray,
+        step: float,
+        it: int,
+        clock: BudgetClock,
+    ) -> tuple[ExtendResult, int]:
+        """CONNECT: repeat EXTEND toward a fixed ``target`` while it advances.
+
+        The target is fixed, so after the first nearest-neighbour query the
+        nearest node is either the previous nearest or the node just added:
+        tracking it gives the same answer as a fresh query at no cost.
+        """
+        result, i, d = self._extend(space, tree, target, tree_goal, step, it)
+        for k in range(self.max_connect_steps):
+            if result is not ExtendResult.ADVANCED:
+                return result, i
+            if k % 64 == 63 and clock.exhausted():
+                break
+            best = d
+            result, i, d = self._extend(space, tree, target, tree_goal, step, it, near=(i, d))
+            if result is ExtendResult.ADVANCED and d >= best - 1e-12:
+                # no progress (an APF equilibrium): give up like a trapped step
+                return ExtendResult.TRAPPED, i
+        return ExtendResult.TRAPPED, i
+
+    def solve(
+        self, space: PlanningSpace, start: np.ndarray, goal: np.ndarray, rng: np.random.Generator, clock: BudgetClock
+    ) -> PlannerOutput:
+        """Grow trees from ``start`` and ``goal`` (both valid) until they connect or the budget ends."""
+        step = self.steering.step_size if self.steering.step_size is not None else space.default_step_size
+        t_start, t_goal = Tree(start), Tree(goal)
+        ta, tb = t_start, t_goal
+        status: Status | None = None
+        path = None
+        it = 0
+        if space.is_motion_valid(start, goal):  # trivial query: the straight motion is free
+            path = np.stack([start, goal])
+            status = Status.SOLVED
+        while status is None:
+            reason = clock.stop_reason()
+            if reason is not None:
+                status = Status.from_stop(reason)
+                break
+            it += 1
+            clock.iterations = it
+            if it % _SAMPLE_BATCH == 1:
+                samples = space.sample_many(rng, _SAMPLE_BATCH)
+            q_rand = samples[(it - 1) % _SAMPLE_BATCH]
+            res_a, i_a, _ = self._extend(space, ta, q_rand, tb.root, step, it)
+            if res_a is not ExtendResult.TRAPPED:
+                q_new = ta.node(i_a)
+                res_b, i_b = self._connect(space, tb, q_new, ta.root, step, it, clock)
+                if res_b is ExtendResult.REACHED:
+                    pa = ta.path_to_root(i_a)[::-1]
+                    pb = tb.path_to_root(i_b)[1:]  # node i_b equals q_new
+                    path = np.concatenate([pa, pb]) if ta is t_start else np.concatenate([pb[::-1], pa[::-1]])
+                    status = Status.SOLVED
+                    break
+            ta, tb = tb, ta
+        message = "" if status is Status.SOLVED else f"no connection after {it} iterations"
+        return PlannerOutput(
+            status=status,
+            path=path,
+            trees=(t_start.export(), t_goal.export()),
+            iterations=it,
+            nearest_queries=t_start.nearest_queries + t_goal.nearest_queries,
+            message=message,
+        )
+
+
+def baseline(step_size: float | None = None) -> RRTConnect:
+    """Plain RRT-Connect (straight steering)."""
+    return RRTConnect(steering=StraightSteering(step_size))
+
+
+def apf_rrt_connect(step_size: float | None = None, **apf: object) -> RRTConnect:
+    """APF-RRT-Connect; keyword arguments go to :class:`APFSteering`."""
+    return RRTConnect(steering=APFSteering(step_size=step_size, **apf))

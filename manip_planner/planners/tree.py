@@ -1,0 +1,73 @@
+"""An array-backed search tree: add a node, find the nearest node, walk to the root."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from manip_planner.result import TreeData
+
+
+class Tree:
+    """Nodes in a growing ``(capacity, dof)`` array with a parent index per node.
+
+    Nearest-neighbour search is a vectorised brute-force scan (exact); for the
+    tree sizes RRT-Connect builds (up to a few 10^4 nodes) it beats a rebuilt
+    k-d tree.
+    """
+
+    def __init__(self, root: np.ndarray, capacity: int = 1024) -> None:
+        root = np.asarray(root, dtype=float)
+        self.dof = root.shape[0]
+        self._nodes = np.empty((capacity, self.dof))
+        self._parents = np.empty(capacity, dtype=np.int64)
+        self._iters = np.empty(capacity, dtype=np.int64)
+        self._nodes[0] = root
+        self._parents[0] = -1
+        self._iters[0] = 0
+        self.size = 1
+        self.nearest_queries = 0
+
+    @property
+    def root(self) -> np.ndarray:
+        return self._nodes[0]
+
+    @property
+    def nodes(self) -> np.ndarray:
+        """View of the ``(size, dof)`` node array."""
+        return self._nodes[: self.size]
+
+    def node(self, i: int) -> np.ndarray:
+        return self._nodes[i]
+
+    def add(self, q: np.ndarray, parent: int, iteration: int = 0) -> int:
+        """Append ``q`` as a child of ``parent``; return its index."""
+        if self.size == self._nodes.shape[0]:
+            cap = 2 * self.size
+            self._nodes = np.resize(self._nodes, (cap, self.dof))
+            self._parents = np.resize(self._parents, cap)
+            self._iters = np.resize(self._iters, cap)
+        i = self.size
+        self._nodes[i] = q
+        self._parents[i] = parent
+        self._iters[i] = iteration
+        self.size += 1
+        return i
+
+    def nearest(self, q: np.ndarray) -> int:
+        """Index of the node nearest to ``q`` (Euclidean)."""
+        self.nearest_queries += 1
+        diff = self._nodes[: self.size] - q
+        return int(np.argmin(np.einsum("ij,ij->i", diff, diff)))
+
+    def path_to_root(self, i: int) -> np.ndarray:
+        """``(k, dof)`` states from node ``i`` up to the root, inclusive."""
+        idx = []
+        while i >= 0:
+            idx.append(i)
+            i = int(self._parents[i])
+        return self._nodes[idx].copy()
+
+    def export(self) -> TreeData:
+        """A copy of the tree for results and replay."""
+        n = self.size
+        return TreeData(self._nodes[:n].copy(), self._parents[:n].copy(), self._iters[:n].copy())

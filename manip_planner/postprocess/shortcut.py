@@ -1,0 +1,109 @@
+"""Path shortening by Dijkstra over the graph of collision-free shortcuts.
+
+The path is densified so that shortcuts may start in the middle of long
+segments. Every pair of states is a candidate edge weighted by its length;
+the consecutive edges of the input are known to be valid, so a route always
+exists and the result is never longer than the input.
+
+Edges are checked lazily: Dijkstra pops candidate edges in order of the
+route cost they would give and checks an edge only when it would settle a
+state (Lazy Weighted A* with a zero heuristic). Far fewer than n^2 motions are
+checked. A space with cheap batched motion checks (the 2D maze) instead has
+all candidate edges checked in one vectorised call.
+"""
+
+from __future__ import annotations
+
+import heapq
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.sparse.csgraph import dijkstra
+
+from manip_planner.budget import BudgetClock
+from manip_planner.errors import check_positive
+from manip_planner.postprocess.pipeline import densify
+from manip_planner.space import PlanningSpace
+
+
+@dataclass(frozen=True)
+class DijkstraShortcut:
+    """Settings of the shortening pass.
+
+    Attributes:
+        densify_step: longest segment after densification (space units);
+            ``None`` for the space's default step size.
+        max_points: cap on states after densification (the graph has up to
+            ``max_points**2 / 2`` candidate edges).
+    """
+
+    densify_step: float | None = None
+    max_points: int = 60
+    stage: str = "shortened"
+
+    def __post_init__(self) -> None:
+        if self.densify_step is not None:
+            check_positive("densify_step", self.densify_step)
+        check_positive("max_points", self.max_points)
+
+    def apply(self, space: PlanningSpace, path: np.ndarray, clock: BudgetClock) -> np.ndarray:
+        if len(path) <= 2:
+            return path.copy()
+        step = self.densify_step if self.densify_step is not None else space.default_step_size
+        pts = densify(path, step, self.max_points)
+        diff = pts[:, None, :] - pts[None, :, :]
+        length = np.sqrt(np.einsum("ijk,ijk->ij", diff, diff))
+        if getattr(space, "batched_motion_checks", False):
+            route = _eager_route(space, pts, length)
+        else:
+            route = _lazy_route(space, pts, length, clock)
+        return pts[route]
+
+
+def _eager_route(space: PlanningSpace, pts: np.ndarray, length: np.ndarray) -> list[int]:
+    """Check every candidate edge in one batch, then run Dijkstra once."""
+    n = len(pts)
+    i, j = np.triu_indices(n, k=2)
+    ok = space.motions_valid(pts[i], pts[j])
+    weights = np.zeros((n, n))
+    weights[i[ok], j[ok]] = np.maximum(length[i[ok], j[ok]], 1e-15)
+    k = np.arange(n - 1)
+    weights[k, k + 1] = np.maximum(length[k, k + 1], 1e-15)
+    _, pred = dijkstra(weights, directed=False, indices=0, return_predecessors=True)
+    route = [n - 1]
+    while route[-1] != 0:
+        route.append(int(pred[route[-1]]))
+    return route[::-1]
+
+
+def _lazy_route(space: PlanningSpace, pts: np.ndarray, length: np.ndarray, clock: BudgetClock) -> list[int]:
+    """Dijkstra from the first to the last state, checking an edge only when it is popped.
+
+    When the budget runs out, unchecked edges other than the input's own
+    consecutive edges count as invalid, so the result stays valid.
+    """
+    n = len(pts)
+    settled = np.zeros(n, dtype=bool)
+    pred = np.full(n, -1, dtype=np.int64)
+    heap: list[tuple[float, int, int]] = [(0.0, 0, -1)]
+    out_of_time = False
+    while heap:
+        cost, v, u = heapq.heappop(heap)
+        if settled[v]:
+            continue
+        if u >= 0 and abs(u - v) > 1:  # consecutive edges are known valid
+            if not out_of_time and clock.exhausted():
+                out_of_time = True
+            if out_of_time or not space.is_motion_valid(pts[u], pts[v]):
+                continue
+        settled[v] = True
+        pred[v] = u
+        if v == n - 1:
+            break
+        open_ = np.flatnonzero(~settled)
+        for w, c in zip(open_.tolist(), (cost + length[v, open_]).tolist()):
+            heapq.heappush(heap, (c, w, v))
+    route = [n - 1]
+    while route[-1] != 0:
+        route.append(int(pred[route[-1]]))
+    return route[::-1]

@@ -1,0 +1,122 @@
+"""Run one query end to end: validate, plan, post-process, verify, under one budget."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from manip_planner.budget import Budget
+from manip_planner.errors import InvalidParameterError
+from manip_planner.planners import RRTConnect, make_planner
+from manip_planner.postprocess import Pipeline
+from manip_planner.result import CheckCounts, PlanResult, Status
+from manip_planner.space import PlanningSpace
+
+#: The independent check runs at the space's resolution times this factor.
+VERIFY_RESOLUTION_FACTOR = 0.25
+
+
+def _rng(seed: int | np.random.Generator | None) -> tuple[np.random.Generator, int | None]:
+    if isinstance(seed, np.random.Generator):
+        return seed, None
+    if seed is None:
+        raise InvalidParameterError("seed must be an int or a numpy.random.Generator (randomness is explicit)")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise InvalidParameterError(f"seed must be a non-negative int or a numpy.random.Generator, got {seed!r}")
+    return np.random.default_rng(int(seed)), int(seed)
+
+
+def solve(
+    space: PlanningSpace,
+    start: object,
+    goal: object,
+    planner: RRTConnect | str = "apf-rrt-connect",
+    postprocess: Pipeline | None = None,
+    *,
+    seed: int | np.random.Generator = 0,
+    budget: Budget | None = None,
+    verify: bool = True,
+) -> PlanResult:
+    """Plan from ``start`` to ``goal`` in ``space`` and post-process the path.
+
+    Args:
+        space: the planning space.
+        start, goal: states, ``(dof,)`` (rad for arms, map units for the maze).
+        planner: a planner object or a registry name (``"apf-rrt-connect"``, ``"rrt-connect"``).
+        postprocess: passes to run on the raw path; default Dijkstra shortening then B-spline smoothing.
+        seed: seed (or generator) for every random choice of the query.
+        budget: limits over all stages together; default 1 s.
+        verify: re-check the final path at ``VERIFY_RESOLUTION_FACTOR`` x the space's
+            resolution before reporting success. Switch off for benchmarks only.
+
+    Returns:
+        A :class:`PlanResult`; its ``status`` says whether and why not it solved.
+
+    Raises:
+        InvalidStateError: ``start`` or ``goal`` has the wrong dimension, NaN, or is out of bounds.
+        InvalidParameterError, UnknownNameError: bad settings.
+    """
+    if isinstance(planner, str):
+        planner = make_planner(planner)
+    postprocess = Pipeline() if postprocess is None else postprocess
+    budget = Budget() if budget is None else budget
+    q_start = space.validate_state(start, "start")
+    q_goal = space.validate_state(goal, "goal")
+    rng, seed_int = _rng(seed)
+    result = PlanResult(Status.SOLVED, planner.name, q_start, q_goal, seed=seed_int)
+    clock = budget.start(space.state_check_count)
+
+    def stage(name: str, t0: float, c0: CheckCounts) -> None:
+        result.stage_times[name] = time.perf_counter() - t0
+        result.stage_counts[name] = space.counts() - c0
+
+    t0, c0 = time.perf_counter(), space.counts()
+    if not space.is_valid(q_start):
+        result.status, result.message = Status.INVALID_START, "start is in collision"
+    elif not space.is_valid(q_goal):
+        result.status, result.message = Status.INVALID_GOAL, "goal is in collision"
+    if not result.solved:
+        stage("plan", t0, c0)
+        return result
+
+    out = planner.solve(space, q_start, q_goal, rng, clock)
+    stage("plan", t0, c0)
+    result.stage_counts["plan"] = result.stage_counts["plan"] + CheckCounts(nearest_queries=out.nearest_queries)
+    result.iterations, result.trees = out.iterations, out.trees
+    result.status, result.message = out.status, out.message
+    if not out.status.solved:
+        return result
+    path = result.paths["raw"] = out.path
+    for p in postprocess:
+        if clock.exhausted():
+            result.message = f"budget ran out before the {p.stage} pass; returning the earlier path"
+            break
+        t0, c0 = time.perf_counter(), space.counts()
+        path = result.paths[p.stage] = p.apply(space, path, clock)
+        stage(p.stage, t0, c0)
+    stages = list(result.paths.items())
+
+    t0, c0 = time.perf_counter(), space.counts()
+    if not verify:
+        result.path = path
+    else:
+        fine = space.resolution * VERIFY_RESOLUTION_FACTOR
+        for name, candidate in reversed(stages):
+            if _endpoints_exact(candidate, q_start, q_goal) and space.is_path_valid(candidate, fine):
+                result.path, result.verified = candidate, True
+                if name != stages[-1][0]:
+                    result.message = f"{stages[-1][0]} path failed verification; returning the {name} path"
+                break
+        else:
+            result.status = Status.VERIFICATION_FAILED
+            result.message = "no stage's path passed the fine independent check"
+        stage("verify", t0, c0)
+    return result
+
+
+def _endpoints_exact(path: np.ndarray, start: np.ndarray, goal: np.ndarray) -> bool:
+    return bool(np.array_equal(path[0], start) and np.array_equal(path[-1], goal))
+
+
+__all__ = ["VERIFY_RESOLUTION_FACTOR", "solve"]

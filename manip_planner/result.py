@@ -1,0 +1,195 @@
+"""Outcomes of a query: :class:`Status` and the plain :class:`PlanResult` record."""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from manip_planner.budget import StopReason
+from manip_planner.errors import PlanningFailedError
+
+
+class Status(enum.Enum):
+    """What a query ended with (after OMPL's PlannerStatus).
+
+    ``SOLVED`` is the only success. Every other value is a failure with a reason.
+    """
+
+    SOLVED = "solved"
+    INVALID_START = "invalid_start"
+    INVALID_GOAL = "invalid_goal"
+    TIMEOUT = "timeout"
+    ITERATION_LIMIT = "iteration_limit"
+    CHECK_LIMIT = "check_limit"
+    CANCELLED = "cancelled"
+    VERIFICATION_FAILED = "verification_failed"
+
+    @property
+    def solved(self) -> bool:
+        return self is Status.SOLVED
+
+    @classmethod
+    def from_stop(cls, reason: StopReason) -> "Status":
+        """Map a budget :class:`StopReason` to a failure status."""
+        return {
+            StopReason.TIME: cls.TIMEOUT,
+            StopReason.ITERATIONS: cls.ITERATION_LIMIT,
+            StopReason.CHECKS: cls.CHECK_LIMIT,
+            StopReason.CANCELLED: cls.CANCELLED,
+        }[reason]
+
+
+@dataclass(frozen=True)
+class TreeData:
+    """A search tree for replay.
+
+    Attributes:
+        nodes: ``(N, dof)`` states.
+        parents: ``(N,)`` parent index of each node; the root has ``-1``.
+        iterations: ``(N,)`` planner iteration at which each node was added.
+    """
+
+    nodes: np.ndarray
+    parents: np.ndarray
+    iterations: np.ndarray
+
+    @property
+    def size(self) -> int:
+        return int(self.nodes.shape[0])
+
+
+@dataclass(frozen=True)
+class CheckCounts:
+    """Work done by a stage or a query: state checks, motion checks, nearest-neighbour queries."""
+
+    state_checks: int = 0
+    motion_checks: int = 0
+    nearest_queries: int = 0
+
+    def __add__(self, other: "CheckCounts") -> "CheckCounts":
+        return CheckCounts(
+            self.state_checks + other.state_checks,
+            self.motion_checks + other.motion_checks,
+            self.nearest_queries + other.nearest_queries,
+        )
+
+    def __sub__(self, other: "CheckCounts") -> "CheckCounts":
+        return CheckCounts(
+            self.state_checks - other.state_checks,
+            self.motion_checks - other.motion_checks,
+            self.nearest_queries - other.nearest_queries,
+        )
+
+
+def path_length(path: np.ndarray | None) -> float:
+    """Sum of Euclidean segment lengths of an ``(N, dof)`` path (space units); ``nan`` for no path."""
+    if path is None or len(path) == 0:
+        return float("nan")
+    return float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
+
+
+@dataclass
+class PlanResult:
+    """Everything one query produced.
+
+    Attributes:
+        status: how the query ended.
+        planner: name of the planner that ran.
+        start, goal: the query's endpoints, ``(dof,)``.
+        paths: the path after each stage, in order: ``"raw"`` (the planner's), then one
+            entry per post-processing pass (``"shortened"``, ``"smoothed"``), each ``(N, dof)``.
+        path: the final verified path (the last stage that passed verification), or ``None``.
+        stage_times: seconds per stage (``"plan"``, ``"shorten"``, ``"smooth"``, ``"verify"`` ...).
+        stage_counts: :class:`CheckCounts` per stage.
+        iterations: planner iterations (samples drawn).
+        trees: the start tree and the goal tree, in that order.
+        seed: the seed the query's generator was made from, if known.
+        message: a human-readable reason for a failure, empty on success.
+        verified: True when ``path`` passed the space's finer independent check.
+    """
+
+    status: Status
+    planner: str
+    start: np.ndarray
+    goal: np.ndarray
+    paths: dict[str, np.ndarray] = field(default_factory=dict)
+    path: np.ndarray | None = None
+    stage_times: dict[str, float] = field(default_factory=dict)
+    stage_counts: dict[str, CheckCounts] = field(default_factory=dict)
+    iterations: int = 0
+    trees: tuple[TreeData, ...] = ()
+    seed: int | None = None
+    message: str = ""
+    verified: bool = False
+
+    @property
+    def solved(self) -> bool:
+        return self.status.solved
+
+    @property
+    def raw_path(self) -> np.ndarray | None:
+        """The planner's path before post-processing."""
+        return self.paths.get("raw")
+
+    @property
+    def shortened_path(self) -> np.ndarray | None:
+        """The path after Dijkstra shortening, if that pass ran."""
+        return self.paths.get("shortened")
+
+    @property
+    def smoothed_path(self) -> np.ndarray | None:
+        """The path after B-spline smoothing, if that pass ran."""
+        return self.paths.get("smoothed")
+
+    @property
+    def total_time(self) -> float:
+        """Seconds spent over all stages."""
+        return float(sum(self.stage_times.values()))
+
+    @property
+    def tree_sizes(self) -> tuple[int, ...]:
+        return tuple(t.size for t in self.trees)
+
+    @property
+    def counts(self) -> CheckCounts:
+        """Total work over all stages."""
+        total = CheckCounts()
+        for c in self.stage_counts.values():
+            total = total + c
+        return total
+
+    @property
+    def length(self) -> float:
+        """Length of the final path in space units (``nan`` when unsolved)."""
+        return path_length(self.path)
+
+    def raise_for_status(self) -> "PlanResult":
+        """Return self if solved, else raise :class:`PlanningFailedError` with the reason."""
+        if not self.solved:
+            raise PlanningFailedError(f"{self.planner}: {self.status.value}: {self.message}".rstrip(": "))
+        return self
+
+    def summary(self) -> dict[str, object]:
+        """A JSON-ready summary (no trees)."""
+
+        def arr(a: np.ndarray | None):
+            return None if a is None else np.asarray(a).tolist()
+
+        return {
+            "status": self.status.value,
+            "planner": self.planner,
+            "seed": self.seed,
+            "message": self.message,
+            "verified": self.verified,
+            "iterations": self.iterations,
+            "tree_sizes": list(self.tree_sizes),
+            "timings": dict(self.stage_times),
+            "time_total_s": self.total_time,
+            "lengths": {**{k: path_length(v) for k, v in self.paths.items()}, "final": self.length},
+            "counts": {k: vars(v) for k, v in self.stage_counts.items()},
+            "start": arr(self.start),
+            "goal": arr(self.goal),
+            "path": arr(self.path),
+        }

@@ -1,0 +1,1 @@
+"""Worlds: concrete planning spaces (the 2D maze, robot arms)."""
