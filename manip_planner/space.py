@@ -222,9 +222,6 @@ class SpaceBase(abc.ABC):
         """
         return np.array([self.is_motion_valid(a, b) for a, b in zip(q0s, q1s)], dtype=bool)
 
-    #: True when :meth:`motions_valid` is batched and much cheaper per motion than a loop.
-    batched_motion_checks: bool = False
-
     def is_path_valid(self, path: np.ndarray, resolution: float | None = None) -> bool:
         """True when every waypoint and every segment of ``path`` is free at ``resolution``."""
         path = np.asarray(path, dtype=float)

@@ -11,7 +11,7 @@ import statistics
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
-from manip_planner.budget import Budget
+from manip_planner.budget import Budget, CancelToken
 from manip_planner.errors import check_positive
 from manip_planner.planners import APFSteering, Attraction, RRTConnect, StraightSteering
 from manip_planner.query import solve
@@ -109,10 +109,12 @@ def run_study(
     maze: Maze2D | None = None,
     attraction: Attraction = Attraction.SAMPLE,
     progress: Callable[[int, int], None] | None = None,
+    cancel: CancelToken | None = None,
 ) -> list[CaseStats]:
     """Run the study; run ``i`` of every case and planner uses seed ``seed + i``.
 
     Returns one :class:`CaseStats` per case and planner, in case order, baseline first.
+    A cancelled ``cancel`` token ends the study early; the cases done so far are returned.
     """
     check_positive("runs", runs)
     check_positive("time_limit", time_limit)
@@ -122,19 +124,23 @@ def run_study(
         from manip_planner.errors import UnknownNameError
 
         raise UnknownNameError("case", sorted(set(cases) - {c.number for c in CASES}), [str(c.number) for c in CASES])
-    budget = Budget(time_limit=time_limit)
+    budget = Budget(time_limit=time_limit, cancel=cancel)
     out: list[CaseStats] = []
     total, done = len(chosen) * runs * 2, 0
     for case in chosen:
         planners = planners_for(case, attraction)
         results: dict[str, list[PlanResult]] = {name: [] for name in planners}
         for i in range(runs):
+            if cancel is not None and cancel.cancelled:
+                break
             for name, planner in planners.items():
                 results[name].append(solve(maze, case.start, case.goal, planner, seed=seed + i, budget=budget))
                 done += 1
                 if progress is not None:
                     progress(done, total)
-        out.extend(_stats(case.number, name, rs) for name, rs in results.items())
+        out.extend(_stats(case.number, name, rs) for name, rs in results.items() if rs)
+        if cancel is not None and cancel.cancelled:
+            break
     return out
 
 

@@ -14,6 +14,12 @@ are shared by every sub-command:
 
 from __future__ import annotations
 
+import contextlib
+import signal
+import threading
+from collections.abc import Iterator
+
+from manip_planner.budget import CancelToken
 from manip_planner.result import Status
 
 EXIT_OK = 0
@@ -32,3 +38,28 @@ def exit_code_for(status: Status) -> int:
     if status is Status.CANCELLED:
         return EXIT_CANCELLED
     return EXIT_FAILED
+
+
+@contextlib.contextmanager
+def cancel_on_sigint() -> Iterator[CancelToken]:
+    """A :class:`CancelToken` that Ctrl-C (SIGINT) cancels, for the duration of the block.
+
+    A running query then returns with ``Status.CANCELLED`` instead of dying in
+    a KeyboardInterrupt. A second Ctrl-C interrupts as usual.
+    """
+    token = CancelToken()
+    if threading.current_thread() is not threading.main_thread():
+        yield token
+        return
+    previous = signal.getsignal(signal.SIGINT)
+
+    def handler(signum, frame):  # noqa: ARG001 - signal handler signature
+        if token.cancelled:
+            raise KeyboardInterrupt
+        token.cancel()
+
+    signal.signal(signal.SIGINT, handler)
+    try:
+        yield token
+    finally:
+        signal.signal(signal.SIGINT, previous)

@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-from manip_planner.commands import EXIT_OK
+from manip_planner.commands import EXIT_CANCELLED, EXIT_OK, cancel_on_sigint
 from manip_planner.planners import Attraction
 
 
@@ -48,14 +48,16 @@ def run(args: argparse.Namespace) -> int:
         if sys.stderr.isatty():
             print(f"\r{done}/{total} queries", end="" if done < total else "\n", file=sys.stderr)
 
-    stats = run_study(
-        runs=args.runs,
-        cases=cases,
-        time_limit=args.time_limit,
-        seed=args.seed,
-        attraction=Attraction(args.attraction),
-        progress=progress,
-    )
+    with cancel_on_sigint() as token:
+        stats = run_study(
+            runs=args.runs,
+            cases=cases,
+            time_limit=args.time_limit,
+            seed=args.seed,
+            attraction=Attraction(args.attraction),
+            progress=progress,
+            cancel=token,
+        )
     print(format_table(stats))
     if args.json is not None:
         args.json.write_text(json.dumps(study_json(stats), indent=2) + "\n")
@@ -64,4 +66,4 @@ def run(args: argparse.Namespace) -> int:
         from manip_planner.commands.recording import write_maze_recording
 
         write_maze_recording(stats, args.rrd, spawn=args.spawn)
-    return EXIT_OK
+    return EXIT_CANCELLED if token.cancelled else EXIT_OK

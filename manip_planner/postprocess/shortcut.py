@@ -7,9 +7,8 @@ exists and the result is never longer than the input.
 
 Edges are checked lazily: Dijkstra pops candidate edges in order of the
 route cost they would give and checks an edge only when it would settle a
-state (Lazy Weighted A* with a zero heuristic). Far fewer than n^2 motions are
-checked. A space with cheap batched motion checks (the 2D maze) instead has
-all candidate edges checked in one vectorised call.
+state (Lazy Weighted A* with a zero heuristic), so far fewer than the n^2 / 2
+candidate motions are checked.
 """
 
 from __future__ import annotations
@@ -18,7 +17,6 @@ import heapq
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.sparse.csgraph import dijkstra
 
 from manip_planner.budget import BudgetClock
 from manip_planner.errors import check_positive
@@ -53,27 +51,7 @@ class DijkstraShortcut:
         pts = densify(path, step, self.max_points)
         diff = pts[:, None, :] - pts[None, :, :]
         length = np.sqrt(np.einsum("ijk,ijk->ij", diff, diff))
-        if getattr(space, "batched_motion_checks", False):
-            route = _eager_route(space, pts, length)
-        else:
-            route = _lazy_route(space, pts, length, clock)
-        return pts[route]
-
-
-def _eager_route(space: PlanningSpace, pts: np.ndarray, length: np.ndarray) -> list[int]:
-    """Check every candidate edge in one batch, then run Dijkstra once."""
-    n = len(pts)
-    i, j = np.triu_indices(n, k=2)
-    ok = space.motions_valid(pts[i], pts[j])
-    weights = np.zeros((n, n))
-    weights[i[ok], j[ok]] = np.maximum(length[i[ok], j[ok]], 1e-15)
-    k = np.arange(n - 1)
-    weights[k, k + 1] = np.maximum(length[k, k + 1], 1e-15)
-    _, pred = dijkstra(weights, directed=False, indices=0, return_predecessors=True)
-    route = [n - 1]
-    while route[-1] != 0:
-        route.append(int(pred[route[-1]]))
-    return route[::-1]
+        return pts[_lazy_route(space, pts, length, clock)]
 
 
 def _lazy_route(space: PlanningSpace, pts: np.ndarray, length: np.ndarray, clock: BudgetClock) -> list[int]:

@@ -182,8 +182,6 @@ class Maze2D(SpaceBase):
             hit |= np.any((t_in <= t_out) & (t_out >= 0.0) & (t_in <= 1.0), axis=1)
         return hit
 
-    batched_motion_checks = True
-
     def is_motion_valid(self, q0: np.ndarray, q1: np.ndarray, resolution: float | None = None) -> bool:
         """Exact continuous check of the segment ``q0 -> q1``.
 
@@ -240,7 +238,9 @@ class Maze2D(SpaceBase):
         ``d`` is the distance to the obstacle's boundary and ``n`` the unit
         direction from its nearest point to ``q``.
         """
-        x, y = float(q[0]), float(q[1])
+        return np.array(self._repulsion_xy(float(q[0]), float(q[1]), influence_radius))
+
+    def _repulsion_xy(self, x: float, y: float, influence_radius: float) -> tuple[float, float]:
         fx = fy = 0.0
         inv_r = 1.0 / influence_radius
         for cx, cy, radius in self._circle_radii:
@@ -261,6 +261,26 @@ class Maze2D(SpaceBase):
                 mag = (1.0 / d - inv_r) / (d * d * n)
                 fx += mag * vx
                 fy += mag * vy
+        return fx, fy
+
+    def apf_force(self, q, target, params, goal=None, goal_weight=1.0):
+        """Same force as :meth:`SpaceBase.apf_force`, in scalar arithmetic (the maze's hot path)."""
+        x, y = float(q[0]), float(q[1])
+        c = params.attraction_gain
+        fx = fy = 0.0
+        for t, w in ((target, 1.0), (goal, goal_weight)):
+            if t is None:
+                continue
+            dx, dy = float(t[0]) - x, float(t[1]) - y
+            n = math.hypot(dx, dy)
+            if n > 0.0:
+                fx += c * w * dx / n
+                fy += c * w * dy / n
+        rx, ry = self._repulsion_xy(x, y, params.influence_radius)
+        rn = math.hypot(rx, ry)
+        if rn > 0.0:
+            fx += params.repulsion_gain * rx / rn
+            fy += params.repulsion_gain * ry / rn
         return np.array([fx, fy])
 
     def clearance(self, q: np.ndarray) -> float:
