@@ -41,7 +41,11 @@ def resolve(kind: str, name_or_path: str | Path, suffix: str = ".toml") -> Path:
     """
     text = str(name_or_path)
     candidate = Path(text)
-    if candidate.suffix == suffix and candidate.is_file():
+    try:
+        is_file = candidate.suffix == suffix and candidate.is_file()
+    except (OSError, ValueError):  # a name too long for the OS, or one it cannot represent
+        is_file = False
+    if is_file:
         return candidate
     if "/" in text or "\\" in text or text.startswith(".") or text not in available(kind, suffix):
         raise UnknownNameError(kind.rstrip("s"), text, available(kind, suffix))
@@ -49,7 +53,11 @@ def resolve(kind: str, name_or_path: str | Path, suffix: str = ".toml") -> Path:
 
 
 def read_toml(path: str | Path) -> dict:
-    """Parse a TOML file, with the size cap; errors name the file."""
+    """Parse a TOML file, with the size cap; errors name the file.
+
+    At most ``MAX_FILE_BYTES + 1`` bytes are read whatever the file system says
+    its size is, and nesting too deep for the parser is a :class:`SceneFileError`.
+    """
     path = Path(path)
     try:
         size = path.stat().st_size
@@ -59,11 +67,23 @@ def read_toml(path: str | Path) -> dict:
         raise SceneFileError(path, "(file)", f"is {size} bytes; the limit is {MAX_FILE_BYTES}")
     try:
         with path.open("rb") as fh:
-            return tomllib.load(fh)
+            raw = fh.read(MAX_FILE_BYTES + 1)
+    except OSError as exc:
+        raise SceneFileError(path, "(file)", f"cannot be read: {exc.strerror or exc}") from None
+    if len(raw) > MAX_FILE_BYTES:  # grew since stat, or a special file that reports no size
+        raise SceneFileError(path, "(file)", f"is more than {MAX_FILE_BYTES} bytes; the limit is {MAX_FILE_BYTES}")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise SceneFileError(path, "(file)", f"is not UTF-8 text (bad byte at offset {exc.start})") from None
+    try:
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise SceneFileError(path, "(syntax)", str(exc)) from None
-    except UnicodeDecodeError:
-        raise SceneFileError(path, "(file)", "is not UTF-8 text") from None
+    except RecursionError:
+        raise SceneFileError(path, "(syntax)", "arrays or tables are nested too deeply") from None
+    except ValueError as exc:  # e.g. an integer literal too long for int()
+        raise SceneFileError(path, "(syntax)", str(exc)) from None
 
 
 class Fields:
@@ -92,8 +112,8 @@ class Fields:
 
     def number(self, key: str, default: object = ..., *, positive: bool = False) -> float:
         value = self.get(key, default)
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-            raise self.error(key, f"must be a finite number, got {value!r}")
+        if not _is_finite_number(value):
+            raise self.error(key, f"must be a finite number, got {_short(value)}")
         if positive and value <= 0:
             raise self.error(key, f"must be > 0, got {value!r}")
         return float(value)
@@ -101,7 +121,7 @@ class Fields:
     def text(self, key: str, default: object = ...) -> str:
         value = self.get(key, default)
         if not isinstance(value, str):
-            raise self.error(key, f"must be a string, got {value!r}")
+            raise self.error(key, f"must be a string, got {_short(value)}")
         return value
 
     def vector(self, key: str, length: int | None = None, default: object = ...) -> list[float]:
@@ -120,14 +140,32 @@ class Fields:
         return Fields(self.get(key, {}), self.path, self._name(key))
 
 
+def _is_finite_number(value: object) -> bool:
+    """True for an int or float (not a bool) that is finite as a float (huge TOML integers are not)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return False
+    try:
+        return math.isfinite(float(value))
+    except OverflowError:
+        return False
+
+
+def _short(value: object, limit: int = 80) -> str:
+    """``repr(value)``, cut to ``limit`` characters for messages."""
+    if isinstance(value, int) and not isinstance(value, bool) and value.bit_length() > 200:
+        return f"an integer of about {int(value.bit_length() * 0.30103) + 1} digits"  # str() of huge ints is capped
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
 def check_vector(value: object, path: str | Path, field: str, length: int | None = None) -> list[float]:
     """``value`` as a list of finite floats (of ``length`` if given), else :class:`SceneFileError`."""
     if not isinstance(value, Sequence) or isinstance(value, str):
-        raise SceneFileError(path, field, f"must be a list of numbers, got {value!r}")
+        raise SceneFileError(path, field, f"must be a list of numbers, got {_short(value)}")
     out = []
     for v in value:
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            raise SceneFileError(path, field, f"must hold finite numbers, got {v!r}")
+        if not _is_finite_number(v):
+            raise SceneFileError(path, field, f"must hold finite numbers, got {_short(v)}")
         out.append(float(v))
     if length is not None and len(out) != length:
         raise SceneFileError(path, field, f"must have {length} numbers, got {len(out)}")

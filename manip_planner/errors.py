@@ -74,3 +74,7 @@ def check_positive(name: str, value: float, *, allow_zero: bool = False) -> floa
         bound = ">= 0" if allow_zero else "> 0"
         raise InvalidParameterError(f"{name} must be finite and {bound}, got {value!r}")
     return v
+
+
+class RecordingError(ManipPlannerError, OSError):
+    """A rerun recording cannot be written: a missing output folder, an unwritable path, no viewer to reach."""

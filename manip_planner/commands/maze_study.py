@@ -43,6 +43,10 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidParameterError(f"--cases must be comma-separated integers, got {args.cases!r}") from None
     if args.json is not None and not args.json.parent.is_dir():
         raise InvalidParameterError(f"--json: folder {args.json.parent} does not exist")
+    if args.rrd is not None or args.spawn:
+        from manip_planner.commands.recording import check_recording_args
+
+        check_recording_args(args.rrd, args.spawn)
 
     def progress(done: int, total: int) -> None:
         if sys.stderr.isatty():

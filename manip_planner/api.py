@@ -1,0 +1,229 @@
+"""The script entry point for arms: :func:`plan` (and :func:`plan_mbm` for MotionBenchMaker problems).
+
+``plan`` composes objects a user can also build by hand::
+
+    robot = load_robot("panda")                       # robots.py
+    scene = load_scene("shelf")                       # scenes.py
+    space = ArmSpace(robot, scene)                    # worlds/arm.py
+    result = solve(space, start, goal, make_planner("apf-rrt-connect"), Pipeline(), seed=0)
+    trajectory = time_parameterize(result.path, robot.velocity_limits, robot.acceleration_limits)
+    report = Player(robot, scene).play(trajectory)    # playback.py
+
+and returns all of it in an :class:`ArmPlan`.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from manip_planner.budget import Budget
+from manip_planner.errors import InvalidStateError
+from manip_planner.planners import RRTConnect, make_planner
+from manip_planner.postprocess import Pipeline
+from manip_planner.query import VERIFY_RESOLUTION_FACTOR, solve
+from manip_planner.result import PlanResult, Status
+from manip_planner.robots import Robot, load_robot
+from manip_planner.scenes import MBMProblem, Scene, load_mbm_problem, load_scene
+from manip_planner.playback import KinematicPlayback, PDPlayback, PlaybackReport, Player
+from manip_planner.trajectory import TimeParameterization, Trajectory, stop_and_go, time_parameterize
+from manip_planner.worlds.arm import ArmSpace
+
+
+@dataclass
+class ArmPlan:
+    """Everything :func:`plan` produced.
+
+    Attributes:
+        result: the core :class:`PlanResult` (status, paths per stage, timings, counts, trees).
+        trajectory: the time-stamped trajectory of the final path (``None`` if unsolved).
+        playback: the MuJoCo execution report (``None`` if unsolved or not asked for).
+        space: the planning space (robot, scene, checker) the query ran in.
+        timings: seconds per stage, the planner's stages plus ``"time_parameterize"``,
+            ``"trajectory_check"`` and ``"playback"``.
+        trajectory_valid: whether the sampled trajectory passed the fine collision check.
+        message: why the query failed or what was changed (empty when nothing to say).
+    """
+
+    result: PlanResult
+    trajectory: Trajectory | None
+    playback: PlaybackReport | None
+    space: ArmSpace
+    timings: dict[str, float] = field(default_factory=dict)
+    trajectory_valid: bool | None = None
+    message: str = ""
+
+    @property
+    def status(self) -> Status:
+        return self.result.status
+
+    @property
+    def solved(self) -> bool:
+        """True when the query was solved and the trajectory is collision-free."""
+        return self.result.solved
+
+    @property
+    def path(self) -> np.ndarray | None:
+        """The final joint-space waypoints, ``(N, dof)`` rad."""
+        return self.result.path
+
+    @property
+    def robot(self) -> Robot:
+        return self.space.robot
+
+    @property
+    def scene(self) -> Scene:
+        return self.space.scene
+
+    def summary(self) -> dict[str, object]:
+        """JSON-ready summary: status, path, timings, lengths, counts, trajectory and playback."""
+        out = self.result.summary()
+        out.update(
+            {
+                "robot": self.robot.name,
+                "scene": self.scene.name,
+                "joint_names": list(self.robot.joint_names),
+                "message": self.message or self.result.message,
+                "timings": dict(self.timings),
+                "time_total_s": float(sum(self.timings.values())),
+                "trajectory": None
+                if self.trajectory is None
+                else {**self.trajectory.summary(), "collision_free": self.trajectory_valid},
+                "playback": None if self.playback is None else self.playback.summary(),
+            }
+        )
+        return out
+
+
+def _resolve_world(robot: Robot | str, scene: Scene | str | Path) -> tuple[Robot, Scene]:
+    robot = load_robot(robot) if isinstance(robot, (str, Path)) else robot
+    scene = load_scene(scene) if isinstance(scene, (str, Path)) else scene
+    return robot, scene
+
+
+def plan(
+    robot: Robot | str = "panda",
+    scene: Scene | str | Path = "empty",
+    start: object = "home",
+    goal: object = "home",
+    planner: RRTConnect | str = "apf-rrt-connect",
+    *,
+    seed: int | np.random.Generator = 0,
+    time_limit: float | None = 1.0,
+    budget: Budget | None = None,
+    postprocess: Pipeline | None = None,
+    space: ArmSpace | None = None,
+    time_parameterization: TimeParameterization | None = TimeParameterization(),
+    playback: PDPlayback | KinematicPlayback | None = PDPlayback(),
+) -> ArmPlan:
+    """Plan a collision-free motion of an arm, time-parameterise it and execute it in MuJoCo.
+
+    Args:
+        robot: a robot name (``"panda"``, ``"ur5"``), a description path, or a :class:`Robot`.
+        scene: a scene name (``"shelf"`` ...), a scene file path, or a :class:`Scene`.
+        start, goal: named configurations (the scene's, then the robot's) or joint values, rad.
+        planner: ``"apf-rrt-connect"``, ``"rrt-connect"`` or a planner object.
+        seed: seed (or generator) of the query's randomness.
+        time_limit: seconds for planning and post-processing together (ignored if ``budget`` is given).
+        postprocess: the post-processing passes (default: shortening then smoothing).
+        space: a prebuilt :class:`ArmSpace` of this robot and scene (to reuse its models across queries).
+        time_parameterization: trajectory settings; ``None`` skips the trajectory (and playback).
+        playback: playback settings; ``None`` skips playback.
+
+    Returns:
+        An :class:`ArmPlan`. A start or goal in collision gives status
+        ``INVALID_START`` / ``INVALID_GOAL`` with the colliding pairs in the message.
+
+    Raises:
+        UnknownNameError: unknown robot, scene, planner or configuration name (valid names listed).
+        InvalidStateError: start or goal with the wrong number of joints, NaN, or outside the joint limits.
+        SceneFileError: a malformed scene or robot file.
+    """
+    if space is None:
+        robot_obj, scene_obj = _resolve_world(robot, scene)
+        space = ArmSpace(robot_obj, scene_obj)
+    q_start = space.configuration(start, "start")
+    q_goal = space.configuration(goal, "goal")
+    planner_obj = make_planner(planner) if isinstance(planner, str) else planner
+    budget = budget if budget is not None else Budget(time_limit=time_limit)
+    if time_parameterization is not None:
+        import toppra  # noqa: F401  (import once, outside the timed stages)
+
+    result = solve(space, q_start, q_goal, planner_obj, postprocess, seed=seed, budget=budget)
+    out = ArmPlan(result, None, None, space, timings=dict(result.stage_times))
+    if result.status is Status.INVALID_START:
+        out.message = f"start is in collision: {space.explain(q_start)}"
+    elif result.status is Status.INVALID_GOAL:
+        out.message = f"goal is in collision: {space.explain(q_goal)}"
+    if not result.solved or time_parameterization is None:
+        return out
+    robot_obj = space.robot
+    t0 = time.perf_counter()
+    traj = time_parameterize(result.path, robot_obj.velocity_limits, robot_obj.acceleration_limits, time_parameterization)
+    out.timings["time_parameterize"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    fine = space.resolution * VERIFY_RESOLUTION_FACTOR
+    valid = space.is_path_valid(traj.positions, fine)
+    if not valid:  # the spline left the verified path somewhere: follow the polyline exactly
+        traj = stop_and_go(result.path, robot_obj.velocity_limits, robot_obj.acceleration_limits, time_parameterization)
+        valid = space.is_path_valid(traj.positions, fine)
+        out.message = "the spline trajectory failed the collision check; using the exact polyline (stop-and-go)"
+    out.timings["trajectory_check"] = time.perf_counter() - t0
+    out.trajectory, out.trajectory_valid = traj, valid
+    if not valid:
+        result.status = Status.VERIFICATION_FAILED
+        out.message = "no collision-free trajectory along the verified path"
+        return out
+    if playback is not None:
+        t0 = time.perf_counter()
+        out.playback = Player(robot_obj, space.scene, playback).play(traj)
+        out.timings["playback"] = time.perf_counter() - t0
+    return out
+
+
+def plan_mbm(
+    path: str | Path,
+    problem: int,
+    planner: RRTConnect | str = "apf-rrt-connect",
+    *,
+    robot: Robot | str | None = None,
+    **kwargs: object,
+) -> ArmPlan:
+    """Plan one MotionBenchMaker problem (by its ``id``) the same way as :func:`plan`.
+
+    A start or goal outside the robot's joint limits is reported as status
+    ``INVALID_START`` / ``INVALID_GOAL`` with the reason (not raised), like one in collision.
+
+    Raises:
+        UnknownNameError: no problem with that id (the ids are listed).
+        SceneFileError: a malformed problem file.
+    """
+    prob = load_mbm_problem(path, problem)
+    robot_obj = load_robot(robot or prob.robot) if not isinstance(robot, Robot) else robot
+    _check_joint_names(prob, robot_obj)
+    space = kwargs.pop("space", None) or ArmSpace(robot_obj, prob.scene)
+    for which, q in (("start", prob.start), ("goal", prob.goal)):
+        try:
+            space.validate_state(q, which)
+        except InvalidStateError as exc:
+            status = Status.INVALID_START if which == "start" else Status.INVALID_GOAL
+            res = PlanResult(status, str(planner if isinstance(planner, str) else planner.name),
+                             np.asarray(prob.start, float), np.asarray(prob.goal, float), message=str(exc))
+            return ArmPlan(res, None, None, space, message=f"{prob.scene.name}: {exc}")
+    return plan(robot_obj, prob.scene, "start", "goal", planner, space=space, **kwargs)
+
+
+def _check_joint_names(prob: MBMProblem, robot: Robot) -> None:
+    from manip_planner.errors import SceneFileError
+
+    if tuple(prob.joint_names) != tuple(robot.joint_names):
+        raise SceneFileError(
+            prob.scene.source, "joint_names",
+            f"are {list(prob.joint_names)}; {robot.name}'s arm joints are {list(robot.joint_names)}",
+        )
+
+
+__all__ = ["ArmPlan", "plan", "plan_mbm"]

@@ -1,0 +1,286 @@
+"""OMPL's RRTConnect (and its PathSimplifier) as a reference planner on any :class:`PlanningSpace`.
+
+OMPL plans in a ``RealVectorStateSpace`` with the space's bounds and checks
+states through a validity callback that calls our own ``space.is_valid``: the
+same collision checker as our planners. OMPL's discrete motion validator
+checks a motion every ``fraction x maximum extent`` of the space; the
+fraction is set to ``space.resolution / maximum extent``, so that OMPL checks
+motions at the same absolute step as our planners (rad for an arm, map units
+for the maze).
+
+One OMPL plan gives up to three measured variants (:data:`VARIANTS`):
+
+``ompl-rrtconnect``
+    RRTConnect's raw path.
+``ompl-rrtconnect-simplified``
+    The raw path after OMPL's ``PathSimplifier`` (``simplify`` within the
+    budget left after planning: OMPL's ``simplifyMax`` when time allows). Its
+    return value says whether the result is valid; when it is False the run
+    falls back to the raw path (as a careful user would) and records it.
+``ompl-rrtconnect+ours``
+    Our post-processing (Dijkstra shortening, B-spline smoothing) on the same
+    raw path, timed separately: the two post-processors on the same inputs.
+
+OMPL is an optional dependency (the ``bench`` extra); it is imported only when
+an OMPL planner runs.
+
+Seeding: OMPL draws every random number generator's seed from one global
+generator. :func:`run_ompl` reseeds it (``ompl.util.RNG.setSeed``) before
+building the planner and the simplifier, so a run depends only on its seed,
+whatever ran before in the same process.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from manip_planner.budget import Budget
+from manip_planner.errors import ManipPlannerError
+from manip_planner.postprocess import Pipeline
+from manip_planner.result import CheckCounts, Status
+from manip_planner.space import PlanningSpace
+
+RAW, SIMPLIFIED, OURS = "ompl-rrtconnect", "ompl-rrtconnect-simplified", "ompl-rrtconnect+ours"
+#: The measured OMPL variants, in report order.
+VARIANTS = (RAW, SIMPLIFIED, OURS)
+
+
+class OMPLUnavailableError(ManipPlannerError, ImportError):
+    """OMPL's Python bindings are not installed (they come with the ``bench`` extra)."""
+
+
+INSTALL_HINT = "install the bench extra: pip install 'manip_planner[bench]' (PyPI package ompl>=2.0)"
+
+
+def ompl_available() -> bool:
+    """True when ``import ompl`` would find the bindings (nothing is imported)."""
+    return importlib.util.find_spec("ompl") is not None
+
+
+def require_ompl():
+    """Import and return ``(ompl.base, ompl.geometric, ompl.util)``, or raise :class:`OMPLUnavailableError`."""
+    try:
+        from ompl import base as ob
+        from ompl import geometric as og
+        from ompl import util as ou
+    except ImportError as exc:
+        raise OMPLUnavailableError(f"the OMPL planners need OMPL's Python bindings ({exc}); {INSTALL_HINT}") from None
+    ou.setLogLevel(ou.LOG_NONE)  # reseeding the global generator logs an error on every run
+    return ob, og, ou
+
+
+@dataclass
+class Outcome:
+    """What one planner variant produced on one run (before metrics).
+
+    Attributes:
+        planner: the variant's name.
+        status: a :class:`Status` value (``"solved"``, ``"timeout"`` ...), or ``"crash"``.
+        paths: the path after each stage, in order (``"raw"``, then ``"simplified"``
+            or ``"shortened"``, ``"smoothed"``), each ``(N, dof)``.
+        path: the final path, ``None`` when unsolved.
+        stage_times: seconds per stage (``"plan"``, ``"simplify"``, ``"shorten"``, ``"smooth"``).
+        stage_counts: work per stage.
+        tree_sizes: nodes per tree (OMPL reports one total for both trees).
+        iterations: planner iterations, when known.
+        extra: variant-specific facts (``simplify_ok`` ...).
+    """
+
+    planner: str
+    status: str
+    message: str = ""
+    paths: dict[str, np.ndarray] = field(default_factory=dict)
+    path: np.ndarray | None = None
+    stage_times: dict[str, float] = field(default_factory=dict)
+    stage_counts: dict[str, CheckCounts] = field(default_factory=dict)
+    tree_sizes: tuple[int, ...] = ()
+    iterations: int | None = None
+    extra: dict[str, object] = field(default_factory=dict)
+
+    @property
+    def solved(self) -> bool:
+        return self.status == Status.SOLVED.value
+
+
+def _ompl_seed(seed: int) -> int:
+    """OMPL wants a seed > 0 that fits 32 bits."""
+    return int(seed) % 0x7FFFFFFE + 1
+
+
+def run_ompl(
+    space: PlanningSpace,
+    start: np.ndarray,
+    goal: np.ndarray,
+    seed: int,
+    time_limit: float,
+    variants: tuple[str, ...] = VARIANTS,
+    planner_range: float | None = None,
+    postprocess: Pipeline | None = None,
+) -> list[Outcome]:
+    """Plan once with OMPL's RRTConnect and return one :class:`Outcome` per requested variant.
+
+    Args:
+        space: the planning space; its ``is_valid`` is OMPL's validity callback.
+        start, goal: the query (validated ``(dof,)`` arrays).
+        seed: the run's seed (reseeds OMPL's global generator).
+        time_limit: seconds for planning plus the variant's post-processing.
+        variants: which of :data:`VARIANTS` to report.
+        planner_range: RRTConnect's range (its step, space units); ``None`` keeps
+            OMPL's default (0.2 x the space's maximum extent).
+        postprocess: our passes for ``ompl-rrtconnect+ours`` (default pipeline).
+    """
+    ob, og, ou = require_ompl()
+    unknown = [v for v in variants if v not in VARIANTS]
+    if unknown:
+        raise ValueError(f"unknown OMPL variants {unknown}; valid: {VARIANTS}")
+    dof = space.dof
+    t0 = time.perf_counter()
+    c0 = space.counts()
+    ou.RNG.setSeed(_ompl_seed(seed))
+
+    sp = ob.RealVectorStateSpace(dof)
+    bounds = ob.RealVectorBounds(dof)
+    for i in range(dof):
+        bounds.setLow(i, float(space.lower[i]))
+        bounds.setHigh(i, float(space.upper[i]))
+    sp.setBounds(bounds)
+    si = ob.SpaceInformation(sp)
+    is_valid = space.is_valid
+    idx = range(dof)
+
+    def valid(state) -> bool:
+        return bool(is_valid(np.array([state[i] for i in idx])))
+
+    si.setStateValidityChecker(valid)
+    si.setStateValidityCheckingResolution(float(space.resolution) / sp.getMaximumExtent())
+    si.setup()
+
+    def to_state(q: np.ndarray):
+        s = sp.allocState()
+        for i in idx:
+            s[i] = float(q[i])
+        return s
+
+    def to_array(path) -> np.ndarray:
+        return np.array([[path.getState(k)[i] for i in idx] for k in range(path.getStateCount())], dtype=float)
+
+    s_start, s_goal = to_state(start), to_state(goal)
+    planner = None
+    try:
+        status, message = Status.SOLVED, ""
+        if not is_valid(start):
+            status, message = Status.INVALID_START, "start is in collision"
+        elif not is_valid(goal):
+            status, message = Status.INVALID_GOAL, "goal is in collision"
+        raw = None
+        tree_nodes = 0
+        if status is Status.SOLVED:
+            pdef = ob.ProblemDefinition(si)
+            pdef.setStartAndGoalStates(s_start, s_goal)
+            planner = og.RRTConnect(si)
+            if planner_range is not None:
+                planner.setRange(float(planner_range))
+            planner.setProblemDefinition(pdef)
+            planner.setup()
+            remaining = time_limit - (time.perf_counter() - t0)
+            if remaining <= 0:
+                status, message = Status.TIMEOUT, "budget spent before planning started"
+            else:
+                result = planner.solve(float(remaining))
+                code = result.getStatus()
+                exact = pdef.hasExactSolution()
+                if code == ob.PlannerStatus.EXACT_SOLUTION and exact:
+                    ompl_path = pdef.getSolutionPath()
+                    raw = to_array(ompl_path)
+                elif code in (ob.PlannerStatus.TIMEOUT, ob.PlannerStatus.APPROXIMATE_SOLUTION):
+                    status, message = Status.TIMEOUT, f"OMPL: {result.asString()}"
+                elif code == ob.PlannerStatus.INVALID_START:
+                    status, message = Status.INVALID_START, f"OMPL: {result.asString()}"
+                elif code == ob.PlannerStatus.INVALID_GOAL:
+                    status, message = Status.INVALID_GOAL, f"OMPL: {result.asString()}"
+                else:
+                    status, message = Status.TIMEOUT, f"OMPL: {result.asString()}"
+            pd = ob.PlannerData(si)
+            planner.getPlannerData(pd)
+            tree_nodes = int(pd.numVertices())
+        plan_time = time.perf_counter() - t0
+        plan_counts = space.counts() - c0 + CheckCounts(motion_checks=int(si.getCheckedMotionCount()))
+
+        base = dict(
+            status=status.value,
+            message=message,
+            tree_sizes=(tree_nodes,) if tree_nodes else (),
+        )
+        out: dict[str, Outcome] = {}
+        if RAW in variants:
+            o = Outcome(RAW, **base)
+            o.stage_times["plan"], o.stage_counts["plan"] = plan_time, plan_counts
+            if raw is not None:
+                o.paths["raw"] = raw
+                o.path = raw
+            out[RAW] = o
+        # the two post-processors run in turns, so neither always has the warm cache
+        order = [v for v in (SIMPLIFIED, OURS) if v in variants]
+        if seed % 2:
+            order.reverse()
+        for variant in order:
+            o = Outcome(variant, **base)
+            o.stage_times["plan"], o.stage_counts["plan"] = plan_time, plan_counts
+            out[variant] = o
+            if raw is None:
+                continue
+            o.paths["raw"] = raw
+            left = time_limit - plan_time
+            if variant == SIMPLIFIED:
+                t1, c1 = time.perf_counter(), space.counts()
+                m1 = int(si.getCheckedMotionCount())
+                simplifier = og.PathSimplifier(si)
+                p = og.PathGeometric(ompl_path)
+                ok = bool(simplifier.simplify(p, float(max(left, 0.0)), True))
+                simplified = to_array(p)
+                o.stage_times["simplify"] = time.perf_counter() - t1
+                o.stage_counts["simplify"] = space.counts() - c1 + CheckCounts(
+                    motion_checks=int(si.getCheckedMotionCount()) - m1
+                )
+                o.extra["simplify_ok"] = ok
+                o.paths["simplified"] = simplified
+                if ok and np.array_equal(simplified[0], raw[0]) and np.array_equal(simplified[-1], raw[-1]):
+                    o.path = simplified
+                else:  # OMPL says the simplified path may be invalid: keep the raw path
+                    o.path = raw
+                    o.message = "PathSimplifier returned False; the raw path is kept"
+            else:
+                pipeline = Pipeline() if postprocess is None else postprocess
+                clock = Budget(time_limit=max(left, 1e-9)).start(space.state_check_count)
+                path = raw
+                for p in pipeline:
+                    if clock.exhausted():
+                        o.message = f"budget ran out before the {p.stage} pass"
+                        break
+                    t1, c1 = time.perf_counter(), space.counts()
+                    path = o.paths[p.stage] = p.apply(space, path, clock)
+                    o.stage_times[p.stage] = time.perf_counter() - t1
+                    o.stage_counts[p.stage] = space.counts() - c1
+                o.path = path
+        return [out[v] for v in VARIANTS if v in out]
+    finally:
+        if planner is not None:
+            planner.clear()
+
+
+__all__ = [
+    "INSTALL_HINT",
+    "OMPLUnavailableError",
+    "OURS",
+    "Outcome",
+    "RAW",
+    "SIMPLIFIED",
+    "VARIANTS",
+    "ompl_available",
+    "require_ompl",
+    "run_ompl",
+]

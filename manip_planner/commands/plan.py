@@ -1,0 +1,145 @@
+"""``manip-planner plan``: plan one arm query (a scene query or a MotionBenchMaker problem).
+
+Examples::
+
+    manip-planner plan --robot panda --scene shelf --start home --goal mid_left --seed 0 --json out.json
+    manip-planner plan --robot ur5 --scene table --goal "0.5, -1.2, 1.6, -1.9, -1.57, 0"
+    manip-planner plan --mbm ../shared/mbm/panda/box.json --problem 3
+
+Prints a short summary and, with ``--json``, writes ``status``, ``path`` (the
+final joint-space waypoints, rad), ``timings`` (s per stage), ``trajectory``
+and ``playback`` (``max_tracking_error`` in rad, ``contacts``) among others.
+Exit codes are those of :mod:`manip_planner.commands`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import re
+from pathlib import Path
+
+from manip_planner.commands import EXIT_OK, cancel_on_sigint, exit_code_for
+from manip_planner.errors import InvalidParameterError
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    """Register the ``plan`` sub-command."""
+    from manip_planner.planners import PLANNERS
+
+    p = sub.add_parser(
+        "plan",
+        help="plan one arm query (scene or MotionBenchMaker problem), time-parameterise and play it back",
+        description=(
+            "Plan a collision-free motion for the Panda or the UR5, shorten and smooth it, time-parameterise it "
+            "within the joint limits and execute it in MuJoCo. START and GOAL are configuration names (the "
+            "scene's or the robot's, e.g. 'home') or joint values in rad ('0, -0.78, 0, -2.36, 0, 1.57, 0.78')."
+        ),
+    )
+    p.add_argument("--robot", default="panda", help="robot name (default panda)")
+    p.add_argument("--scene", default="empty", help="scene name or .toml path (default empty)")
+    p.add_argument("--start", default=None, help="start configuration: name or joint values (default home; MBM: the problem's)")
+    p.add_argument("--goal", default=None, help="goal configuration: name or joint values (required without --mbm)")
+    p.add_argument("--mbm", type=Path, help="a MotionBenchMaker problem file (JSON); plans its problem --problem")
+    p.add_argument("--problem", type=int, help="problem id within --mbm")
+    p.add_argument("--planner", default="apf-rrt-connect", choices=sorted(PLANNERS), help="planner (default apf-rrt-connect)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--time-limit", type=float, default=1.0, help="seconds for planning and post-processing (default 1)")
+    p.add_argument("--playback", choices=("pd", "kinematic", "none"), default="pd", help="MuJoCo playback mode (default pd)")
+    p.add_argument("--json", type=Path, help="write the result as JSON here")
+    p.add_argument("--rrd", type=Path, help="write a rerun recording (scene, robot, trees, paths, executed motion) here")
+    p.add_argument("--spawn", action="store_true", help="open the rerun viewer with the recording (no display: writes a file)")
+    p.set_defaults(run=run)
+
+
+def parse_configuration(text: str) -> str | list[float]:
+    """A configuration argument: a name, or joint values separated by commas and/or spaces (brackets allowed)."""
+    stripped = text.strip().strip("[]()").strip()
+    parts = [s for s in re.split(r"[,\s]+", stripped) if s]
+    try:
+        values = [float(s) for s in parts]
+    except ValueError:
+        return text.strip()
+    if not values:
+        raise InvalidParameterError(f"empty configuration {text!r}")
+    return values
+
+
+def _summary_lines(plan) -> list[str]:
+    res = plan.result
+    lines = [f"{res.planner} on {plan.robot.name}/{plan.scene.name}: {res.status.value}"]
+    msg = plan.message or res.message
+    if msg:
+        lines.append(f"  {msg}")
+    if res.path is not None:
+        t = plan.timings
+        stages = ", ".join(f"{k} {1000 * v:.1f} ms" for k, v in t.items())
+        lines.append(f"  path: {len(res.path)} waypoints, {res.length:.3f} rad; {stages}")
+        lines.append(f"  checks: {res.counts.state_checks} states, {res.counts.motion_checks} motions")
+    if plan.trajectory is not None:
+        lines.append(f"  trajectory: {plan.trajectory.duration:.3f} s ({plan.trajectory.method})")
+    if plan.playback is not None:
+        pb = plan.playback
+        contacts = "none" if pb.collision_free else f"{pb.obstacle_contacts} steps with obstacle contact"
+        lines.append(f"  playback ({pb.mode}): max tracking error {pb.max_tracking_error:.2e} rad, contacts with obstacles: {contacts}")
+    return lines
+
+
+def _json_ready(value):
+    """Replace NaN/inf (not JSON) with None."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _json_ready(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_ready(v) for v in value]
+    return value
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``plan``; returns the exit code."""
+    from manip_planner.api import plan, plan_mbm
+    from manip_planner.budget import Budget
+    from manip_planner.playback import KinematicPlayback, PDPlayback
+
+    if args.json is not None and not args.json.parent.is_dir():
+        raise InvalidParameterError(f"--json: folder {args.json.parent} does not exist")
+    if args.rrd is not None:
+        from manip_planner.commands.recording import check_recording_args
+
+        check_recording_args(args.rrd, args.spawn)
+    if args.time_limit is not None and not args.time_limit > 0:
+        raise InvalidParameterError(f"--time-limit must be > 0, got {args.time_limit}")
+    playback = {"pd": PDPlayback(), "kinematic": KinematicPlayback(), "none": None}[args.playback]
+    with cancel_on_sigint() as token:
+        budget = Budget(time_limit=args.time_limit, cancel=token)
+        if args.mbm is not None:
+            if args.problem is None:
+                raise InvalidParameterError("--mbm needs --problem ID")
+            if not args.mbm.is_file():
+                raise InvalidParameterError(f"--mbm: no file {args.mbm}")
+            if args.start is not None or args.goal is not None:
+                raise InvalidParameterError("--start/--goal cannot be combined with --mbm (the problem gives them)")
+            result = plan_mbm(args.mbm, args.problem, args.planner, seed=args.seed, budget=budget, playback=playback)
+        else:
+            if args.problem is not None:
+                raise InvalidParameterError("--problem needs --mbm FILE")
+            if args.goal is None:
+                raise InvalidParameterError("--goal is required (a configuration name or joint values)")
+            start = parse_configuration(args.start or "home")
+            goal = parse_configuration(args.goal)
+            result = plan(args.robot, args.scene, start, goal, args.planner, seed=args.seed, budget=budget, playback=playback)
+    for line in _summary_lines(result):
+        print(line)
+    if args.json is not None:
+        args.json.write_text(json.dumps(_json_ready(result.summary()), indent=2) + "\n")
+        print(f"wrote {args.json}")
+    if args.rrd is not None or args.spawn:
+        from manip_planner.commands.recording import write_arm_recording
+
+        write_arm_recording(result, args.rrd, spawn=args.spawn)
+    code = exit_code_for(result.status)
+    if code == EXIT_OK and result.playback is not None and not result.playback.collision_free:
+        return 1
+    return code

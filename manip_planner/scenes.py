@@ -1,0 +1,373 @@
+"""Arm scenes: obstacles (boxes, cylinders, spheres) and named configurations.
+
+Three sources give a :class:`Scene`:
+
+* a TOML file in ``scenes/`` with ``kind = "arm"`` (:func:`load_scene`);
+* one problem of a MotionBenchMaker JSON file (:func:`load_mbm_problem`);
+* a list of primitives built in Python (:meth:`Scene.from_primitives`).
+
+Scene file format (lengths in m, angles in rad, world frame = the robot's base frame)::
+
+    kind = "arm"
+    description = "free text"
+
+    [[obstacles]]
+    name = "table_top"          # optional; need not be unique
+    type = "box"                # "box", "cylinder" or "sphere"
+    pos = [x, y, z]             # centre
+    quat_wxyz = [w, x, y, z]    # optional orientation, default identity; normalised on load
+    half_extents = [hx, hy, hz] # box only, each > 0
+    radius = r                  # cylinder and sphere, > 0
+    length = l                  # cylinder only: full length along its local z axis, > 0
+
+    [configurations.panda]      # named configurations, per robot (rad, the robot's arm joints)
+    start_low = [q1, ..., q7]
+
+    [queries]                   # optional: standard start/goal pairs, per robot
+    panda = [["home", "start_low"], ...]
+
+The robot's own named configurations (``home`` ...) are usable in every scene.
+MotionBenchMaker obstacles use the same fields (``type``, ``pos``,
+``quat_wxyz``, ``half_extents``, ``radius``, ``length``).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from manip_planner.data import MAX_FILE_BYTES, Fields, data_dir, read_toml, resolve
+from manip_planner.errors import InvalidParameterError, SceneFileError, UnknownNameError
+
+#: Obstacle shapes and the size fields each one needs.
+SHAPES: dict[str, tuple[str, ...]] = {
+    "box": ("half_extents",),
+    "cylinder": ("radius", "length"),
+    "sphere": ("radius",),
+}
+#: Most obstacles in one scene.
+MAX_OBSTACLES = 10_000
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """One primitive obstacle in the world frame.
+
+    Attributes:
+        type: ``"box"``, ``"cylinder"`` or ``"sphere"``.
+        pos: centre, m.
+        quat_wxyz: unit orientation quaternion (w, x, y, z).
+        half_extents: box half sizes along its local axes, m (box only).
+        radius: m (cylinder and sphere).
+        length: full length along the local z axis, m (cylinder only).
+        name: a label (need not be unique).
+    """
+
+    type: str
+    pos: tuple[float, float, float]
+    quat_wxyz: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
+    half_extents: tuple[float, float, float] | None = None
+    radius: float | None = None
+    length: float | None = None
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        if self.type not in SHAPES:
+            raise InvalidParameterError(f"obstacle type must be one of {', '.join(SHAPES)}, got {self.type!r}")
+        pos = _finite_tuple("pos", self.pos, 3)
+        quat = np.asarray(_finite_tuple("quat_wxyz", self.quat_wxyz, 4))
+        n = float(np.linalg.norm(quat))
+        if n < 1e-9:
+            raise InvalidParameterError(f"quat_wxyz must not be zero, got {self.quat_wxyz}")
+        object.__setattr__(self, "pos", pos)
+        object.__setattr__(self, "quat_wxyz", tuple(float(v) for v in quat / n))
+        needed = SHAPES[self.type]
+        for key in ("half_extents", "radius", "length"):
+            value = getattr(self, key)
+            if key not in needed:
+                if value is not None:
+                    raise InvalidParameterError(f"a {self.type} has no {key} (it needs {', '.join(needed)})")
+                continue
+            if value is None:
+                raise InvalidParameterError(f"a {self.type} needs {key}")
+            if key == "half_extents":
+                he = _finite_tuple(key, value, 3)
+                if min(he) <= 0:
+                    raise InvalidParameterError(f"half_extents must all be > 0, got {list(he)}")
+                object.__setattr__(self, key, he)
+            else:
+                v = _finite_scalar(key, value)
+                if v <= 0:
+                    raise InvalidParameterError(f"{key} must be > 0, got {value!r}")
+                object.__setattr__(self, key, v)
+
+    @classmethod
+    def box(cls, pos: Sequence[float], half_extents: Sequence[float], quat_wxyz=(1.0, 0.0, 0.0, 0.0), name: str = "") -> "Obstacle":
+        return cls("box", tuple(pos), tuple(quat_wxyz), half_extents=tuple(half_extents), name=name)
+
+    @classmethod
+    def cylinder(cls, pos: Sequence[float], radius: float, length: float, quat_wxyz=(1.0, 0.0, 0.0, 0.0), name: str = "") -> "Obstacle":
+        return cls("cylinder", tuple(pos), tuple(quat_wxyz), radius=radius, length=length, name=name)
+
+    @classmethod
+    def sphere(cls, pos: Sequence[float], radius: float, name: str = "") -> "Obstacle":
+        return cls("sphere", tuple(pos), radius=radius, name=name)
+
+    def mujoco_size(self) -> list[float]:
+        """MuJoCo's ``size`` triple for this shape (half sizes; a cylinder's half length)."""
+        if self.type == "box":
+            return list(self.half_extents)
+        if self.type == "cylinder":
+            return [self.radius, 0.5 * self.length, 0.0]
+        return [self.radius, 0.0, 0.0]
+
+    def to_dict(self) -> dict[str, object]:
+        """The obstacle in the file format's fields."""
+        out: dict[str, object] = {"name": self.name, "type": self.type, "pos": list(self.pos), "quat_wxyz": list(self.quat_wxyz)}
+        for key in SHAPES[self.type]:
+            v = getattr(self, key)
+            out[key] = list(v) if isinstance(v, tuple) else v
+        return out
+
+
+def _finite_tuple(name: str, value: object, n: int) -> tuple[float, ...]:
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidParameterError(f"{name} must be {n} numbers, got {value!r}") from None
+    if arr.shape != (n,):
+        raise InvalidParameterError(f"{name} must be {n} numbers, got {value!r}")
+    if not np.all(np.isfinite(arr)):
+        raise InvalidParameterError(f"{name} must be finite, got {value!r}")
+    return tuple(float(v) for v in arr)
+
+
+def _finite_scalar(name: str, value: object) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+        raise InvalidParameterError(f"{name} must be a number, got {value!r}")
+    v = float(value)
+    if not math.isfinite(v):
+        raise InvalidParameterError(f"{name} must be finite, got {value!r}")
+    return v
+
+
+@dataclass(frozen=True)
+class Scene:
+    """Obstacles plus named configurations.
+
+    Attributes:
+        name: label for reports.
+        obstacles: the primitives.
+        configurations: ``robot name -> {configuration name -> joint values (rad)}``.
+        queries: ``robot name -> ((start name, goal name), ...)``: standard queries.
+        description: free text.
+        source: where the scene came from (file path, ``file#problem``, or ``"python"``).
+    """
+
+    name: str
+    obstacles: tuple[Obstacle, ...] = ()
+    configurations: Mapping[str, Mapping[str, tuple[float, ...]]] = field(default_factory=dict)
+    queries: Mapping[str, tuple[tuple[str, str], ...]] = field(default_factory=dict)
+    description: str = ""
+    source: str = "python"
+
+    def named_configurations(self, robot: str) -> dict[str, tuple[float, ...]]:
+        """This scene's named configurations for ``robot`` (may be empty)."""
+        return dict(self.configurations.get(robot, {}))
+
+    @classmethod
+    def from_primitives(
+        cls,
+        primitives: Iterable[Obstacle | Mapping[str, object]],
+        name: str = "custom",
+        configurations: Mapping[str, Mapping[str, Sequence[float]]] | None = None,
+        queries: Mapping[str, Sequence[tuple[str, str]]] | None = None,
+        description: str = "",
+    ) -> "Scene":
+        """A scene from :class:`Obstacle` objects or dicts with the file format's fields.
+
+        Raises:
+            SceneFileError: a malformed primitive (the message names its index and field).
+        """
+        obstacles = []
+        for i, p in enumerate(primitives):
+            if isinstance(p, Obstacle):
+                obstacles.append(p)
+            else:
+                obstacles.append(_obstacle(Fields(p, "<primitives>", f"obstacles[{i}]")))
+        confs = {r: {k: tuple(float(x) for x in v) for k, v in c.items()} for r, c in (configurations or {}).items()}
+        qs = {r: tuple((str(a), str(b)) for a, b in v) for r, v in (queries or {}).items()}
+        return cls(name, tuple(obstacles), confs, qs, description, "python")
+
+
+def _obstacle(f: Fields) -> Obstacle:
+    """Parse one obstacle table; errors name the file and the field."""
+    kind = f.text("type")
+    if kind not in SHAPES:
+        raise f.error("type", f"must be one of {', '.join(SHAPES)}, got {kind!r}")
+    name = f.text("name", "")
+    pos = f.vector("pos", 3)
+    quat = f.vector("quat_wxyz", 4, [1.0, 0.0, 0.0, 0.0])
+    if sum(v * v for v in quat) < 1e-18:
+        raise f.error("quat_wxyz", "must not be zero")
+    sizes: dict[str, object] = {}
+    for key in ("half_extents", "radius", "length"):
+        if key not in SHAPES[kind]:
+            if f.has(key):
+                raise f.error(key, f"does not apply to a {kind} (it needs {', '.join(SHAPES[kind])})")
+            continue
+        if key == "half_extents":
+            he = f.vector(key, 3)
+            if min(he) <= 0:
+                raise f.error(key, f"must all be > 0, got {he}")
+            sizes[key] = tuple(he)
+        else:
+            v = f.number(key)
+            if v <= 0:
+                raise f.error(key, f"must be > 0, got {v}")
+            sizes[key] = v
+    return Obstacle(kind, tuple(pos), tuple(quat), name=name, **sizes)
+
+
+# ----------------------------------------------------------------------------- TOML scenes
+def available_scenes() -> list[str]:
+    """Names of the arm scenes in ``scenes/`` (files with ``kind = "arm"``)."""
+    out = []
+    for p in sorted(data_dir("scenes").glob("*.toml")):
+        try:
+            kind = read_toml(p).get("kind")
+        except SceneFileError:
+            continue
+        if kind == "arm":
+            out.append(p.stem)
+    return out
+
+
+def load_scene(name_or_path: str | Path) -> Scene:
+    """Load an arm scene by name (``"shelf"``) or path to a ``.toml`` file.
+
+    Raises:
+        UnknownNameError: no arm scene of that name (the message lists the valid names).
+        SceneFileError: a malformed file; the message names the file and the field.
+    """
+    text = str(name_or_path)
+    if not text.endswith(".toml") and text not in available_scenes():
+        raise UnknownNameError("scene", text, available_scenes())
+    path = resolve("scenes", name_or_path)
+    top = Fields(read_toml(path), path)
+    kind = top.text("kind", "")
+    if kind != "arm":
+        raise top.error("kind", f"is {kind!r}; an arm scene file has kind = 'arm'")
+    obstacles = tuple(_obstacle(f) for f in top.tables("obstacles", MAX_OBSTACLES))
+    confs: dict[str, dict[str, tuple[float, ...]]] = {}
+    ct = top.sub("configurations")
+    for robot in ct.table:
+        rt = ct.sub(robot)
+        confs[robot] = {k: tuple(rt.vector(k)) for k in rt.table}
+    queries: dict[str, tuple[tuple[str, str], ...]] = {}
+    qt = top.sub("queries")
+    for robot in qt.table:
+        value = qt.get(robot)
+        if not isinstance(value, list) or not all(
+            isinstance(p, list) and len(p) == 2 and all(isinstance(s, str) for s in p) for p in value
+        ):
+            raise qt.error(robot, f"must be a list of [start, goal] name pairs, got {value!r}")
+        queries[robot] = tuple((a, b) for a, b in value)
+    return Scene(path.stem, obstacles, confs, queries, top.text("description", ""), str(path))
+
+
+# ----------------------------------------------------------------------------- MBM problems
+@dataclass(frozen=True)
+class MBMProblem:
+    """One MotionBenchMaker problem.
+
+    Attributes:
+        scene: its obstacles, with configurations ``start`` and ``goal`` for its robot.
+        start, goal: joint positions, rad, in ``joint_names`` order.
+        joint_names: the joints of ``start`` and ``goal``.
+        robot: the robot the problem is for (``"panda"``).
+        id: the problem's id in its file; ``split``: ``"dev"`` or ``"eval"``.
+        family: the MBM scene family (``"box"``, ``"cage"`` ...).
+    """
+
+    scene: Scene
+    start: tuple[float, ...]
+    goal: tuple[float, ...]
+    joint_names: tuple[str, ...]
+    robot: str
+    id: int
+    split: str
+    family: str
+
+
+def load_mbm_problems(path: str | Path) -> list[MBMProblem]:
+    """Every problem of one MotionBenchMaker JSON file, in file order.
+
+    Raises:
+        SceneFileError: unreadable or malformed file (the message names the problem and field).
+    """
+    path = Path(path)
+    try:
+        size = path.stat().st_size
+    except OSError as exc:
+        raise SceneFileError(path, "(file)", f"cannot be read: {exc.strerror}") from None
+    if size > 8 * MAX_FILE_BYTES:
+        raise SceneFileError(path, "(file)", f"is {size} bytes; the limit is {8 * MAX_FILE_BYTES}")
+    try:
+        raw = json.loads(path.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise SceneFileError(path, "(syntax)", str(exc)) from None
+    top = Fields(raw, path)
+    robot = top.text("robot", "panda")
+    family = top.text("scene", path.stem)
+    joints = top.get("joint_names")
+    if not isinstance(joints, list) or not all(isinstance(j, str) for j in joints) or not joints:
+        raise top.error("joint_names", f"must be a list of joint names, got {joints!r}")
+    n = len(joints)
+    out = []
+    for p in top.tables("problems"):
+        pid = p.number("id")
+        if pid != int(pid):
+            raise p.error("id", f"must be an integer, got {pid}")
+        start, goal = tuple(p.vector("start", n)), tuple(p.vector("goal", n))
+        obstacles = tuple(_obstacle(f) for f in p.tables("obstacles", MAX_OBSTACLES))
+        scene = Scene(
+            name=f"{family}#{int(pid)}",
+            obstacles=obstacles,
+            configurations={robot: {"start": start, "goal": goal}},
+            queries={robot: (("start", "goal"),)},
+            description=f"MotionBenchMaker {family} problem {int(pid)}",
+            source=f"{path}#{int(pid)}",
+        )
+        out.append(MBMProblem(scene, start, goal, tuple(joints), robot, int(pid), p.text("split", ""), family))
+    return out
+
+
+def load_mbm_problem(path: str | Path, problem: int) -> MBMProblem:
+    """Problem ``problem`` (its ``id``) of a MotionBenchMaker JSON file.
+
+    Raises:
+        UnknownNameError: no problem with that id (the message lists the ids).
+    """
+    problems = load_mbm_problems(path)
+    for p in problems:
+        if p.id == problem:
+            return p
+    raise UnknownNameError(f"problem id in {Path(path).name}", problem, [str(p.id) for p in problems])
+
+
+__all__ = [
+    "MBMProblem",
+    "Obstacle",
+    "SHAPES",
+    "Scene",
+    "available_scenes",
+    "load_mbm_problem",
+    "load_mbm_problems",
+    "load_scene",
+]
