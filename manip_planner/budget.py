@@ -79,6 +79,25 @@ class BudgetClock:
         self._check_counter = check_counter
         self.iterations = 0
 
+    def with_reserve(self, seconds: float) -> "BudgetClock":
+        """A clock with the same limits whose deadline is ``seconds`` earlier.
+
+        The query gives this to the planner and the post-processing passes, so
+        that the reserve is left for verification.
+        """
+        child = BudgetClock.__new__(BudgetClock)
+        child.__dict__.update(self.__dict__)
+        if self.deadline is not None:
+            child.deadline = self.deadline - max(0.0, seconds)
+        return child
+
+    def out_of_time(self) -> bool:
+        """True when the deadline has passed or the query was cancelled (ignores iteration and check limits)."""
+        b = self.budget
+        if b.cancel is not None and b.cancel.cancelled:
+            return True
+        return self.deadline is not None and time.perf_counter() >= self.deadline
+
     def elapsed(self) -> float:
         """Seconds since the clock started."""
         return time.perf_counter() - self.t0

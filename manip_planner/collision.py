@@ -243,6 +243,7 @@ class Proximity:
         away: ``(P, 3)`` unit vectors from the obstacle toward the robot.
         links: ``(P,)`` index into ``robot.links`` of each robot geom.
         obstacles: ``(P,)`` obstacle index.
+        geoms: ``(P,)`` MuJoCo geom id of each robot geom, in the proximity model.
     """
 
     dist: np.ndarray
@@ -250,6 +251,7 @@ class Proximity:
     away: np.ndarray
     links: np.ndarray
     obstacles: np.ndarray
+    geoms: np.ndarray
 
     @property
     def size(self) -> int:
@@ -314,10 +316,14 @@ class ProximityModel:
             away=np.asarray(away, dtype=float),
             links=self.index.link_index[rg],
             obstacles=self.index.obstacle_index[og],
+            geoms=np.asarray(rg, dtype=np.int64),
         )
 
 
-_EMPTY = Proximity(np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))
+_EMPTY = Proximity(
+    np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64),
+    np.zeros(0, dtype=np.int64),
+)
 
 
 __all__ = [

@@ -100,6 +100,13 @@ class Fields:
     def error(self, key: str, problem: str) -> SceneFileError:
         return SceneFileError(self.path, self._name(key), problem)
 
+    def only(self, *allowed: str) -> "Fields":
+        """Raise :class:`SceneFileError` for a key not in ``allowed`` (a misspelt key is an error, not ignored)."""
+        for key in self.table:
+            if key not in allowed:
+                raise self.error(str(key), f"is not a known key here; valid keys: {', '.join(allowed)}")
+        return self
+
     def has(self, key: str) -> bool:
         return key in self.table
 

@@ -6,7 +6,7 @@ import time
 
 import numpy as np
 
-from manip_planner.budget import Budget
+from manip_planner.budget import Budget, BudgetClock, StopReason
 from manip_planner.errors import InvalidParameterError
 from manip_planner.planners import RRTConnect, make_planner
 from manip_planner.postprocess import Pipeline
@@ -15,6 +15,9 @@ from manip_planner.space import PlanningSpace
 
 #: The independent check runs at the space's resolution times this factor.
 VERIFY_RESOLUTION_FACTOR = 0.25
+
+#: Share of the time limit kept back from planning and post-processing for verification.
+VERIFY_RESERVE_FRACTION = 0.05
 
 
 def _rng(seed: int | np.random.Generator | None) -> tuple[np.random.Generator, int | None]:
@@ -66,6 +69,8 @@ def solve(
     rng, seed_int = _rng(seed)
     result = PlanResult(Status.SOLVED, planner.name, q_start, q_goal, seed=seed_int)
     clock = budget.start(space.state_check_count)
+    reserve = VERIFY_RESERVE_FRACTION * budget.time_limit if (verify and budget.time_limit is not None) else 0.0
+    work_clock = clock.with_reserve(reserve)
 
     def stage(name: str, t0: float, c0: CheckCounts) -> None:
         result.stage_times[name] = time.perf_counter() - t0
@@ -80,7 +85,7 @@ def solve(
         stage("plan", t0, c0)
         return result
 
-    out = planner.solve(space, q_start, q_goal, rng, clock)
+    out = planner.solve(space, q_start, q_goal, rng, work_clock)
     stage("plan", t0, c0)
     result.stage_counts["plan"] = result.stage_counts["plan"] + CheckCounts(nearest_queries=out.nearest_queries)
     result.iterations, result.trees = out.iterations, out.trees
@@ -89,11 +94,11 @@ def solve(
         return result
     path = result.paths["raw"] = out.path
     for p in postprocess:
-        if clock.exhausted():
+        if work_clock.exhausted():
             result.message = f"budget ran out before the {p.stage} pass; returning the earlier path"
             break
         t0, c0 = time.perf_counter(), space.counts()
-        path = result.paths[p.stage] = p.apply(space, path, clock)
+        path = result.paths[p.stage] = p.apply(space, path, work_clock)
         stage(p.stage, t0, c0)
     stages = list(result.paths.items())
 
@@ -103,7 +108,12 @@ def solve(
     else:
         fine = space.resolution * VERIFY_RESOLUTION_FACTOR
         for name, candidate in reversed(stages):
-            if _endpoints_exact(candidate, q_start, q_goal) and space.is_path_valid(candidate, fine):
+            verdict = _endpoints_exact(candidate, q_start, q_goal) and _verify(space, candidate, fine, clock)
+            if verdict is None:
+                result.status = Status.CANCELLED if clock.stop_reason() is StopReason.CANCELLED else Status.TIMEOUT
+                result.message = f"the budget ran out while verifying the {name} path"
+                break
+            if verdict:
                 result.path, result.verified = candidate, True
                 if name != stages[-1][0]:
                     result.message = f"{stages[-1][0]} path failed verification; returning the {name} path"
@@ -115,8 +125,20 @@ def solve(
     return result
 
 
+def _verify(space: PlanningSpace, path: np.ndarray, resolution: float, clock: BudgetClock) -> bool | None:
+    """The fine check of ``path``, segment by segment; ``None`` if the time ran out first."""
+    if not space.is_path_valid(path[:1], resolution):
+        return False
+    for a, b in zip(path[:-1], path[1:]):
+        if clock.out_of_time():
+            return None
+        if not space.is_motion_valid(a, b, resolution):
+            return False
+    return True
+
+
 def _endpoints_exact(path: np.ndarray, start: np.ndarray, goal: np.ndarray) -> bool:
     return bool(np.array_equal(path[0], start) and np.array_equal(path[-1], goal))
 
 
-__all__ = ["VERIFY_RESOLUTION_FACTOR", "solve"]
+__all__ = ["VERIFY_RESERVE_FRACTION", "VERIFY_RESOLUTION_FACTOR", "solve"]

@@ -248,29 +248,30 @@ def stop_and_go(
             T = 2 * t_acc
         else:
             T = 2 * t_acc + (L - acc * t_acc**2) / v
-        segs.append((t0, T, a, d / L, L, v, acc, t_acc))
+        segs.append((t0, T, L, v, acc, t_acc))
         t0 += T
     duration = t0
-    starts = np.array([s[0] for s in segs])
+    seg = np.array(segs)  # columns: start time, duration, length, cruise speed, acceleration, ramp time
+    origins = pts[:-1]
+    directions = np.diff(pts, axis=0) / seg[:, 2:3]
 
     def evaluate(times: np.ndarray, order: int) -> np.ndarray:
         times = np.clip(np.asarray(times, dtype=float), 0.0, duration)
-        idx = np.clip(np.searchsorted(starts, times, side="right") - 1, 0, len(segs) - 1)
-        out = np.empty((len(times), pts.shape[1]))
-        for k, t in enumerate(times):
-            t_start, T, a, direction, L, v, acc, ta_ = segs[idx[k]]
-            tau = min(max(t - t_start, 0.0), T)
-            if tau < ta_:
-                sv = (0.5 * acc * tau**2, acc * tau, acc)
-            elif tau > T - ta_:
-                r = T - tau
-                sv = (L - 0.5 * acc * r**2, acc * r, -acc)
-            else:
-                sv = (0.5 * acc * ta_**2 + v * (tau - ta_), v, 0.0)
-            out[k] = a + sv[0] * direction if order == 0 else sv[order] * direction
+        idx = np.clip(np.searchsorted(seg[:, 0], times, side="right") - 1, 0, len(seg) - 1)
+        t_start, T, L, v, acc, t_ramp = seg[idx].T
+        tau = np.clip(times - t_start, 0.0, T)
+        rest = T - tau
+        ramp_up, ramp_down = tau < t_ramp, rest < t_ramp
         if order == 0:
+            s = np.where(ramp_up, 0.5 * acc * tau**2, np.where(ramp_down, L - 0.5 * acc * rest**2, 0.5 * acc * t_ramp**2 + v * (tau - t_ramp)))
+            out = origins[idx] + s[:, None] * directions[idx]
             out[times >= duration] = pts[-1]
-        return out
+            return out
+        if order == 1:
+            sd = np.where(ramp_up, acc * tau, np.where(ramp_down, acc * rest, v))
+        else:
+            sd = np.where(ramp_up, acc, np.where(ramp_down, -acc, 0.0))
+        return sd[:, None] * directions[idx]
 
     times = _sample_times(duration, settings.sample_rate)
     return Trajectory(times, evaluate(times, 0), evaluate(times, 1), evaluate(times, 2), "stop-and-go", evaluate)

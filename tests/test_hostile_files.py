@@ -360,7 +360,6 @@ GOOD_PROBLEM = {"id": 1, "split": "dev", "start": [0.0] * 7, "goal": [0.1] * 7,
     (lambda: json.dumps(_mbm([GOOD_PROBLEM])).replace("0.1, 0.1, 0.1", "1" + "0" * 5000 + ", 0.1, 0.1"), []),
 ], ids=["nan", "infinity", "short-start", "fractional-id", "joint-names", "deep-nesting", "truncated", "huge-int"])
 def test_hostile_mbm_json_is_a_clear_error(tmp_path, make, words):
-    pytest.importorskip("manip_planner.scenes")
     path = tmp_path / "problems.json"
     path.write_text(make())
     expect_clear_error(_load_mbm, path, *words)

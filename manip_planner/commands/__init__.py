@@ -18,8 +18,10 @@ import contextlib
 import signal
 import threading
 from collections.abc import Iterator
+from pathlib import Path
 
 from manip_planner.budget import CancelToken
+from manip_planner.errors import InvalidParameterError
 from manip_planner.result import Status
 
 EXIT_OK = 0
@@ -27,6 +29,31 @@ EXIT_FAILED = 1
 EXIT_BAD_INPUT = 2
 EXIT_INVALID_QUERY = 3
 EXIT_CANCELLED = 130
+
+
+def check_output_file(path: Path | None, flag: str) -> None:
+    """Fail before any work if ``path`` (given as ``flag``) cannot be written.
+
+    Raises:
+        InvalidParameterError: the folder is missing or not a folder, the path is a folder,
+            or creating the file fails (read-only or virtual file systems included).
+    """
+    if path is None:
+        return
+    path = Path(path)
+    folder = path.parent
+    if not folder.is_dir():
+        raise InvalidParameterError(f"{flag}: cannot write {path}: folder {folder} does not exist or is not a folder")
+    if path.is_dir():
+        raise InvalidParameterError(f"{flag}: cannot write {path}: it is a folder")
+    existed = path.exists()
+    try:
+        with path.open("a"):
+            pass
+    except OSError as exc:
+        raise InvalidParameterError(f"{flag}: cannot write {path}: {exc.strerror or exc}") from None
+    if not existed:
+        path.unlink(missing_ok=True)
 
 
 def exit_code_for(status: Status) -> int:

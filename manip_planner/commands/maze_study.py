@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-from manip_planner.commands import EXIT_CANCELLED, EXIT_OK, cancel_on_sigint
+from manip_planner.commands import EXIT_CANCELLED, EXIT_OK, cancel_on_sigint, check_output_file
 from manip_planner.planners import Attraction
 
 
@@ -41,8 +41,9 @@ def run(args: argparse.Namespace) -> int:
         cases = [int(c) for c in args.cases.split(",") if c.strip()]
     except ValueError:
         raise InvalidParameterError(f"--cases must be comma-separated integers, got {args.cases!r}") from None
-    if args.json is not None and not args.json.parent.is_dir():
-        raise InvalidParameterError(f"--json: folder {args.json.parent} does not exist")
+    if not cases:
+        raise InvalidParameterError(f"--cases names no case, got {args.cases!r}; valid cases: 1, 2, 3, 4")
+    check_output_file(args.json, "--json")
     if args.rrd is not None or args.spawn:
         from manip_planner.commands.recording import check_recording_args
 

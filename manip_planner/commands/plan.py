@@ -20,7 +20,7 @@ import math
 import re
 from pathlib import Path
 
-from manip_planner.commands import EXIT_OK, cancel_on_sigint, exit_code_for
+from manip_planner.commands import EXIT_OK, cancel_on_sigint, check_output_file, exit_code_for
 from manip_planner.errors import InvalidParameterError
 
 
@@ -103,8 +103,7 @@ def run(args: argparse.Namespace) -> int:
     from manip_planner.budget import Budget
     from manip_planner.playback import KinematicPlayback, PDPlayback
 
-    if args.json is not None and not args.json.parent.is_dir():
-        raise InvalidParameterError(f"--json: folder {args.json.parent} does not exist")
+    check_output_file(args.json, "--json")
     if args.rrd is not None:
         from manip_planner.commands.recording import check_recording_args
 

@@ -8,7 +8,10 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from manip_planner.errors import UnknownNameError
+import dataclasses
+import inspect
+
+from manip_planner.errors import InvalidParameterError, UnknownNameError
 from manip_planner.planners.rrt_connect import ExtendResult, PlannerOutput, RRTConnect, apf_rrt_connect, baseline
 from manip_planner.planners.steering import APFSteering, Attraction, Steering, StraightSteering
 from manip_planner.planners.tree import Tree
@@ -25,6 +28,14 @@ def make_planner(name: str, **settings: object) -> RRTConnect:
         factory = PLANNERS[name]
     except KeyError:
         raise UnknownNameError("planner", name, PLANNERS) from None
+    valid = [k for k in inspect.signature(factory).parameters if k not in ("args", "kwargs", "apf")]
+    if factory is apf_rrt_connect:
+        valid += [f.name for f in dataclasses.fields(APFSteering) if f.name != "step_size"]
+    unknown = sorted(set(settings) - set(valid))
+    if unknown:
+        raise InvalidParameterError(
+            f"planner {name!r} has no setting {', '.join(map(repr, unknown))}; valid settings: {', '.join(valid)}"
+        )
     return factory(**settings)
 
 

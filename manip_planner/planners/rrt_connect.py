@@ -121,7 +121,7 @@ class RRTConnect:
         for k in range(self.max_connect_steps):
             if result is not ExtendResult.ADVANCED:
                 return result, i
-            if k % 64 == 63 and clock.exhausted():
+            if clock.exhausted():
                 break
             best = d
             result, i, d = self._extend(space, tree, target, tree_goal, step, it, near=(i, d))

@@ -41,10 +41,10 @@ def densify(path: np.ndarray, max_step: float, max_points: int | None = None) ->
     for a, b, L in zip(path[:-1], path[1:], seg):
         n = max(1, int(np.ceil(L / max_step)))
         t = np.arange(1, n + 1)[:, None] / n
-        pieces.append(a + t * (b - a))
-    out = np.concatenate(pieces)
-    out[-1] = path[-1]
-    return out
+        piece = a + t * (b - a)
+        piece[-1] = b  # keep the original waypoint bit for bit
+        pieces.append(piece)
+    return np.concatenate(pieces)
 
 
 @dataclass(frozen=True)

@@ -300,19 +300,21 @@ def load_maze(name_or_path: str = "maze_2d") -> Maze2D:
     from manip_planner.errors import ManipPlannerError, SceneFileError
 
     path = resolve("scenes", name_or_path)
-    top = Fields(read_toml(path), path)
+    top = Fields(read_toml(path), path).only("kind", "map", "circles", "rectangles", "configurations")
     kind = top.text("kind", "maze2d")
     if kind != "maze2d":
         raise top.error("kind", f"is {kind!r}; a maze file has kind = 'maze2d'")
-    m = top.sub("map")
+    m = top.sub("map").only("width", "height", "resolution", "step_size")
     circles, rects = [], []
     for c in top.tables("circles"):
+        c.only("center", "radius")
         try:
             x, y = c.vector("center", 2)
             circles.append(Circle(x, y, c.number("radius", positive=True)))
         except InvalidParameterError as exc:
             raise c.error("", str(exc)) from None
     for r in top.tables("rectangles"):
+        r.only("min", "max")
         lo, hi = r.vector("min", 2), r.vector("max", 2)
         try:
             rects.append(Rectangle(lo[0], lo[1], hi[0], hi[1]))

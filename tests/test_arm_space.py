@@ -1,0 +1,149 @@
+"""ArmSpace: bounds and names, motion checks (resolution, bisection order, counts, refinement near
+obstacles) and agreement of planned motions with the finer independent checks."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from arm_support import MBM, CoalCheck
+from manip_planner.errors import OutOfBoundsError, StateDimensionError, UnknownNameError
+from manip_planner.query import VERIFY_RESOLUTION_FACTOR
+from manip_planner.scenes import Obstacle, Scene, load_mbm_problem, load_scene
+from manip_planner.space import PlanningSpace
+from manip_planner.worlds.arm import ArmSpace
+
+
+@pytest.fixture(scope="module")
+def shelf():
+    return ArmSpace("panda", load_scene("shelf"))
+
+
+@pytest.fixture(scope="module")
+def bookshelf():
+    return ArmSpace("panda", load_mbm_problem(MBM / "bookshelf_small.json", 2).scene)
+
+
+def test_space_interface_and_names(shelf):
+    assert isinstance(shelf, PlanningSpace)
+    assert shelf.dof == 7 and shelf.name == "panda/shelf"
+    np.testing.assert_allclose(shelf.lower, shelf.robot.lower)
+    q = shelf.configuration("home")
+    q[3] = 0.5
+    with pytest.raises(OutOfBoundsError, match="panda_joint4"):
+        shelf.validate_state(q, "goal")
+    with pytest.raises(StateDimensionError):
+        shelf.configuration([0.0] * 6)
+    with pytest.raises(UnknownNameError) as info:
+        shelf.configuration("nowhere")
+    assert "home" in str(info.value) and "low_left" in str(info.value)
+    np.testing.assert_allclose(shelf.configuration("low_left"), shelf.scene.configurations["panda"]["low_left"])
+
+
+def _recording(space, monkeypatch):
+    calls = []
+    original = space._are_valid
+
+    def spy(qs):
+        calls.append(np.array(qs, copy=True))
+        return original(qs)
+
+    monkeypatch.setattr(space, "_are_valid", spy)
+    return calls
+
+
+def test_free_motion_checks_every_resolution_step_in_bisection_order(monkeypatch):
+    space = ArmSpace("panda", Scene("empty"))
+    q0 = space.configuration("home")
+    q1 = q0 + np.array([0.4, 0, 0, 0, 0, 0, 0])
+    calls = _recording(space, monkeypatch)
+    c0 = space.counts().state_checks
+    assert space.is_motion_valid(q0, q1)
+    n = int(np.ceil(0.4 / space.resolution))
+    assert space.counts().state_checks - c0 == n  # the end state and n - 1 interior states
+    np.testing.assert_allclose(calls[0][0], q1)  # end state first
+    np.testing.assert_allclose(calls[1][0], 0.5 * (q0 + q1))  # then the midpoint
+    assert len(calls[1]) == n - 1
+
+
+def test_a_colliding_motion_stops_early(shelf):
+    q0 = shelf.configuration("home")
+    q1 = shelf.configuration("mid_left")
+    d = np.linalg.norm(q1 - q0)
+    c0 = shelf.counts().state_checks
+    assert not shelf.is_motion_valid(q0, q1)
+    assert shelf.counts().state_checks - c0 < np.ceil(d / shelf.resolution)
+
+
+def _clearance_along(robot, scene, q0, q1, n=60):
+    from manip_planner.collision import ProximityModel
+
+    pm = ProximityModel(robot, scene, radius=1.0)
+    return min(float(pm.query(q0 + t * (q1 - q0)).dist.min()) for t in np.linspace(0, 1, n))
+
+
+def test_motions_near_obstacles_are_refined():
+    empty = ArmSpace("panda", Scene("empty"))
+    robot = empty.robot
+    q0 = empty.configuration("home")
+    q1 = q0 + np.array([0.3, 0, 0, 0, 0, 0, 0])
+    p = robot.ee_pose(0.5 * (q0 + q1))[0]
+
+    def scene(offset):
+        return Scene.from_primitives([Obstacle.sphere(tuple(p + [0, 0, -offset]), 0.05)])
+
+    lo, hi = 0.0, 0.5  # the sphere below the hand, 1 cm from the swept robot at its closest
+    for _ in range(25):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if _clearance_along(robot, scene(mid), q0, q1) < 0.01 else (lo, mid)
+    far = ArmSpace(robot, scene(0.6))
+    near = ArmSpace(robot, scene(hi))
+    coarse = int(np.ceil(0.3 / far.resolution))
+    for space, expect_refined in ((far, False), (near, True)):
+        assert space.is_valid(q0) and space.is_valid(q1)
+        c0 = space.counts().state_checks
+        assert space.is_motion_valid(q0, q1)
+        checks = space.counts().state_checks - c0
+        assert (checks > coarse) is expect_refined, (checks, coarse)
+    # an explicit fine resolution checks exactly that grid
+    c0 = near.counts().state_checks
+    fine = near.resolution * VERIFY_RESOLUTION_FACTOR
+    assert near.is_motion_valid(q0, q1, fine)
+    assert near.counts().state_checks - c0 == int(np.ceil(0.3 / fine))
+
+
+def _random_motions(space, rng, count, step):
+    out = []
+    while len(out) < count:
+        q0 = space.sample(rng)
+        if not space.is_valid(q0):
+            continue
+        d = rng.normal(size=space.dof)
+        q1 = space.clip(q0 + step * d / np.linalg.norm(d))
+        out.append((q0, q1))
+    return out
+
+
+def test_planned_motions_pass_the_finer_checks(bookshelf):
+    """Motions the planning check accepts also pass the 4x finer check and an exact-mesh (coal) check at 10x."""
+    rng = np.random.default_rng(11)
+    motions = _random_motions(bookshelf, rng, 1500, bookshelf.default_step_size)
+    accepted = [(a, b) for a, b in motions if bookshelf.is_motion_valid(a, b)]
+    assert len(accepted) > 300
+    fine = bookshelf.resolution * VERIFY_RESOLUTION_FACTOR
+    failures = sum(not bookshelf.is_path_valid(np.stack([a, b]), fine) for a, b in accepted)
+    assert failures == 0
+    coal = CoalCheck(bookshelf.robot, bookshelf.scene)
+    near = [(a, b) for a, b in accepted if bookshelf.clearance_pairs(a, 0.05) or bookshelf.clearance_pairs(b, 0.05)]
+    for a, b in near[:40]:
+        assert coal.first_bad_state(np.stack([a, b]), bookshelf.resolution / 10) is None
+
+
+def test_near_start_states_are_remembered(bookshelf):
+    """A state found near an obstacle refines the motions that leave it."""
+    rng = np.random.default_rng(5)
+    for q0, q1 in _random_motions(bookshelf, rng, 400, 0.3):
+        if bookshelf.clearance_pairs(q0, bookshelf.safety_margin) and bookshelf.is_valid(q0):
+            assert q0.tobytes() in bookshelf._near_states
+            return
+    pytest.fail("no near state found")

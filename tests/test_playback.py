@@ -1,0 +1,56 @@
+"""Playback in MuJoCo: a planned trajectory executes without touching obstacles; a bad one is caught."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from manip_planner import solve
+from manip_planner.playback import KinematicPlayback, PDPlayback, Player
+from manip_planner.scenes import load_scene
+from manip_planner.trajectory import time_parameterize
+from manip_planner.worlds.arm import ArmSpace
+
+
+@pytest.fixture(scope="module")
+def table():
+    space = ArmSpace("panda", load_scene("table"))
+    start, goal = space.configuration("home"), space.configuration("between_left")
+    result = solve(space, start, goal, "apf-rrt-connect", seed=0)
+    assert result.solved
+    robot = space.robot
+    traj = time_parameterize(result.path, robot.velocity_limits, robot.acceleration_limits)
+    return space, result, traj
+
+
+def test_pd_playback_of_a_solved_problem_touches_nothing(table):
+    space, result, traj = table
+    report = Player(space.robot, space.scene, PDPlayback()).play(traj)
+    assert report.mode == "pd" and report.collision_free
+    assert report.obstacle_contacts == 0 and not [c for c in report.contacts if c.with_obstacle]
+    assert report.max_tracking_error < 0.02  # rad
+    assert report.final_error < 1e-3
+    assert report.positions.shape == report.reference.shape == (len(report.times), 7)
+    assert report.times[-1] >= traj.duration
+    summary = report.summary()
+    assert summary["contacts"] == [] and summary["max_tracking_error"] == report.max_tracking_error
+
+
+def test_kinematic_playback_follows_exactly(table):
+    space, _, traj = table
+    report = Player(space.robot, space.scene, KinematicPlayback()).play(traj)
+    assert report.max_tracking_error == 0.0 and report.collision_free
+
+
+def test_a_trajectory_through_an_obstacle_is_reported(table):
+    space, _, _ = table
+    start, goal = space.configuration("home"), space.configuration("between_left")
+    assert not space.is_motion_valid(start, goal)
+    robot = space.robot
+    straight = time_parameterize(np.stack([start, goal]), robot.velocity_limits, robot.acceleration_limits)
+    report = Player(robot, space.scene, KinematicPlayback()).play(straight)
+    assert not report.collision_free and report.obstacle_contacts > 0
+    hit = [c for c in report.contacts if c.with_obstacle]
+    assert hit and any("obstacle" in c.geom1 or "obstacle" in c.geom2 for c in hit)
+    pd = Player(robot, space.scene, PDPlayback()).play(straight)
+    assert not pd.collision_free
