@@ -5,10 +5,12 @@ segments. Every pair of states is a candidate edge weighted by its length;
 the consecutive edges of the input are known to be valid, so a route always
 exists and the result is never longer than the input.
 
-Edges are checked lazily: Dijkstra pops candidate edges in order of the
+Edges are checked lazily: the search pops candidate edges in order of the
 route cost they would give and checks an edge only when it would settle a
-state (Lazy Weighted A* with a zero heuristic), so far fewer than the n^2 / 2
-candidate motions are checked.
+state (Lazy Weighted A*). The straight-line distance to the last state is a
+consistent heuristic, so the search is Dijkstra's with the same optimal
+result while settling only the states that can lie on a shorter route; far
+fewer than the n^2 / 2 candidate motions are checked.
 """
 
 from __future__ import annotations
@@ -55,18 +57,19 @@ class DijkstraShortcut:
 
 
 def _lazy_route(space: PlanningSpace, pts: np.ndarray, length: np.ndarray, clock: BudgetClock) -> list[int]:
-    """Dijkstra from the first to the last state, checking an edge only when it is popped.
+    """Shortest route from the first to the last state, checking an edge only when it is popped.
 
     When the budget runs out, unchecked edges other than the input's own
     consecutive edges count as invalid, so the result stays valid.
     """
     n = len(pts)
+    h = length[:, n - 1]  # straight-line distance to the goal: admissible and consistent
     settled = np.zeros(n, dtype=bool)
     pred = np.full(n, -1, dtype=np.int64)
-    heap: list[tuple[float, int, int]] = [(0.0, 0, -1)]
+    heap: list[tuple[float, float, int, int]] = [(h[0], 0.0, 0, -1)]
     out_of_time = False
     while heap:
-        cost, v, u = heapq.heappop(heap)
+        _, cost, v, u = heapq.heappop(heap)
         if settled[v]:
             continue
         if u >= 0 and abs(u - v) > 1:  # consecutive edges are known valid
@@ -79,8 +82,9 @@ def _lazy_route(space: PlanningSpace, pts: np.ndarray, length: np.ndarray, clock
         if v == n - 1:
             break
         open_ = np.flatnonzero(~settled)
-        for w, c in zip(open_.tolist(), (cost + length[v, open_]).tolist()):
-            heapq.heappush(heap, (c, w, v))
+        costs = cost + length[v, open_]
+        for w, c, f in zip(open_.tolist(), costs.tolist(), (costs + h[open_]).tolist()):
+            heapq.heappush(heap, (f, c, w, v))
     route = [n - 1]
     while route[-1] != 0:
         route.append(int(pred[route[-1]]))
