@@ -20,7 +20,7 @@ from manip_planner.bench.report import load_runs, percentile, run_time, success
 
 
 def table(records: list[dict], reference: str | None = None) -> str:
-    valid = [r for r in records if r.get("problem_valid")]
+    valid = [r for r in records if r.get("problem_valid") is not False]
     planners = list(dict.fromkeys(r["planner"] for r in valid))
     by_run: dict[tuple, dict[str, dict]] = defaultdict(dict)
     for r in valid:

@@ -52,5 +52,36 @@ __all__ = [
     "make_planner",
     "path_length",
     "solve",
+    # arms (imported on first use: they load MuJoCo, Pinocchio and toppra)
+    *sorted(
+        [
+            "ArmAPF", "ArmPlan", "ArmSpace", "CollisionChecker", "KinematicPlayback", "MBMProblem", "Obstacle",
+            "PDPlayback", "PlaybackReport", "Player", "ProximityModel", "Robot", "Scene", "TimeParameterization",
+            "Trajectory", "available_robots", "available_scenes", "load_mbm_problem", "load_mbm_problems",
+            "load_robot", "load_scene", "plan", "plan_mbm", "play", "stop_and_go", "time_parameterize",
+        ]
+    ),
 ]
 __version__ = "0.1.0"
+
+_LAZY = {
+    "manip_planner.api": ("ArmPlan", "plan", "plan_mbm"),
+    "manip_planner.collision": ("CollisionChecker", "ProximityModel"),
+    "manip_planner.playback": ("KinematicPlayback", "PDPlayback", "PlaybackReport", "Player", "play"),
+    "manip_planner.robots": ("Robot", "available_robots", "load_robot"),
+    "manip_planner.scenes": ("MBMProblem", "Obstacle", "Scene", "available_scenes", "load_mbm_problem", "load_mbm_problems", "load_scene"),
+    "manip_planner.trajectory": ("TimeParameterization", "Trajectory", "stop_and_go", "time_parameterize"),
+    "manip_planner.worlds.arm": ("ArmAPF", "ArmSpace"),
+}
+
+
+def __getattr__(name: str):
+    """Import the arm API on first use (PEP 562), so that ``import manip_planner`` stays light."""
+    import importlib
+
+    for module, names in _LAZY.items():
+        if name in names:
+            value = getattr(importlib.import_module(module), name)
+            globals()[name] = value
+            return value
+    raise AttributeError(f"module 'manip_planner' has no attribute {name!r}")

@@ -166,10 +166,10 @@ def plan(
     out.timings["time_parameterize"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     fine = space.resolution * VERIFY_RESOLUTION_FACTOR
-    valid = space.is_path_valid(traj.positions, fine)
+    valid = trajectory_free(space, traj, fine)
     if not valid:  # the spline left the verified path somewhere: follow the polyline exactly
         traj = stop_and_go(result.path, robot_obj.velocity_limits, robot_obj.acceleration_limits, time_parameterization)
-        valid = space.is_path_valid(traj.positions, fine)
+        valid = trajectory_free(space, traj, fine)
         out.message = "the spline trajectory failed the collision check; using the exact polyline (stop-and-go)"
     out.timings["trajectory_check"] = time.perf_counter() - t0
     out.trajectory, out.trajectory_valid = traj, valid
@@ -182,6 +182,20 @@ def plan(
         out.playback = Player(robot_obj, space.scene, playback).play(traj)
         out.timings["playback"] = time.perf_counter() - t0
     return out
+
+
+def trajectory_free(space: ArmSpace, trajectory: Trajectory, spacing: float) -> bool:
+    """True when the trajectory's positions, resampled so that consecutive states are at most
+    ``spacing`` rad apart (joint-space distance), are all collision-free (exact geometry)."""
+    pts = trajectory.positions
+    if len(pts) < 2:
+        return space.states_valid(pts)
+    seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    n = np.maximum(1, np.ceil(seg / spacing).astype(int))
+    owner = np.repeat(np.arange(len(seg)), n)
+    frac = (np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n) + 1) / np.repeat(n, n)
+    dense = pts[owner] + frac[:, None] * (pts[owner + 1] - pts[owner])
+    return space.states_valid(np.concatenate([pts[:1], dense]))
 
 
 def plan_mbm(
@@ -226,4 +240,4 @@ def _check_joint_names(prob: MBMProblem, robot: Robot) -> None:
         )
 
 
-__all__ = ["ArmPlan", "plan", "plan_mbm"]
+__all__ = ["ArmPlan", "plan", "plan_mbm", "trajectory_free"]

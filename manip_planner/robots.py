@@ -73,8 +73,8 @@ class APFDefaults:
     links: tuple[str, ...]
     influence_radius: float = 0.06
     attraction_gain: float = 1.0
-    repulsion_gain: float = 0.5
-    task_weight: float = 0.5
+    repulsion_gain: float = 0.25
+    task_weight: float = 1.0
     orientation_scale: float = 0.1
 
 
@@ -121,8 +121,8 @@ def load_description(name_or_path: str | Path) -> RobotDescription:
         links=links,
         influence_radius=apf_t.number("influence_radius", 0.06, positive=True),
         attraction_gain=apf_t.number("attraction_gain", 1.0, positive=True),
-        repulsion_gain=apf_t.number("repulsion_gain", 0.5),
-        task_weight=apf_t.number("task_weight", 0.5),
+        repulsion_gain=apf_t.number("repulsion_gain", 0.25),
+        task_weight=apf_t.number("task_weight", 1.0),
         orientation_scale=apf_t.number("orientation_scale", 0.1, positive=True),
     )
     for key in ("repulsion_gain", "task_weight"):
@@ -143,7 +143,7 @@ def load_description(name_or_path: str | Path) -> RobotDescription:
         acceleration_limits=tuple(acc),
         fixed_joints=fixed,
         resolution=plan.number("resolution", 0.05, positive=True),
-        step_size=plan.number("step_size", 1.0, positive=True),
+        step_size=plan.number("step_size", 0.4, positive=True),
         safety_margin=plan.number("safety_margin", 0.02, positive=True),
         apf=apf,
         configurations=confs,

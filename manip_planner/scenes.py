@@ -320,8 +320,12 @@ def load_mbm_problems(path: str | Path) -> list[MBMProblem]:
         raise SceneFileError(path, "(file)", f"is {size} bytes; the limit is {8 * MAX_FILE_BYTES}")
     try:
         raw = json.loads(path.read_text(encoding="utf-8"))
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise SceneFileError(path, "(syntax)", str(exc)) from None
+    except UnicodeDecodeError:
+        raise SceneFileError(path, "(file)", "is not UTF-8 text") from None
+    except RecursionError:
+        raise SceneFileError(path, "(syntax)", "is nested too deeply") from None
+    except ValueError as exc:  # JSONDecodeError, or an integer too long to convert
+        raise SceneFileError(path, "(syntax)", str(exc)[:300]) from None
     top = Fields(raw, path)
     robot = top.text("robot", "panda")
     family = top.text("scene", path.stem)

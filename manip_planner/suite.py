@@ -380,7 +380,7 @@ class TomlLayout:
                     mode = ""
                 elif mode in "BL" and line.startswith('"""' if mode == "B" else "'''", k):
                     quote = line[k]
-                    run = len(line) - len(line[k:].lstrip(quote))  # up to two quotes may end the content
+                    run = len(line[k:]) - len(line[k:].lstrip(quote))  # up to two quotes may end the content
                     mode = ""
                     k += run
                     continue
@@ -575,6 +575,12 @@ class _Parser:
             if value not in valid:
                 raise self.error(field_name, f"unknown configuration {value!r}; valid configuration names of "
                                  f"{robot.name} in scene {scene.name!r}: {', '.join(valid) or '(none)'}", valid)
+            scene_named = scene.named_configurations(robot.name)
+            if value in scene_named:  # the scene's values are checked when used; check them now, before planning
+                try:
+                    robot.check_configuration(scene_named[value], f"configuration {value!r} of scene {scene.name!r}")
+                except InvalidStateError as exc:
+                    raise self.error(field_name, f"{exc} (in {scene.source})") from None
             return value
         if not isinstance(value, list):
             raise self.error(field_name, f"must be a configuration name or a list of {robot.dof} joint values (rad), "
@@ -629,7 +635,11 @@ def load_suite(path: str | Path) -> Suite:
         SceneFileError: a malformed robot or scene file that the suite refers to.
     """
     p = Path(path)
-    data = read_toml(p)  # size cap, UTF-8 and syntax errors (with the line) name the file
+    try:
+        data = read_toml(p)  # size cap, UTF-8 and syntax errors name the file
+    except SceneFileError as exc:
+        m = re.search(r"\(at line (\d+), column \d+\)", exc.problem)
+        raise SuiteFileError(p, exc.field, exc.problem, int(m.group(1)) if m else None) from None
     text = p.read_bytes().decode("utf-8")
     parser = _Parser(p, data, text)
     try:

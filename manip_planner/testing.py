@@ -9,7 +9,8 @@ of raising; regression suites (:mod:`manip_planner.suite`) use them.
 
 Example ``conftest.py`` / test module::
 
-    from manip_planner.testing import assert_path_valid, assert_trajectory_within_limits, make_cell_fixture
+    from manip_planner.testing import (assert_min_clearance, assert_path_valid, assert_trajectory_within_limits,
+                                       make_cell_fixture)
 
     panda_shelf = make_cell_fixture("panda", "shelf")      # built once per test session
 
@@ -481,7 +482,8 @@ class Cell:
 
     @functools.cached_property
     def space(self) -> "ArmSpace":
-        """A shared :class:`~manip_planner.worlds.arm.ArmSpace` of the cell (for the checks)."""
+        """A shared :class:`~manip_planner.worlds.arm.ArmSpace` of the cell, for checks and configurations
+        (:meth:`plan` plans in a fresh one, so checks never change what a plan finds)."""
         return self.new_space()
 
     def new_space(self) -> "ArmSpace":

@@ -2,7 +2,10 @@
 
 :func:`time_parameterize` fits a cubic spline through the path's waypoints
 (parameterised by joint-space arc length) and computes the time-optimal
-rest-to-rest timing along it with TOPP-RA (toppra). The spline stays very
+rest-to-rest timing along it with TOPP-RA (toppra); the path velocities at
+TOPP-RA's grid points become times with constant path acceleration between
+grid points, and the trajectory is slowed down uniformly if a dense check
+finds a limit exceeded between grid points. The spline stays very
 close to a dense smoothed path, but it can cut or round the corners of a
 polyline; callers that need the exact path (for example when the spline
 trajectory fails a collision check) use :func:`stop_and_go`, which follows the
@@ -38,8 +41,8 @@ class TimeParameterization:
     velocity_scale: float = 1.0
     acceleration_scale: float = 1.0
     sample_rate: float = 250.0
-    grid_step: float = 0.01
-    max_gridpoints: int = 1000
+    grid_step: float = 0.02
+    max_gridpoints: int = 500
     check_rate: float = 1000.0
 
     def __post_init__(self) -> None:
@@ -182,15 +185,15 @@ def time_parameterize(
         spline,
         gridpoints=grid,
         solver_wrapper="seidel",
-        parametrizer="ParametrizeConstAccel",
     )
-    traj = instance.compute_trajectory(0.0, 0.0)
-    if traj is None:
-        return stop_and_go(path, velocity_limits, acceleration_limits, settings)
-    base_duration = float(traj.duration)
+    from toppra.algorithm.algorithm import ParameterizationReturnCode
 
-    def raw(times: np.ndarray, order: int) -> np.ndarray:
-        return np.asarray(traj(np.clip(times, 0.0, base_duration), order), dtype=float).reshape(len(times), -1)
+    instance.compute_parameterization(0.0, 0.0)
+    data = instance.problem_data
+    if data.return_code != ParameterizationReturnCode.Ok:
+        return stop_and_go(path, velocity_limits, acceleration_limits, settings)
+    raw = _ConstAccelPath(spline.cspl, np.asarray(data.gridpoints, dtype=float), np.asarray(data.sd_vec, dtype=float))
+    base_duration = raw.duration
 
     # TOPP-RA meets the limits at its grid points; between them the joint
     # acceleration can exceed them slightly. Slow the whole trajectory down
@@ -213,6 +216,32 @@ def time_parameterize(
 
     times = _sample_times(duration, settings.sample_rate)
     return Trajectory(times, evaluate(times, 0), evaluate(times, 1), evaluate(times, 2), "toppra", evaluate)
+
+
+class _ConstAccelPath:
+    """A path ``q(s)`` timed by path velocities ``sd`` at grid points ``s``, with constant path
+    acceleration between grid points (TOPP-RA's usual output), evaluated with vectorised NumPy."""
+
+    def __init__(self, spline, grid: np.ndarray, sd: np.ndarray) -> None:
+        self.spline, self.d1, self.d2 = spline, spline.derivative(1), spline.derivative(2)
+        ds = np.diff(grid)
+        self.grid, self.sd = grid, sd
+        self.sdd = (sd[1:] ** 2 - sd[:-1] ** 2) / (2.0 * ds)
+        dt = 2.0 * ds / np.maximum(sd[:-1] + sd[1:], 1e-12)
+        self.t = np.concatenate([[0.0], np.cumsum(dt)])
+        self.duration = float(self.t[-1])
+
+    def __call__(self, times: np.ndarray, order: int) -> np.ndarray:
+        times = np.clip(np.asarray(times, dtype=float), 0.0, self.duration)
+        i = np.clip(np.searchsorted(self.t, times, side="right") - 1, 0, len(self.sdd) - 1)
+        tau = times - self.t[i]
+        s = np.minimum(self.grid[i] + self.sd[i] * tau + 0.5 * self.sdd[i] * tau**2, self.grid[-1])
+        if order == 0:
+            return self.spline(s)
+        sd = np.maximum(self.sd[i] + self.sdd[i] * tau, 0.0)
+        if order == 1:
+            return self.d1(s) * sd[:, None]
+        return self.d2(s) * (sd**2)[:, None] + self.d1(s) * self.sdd[i][:, None]
 
 
 def stop_and_go(

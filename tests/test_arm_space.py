@@ -56,6 +56,7 @@ def test_free_motion_checks_every_resolution_step_in_bisection_order(monkeypatch
     space = ArmSpace("panda", Scene("empty"))
     q0 = space.configuration("home")
     q1 = q0 + np.array([0.4, 0, 0, 0, 0, 0, 0])
+    assert space.is_valid(q0)  # a known start state (like a tree node) is not checked again
     calls = _recording(space, monkeypatch)
     c0 = space.counts().state_checks
     assert space.is_motion_valid(q0, q1)
@@ -139,11 +140,47 @@ def test_planned_motions_pass_the_finer_checks(bookshelf):
         assert coal.first_bad_state(np.stack([a, b]), bookshelf.resolution / 10) is None
 
 
-def test_near_start_states_are_remembered(bookshelf):
-    """A state found near an obstacle refines the motions that leave it."""
+def test_clearances_of_checked_states_are_remembered(bookshelf):
+    """The clearance of a checked state is kept, so that the motions leaving it need not check it again."""
     rng = np.random.default_rng(5)
     for q0, q1 in _random_motions(bookshelf, rng, 400, 0.3):
-        if bookshelf.clearance_pairs(q0, bookshelf.safety_margin) and bookshelf.is_valid(q0):
-            assert q0.tobytes() in bookshelf._near_states
+        if bookshelf.clearance_pairs(q0, bookshelf.safety_margin):
+            c = bookshelf._clearances[q0.tobytes()]
+            assert 0.0 <= c < bookshelf.safety_margin
+            d = float(bookshelf.proximity_model(bookshelf.safety_margin).query(q0).dist.min())
+            assert c <= d + 1e-6  # the whole robot (self pairs apart) is at least that far
             return
     pytest.fail("no near state found")
+
+
+def test_joint_radii_bound_the_speed_of_every_point():
+    from manip_planner.worlds.arm import joint_radii
+    import mujoco
+
+    space = ArmSpace("panda", Scene("empty"))
+    radii = joint_radii(space.robot)
+    assert np.all(radii > 0) and radii[0] > 1.0  # the first joint swings the whole arm (> 1 m)
+    m = space.robot.mj_spec().compile()
+    d = mujoco.MjData(m)
+    rng = np.random.default_rng(1)
+    for _ in range(50):
+        q = space.sample(rng)
+        u = rng.normal(size=7)
+        u /= np.linalg.norm(u)
+        eps = 1e-5
+        pts = []
+        for x in (q, q + eps * u):
+            d.qpos[:] = x
+            mujoco.mj_kinematics(m, d)
+            pts.append(d.geom_xpos.copy())
+        assert np.linalg.norm(pts[1] - pts[0], axis=1).max() / eps <= space.speed_bound(u) + 1e-6
+
+
+def test_states_outside_the_joint_limits_are_invalid():
+    space = ArmSpace("panda", Scene("empty"))
+    q = space.configuration("home")
+    assert space.is_valid(q)
+    q[3] = 0.3  # above panda_joint4's upper limit (-0.0698)
+    assert not space.is_valid(q)
+    assert not space.is_motion_valid(space.configuration("home"), q)
+    assert not space.states_valid(np.stack([space.configuration("home"), q]))

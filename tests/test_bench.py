@@ -181,7 +181,7 @@ def test_an_injected_invalid_path_is_flagged_in_the_benchmark(tmp_path, monkeypa
     s = report.summarize(res.records)[(report.ALL, "rrt-connect")]
     assert s["claimed"] == 1.0 and s["success"] == 0.0 and s["invalid_paths"] == 2
     md = report.markdown(res.records, res.meta)
-    assert "| rrt-connect | 2 | 0.0% | 100.0% | 2 |" in md
+    assert "| rrt-connect | 2 | 0.0% | 0.0% | 100.0% | 2 |" in md
 
 
 def test_evaluate_marks_an_overrun_as_a_failure(maze):
@@ -300,3 +300,12 @@ def test_cli_runs_a_small_benchmark(tmp_path, capsys):
     recs = report.load_runs(out)
     assert {r["planner"] for r in recs} == {"apf-rrt-connect", "rrt-connect(step=2.0)"}
     assert "wrote" in text and "Targets" not in text
+
+
+def test_missing_ompl_is_a_clear_error_naming_the_extra(monkeypatch):
+    from manip_planner.bench import ompl_adapter
+
+    monkeypatch.setattr(ompl_adapter, "ompl_available", lambda: False)
+    with pytest.raises(ompl_adapter.OMPLUnavailableError, match=r"manip_planner\[bench\]"):
+        runner.run_benchmark(select_problems("maze", "dev", count=1), "apf-rrt-connect,ompl-rrtconnect",
+                             progress=False, workers=0)

@@ -169,35 +169,43 @@ def _min_time(fn, reps=7):
     return best
 
 
-def test_a_state_check_costs_little_more_than_mj_collision():
-    """is_valid = mj_kinematics + mj_collision + a few Python operations (measured ~1.2-1.5x alone)."""
+def test_a_state_check_costs_little_more_than_mujoco_itself():
+    """A check is qpos + mj_kinematics + mj_collision plus a few Python operations.
+
+    Measured on this machine: states inside motion checks ~1.15-1.3x of the bare
+    qpos/mj_kinematics/mj_collision loop (~1.5x of mj_collision alone), single
+    ``is_valid`` calls ~1.5x (bounds check and bookkeeping). The bounds here leave
+    room for a loaded machine but fail if, e.g., a full mj_forward crept in.
+    """
     from manip_planner.scenes import load_mbm_problem
     from manip_planner.worlds.arm import ArmSpace
 
     space = ArmSpace("panda", load_mbm_problem(MBM / "bookshelf_small.json", 1).scene)
     rng = np.random.default_rng(0)
-    qs = [space.sample(rng) for _ in range(300)]
+    qs = np.array([q for q in (space.sample(rng) for _ in range(400)) if space.is_valid(q)][:300])
+    assert len(qs) == 300  # free states, so that batches are checked in full
     m, d = space.checker.model, space.checker.data
 
     def bare():
         for q in qs:
+            d.qpos[:] = q
+            mujoco.mj_kinematics(m, d)
             mujoco.mj_collision(m, d)
 
-    def check():
+    def single():
         for q in qs:
             space.is_valid(q)
 
-    # the bare call on each state's kinematics: time kinematics+collision, subtract kinematics
-    def kin_coll():
+    def batched():
+        for i in range(0, len(qs), 10):
+            space.states_valid(qs[i : i + 10])
+
+    def forward():
         for q in qs:
             d.qpos[:] = q
-            mujoco.mj_kinematics(m, d)
-            mujoco.mj_collision(m, d)
+            mujoco.mj_forward(m, d)
 
-    def kin_only():
-        for q in qs:
-            d.qpos[:] = q
-            mujoco.mj_kinematics(m, d)
-
-    bare_t = _min_time(kin_coll) - _min_time(kin_only)
-    assert _min_time(check) < 2.5 * bare_t
+    t_bare = _min_time(bare)
+    assert _min_time(forward) > 1.3 * t_bare  # the bound below would catch a full forward pass
+    assert _min_time(batched) < 1.6 * t_bare
+    assert _min_time(single) < 2.2 * t_bare

@@ -26,6 +26,9 @@ from manip_planner.space import PlanningSpace
 
 #: The independent check tests states this fraction of the space's resolution apart.
 INDEPENDENT_RESOLUTION_FACTOR = 0.1
+#: A second, coarser independent check at the project's verification grid
+#: (:data:`manip_planner.query.VERIFY_RESOLUTION_FACTOR`), recorded as ``valid_verify_grid``.
+VERIFY_GRID_FACTOR = 0.25
 #: Most states the independent check tests on one path (the step grows beyond that).
 INDEPENDENT_MAX_STATES = 20_000
 #: Clearance and end-effector length are sampled at most this many states per path.
@@ -46,7 +49,7 @@ REQUIRED_KEYS = (
     "time_limit_s", "time_plan_s", "time_shorten_s", "time_smooth_s", "time_simplify_s", "time_param_s",
     "time_total_s", "length_raw", "length_final", "ee_length_raw", "ee_length_final", "smoothness_final",
     "clearance_min_final", "waypoints_final", "state_checks", "motion_checks", "nearest_queries",
-    "tree_nodes", "valid_independent", "independent_resolution", "problem_valid",
+    "tree_nodes", "valid_independent", "independent_resolution", "valid_verify_grid", "problem_valid",
 )
 
 
@@ -270,6 +273,7 @@ def evaluate(
     rec["independent_resolution"] = _round(res)
     rec["independent_states"] = n_states
     rec["invalid_reason"] = reason if valid is False else ""
+    rec["valid_verify_grid"] = independent_check(space, final, start, goal, VERIFY_GRID_FACTOR)[0]
     if valid is False:  # keep the evidence: the path the check rejected
         rec["path_final"] = np.round(np.asarray(final, dtype=float), 9).tolist()
 

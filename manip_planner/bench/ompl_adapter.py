@@ -178,6 +178,7 @@ def run_ompl(
             status, message = Status.INVALID_GOAL, "goal is in collision"
         raw = None
         tree_nodes = 0
+        used_range = None
         if status is Status.SOLVED:
             pdef = ob.ProblemDefinition(si)
             pdef.setStartAndGoalStates(s_start, s_goal)
@@ -186,6 +187,7 @@ def run_ompl(
                 planner.setRange(float(planner_range))
             planner.setProblemDefinition(pdef)
             planner.setup()
+            used_range = float(planner.getRange())
             remaining = time_limit - (time.perf_counter() - t0)
             if remaining <= 0:
                 status, message = Status.TIMEOUT, "budget spent before planning started"
@@ -215,9 +217,11 @@ def run_ompl(
             message=message,
             tree_sizes=(tree_nodes,) if tree_nodes else (),
         )
+        settings = {"range": used_range, "resolution": float(space.resolution),
+                    "longest_valid_segment_fraction": float(space.resolution) / sp.getMaximumExtent()}
         out: dict[str, Outcome] = {}
         if RAW in variants:
-            o = Outcome(RAW, **base)
+            o = Outcome(RAW, **base, extra={"settings": settings})
             o.stage_times["plan"], o.stage_counts["plan"] = plan_time, plan_counts
             if raw is not None:
                 o.paths["raw"] = raw
@@ -228,7 +232,7 @@ def run_ompl(
         if seed % 2:
             order.reverse()
         for variant in order:
-            o = Outcome(variant, **base)
+            o = Outcome(variant, **base, extra={"settings": dict(settings)})
             o.stage_times["plan"], o.stage_counts["plan"] = plan_time, plan_counts
             out[variant] = o
             if raw is None:

@@ -103,7 +103,7 @@ def summarize(records: Sequence[dict]) -> dict[tuple[str, str], dict[str, object
         groups[(ALL, r["planner"])].append(r)
     out = {}
     for key, rs in groups.items():
-        valid = [r for r in rs if r.get("problem_valid")]
+        valid = [r for r in rs if r.get("problem_valid") is not False]  # unknown (a crash) counts as a failure
         ok = [r for r in valid if success(r)]
         n = len(valid)
         out[key] = {
@@ -111,6 +111,8 @@ def summarize(records: Sequence[dict]) -> dict[tuple[str, str], dict[str, object
             "runs_valid": n,
             "runs_invalid_problem": len(rs) - n,
             "success": len(ok) / n if n else None,
+            "success_verify_grid": sum(bool(r.get("solved")) and r.get("valid_verify_grid") is True for r in valid) / n
+            if n else None,
             "claimed": sum(bool(r.get("solved")) for r in valid) / n if n else None,
             "invalid_paths": sum(bool(r.get("solved")) and r.get("valid_independent") is False for r in valid),
             "crashes": sum(r.get("status") == "crash" for r in valid),
@@ -222,9 +224,11 @@ def targets(records: Sequence[dict], summary: dict, meta: dict | None = None, im
 
     out: list[tuple[str, str, bool | None]] = []
     limit = records[0].get("time_limit_s") if records else None
-    sr = s(improved, "success")
+    sr, sg, sc = s(improved, "success"), s(improved, "success_verify_grid"), s(improved, "claimed")
     out.append((f"{improved} solves >= 99% of valid problems within {limit:g} s" if limit else "success >= 99%",
-                "n/a" if sr is None else f"{100 * sr:.1f}%", None if sr is None else sr >= 0.99))
+                "n/a" if sr is None else
+                f"{100 * sr:.1f}% with paths valid at the 0.1x check ({_pct(sg)} at 0.25x; {_pct(sc)} claimed)",
+                None if sr is None else sr >= 0.99))
     a, b = s(improved, "time_median"), s(OMPL_RAW, "time_median")
     out.append((f"median total time of {improved} <= median time of {OMPL_RAW} (no simplification)",
                 "n/a" if a is None or b is None else f"{1e3 * a:.1f} ms vs {1e3 * b:.1f} ms (ratio {a / b:.2f})",
@@ -270,10 +274,10 @@ def _int(x) -> str:
 
 
 TABLE_HEADER = (
-    "| planner | runs | success | claimed | invalid paths | median time (ms) | mean time (ms) | p95 time (ms) "
+    "| planner | runs | success | success @0.25x | claimed | invalid paths | median time (ms) | mean time (ms) | p95 time (ms) "
     "| median plan (ms) | median post (ms) | median raw length | median final length | median EE length "
     "| median turning (rad) | median clearance | median checks | median tree nodes |\n"
-    "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+    "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
 )
 
 
@@ -284,13 +288,27 @@ def scene_table(summary: dict, scene: str, planners: Sequence[str]) -> str:
         if s is None:
             continue
         rows.append(
-            f"| {p} | {s['runs_valid']} | {_pct(s['success'])} | {_pct(s['claimed'])} | {s['invalid_paths']} "
+            f"| {p} | {s['runs_valid']} | {_pct(s['success'])} | {_pct(s.get('success_verify_grid'))} "
+            f"| {_pct(s['claimed'])} | {s['invalid_paths']} "
             f"| {_ms(s['time_median'])} | {_ms(s['time_mean'])} | {_ms(s['time_p95'])} "
             f"| {_ms(s['time_plan_median'])} | {_ms(s['time_post_median'])} "
             f"| {_f(s['length_raw_median'])} | {_f(s['length_final_median'])} | {_f(s['ee_length_final_median'])} "
             f"| {_f(s['smoothness_final_median'])} | {_f(s['clearance_median'], 3)} | {_int(s['checks_median'])} "
             f"| {_int(s['tree_nodes_median'])} |"
         )
+    return "\n".join(rows)
+
+
+def glance_table(summary: dict, scenes: Sequence[str], planners: Sequence[str]) -> str:
+    """One row per scene: success and median time of every planner."""
+    head = "| scene | " + " | ".join(planners) + " |"
+    rows = [head, "|---|" + "---|" * len(planners)]
+    for scene in list(scenes) + [ALL]:
+        cells = []
+        for p in planners:
+            s = summary.get((scene, p))
+            cells.append("-" if s is None or not s["runs_valid"] else f"{_pct(s['success'])}, {_ms(s['time_median'])} ms")
+        rows.append(f"| {scene} | " + " | ".join(cells) + " |")
     return "\n".join(rows)
 
 
@@ -345,12 +363,14 @@ def markdown(records: Sequence[dict], meta: dict | None = None, plots: Sequence[
     invalid = sorted({r["problem"] for r in records if r.get("problem_valid") is False})
     lines += [
         "Success = solved within the budget and the final path passes the independent check at "
-        f"{_indep(records)} x the planners' resolution; claimed = the planner's own word. Times are over all runs on "
+        f"{_indep(records)} x the planners' resolution; success @0.25x = the same with the check at 0.25 x "
+        "(the project's own verification grid); claimed = the planner's own word; invalid paths = claimed "
+        "but failing the finer check. Times are over all runs on "
         "valid problems (failures count with their time); lengths (joint space, space units), end-effector (EE) "
         "length, turning angle and clearance are medians over successful runs. post = shortening + smoothing, "
         "or OMPL's simplifier. Ratios < 1 favour the first planner.",
         "",
-        f"Problems with a start or goal in collision (excluded): {len(invalid)}"
+        f"Invalid problems (start or goal in collision or outside the joint limits; excluded): {len(invalid)}"
         + (f" ({', '.join(invalid[:12])}{' ...' if len(invalid) > 12 else ''})" if invalid else ""),
         "",
         "## Targets",
@@ -366,6 +386,7 @@ def markdown(records: Sequence[dict], meta: dict | None = None, plots: Sequence[
         rt = ratio_table(ratios(records, summary, ALL, improved, baseline))
         if rt:
             lines += [rt, ""]
+    lines += ["## Per scene at a glance (success, median time)", "", glance_table(summary, scenes, planners), ""]
     for p in plots:
         lines += [f"![{Path(p).stem}]({p})", ""]
     for scene in scenes:
@@ -395,7 +416,7 @@ def plots(records: Sequence[dict], folder: str | Path) -> list[Path]:
     folder.mkdir(parents=True, exist_ok=True)
     planners = planners_in(records)
     scenes = scenes_in(records)
-    valid = [r for r in records if r.get("problem_valid")]
+    valid = [r for r in records if r.get("problem_valid") is not False]
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     written = []
     for metric, label, fname, log in (

@@ -71,6 +71,8 @@ SETTINGS: dict[str, dict[str, type]] = {
 
 #: Seconds a worker may take to build a world before it is replaced.
 WORLD_BUILD_TIMEOUT_S = 300.0
+#: Seconds a new worker process may take to start (import) and take its first task.
+WORKER_START_TIMEOUT_S = 180.0
 
 
 @dataclass(frozen=True)
@@ -203,6 +205,18 @@ def run_ours(spec: PlannerSpec, problem: Problem, space: PlanningSpace, start, g
 
     planner = _our_planner(spec, problem, space)
     r = solve(space, start, goal, planner, Pipeline(), seed=seed, budget=Budget(time_limit=time_limit), verify=False)
+    steer = planner.steering
+    settings: dict[str, object] = {
+        "step": float(steer.step_size if steer.step_size is not None else space.default_step_size),
+        "resolution": float(space.resolution),
+    }
+    if getattr(steer, "params", None) is not None:
+        settings.update(C=steer.params.attraction_gain, K=steer.params.repulsion_gain,
+                        R=steer.params.influence_radius, attraction=steer.attraction.value,
+                        goal_weight=steer.goal_weight)
+        arm_apf = getattr(space, "apf", None)
+        if arm_apf is not None and hasattr(arm_apf, "task_weight"):
+            settings.update(task_weight=arm_apf.task_weight, orientation_scale=arm_apf.orientation_scale)
     times = {k: v for k, v in r.stage_times.items() if k != "verify"}
     return Outcome(
         planner=spec.label,
@@ -214,6 +228,7 @@ def run_ours(spec: PlannerSpec, problem: Problem, space: PlanningSpace, start, g
         stage_counts={k: v for k, v in r.stage_counts.items() if k != "verify"},
         tree_sizes=r.tree_sizes,
         iterations=r.iterations,
+        extra={"settings": settings},
     )
 
 
@@ -285,16 +300,31 @@ class _Executor:
             "problem_id": problem.id, "robot": problem.robot, "seed": task["seed"], "run_seed": task["run_seed"],
             "order": task["order"], "worker": os.getpid(),
         }
+        from manip_planner.errors import InvalidStateError
+
         try:
             space = self.world(problem)
-            start = space.validate_state(problem.start, "start")
-            goal = space.validate_state(problem.goal, "goal")
+            bad = None
+            try:
+                start = space.validate_state(problem.start, "start")
+            except InvalidStateError as exc:
+                bad = ("invalid_start", str(exc))
+            if bad is None:
+                try:
+                    goal = space.validate_state(problem.goal, "goal")
+                except InvalidStateError as exc:
+                    bad = ("invalid_goal", str(exc))
         except Exception as exc:  # a broken problem fails its runs; the benchmark goes on
-            msg = f"cannot build the problem: {type(exc).__name__}: {exc}"
+            bad = ("crash", f"cannot build the problem: {type(exc).__name__}: {exc}")
+        if bad is not None:  # no run possible: an endpoint outside the bounds, or no world
+            status, msg = bad
             for gi, group in enumerate(groups):
                 send(("start", task["id"], gi, time.time()))
                 for s in group:
-                    send(("record", task["id"], failure_record(identity, s, "crash", msg, self.ctx.time_limit)))
+                    rec = failure_record(identity, s, status, msg, self.ctx.time_limit)
+                    if status != "crash":
+                        rec["problem_valid"] = False
+                    send(("record", task["id"], rec))
             return
         if problem.name not in self._valid:
             self._valid[problem.name] = bool(space.is_valid(start) and space.is_valid(goal))
@@ -342,6 +372,7 @@ def _worker_main(conn, ctx: _Context) -> None:
             task = conn.recv()
             if task is None:
                 return
+            conn.send(("begin", task["id"]))  # the parent's clocks start now, not at dispatch
             try:
                 ex.run_task(task, conn.send)
             except ompl_adapter.OMPLUnavailableError as exc:
@@ -369,6 +400,7 @@ class _Worker:
     task: dict | None = None
     group: int | None = None
     since: float = 0.0
+    begun: bool = False
     received: set = field(default_factory=set)
 
 
@@ -592,7 +624,7 @@ def _run_pool(tasks: list[dict], ctx: _Context, n: int, hard_timeout: float, wor
     def give(w: _Worker) -> None:
         if pending:
             t = pending.popleft()
-            w.task, w.group, w.since, w.received = t, None, time.monotonic(), set()
+            w.task, w.group, w.since, w.begun, w.received = t, None, time.monotonic(), False, set()
             w.conn.send(t)
         else:
             w.task = None
@@ -648,7 +680,9 @@ def _run_pool(tasks: list[dict], ctx: _Context, n: int, hard_timeout: float, wor
                     while w.conn.poll():
                         msg = w.conn.recv()
                         kind = msg[0]
-                        if kind == "start":
+                        if kind == "begin":
+                            w.begun, w.since = True, time.monotonic()
+                        elif kind == "start":
                             w.group, w.since = msg[2], time.monotonic()
                         elif kind == "record":
                             w.received.add(msg[2]["planner"])
@@ -666,9 +700,13 @@ def _run_pool(tasks: list[dict], ctx: _Context, n: int, hard_timeout: float, wor
             for w in list(workers):
                 if w.task is None:
                     continue
-                limit = world_timeout if w.group is None else hard_timeout
+                if not w.begun:
+                    limit, what = WORKER_START_TIMEOUT_S, "starting"
+                elif w.group is None:
+                    limit, what = world_timeout, "building the world"
+                else:
+                    limit, what = hard_timeout, "one planner group"
                 if now - w.since > limit:
-                    what = "building the world" if w.group is None else "one planner group"
                     fail_current(w, "overrun", f"killed after {now - w.since:.0f} s on {what} (hard timeout {limit:g} s)")
                     give(replace(w))
                 elif not w.proc.is_alive() and not w.conn.poll():

@@ -10,15 +10,20 @@ Validity
 Motions
     ``q0 -> q1`` is checked at the space's joint-space ``resolution`` (rad),
     end state first, then the interior in bisection order, stopping at the
-    first collision. Where a checked state is near an obstacle, the states of
-    the finer grid used by the independent check (``resolution *
-    REFINE_FACTOR``) within one coarse step of it are checked as well.
-    Between two states that are both farther than the margin from every
-    obstacle, the robot would have to move more than the margin within half a
-    coarse step to hit something, so planned motions pass the finer check
-    essentially always (the rate is measured in the benchmarks). A motion
-    check with an explicit ``resolution`` finer than the space's (the
-    independent check) checks exactly that grid.
+    first collision. Every coarse interval that ends at a state nearer than
+    the margin to an obstacle is then certified by conservative advancement:
+    no point of the arm moves faster than ``speed_bound(q1 - q0)`` metres per
+    radian (a bound from the kinematic chain, :func:`joint_radii`), so a state
+    with clearance ``c`` proves the motion free for ``c / speed`` rad on each
+    side; new states are checked at the frontier until the interval is
+    covered (steps of at least ``resolution * MIN_STEP_FACTOR``). Intervals
+    between two states farther than the margin are trusted, as in any
+    discretised check: the arm would have to move more than the margin within
+    half a coarse step to hit something. With ``certified=True`` the coarse
+    step shrinks to ``2 * margin / speed`` so that those intervals are
+    certified too. A motion check with an explicit ``resolution`` finer than
+    the space's (the independent check) checks exactly that grid. Self-collision
+    pairs are checked at the sampled states only.
 
 APF
     Repulsion: one ``mj_collision`` call on a second model with obstacle
@@ -35,6 +40,7 @@ APF
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -42,15 +48,14 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
-from manip_planner.collision import COLLIDING, NEAR, CollisionChecker, ProximityModel
-from manip_planner.errors import check_positive
-from manip_planner.query import VERIFY_RESOLUTION_FACTOR
+from manip_planner.collision import CollisionChecker, ProximityModel
+from manip_planner.errors import StateDimensionError, check_positive
 from manip_planner.robots import Robot, load_robot
 from manip_planner.scenes import Scene, load_scene
-from manip_planner.space import APFParams, SpaceBase, unit
+from manip_planner.space import APFParams, SpaceBase
 
-#: Refinement grid near obstacles, as a fraction of the space's resolution (the independent check's grid).
-REFINE_FACTOR = VERIFY_RESOLUTION_FACTOR
+#: Smallest conservative-advancement step near obstacles, as a fraction of the space's resolution.
+MIN_STEP_FACTOR = 1.0 / 64.0
 #: Entries kept in the per-state APF caches before they are cleared.
 _CACHE_LIMIT = 50_000
 
@@ -68,7 +73,7 @@ class ArmAPF:
         min_distance: distances below this (m) count as this in the repulsion magnitude.
     """
 
-    task_weight: float = 0.5
+    task_weight: float = 1.0
     orientation_scale: float = 0.1
     links: tuple[str, ...] | None = None
     min_distance: float = 1e-3
@@ -89,6 +94,8 @@ class ArmSpace(SpaceBase):
         safety_margin: distance to an obstacle below which motions are refined, m (default: the robot's).
         apf_params: default gains C, K and radius R (m) (default: the robot's).
         apf: arm APF settings (default: the robot's).
+        certified: certify every motion against the obstacles by conservative
+            advancement (slower), not only the parts near obstacles.
     """
 
     def __init__(
@@ -101,6 +108,7 @@ class ArmSpace(SpaceBase):
         safety_margin: float | None = None,
         apf_params: APFParams | None = None,
         apf: ArmAPF | None = None,
+        certified: bool = False,
     ) -> None:
         robot = load_robot(robot) if isinstance(robot, str) else robot
         scene = load_scene(scene) if isinstance(scene, str) else scene
@@ -120,19 +128,25 @@ class ArmSpace(SpaceBase):
         self.checker = CollisionChecker(robot, scene, margin=self.safety_margin)
         self._m, self._d, self._qpos = self.checker.model, self.checker.data, self.checker._qpos
         self._static_ok = not self.checker.static_contacts
-        self._near = False
-        self._near_grid: list[float] = []
+        self._lo, self._hi = (self.lower - 1e-9).tolist(), (self.upper + 1e-9).tolist()
+        self._near_grid: list[tuple[int, float]] = []
         self._proximity: dict[float, ProximityModel] = {}
         self._pin_data = robot.model.createData()
+        self._ee_data = robot.model.createData()
         self._target_data = robot.model.createData()
-        self._kin_key: bytes | None = None
-        self._kin: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._jac_key: bytes | None = None
+        self._jac: np.ndarray | None = None
+        self._ee_key: bytes | None = None
+        self._ee: tuple | None = None
         self._target_cache: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
         self._rep_cache: dict[tuple[bytes, float], np.ndarray] = {}
-        self._near_states: set[bytes] = set()
+        self._clearances: dict[bytes, float] = {}
+        self.certified = bool(certified)
+        self.joint_radii = joint_radii(robot)
         self._link_mask = self._support_masks()
         self._rho2 = self.apf.orientation_scale**2
         self.apf_calls = 0
+        self.proximity_model(self._apf_params.influence_radius)  # built now, not inside the first query
 
     # ----------------------------------------------------------------- naming
     def coordinate_name(self, i: int) -> str:
@@ -160,7 +174,7 @@ class ArmSpace(SpaceBase):
                 from manip_planner.errors import UnknownNameError
 
                 names = set(scene_named) | set(self.robot.configurations)
-                raise UnknownNameError(f"{self.robot.name} configuration in scene {self.scene.name!r}", value, names)
+                raise UnknownNameError(f"{self.robot.name} configuration", value, names)
             return self.robot.configurations[value].copy()
         return self.validate_state(value, what)
 
@@ -171,31 +185,47 @@ class ArmSpace(SpaceBase):
         return out
 
     # --------------------------------------------------------------- validity
-    def _classify(self, q: np.ndarray) -> int:
-        """FREE / NEAR / COLLIDING of one state (not counted)."""
+    def _clearance(self, q: np.ndarray) -> float:
+        """Lower bound of the distance (m) from the arm to the obstacles at ``q``, capped at the margin;
+        negative when ``q`` collides (with an obstacle, itself, or when the base is inside an obstacle). Not counted."""
         self._qpos[:] = q
         m, d = self._m, self._d
         mujoco.mj_kinematics(m, d)
         mujoco.mj_collision(m, d)
+        if not self._static_ok:
+            return -1.0
         if d.ncon == 0:
-            return COLLIDING if not self._static_ok else 0
-        if not self._static_ok or d.contact.dist.min() < 0.0:
-            return COLLIDING
-        return NEAR
+            return self.safety_margin
+        return float(d.contact.dist.min())
+
+    def _remember(self, q: np.ndarray, clearance: float) -> None:
+        cache = self._clearances
+        if len(cache) > _CACHE_LIMIT:
+            cache.clear()
+        cache[np.asarray(q, dtype=float).tobytes()] = clearance
+
+    def _in_bounds(self, q: np.ndarray) -> bool:
+        # plain Python on 6-7 floats is faster than NumPy's ufunc dispatch here
+        for x, lo, hi in zip(q.tolist(), self._lo, self._hi):
+            if not lo <= x <= hi:
+                return False
+        return True
 
     def _is_valid(self, q: np.ndarray) -> bool:
-        c = self._classify(q)
-        if c == NEAR:
-            self._remember_near(q)
-        return c != COLLIDING
-
-    def _remember_near(self, q: np.ndarray) -> None:
-        if len(self._near_states) > _CACHE_LIMIT:
-            self._near_states.clear()
-        self._near_states.add(np.asarray(q, dtype=float).tobytes())
+        if not isinstance(q, np.ndarray):
+            q = np.asarray(q, dtype=float)
+        if not self._in_bounds(q):
+            return False
+        c = self._clearance(q)
+        if c >= 0.0:
+            self._remember(q, c)
+        return c >= 0.0
 
     def _are_valid(self, qs: np.ndarray) -> bool:
-        """Check rows in order and stop at the first collision; appends the indices of near rows to ``_near_grid``."""
+        """Check rows in order and stop at the first collision.
+
+        Appends ``(row, clearance)`` of each near row (closer than the margin) to ``_near_grid``.
+        """
         if not self._static_ok:
             if len(qs):
                 self._state_checks += 1
@@ -210,55 +240,99 @@ class ArmSpace(SpaceBase):
             coll(m, d)
             n += 1
             if d.ncon:
-                if d.contact.dist.min() < 0.0:
+                c = d.contact.dist.min()
+                if c < 0.0:
                     self._state_checks += n
                     return False
-                self._near_grid.append(n - 1)
+                self._near_grid.append((n - 1, float(c)))
         self._state_checks += n
         return True
+
+    def states_valid(self, qs: np.ndarray) -> bool:
+        """True when every row of ``qs`` (``(N, dof)``, within the bounds) is collision-free; rows are
+        checked in order and counted, stopping at the first collision."""
+        qs = np.asarray(qs, dtype=float)
+        if qs.ndim != 2 or qs.shape[1] != self.dof:
+            raise StateDimensionError(f"states must be an (N, {self.dof}) array, got shape {qs.shape}")
+        if np.any(qs < self.lower - 1e-9) or np.any(qs > self.upper + 1e-9):
+            return False
+        self._near_grid.clear()
+        ok = self._are_valid(qs)
+        self._near_grid.clear()
+        return ok
+
+    def speed_bound(self, direction: np.ndarray) -> float:
+        """Largest speed (m per rad of joint-space motion) of any point of the arm's geometry along ``direction``.
+
+        ``sum_i r_i |u_i|`` for the unit direction ``u``, where ``r_i`` bounds the
+        distance from joint ``i``'s axis of every geometry it moves (:attr:`joint_radii`).
+        """
+        u = np.abs(direction)
+        n = math.sqrt(float(u @ u))
+        return float(self.joint_radii @ u) / n if n > 0 else 0.0
 
     def is_motion_valid(self, q0: np.ndarray, q1: np.ndarray, resolution: float | None = None) -> bool:
         """True when ``q0 -> q1`` is free; ``q0`` is assumed valid.
 
         With ``resolution=None`` (planning) the motion is checked at the space's
-        resolution and refined near obstacles (see the module docstring); an
-        explicit ``resolution`` finer than the space's checks exactly that grid.
+        resolution, and every coarse interval next to a state nearer than the
+        safety margin to an obstacle is certified by conservative advancement (see
+        the module docstring). An explicit ``resolution`` finer than the space's
+        checks exactly that grid (the independent check).
         """
         self._motion_checks += 1
         q0 = np.asarray(q0, dtype=float)
         q1 = np.asarray(q1, dtype=float)
         near = self._near_grid
         near.clear()
-        if not self._are_valid(q1[None, :]):
+        if not self._in_bounds(q1) or not self._are_valid(q1[None, :]):
             return False
-        end_near = bool(near)
-        if end_near:
-            self._remember_near(q1)
+        margin = self.safety_margin
+        c1 = near[0][1] if near else margin
+        self._remember(q1, c1)
         near.clear()
+        explicit = resolution is not None and resolution < self.resolution
         res = self.resolution if resolution is None else resolution
+        diff = q1 - q0
+        length = math.sqrt(float(diff @ diff))
+        if length == 0.0:
+            return True
+        speed = self.speed_bound(diff)
+        if self.certified and not explicit and speed > 0:
+            res = min(res, 2.0 * margin / speed)
         states = self.motion_states(q0, q1, res)
         if not self._are_valid(states):
             return False
-        if res < self.resolution:
+        if explicit:
             return True
-        start_near = q0.tobytes() in self._near_states
-        if not (near or end_near or start_near):
+        c0 = self._clearances.get(q0.tobytes())
+        if c0 is None:
+            self._state_checks += 1
+            c0 = self._clearance(q0)
+            if c0 < 0.0:
+                return False
+            self._remember(q0, c0)
+        if not near and c0 >= margin and c1 >= margin:
             return True
-        # refine on the finer grid within one coarse step of each near state
+        # certify the coarse intervals next to near states by conservative advancement
         n = len(states) + 1
-        t_near = [float(self._orders[n][i]) / n for i in near] if n > 1 else []
-        if end_near:
-            t_near.append(1.0)
-        if start_near:
-            t_near.append(0.0)
-        fine = self.motion_states(q0, q1, res * REFINE_FACTOR)
-        nf = len(fine) + 1
-        if nf <= 1:
-            return True
-        tf = self._orders[nf] / nf
-        t_near_arr = np.asarray(t_near)
-        close = np.abs(tf[:, None] - t_near_arr[None, :]).min(axis=1) < 1.0 / n + 1e-12
-        return self._are_valid(fine[close])
+        clear = np.full(n + 1, margin)
+        clear[0], clear[n] = c0, c1
+        order = self._orders[n]
+        for i, c in near:
+            clear[order[i]] = c
+        h = length / n  # arc length of one coarse interval, rad
+        min_step = self.resolution * MIN_STEP_FACTOR
+        for k in np.flatnonzero((clear[:-1] < margin) | (clear[1:] < margin)):
+            frontier = k * h + clear[k] / speed
+            end = (k + 1) * h - clear[k + 1] / speed
+            while frontier < end:
+                c = self._clearance(q0 + (frontier / length) * diff)
+                self._state_checks += 1
+                if c < 0.0:
+                    return False
+                frontier += max(c / speed, min_step)
+        return True
 
     def explain(self, q: np.ndarray) -> str:
         """Names of the pairs in collision at ``q`` ("" when free); for messages."""
@@ -275,27 +349,36 @@ class ArmSpace(SpaceBase):
                     mask[i, model.idx_vs[j]] = True
         return mask
 
-    def _kinematics(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Pinocchio at ``q``: joint Jacobians (WORLD, 6 x dof), EE position, EE rotation; cached for the last q."""
+    def _joint_jacobians(self, q: np.ndarray) -> np.ndarray:
+        """Pinocchio's joint Jacobians at ``q`` (WORLD convention, 6 x dof); cached for the last ``q``."""
         key = q.tobytes()
-        if key != self._kin_key:
-            model, data = self.robot.model, self._pin_data
-            pin.computeJointJacobians(model, data, q)
-            pin.updateFramePlacement(model, data, self.robot.ee_frame_id)
-            M = data.oMf[self.robot.ee_frame_id]
-            self._kin = (data.J, M.translation, M.rotation)
-            self._kin_key = key
-        return self._kin
+        if key != self._jac_key:
+            pin.computeJointJacobians(self.robot.model, self._pin_data, q)
+            self._jac = self._pin_data.J
+            self._jac_key = key
+        return self._jac
 
-    def _target_pose(self, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _ee_state(self, q: np.ndarray) -> tuple[np.ndarray, list[float], list[list[float]]]:
+        """End-effector Jacobian (LOCAL_WORLD_ALIGNED, 6 x dof), position and rotation at ``q``; cached for the last ``q``."""
+        key = q.tobytes()
+        if key != self._ee_key:
+            model, data, fid = self.robot.model, self._ee_data, self.robot.ee_frame_id
+            J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)
+            M = data.oMf[fid]
+            self._ee = (J, M.translation.tolist(), M.rotation.tolist())
+            self._ee_key = key
+        return self._ee
+
+    def _target_pose(self, target: np.ndarray) -> tuple[list[float], list[list[float]]]:
+        """End-effector position and rotation of a target configuration; cached per target."""
         key = target.tobytes()
         pose = self._target_cache.get(key)
         if pose is None:
-            model, data = self.robot.model, self._target_data
+            model, data, fid = self.robot.model, self._target_data, self.robot.ee_frame_id
             pin.forwardKinematics(model, data, target)
-            pin.updateFramePlacement(model, data, self.robot.ee_frame_id)
-            M = data.oMf[self.robot.ee_frame_id]
-            pose = (np.array(M.translation), np.array(M.rotation))
+            pin.updateFramePlacement(model, data, fid)
+            M = data.oMf[fid]
+            pose = (M.translation.tolist(), M.rotation.tolist())
             if len(self._target_cache) > _CACHE_LIMIT:
                 self._target_cache.clear()
             self._target_cache[key] = pose
@@ -305,28 +388,61 @@ class ArmSpace(SpaceBase):
         """``J_ee(q)^T e``: the joint-space image of the end-effector pose error toward ``target``'s EE pose (raw).
 
         ``e`` stacks the position error (m) and ``orientation_scale^2`` times the
-        rotation error (rad, world axes).
+        orientation error ``vee(skew(Rt R^T))`` (``sin(angle) * axis``, world
+        axes; it points like the rotation vector for angles below pi).
         """
         q = np.asarray(q, dtype=float)
-        J, p, R = self._kinematics(q)
+        J, p, R = self._ee_state(q)
         pt, Rt = self._target_pose(np.asarray(target, dtype=float))
-        dp = pt - p
-        rot_err = pin.log3(Rt @ R.T)
-        # Pinocchio's WORLD Jacobian gives the velocity of the point at the world origin:
-        # v_ee = v_o + w x p, so (v_ee . dp) = v_o . dp + w . (p x dp)
-        wrench = np.empty(6)
-        wrench[:3] = dp
-        wrench[3:] = _cross3(p, dp) + self._rho2 * rot_err
+        # E = Rt R^T, E_ij = sum_k Rt_ik R_jk; its skew part is sin(angle) [axis]x
+        a0, a1, a2 = Rt
+        b0, b1, b2 = R
+        e21 = a2[0] * b1[0] + a2[1] * b1[1] + a2[2] * b1[2]
+        e12 = a1[0] * b2[0] + a1[1] * b2[1] + a1[2] * b2[2]
+        e02 = a0[0] * b2[0] + a0[1] * b2[1] + a0[2] * b2[2]
+        e20 = a2[0] * b0[0] + a2[1] * b0[1] + a2[2] * b0[2]
+        e10 = a1[0] * b0[0] + a1[1] * b0[1] + a1[2] * b0[2]
+        e01 = a0[0] * b1[0] + a0[1] * b1[1] + a0[2] * b1[2]
+        h = 0.5 * self._rho2
+        wrench = np.array(
+            [pt[0] - p[0], pt[1] - p[1], pt[2] - p[2], h * (e21 - e12), h * (e02 - e20), h * (e10 - e01)]
+        )
         return J.T @ wrench
 
     def attraction(self, q: np.ndarray, target: np.ndarray) -> np.ndarray:
         """Unit blend of the joint-space direction to ``target`` and the EE attraction (weight ``task_weight``)."""
         q = np.asarray(q, dtype=float)
         target = np.asarray(target, dtype=float)
-        joint = _unit(target - q)
-        if self.apf.task_weight == 0.0 or not joint.any():
+        joint = target - q
+        nj = math.sqrt(float(joint @ joint))
+        if nj == 0.0:
             return joint
-        return _unit(joint + self.apf.task_weight * _unit(self.ee_attraction(q, target)))
+        w = self.apf.task_weight
+        if w == 0.0:
+            return joint / nj
+        task = self.ee_attraction(q, target)
+        nt = math.sqrt(float(task @ task))
+        v = joint / nj + (w / nt) * task if nt > 0.0 else joint / nj
+        return v / math.sqrt(float(v @ v))
+
+    def apf_force(
+        self,
+        q: np.ndarray,
+        target: np.ndarray,
+        params: APFParams,
+        goal: np.ndarray | None = None,
+        goal_weight: float = 1.0,
+    ) -> np.ndarray:
+        """``C * att(target) [+ C * w * att(goal)] + K * unit(rep)``, as :meth:`SpaceBase.apf_force` (fewer array operations)."""
+        f = params.attraction_gain * self.attraction(q, target)
+        if goal is not None:
+            f = f + (params.attraction_gain * goal_weight) * self.attraction(q, goal)
+        if params.repulsion_gain > 0.0:
+            rep = self.repulsion(q, params.influence_radius)
+            n = math.sqrt(float(rep @ rep))
+            if n > 0.0:
+                f = f + (params.repulsion_gain / n) * rep
+        return f
 
     def proximity_model(self, radius: float) -> ProximityModel:
         """The margin-R model for ``radius`` (m), built on first use."""
@@ -353,7 +469,7 @@ class ArmSpace(SpaceBase):
             d = np.maximum(prox.dist, self.apf.min_distance)
             mag = np.maximum(1.0 / d - 1.0 / R, 0.0) / d**2
             F = mag[:, None] * prox.away
-            J, _, _ = self._kinematics(q)
+            J = self._joint_jacobians(q)
             Jv, Jw = J[:3], J[3:]
             # F . (v_k + w_k x p) = F . v_k + w_k . (p x F), for the joints k that move the point's link
             A = F @ Jv + _cross_rows(prox.points, F) @ Jw
@@ -369,13 +485,49 @@ class ArmSpace(SpaceBase):
         return self.proximity_model(radius).query(np.asarray(q, dtype=float)).size
 
 
-def _cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Cross product of two 3-vectors (cheaper than ``np.cross`` for one pair)."""
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+def joint_radii(robot: Robot) -> np.ndarray:
+    """Per arm joint, a bound (m) on the distance from its axis of any collision geometry it moves (cached per robot)."""
+    return _joint_radii(robot).copy()
+
+
+@functools.lru_cache(maxsize=32)
+def _joint_radii(robot: Robot) -> np.ndarray:
+    """Per arm joint, a bound (m) on the distance from its axis of any collision geometry it moves.
+
+    By the triangle inequality along the chain: the distances between
+    consecutive joint anchors (constant), plus the distance from the last
+    joint's anchor to the geom's centre, plus the geom's bounding radius.
+    """
+    m = robot.mj_spec().compile()
+    d = mujoco.MjData(m)
+    d.qpos[:] = robot.configurations.get("home", np.clip(np.zeros(robot.dof), robot.lower, robot.upper))
+    mujoco.mj_kinematics(m, d)
+    joint_of_body: dict[int, list[int]] = {}
+    for j in range(m.njnt):
+        joint_of_body.setdefault(int(m.jnt_bodyid[j]), []).append(j)
+    radii = np.zeros(m.njnt)
+    for j in range(m.njnt):
+        if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_SLIDE:
+            radii[j] = 1.0  # every point moves 1 m per m
+    for g in range(m.ngeom):
+        chain, b = [], int(m.geom_bodyid[g])
+        while b > 0:
+            chain.extend(joint_of_body.get(b, []))
+            b = int(m.body_parentid[b])
+        chain.sort()
+        if not chain:
+            continue
+        tail = float(np.linalg.norm(d.geom_xpos[g] - d.xanchor[chain[-1]]) + m.geom_rbound[g])
+        links = [float(np.linalg.norm(d.xanchor[chain[k + 1]] - d.xanchor[chain[k]])) for k in range(len(chain) - 1)]
+        for idx, j in enumerate(chain):
+            if m.jnt_type[j] != mujoco.mjtJoint.mjJNT_SLIDE:
+                radii[j] = max(radii[j], sum(links[idx:]) + tail)
+    adr = [m.joint(n).id for n in robot.joint_names]
+    return radii[adr]
 
 
 def _cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise cross products of two ``(N, 3)`` arrays."""
+    """Row-wise cross products of two ``(N, 3)`` arrays (cheaper than ``np.cross`` for small N)."""
     out = np.empty_like(a)
     out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
     out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
@@ -383,9 +535,4 @@ def _cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return out
 
 
-def _unit(v: np.ndarray) -> np.ndarray:
-    n = math.sqrt(float(v @ v))
-    return v / n if n > 0.0 else v * 0.0
-
-
-__all__ = ["ArmAPF", "ArmSpace", "REFINE_FACTOR"]
+__all__ = ["ArmAPF", "ArmSpace", "MIN_STEP_FACTOR", "joint_radii"]
