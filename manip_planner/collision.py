@@ -7,7 +7,10 @@ plus the scene's primitives, with collision filtering done by MuJoCo itself:
   conaffinity = 1``, so obstacle-obstacle pairs are never tested;
 * robot geoms have ``conaffinity = 1`` when self-collision is checked, and
   ``<exclude>`` body pairs remove the SRDF's disabled pairs and adjacent
-  links; ``conaffinity = 0`` removes every self pair (proximity model);
+  links; MuJoCo's parent filter is switched off, so those are the only
+  self-collision filter (bodies welded together, which never move relative
+  to each other, are adjacent or disabled anyway); ``conaffinity = 0``
+  removes every self pair (proximity model);
 * MuJoCo never tests two bodies welded to the world, so the robot's static
   links (its base) are tested against the obstacles once, when the checker
   is built (:attr:`CollisionChecker.static_contacts`).
@@ -95,6 +98,9 @@ def build_spec(
         g.margin = 0.0
         g.gap = 0.0
     if self_collision:
+        # MuJoCo's parent filter would also drop pairs with the parent of a welded group
+        # (e.g. the UR5's ee_link with wrist_2_link); the explicit excludes are the only filter
+        spec.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_FILTERPARENT)
         for a, b in exclude_pairs(robot):
             e = spec.add_exclude()
             e.bodyname1, e.bodyname2 = a, b
@@ -112,7 +118,7 @@ class Contact:
     pos: tuple[float, float, float]
 
 
-class _ModelIndex:
+class GeomIndex:
     """Per-geom lookups shared by the checker and the proximity model."""
 
     def __init__(self, robot: Robot, scene: Scene, model: "mujoco.MjModel") -> None:
@@ -162,7 +168,7 @@ class CollisionChecker:
         self.spec = build_spec(robot, scene, obstacle_margin=margin, self_collision=self_collision)
         self.model = self.spec.compile()
         self.data = mujoco.MjData(self.model)
-        self.index = _ModelIndex(robot, scene, self.model)
+        self.index = GeomIndex(robot, scene, self.model)
         adr = qpos_addresses(robot, self.model)
         if self.model.nq != robot.dof or not np.array_equal(adr, np.arange(robot.dof)):
             raise RuntimeError(f"MuJoCo's joints of {robot.name} do not match the arm joints")  # pragma: no cover
@@ -277,7 +283,7 @@ class ProximityModel:
         spec = build_spec(robot, scene, obstacle_margin=radius, self_collision=False, robot_links=self.links)
         self.model = spec.compile()
         self.data = mujoco.MjData(self.model)
-        self.index = _ModelIndex(robot, scene, self.model)
+        self.index = GeomIndex(robot, scene, self.model)
         self._qpos = self.data.qpos
         self._is_robot = self.index.link_index >= 0
         self.queries = 0
@@ -331,6 +337,7 @@ __all__ = [
     "CollisionChecker",
     "Contact",
     "FREE",
+    "GeomIndex",
     "NEAR",
     "Proximity",
     "ProximityModel",

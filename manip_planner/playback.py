@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from manip_planner.collision import _ModelIndex, build_spec, qpos_addresses
+from manip_planner.collision import GeomIndex, build_spec, qpos_addresses
 from manip_planner.errors import check_positive
 from manip_planner.robots import Robot
 from manip_planner.scenes import Scene
@@ -153,7 +153,7 @@ class Player:
                 act.forcelimited = mujoco.mjtLimited.mjLIMITED_FALSE
         self.model = spec.compile()
         self.data = mujoco.MjData(self.model)
-        self.index = _ModelIndex(robot, scene, self.model)
+        self.index = GeomIndex(robot, scene, self.model)
         self._adr = qpos_addresses(robot, self.model)
         self._dof_adr = np.array([self.model.jnt_dofadr[self.model.joint(n).id] for n in robot.joint_names])
 

@@ -209,3 +209,30 @@ def test_a_state_check_costs_little_more_than_mujoco_itself():
     assert _min_time(forward) > 1.3 * t_bare  # the bound below would catch a full forward pass
     assert _min_time(batched) < 1.6 * t_bare
     assert _min_time(single) < 2.2 * t_bare
+
+
+def _mujoco_tests_pair(m, g1, g2):
+    """MuJoCo's broad-phase filter for two geoms (mj_collision's rules), from the compiled model."""
+    b1, b2 = m.geom_bodyid[g1], m.geom_bodyid[g2]
+    if not (m.geom_contype[g1] & m.geom_conaffinity[g2] or m.geom_contype[g2] & m.geom_conaffinity[g1]):
+        return False
+    w1, w2 = m.body_weldid[b1], m.body_weldid[b2]
+    if w1 == w2:  # the same rigid group (includes both welded to the world)
+        return False
+    if not (m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_FILTERPARENT):
+        p1, p2 = m.body_weldid[m.body_parentid[w1]], m.body_weldid[m.body_parentid[w2]]
+        if (w1 == p2 and w1 != 0) or (w2 == p1 and w2 != 0):
+            return False
+    signature = (min(b1, b2) << 16) + max(b1, b2)
+    return signature not in set(m.exclude_signature)
+
+
+def test_mujoco_tests_exactly_the_allowed_self_pairs(robot):
+    m = CollisionChecker(robot, Scene("empty")).model
+    tested = set()
+    for g1 in range(m.ngeom):
+        for g2 in range(g1 + 1, m.ngeom):
+            if _mujoco_tests_pair(m, g1, g2):
+                names = sorted(mujoco.mj_id2name(m, 1, m.geom_bodyid[g]) for g in (g1, g2))
+                tested.add(tuple(names))
+    assert tested == set(robot.self_pairs)

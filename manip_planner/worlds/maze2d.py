@@ -247,7 +247,7 @@ class Maze2D(SpaceBase):
             vx, vy = x - cx, y - cy
             n = math.hypot(vx, vy)
             d = n - radius
-            if d < influence_radius and n > 0.0:
+            if d < influence_radius and n > 1e-9:  # no direction at (or next to) the centre
                 d = d if d > 1e-6 else 1e-6
                 mag = (1.0 / d - inv_r) / (d * d * n)
                 fx += mag * vx
@@ -256,7 +256,7 @@ class Maze2D(SpaceBase):
             vx = x - (x0 if x < x0 else (x1 if x > x1 else x))
             vy = y - (y0 if y < y0 else (y1 if y > y1 else y))
             n = math.hypot(vx, vy)
-            if n < influence_radius and n > 0.0:
+            if n < influence_radius and n > 1e-9:  # on the boundary: no direction
                 d = n if n > 1e-6 else 1e-6
                 mag = (1.0 / d - inv_r) / (d * d * n)
                 fx += mag * vx
