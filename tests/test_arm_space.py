@@ -184,3 +184,15 @@ def test_states_outside_the_joint_limits_are_invalid():
     assert not space.is_valid(q)
     assert not space.is_motion_valid(space.configuration("home"), q)
     assert not space.states_valid(np.stack([space.configuration("home"), q]))
+
+
+def test_a_subclass_refining_is_valid_is_honoured():
+    class NoPositiveJoint1(ArmSpace):
+        def _is_valid(self, q):
+            return q[0] <= 0.0 and super()._is_valid(q)
+
+    space = NoPositiveJoint1("panda", Scene("empty"))
+    q = space.configuration("home")
+    assert space.is_valid(q)
+    q[0] = 0.5
+    assert not space.is_valid(q)

@@ -56,6 +56,7 @@ from manip_planner.space import APFParams, SpaceBase
 
 #: Smallest conservative-advancement step near obstacles, as a fraction of the space's resolution.
 MIN_STEP_FACTOR = 1.0 / 64.0
+_KIN, _COLL = mujoco.mj_kinematics, mujoco.mj_collision
 #: Entries kept in the per-state APF caches before they are cleared.
 _CACHE_LIMIT = 50_000
 
@@ -96,6 +97,9 @@ class ArmSpace(SpaceBase):
         apf: arm APF settings (default: the robot's).
         certified: certify every motion against the obstacles by conservative
             advancement (slower), not only the parts near obstacles.
+
+    A space owns MuJoCo and Pinocchio data that every check reuses: use one
+    space per thread (or process).
     """
 
     def __init__(
@@ -129,6 +133,7 @@ class ArmSpace(SpaceBase):
         self._m, self._d, self._qpos = self.checker.model, self.checker.data, self.checker._qpos
         self._static_ok = not self.checker.static_contacts
         self._lo, self._hi = (self.lower - 1e-9).tolist(), (self.upper + 1e-9).tolist()
+        self._custom_is_valid = type(self)._is_valid is not ArmSpace._is_valid
         self._near_grid: list[tuple[int, float]] = []
         self._proximity: dict[float, ProximityModel] = {}
         self._pin_data = robot.model.createData()
@@ -220,6 +225,35 @@ class ArmSpace(SpaceBase):
         if c >= 0.0:
             self._remember(q, c)
         return c >= 0.0
+
+    def is_valid(self, q: np.ndarray) -> bool:
+        """True when ``q`` is inside the joint limits and collision-free (counted); the inlined
+        equivalent of ``SpaceBase.is_valid`` -> ``_is_valid``, one state being the unit of cost."""
+        if self._custom_is_valid:  # a subclass refines _is_valid: keep the documented route
+            return SpaceBase.is_valid(self, q)
+        self._state_checks += 1
+        if not isinstance(q, np.ndarray):
+            q = np.asarray(q, dtype=float)
+        for x, lo, hi in zip(q.tolist(), self._lo, self._hi):
+            if not lo <= x <= hi:
+                return False
+        d = self._d
+        self._qpos[:] = q
+        _KIN(self._m, d)
+        _COLL(self._m, d)
+        if not self._static_ok:
+            return False
+        if d.ncon == 0:
+            c = self.safety_margin
+        else:
+            c = float(d.contact.dist.min())
+            if c < 0.0:
+                return False
+        cache = self._clearances
+        if len(cache) > _CACHE_LIMIT:
+            cache.clear()
+        cache[q.tobytes()] = c
+        return True
 
     def _are_valid(self, qs: np.ndarray) -> bool:
         """Check rows in order and stop at the first collision.
