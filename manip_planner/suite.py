@@ -455,42 +455,30 @@ class _Parser:
         return p if p.is_absolute() else self.path.parent / p
 
     def _robot(self, top: Fields) -> tuple["Robot", str]:
-        from manip_planner.robots import load_robot
+        from manip_planner.robots import available_robots, load_robot
 
-        if not top.has("robot"):
-            from manip_planner.robots import available_robots
-
-            valid = available_robots()
-            raise self.error("robot", f"is missing: name a robot ({', '.join(valid)}) or a robot .toml file", valid)
-        ref = top.text("robot")
-        target: str | Path = ref
-        if ref.endswith(".toml"):
-            target = self._file_ref(ref)
-            if not target.is_file():
-                raise self.error("robot", f"no robot file {target} (paths are relative to the suite's folder)")
-        try:
-            return load_robot(target), ref
-        except UnknownNameError as exc:
-            raise self.error("robot", str(exc), exc.valid) from None
+        return self._world_part(top, "robot", load_robot, available_robots)
 
     def _scene(self, top: Fields) -> tuple["Scene", str]:
-        from manip_planner.scenes import load_scene
+        from manip_planner.scenes import available_scenes, load_scene
 
-        if not top.has("scene"):
-            from manip_planner.scenes import available_scenes
+        return self._world_part(top, "scene", load_scene, available_scenes)
 
-            valid = available_scenes()
-            raise self.error("scene", f"is missing: name a scene ({', '.join(valid)}) or a scene .toml file", valid)
-        ref = top.text("scene")
+    def _world_part(self, top: Fields, key: str, load, available) -> tuple[object, str]:
+        """Load the suite's ``robot`` or ``scene``: a packaged name or a .toml path relative to the suite."""
+        if not top.has(key):
+            valid = available()
+            raise self.error(key, f"is missing: name a {key} ({', '.join(valid)}) or a {key} .toml file", valid)
+        ref = top.text(key)
         target: str | Path = ref
         if ref.endswith(".toml"):
             target = self._file_ref(ref)
             if not target.is_file():
-                raise self.error("scene", f"no scene file {target} (paths are relative to the suite's folder)")
+                raise self.error(key, f"no {key} file {target} (paths are relative to the suite's folder)")
         try:
-            return load_scene(target), ref
+            return load(target), ref
         except UnknownNameError as exc:
-            raise self.error("scene", str(exc), exc.valid) from None
+            raise self.error(key, str(exc), exc.valid) from None
 
     def _seed(self, f: Fields, key: str, default: int) -> int:
         value = f.get(key, default)

@@ -66,7 +66,9 @@ class BSplineSmoothing:
             sample_step = 0.5 * space.default_step_size
         while not clock.exhausted():
             curve, first, last = _evaluate(ctrl, mult, k, sample_step)
-            bad = np.flatnonzero(~space.motions_valid(curve[:-1], curve[1:]))
+            bad = _invalid_segments(space, curve, clock)
+            if bad is None:
+                break  # out of time: the input is valid
             if not bad.size:
                 return curve
             before = mult.copy()
@@ -75,6 +77,21 @@ class BSplineSmoothing:
             if np.array_equal(before, mult):
                 break  # the curve is already the control polygon where it fails
         return path.copy()
+
+
+#: Sample segments checked per batch between two looks at the clock.
+_CHECK_CHUNK = 16
+
+
+def _invalid_segments(space: PlanningSpace, curve: np.ndarray, clock: BudgetClock) -> np.ndarray | None:
+    """Indices ``i`` of the invalid motions ``curve[i] -> curve[i+1]``, or ``None`` if time ran out."""
+    bad = []
+    for i in range(0, len(curve) - 1, _CHECK_CHUNK):
+        if clock.out_of_time():
+            return None
+        j = min(i + _CHECK_CHUNK, len(curve) - 1)
+        bad.extend((i + np.flatnonzero(~space.motions_valid(curve[i:j], curve[i + 1 : j + 1]))).tolist())
+    return np.asarray(bad, dtype=int)
 
 
 def _evaluate(ctrl: np.ndarray, mult: np.ndarray, k: int, sample_step: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -54,6 +54,10 @@ def _check_finite(what: str, values: Sequence[float]) -> None:
         raise InvalidParameterError(f"{what} must be finite, got {list(values)}")
 
 
+#: Up to this many obstacles, single checks run as scalar loops; above it they are vectorised over the obstacles.
+SCALAR_MAX_OBSTACLES = 48
+
+
 class Maze2D(SpaceBase):
     """Planning space of a point robot in a ``width x height`` map.
 
@@ -89,6 +93,8 @@ class Maze2D(SpaceBase):
         self._rmax = np.array([[r.x_max, r.y_max] for r in self.rectangles], dtype=float).reshape(-1, 2)
         self._circle_rows = tuple((c.x, c.y, c.radius**2) for c in self.circles)
         self._circle_radii = tuple((c.x, c.y, c.radius) for c in self.circles)
+        # Few obstacles: plain float loops beat numpy's per-call overhead; many: vectorise over them.
+        self._vectorised = len(self.circles) + len(self.rectangles) > SCALAR_MAX_OBSTACLES
         self._rect_rows = tuple((r.x_min, r.y_min, r.x_max, r.y_max) for r in self.rectangles)
         self.configurations = {k: self.validate_state(v, f"configuration {k!r}") for k, v in (configurations or {}).items()}
 
@@ -108,6 +114,8 @@ class Maze2D(SpaceBase):
         return out
 
     def _is_valid(self, q: np.ndarray) -> bool:
+        if self._vectorised:
+            return not bool(self._collides(np.asarray(q, dtype=float).reshape(1, 2))[0])
         x, y = float(q[0]), float(q[1])
         if not (0.0 <= x <= self.width and 0.0 <= y <= self.height):
             return False
@@ -191,6 +199,9 @@ class Maze2D(SpaceBase):
         """
         self._motion_checks += 1
         self._state_checks += 1
+        if self._vectorised:
+            a = np.asarray(q0, dtype=float).reshape(1, 2)
+            return not bool(self._segments_collide(a, np.asarray(q1, dtype=float).reshape(1, 2))[0])
         return self._segment_free(float(q0[0]), float(q0[1]), float(q1[0]), float(q1[1]))
 
     def motions_valid(self, q0s: np.ndarray, q1s: np.ndarray) -> np.ndarray:
@@ -238,7 +249,17 @@ class Maze2D(SpaceBase):
         ``d`` is the distance to the obstacle's boundary and ``n`` the unit
         direction from its nearest point to ``q``.
         """
+        if self._vectorised:
+            return self._repulsion_vectorised(np.asarray(q, dtype=float), influence_radius)
         return np.array(self._repulsion_xy(float(q[0]), float(q[1]), influence_radius))
+
+    def _repulsion_vectorised(self, q: np.ndarray, influence_radius: float) -> np.ndarray:
+        d, n = self.obstacle_distances(q)
+        near = (d < influence_radius) & (np.linalg.norm(n, axis=1) > 0.5)
+        if not near.any():
+            return np.zeros(2)
+        d = np.maximum(d[near], 1e-6)
+        return ((1.0 / d - 1.0 / influence_radius) / d**2) @ n[near]
 
     def _repulsion_xy(self, x: float, y: float, influence_radius: float) -> tuple[float, float]:
         fx = fy = 0.0
@@ -265,6 +286,8 @@ class Maze2D(SpaceBase):
 
     def apf_force(self, q, target, params, goal=None, goal_weight=1.0):
         """Same force as :meth:`SpaceBase.apf_force`, in scalar arithmetic (the maze's hot path)."""
+        if self._vectorised:
+            return SpaceBase.apf_force(self, q, target, params, goal, goal_weight)
         x, y = float(q[0]), float(q[1])
         c = params.attraction_gain
         fx = fy = 0.0
