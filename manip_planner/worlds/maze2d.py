@@ -177,7 +177,7 @@ class Maze2D(SpaceBase):
             d2 = ((closest - self._centres[None, :, :]) ** 2).sum(axis=2)
             hit |= np.any(d2 <= self._radii**2, axis=1)
         if len(self._rmin):
-            with np.errstate(divide="ignore", invalid="ignore"):
+            with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
                 inv = 1.0 / d[:, None, :]
                 t1 = (self._rmin[None] - a[:, None, :]) * inv
                 t2 = (self._rmax[None] - a[:, None, :]) * inv
