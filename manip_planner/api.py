@@ -14,6 +14,7 @@ and returns all of it in an :class:`ArmPlan`.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -31,6 +32,12 @@ from manip_planner.scenes import MBMProblem, Scene, load_mbm_problem, load_scene
 from manip_planner.playback import KinematicPlayback, PDPlayback, PlaybackReport, Player
 from manip_planner.trajectory import TimeParameterization, Trajectory, stop_and_go, time_parameterize
 from manip_planner.worlds.arm import ArmSpace
+
+
+#: Share of the time limit kept back from planning for time parameterisation and its check.
+TRAJECTORY_RESERVE = 0.1
+#: Largest reserve, s.
+TRAJECTORY_RESERVE_MAX = 0.15
 
 
 @dataclass
@@ -127,7 +134,9 @@ def plan(
         start, goal: named configurations (the scene's, then the robot's) or joint values, rad.
         planner: ``"apf-rrt-connect"``, ``"rrt-connect"`` or a planner object.
         seed: seed (or generator) of the query's randomness.
-        time_limit: seconds for planning and post-processing together (ignored if ``budget`` is given).
+        time_limit: seconds for the whole query: planning, post-processing, verification and
+            time parameterisation together (ignored if ``budget`` is given). A share of it
+            (:data:`TRAJECTORY_RESERVE`) is kept back from planning for the trajectory stage.
         postprocess: the post-processing passes (default: shortening then smoothing).
         space: a prebuilt :class:`ArmSpace` of this robot and scene (to reuse its models across queries).
         time_parameterization: trajectory settings; ``None`` skips the trajectory (and playback).
@@ -149,10 +158,15 @@ def plan(
     q_goal = space.configuration(goal, "goal")
     planner_obj = make_planner(planner) if isinstance(planner, str) else planner
     budget = budget if budget is not None else Budget(time_limit=time_limit)
+    plan_budget = budget
+    if time_parameterization is not None and budget.time_limit is not None:
+        reserve = min(TRAJECTORY_RESERVE * budget.time_limit, TRAJECTORY_RESERVE_MAX)
+        plan_budget = dataclasses.replace(budget, time_limit=budget.time_limit - reserve)
     if time_parameterization is not None:
         import toppra  # noqa: F401  (import once, outside the timed stages)
 
-    result = solve(space, q_start, q_goal, planner_obj, postprocess, seed=seed, budget=budget)
+    t_query = time.perf_counter()
+    result = solve(space, q_start, q_goal, planner_obj, postprocess, seed=seed, budget=plan_budget)
     out = ArmPlan(result, None, None, space, timings=dict(result.stage_times))
     if result.status is Status.INVALID_START:
         out.message = f"start is in collision: {space.explain(q_start)}"
@@ -172,6 +186,10 @@ def plan(
         valid = trajectory_free(space, traj, fine)
         out.message = "the spline trajectory failed the collision check; using the exact polyline (stop-and-go)"
     out.timings["trajectory_check"] = time.perf_counter() - t0
+    elapsed = time.perf_counter() - t_query
+    if budget.time_limit is not None and elapsed > budget.time_limit:
+        over = f"the query took {elapsed:.3f} s of its {budget.time_limit:.3f} s budget (the trajectory stage overran)"
+        out.message = f"{out.message}; {over}" if out.message else over
     out.trajectory, out.trajectory_valid = traj, valid
     if not valid:
         result.status = Status.VERIFICATION_FAILED

@@ -102,3 +102,20 @@ def test_invalid_mbm_problems_are_reported_not_dropped():
     assert limits.status is Status.INVALID_GOAL and "panda_joint4" in limits.message
     with pytest.raises(UnknownNameError):
         plan_mbm(MBM / "box.json", 0)
+
+
+def test_plan_keeps_a_reserve_for_the_trajectory_and_reports_an_overrun():
+    """Planning and post-processing stop early enough to leave the trajectory stage its reserve;
+    if the (uninterruptible) trajectory stage still overruns the limit, the plan says so."""
+    from manip_planner.api import TRAJECTORY_RESERVE, TRAJECTORY_RESERVE_MAX
+    from manip_planner.api import plan as _plan
+
+    _plan("panda", "shelf", "home", "mid_right", seed=0, playback=None)  # warm-up: imports and model caches
+    for limit in (0.05, 0.2):
+        out = _plan("panda", "shelf", "home", "mid_right", seed=3, time_limit=limit, playback=None)
+        planning = sum(out.timings.get(k, 0.0) for k in ("plan", "shortened", "smoothed", "verify"))
+        reserve = min(TRAJECTORY_RESERVE * limit, TRAJECTORY_RESERVE_MAX)
+        assert planning <= limit - reserve + 0.05, (limit, out.timings)
+        total = sum(v for k, v in out.timings.items() if k != "playback")
+        if total > limit:
+            assert "budget" in out.message, (limit, out.timings, out.message)
