@@ -180,12 +180,18 @@ def plan(
     out.timings["time_parameterize"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     fine = space.resolution * VERIFY_RESOLUTION_FACTOR
-    valid = trajectory_free(space, traj, fine)
-    if not valid:  # the spline left the verified path somewhere: follow the polyline exactly
+    deadline = None if budget.time_limit is None else t_query + budget.time_limit
+    valid = trajectory_free(space, traj, fine, deadline)
+    if valid is False:  # the spline left the verified path somewhere: follow the polyline exactly
         traj = stop_and_go(result.path, robot_obj.velocity_limits, robot_obj.acceleration_limits, time_parameterization)
-        valid = trajectory_free(space, traj, fine)
+        valid = trajectory_free(space, traj, fine, deadline)
         out.message = "the spline trajectory failed the collision check; using the exact polyline (stop-and-go)"
     out.timings["trajectory_check"] = time.perf_counter() - t0
+    if valid is None:
+        result.status = Status.TIMEOUT
+        out.trajectory = traj
+        out.message = "the budget ran out while checking the trajectory for collisions"
+        return out
     elapsed = time.perf_counter() - t_query
     if budget.time_limit is not None and elapsed > budget.time_limit:
         over = f"the query took {elapsed:.3f} s of its {budget.time_limit:.3f} s budget (the trajectory stage overran)"
@@ -202,9 +208,18 @@ def plan(
     return out
 
 
-def trajectory_free(space: ArmSpace, trajectory: Trajectory, spacing: float) -> bool:
+#: States checked between two looks at the deadline in :func:`trajectory_free`.
+_TRAJECTORY_CHUNK = 64
+
+
+def trajectory_free(
+    space: ArmSpace, trajectory: Trajectory, spacing: float, deadline: float | None = None
+) -> bool | None:
     """True when the trajectory's positions, resampled so that consecutive states are at most
-    ``spacing`` rad apart (joint-space distance), are all collision-free (exact geometry)."""
+    ``spacing`` rad apart (joint-space distance), are all collision-free (exact geometry).
+
+    ``deadline`` is a ``time.perf_counter()`` value; past it the check stops and returns ``None``.
+    """
     pts = trajectory.positions
     if len(pts) < 2:
         return space.states_valid(pts)
@@ -212,8 +227,13 @@ def trajectory_free(space: ArmSpace, trajectory: Trajectory, spacing: float) -> 
     n = np.maximum(1, np.ceil(seg / spacing).astype(int))
     owner = np.repeat(np.arange(len(seg)), n)
     frac = (np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n) + 1) / np.repeat(n, n)
-    dense = pts[owner] + frac[:, None] * (pts[owner + 1] - pts[owner])
-    return space.states_valid(np.concatenate([pts[:1], dense]))
+    dense = np.concatenate([pts[:1], pts[owner] + frac[:, None] * (pts[owner + 1] - pts[owner])])
+    for i in range(0, len(dense), _TRAJECTORY_CHUNK):
+        if deadline is not None and time.perf_counter() > deadline:
+            return None
+        if not space.states_valid(dense[i : i + _TRAJECTORY_CHUNK]):
+            return False
+    return True
 
 
 def plan_mbm(

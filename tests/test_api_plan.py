@@ -117,5 +117,9 @@ def test_plan_keeps_a_reserve_for_the_trajectory_and_reports_an_overrun():
         reserve = min(TRAJECTORY_RESERVE * limit, TRAJECTORY_RESERVE_MAX)
         assert planning <= limit - reserve + 0.05, (limit, out.timings)
         total = sum(v for k, v in out.timings.items() if k != "playback")
+        # the collision check of the trajectory stops at the deadline; only TOPP-RA itself is uninterruptible
+        assert total <= limit + out.timings.get("time_parameterize", 0.0) + 0.05, (limit, out.timings)
         if total > limit:
             assert "budget" in out.message, (limit, out.timings, out.message)
+        if out.status.value == "timeout":
+            assert not out.solved and out.playback is None
