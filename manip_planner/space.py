@@ -235,16 +235,6 @@ class SpaceBase(abc.ABC):
             return False
         return all(self.is_motion_valid(a, b, resolution) for a, b in zip(path[:-1], path[1:]))
 
-    def first_invalid_segment(self, path: np.ndarray, resolution: float | None = None) -> int | None:
-        """Index ``i`` of the first segment ``path[i] -> path[i+1]`` that is not free, or ``None``."""
-        path = np.asarray(path, dtype=float)
-        if not self._are_valid(path[:1]):
-            return -1
-        for i, (a, b) in enumerate(zip(path[:-1], path[1:])):
-            if not self.is_motion_valid(a, b, resolution):
-                return i
-        return None
-
     # --------------------------------------------------------------------- APF
     def default_apf_params(self) -> APFParams:
         """APF gains suited to this space's units (the class attribute ``apf_defaults``)."""

@@ -894,23 +894,16 @@ def junit_xml(report: SuiteReport) -> ET.ElementTree:
     query (a failed check is a ``<failure>``, an exception an ``<error>``, a query not run ``<skipped>``)."""
     suite = report.suite
     counts = report.counts()
-    root = ET.Element("testsuites", {
+    totals = {
         "name": suite.name,
         "tests": str(counts["queries"]),
         "failures": str(counts["failed"]),
         "errors": str(counts["errors"]),
         "skipped": str(counts["not_run"]),
         "time": f"{report.seconds:.3f}",
-    })
-    ts = ET.SubElement(root, "testsuite", {
-        "name": suite.name,
-        "tests": str(counts["queries"]),
-        "failures": str(counts["failed"]),
-        "errors": str(counts["errors"]),
-        "skipped": str(counts["not_run"]),
-        "time": f"{report.seconds:.3f}",
-        "timestamp": report.started.strftime("%Y-%m-%dT%H:%M:%S"),
-    })
+    }
+    root = ET.Element("testsuites", totals)
+    ts = ET.SubElement(root, "testsuite", {**totals, "timestamp": report.started.strftime("%Y-%m-%dT%H:%M:%S")})
     props = ET.SubElement(ts, "properties")
     for k, v in (("suite_file", str(suite.path)), ("robot", suite.robot.name), ("scene", suite.scene.name),
                  ("planner", suite.planner.name), ("seed", str(suite.seed))):

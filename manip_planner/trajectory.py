@@ -142,6 +142,14 @@ def _check_inputs(path: np.ndarray, vlim: np.ndarray, alim: np.ndarray) -> tuple
     return path, vlim, alim
 
 
+def _prepare(
+    path: np.ndarray, velocity_limits: np.ndarray, acceleration_limits: np.ndarray, settings: "TimeParameterization"
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Checked inputs: the path, its waypoints without repeats, and the scaled velocity and acceleration limits."""
+    path, vlim, alim = _check_inputs(path, velocity_limits, acceleration_limits)
+    return path, _clean(path), vlim * settings.velocity_scale, alim * settings.acceleration_scale
+
+
 def _static(q: np.ndarray, method: str) -> Trajectory:
     z = np.zeros((1, len(q)))
     return Trajectory(np.zeros(1), q[None, :].copy(), z, z.copy(), method)
@@ -169,10 +177,7 @@ def time_parameterize(
     import toppra.algorithm as algo
     import toppra.constraint as constraint
 
-    path, vlim, alim = _check_inputs(path, velocity_limits, acceleration_limits)
-    vlim = vlim * settings.velocity_scale
-    alim = alim * settings.acceleration_scale
-    pts = _clean(path)
+    path, pts, vlim, alim = _prepare(path, velocity_limits, acceleration_limits, settings)
     if len(pts) < 2:
         return _static(path[0], "toppra")
     s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
@@ -255,10 +260,7 @@ def stop_and_go(
     Each segment starts and ends at rest, so the trajectory never leaves the
     segments between the waypoints; limits as in :func:`time_parameterize`.
     """
-    path, vlim, alim = _check_inputs(path, velocity_limits, acceleration_limits)
-    vlim = vlim * settings.velocity_scale
-    alim = alim * settings.acceleration_scale
-    pts = _clean(path)
+    path, pts, vlim, alim = _prepare(path, velocity_limits, acceleration_limits, settings)
     if len(pts) < 2:
         return _static(path[0], "stop-and-go")
     segs = []
