@@ -6,6 +6,16 @@ Arm cases are skipped only while ``manip_planner.worlds.arm`` does not exist
 
 from __future__ import annotations
 
+import os
+
+from hypothesis import settings as _hypothesis_settings
+
+# CI runs the property tests on a fixed example sequence, so a red build always reproduces;
+# local runs keep drawing new examples (and replay failures from .hypothesis/).
+_hypothesis_settings.register_profile("ci", derandomize=True, database=None)
+if os.environ.get("CI"):
+    _hypothesis_settings.load_profile("ci")
+
 from dataclasses import dataclass
 
 import numpy as np

@@ -114,7 +114,10 @@ def dense_segment_points(a: np.ndarray, b: np.ndarray, spacing: float) -> np.nda
     a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
     n = max(1, int(math.ceil(float(np.linalg.norm(b - a)) / spacing)))
     t = np.linspace(0.0, 1.0, n + 1)[:, None]
-    return a + t * (b - a)
+    # the true segment lies in the box spanned by its ends: clip away 1-ulp overshoots of the interpolation
+    pts = np.clip(a + t * (b - a), np.minimum(a, b), np.maximum(a, b))
+    pts[0], pts[-1] = a, b
+    return pts
 
 
 def maze_first_bad_segment(maze: Maze2D, path: np.ndarray, spacing: float = MAZE_SPACING) -> int | None:
