@@ -207,25 +207,43 @@ def slab_arm_space(space, joint: int = 0, lo: float = -0.25, hi: float = 0.25):
     a query from ``q[joint] < lo`` to ``q[joint] > hi`` is impossible, while every
     check still costs what an arm check costs.
     """
-    base = type(space)
+    from manip_planner.worlds.arm import ArmSpace
 
-    class SlabArmSpace(base):  # type: ignore[misc, valid-type]
-        def _in_slab(self, q):
-            return lo <= float(q[joint]) <= hi
+    class SlabChecker:
+        """The arm's checker, plus the slab (states in it are invalid; discrete motion checks only)."""
 
-        def _is_valid(self, q):
-            if self._in_slab(q):
+        def __init__(self, inner):
+            self.inner = inner
+
+        def __getattr__(self, name):
+            return getattr(self.inner, name)
+
+        @property
+        def state_checks(self):
+            return self.inner.state_checks
+
+        def _in_slab(self, qs):
+            qs = np.atleast_2d(qs)
+            return (qs[:, joint] >= lo) & (qs[:, joint] <= hi)
+
+        def is_valid(self, q):
+            if self._in_slab(q)[0]:
+                self.inner.state_checks += 1
                 return False
-            return super()._is_valid(q)
+            return self.inner.is_valid(q)
 
-        def _are_valid(self, qs):
+        def all_valid(self, qs):
             qs = np.asarray(qs, dtype=float)
-            if len(qs) and np.any((qs[:, joint] >= lo) & (qs[:, joint] <= hi)):
-                self._state_checks += 1
+            if len(qs) and self._in_slab(qs).any():
+                self.inner.state_checks += 1
                 return False
-            return super()._are_valid(qs)
+            return self.inner.all_valid(qs)
 
-    return SlabArmSpace(space.robot, space.scene)
+        def are_valid(self, qs):
+            return self.inner.are_valid(qs) & ~self._in_slab(qs)
+
+    inner = ArmSpace(space.robot, space.scene).checker
+    return ArmSpace(space.robot, space.scene, certified=False, checker=SlabChecker(inner))
 
 
 # --------------------------------------------------------------------------- worlds and cases

@@ -1,5 +1,5 @@
-"""ArmSpace: bounds and names, motion checks (resolution, bisection order, counts, refinement near
-obstacles) and agreement of planned motions with the finer independent checks."""
+"""ArmSpace: bounds and names, discrete and certified motion checks (resolution, bisection order, counts,
+refinement near obstacles), no hidden state, and agreement of planned motions with the finer independent checks."""
 
 from __future__ import annotations
 
@@ -40,40 +40,45 @@ def test_space_interface_and_names(shelf):
     np.testing.assert_allclose(shelf.configuration("low_left"), shelf.scene.configurations["panda"]["low_left"])
 
 
-def _recording(space, monkeypatch):
+def _recording(checker, monkeypatch, name):
     calls = []
-    original = space._are_valid
+    original = getattr(checker, name)
 
     def spy(qs):
         calls.append(np.array(qs, copy=True))
         return original(qs)
 
-    monkeypatch.setattr(space, "_are_valid", spy)
+    monkeypatch.setattr(checker, name, spy)
     return calls
 
 
-def test_free_motion_checks_every_resolution_step_in_bisection_order(monkeypatch):
-    space = ArmSpace("panda", Scene("empty"))
+def test_discrete_motion_checks_every_resolution_step_in_bisection_order(monkeypatch):
+    space = ArmSpace("panda", Scene("empty"), certified=False)
     q0 = space.configuration("home")
     q1 = q0 + np.array([0.4, 0, 0, 0, 0, 0, 0])
-    assert space.is_valid(q0)  # a known start state (like a tree node) is not checked again
-    calls = _recording(space, monkeypatch)
+    ends = _recording(space.checker, monkeypatch, "is_valid")
+    interior = _recording(space.checker, monkeypatch, "all_valid")
     c0 = space.counts().state_checks
     assert space.is_motion_valid(q0, q1)
     n = int(np.ceil(0.4 / space.resolution))
     assert space.counts().state_checks - c0 == n  # the end state and n - 1 interior states
-    np.testing.assert_allclose(calls[0][0], q1)  # end state first
-    np.testing.assert_allclose(calls[1][0], 0.5 * (q0 + q1))  # then the midpoint
-    assert len(calls[1]) == n - 1
+    np.testing.assert_allclose(ends[0], q1)  # end state first
+    np.testing.assert_allclose(interior[0][0], 0.5 * (q0 + q1))  # then the midpoint
+    assert sum(len(c) for c in interior) == n - 1
 
 
 def test_a_colliding_motion_stops_early(shelf):
     q0 = shelf.configuration("home")
     q1 = shelf.configuration("mid_left")
-    d = np.linalg.norm(q1 - q0)
-    c0 = shelf.counts().state_checks
+    n = int(np.ceil(np.linalg.norm(q1 - q0) / shelf.resolution))
+    discrete = ArmSpace("panda", shelf.scene, certified=False)
+    c0 = discrete.counts().state_checks
+    assert not discrete.is_motion_valid(q0, q1)
+    assert discrete.counts().state_checks - c0 < n
+    # the certified check bounds the whole grid at once, but sends few states to MuJoCo
+    n0 = shelf.checker.narrow_checks
     assert not shelf.is_motion_valid(q0, q1)
-    assert shelf.counts().state_checks - c0 < np.ceil(d / shelf.resolution)
+    assert shelf.checker.narrow_checks - n0 < n
 
 
 def _clearance_along(robot, scene, q0, q1, n=60):
@@ -93,19 +98,20 @@ def test_motions_near_obstacles_are_refined():
     def scene(offset):
         return Scene.from_primitives([Obstacle.sphere(tuple(p + [0, 0, -offset]), 0.05)])
 
-    lo, hi = 0.0, 0.5  # the sphere below the hand, 1 cm from the swept robot at its closest
+    lo, hi = 0.0, 0.5  # the sphere below the hand, 3 mm from the swept robot at its closest
     for _ in range(25):
         mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if _clearance_along(robot, scene(mid), q0, q1) < 0.01 else (lo, mid)
+        lo, hi = (mid, hi) if _clearance_along(robot, scene(mid), q0, q1) < 0.003 else (lo, mid)
     far = ArmSpace(robot, scene(0.6))
     near = ArmSpace(robot, scene(hi))
-    coarse = int(np.ceil(0.3 / far.resolution))
-    for space, expect_refined in ((far, False), (near, True)):
+    checks = {}
+    for key, space in (("empty", empty), ("far", far), ("near", near)):
         assert space.is_valid(q0) and space.is_valid(q1)
         c0 = space.counts().state_checks
         assert space.is_motion_valid(q0, q1)
-        checks = space.counts().state_checks - c0
-        assert (checks > coarse) is expect_refined, (checks, coarse)
+        checks[key] = space.counts().state_checks - c0
+    assert checks["far"] == checks["empty"] >= int(np.ceil(0.3 / far.resolution)) + 1, checks
+    assert checks["near"] > checks["far"], checks
     # an explicit fine resolution checks exactly that grid
     c0 = near.counts().state_checks
     fine = near.resolution * VERIFY_RESOLUTION_FACTOR
@@ -140,17 +146,15 @@ def test_planned_motions_pass_the_finer_checks(bookshelf):
         assert coal.first_bad_state(np.stack([a, b]), bookshelf.resolution / 10) is None
 
 
-def test_clearances_of_checked_states_are_remembered(bookshelf):
-    """The clearance of a checked state is kept, so that the motions leaving it need not check it again."""
+def test_verdicts_do_not_depend_on_what_was_checked_before(bookshelf):
+    """No state passes between calls: a fresh space gives the same verdicts, in any order."""
     rng = np.random.default_rng(5)
-    for q0, q1 in _random_motions(bookshelf, rng, 400, 0.3):
-        if bookshelf.clearance_pairs(q0, bookshelf.safety_margin):
-            c = bookshelf._clearances[q0.tobytes()]
-            assert 0.0 <= c < bookshelf.safety_margin
-            d = float(bookshelf.proximity_model(bookshelf.safety_margin).query(q0).dist.min())
-            assert c <= d + 1e-6  # the whole robot (self pairs apart) is at least that far
-            return
-    pytest.fail("no near state found")
+    motions = _random_motions(bookshelf, rng, 150, 0.4)
+    first = [bookshelf.is_motion_valid(a, b) for a, b in motions]
+    fresh = ArmSpace(bookshelf.robot, bookshelf.scene)
+    backwards = [fresh.is_motion_valid(a, b) for a, b in reversed(motions)][::-1]
+    assert first == backwards
+    assert 10 < sum(first) < len(first)
 
 
 def test_joint_radii_bound_the_speed_of_every_point():
@@ -186,13 +190,24 @@ def test_states_outside_the_joint_limits_are_invalid():
     assert not space.states_valid(np.stack([space.configuration("home"), q]))
 
 
-def test_a_subclass_refining_is_valid_is_honoured():
-    class NoPositiveJoint1(ArmSpace):
-        def _is_valid(self, q):
-            return q[0] <= 0.0 and super()._is_valid(q)
+def test_a_custom_checker_is_honoured():
+    base = ArmSpace("panda", Scene("empty")).checker
 
-    space = NoPositiveJoint1("panda", Scene("empty"))
+    class NoPositiveJoint1:
+        """Wraps the arm checker; states with q[0] > 0 are invalid."""
+
+        def __init__(self, inner):
+            self.inner = inner
+
+        def __getattr__(self, name):
+            return getattr(self.inner, name)
+
+        def is_valid(self, q):
+            return q[0] <= 0.0 and self.inner.is_valid(q)
+
+    space = ArmSpace("panda", Scene("empty"), certified=False, checker=NoPositiveJoint1(base))
     q = space.configuration("home")
     assert space.is_valid(q)
     q[0] = 0.5
     assert not space.is_valid(q)
+    assert not space.is_motion_valid(space.configuration("home"), q)

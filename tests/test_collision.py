@@ -169,52 +169,6 @@ def _min_time(fn, reps=7):
     return best
 
 
-def test_a_state_check_costs_little_more_than_mujoco_itself():
-    """A check is qpos + mj_kinematics + mj_collision plus a few Python operations.
-
-    Measured on this machine: states inside motion checks ~1.15-1.3x of the bare
-    qpos/mj_kinematics/mj_collision loop (~1.5x of mj_collision alone), single
-    ``is_valid`` calls ~1.5x (bounds check and bookkeeping). The bounds here leave
-    room for a loaded machine but fail if, e.g., a full mj_forward crept in.
-    """
-    from manip_planner.scenes import load_mbm_problem
-    from manip_planner.worlds.arm import ArmSpace
-
-    space = ArmSpace("panda", load_mbm_problem(MBM / "bookshelf_small.json", 1).scene)
-    rng = np.random.default_rng(0)
-    qs = np.array([q for q in (space.sample(rng) for _ in range(400)) if space.is_valid(q)][:300])
-    assert len(qs) == 300  # free states, so that batches are checked in full
-    m, d = space.checker.model, space.checker.data
-
-    def bare():
-        for q in qs:
-            d.qpos[:] = q
-            mujoco.mj_kinematics(m, d)
-            mujoco.mj_collision(m, d)
-
-    def single():
-        for q in qs:
-            space.is_valid(q)
-
-    def batched():
-        for i in range(0, len(qs), 10):
-            space.states_valid(qs[i : i + 10])
-
-    def forward():
-        for q in qs:
-            d.qpos[:] = q
-            mujoco.mj_forward(m, d)
-
-    best = {f: np.inf for f in (bare, single, batched, forward)}
-    for _ in range(15):  # interleaved, so that a busy machine slows every variant alike
-        for f in best:
-            best[f] = min(best[f], _min_time(f, reps=1))
-    t_bare = best[bare]
-    assert best[forward] > 1.3 * t_bare  # the bounds below would catch a full forward pass
-    assert best[batched] < 1.8 * t_bare
-    assert best[single] < 2.5 * t_bare
-
-
 def _mujoco_tests_pair(m, g1, g2):
     """MuJoCo's broad-phase filter for two geoms (mj_collision's rules), from the compiled model."""
     b1, b2 = m.geom_bodyid[g1], m.geom_bodyid[g2]

@@ -1,0 +1,326 @@
+"""Validity of arm states: a sphere broad phase in front of MuJoCo's exact check at zero margin.
+
+What "valid" means is MuJoCo's: no contact between the robot's collision
+geometry (mesh convex hulls and URDF primitives) and an obstacle, or within
+an allowed self pair, with every margin at zero. The broad phase only saves
+work: a state whose covering spheres are all clear is free (the spheres
+contain the geometry), and every other state goes to ``mj_kinematics`` +
+``mj_collision``.
+
+Clearance is a true lower bound (m): the sphere bound, raised where the
+spheres of a pair come within ``exact_below`` of touching by the pair's
+distance from ``mj_geomDistance`` (GJK on the same convex shapes) less
+``distance_tolerance``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+
+from manip_planner.broadphase.model import SphereBroadPhase
+from manip_planner.broadphase.spheres import RobotSpheres
+from manip_planner.collision import CollisionChecker
+from manip_planner.errors import check_positive
+from manip_planner.robots import Robot
+from manip_planner.scenes import Scene
+
+
+#: Outcomes of :meth:`ArmValidityChecker.advance`.
+PROVEN, COLLIDES, UNPROVEN = 0, 1, 2
+
+#: ``distmax`` of the exact distance queries, m (a pair farther than this counts as this far).
+_EXACT_DISTMAX = 0.5
+
+
+class ArmValidityChecker:
+    """Collision-free test and clearance lower bound of in-bounds arm states.
+
+    Args:
+        robot, scene: what to check.
+        broad_phase: put the sphere broad phase in front of MuJoCo (``False``: MuJoCo for every state).
+        spheres: the covering spheres (default: fitted from the collision meshes, cached on disk).
+        exact_below: sphere bounds below this (m) are refined by ``mj_geomDistance``.
+        sphere_floor: in certification, a state whose sphere bound is at or below this (m) gets exact distances
+            (crawling on loose sphere bounds would cost more steps than one exact query).
+        distance_tolerance: subtracted from every ``mj_geomDistance`` result (m), for GJK's tolerance.
+
+    Attributes:
+        narrow: the zero-margin MuJoCo checker (its ``model`` and ``data`` are reused by every check).
+        broad: the sphere broad phase, or ``None``.
+        state_checks: states checked; ``narrow_checks``: of those, states that reached MuJoCo.
+        static_contacts: base-link / obstacle pairs in contact (they make every state invalid).
+
+    One checker owns MuJoCo data: use one per thread.
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        scene: Scene,
+        *,
+        broad_phase: bool = True,
+        spheres: RobotSpheres | None = None,
+        exact_below: float = 0.01,
+        distance_tolerance: float = 1e-6,
+        sphere_floor: float = 0.002,
+    ) -> None:
+        self.robot, self.scene = robot, scene
+        self.exact_below = check_positive("exact_below", exact_below, allow_zero=True)
+        self.distance_tolerance = check_positive("distance_tolerance", distance_tolerance, allow_zero=True)
+        self.sphere_floor = check_positive("sphere_floor", sphere_floor, allow_zero=True)
+        self.narrow = CollisionChecker(robot, scene, margin=0.0)
+        self.broad = SphereBroadPhase(robot, scene, spheres) if broad_phase else None
+        self.static_contacts = self.narrow.static_contacts
+        self._static_ok = not self.static_contacts
+        self.state_checks = 0
+        self.narrow_checks = 0
+        m = self.narrow.model
+        idx = self.narrow.index
+        self._robot_geoms = np.flatnonzero(idx.link_index >= 0)  # checker-model ids, in robot-model order
+        self._obstacle_geoms = np.full(len(scene.obstacles), -1, dtype=np.int64)
+        for g in np.flatnonzero(idx.obstacle_index >= 0):
+            self._obstacle_geoms[idx.obstacle_index[g]] = g
+        if self.broad is not None:
+            alone = robot.mj_spec().compile()
+            bodies = [alone.body(int(alone.geom_bodyid[g])).name for g in range(alone.ngeom)]
+            mine = [m.body(int(m.geom_bodyid[g])).name for g in self._robot_geoms]
+            if bodies != mine:  # pragma: no cover - both come from the same URDF
+                raise RuntimeError("robot geoms differ between the robot model and the checker model")
+            self._pair_geoms = self._robot_geoms[self.broad.geoms]
+            G = len(self.broad.geoms)
+            probe = self.broad.geom_bounds(np.clip(np.zeros(robot.dof), robot.lower, robot.upper))[1]
+            rows, cols = np.nonzero(np.triu(np.isfinite(probe) | (probe < 0), 1))  # geom pairs on allowed self pairs
+            self._self_rows, self._self_cols = rows.astype(np.int64), cols.astype(np.int64)
+            self._link_of_slot = np.array([self.broad.link_of_geom[int(g)] for g in self.broad.geoms], dtype=np.int64)
+        self._fromto = np.zeros(6)
+
+    # ------------------------------------------------------------------ validity
+    def _narrow_free(self, q: np.ndarray) -> bool:
+        self.narrow_checks += 1
+        return self.narrow.is_free(q)
+
+    def is_valid(self, q: np.ndarray) -> bool:
+        """True when ``q`` is collision-free (counted)."""
+        self.state_checks += 1
+        if not self._static_ok:
+            return False
+        if self.broad is not None:
+            a, b = self.broad.clearance(q, 0.0)
+            if a > 0.0 and b > 0.0:
+                return True
+        return self._narrow_free(q)
+
+    def _undecided(self, qs: np.ndarray) -> np.ndarray:
+        if self.broad is None:
+            return np.ones(len(qs), dtype=bool)
+        a, b = self.broad.clearances(qs, 0.0)
+        return ~((a > 0.0) & (b > 0.0))
+
+    def are_valid(self, qs: np.ndarray) -> np.ndarray:
+        """Validity of every row of ``qs`` ``(N, dof)`` (counted)."""
+        qs = np.asarray(qs, dtype=float)
+        self.state_checks += len(qs)
+        if not self._static_ok:
+            return np.zeros(len(qs), dtype=bool)
+        out = np.ones(len(qs), dtype=bool)
+        for i in np.flatnonzero(self._undecided(qs)):
+            out[i] = self._narrow_free(qs[i])
+        return out
+
+    def all_valid(self, qs: np.ndarray) -> bool:
+        """True when every row is valid; the exact checks run in row order and stop at the first collision."""
+        qs = np.asarray(qs, dtype=float)
+        if not len(qs):
+            return True
+        if not self._static_ok:
+            self.state_checks += 1
+            return False
+        self.state_checks += len(qs)
+        for i in np.flatnonzero(self._undecided(qs)):
+            if not self._narrow_free(qs[i]):
+                return False
+        return True
+
+    # ------------------------------------------------------------------ clearance
+    def _exact(self, q: np.ndarray) -> tuple[float, float]:
+        """Lower bounds at a state MuJoCo found free (its kinematics are current in ``narrow.data``)."""
+        if self.broad is None:
+            return 0.0, 0.0
+        m, d = self.narrow.model, self.narrow.data
+        obs, slf = self.broad.geom_bounds(q)
+        thr, tol, ft = self.exact_below, self.distance_tolerance, self._fromto
+        far = _EXACT_DISTMAX
+        pg, og = self._pair_geoms, self._obstacle_geoms
+        gd = mujoco.mj_geomDistance
+        a = math.inf
+        if obs.size:
+            ii, jj = np.nonzero(obs < thr)
+            for i, j in zip(ii.tolist(), jj.tolist()):
+                exact = gd(m, d, int(pg[i]), int(og[j]), far, ft) - tol
+                if exact > obs[i, j]:
+                    obs[i, j] = exact
+            a = float(obs.min())
+        pairs = slf[self._self_rows, self._self_cols]
+        b = math.inf
+        if pairs.size:
+            for k in np.flatnonzero(pairs < thr).tolist():
+                i, j = self._self_rows[k], self._self_cols[k]
+                exact = gd(m, d, int(pg[i]), int(pg[j]), far, ft) - tol
+                if exact > pairs[k]:
+                    pairs[k] = exact
+            b = float(pairs.min())
+        return max(a, 0.0), max(b, 0.0)
+
+    def clearances(self, qs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(obstacle (N,), self (N,))`` lower bounds (m) for the rows of ``qs``; ``-1`` on invalid rows (counted)."""
+        qs = np.asarray(qs, dtype=float)
+        n = len(qs)
+        self.state_checks += n
+        if not self._static_ok:
+            return np.full(n, -1.0), np.full(n, -1.0)
+        if self.broad is None:
+            a, b = np.zeros(n), np.zeros(n)
+        else:
+            a, b = self.broad.clearances(qs)
+        for i in np.flatnonzero((a <= 0.0) | (b <= 0.0)):
+            if not self._narrow_free(qs[i]):
+                a[i] = b[i] = -1.0
+            else:
+                a[i], b[i] = self._exact(qs[i])
+        return a, b
+
+    def clearance_pair(self, q: np.ndarray) -> tuple[float, float]:
+        """``(obstacle, self)`` lower bounds (m) at ``q``; ``(-1, -1)`` when ``q`` is invalid (counted)."""
+        self.state_checks += 1
+        if not self._static_ok:
+            return -1.0, -1.0
+        if self.broad is None:
+            return (0.0, 0.0) if self._narrow_free(q) else (-1.0, -1.0)
+        a, b = self.broad.clearance(q)
+        if a > 0.0 and b > 0.0 and min(a, b) >= self.exact_below:
+            return a, b
+        if not self._narrow_free(q):
+            return -1.0, -1.0
+        return self._exact(q)
+
+    def clearance(self, q: np.ndarray) -> float:
+        """``min(obstacle, self)`` lower bound (m) at ``q``; negative when ``q`` is invalid (counted)."""
+        return min(self.clearance_pair(q))
+
+    def segment_clearances(self, q0: np.ndarray, q1: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """Lower bounds at the ``n + 1`` evenly spaced states of ``q0 -> q1`` (both included; counted).
+
+        Undecided states go to MuJoCo end state first, then in bisection order; at
+        the first collision the check stops and that state's bounds are ``-1``.
+        """
+        if self.broad is None or not self._static_ok:
+            t = np.arange(n + 1) / n
+            qs = q0 + t[:, None] * (q1 - q0)
+            qs[-1] = q1
+            return self.clearances(qs)
+        a, b = self.broad.segment(q0, q1, n)
+        self.state_checks += n + 1
+        undecided = (a <= 0.0) | (b <= 0.0)
+        if undecided.any():
+            for k in self._undecided_order(undecided, n):
+                q = q1 if k == n else q0 + (k / n) * (q1 - q0)
+                if not self._narrow_free(q):
+                    a[k] = b[k] = -1.0
+                    return a, b
+                a[k], b[k] = self._exact(q)
+        return a, b
+
+    @staticmethod
+    def _undecided_order(undecided: np.ndarray, n: int) -> list[int]:
+        """Undecided grid indices: the end state, then the rest by distance from the middle."""
+        idx = np.flatnonzero(undecided)
+        return sorted(idx.tolist(), key=lambda k: (k != n, abs(2 * k - n)))
+
+    # ------------------------------------------------------------------ reach (for certification)
+    def speed_profile(self, direction: np.ndarray) -> np.ndarray:
+        """Per-link speed bounds (m per rad) along ``direction`` (see :meth:`SphereBroadPhase.speed_profile`)."""
+        return self.broad.speed_profile(direction)
+
+    def _exact_reach(self, q: np.ndarray, v_link: np.ndarray) -> float:
+        """Provable free motion (rad) from a state whose spheres touch: MuJoCo decides validity, then exact
+        pair distances bound the reach; ``-1`` when ``q`` collides (counted)."""
+        self.state_checks += 1
+        if not self._narrow_free(q):
+            return -1.0
+        m, d = self.narrow.model, self.narrow.data
+        best, rows = self.broad.near_pairs(q, v_link, self.exact_below)
+        tol, ft, far = self.distance_tolerance, self._fromto, _EXACT_DISTMAX
+        pg, og, link_of = self._pair_geoms, self._obstacle_geoms, self._link_of_slot
+        gd = mujoco.mj_geomDistance
+        for kind, i, j, bound in rows.tolist():
+            i, j = int(i), int(j)
+            if kind == 0.0:
+                c = max(bound, gd(m, d, int(pg[i]), int(og[j]), far, ft) - tol)
+                v = v_link[link_of[i]]
+            else:
+                c = max(bound, gd(m, d, int(pg[i]), int(pg[j]), far, ft) - tol)
+                v = v_link[link_of[i]] + v_link[link_of[j]]
+            if v > 0.0 and c / v < best:
+                best = c / v
+        return max(best, 0.0)
+
+    def segment_reach(self, q0: np.ndarray, q1: np.ndarray, n: int, v_link: np.ndarray) -> np.ndarray:
+        """Provable reach (rad) at the ``n + 1`` evenly spaced states of ``q0 -> q1`` (counted).
+
+        States whose spheres touch go to MuJoCo, the end state first, then by
+        distance from the middle; at the first collision the check stops with
+        that state's reach ``-1``.
+        """
+        d = q1 - q0
+        reach = self.broad.segment_reach(q0, q1, n, v_link, floor=self.sphere_floor, cap=math.sqrt(float(d @ d)) / n)
+        self.state_checks += n + 1
+        if not self._static_ok:
+            reach[:] = -1.0
+            return reach
+        undecided = reach < 0.0
+        if undecided.any():
+            for k in self._undecided_order(undecided, n):
+                q = q1 if k == n else q0 + (k / n) * (q1 - q0)
+                reach[k] = self._exact_reach(q, v_link)
+                if reach[k] < 0.0:
+                    return reach
+        return reach
+
+    def advance(
+        self, q0: np.ndarray, unit_dir: np.ndarray, s_from: float, s_to: float, v_link: np.ndarray,
+        min_reach: float, max_steps: int,
+    ) -> int:
+        """Prove ``q0 + s * unit_dir`` free for ``s`` in ``[s_from, s_to]`` by conservative advancement.
+
+        Returns :data:`PROVEN`, :data:`COLLIDES` (a state on the way collides) or
+        :data:`UNPROVEN` (the reach fell below ``min_reach`` rad, or ``max_steps`` ran out).
+        """
+        s, steps = s_from, 0
+        while True:
+            status, s, used = self.broad.advance(
+                q0, unit_dir, s, s_to, v_link, min_reach, max_steps - steps, floor=self.sphere_floor
+            )
+            steps += used
+            self.state_checks += used
+            if status == 0:
+                return PROVEN
+            if status == 2:
+                return UNPROVEN
+            r = self._exact_reach(q0 + s * unit_dir, v_link)
+            if r < 0.0:
+                return COLLIDES
+            if r < min_reach:
+                return UNPROVEN
+            s += r
+            if s >= s_to:
+                return PROVEN
+
+    def explain(self, q: np.ndarray) -> str:
+        """Names of the pairs in collision at ``q`` ("" when free); for messages."""
+        return self.narrow.explain(np.asarray(q, dtype=float))
+
+
+__all__ = ["ArmValidityChecker", "COLLIDES", "PROVEN", "UNPROVEN"]
