@@ -58,9 +58,10 @@ def test_a_link_next_to_a_box_is_pushed_away(elbow_case):
     assert _nearest(space, q + eps * unit(rep)) > d0 + 1e-4  # moving along the repulsion clears the box
     assert _nearest(space, q - eps * unit(rep)) < d0 - 1e-4  # and against it comes closer
     # the box is at +y of the elbow: the elbow's own velocity along the repulsion points to -y
-    pin.computeJointJacobians(space.robot.model, space._pin_data, q)
+    data = space.robot.model.createData()
+    pin.computeJointJacobians(space.robot.model, data, q)
     link_joint = space.robot.link_joint["panda_link4"]
-    J = pin.getJointJacobian(space.robot.model, space._pin_data, link_joint, pin.LOCAL_WORLD_ALIGNED)
+    J = pin.getJointJacobian(space.robot.model, data, link_joint, pin.LOCAL_WORLD_ALIGNED)
     assert (J[:3] @ unit(rep))[1] < 0
 
 

@@ -309,3 +309,24 @@ def test_missing_ompl_is_a_clear_error_naming_the_extra(monkeypatch):
     with pytest.raises(ompl_adapter.OMPLUnavailableError, match=r"manip_planner\[bench\]"):
         runner.run_benchmark(select_problems("maze", "dev", count=1), "apf-rrt-connect,ompl-rrtconnect",
                              progress=False, workers=0)
+
+
+def test_ompl_with_our_validator_receives_our_validator_object():
+    """OMPL's motion checks go to the very motion-validator instance our planners use."""
+    pytest.importorskip("ompl")  # the bench extra is installed in CI; .ci/run fails if this skips
+    from manip_planner.bench.ompl_adapter import RAW, run_ompl
+    from manip_planner.scenes import load_mbm_problem
+    from manip_planner.worlds.arm import ArmSpace
+
+    from arm_support import MBM
+
+    p = load_mbm_problem(MBM / "bookshelf_small.json", 2)
+    space = ArmSpace(p.robot, p.scene)
+    validator = space.motion_validator
+    before = validator.motion_checks
+    [raw] = run_ompl(space, np.array(p.start), np.array(p.goal), seed=3, time_limit=2.0, variants=(RAW,),
+                     motion_validator=validator)
+    assert validator.motion_checks - before >= raw.stage_counts["plan"].motion_checks > 0
+    assert raw.extra["settings"]["motion_validator"] == "CertifiedMotionValidator"
+    if raw.solved:
+        assert space.is_path_valid(raw.path)  # every edge was certified by our validator

@@ -121,7 +121,7 @@ def test_kernel_places_links_as_mujoco_does(panda):
     m = panda.mj_spec().compile()
     d = mujoco.MjData(m)
     sp = bp.spheres
-    order = np.argsort(sp.link_index, kind="stable")
+    order = np.lexsort((sp.geom, sp.link_index))
     rng = np.random.default_rng(0)
     for _ in range(20):
         q = rng.uniform(panda.lower, panda.upper)

@@ -42,6 +42,7 @@ from manip_planner.budget import Budget
 from manip_planner.errors import ManipPlannerError
 from manip_planner.postprocess import Pipeline
 from manip_planner.result import CheckCounts, Status
+from manip_planner.motion import MotionValidator
 from manip_planner.space import PlanningSpace
 
 RAW, SIMPLIFIED, OURS = "ompl-rrtconnect", "ompl-rrtconnect-simplified", "ompl-rrtconnect+ours"
@@ -111,6 +112,35 @@ def _ompl_seed(seed: int) -> int:
     return int(seed) % 0x7FFFFFFE + 1
 
 
+def ompl_motion_validator(ob, si, space: PlanningSpace, validator: MotionValidator):
+    """Our motion-validator object wrapped as an ``ompl.base.MotionValidator`` for ``si``.
+
+    OMPL calls ``checkMotion(s1, s2)`` (and the overload with a last valid state,
+    which gets only the verdict: no last valid state is reported); the wrapper
+    hands the states, as arrays, to ``validator.is_valid`` after the bounds test
+    our planners apply to a motion's end state. ``validator`` itself is kept on
+    the wrapper as ``.validator``: the very object our planners use.
+    """
+    dof = space.dof
+    idx = range(dof)
+    lo, hi = (np.asarray(space.lower) - 1e-9).tolist(), (np.asarray(space.upper) + 1e-9).tolist()
+    check = validator.is_valid
+
+    class _Wrapped(ob.MotionValidator):
+        def __init__(self) -> None:
+            super().__init__(si)
+            self.validator = validator
+
+        def checkMotion(self, s1, s2, *last) -> bool:
+            b = [s2[i] for i in idx]
+            for x, l, h in zip(b, lo, hi):
+                if not l <= x <= h:
+                    return False
+            return bool(check(np.array([s1[i] for i in idx]), np.array(b)))
+
+    return _Wrapped()
+
+
 def run_ompl(
     space: PlanningSpace,
     start: np.ndarray,
@@ -120,6 +150,7 @@ def run_ompl(
     variants: tuple[str, ...] = VARIANTS,
     planner_range: float | None = None,
     postprocess: Pipeline | None = None,
+    motion_validator: MotionValidator | None = None,
 ) -> list[Outcome]:
     """Plan once with OMPL's RRTConnect and return one :class:`Outcome` per requested variant.
 
@@ -132,6 +163,8 @@ def run_ompl(
         planner_range: RRTConnect's range (its step, space units); ``None`` keeps
             OMPL's default (0.2 x the space's maximum extent).
         postprocess: our passes for ``ompl-rrtconnect+ours`` (default pipeline).
+        motion_validator: when given, OMPL checks motions with this object of ours
+            (:func:`ompl_motion_validator`) instead of its own discrete validator.
     """
     ob, og, ou = require_ompl()
     unknown = [v for v in variants if v not in VARIANTS]
@@ -157,6 +190,10 @@ def run_ompl(
 
     si.setStateValidityChecker(valid)
     si.setStateValidityCheckingResolution(float(space.resolution) / sp.getMaximumExtent())
+    wrapped = None
+    if motion_validator is not None:
+        wrapped = ompl_motion_validator(ob, si, space, motion_validator)
+        si.setMotionValidator(wrapped)
     si.setup()
 
     def to_state(q: np.ndarray):
@@ -218,7 +255,8 @@ def run_ompl(
             tree_sizes=(tree_nodes,) if tree_nodes else (),
         )
         settings = {"range": used_range, "resolution": float(space.resolution),
-                    "longest_valid_segment_fraction": float(space.resolution) / sp.getMaximumExtent()}
+                    "longest_valid_segment_fraction": float(space.resolution) / sp.getMaximumExtent(),
+                    "motion_validator": type(motion_validator).__name__ if motion_validator is not None else "ompl"}
         out: dict[str, Outcome] = {}
         if RAW in variants:
             o = Outcome(RAW, **base, extra={"settings": settings})
@@ -285,6 +323,7 @@ __all__ = [
     "SIMPLIFIED",
     "VARIANTS",
     "ompl_available",
+    "ompl_motion_validator",
     "require_ompl",
     "run_ompl",
 ]

@@ -258,14 +258,57 @@ def geom_pair_bounds(q, chain, spheres, s_geom, n_geom, links, pairs, scene, scr
                     out_self[gj, gi] = d
 
 
+
+@njit(cache=True, inline="always")
+def _point_speed(x, y, z, r, joint, j_parent, j_q, j_type, j_axis, oR, op, u_abs):
+    """``(A, S)`` for a ball of radius ``r`` at ``(x, y, z)`` carried by ``joint``, for the unit direction whose
+    absolute coordinates are ``u_abs``: ``A = sum_k |u_k| (dist(centre, axis_k) + r)`` over the joints ``k`` that
+    move it (``|u_k|`` for a prismatic joint) bounds its points' speed now (m per unit of motion), and
+    ``S = sum_k |u_k|``."""
+    A = 0.0
+    S = 0.0
+    k = joint
+    while k >= 0:
+        uk = u_abs[j_q[k]]
+        if uk > 0.0:
+            S += uk
+            if j_type[k] == PRISMATIC:
+                A += uk
+            else:
+                ax = oR[k, 0, 0] * j_axis[k, 0] + oR[k, 0, 1] * j_axis[k, 1] + oR[k, 0, 2] * j_axis[k, 2]
+                ay = oR[k, 1, 0] * j_axis[k, 0] + oR[k, 1, 1] * j_axis[k, 1] + oR[k, 1, 2] * j_axis[k, 2]
+                az = oR[k, 2, 0] * j_axis[k, 0] + oR[k, 2, 1] * j_axis[k, 1] + oR[k, 2, 2] * j_axis[k, 2]
+                dx, dy, dz = x - op[k, 0], y - op[k, 1], z - op[k, 2]
+                t = dx * ax + dy * ay + dz * az
+                px, py, pz = dx - t * ax, dy - t * ay, dz - t * az
+                A += uk * (math.sqrt(px * px + py * py + pz * pz) + r)
+        k = j_parent[k]
+    return A, S
+
+
+@njit(cache=True, inline="always")
+def reach_from(c, A, B, v):
+    """Free motion (state units) provable from a clearance ``c`` (m) when the displacement after ``s`` is at most
+    ``A s + B s^2`` and at most ``v s``: the larger of the two roots."""
+    if c <= 0.0:
+        return 0.0
+    quad = 2.0 * c / (A + math.sqrt(A * A + 4.0 * B * c)) if A > 0.0 or B > 0.0 else math.inf
+    lin = c / v if v > 0.0 else math.inf
+    return quad if quad > lin else lin
+
+
 @njit(cache=True)
 def state_reach(q, v_link, chain, spheres, links, pairs, scene, scratch, floor, cap):
     """How far (state-space units) the robot provably moves from ``q`` along a direction without contact.
 
-    ``v_link[l]`` bounds the speed (m per unit of motion) of every point of link
-    ``l`` along that direction. The reach is the smallest ``c / v_l`` over the
-    robot-obstacle sphere pairs and ``c / (v_a + v_b)`` over the allowed self
-    pairs, ``c`` being the sphere distance. Returns ``-1`` as soon as some sphere
+    ``v_link[:L]`` bounds the speed (m per unit of motion) of every point of link
+    ``l`` along that direction over any motion (the chain bound); ``v_link[L:]``
+    holds the direction's absolute coordinates. Per sphere pair with distance
+    ``c``, the reach is the larger of ``c / v`` and the root of
+    ``A s + B s^2 = c``, where ``A`` bounds the sphere's speed at ``q`` from its
+    distances to the joint axes and ``B s^2`` bounds how much that speed can
+    grow on the way (:func:`_point_speed`, :func:`reach_from`); for self pairs
+    both links' bounds add up. The state's reach is the smallest over pairs. Returns ``-1`` as soon as some sphere
     pair touches (distance ``<= floor``): that state needs the exact check.
     A reach beyond ``cap`` is of no use to the caller, so the search starts from it.
     """
@@ -280,6 +323,7 @@ def state_reach(q, v_link, chain, spheres, links, pairs, scene, scratch, floor, 
     _place_all(s_joint, s_c, oR, op, base_R, base_p, sw)
     best = cap
     O = o_type.shape[0]
+    u_abs = v_link[L:]
     for l in range(L):
         if not l_moving[l]:
             continue
@@ -294,8 +338,13 @@ def state_reach(q, v_link, chain, spheres, links, pairs, scene, scratch, floor, 
                 d = point_obstacle_distance(sw[s, 0], sw[s, 1], sw[s, 2], o, o_type, o_R, o_p, o_size) - s_r[s]
                 if d <= floor:
                     return -1.0
-                if d / v < best:
-                    best = d / v
+                if d / v >= best:  # the chain bound is the smaller reach: nothing to gain here
+                    continue
+                A, S = _point_speed(sw[s, 0], sw[s, 1], sw[s, 2], s_r[s], s_joint[s], j_parent, j_q, j_type, j_axis,
+                                    oR, op, u_abs)
+                r = reach_from(d, A, 0.5 * v * S, v)
+                if r < best:
+                    best = r
     for k in range(pairs.shape[0]):
         a, b = pairs[k, 0], pairs[k, 1]
         v = v_link[a] + v_link[b]
@@ -304,8 +353,15 @@ def state_reach(q, v_link, chain, spheres, links, pairs, scene, scratch, floor, 
         d = _pair_distance(a, b, sw, s_r, lw, l_r, l_start, l_end, best * v, math.inf)
         if d <= floor:
             return -1.0
-        if d / v < best:
-            best = d / v
+        if d / v >= best:
+            continue
+        Aa, Sa = _point_speed(lw[a, 0], lw[a, 1], lw[a, 2], l_r[a], l_joint[a], j_parent, j_q, j_type, j_axis, oR, op,
+                              u_abs)
+        Ab, Sb = _point_speed(lw[b, 0], lw[b, 1], lw[b, 2], l_r[b], l_joint[b], j_parent, j_q, j_type, j_axis, oR, op,
+                              u_abs)
+        r = reach_from(d, Aa + Ab, 0.5 * (v_link[a] * Sa + v_link[b] * Sb), v)
+        if r < best:
+            best = r
     return best
 
 
@@ -500,16 +556,32 @@ def p_advance(q0, unit_dir, s_from, s_to, v_link, ints, floats, scratch, floor, 
 
 
 @njit(cache=True)
-def near_pairs(q, v_link, ints, floats, scratch, threshold, out_pairs):
+def _geom_speeds(l, l_start, l_end, s_slot, sw, s_r, s_joint, j_parent, j_q, j_type, j_axis, oR, op, u_abs, gA, gS):
+    """Per geom slot of link ``l``: the largest ``A`` over its spheres and ``S`` (see :func:`_point_speed`)."""
+    for s in range(l_start[l], l_end[l]):
+        gA[s_slot[s]] = 0.0
+    for s in range(l_start[l], l_end[l]):
+        A, S = _point_speed(sw[s, 0], sw[s, 1], sw[s, 2], s_r[s], s_joint[s], j_parent, j_q, j_type, j_axis, oR, op,
+                            u_abs)
+        g = s_slot[s]
+        if A > gA[g]:
+            gA[g] = A
+        gS[g] = S
+
+
+@njit(cache=True)
+def near_pairs(q, v_link, ints, floats, scratch, threshold, geom_link, out_pairs):
     """Reach from ``q`` over the pairs whose sphere distance is at least ``threshold``, and the pairs below it.
 
-    ``out_pairs`` ``(K_max, 4)`` receives one row per robot geom / obstacle pair
+    ``out_pairs`` ``(K_max, 6)`` receives one row per robot geom / obstacle pair
     (``kind 0``) or robot geom / robot geom pair on an allowed self pair
     (``kind 1``) whose smallest sphere distance is below ``threshold``:
-    ``(kind, geom slot, obstacle index or geom slot, sphere distance)``.
+    ``(kind, geom slot, obstacle index or geom slot, sphere distance, A, B)``,
+    where ``A s + B s^2`` bounds how far the pair's points close in after a
+    motion ``s`` (see :func:`state_reach`). ``geom_link[g]`` is the link of geom slot ``g``.
 
-    Returns ``(reach, count)``: the reach (state units) the far pairs allow
-    (``c / v``, as :func:`state_reach`) and the number of rows written.
+    Returns ``(reach, count)``: the reach (state units) the far pairs allow and
+    the number of rows (it may exceed the rows given; the caller then asks again with more).
     """
     chain, spheres, links, pairs, scene, sc, s_slot = unpack(ints, floats, scratch)
     j_parent, j_q, j_type, j_R, j_p, j_axis, base_R, base_p = chain
@@ -517,73 +589,101 @@ def near_pairs(q, v_link, ints, floats, scratch, threshold, out_pairs):
     l_start, l_end, l_joint, l_c, l_r, l_moving = links
     o_type, o_R, o_p, o_size = scene
     oR, op, sw, lw = sc
+    L = l_start.shape[0]
+    u_abs = v_link[L:]
     forward_kinematics(q, j_parent, j_q, j_type, j_R, j_p, j_axis, oR, op)
+    _place_all(l_joint, l_c, oR, op, base_R, base_p, lw)
     _place_all(s_joint, s_c, oR, op, base_R, base_p, sw)
+    G = geom_link.shape[0]
     best = math.inf
     count = 0
-    G = 0
-    for s in range(s_slot.shape[0]):
-        if s_slot[s] + 1 > G:
-            G = s_slot[s] + 1
     O = o_type.shape[0]
-    tmp = np.full(max(G * O, 1), math.inf)
-    for l in range(l_start.shape[0]):
-        if not l_moving[l] or v_link[l] <= 0.0:
-            continue
-        for s in range(l_start[l], l_end[l]):
-            g = s_slot[s]
-            for o in range(O):
+    gmin = np.empty(G)
+    gA = np.zeros(G)
+    gS = np.zeros(G)
+    done = np.zeros(L, dtype=np.bool_)
+    for o in range(O):
+        for l in range(L):
+            v = v_link[l]
+            if not l_moving[l] or v <= 0.0:
+                continue
+            dl = point_obstacle_distance(lw[l, 0], lw[l, 1], lw[l, 2], o, o_type, o_R, o_p, o_size) - l_r[l]
+            if dl >= threshold:
+                if dl / v < best:
+                    best = dl / v
+                continue
+            if not done[l]:
+                _geom_speeds(l, l_start, l_end, s_slot, sw, s_r, s_joint, j_parent, j_q, j_type, j_axis, oR, op,
+                             u_abs, gA, gS)
+                done[l] = True
+            first = s_slot[l_start[l]]
+            last = s_slot[l_end[l] - 1]
+            for g in range(first, last + 1):
+                gmin[g] = math.inf
+            for s in range(l_start[l], l_end[l]):
                 d = point_obstacle_distance(sw[s, 0], sw[s, 1], sw[s, 2], o, o_type, o_R, o_p, o_size) - s_r[s]
-                if d < tmp[g * O + o]:
-                    tmp[g * O + o] = d
-    # per geom pair: the link of a geom is the link of its spheres
-    geom_link = np.full(max(G, 1), -1)
-    for l in range(l_start.shape[0]):
-        for s in range(l_start[l], l_end[l]):
-            geom_link[s_slot[s]] = l
-    for g in range(G):
-        l = geom_link[g]
-        if l < 0 or not l_moving[l] or v_link[l] <= 0.0:
-            continue
-        for o in range(O):
-            d = tmp[g * O + o]
-            if d < threshold:
-                if count < out_pairs.shape[0]:
-                    out_pairs[count, 0] = 0.0
-                    out_pairs[count, 1] = g
-                    out_pairs[count, 2] = o
-                    out_pairs[count, 3] = d
-                count += 1
-            elif d / v_link[l] < best:
-                best = d / v_link[l]
-    GG = max(G * G, 1)
-    tmp2 = np.full(GG, math.inf)
+                if d < gmin[s_slot[s]]:
+                    gmin[s_slot[s]] = d
+            for g in range(first, last + 1):
+                d = gmin[g]
+                B = 0.5 * v * gS[g]
+                if d < threshold:
+                    if count < out_pairs.shape[0]:
+                        out_pairs[count, 0] = 0.0
+                        out_pairs[count, 1] = g
+                        out_pairs[count, 2] = o
+                        out_pairs[count, 3] = d
+                        out_pairs[count, 4] = gA[g]
+                        out_pairs[count, 5] = B
+                    count += 1
+                else:
+                    r = reach_from(d, gA[g], B, v)
+                    if r < best:
+                        best = r
     for k in range(pairs.shape[0]):
         a, b = pairs[k, 0], pairs[k, 1]
+        v = v_link[a] + v_link[b]
+        if v <= 0.0:
+            continue
+        dx, dy, dz = lw[a, 0] - lw[b, 0], lw[a, 1] - lw[b, 1], lw[a, 2] - lw[b, 2]
+        dl = math.sqrt(dx * dx + dy * dy + dz * dz) - l_r[a] - l_r[b]
+        if dl >= threshold:
+            if dl / v < best:
+                best = dl / v
+            continue
+        for x in (a, b):
+            if not done[x]:
+                _geom_speeds(x, l_start, l_end, s_slot, sw, s_r, s_joint, j_parent, j_q, j_type, j_axis, oR, op,
+                             u_abs, gA, gS)
+                done[x] = True
+        fa, la = s_slot[l_start[a]], s_slot[l_end[a] - 1]
+        fb, lb = s_slot[l_start[b]], s_slot[l_end[b] - 1]
+        nb = lb - fb + 1
+        pm = np.full((la - fa + 1) * nb, math.inf)
         for i in range(l_start[a], l_end[a]):
             for j in range(l_start[b], l_end[b]):
                 dx, dy, dz = sw[i, 0] - sw[j, 0], sw[i, 1] - sw[j, 1], sw[i, 2] - sw[j, 2]
                 d = math.sqrt(dx * dx + dy * dy + dz * dz) - s_r[i] - s_r[j]
-                gi, gj = s_slot[i], s_slot[j]
-                if gi > gj:
-                    gi, gj = gj, gi
-                if d < tmp2[gi * G + gj]:
-                    tmp2[gi * G + gj] = d
-    for gi in range(G):
-        for gj in range(gi + 1, G):
-            d = tmp2[gi * G + gj]
-            if d == math.inf:
-                continue
-            v = v_link[geom_link[gi]] + v_link[geom_link[gj]]
-            if v <= 0.0:
-                continue
-            if d < threshold:
-                if count < out_pairs.shape[0]:
-                    out_pairs[count, 0] = 1.0
-                    out_pairs[count, 1] = gi
-                    out_pairs[count, 2] = gj
-                    out_pairs[count, 3] = d
-                count += 1
-            elif d / v < best:
-                best = d / v
+                slot = (s_slot[i] - fa) * nb + (s_slot[j] - fb)
+                if d < pm[slot]:
+                    pm[slot] = d
+        for x in range(la - fa + 1):
+            for y in range(nb):
+                d = pm[x * nb + y]
+                ga, gb = fa + x, fb + y
+                A = gA[ga] + gA[gb]
+                B = 0.5 * (v_link[a] * gS[ga] + v_link[b] * gS[gb])
+                if d < threshold:
+                    if count < out_pairs.shape[0]:
+                        out_pairs[count, 0] = 1.0
+                        out_pairs[count, 1] = ga
+                        out_pairs[count, 2] = gb
+                        out_pairs[count, 3] = d
+                        out_pairs[count, 4] = A
+                        out_pairs[count, 5] = B
+                    count += 1
+                else:
+                    r = reach_from(d, A, B, v)
+                    if r < best:
+                        best = r
     return best, count

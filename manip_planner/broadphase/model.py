@@ -113,7 +113,7 @@ class SphereBroadPhase:
             raise StateDimensionError(f"sphere model links {sp.links} do not match {robot.name}'s links {robot.links}")
         self.chain = pack_chain(robot)
         joint, fR, fp = _link_frames(robot)
-        order = np.argsort(sp.link_index, kind="stable")
+        order = np.lexsort((sp.geom, sp.link_index))  # by link, then by geom: each link's geoms are contiguous
         li = sp.link_index[order]
         centers_link = sp.centers[order]
         radii = sp.radii[order]
@@ -152,8 +152,11 @@ class SphereBroadPhase:
             self.scene_packed, self._s_slot,
         )
         self._scratch = np.empty(kernel.scratch_size(self._ints))
-        self._pair_rows = np.empty((64, 4))
+        self._pair_rows = np.empty((64, 6))
         self.link_of_geom = {int(g): int(l) for g, l in zip(self.sphere_geom, li)}
+        self._geom_link = np.array([self.link_of_geom[int(g)] for g in self._geoms], dtype=np.int64)
+        if np.any(np.diff(self._s_slot) < 0):  # pragma: no cover - geoms of one body are numbered together
+            raise StateDimensionError(f"{robot.name}: a link's collision geoms are not numbered contiguously")
         self.calls = 0
         self.states = 0
         self._warm_up()
@@ -242,10 +245,14 @@ class SphereBroadPhase:
         return out
 
     def speed_profile(self, direction: np.ndarray) -> np.ndarray:
-        """``(L,)`` bounds (m per unit of motion) of the speed of every point of each link along ``direction``."""
+        """``(L + dof,)``: per link, a bound (m per unit of motion) of the speed of every point of the link along
+        ``direction`` over any motion (the chain bound), then the unit direction's absolute coordinates."""
         u = np.abs(np.asarray(direction, dtype=float))
         n = math.sqrt(float(u @ u))
-        return self._speed_radii @ (u / n) if n > 0 else np.zeros(len(self._speed_radii))
+        if n == 0.0:
+            return np.zeros(len(self._speed_radii) + len(u))
+        u = u / n
+        return np.concatenate([self._speed_radii @ u, u])
 
     def reach(self, q: np.ndarray, v_link: np.ndarray, floor: float = 0.0, cap: float = math.inf) -> float:
         """Provable free motion (state units, at most ``cap``) from ``q`` at link speeds ``v_link``;
@@ -284,16 +291,17 @@ class SphereBroadPhase:
 
     def near_pairs(self, q: np.ndarray, v_link: np.ndarray, threshold: float) -> tuple[float, np.ndarray]:
         """Reach from ``q`` allowed by the pairs at least ``threshold`` m apart (by spheres), and the nearer pairs
-        as rows ``(kind 0 obstacle / 1 self, geom slot, obstacle or geom slot, sphere distance m)``."""
+        as rows ``(kind 0 obstacle / 1 self, geom slot, obstacle or geom slot, sphere distance m, A, B)``
+        (see :func:`kernel.near_pairs`)."""
         self.calls += 1
         self.states += 1
         out = self._pair_rows
         reach, count = kernel.near_pairs(np.asarray(q, dtype=float), v_link, self._ints, self._floats, self._scratch,
-                                         float(threshold), out)
+                                         float(threshold), self._geom_link, out)
         if count > len(out):  # more near pairs than rows: grow and ask again
-            self._pair_rows = out = np.empty((2 * count, 4))
+            self._pair_rows = out = np.empty((2 * count, 6))
             reach, count = kernel.near_pairs(np.asarray(q, dtype=float), v_link, self._ints, self._floats,
-                                             self._scratch, float(threshold), out)
+                                             self._scratch, float(threshold), self._geom_link, out)
         return reach, out[:count]
 
     def sphere_centres(self, q: np.ndarray) -> np.ndarray:

@@ -20,6 +20,7 @@ import math
 import mujoco
 import numpy as np
 
+from manip_planner.broadphase.kernel import reach_from as _reach_from
 from manip_planner.broadphase.model import SphereBroadPhase
 from manip_planner.broadphase.spheres import RobotSpheres
 from manip_planner.collision import CollisionChecker
@@ -245,26 +246,44 @@ class ArmValidityChecker:
         return self.broad.speed_profile(direction)
 
     def _exact_reach(self, q: np.ndarray, v_link: np.ndarray) -> float:
-        """Provable free motion (rad) from a state whose spheres touch: MuJoCo decides validity, then exact
-        pair distances bound the reach; ``-1`` when ``q`` collides (counted)."""
+        """Provable free motion (rad) from a state whose spheres come near something; ``-1`` when ``q`` collides.
+
+        The pairs whose spheres are within ``exact_below`` get their exact distance
+        from ``mj_geomDistance``; when every such distance is positive the state is
+        free (MuJoCo at zero margin would report nothing) and no ``mj_collision``
+        is needed. Otherwise ``mj_collision`` decides. Counted.
+        """
         self.state_checks += 1
-        if not self._narrow_free(q):
+        if not self._static_ok:
             return -1.0
         m, d = self.narrow.model, self.narrow.data
+        d.qpos[:] = q
+        mujoco.mj_kinematics(m, d)
         best, rows = self.broad.near_pairs(q, v_link, self.exact_below)
         tol, ft, far = self.distance_tolerance, self._fromto, _EXACT_DISTMAX
         pg, og, link_of = self._pair_geoms, self._obstacle_geoms, self._link_of_slot
         gd = mujoco.mj_geomDistance
-        for kind, i, j, bound in rows.tolist():
+        touching = False
+        for kind, i, j, bound, A, B in rows.tolist():
             i, j = int(i), int(j)
             if kind == 0.0:
-                c = max(bound, gd(m, d, int(pg[i]), int(og[j]), far, ft) - tol)
+                exact = gd(m, d, int(pg[i]), int(og[j]), far, ft)
                 v = v_link[link_of[i]]
             else:
-                c = max(bound, gd(m, d, int(pg[i]), int(pg[j]), far, ft) - tol)
+                exact = gd(m, d, int(pg[i]), int(pg[j]), far, ft)
                 v = v_link[link_of[i]] + v_link[link_of[j]]
-            if v > 0.0 and c / v < best:
-                best = c / v
+            if exact <= tol:
+                touching = True
+                continue
+            r = _reach_from(max(bound, exact - tol), A, B, v)
+            if r < best:
+                best = r
+        if touching:
+            self.narrow_checks += 1
+            mujoco.mj_collision(m, d)
+            if d.ncon:
+                return -1.0
+            return 0.0
         return max(best, 0.0)
 
     def segment_reach(self, q0: np.ndarray, q1: np.ndarray, n: int, v_link: np.ndarray) -> np.ndarray:
