@@ -1,0 +1,1 @@
+"""Broad phase in front of MuJoCo: sphere models of the robot's collision geometry."""
