@@ -157,14 +157,37 @@ def test_world_frame_containment_and_pinocchio_frames(fitted):
     assert worst_frame < 1e-9
 
 
-def test_tighter_than_the_prototype(fitted):
-    """Quality floor: sphere count and overshoot (regression guard; the prototype had 56 spheres, 12-19 mm)."""
+def test_power_weights_never_grow_a_radius():
+    """Weights = squared radii of a valid cover: each new power cell lies in its old ball."""
+    robot = load_robot("panda")
+    model = robot.mj_spec().compile()
+    rng = np.random.default_rng(4)
+    hull = sp._hull(geom_hull_vertices(model, 1), "panda_link1")
+    samples = sp._sample_volume(hull, 2000, rng)
+    centres = sp._kmeans(samples, 6, rng)
+    centres, weights, cells = sp._cells(hull, centres, np.zeros(6), samples)
+    radii = sp._radii(centres, cells)
+    kept, _, cells2 = sp._cells(hull, centres, radii**2, samples)
+    old = radii[[int(np.flatnonzero((centres == c).all(axis=1))[0]) for c in kept]]
+    new = sp._radii(kept, cells2)
+    assert np.all(new <= old + sp.RADIUS_EPSILON + 1e-12)
+    assert np.any(new < old - 1e-4)  # and they do shrink
+
+
+#: Regression floors of the fit (deterministic): sphere count and area-weighted mean overshoot, m.
+QUALITY = {"panda": (60, 0.0135), "ur5": (50, 0.0155)}
+
+
+def test_quality_floor(fitted, cache_root):
+    """Count and overshoot stay at today's level (the prototype had 56 Panda spheres at 12-19 mm per link),
+    and the fit is far tighter than one sphere per geom."""
     robot, s, model = fitted
     stats = sp.overshoot(s, model)
-    means = np.array([v[0] for v in stats.values()])
-    assert len(s) <= 80
-    assert np.all(means >= 0)
-    assert float(np.median(means)) <= 0.012, {g: round(v[0] * 1000, 1) for g, v in stats.items()}
+    count, mean = QUALITY[robot.name]
+    assert len(s) <= count and stats.mean <= mean, (len(s), stats.mean)
+    assert all(v[0] >= 0 and v[1] >= v[0] for v in stats.per_geom.values())
+    one = sp.overshoot(robot_spheres(robot, max_spheres_per_geom=1, cache_dir=cache_root), model)
+    assert stats.mean < 0.6 * one.mean, (stats.mean, one.mean)
 
 
 # ----------------------------------------------------------------------------- cache

@@ -3,19 +3,24 @@
 MuJoCo collides a mesh through the convex hull of its vertices, so each geom is
 treated as the convex polytope ``H`` of its body-frame hull vertices
 (:func:`geom_hull_vertices`; primitives get a circumscribing polytope). Its
-spheres are built by a rule under which the union contains ``H``:
+spheres come from a rule under which the union contains ``H``:
 
-1. choose centres ``c_1..c_k`` (k-means on points sampled in ``H``, then a few
-   minimax steps that move each centre towards the centre of its cell);
-2. split ``H`` into the Voronoi cells of the centres: ``P_i = H ∩ {x : |x - c_i| <= |x - c_j| for all j}``,
-   each a convex polytope (the hull's facet halfspaces plus the bisector
-   halfspaces, intersected by :class:`scipy.spatial.HalfspaceIntersection`);
+1. take any centres ``c_1..c_k`` and weights ``w_1..w_k``;
+2. split ``H`` into the power cells ``P_i = H ∩ {x : |x - c_i|^2 - w_i <= |x - c_j|^2 - w_j for all j}``
+   (Voronoi cells when all weights are 0); each is a convex polytope, the
+   intersection of the hull's facet halfspaces and the bisector halfspaces
+   (:class:`scipy.spatial.HalfspaceIntersection`);
 3. give sphere ``i`` the radius ``max |v - c_i|`` over the vertices ``v`` of ``P_i``,
    plus :data:`RADIUS_EPSILON`.
 
 A ball is convex, so it contains ``P_i = conv(vertices of P_i)``; the cells
-cover ``H``, so the union of the balls contains ``H``. Step 1 only changes how
-tight the spheres are, never whether they contain ``H``.
+cover ``H``, so the union of the balls contains ``H``, whatever the centres and
+weights. Those only decide how tight the spheres are. They start as slab
+centres along the hull's principal axis or as k-means centres of points sampled
+in ``H``; then, a few times, the weights become the squared radii and each centre
+moves towards the centre of the smallest ball around its cell. With those
+weights every cell lies in its previous ball, so no radius grows (beyond
+the epsilon).
 
 The number of spheres per geom grows from 1 until the mean overshoot (the
 distance outside ``H`` of the union's boundary, measured with the hull's facet
@@ -53,13 +58,11 @@ THICKEN = 1e-6
 #: Points sampled in each hull's volume for k-means.
 VOLUME_SAMPLES = 2000
 #: Minimax refinement rounds per sphere count.
-REFINE_ROUNDS = 8
+REFINE_ROUNDS = 5
 #: k-means starts per sphere count (the best after refinement is kept).
 KMEANS_RESTARTS = 1
 #: Sphere counts in a row without a gain of MIN_RELATIVE_GAIN before the search stops.
 PATIENCE = 3
-#: Budget of the final Powell polish of the centres, score evaluations per sphere.
-POLISH_EVALUATIONS_PER_SPHERE = 0
 #: Seed of the fitting's random generator (fixed: the same geometry gives the same spheres).
 SEED = 20_261_215
 #: Unit directions per sphere used to measure the overshoot while fitting.
@@ -191,7 +194,6 @@ def _fibonacci_directions(n: int) -> np.ndarray:
 class _Hull:
     points: np.ndarray  # (V, 3) hull vertices
     equations: np.ndarray  # (F, 4): n·x + d <= 0 inside, |n| = 1
-    triangles: np.ndarray  # (F, 3, 3) the hull's facets
     thickened: bool
 
 
@@ -214,7 +216,7 @@ def _hull(vertices: np.ndarray, link: str) -> _Hull:
         h = ConvexHull(v)
     except (QhullError, ValueError) as exc:
         raise SphereFitError(f"link {link!r}: the convex hull of a collision geom cannot be built: {exc}") from None
-    return _Hull(points=v[h.vertices], equations=h.equations, triangles=v[h.simplices], thickened=bool(thin))
+    return _Hull(points=v[h.vertices], equations=h.equations, thickened=bool(thin))
 
 
 # ----------------------------------------------------------------------------- fitting one hull
@@ -276,8 +278,8 @@ def _nearest(points: np.ndarray, centres: np.ndarray, weights: np.ndarray | None
     return np.argmin(d, axis=1)
 
 
-def _cell_halfspaces(hull: _Hull, centres: np.ndarray, weights: np.ndarray, i: int) -> np.ndarray:
-    """Halfspaces ``[n, d]`` (``n·x + d <= 0``) of hull ∩ power cell ``i``.
+def _bisectors(centres: np.ndarray, weights: np.ndarray, i: int) -> np.ndarray:
+    """Halfspaces ``[n, d]`` (``n·x + d <= 0``, unit ``n``) of power cell ``i``.
 
     Power cell ``i``: ``|x - c_i|^2 - w_i <= |x - c_j|^2 - w_j`` for all ``j``,
     i.e. ``(c_j - c_i)·x <= (|c_j|^2 - |c_i|^2 - w_j + w_i) / 2``.
@@ -288,8 +290,7 @@ def _cell_halfspaces(hull: _Hull, centres: np.ndarray, weights: np.ndarray, i: i
     n = others - c
     d = -0.5 * (np.sum(others**2, axis=1) - c @ c - wo + weights[i])
     norm = np.linalg.norm(n, axis=1)
-    bis = np.hstack([n / norm[:, None], (d / norm)[:, None]])
-    return np.vstack([hull.equations, bis])
+    return np.hstack([n / norm[:, None], (d / norm)[:, None]])
 
 
 def _chebyshev_centre(halfspaces: np.ndarray) -> tuple[np.ndarray, float] | None:
@@ -320,16 +321,17 @@ def _cells(
         cells: list[np.ndarray] = []
         bad = -1
         for i in range(len(C)):
-            hs = _cell_halfspaces(hull, C, W, i)
+            bis = _bisectors(C, W, i)
             inner = samples[labels == i]
             point = inner.mean(axis=0) if len(inner) else C[i]
+            hs = np.vstack([hull.equations, bis])
             slack = -(hs[:, :3] @ point + hs[:, 3]).max()
             if not slack > 1e-7:
                 found = _chebyshev_centre(hs)
                 if found is None or found[1] <= 1e-8:
                     bad = i
                     break
-                point, slack = found
+                point = found[0]
             try:
                 cells.append(HalfspaceIntersection(hs, point).intersections)
             except QhullError:
@@ -380,18 +382,6 @@ def _score(hull: _Hull, centres: np.ndarray, radii: np.ndarray, directions: np.n
     return float(np.sum(w * _overshoot(hull.equations, pts)) / np.sum(w))
 
 
-def _sample_surface(hull: _Hull, n: int, rng: np.random.Generator) -> np.ndarray:
-    """``n`` points uniform on the hull's surface (facets chosen by area)."""
-    tri = hull.triangles
-    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
-    f = rng.choice(len(tri), size=n, p=area / area.sum())
-    u, v = rng.random(n), rng.random(n)
-    flip = u + v > 1
-    u[flip], v[flip] = 1 - u[flip], 1 - v[flip]
-    t = tri[f]
-    return t[:, 0] + u[:, None] * (t[:, 1] - t[:, 0]) + v[:, None] * (t[:, 2] - t[:, 0])
-
-
 def _refine(hull: _Hull, centres: np.ndarray, weights: np.ndarray, samples: np.ndarray, directions: np.ndarray):
     """Power-cell radii, then rounds of (weights = radii^2, centres -> cell minimax centres); the best by score.
 
@@ -411,30 +401,13 @@ def _refine(hull: _Hull, centres: np.ndarray, weights: np.ndarray, samples: np.n
     return best
 
 
-def _polish(hull: _Hull, centres: np.ndarray, samples: np.ndarray, directions: np.ndarray) -> np.ndarray:
-    """Centres moved by a short Powell search that lowers the score (radii always by the cell rule)."""
-    from scipy.optimize import minimize
-
-    def score(x: np.ndarray) -> float:
-        C = x.reshape(-1, 3)
-        try:
-            C, W, cells = _cells(hull, C, np.zeros(len(C)), samples)
-        except Exception:  # centres far outside the hull; any failure just scores badly
-            return math.inf
-        return _score(hull, C, _radii(C, cells), directions)
-
-    res = minimize(
-        score, centres.ravel(), method="Powell", options={"maxfev": POLISH_EVALUATIONS_PER_SPHERE * len(centres), "xtol": 1e-4, "ftol": 1e-4}
-    )
-    return res.x.reshape(-1, 3) if res.fun < score(centres.ravel()) else centres
-
-
 def _fit_hull(hull: _Hull, max_spheres: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     """Centres ``(k, 3)`` and radii ``(k,)`` of spheres whose union contains the hull (k <= max_spheres).
 
     The sphere count grows until the mean overshoot is at most
-    :data:`TARGET_MEAN_OVERSHOOT`, or until two counts in a row fail to lower
-    the best one by :data:`MIN_RELATIVE_GAIN`; the best count is then polished.
+    :data:`TARGET_MEAN_OVERSHOOT`, or until :data:`PATIENCE` counts in a row
+    fail to lower the best score by :data:`MIN_RELATIVE_GAIN`. Each count starts
+    from slab centres along the principal axis and from k-means centres.
     """
     samples = _sample_volume(hull, VOLUME_SAMPLES, rng)
     directions = _fibonacci_directions(_SCORE_DIRECTIONS)
@@ -451,10 +424,6 @@ def _fit_hull(hull: _Hull, max_spheres: int, rng: np.random.Generator) -> tuple[
         misses += 1
         if best[0] <= TARGET_MEAN_OVERSHOOT or misses >= PATIENCE:
             break
-    if POLISH_EVALUATIONS_PER_SPHERE and best[0] > TARGET_MEAN_OVERSHOOT and len(best[2]) > 1:
-        polished = _refine(hull, _polish(hull, best[1], samples, directions), np.zeros(len(best[2])), samples, directions)
-        if polished[0] < best[0]:
-            best = polished
     return best[1], best[2]
 
 
@@ -489,7 +458,7 @@ def _geometry_key(robot, model, geoms: list[tuple[int, int]], max_spheres: int) 
     h = hashlib.sha256()
     params = (
         ALGORITHM_VERSION, RADIUS_EPSILON, TARGET_MEAN_OVERSHOOT, MIN_RELATIVE_GAIN, THICKEN, VOLUME_SAMPLES,
-        REFINE_ROUNDS, KMEANS_RESTARTS, PATIENCE, POLISH_EVALUATIONS_PER_SPHERE, SEED, _SCORE_DIRECTIONS, max_spheres,
+        REFINE_ROUNDS, KMEANS_RESTARTS, PATIENCE, SEED, _SCORE_DIRECTIONS, max_spheres,
     )
     h.update(repr(params).encode())
     h.update(repr(tuple(robot.links)).encode())
@@ -586,6 +555,9 @@ def _save(path: Path, key: str, s: RobotSpheres) -> None:
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.stem, suffix=".tmp")
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; a cache file gets the usual permissions
         with os.fdopen(fd, "wb") as f:
             np.savez(
                 f, format=np.array(_CACHE_FORMAT), key=np.array(key), checksum=np.array(_checksum(key, s)),
@@ -638,22 +610,39 @@ def _memory_cache(robot, max_spheres: int, folder: str) -> RobotSpheres:
     return s
 
 
-def overshoot(spheres: RobotSpheres, model, *, directions: int = 2000) -> dict[int, tuple[float, float]]:
-    """Per geom: mean and max distance (m) outside its hull of points on the boundary of its spheres' union.
+@dataclass(frozen=True)
+class Overshoot:
+    """How far a sphere model reaches outside the hulls, over the boundary of each geom's sphere union.
+
+    Attributes:
+        per_geom: geom id -> (mean m, max m, boundary area m^2).
+        mean: area-weighted mean over all geoms, m.
+        max: largest over all geoms, m.
+    """
+
+    per_geom: dict[int, tuple[float, float, float]]
+    mean: float
+    max: float
+
+
+def overshoot(spheres: RobotSpheres, model, *, directions: int = 2000) -> Overshoot:
+    """Distance outside each geom's hull of points on the boundary of that geom's sphere union.
 
     Points are ``directions`` evenly spread directions on each sphere, kept if no
     other sphere of the geom contains them, weighted by the sphere's area; the
     distance is the largest facet-plane distance (a lower bound of the Euclidean one).
     """
     u = _fibonacci_directions(directions)
-    out = {}
+    per = {}
     for g in np.unique(spheres.geom).tolist():
         hull = _hull(geom_hull_vertices(model, g), str(g))
         m = spheres.geom == g
         pts, w = _boundary_points(spheres.centers[m], spheres.radii[m], u)
         d = _overshoot(hull.equations, pts)
-        out[g] = (float(np.sum(w * d) / np.sum(w)), float(d.max()))
-    return out
+        area = 4 * np.pi * float(np.sum(w)) / len(u)
+        per[g] = (float(np.sum(w * d) / np.sum(w)), float(d.max()), area)
+    total = sum(a for _, _, a in per.values())
+    return Overshoot(per, sum(m * a for m, _, a in per.values()) / total, max(x for _, x, _ in per.values()))
 
 
-__all__ = ["RobotSpheres", "SphereCacheWarning", "SphereFitError", "default_cache_dir", "geom_hull_vertices", "overshoot", "robot_spheres"]
+__all__ = ["Overshoot", "RobotSpheres", "SphereCacheWarning", "SphereFitError", "default_cache_dir", "geom_hull_vertices", "overshoot", "robot_spheres"]
