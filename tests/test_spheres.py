@@ -223,6 +223,29 @@ def test_key_depends_on_parameters(tmp_path):
     assert len(list(tmp_path.glob("*.npz"))) == 2
 
 
+def test_key_follows_the_geometry():
+    """The cache key changes with any vertex, pose or size, and only with them."""
+    robot = load_robot("ur5")
+    model = robot.mj_spec().compile()
+    geoms = sp._robot_geoms(robot, model)
+    key = sp._geometry_key(robot, model, geoms, 12)
+    assert sp._geometry_key(robot, robot.mj_spec().compile(), geoms, 12) == key
+    for field, index in (("mesh_vert", (5, 1)), ("geom_pos", (2, 0)), ("geom_quat", (3, 2)), ("geom_size", (7, 0))):
+        m = robot.mj_spec().compile()
+        getattr(m, field)[index] += 1e-9
+        assert sp._geometry_key(robot, m, geoms, 12) != key, field
+    assert sp._geometry_key(robot, model, geoms, 11) != key
+
+
+def test_fit_is_deterministic(tmp_path):
+    robot = load_robot("ur5")
+    a = robot_spheres(robot, max_spheres_per_geom=2, cache_dir=tmp_path / "a")
+    b = robot_spheres(robot, max_spheres_per_geom=2, cache_dir=tmp_path / "b")
+    assert a is not b
+    np.testing.assert_array_equal(a.centers, b.centers)
+    np.testing.assert_array_equal(a.radii, b.radii)
+
+
 def _rewrite(path, **changes):
     with np.load(path) as z:
         arrays = {k: z[k] for k in z.files}

@@ -40,6 +40,7 @@ import tempfile
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -69,6 +70,11 @@ SEED = 20_261_215
 _SCORE_DIRECTIONS = 128
 
 _CACHE_FORMAT = "manip_planner.spheres"
+
+if TYPE_CHECKING:
+    import mujoco
+
+    from manip_planner.robots import Robot
 
 
 class SphereFitError(ManipPlannerError, ValueError):
@@ -164,7 +170,7 @@ def _geom_local_vertices(model, geom_id: int) -> np.ndarray:
     raise InvalidParameterError(f"geom {geom_id} has type {name}; supported: mesh, box, sphere, ellipsoid, capsule, cylinder")
 
 
-def geom_hull_vertices(model, geom_id: int) -> np.ndarray:
+def geom_hull_vertices(model: mujoco.MjModel, geom_id: int) -> np.ndarray:
     """``(V, 3)`` body-frame vertices, m, whose convex hull contains geom ``geom_id``'s collision shape.
 
     Meshes: the mesh vertices (MuJoCo collides their convex hull), placed by
@@ -272,7 +278,7 @@ def _slabs(points: np.ndarray, k: int) -> np.ndarray:
 
 def _nearest(points: np.ndarray, centres: np.ndarray, weights: np.ndarray | None = None) -> np.ndarray:
     """Index of each point's power cell: argmin ``|x - c_i|^2 - w_i`` (Voronoi for zero weights)."""
-    d = np.sum((points[:, None, :] - centres[None]) ** 2, axis=2)
+    d = np.sum(centres**2, axis=1)[None] - 2.0 * points @ centres.T  # |x|^2 is the same for every centre
     if weights is not None:
         d = d - weights[None]
     return np.argmin(d, axis=1)
@@ -555,9 +561,6 @@ def _save(path: Path, key: str, s: RobotSpheres) -> None:
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.stem, suffix=".tmp")
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; a cache file gets the usual permissions
         with os.fdopen(fd, "wb") as f:
             np.savez(
                 f, format=np.array(_CACHE_FORMAT), key=np.array(key), checksum=np.array(_checksum(key, s)),
@@ -577,7 +580,7 @@ def _save(path: Path, key: str, s: RobotSpheres) -> None:
                 pass
 
 
-def robot_spheres(robot, *, max_spheres_per_geom: int = 12, cache_dir: Path | None = None) -> RobotSpheres:
+def robot_spheres(robot: Robot, *, max_spheres_per_geom: int = 12, cache_dir: Path | None = None) -> RobotSpheres:
     """Spheres whose union contains the convex hull of every collision geom of ``robot``.
 
     Loaded from memory, else from ``cache_dir`` (default :func:`default_cache_dir`),
@@ -625,7 +628,7 @@ class Overshoot:
     max: float
 
 
-def overshoot(spheres: RobotSpheres, model, *, directions: int = 2000) -> Overshoot:
+def overshoot(spheres: RobotSpheres, model: mujoco.MjModel, *, directions: int = 2000) -> Overshoot:
     """Distance outside each geom's hull of points on the boundary of that geom's sphere union.
 
     Points are ``directions`` evenly spread directions on each sphere, kept if no
