@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 from scipy.spatial import ConvexHull
 
+from manip_planner.broadphase import sphere_fit as fit
 from manip_planner.broadphase import spheres as sp
 from manip_planner.broadphase.spheres import (
     RobotSpheres,
@@ -162,15 +163,15 @@ def test_power_weights_never_grow_a_radius():
     robot = load_robot("panda")
     model = robot.mj_spec().compile()
     rng = np.random.default_rng(4)
-    hull = sp._hull(geom_hull_vertices(model, 1), "panda_link1")
-    samples = sp._sample_volume(hull, 2000, rng)
-    centres = sp._kmeans(samples, 6, rng)
-    centres, weights, cells = sp._cells(hull, centres, np.zeros(6), samples)
-    radii = sp._radii(centres, cells)
-    kept, _, cells2 = sp._cells(hull, centres, radii**2, samples)
+    hull = fit.convex_hull(geom_hull_vertices(model, 1), "panda_link1")
+    samples = fit.sample_volume(hull, 2000, rng)
+    centres = fit.kmeans(samples, 6, rng)
+    centres, weights, cells = fit.power_cells(hull, centres, np.zeros(6), samples)
+    radii = fit.cell_radii(centres, cells)
+    kept, _, cells2 = fit.power_cells(hull, centres, radii**2, samples)
     old = radii[[int(np.flatnonzero((centres == c).all(axis=1))[0]) for c in kept]]
-    new = sp._radii(kept, cells2)
-    assert np.all(new <= old + sp.RADIUS_EPSILON + 1e-12)
+    new = fit.cell_radii(kept, cells2)
+    assert np.all(new <= old + fit.RADIUS_EPSILON + 1e-12)
     assert np.any(new < old - 1e-4)  # and they do shrink
 
 
@@ -415,9 +416,9 @@ def test_primitive_geoms_are_covered(tmp_path):
     ],
 )
 def test_degenerate_hulls_are_thickened_and_covered(points):
-    hull = sp._hull(points, "flat_link")
+    hull = fit.convex_hull(points, "flat_link")
     assert hull.thickened
-    c, r = sp._fit_hull(hull, 4, np.random.default_rng(0))
+    c, r = fit.fit_hull(hull, 4, np.random.default_rng(0))
     rng = np.random.default_rng(1)
     w = rng.dirichlet(np.ones(len(points)), size=5000)
     pts = np.vstack([points, w @ points])
@@ -427,9 +428,9 @@ def test_degenerate_hulls_are_thickened_and_covered(points):
 
 def test_empty_or_nonfinite_vertices_name_the_link():
     with pytest.raises(SphereFitError, match="link 'l3'"):
-        sp._hull(np.zeros((0, 3)), "l3")
+        fit.convex_hull(np.zeros((0, 3)), "l3")
     with pytest.raises(SphereFitError, match="link 'l4'"):
-        sp._hull(np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, np.nan]]), "l4")
+        fit.convex_hull(np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, np.nan]]), "l4")
 
 
 def test_unsupported_geom_type_names_the_link(tmp_path):
