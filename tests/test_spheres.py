@@ -154,7 +154,7 @@ def test_world_frame_containment_and_pinocchio_frames(fitted):
             for g in np.flatnonzero(model.geom_bodyid == b):
                 pts = local[g] @ data.geom_xmat[g].reshape(3, 3).T + data.geom_xpos[g]
                 m = s.geom[s.link_index == li] == g
-                assert _worst_excess(pts, c_mj[m], r[m]) <= 1e-9  # world-frame rounding of ~1 m coordinates
+                assert _worst_excess(pts, c_mj[m], r[m]) <= TOL
     assert worst_frame < 1e-9
 
 

@@ -285,7 +285,7 @@ def _save(path: Path, key: str, s: RobotSpheres) -> None:
         os.replace(tmp, path)
         tmp = None
     except OSError as exc:
-        warnings.warn(f"sphere cache {path.parent} is not writable ({exc}); continuing without caching", SphereCacheWarning, stacklevel=3)
+        warnings.warn(f"sphere cache {path.parent} is not writable ({exc}); continuing without caching", SphereCacheWarning, stacklevel=4)
     finally:
         if tmp is not None:
             try:
