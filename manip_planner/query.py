@@ -4,14 +4,20 @@ from __future__ import annotations
 
 import time
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from manip_planner.budget import Budget, BudgetClock, StopReason
 from manip_planner.errors import InvalidParameterError
+from manip_planner.goals import GoalReport, GoalSet, JointGoal, PoseGoal, PositionGoal
 from manip_planner.planners import RRTConnect, make_planner
 from manip_planner.postprocess import Pipeline
 from manip_planner.result import CheckCounts, PlanResult, Status
 from manip_planner.space import PlanningSpace
+
+if TYPE_CHECKING:  # pragma: no cover
+    from manip_planner.ik import GoalRegion, IKSettings
 
 #: The independent check runs at the space's resolution times this factor.
 VERIFY_RESOLUTION_FACTOR = 0.25
@@ -40,33 +46,60 @@ def solve(
     seed: int | np.random.Generator = 0,
     budget: Budget | None = None,
     verify: bool = True,
+    ik: "IKSettings | None" = None,
 ) -> PlanResult:
     """Plan from ``start`` to ``goal`` in ``space`` and post-process the path.
 
     Args:
         space: the planning space.
-        start, goal: states, ``(dof,)`` (rad for arms, map units for the maze).
+        start: a state, ``(dof,)`` (rad for arms, map units for the maze).
+        goal: a state, or a goal object (:mod:`manip_planner.goals`): a :class:`JointGoal`, a
+            :class:`GoalSet` (any member will do), or, in an arm space, a :class:`PoseGoal` /
+            :class:`PositionGoal` reached through inverse kinematics (an ``"ik"`` stage before
+            planning; the goal tree is rooted at its solutions, and more are added while planning).
         planner: a planner object or a registry name (``"apf-rrt-connect"``, ``"rrt-connect"``).
         postprocess: passes to run on the raw path; default Dijkstra shortening then B-spline smoothing.
         seed: seed (or generator) for every random choice of the query.
         budget: limits over all stages together; default 1 s.
         verify: re-check the final path at ``VERIFY_RESOLUTION_FACTOR`` x the space's
             resolution before reporting success. Switch off for benchmarks only.
+        ik: IK settings for task-space goals (default :class:`~manip_planner.ik.IKSettings`).
 
     Returns:
-        A :class:`PlanResult`; its ``status`` says whether and why not it solved.
+        A :class:`PlanResult`; its ``status`` says whether and why not it solved. With a goal object,
+        ``result.goal`` is the goal configuration reached and ``result.goal_report`` says which
+        candidate it was, how many were tried and (task goals) the final pose error. A task goal
+        without a collision-free IK solution gives ``INVALID_GOAL`` with the reason.
 
     Raises:
         InvalidStateError: ``start`` or ``goal`` has the wrong dimension, NaN, or is out of bounds.
-        InvalidParameterError, UnknownNameError: bad settings.
+        InvalidParameterError, UnknownNameError: bad settings, an unknown frame, a task goal outside an arm space.
     """
     if isinstance(planner, str):
         planner = make_planner(planner)
     postprocess = Pipeline() if postprocess is None else postprocess
     budget = Budget() if budget is None else budget
     q_start = space.validate_state(start, "start")
-    q_goal = space.validate_state(goal, "goal")
+    if isinstance(goal, JointGoal):
+        goal = _configuration(space, goal.configuration, "goal")
+    task = goal if isinstance(goal, (PoseGoal, PositionGoal)) else None
+    members = None
+    if task is not None:
+        if not hasattr(space, "robot"):
+            raise InvalidParameterError(f"a {type(task).__name__} needs an arm space (ArmSpace), not {type(space).__name__}")
+        q_goal = np.full(space.dof, np.nan)
+    elif isinstance(goal, GoalSet):
+        members = [_configuration(space, c, f"goal set member {i}") for i, c in enumerate(goal.configurations)]
+        q_goal = members[0]
+    else:
+        q_goal = space.validate_state(goal, "goal")
     rng, seed_int = _rng(seed)
+    region = None
+    if task is not None:
+        from manip_planner.ik import GoalRegion
+
+        ik_rng = np.random.default_rng(int(rng.integers(2**63)))
+        region = GoalRegion(space, task, ik_rng, ik, first_seeds=(q_start,))  # an unknown frame fails here
     result = PlanResult(Status.SOLVED, planner.name, q_start, q_goal, seed=seed_int)
     clock = budget.start(space.state_check_count)
     reserve = VERIFY_RESERVE_FRACTION * budget.time_limit if (verify and budget.time_limit is not None) else 0.0
@@ -77,21 +110,52 @@ def solve(
         result.stage_counts[name] = space.counts() - c0
 
     t0, c0 = time.perf_counter(), space.counts()
+    goal_args: dict[str, object] = {}
     if not space.is_valid(q_start):
         result.status, result.message = Status.INVALID_START, "start is in collision"
+    elif region is not None:
+        pre_t, pre_c = time.perf_counter() - t0, space.counts() - c0
+        t1, c1 = time.perf_counter(), space.counts()
+        found = region.stage(work_clock)
+        stage("ik", t1, c1)
+        t0, c0 = time.perf_counter() - pre_t, space.counts() - pre_c
+        result.goal_report = GoalReport(type(task).__name__.removesuffix("Goal").lower(), ik=found)
+        if len(found.solutions) == 0:
+            result.status = Status.INVALID_GOAL
+            result.message = found.reason()
+            reason = work_clock.stop_reason()
+            if reason is not None and found.seeds < region.settings.stage_seeds:
+                result.status = Status.from_stop(reason)
+                result.message = f"the budget ran out in the IK stage; {found.reason()}"
+        else:
+            result.goal = q_goal = found.solutions[0]
+            goal_args = {"goal_roots": list(found.solutions[1:]), "goal_sampler": region}
+    elif members is not None:
+        valid = [q for q in members if space.is_valid(q)]
+        result.goal_report = GoalReport("set", in_collision=len(members) - len(valid))
+        if not valid:
+            result.status, result.message = Status.INVALID_GOAL, f"all {len(members)} goal configurations are in collision"
+        else:
+            result.goal = q_goal = valid[0]
+            goal_args = {"goal_roots": valid[1:]}
     elif not space.is_valid(q_goal):
         result.status, result.message = Status.INVALID_GOAL, "goal is in collision"
     if not result.solved:
         stage("plan", t0, c0)
         return result
 
-    out = planner.solve(space, q_start, q_goal, rng, work_clock)
+    out = planner.solve(space, q_start, q_goal, rng, work_clock, **goal_args)
     stage("plan", t0, c0)
     result.stage_counts["plan"] = result.stage_counts["plan"] + CheckCounts(nearest_queries=out.nearest_queries)
     result.iterations, result.trees = out.iterations, out.trees
     result.status, result.message = out.status, out.message
+    if result.goal_report is not None:
+        result.goal_report.candidates = out.goal_roots
+        result.goal_report.reached = out.goal_index
     if not out.status.solved:
         return result
+    if goal_args:
+        result.goal = q_goal = out.path[-1].copy()
     path = result.paths["raw"] = out.path
     for p in postprocess:
         if work_clock.exhausted():
@@ -122,7 +186,27 @@ def solve(
             result.status = Status.VERIFICATION_FAILED
             result.message = "no stage's path passed the fine independent check"
         stage("verify", t0, c0)
+    if region is not None and result.path is not None:
+        _check_task_goal(result, region)
     return result
+
+
+def _check_task_goal(result: PlanResult, region: "GoalRegion") -> None:
+    """Record the final path's pose error (forward kinematics of its last state); out of tolerance fails."""
+    report = result.goal_report
+    p_err, o_err = region.solver.errors(region.goal, result.path[-1])
+    report.position_error, report.orientation_error = p_err, o_err
+    report.within_tolerance = region.goal.satisfied(*region.solver.frame_pose(result.path[-1]))
+    if not report.within_tolerance and result.solved:
+        result.status = Status.VERIFICATION_FAILED
+        result.message = f"the final pose error ({p_err:.2e} m, {o_err} rad) exceeds the goal's tolerance"
+
+
+def _configuration(space: PlanningSpace, value: object, what: str) -> np.ndarray:
+    """A named configuration (arm spaces) or a checked state."""
+    if isinstance(value, str) and hasattr(space, "configuration"):
+        return space.configuration(value, what)
+    return space.validate_state(value, what)
 
 
 def _verify(space: PlanningSpace, path: np.ndarray, resolution: float, clock: BudgetClock) -> bool | None:

@@ -4,11 +4,15 @@ from __future__ import annotations
 
 import enum
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from manip_planner.budget import StopReason
 from manip_planner.errors import PlanningFailedError
+
+if TYPE_CHECKING:  # pragma: no cover
+    from manip_planner.goals import GoalReport
 
 
 class Status(enum.Enum):
@@ -108,6 +112,8 @@ class PlanResult:
         seed: the seed the query's generator was made from, if known.
         message: a human-readable reason for a failure, empty on success.
         verified: True when ``path`` passed the space's finer independent check.
+        goal_report: for goal objects (pose, position, set): the candidates tried, the one
+            reached and the final pose error (:class:`~manip_planner.goals.GoalReport`); else ``None``.
     """
 
     status: Status
@@ -123,6 +129,7 @@ class PlanResult:
     seed: int | None = None
     message: str = ""
     verified: bool = False
+    goal_report: "GoalReport | None" = None
 
     @property
     def solved(self) -> bool:
@@ -192,4 +199,5 @@ class PlanResult:
             "start": arr(self.start),
             "goal": arr(self.goal),
             "path": arr(self.path),
+            **({} if self.goal_report is None else {"goal_report": self.goal_report.summary()}),
         }

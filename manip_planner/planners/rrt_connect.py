@@ -9,6 +9,7 @@ APF-RRT-Connect of Zhu et al. The tree machinery is the same for both.
 from __future__ import annotations
 
 import enum
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -23,6 +24,8 @@ from manip_planner.space import PlanningSpace
 
 #: Samples are drawn from the generator this many at a time (cheaper than one by one).
 _SAMPLE_BATCH = 256
+#: With a goal sampler, the planner asks it for one more goal root every this many iterations.
+GOAL_SAMPLE_INTERVAL = 16
 
 
 class ExtendResult(enum.Enum):
@@ -35,7 +38,11 @@ class ExtendResult(enum.Enum):
 
 @dataclass
 class PlannerOutput:
-    """What a planner hands to the query runner: a status, the raw path and the trees."""
+    """What a planner hands to the query runner: a status, the raw path and the trees.
+
+    ``goal_index`` is the goal root the path ends at (0: ``goal``, then ``goal_roots``, then
+    sampled roots, in the order added); ``goal_roots`` is how many roots the goal tree had.
+    """
 
     status: Status
     path: np.ndarray | None
@@ -43,6 +50,8 @@ class PlannerOutput:
     iterations: int
     nearest_queries: int
     message: str = ""
+    goal_index: int | None = None
+    goal_roots: int = 1
 
 
 @dataclass(frozen=True)
@@ -131,18 +140,41 @@ class RRTConnect:
         return ExtendResult.TRAPPED, i
 
     def solve(
-        self, space: PlanningSpace, start: np.ndarray, goal: np.ndarray, rng: np.random.Generator, clock: BudgetClock
+        self,
+        space: PlanningSpace,
+        start: np.ndarray,
+        goal: np.ndarray,
+        rng: np.random.Generator,
+        clock: BudgetClock,
+        *,
+        goal_roots: Sequence[np.ndarray] = (),
+        goal_sampler: Callable[[], np.ndarray | None] | None = None,
+        goal_sample_interval: int = GOAL_SAMPLE_INTERVAL,
     ) -> PlannerOutput:
-        """Grow trees from ``start`` and ``goal`` (both valid) until they connect or the budget ends."""
+        """Grow trees from ``start`` and ``goal`` (both valid) until they connect or the budget ends.
+
+        A goal region: ``goal_roots`` (valid states) are further roots of the goal tree, and
+        ``goal_sampler`` (called every ``goal_sample_interval`` iterations) may return one more valid
+        goal state to add as a root, or ``None``. Reaching any root solves the query.
+        """
         step = self.steering.step_size if self.steering.step_size is not None else space.default_step_size
         t_start, t_goal = Tree(start), Tree(goal)
+        for q in goal_roots:
+            t_goal.add_root(q)
         ta, tb = t_start, t_goal
         status: Status | None = None
         path = None
+        goal_index: int | None = None
         it = 0
         if space.is_motion_valid(start, goal):  # trivial query: the straight motion is free
             path = np.stack([start, goal])
-            status = Status.SOLVED
+            status, goal_index = Status.SOLVED, 0
+        else:
+            for k, q in enumerate(goal_roots, start=1):
+                if space.is_motion_valid(start, q):
+                    path = np.stack([start, np.asarray(q, dtype=float)])
+                    status, goal_index = Status.SOLVED, k
+                    break
         while status is None:
             reason = clock.stop_reason()
             if reason is not None:
@@ -150,6 +182,10 @@ class RRTConnect:
                 break
             it += 1
             clock.iterations = it
+            if goal_sampler is not None and it % goal_sample_interval == 0:
+                q_goal = goal_sampler()
+                if q_goal is not None:
+                    t_goal.add_root(q_goal, it)
             if it % _SAMPLE_BATCH == 1:
                 samples = space.sample_many(rng, _SAMPLE_BATCH)
             q_rand = samples[(it - 1) % _SAMPLE_BATCH]
@@ -162,6 +198,7 @@ class RRTConnect:
                     pb = tb.path_to_root(i_b)[1:]  # node i_b equals q_new
                     path = np.concatenate([pa, pb]) if ta is t_start else np.concatenate([pb[::-1], pa[::-1]])
                     status = Status.SOLVED
+                    goal_index = t_goal.root_of(i_b if ta is t_start else i_a)
                     break
             ta, tb = tb, ta
         message = "" if status is Status.SOLVED else f"no connection after {it} iterations"
@@ -172,6 +209,8 @@ class RRTConnect:
             iterations=it,
             nearest_queries=t_start.nearest_queries + t_goal.nearest_queries,
             message=message,
+            goal_index=goal_index,
+            goal_roots=len(t_goal.roots),
         )
 
 

@@ -13,6 +13,10 @@ class Tree:
     Nearest-neighbour search is a vectorised brute-force scan (exact); for the
     tree sizes RRT-Connect builds (up to a few 10^4 nodes) it beats a rebuilt
     k-d tree.
+
+    A tree may have several roots (a goal tree rooted at several goal
+    configurations): :meth:`add_root` adds one, :attr:`roots` lists their node
+    indices, and :attr:`root` stays the first.
     """
 
     def __init__(self, root: np.ndarray, capacity: int = 1024) -> None:
@@ -26,6 +30,7 @@ class Tree:
         self._iters[0] = 0
         self.size = 1
         self.nearest_queries = 0
+        self.roots: list[int] = [0]
 
     @property
     def root(self) -> np.ndarray:
@@ -52,6 +57,18 @@ class Tree:
         self._iters[i] = iteration
         self.size += 1
         return i
+
+    def add_root(self, q: np.ndarray, iteration: int = 0) -> int:
+        """Add ``q`` as a further root (no parent); return its node index."""
+        i = self.add(np.asarray(q, dtype=float), -1, iteration)
+        self.roots.append(i)
+        return i
+
+    def root_of(self, i: int) -> int:
+        """Index in :attr:`roots` of the root that node ``i`` descends from."""
+        while int(self._parents[i]) >= 0:
+            i = int(self._parents[i])
+        return self.roots.index(i)
 
     def nearest(self, q: np.ndarray) -> int:
         """Index of the node nearest to ``q`` (Euclidean)."""
