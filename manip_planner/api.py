@@ -22,7 +22,9 @@ from pathlib import Path
 import numpy as np
 
 from manip_planner.budget import Budget
-from manip_planner.errors import InvalidStateError
+from manip_planner.errors import InvalidStateError, UnknownNameError
+from manip_planner.goals import Goal, GoalSet, JointGoal, PoseGoal, PositionGoal
+from manip_planner.ik import IKSettings
 from manip_planner.planners import RRTConnect, make_planner
 from manip_planner.postprocess import Pipeline
 from manip_planner.query import VERIFY_RESOLUTION_FACTOR, solve
@@ -125,13 +127,17 @@ def plan(
     space: ArmSpace | None = None,
     time_parameterization: TimeParameterization | None = TimeParameterization(),
     playback: PDPlayback | KinematicPlayback | None = PDPlayback(),
+    ik: IKSettings | None = None,
 ) -> ArmPlan:
     """Plan a collision-free motion of an arm, time-parameterise it and execute it in MuJoCo.
 
     Args:
         robot: a robot name (``"panda"``, ``"ur5"``), a description path, or a :class:`Robot`.
         scene: a scene name (``"shelf"`` ...), a scene file path, or a :class:`Scene`.
-        start, goal: named configurations (the scene's, then the robot's) or joint values, rad.
+        start: a named configuration (the scene's, then the robot's) or joint values, rad.
+        goal: the same, or a scene's named pose, or a goal object (:mod:`manip_planner.goals`:
+            ``PoseGoal``, ``PositionGoal``, ``GoalSet``, ``JointGoal``). Task-space goals are reached
+            through inverse kinematics (stage ``"ik"``; settings ``ik``).
         planner: ``"apf-rrt-connect"``, ``"rrt-connect"`` or a planner object.
         seed: seed (or generator) of the query's randomness.
         time_limit: seconds for the whole query: planning, post-processing, verification and
@@ -141,6 +147,7 @@ def plan(
         space: a prebuilt :class:`ArmSpace` of this robot and scene (to reuse its models across queries).
         time_parameterization: trajectory settings; ``None`` skips the trajectory (and playback).
         playback: playback settings; ``None`` skips playback.
+        ik: IK settings for task-space goals (default :class:`~manip_planner.ik.IKSettings`).
 
     Returns:
         An :class:`ArmPlan`. A start or goal in collision gives status
@@ -155,7 +162,7 @@ def plan(
         robot_obj, scene_obj = _resolve_world(robot, scene)
         space = ArmSpace(robot_obj, scene_obj)
     q_start = space.configuration(start, "start")
-    q_goal = space.configuration(goal, "goal")
+    q_goal = resolve_goal(space, goal)
     planner_obj = make_planner(planner) if isinstance(planner, str) else planner
     budget = budget if budget is not None else Budget(time_limit=time_limit)
     plan_budget = budget
@@ -166,12 +173,15 @@ def plan(
         import toppra  # noqa: F401  (import once, outside the timed stages)
 
     t_query = time.perf_counter()
-    result = solve(space, q_start, q_goal, planner_obj, postprocess, seed=seed, budget=plan_budget)
+    result = solve(space, q_start, q_goal, planner_obj, postprocess, seed=seed, budget=plan_budget, ik=ik)
     out = ArmPlan(result, None, None, space, timings=dict(result.stage_times))
     if result.status is Status.INVALID_START:
         out.message = f"start is in collision: {space.explain(q_start)}"
     elif result.status is Status.INVALID_GOAL:
-        out.message = f"goal is in collision: {space.explain(q_goal)}"
+        if isinstance(q_goal, np.ndarray):
+            out.message = f"goal is in collision: {space.explain(q_goal)}"
+        else:
+            out.message = f"goal: {result.message}"
     if not result.solved or time_parameterization is None:
         return out
     robot_obj = space.robot
@@ -206,6 +216,31 @@ def plan(
         out.playback = Player(robot_obj, space.scene, playback).play(traj)
         out.timings["playback"] = time.perf_counter() - t0
     return out
+
+
+def resolve_goal(space: ArmSpace, goal: object) -> np.ndarray | Goal:
+    """A goal argument as a configuration array or a goal object: names are configurations
+    (the scene's, then the robot's) or the scene's named poses; names inside goal objects are resolved.
+
+    Raises:
+        UnknownNameError: a name that is neither (the valid configuration and pose names are listed).
+    """
+    if isinstance(goal, str):
+        poses = space.scene.named_poses(space.robot.name)
+        if goal in poses and goal not in space.named_configurations():
+            return poses[goal]
+        try:
+            return space.configuration(goal, "goal")
+        except UnknownNameError:
+            names = set(space.named_configurations()) | set(poses)
+            raise UnknownNameError(f"{space.robot.name} configuration or pose", goal, names) from None
+    if isinstance(goal, JointGoal):
+        return space.configuration(goal.configuration, "goal")
+    if isinstance(goal, GoalSet):
+        return GoalSet(tuple(space.configuration(c, f"goal set member {i}") for i, c in enumerate(goal.configurations)))
+    if isinstance(goal, (PoseGoal, PositionGoal)):
+        return goal
+    return space.configuration(goal, "goal")
 
 
 #: States checked between two looks at the deadline in :func:`trajectory_free`.
@@ -278,4 +313,4 @@ def _check_joint_names(prob: MBMProblem, robot: Robot) -> None:
         )
 
 
-__all__ = ["ArmPlan", "plan", "plan_mbm", "trajectory_free"]
+__all__ = ["ArmPlan", "plan", "plan_mbm", "resolve_goal", "trajectory_free"]

@@ -23,6 +23,13 @@ Scene file format (lengths in m, angles in rad, world frame = the robot's base f
     [configurations.panda]      # named configurations, per robot (rad, the robot's arm joints)
     start_low = [q1, ..., q7]
 
+    [poses.panda]               # optional: named end-effector goals, per robot (m, rad, world frame)
+    above_table = { position = [x, y, z], quat_wxyz = [w, x, y, z] }
+    # optional keys: frame (a frame of the robot; default its end effector),
+    # position_tolerance (m, default 0.001), orientation_tolerance (rad, default 0.01);
+    # without quat_wxyz the goal is a position (any orientation). A pose name may be
+    # given wherever a goal configuration name is (plan(), --goal, suites).
+
     [queries]                   # optional: standard start/goal pairs, per robot
     panda = [["home", "start_low"], ...]
 
@@ -43,6 +50,7 @@ import numpy as np
 
 from manip_planner.data import MAX_FILE_BYTES, Fields, data_dir, read_toml, resolve
 from manip_planner.errors import InvalidParameterError, SceneFileError, UnknownNameError
+from manip_planner.goals import PoseGoal, PositionGoal
 
 #: Obstacle shapes and the size fields each one needs.
 SHAPES: dict[str, tuple[str, ...]] = {
@@ -167,6 +175,7 @@ class Scene:
         queries: ``robot name -> ((start name, goal name), ...)``: standard queries.
         description: free text.
         source: where the scene came from (file path, ``file#problem``, or ``"python"``).
+        poses: ``robot name -> {pose name -> PoseGoal or PositionGoal}``: named task-space goals.
     """
 
     name: str
@@ -175,10 +184,15 @@ class Scene:
     queries: Mapping[str, tuple[tuple[str, str], ...]] = field(default_factory=dict)
     description: str = ""
     source: str = "python"
+    poses: Mapping[str, Mapping[str, PoseGoal | PositionGoal]] = field(default_factory=dict)
 
     def named_configurations(self, robot: str) -> dict[str, tuple[float, ...]]:
         """This scene's named configurations for ``robot`` (may be empty)."""
         return dict(self.configurations.get(robot, {}))
+
+    def named_poses(self, robot: str) -> dict[str, PoseGoal | PositionGoal]:
+        """This scene's named poses for ``robot`` (may be empty)."""
+        return dict(self.poses.get(robot, {}))
 
     @classmethod
     def from_primitives(
@@ -278,7 +292,41 @@ def load_scene(name_or_path: str | Path) -> Scene:
         ):
             raise qt.error(robot, f"must be a list of [start, goal] name pairs, got {value!r}")
         queries[robot] = tuple((a, b) for a, b in value)
-    return Scene(path.stem, obstacles, confs, queries, top.text("description", ""), str(path))
+    poses: dict[str, dict[str, PoseGoal | PositionGoal]] = {}
+    pt = top.sub("poses")
+    for robot in pt.table:
+        rt = pt.sub(robot)
+        poses[robot] = {k: _pose(rt.sub(k)) for k in rt.table}
+        clash = sorted(set(poses[robot]) & set(confs.get(robot, {})))
+        if clash:
+            raise pt.error(robot, f"names {clash} are both a pose and a configuration; a name must be one of them")
+    return Scene(path.stem, obstacles, confs, queries, top.text("description", ""), str(path), poses)
+
+
+#: Keys of a named pose.
+POSE_KEYS = ("position", "quat_wxyz", "frame", "position_tolerance", "orientation_tolerance")
+
+
+def _pose(f: Fields) -> PoseGoal | PositionGoal:
+    """Parse one named pose; errors name the file and the field."""
+    f.only(*POSE_KEYS)
+    kwargs: dict[str, object] = {"position": tuple(f.vector("position", 3))}
+    if f.has("frame"):
+        kwargs["frame"] = f.text("frame")
+    for key in ("position_tolerance", "orientation_tolerance"):
+        if f.has(key):
+            v = f.number(key)
+            if not v > 0:
+                raise f.error(key, f"must be > 0, got {v}")
+            kwargs[key] = v
+    if f.has("quat_wxyz"):
+        quat = f.vector("quat_wxyz", 4)
+        if sum(v * v for v in quat) < 1e-18:
+            raise f.error("quat_wxyz", "must not be zero")
+        return PoseGoal(quaternion=tuple(quat), **kwargs)
+    if "orientation_tolerance" in kwargs:
+        raise f.error("orientation_tolerance", "needs quat_wxyz (a position goal has no orientation)")
+    return PositionGoal(**kwargs)
 
 
 # ----------------------------------------------------------------------------- MBM problems

@@ -5,6 +5,8 @@ Examples::
     manip-planner plan --robot panda --scene shelf --start home --goal mid_left --seed 0 --json out.json
     manip-planner plan --robot ur5 --scene table --goal "0.5, -1.2, 1.6, -1.9, -1.57, 0"
     manip-planner plan --mbm ../shared/mbm/panda/box.json --problem 3
+    manip-planner plan --scene table --goal-pose 0.45,-0.2,0.5,0,1,0,0      # x,y,z (m), qw,qx,qy,qz
+    manip-planner plan --scene table --goal-position 0.6,0,0.64 --frame panda_hand_tcp
 
 Prints a short summary and, with ``--json``, writes ``status``, ``path`` (the
 final joint-space waypoints, rad), ``timings`` (s per stage), ``trajectory``
@@ -41,6 +43,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--scene", default="empty", help="scene name or .toml path (default empty)")
     p.add_argument("--start", default=None, help="start configuration: name or joint values (default home; MBM: the problem's)")
     p.add_argument("--goal", default=None, help="goal configuration: name or joint values (required without --mbm)")
+    p.add_argument("--goal-pose", default=None, metavar="X,Y,Z,QW,QX,QY,QZ",
+                   help="goal pose of --frame: position (m) and unit quaternion w,x,y,z (world frame), reached by IK")
+    p.add_argument("--goal-position", default=None, metavar="X,Y,Z",
+                   help="goal position of --frame (m, world frame), any orientation, reached by IK")
+    p.add_argument("--frame", default=None, help="frame for --goal-pose/--goal-position (default: the robot's end effector)")
+    p.add_argument("--position-tolerance", type=float, default=None, help="pose/position goal tolerance, m (default 0.001)")
+    p.add_argument("--orientation-tolerance", type=float, default=None, help="pose goal tolerance, rad (default 0.01)")
     p.add_argument("--mbm", type=Path, help="a MotionBenchMaker problem file (JSON); plans its problem --problem")
     p.add_argument("--problem", type=int, help="problem id within --mbm")
     p.add_argument("--planner", default="apf-rrt-connect", choices=sorted(PLANNERS), help="planner (default apf-rrt-connect)")
@@ -66,6 +75,47 @@ def parse_configuration(text: str) -> str | list[float]:
     return values
 
 
+def parse_numbers(text: str, n: int, option: str) -> list[float]:
+    """``n`` finite numbers separated by commas and/or spaces, or :class:`InvalidParameterError` naming ``option``."""
+    parts = [t for t in re.split(r"[,\s]+", text.strip().strip("[]()").strip()) if t]
+    try:
+        values = [float(t) for t in parts]
+    except ValueError:
+        raise InvalidParameterError(f"{option} must be {n} numbers separated by commas, got {text!r}") from None
+    if len(values) != n or not all(math.isfinite(v) for v in values):
+        raise InvalidParameterError(f"{option} must be {n} finite numbers separated by commas, got {text!r}")
+    return values
+
+
+def goal_from_args(args: argparse.Namespace):
+    """The goal of ``plan``'s arguments: a configuration (name or values), a named pose, or a pose/position goal."""
+    from manip_planner.goals import PoseGoal, PositionGoal
+
+    given = [o for o, v in (("--goal", args.goal), ("--goal-pose", args.goal_pose), ("--goal-position", args.goal_position))
+             if v is not None]
+    if len(given) > 1:
+        raise InvalidParameterError(f"give one goal, not {' and '.join(given)}")
+    if not given:
+        raise InvalidParameterError("--goal is required (a configuration or pose name, or joint values), "
+                                    "or --goal-pose / --goal-position")
+    task = args.goal_pose is not None or args.goal_position is not None
+    if not task:
+        for option, v in (("--frame", args.frame), ("--position-tolerance", args.position_tolerance),
+                          ("--orientation-tolerance", args.orientation_tolerance)):
+            if v is not None:
+                raise InvalidParameterError(f"{option} applies to --goal-pose or --goal-position only")
+        return parse_configuration(args.goal)
+    tol = {} if args.position_tolerance is None else {"position_tolerance": args.position_tolerance}
+    if args.goal_pose is not None:
+        v = parse_numbers(args.goal_pose, 7, "--goal-pose (x,y,z,qw,qx,qy,qz)")
+        if args.orientation_tolerance is not None:
+            tol["orientation_tolerance"] = args.orientation_tolerance
+        return PoseGoal(tuple(v[:3]), tuple(v[3:]), frame=args.frame, **tol)
+    if args.orientation_tolerance is not None:
+        raise InvalidParameterError("--orientation-tolerance applies to --goal-pose only")
+    return PositionGoal(tuple(parse_numbers(args.goal_position, 3, "--goal-position (x,y,z)")), frame=args.frame, **tol)
+
+
 def _summary_lines(plan) -> list[str]:
     res = plan.result
     lines = [f"{res.planner} on {plan.robot.name}/{plan.scene.name}: {res.status.value}"]
@@ -77,6 +127,14 @@ def _summary_lines(plan) -> list[str]:
         stages = ", ".join(f"{k} {1000 * v:.1f} ms" for k, v in t.items())
         lines.append(f"  path: {len(res.path)} waypoints, {res.length:.3f} rad; {stages}")
         lines.append(f"  checks: {res.counts.state_checks} states, {res.counts.motion_checks} motions")
+    report = res.goal_report
+    if report is not None and report.ik is not None:
+        ik = report.ik
+        err = "" if report.position_error is None else f"; final pose error {report.position_error:.2e} m"
+        if report.orientation_error is not None:
+            err += f", {report.orientation_error:.2e} rad"
+        reached = "" if report.reached is None else f", reached solution {report.reached}"
+        lines.append(f"  goal ({report.kind} of {ik.frame}): {len(ik.solutions)} IK solutions tried{reached}{err}")
     if plan.trajectory is not None:
         lines.append(f"  trajectory: {plan.trajectory.duration:.3f} s ({plan.trajectory.method})")
     if plan.playback is not None:
@@ -118,16 +176,15 @@ def run(args: argparse.Namespace) -> int:
                 raise InvalidParameterError("--mbm needs --problem ID")
             if not args.mbm.is_file():
                 raise InvalidParameterError(f"--mbm: no file {args.mbm}")
-            if args.start is not None or args.goal is not None:
-                raise InvalidParameterError("--start/--goal cannot be combined with --mbm (the problem gives them)")
+            if args.start is not None or args.goal is not None or args.goal_pose is not None or args.goal_position is not None:
+                raise InvalidParameterError("--start/--goal/--goal-pose/--goal-position cannot be combined with --mbm "
+                                            "(the problem gives them)")
             result = plan_mbm(args.mbm, args.problem, args.planner, seed=args.seed, budget=budget, playback=playback)
         else:
             if args.problem is not None:
                 raise InvalidParameterError("--problem needs --mbm FILE")
-            if args.goal is None:
-                raise InvalidParameterError("--goal is required (a configuration name or joint values)")
+            goal = goal_from_args(args)
             start = parse_configuration(args.start or "home")
-            goal = parse_configuration(args.goal)
             result = plan(args.robot, args.scene, start, goal, args.planner, seed=args.seed, budget=budget, playback=playback)
     for line in _summary_lines(result):
         print(line)
