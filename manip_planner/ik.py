@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
+from scipy.linalg.lapack import dposv as _posv  # Cholesky solve of the (SPD) LM system: 4x cheaper than np.linalg.solve
 
 from manip_planner.budget import BudgetClock
 from manip_planner.errors import InvalidParameterError, UnknownNameError, check_positive
@@ -42,6 +43,8 @@ class IKSettings:
         damping, error_damping: the LM damping is ``lambda = error_damping * |e|^2 + damping``
             (e in m and rad).
         max_step: largest joint step per iteration (Euclidean norm), rad.
+        stall_iterations, stall_ratio: a descent gives up when its squared error has not fallen
+            below ``stall_ratio`` x its value ``stall_iterations`` iterations before (a local minimum).
         tolerance_factor: a descent converges at this fraction of the goal's tolerances (in (0, 1]).
         stage_solutions: the IK stage stops after this many collision-free solutions.
         stage_seeds: seeds the IK stage tries at most; none of them giving a solution means INVALID_GOAL.
@@ -49,28 +52,34 @@ class IKSettings:
         max_solutions: goal configurations at most (stage and planning together).
         max_seeds: seeds at most (stage and planning together).
         dedup_distance: a solution nearer than this (joint-space Euclidean, rad) to a kept one is a duplicate.
+        seed_from_tree: while planning, every other seed is a state the start tree has reached
+            (else all seeds are uniform).
     """
 
     max_iterations: int = 60
     damping: float = 1e-4
     error_damping: float = 0.1
-    max_step: float = 0.5
+    max_step: float = 1.0
+    stall_iterations: int = 4
+    stall_ratio: float = 0.5
     tolerance_factor: float = 0.1
     stage_solutions: int = 2
-    stage_seeds: int = 60
+    stage_seeds: int = 400
     lazy_seeds: int = 2
     max_solutions: int = 16
-    max_seeds: int = 400
+    max_seeds: int = 2000
     dedup_distance: float = 0.1
+    seed_from_tree: bool = True
 
     def __post_init__(self) -> None:
-        for name in ("max_iterations", "stage_solutions", "stage_seeds", "lazy_seeds", "max_solutions", "max_seeds"):
+        for name in ("max_iterations", "stall_iterations", "stage_solutions", "stage_seeds", "lazy_seeds", "max_solutions", "max_seeds"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
                 raise InvalidParameterError(f"{name} must be an integer >= 1, got {v!r}")
         check_positive("damping", self.damping)
         check_positive("error_damping", self.error_damping, allow_zero=True)
         check_positive("max_step", self.max_step)
+        check_positive("stall_ratio", self.stall_ratio)
         check_positive("dedup_distance", self.dedup_distance)
         f = check_positive("tolerance_factor", self.tolerance_factor)
         if f > 1:
@@ -132,6 +141,7 @@ class IKSolver:
         damping, error_damping = s.damping, s.error_damping
         q = np.clip(np.asarray(q0, dtype=float), lo, hi)
         p_err = o_err = math.inf
+        stall_every, e_check = s.stall_iterations, math.inf
         for k in range(s.max_iterations + 1):
             J = pin.computeFrameJacobian(m, d, q, fid, pin.LOCAL_WORLD_ALIGNED)
             M = d.oMf[fid]
@@ -147,12 +157,17 @@ class IKSolver:
                 return IKAttempt(q, p_err, o_err if pose else None, k, True)
             if k == s.max_iterations:
                 break
-            dq = np.linalg.solve(J.T @ J + (error_damping * float(e @ e) + damping) * eye, J.T @ e)
+            if k % stall_every == 0:
+                ee = float(e @ e)
+                if ee > s.stall_ratio * e_check:  # no fast progress: a local minimum or a crawl along a limit
+                    break
+                e_check = ee
+            dq = _posv(J.T @ J + (error_damping * float(e @ e) + damping) * eye, J.T @ e)[1]
             n = math.sqrt(float(dq @ dq))
             if n > max_step:
                 dq *= max_step / n
-            q = np.clip(q + dq, lo, hi)
-        return IKAttempt(q, p_err, o_err if pose else None, s.max_iterations, False)
+            q = np.minimum(np.maximum(q + dq, lo), hi)
+        return IKAttempt(q, p_err, o_err if pose else None, k, False)
 
 
 @dataclass
@@ -166,7 +181,8 @@ class IKResult:
         duplicates: converged solutions dropped as duplicates.
         in_collision: converged, distinct solutions dropped because they collide.
         iterations: LM iterations over all descents.
-        stage_time: seconds of the IK stage; ``lazy_time``: seconds of the calls made while planning.
+        stage_time: seconds of the IK stage (wall clock; ``stage_cpu_time``: this thread's CPU time);
+            ``lazy_time``: seconds of the calls made while planning.
         best_position_error, best_orientation_error: the errors of the descent that came closest
             (m, rad): how far the pose is from what the arm reached, an upper bound on its distance
             to the workspace.
@@ -181,6 +197,7 @@ class IKResult:
     in_collision: int = 0
     iterations: int = 0
     stage_time: float = 0.0
+    stage_cpu_time: float = 0.0
     lazy_time: float = 0.0
     best_position_error: float = math.inf
     best_orientation_error: float | None = None
@@ -213,6 +230,7 @@ class IKResult:
             "seeds": self.seeds,
             "iterations": self.iterations,
             "stage_time_s": self.stage_time,
+            "stage_cpu_time_s": self.stage_cpu_time,
             "lazy_time_s": self.lazy_time,
             "best_position_error_m": self.best_position_error,
             "best_orientation_error_rad": self.best_orientation_error,
@@ -261,16 +279,18 @@ class GoalRegion:
         s = self.settings
         return len(self._kept) >= s.max_solutions or self.result.seeds >= s.max_seeds
 
-    def _seed(self) -> np.ndarray:
+    def _seed(self, reached: np.ndarray | None) -> np.ndarray:
         k = self.result.seeds
         if k < len(self._first):
             return self._first[k]
+        if reached is not None and len(reached) and k % 2 == 0:
+            return reached[int(self.rng.integers(len(reached)))]
         return self.rng.uniform(self.solver._lo, self.solver._hi)
 
-    def _try_one(self) -> np.ndarray | None:
+    def _try_one(self, reached: np.ndarray | None = None) -> np.ndarray | None:
         """One descent from the next seed; the new collision-free solution, or ``None``."""
         r = self.result
-        a = self.solver.descend(self.goal, self._seed())
+        a = self.solver.descend(self.goal, self._seed(reached))
         r.seeds += 1
         r.iterations += a.iterations
         o = 0.0 if a.orientation_error is None else a.orientation_error
@@ -297,17 +317,22 @@ class GoalRegion:
 
     def stage(self, clock: BudgetClock | None = None) -> IKResult:
         """The IK stage: seeds until ``stage_solutions`` solutions, ``stage_seeds`` seeds, or the budget ends."""
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         s = self.settings
         while len(self._kept) < s.stage_solutions and self.result.seeds < s.stage_seeds and not self.exhausted:
             if clock is not None and clock.exhausted():
                 break
             self._try_one()
         self.result.stage_time += time.perf_counter() - t0
+        self.result.stage_cpu_time += time.thread_time() - c0
         return self.result
 
-    def __call__(self) -> np.ndarray | None:
-        """One more collision-free solution while planning (up to ``lazy_seeds`` seeds), or ``None``."""
+    def __call__(self, reached: np.ndarray | None = None) -> np.ndarray | None:
+        """One more collision-free solution while planning (up to ``lazy_seeds`` seeds), or ``None``.
+
+        ``reached``: states the planner has reached from the start ``(n, dof)``; every other seed is
+        one of them (drawn from the generator), so that new solutions lie near the explored space.
+        """
         if self.exhausted:
             return None
         t0 = time.perf_counter()
@@ -315,7 +340,7 @@ class GoalRegion:
         for _ in range(self.settings.lazy_seeds):
             if self.exhausted:
                 break
-            out = self._try_one()
+            out = self._try_one(reached if self.settings.seed_from_tree else None)
             if out is not None:
                 break
         self.result.lazy_time += time.perf_counter() - t0

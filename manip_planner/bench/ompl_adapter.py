@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import importlib.util
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -120,6 +121,7 @@ def run_ompl(
     variants: tuple[str, ...] = VARIANTS,
     planner_range: float | None = None,
     postprocess: Pipeline | None = None,
+    goal_states: "Sequence[np.ndarray] | None" = None,
 ) -> list[Outcome]:
     """Plan once with OMPL's RRTConnect and return one :class:`Outcome` per requested variant.
 
@@ -132,6 +134,9 @@ def run_ompl(
         planner_range: RRTConnect's range (its step, space units); ``None`` keeps
             OMPL's default (0.2 x the space's maximum extent).
         postprocess: our passes for ``ompl-rrtconnect+ours`` (default pipeline).
+        goal_states: several valid goal states (an OMPL ``GoalStates``: any one will do), for
+            example the IK solutions of a pose goal; ``goal`` is then ignored except as a label.
+            ``extra["settings"]["goal_index"]`` says which one the path ends at.
     """
     ob, og, ou = require_ompl()
     unknown = [v for v in variants if v not in VARIANTS]
@@ -172,16 +177,24 @@ def run_ompl(
     planner = None
     try:
         status, message = Status.SOLVED, ""
+        goals = [np.asarray(goal, float)] if goal_states is None else [np.asarray(g, float) for g in goal_states]
         if not is_valid(start):
             status, message = Status.INVALID_START, "start is in collision"
-        elif not is_valid(goal):
+        elif not goals or not all(is_valid(g) for g in goals):
             status, message = Status.INVALID_GOAL, "goal is in collision"
         raw = None
         tree_nodes = 0
         used_range = None
         if status is Status.SOLVED:
             pdef = ob.ProblemDefinition(si)
-            pdef.setStartAndGoalStates(s_start, s_goal)
+            if goal_states is None:
+                pdef.setStartAndGoalStates(s_start, s_goal)
+            else:
+                pdef.addStartState(s_start)
+                region = ob.GoalStates(si)
+                for g in goals:
+                    region.addState(to_state(g))
+                pdef.setGoal(region)
             planner = og.RRTConnect(si)
             if planner_range is not None:
                 planner.setRange(float(planner_range))
@@ -220,6 +233,8 @@ def run_ompl(
         settings = {"range": used_range, "resolution": float(space.resolution),
                     "longest_valid_segment_fraction": float(space.resolution) / sp.getMaximumExtent()}
         out: dict[str, Outcome] = {}
+        if goal_states is not None and raw is not None:
+            settings["goal_index"] = int(np.argmin([np.linalg.norm(raw[-1] - g) for g in goals]))
         if RAW in variants:
             o = Outcome(RAW, **base, extra={"settings": settings})
             o.stage_times["plan"], o.stage_counts["plan"] = plan_time, plan_counts

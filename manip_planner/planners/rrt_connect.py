@@ -148,14 +148,15 @@ class RRTConnect:
         clock: BudgetClock,
         *,
         goal_roots: Sequence[np.ndarray] = (),
-        goal_sampler: Callable[[], np.ndarray | None] | None = None,
+        goal_sampler: Callable[[np.ndarray], np.ndarray | None] | None = None,
         goal_sample_interval: int = GOAL_SAMPLE_INTERVAL,
     ) -> PlannerOutput:
         """Grow trees from ``start`` and ``goal`` (both valid) until they connect or the budget ends.
 
         A goal region: ``goal_roots`` (valid states) are further roots of the goal tree, and
-        ``goal_sampler`` (called every ``goal_sample_interval`` iterations) may return one more valid
-        goal state to add as a root, or ``None``. Reaching any root solves the query.
+        ``goal_sampler`` (called every ``goal_sample_interval`` iterations with the start tree's
+        nodes, ``(n, dof)``) may return one more valid goal state to add as a root, or ``None``.
+        Reaching any root solves the query.
         """
         step = self.steering.step_size if self.steering.step_size is not None else space.default_step_size
         t_start, t_goal = Tree(start), Tree(goal)
@@ -183,7 +184,7 @@ class RRTConnect:
             it += 1
             clock.iterations = it
             if goal_sampler is not None and it % goal_sample_interval == 0:
-                q_goal = goal_sampler()
+                q_goal = goal_sampler(t_start.nodes)
                 if q_goal is not None:
                     t_goal.add_root(q_goal, it)
             if it % _SAMPLE_BATCH == 1:
