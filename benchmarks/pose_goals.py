@@ -178,7 +178,9 @@ def report(records: list[dict], meta: dict) -> str:
         "",
         f"Split `{meta['split']}`, {len(problems)} valid problems"
         + (f" (the first {meta['per_scene']} of each scene)" if meta.get("per_scene") else "")
-        + f", {meta['time_limit']} s per query, seeded; one process, `nice -n 10`, {meta['cpu']}.",
+        + f", {meta['time_limit']} s per query, seeded; one process, `nice -n 10`, {meta['cpu']}"
+        + (f", load average {meta['load_average_at_end'][1]:.1f} (5 min) at the end" if meta.get("load_average_at_end") else "")
+        + ". Times are wall-clock; the IK stage's CPU time is given too.",
         f"Pose goals: FK of each problem's `q_goal`, tolerance 1 mm and 0.01 rad. IK settings: `{meta['ik']}`.",
         "",
         "| variant | success | median time, all stages (ms) | median final length (rad) | median length, commonly solved (rad) "
@@ -227,6 +229,7 @@ def _write(path: Path, text: str) -> None:
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
     with os.fdopen(fd, "w") as fh:
         fh.write(text)
+    os.chmod(tmp, 0o644)
     os.replace(tmp, path)
 
 
@@ -265,7 +268,8 @@ def main(argv: list[str] | None = None) -> int:
     meta = {"split": args.split, "per_scene": args.per_scene, "time_limit": args.time_limit,
             "ik": {k: getattr(settings, k) for k in settings.__dataclass_fields__}, "skipped_invalid": skipped,
             "problems": len(problems), "wall_s": time.perf_counter() - t0,
-            "cpu": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores"}
+            "cpu": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores",
+            "load_average_at_end": list(os.getloadavg())}
     _write(args.out / "runs.jsonl", "".join(json.dumps(r) + "\n" for r in records))
     _write(args.out / "meta.json", json.dumps(meta, indent=2) + "\n")
     text = report(records, meta)

@@ -1,0 +1,268 @@
+"""Goal objects through solve(), plan(), the CLI and scene files: pose goals end within tolerance
+(checked by MuJoCo's FK), unreachable goals are INVALID_GOAL with the reason, same seed same path,
+typed errors for bad input."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import numpy as np
+import pytest
+
+from manip_planner.api import plan
+from manip_planner.budget import Budget
+from manip_planner.commands import plan as plan_command
+from manip_planner.errors import InvalidParameterError, ManipPlannerError, SceneFileError, UnknownNameError
+from manip_planner.goals import GoalSet, JointGoal, PoseGoal, PositionGoal, matrix_quaternion, quaternion_matrix, rotation_angle
+from manip_planner.planners import Tree
+from manip_planner.query import solve
+from manip_planner.result import Status
+from manip_planner.scenes import load_scene
+from manip_planner.worlds.arm import ArmSpace
+from manip_planner.worlds.maze2d import load_maze
+
+from test_ik import MujocoFK
+
+
+@pytest.fixture(scope="module")
+def table():
+    return ArmSpace("panda", "table")
+
+
+@pytest.fixture(scope="module")
+def fk(table):
+    return MujocoFK(table.robot, table.robot.ee_frame)
+
+
+# ----------------------------------------------------------------------------- goal objects
+@pytest.mark.parametrize("tol", [0, 0.0, -1e-3, float("nan"), float("inf"), True, "1"])
+def test_tolerances_must_be_positive_numbers(tol):
+    with pytest.raises(InvalidParameterError):
+        PoseGoal((0.5, 0, 0.5), position_tolerance=tol)
+    with pytest.raises(InvalidParameterError):
+        PoseGoal((0.5, 0, 0.5), orientation_tolerance=tol)
+    with pytest.raises(InvalidParameterError):
+        PositionGoal((0.5, 0, 0.5), position_tolerance=tol)
+
+
+@pytest.mark.parametrize("kwargs", [{"position": (0, 0)}, {"position": (0, np.nan, 0)}, {"position": (0, 0, 0), "quaternion": (0, 0, 0, 0)},
+                                    {"position": (0, 0, 0), "frame": ""}, {"position": "abc"}])
+def test_malformed_pose_goals_are_typed_errors(kwargs):
+    with pytest.raises(InvalidParameterError):
+        PoseGoal(**kwargs)
+
+
+def test_quaternion_round_trip():
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        q = rng.normal(size=4)
+        q /= np.linalg.norm(q) * np.sign(q[0])
+        assert np.allclose(matrix_quaternion(quaternion_matrix(q)), q, atol=1e-12)
+    assert PoseGoal((0, 0, 0), (2.0, 0, 0, 0)).quaternion == (1.0, 0.0, 0.0, 0.0)  # normalised
+
+
+def test_empty_goal_set_is_an_error():
+    with pytest.raises(InvalidParameterError):
+        GoalSet(())
+
+
+def test_multi_root_tree():
+    t = Tree(np.zeros(2))
+    a = t.add(np.ones(2), 0)
+    r = t.add_root(np.full(2, 5.0))
+    b = t.add(np.full(2, 4.0), r)
+    assert t.roots == [0, r] and t.root_of(a) == 0 and t.root_of(b) == 1
+    assert np.array_equal(t.path_to_root(b), [[4.0, 4.0], [5.0, 5.0]])
+    assert np.array_equal(t.root, np.zeros(2))
+
+
+# ----------------------------------------------------------------------------- solve()
+def test_joint_goal_object_plans_exactly_like_the_array(table):
+    q0, q1 = table.configuration("home"), table.configuration("between_left")
+    a = solve(table, q0, q1, seed=3)
+    b = solve(table, q0, JointGoal("between_left"), seed=3)
+    assert a.solved and b.solved and np.array_equal(a.path, b.path) and a.goal_report is None
+
+
+def test_random_reachable_poses_end_within_tolerance(table, fk):
+    """FK of random collision-free configurations as pose goals: every solved plan's last state is within
+    1 mm and 0.01 rad of the pose by MuJoCo's FK, and is collision-free; nearly all are solved."""
+    rng = np.random.default_rng(11)
+    start = table.configuration("home")
+    solved = tried = 0
+    while tried < 10:
+        q = rng.uniform(table.lower, table.upper)
+        if not table.is_valid(q):
+            continue
+        tried += 1
+        p, R = fk.pose(q)
+        goal = PoseGoal.from_pose(p, R)
+        res = solve(table, start, goal, seed=tried, budget=Budget(time_limit=5.0))
+        assert res.status in (Status.SOLVED, Status.TIMEOUT), res.message
+        if not res.solved:
+            continue
+        solved += 1
+        end = res.path[-1]
+        p_mj, R_mj = fk.pose(end)
+        assert np.linalg.norm(p_mj - goal.position) <= 1e-3
+        assert rotation_angle(R_mj, goal.rotation) <= 0.01
+        rep = res.goal_report
+        assert rep.within_tolerance and rep.position_error <= 1e-3 and rep.orientation_error <= 0.01
+        assert abs(rep.position_error - np.linalg.norm(p_mj - goal.position)) < 1e-9  # both FKs agree
+        assert np.array_equal(end, res.goal) and table.is_valid(end)
+        assert 0 <= rep.reached < rep.candidates and rep.candidates >= len(rep.ik.solutions) >= 1
+        assert "ik" in res.stage_times and res.stage_times["ik"] > 0
+    assert solved >= 9
+
+
+def test_position_goal(table, fk):
+    res = solve(table, table.configuration("home"), PositionGoal((0.6, 0.0, 0.64)), seed=0)
+    assert res.solved and res.goal_report.orientation_error is None
+    assert np.linalg.norm(fk.pose(res.path[-1])[0] - (0.6, 0.0, 0.64)) <= 1e-3
+
+
+def test_unreachable_pose_is_invalid_goal_with_the_distance(table):
+    res = solve(table, table.configuration("home"), PoseGoal((1.8, 0.0, 0.5)), seed=0)
+    assert res.status is Status.INVALID_GOAL and res.path is None
+    ik = res.goal_report.ik
+    assert ik.found == 0 and ik.seeds > 0 and ik.best_position_error > 0.5
+    assert "out of reach" in res.message and "distance to the workspace" in res.message
+    assert f"{ik.seeds} seeds" in res.message
+
+
+def test_pose_inside_an_obstacle_is_invalid_goal_with_the_collision_count(table):
+    """The hand's centre inside the crate: IK solutions exist, every one collides."""
+    res = solve(table, table.configuration("home"), PositionGoal((0.6, 0.0, 0.42)), seed=0)
+    assert res.status is Status.INVALID_GOAL
+    ik = res.goal_report.ik
+    assert ik.found > 0 and ik.in_collision == ik.found and len(ik.solutions) == 0
+    assert f"{ik.found} distinct IK solutions" in res.message and f"{ik.in_collision} of them in collision" in res.message
+
+
+def test_same_seed_same_ik_solutions_and_path(table):
+    goal = PoseGoal((0.45, -0.2, 0.5), (0.0, 1.0, 0.0, 0.0))
+    start = table.configuration("between_left")
+    runs = [solve(table, start, goal, seed=s, budget=Budget(max_iterations=5000, time_limit=None)) for s in (4, 4, 9)]
+    assert runs[0].solved and runs[1].solved
+    assert np.array_equal(runs[0].goal_report.ik.solutions, runs[1].goal_report.ik.solutions)
+    assert np.array_equal(runs[0].path, runs[1].path)
+    assert not np.array_equal(runs[0].goal_report.ik.solutions, runs[2].goal_report.ik.solutions)
+
+
+def test_goal_set_reaches_a_valid_member(table):
+    inside = table.configuration("between_left").copy()
+    inside[1] = 1.2  # arm down through the table
+    assert not table.is_valid(inside)
+    res = solve(table, table.configuration("home"), GoalSet((inside, "between_right")), seed=0)
+    assert res.solved and res.goal_report.in_collision == 1
+    assert np.array_equal(res.path[-1], table.configuration("between_right"))
+    none = solve(table, table.configuration("home"), GoalSet((inside,)), seed=0)
+    assert none.status is Status.INVALID_GOAL and "all 1 goal configurations are in collision" in none.message
+
+
+def test_task_goals_need_an_arm_and_a_known_frame(table):
+    with pytest.raises(InvalidParameterError):
+        solve(load_maze("maze_2d"), (2, 2), PositionGoal((1, 1, 0)))
+    with pytest.raises(UnknownNameError, match="panda_hand_tcp"):
+        solve(table, table.configuration("home"), PoseGoal((0.5, 0, 0.5), frame="tool0"))
+
+
+# ----------------------------------------------------------------------------- plan(), scene files
+def test_plan_to_a_named_pose(fk):
+    p = plan("panda", "table", "home", "above_table", seed=0, playback=None)
+    assert p.solved and p.trajectory_valid
+    goal = load_scene("table").named_poses("panda")["above_table"]
+    p_mj, R_mj = fk.pose(p.path[-1])
+    assert np.linalg.norm(p_mj - goal.position) <= 1e-3 and rotation_angle(R_mj, goal.rotation) <= 0.01
+    s = p.summary()
+    assert s["goal_report"]["within_tolerance"] is True and s["goal_report"]["ik"]["solutions"] >= 1
+    assert "ik" in s["timings"]
+
+
+def test_unknown_goal_name_lists_configurations_and_poses():
+    with pytest.raises(UnknownNameError) as info:
+        plan("panda", "table", "home", "above_tabel", playback=None, time_parameterization=None)
+    assert "above_table" in str(info.value) and "between_left" in str(info.value)
+
+
+def _scene(tmp_path, body: str):
+    path = tmp_path / "s.toml"
+    path.write_text('kind = "arm"\n' + body)
+    return path
+
+
+@pytest.mark.parametrize(
+    "body, field",
+    [
+        ('[poses.panda]\nx = { position = [0.5, 0, 0.5], position_tolerance = 0 }\n', "poses.panda.x.position_tolerance"),
+        ('[poses.panda]\nx = { position = [0.5, 0, 0.5], quat = [1, 0, 0, 0] }\n', "poses.panda.x.quat"),
+        ('[poses.panda]\nx = { position = [0.5, 0] }\n', "poses.panda.x.position"),
+        ('[poses.panda]\nx = { position = [0.5, 0, 0.5], orientation_tolerance = 0.1 }\n', "poses.panda.x.orientation_tolerance"),
+        ('[poses.panda]\nx = { position = [0.5, 0, 0.5], quat_wxyz = [0, 0, 0, 0] }\n', "poses.panda.x.quat_wxyz"),
+        ('[configurations.panda]\nx = [0, 0, 0, -1, 0, 1, 0]\n[poses.panda]\nx = { position = [0.5, 0, 0.5] }\n', "poses.panda"),
+    ],
+)
+def test_malformed_named_poses_name_the_file_and_field(tmp_path, body, field):
+    path = _scene(tmp_path, body)
+    with pytest.raises(SceneFileError) as info:
+        load_scene(path)
+    assert info.value.field == field and str(path) in str(info.value)
+
+
+def test_named_pose_fields(tmp_path):
+    path = _scene(tmp_path, '[poses.panda]\na = { position = [0.5, 0, 0.5], quat_wxyz = [0, 2, 0, 0], frame = "panda_link7", '
+                            'position_tolerance = 0.002, orientation_tolerance = 0.05 }\nb = { position = [0.4, 0, 0.4] }\n')
+    poses = load_scene(path).named_poses("panda")
+    assert poses["a"] == PoseGoal((0.5, 0, 0.5), (0, 1, 0, 0), "panda_link7", 0.002, 0.05)
+    assert poses["b"] == PositionGoal((0.4, 0, 0.4))
+
+
+# ----------------------------------------------------------------------------- CLI
+def _main(argv):
+    parser = argparse.ArgumentParser(prog="manip-planner")
+    sub = parser.add_subparsers(dest="command", required=True)
+    plan_command.add_parser(sub)
+    args = parser.parse_args(argv)
+    try:
+        return args.run(args)
+    except ManipPlannerError:
+        return 2
+
+
+def test_cli_goal_pose_writes_the_goal_report(tmp_path, capsys):
+    out = tmp_path / "p.json"
+    code = _main(["plan", "--scene", "table", "--goal-pose", "0.45,-0.2,0.5,0,1,0,0", "--playback", "none", "--json", str(out)])
+    assert code == 0
+    assert "IK solutions tried" in capsys.readouterr().out
+    rep = json.loads(out.read_text())["goal_report"]
+    assert rep["within_tolerance"] and rep["position_error_m"] <= 1e-3 and rep["orientation_error_rad"] <= 0.01
+
+
+def test_cli_goal_position_and_frame():
+    assert _main(["plan", "--scene", "table", "--goal-position", "0.6 0 0.7", "--frame", "panda_link7", "--playback", "none"]) == 0
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["--goal-pose", "0.45,-0.2,0.5,0,1,0"],          # 6 numbers
+        ["--goal-pose", "0.45,-0.2,0.5,0,1,0,x"],        # not a number
+        ["--goal-pose", "0.45,-0.2,0.5,0,0,0,0"],        # zero quaternion
+        ["--goal-pose", "0.45,-0.2,nan,0,1,0,0"],
+        ["--goal-position", "0.5,0"],
+        ["--goal", "home", "--goal-pose", "0.45,-0.2,0.5,0,1,0,0"],
+        ["--goal", "home", "--frame", "panda_link7"],
+        ["--goal-position", "0.5,0,0.5", "--orientation-tolerance", "0.1"],
+        ["--goal-position", "0.5,0,0.5", "--position-tolerance", "0"],
+        ["--goal-pose", "0.45,-0.2,0.5,0,1,0,0", "--frame", "nope"],
+        [],
+    ],
+)
+def test_cli_malformed_goals_exit_2(argv):
+    assert _main(["plan", "--scene", "table", "--playback", "none", *argv]) == 2
+
+
+def test_cli_unreachable_pose_exits_3(capsys):
+    assert _main(["plan", "--scene", "table", "--goal-position", "2,0,0.5", "--playback", "none"]) == 3
+    assert "out of reach" in capsys.readouterr().out
