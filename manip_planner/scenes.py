@@ -296,7 +296,7 @@ def load_scene(name_or_path: str | Path) -> Scene:
     pt = top.sub("poses")
     for robot in pt.table:
         rt = pt.sub(robot)
-        poses[robot] = {k: _pose(rt.sub(k)) for k in rt.table}
+        poses[robot] = {k: parse_pose(rt.sub(k)) for k in rt.table}
         clash = sorted(set(poses[robot]) & set(confs.get(robot, {})))
         if clash:
             raise pt.error(robot, f"names {clash} are both a pose and a configuration; a name must be one of them")
@@ -307,8 +307,8 @@ def load_scene(name_or_path: str | Path) -> Scene:
 POSE_KEYS = ("position", "quat_wxyz", "frame", "position_tolerance", "orientation_tolerance")
 
 
-def _pose(f: Fields) -> PoseGoal | PositionGoal:
-    """Parse one named pose; errors name the file and the field."""
+def parse_pose(f: Fields) -> PoseGoal | PositionGoal:
+    """Parse one pose table (``position``, optional ``quat_wxyz``, ``frame``, tolerances); errors name the file and field."""
     f.only(*POSE_KEYS)
     kwargs: dict[str, object] = {"position": tuple(f.vector("position", 3))}
     if f.has("frame"):
@@ -416,10 +416,12 @@ def load_mbm_problem(path: str | Path, problem: int) -> MBMProblem:
 __all__ = [
     "MBMProblem",
     "Obstacle",
+    "POSE_KEYS",
     "SHAPES",
     "Scene",
     "available_scenes",
     "load_mbm_problem",
     "load_mbm_problems",
     "load_scene",
+    "parse_pose",
 ]

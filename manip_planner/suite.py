@@ -139,7 +139,9 @@ class QuerySpec:
     Attributes:
         index: position in the file's ``queries`` (0-based).
         name: unique name (the JUnit test case name).
-        start, goal: a configuration name, or joint values (rad).
+        start: a configuration name, or joint values (rad).
+        goal: the same, a named pose of the scene, or a :class:`~manip_planner.goals.PoseGoal` /
+            :class:`~manip_planner.goals.PositionGoal` given inline.
         seed: seed of the query's randomness.
         expect: what must hold.
         line: 1-based line of the query's ``[[queries]]`` header (``None`` if unknown).
@@ -148,7 +150,7 @@ class QuerySpec:
     index: int
     name: str
     start: str | tuple[float, ...]
-    goal: str | tuple[float, ...]
+    goal: "str | tuple[float, ...] | PoseGoal | PositionGoal"
     seed: int
     expect: Expectations
     line: int | None = None
@@ -580,11 +582,32 @@ class _Parser:
             raise self.error(field_name, str(exc)) from None
         return tuple(float(x) for x in q)
 
+    def _goal(self, qf: Fields, robot: "Robot", scene: "Scene", valid: list[str]):
+        """A query's goal: a configuration (name or values), a scene's named pose, or an inline pose table."""
+        from manip_planner.scenes import parse_pose
+
+        value = qf.get("goal")
+        poses = scene.named_poses(robot.name)
+        if isinstance(value, str) and value in poses and value not in valid:
+            return value
+        if isinstance(value, dict):
+            try:
+                return parse_pose(Fields(value, self.path, qf._name("goal")))
+            except SceneFileError as exc:
+                raise self.located(exc) from None
+            except InvalidParameterError as exc:
+                raise self.error(qf._name("goal"), str(exc)) from None
+        if isinstance(value, str) and value not in valid:
+            names = sorted(set(valid) | set(poses))
+            raise self.error(qf._name("goal"), f"unknown configuration or pose {value!r}; valid names of "
+                             f"{robot.name} in scene {scene.name!r}: {', '.join(names) or '(none)'}", names)
+        return self._configuration(qf, "goal", robot, scene, valid)
+
     def _query(self, i: int, qf: Fields, defaults: Fields, seed: int, robot: "Robot", scene: "Scene",
                valid: list[str]) -> QuerySpec:
         self.check_keys(qf, QUERY_KEYS, f"queries[{i}]")
         start = self._configuration(qf, "start", robot, scene, valid)
-        goal = self._configuration(qf, "goal", robot, scene, valid)
+        goal = self._goal(qf, robot, scene, valid)
         default_name = f"{start}->{goal}" if isinstance(start, str) and isinstance(goal, str) else f"query{i}"
         name = qf.text("name", default_name).strip()
         if not name:
@@ -754,6 +777,14 @@ def evaluate_plan(plan: "ArmPlan", expect: Expectations, *, check_golden: bool =
     if metrics["planning_time"] > expect.budget:
         reasons.append(f"budget: planning took {metrics['planning_time']:.3f} s > {expect.budget:g} s")
     reasons += [f"path: {v}" for v in find_path_violations(space, plan.path, resolution)]
+    goal = res.goal_report
+    if goal is not None and goal.position_error is not None:  # a pose or position goal: the end must be on it
+        metrics["goal_position_error"] = goal.position_error
+        if goal.orientation_error is not None:
+            metrics["goal_orientation_error"] = goal.orientation_error
+        if not goal.within_tolerance:
+            reasons.append(f"goal: final pose error {goal.position_error:.2e} m, {goal.orientation_error} rad "
+                           "exceeds the goal's tolerance")
     if expect.min_clearance > 0:
         found = find_clearance_violations(space, plan.path, expect.min_clearance, resolution)
         reasons += [f"clearance: {v}" for v in found]
@@ -828,8 +859,8 @@ def run_query(suite: Suite, query: QuerySpec, *, cancel: "CancelToken | None" = 
     return outcome
 
 
-def _configuration_arg(value: str | tuple[float, ...]) -> object:
-    return value if isinstance(value, str) else list(value)
+def _configuration_arg(value: object) -> object:
+    return list(value) if isinstance(value, tuple) else value
 
 
 def run_suite(

@@ -266,3 +266,35 @@ def test_cli_malformed_goals_exit_2(argv):
 def test_cli_unreachable_pose_exits_3(capsys):
     assert _main(["plan", "--scene", "table", "--goal-position", "2,0,0.5", "--playback", "none"]) == 3
     assert "out of reach" in capsys.readouterr().out
+
+
+# ----------------------------------------------------------------------------- suites
+def test_suite_queries_may_give_pose_goals(tmp_path):
+    from manip_planner.suite import load_suite, run_suite
+
+    path = tmp_path / "cell.toml"
+    path.write_text(
+        'robot = "panda"\nscene = "table"\n[playback]\nmode = "none"\n'
+        '[[queries]]\nstart = "home"\ngoal = "above_table"\n'
+        '[[queries]]\nname = "inline"\nstart = "home"\ngoal = { position = [0.6, 0.0, 0.64], position_tolerance = 0.002 }\n'
+    )
+    suite = load_suite(path)
+    assert suite.queries[0].goal == "above_table" and suite.queries[0].name == "home->above_table"
+    assert suite.queries[1].goal == PositionGoal((0.6, 0.0, 0.64), position_tolerance=0.002)
+    report = run_suite(suite)
+    assert report.passed, [o.reasons for o in report.outcomes]
+    for o in report.outcomes:
+        assert o.metrics["goal_position_error"] <= 2e-3
+
+
+@pytest.mark.parametrize("goal, field", [('{ position = [0.6, 0.0] }', "queries[0].goal.position"),
+                                         ('{ position = [0.6, 0, 0.6], tol = 1 }', "queries[0].goal.tol"),
+                                         ('"above_tabel"', "queries[0].goal")])
+def test_suite_bad_pose_goals_name_the_line_and_field(tmp_path, goal, field):
+    from manip_planner.suite import SuiteFileError, load_suite
+
+    path = tmp_path / "cell.toml"
+    path.write_text(f'robot = "panda"\nscene = "table"\n[[queries]]\nstart = "home"\ngoal = {goal}\n')
+    with pytest.raises(SuiteFileError) as info:
+        load_suite(path)
+    assert info.value.field == field and info.value.line == 5
