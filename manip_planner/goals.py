@@ -225,6 +225,7 @@ class GoalReport:
         within_tolerance: whether those errors are within the goal's tolerances.
         in_collision: candidates dropped because they collide.
         ik: the IK stage's :class:`~manip_planner.ik.IKResult` (task-space goals only).
+        goal: the goal object itself.
     """
 
     kind: str
@@ -235,6 +236,7 @@ class GoalReport:
     within_tolerance: bool | None = None
     in_collision: int = 0
     ik: object | None = field(default=None, repr=False)
+    goal: object | None = field(default=None, repr=False)
 
     def summary(self) -> dict[str, object]:
         out: dict[str, object] = {

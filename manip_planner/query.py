@@ -119,7 +119,7 @@ def solve(
         found = region.stage(work_clock)
         stage("ik", t1, c1)
         t0, c0 = time.perf_counter() - pre_t, space.counts() - pre_c
-        result.goal_report = GoalReport(type(task).__name__.removesuffix("Goal").lower(), ik=found)
+        result.goal_report = GoalReport(type(task).__name__.removesuffix("Goal").lower(), ik=found, goal=task)
         if len(found.solutions) == 0:
             result.status = Status.INVALID_GOAL
             result.message = found.reason()
@@ -132,7 +132,7 @@ def solve(
             goal_args = {"goal_roots": list(found.solutions[1:]), "goal_sampler": region}
     elif members is not None:
         valid = [q for q in members if space.is_valid(q)]
-        result.goal_report = GoalReport("set", in_collision=len(members) - len(valid))
+        result.goal_report = GoalReport("set", in_collision=len(members) - len(valid), goal=goal)
         if not valid:
             result.status, result.message = Status.INVALID_GOAL, f"all {len(members)} goal configurations are in collision"
         else:

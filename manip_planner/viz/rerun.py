@@ -900,9 +900,22 @@ def log_arm_result(
     out += log_robot_geometry(rec, robot, root)
     last = _last_iteration(result)
     for name, q, color in (("start", result.start, START_COLOR), ("goal", result.goal, GOAL_COLOR)):
+        if not np.all(np.isfinite(q)):  # a task-space goal without an IK solution
+            continue
         e = _ent(root, name)
         pos = kin.ee_positions(np.asarray(q, dtype=float)[None])
         rec.log(e, rr.Points3D(pos, colors=[color], radii=0.015, labels=[name]), static=True)
+        out.append(e)
+    target = getattr(result.goal_report, "goal", None)
+    if getattr(target, "position", None) is not None:  # a pose or position goal: its target, with axes for a pose
+        e = _ent(root, "goal_pose")
+        p = np.asarray(target.position, dtype=float)
+        rec.log(e, rr.Points3D([p], colors=[GOAL_COLOR], radii=0.01, labels=["target"]), static=True)
+        rotation = getattr(target, "rotation", None)
+        if rotation is not None:
+            rec.log(_ent(root, "goal_pose", "axes"), rr.Arrows3D(origins=[p] * 3, vectors=0.08 * np.asarray(rotation).T,
+                                                                colors=[(230, 60, 60), (60, 200, 60), (60, 90, 230)]),
+                    static=True)
         out.append(e)
     for tname, tree, color in zip(_tree_names(result), result.trees, (START_TREE_COLOR, GOAL_TREE_COLOR, (120, 120, 120))):
         if tree.size == 0:
@@ -1000,6 +1013,7 @@ def record_arm_result(
         root/robot/<link>                       Transform3D per motion step (time) + one at iteration 0
         root/robot/<link>/geom<i>               collision mesh (Asset3D, STL) or primitive, static
         root/start, root/goal                   end-effector positions
+        root/goal_pose[/axes]                   a pose / position goal's target (and its axes, 8 cm)
         root/tree/{start,goal}                  one row per node: EE position and edge to the parent's
         root/path/<stage>                       dense EE trace (LineStrips3D) + EE at the waypoints (Points3D)
         root/motion/ee                          EE position per motion step
