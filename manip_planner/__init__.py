@@ -12,6 +12,7 @@ from manip_planner.errors import (
     StateDimensionError,
     UnknownNameError,
 )
+from manip_planner.goals import GoalSet, JointGoal, PoseGoal, PositionGoal
 from manip_planner.planners import APFSteering, Attraction, RRTConnect, StraightSteering, make_planner
 from manip_planner.postprocess import BSplineSmoothing, DijkstraShortcut, Pipeline
 from manip_planner.query import solve
@@ -29,8 +30,10 @@ __all__ = [
     "CheckCounts",
     "Circle",
     "DijkstraShortcut",
+    "GoalSet",
     "InvalidParameterError",
     "InvalidStateError",
+    "JointGoal",
     "ManipPlannerError",
     "Maze2D",
     "NonFiniteStateError",
@@ -39,6 +42,8 @@ __all__ = [
     "PlanningFailedError",
     "PlanningSpace",
     "Pipeline",
+    "PoseGoal",
+    "PositionGoal",
     "RRTConnect",
     "Rectangle",
     "SceneFileError",
@@ -55,7 +60,7 @@ __all__ = [
     # arms (imported on first use: they load MuJoCo, Pinocchio and toppra)
     *sorted(
         [
-            "ArmAPF", "ArmPlan", "ArmSpace", "CollisionChecker", "KinematicPlayback", "MBMProblem", "Obstacle",
+            "ArmAPF", "ArmPlan", "ArmSpace", "CollisionChecker", "GoalRegion", "IKSettings", "IKSolver", "KinematicPlayback", "MBMProblem", "Obstacle",
             "PDPlayback", "PlaybackReport", "Player", "ProximityModel", "Robot", "Scene", "TimeParameterization",
             "Trajectory", "available_robots", "available_scenes", "load_mbm_problem", "load_mbm_problems",
             "load_robot", "load_scene", "plan", "plan_mbm", "play", "stop_and_go", "time_parameterize",
@@ -67,6 +72,7 @@ __version__ = "0.1.0"
 _LAZY = {
     "manip_planner.api": ("ArmPlan", "plan", "plan_mbm"),
     "manip_planner.collision": ("CollisionChecker", "ProximityModel"),
+    "manip_planner.ik": ("GoalRegion", "IKSettings", "IKSolver"),
     "manip_planner.playback": ("KinematicPlayback", "PDPlayback", "PlaybackReport", "Player", "play"),
     "manip_planner.robots": ("Robot", "available_robots", "load_robot"),
     "manip_planner.scenes": ("MBMProblem", "Obstacle", "Scene", "available_scenes", "load_mbm_problem", "load_mbm_problems", "load_scene"),

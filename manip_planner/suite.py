@@ -597,7 +597,7 @@ class _Parser:
                 raise self.located(exc) from None
             except InvalidParameterError as exc:
                 raise self.error(qf._name("goal"), str(exc)) from None
-        if isinstance(value, str) and value not in valid:
+        if isinstance(value, str) and value not in valid and poses:
             names = sorted(set(valid) | set(poses))
             raise self.error(qf._name("goal"), f"unknown configuration or pose {value!r}; valid names of "
                              f"{robot.name} in scene {scene.name!r}: {', '.join(names) or '(none)'}", names)
