@@ -94,6 +94,8 @@ def solve(
     else:
         q_goal = space.validate_state(goal, "goal")
     rng, seed_int = _rng(seed)
+    if ik is not None and type(ik).__name__ != "IKSettings":
+        raise InvalidParameterError(f"ik must be an IKSettings, got {ik!r}")
     region = None
     if task is not None:
         from manip_planner.ik import GoalRegion

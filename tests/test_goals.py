@@ -298,3 +298,41 @@ def test_suite_bad_pose_goals_name_the_line_and_field(tmp_path, goal, field):
     with pytest.raises(SuiteFileError) as info:
         load_suite(path)
     assert info.value.field == field and info.value.line == 5
+
+
+# ----------------------------------------------------------------------------- the goal region in the planner
+def _boxed_maze():
+    """A 50 x 30 map with a closed box around (40, 15): a goal inside it is valid but unreachable from (5, 15)."""
+    from manip_planner.worlds.maze2d import Maze2D, Rectangle
+
+    walls = [Rectangle(35, 10, 45, 11), Rectangle(35, 19, 45, 20), Rectangle(35, 10, 36, 20), Rectangle(44, 10, 45, 20),
+             Rectangle(20, 0, 21, 22)]
+    return Maze2D(rectangles=walls)
+
+
+def test_goal_roots_and_lazy_samples_let_the_planner_reach_another_goal():
+    """The first goal root is sealed in a box; a root added later by the sampler is reachable: the path
+    ends exactly at that root, and the output names it. Without the sampler the planner cannot solve it."""
+    from manip_planner.planners import make_planner
+
+    maze = _boxed_maze()
+    start, sealed, reachable = np.array([5.0, 15.0]), np.array([40.0, 15.0]), np.array([40.0, 25.0])
+    assert maze.is_valid(sealed) and maze.is_valid(reachable)
+    calls = []
+
+    def sampler(reached):
+        calls.append(len(reached))
+        return reachable if len(calls) == 3 else None
+
+    planner = make_planner("rrt-connect")
+    out = planner.solve(maze, start, sealed, np.random.default_rng(0), Budget(max_iterations=5000).start(),
+                        goal_sampler=sampler, goal_sample_interval=10)
+    assert out.status is Status.SOLVED and out.goal_index == 1 and out.goal_roots == 2
+    assert np.array_equal(out.path[-1], reachable) and np.array_equal(out.path[0], start)
+    assert maze.is_path_valid(out.path)
+    assert calls[0] >= 1 and len(calls) >= 3  # the sampler saw the start tree's nodes
+    alone = planner.solve(maze, start, sealed, np.random.default_rng(0), Budget(max_iterations=2000).start())
+    assert not alone.status.solved
+    via_roots = planner.solve(maze, start, sealed, np.random.default_rng(0), Budget(max_iterations=5000).start(),
+                              goal_roots=[reachable])
+    assert via_roots.status is Status.SOLVED and via_roots.goal_index == 1 and np.array_equal(via_roots.path[-1], reachable)

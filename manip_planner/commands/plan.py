@@ -42,7 +42,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--robot", default="panda", help="robot name (default panda)")
     p.add_argument("--scene", default="empty", help="scene name or .toml path (default empty)")
     p.add_argument("--start", default=None, help="start configuration: name or joint values (default home; MBM: the problem's)")
-    p.add_argument("--goal", default=None, help="goal configuration: name or joint values (required without --mbm)")
+    p.add_argument("--goal", default=None, help="goal: a configuration name, a scene's named pose, or joint values (or use --goal-pose / --goal-position)")
     p.add_argument("--goal-pose", default=None, metavar="X,Y,Z,QW,QX,QY,QZ",
                    help="goal pose of --frame: position (m) and unit quaternion w,x,y,z (world frame), reached by IK")
     p.add_argument("--goal-position", default=None, metavar="X,Y,Z",
