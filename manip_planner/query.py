@@ -94,8 +94,11 @@ def solve(
     else:
         q_goal = space.validate_state(goal, "goal")
     rng, seed_int = _rng(seed)
-    if ik is not None and type(ik).__name__ != "IKSettings":
-        raise InvalidParameterError(f"ik must be an IKSettings, got {ik!r}")
+    if ik is not None:
+        from manip_planner.ik import IKSettings
+
+        if not isinstance(ik, IKSettings):
+            raise InvalidParameterError(f"ik must be an IKSettings, got {ik!r}")
     region = None
     if task is not None:
         from manip_planner.ik import GoalRegion
