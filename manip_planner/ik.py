@@ -117,6 +117,32 @@ class IKSolver:
         self._lo, self._hi = np.asarray(robot.lower, float), np.asarray(robot.upper, float)
         self._eye = np.eye(self.model.nv)
 
+    def reach(self) -> tuple[np.ndarray, float]:
+        """The first joint's origin (fixed in the world, m) and a bound on the frame's distance from it, m.
+
+        The links between consecutive joint origins (and from the last joint to the frame) are rigid,
+        so by the triangle inequality no configuration puts the frame farther from the first joint's
+        origin than the sum of their lengths (plus the travel of any prismatic joint). A target
+        farther than that is out of reach by at least the excess.
+        """
+        d = self.model.createData()
+        q0 = np.clip(np.zeros(self.model.nq), self._lo, self._hi)
+        pin.framesForwardKinematics(self.model, d, q0)
+        chain, j = [], int(self.model.frames[self.frame_id].parentJoint)
+        while j > 0:
+            chain.append(j)
+            j = int(self.model.parents[j])
+        points = [np.array(d.oMi[j].translation) for j in reversed(chain)] + [np.array(d.oMf[self.frame_id].translation)]
+        if len(points) == 1:  # a frame on the fixed base
+            return points[0], 0.0
+        length = float(sum(np.linalg.norm(b - a) for a, b in zip(points[:-1], points[1:])))
+        for j in chain:  # a prismatic joint lengthens its link by up to its travel
+            kind = self.model.joints[j].shortname()
+            if kind.startswith("JointModelP") or "Prismatic" in kind:
+                i = self.model.joints[j].idx_q
+                length += float(self._hi[i] - self._lo[i])
+        return points[0], length
+
     def frame_pose(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """World position (m) and rotation matrix of the frame at ``q``."""
         pin.framesForwardKinematics(self.model, self._data, np.asarray(q, dtype=float))
@@ -186,6 +212,9 @@ class IKResult:
         best_position_error, best_orientation_error: the errors of the descent that came closest
             (m, rad): how far the pose is from what the arm reached, an upper bound on its distance
             to the workspace.
+        reach_excess: how far (m) the target position lies beyond ``reach``, the bound on the frame's
+            distance from the first joint (:meth:`IKSolver.reach`): a lower bound on its distance to
+            the workspace, 0 when it is within that sphere.
         frame: the frame the goal constrains.
     """
 
@@ -201,6 +230,8 @@ class IKResult:
     lazy_time: float = 0.0
     best_position_error: float = math.inf
     best_orientation_error: float | None = None
+    reach_excess: float = 0.0
+    reach: float = math.inf
 
     @property
     def found(self) -> int:
@@ -211,9 +242,12 @@ class IKResult:
         """Why there is no collision-free solution (for ``INVALID_GOAL``)."""
         if self.found == 0:
             ori = "" if self.best_orientation_error is None else f" and {self.best_orientation_error:.4f} rad"
+            beyond = (f"the target is at least {self.reach_excess:.4f} m outside the workspace (beyond the "
+                      f"{self.reach:.4f} m reach of {self.frame} from the first joint); " if self.reach_excess > 0 else "")
             return (
-                f"the pose is out of reach: no IK solution in {self.seeds} seeds; the closest configuration found "
-                f"leaves {self.frame} {self.best_position_error:.4f} m{ori} from the target (distance to the workspace)"
+                f"the pose is out of reach: {beyond}no IK solution in {self.seeds} seeds; the closest configuration found "
+                f"leaves {self.frame} {self.best_position_error:.4f} m{ori} from the target (an upper bound on the "
+                "distance to the workspace)"
             )
         return (
             f"every IK solution is in collision: {self.found} distinct IK solutions found in {self.seeds} seeds, "
@@ -234,6 +268,7 @@ class IKResult:
             "lazy_time_s": self.lazy_time,
             "best_position_error_m": self.best_position_error,
             "best_orientation_error_rad": self.best_orientation_error,
+            "reach_excess_m": self.reach_excess,
         }
 
 
@@ -267,7 +302,9 @@ class GoalRegion:
         self._first = [np.asarray(q, dtype=float) for q in first_seeds]
         self._kept: list[np.ndarray] = []
         self._found: list[np.ndarray] = []  # distinct converged solutions, valid or not (for deduplication)
-        self.result = IKResult(self.solver.frame, np.empty((0, self.solver.model.nq)))
+        origin, reach = self.solver.reach()
+        excess = max(0.0, float(np.linalg.norm(np.asarray(goal.position) - origin)) - reach)
+        self.result = IKResult(self.solver.frame, np.empty((0, self.solver.model.nq)), reach_excess=excess, reach=reach)
         self._best = math.inf
 
     @property

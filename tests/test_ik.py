@@ -143,3 +143,23 @@ def test_unreachable_reason_names_the_distance(table_space):
     # the target is ~1.6 m from the base, beyond the Panda's ~0.86 m reach from the shoulder
     assert 0.5 < res.best_position_error < 1.6
     assert "out of reach" in res.reason() and f"{res.best_position_error:.4f} m" in res.reason()
+
+
+@pytest.mark.parametrize("name", ["panda", "ur5"])
+def test_reach_bound_holds_for_random_configurations(name):
+    """The reach bound is never exceeded, by MuJoCo's FK of random configurations, and is not vacuous."""
+    robot = load_robot(name)
+    origin, reach = IKSolver(robot).reach()
+    fk = MujocoFK(robot, robot.ee_frame)
+    rng = np.random.default_rng(2)
+    d = np.array([np.linalg.norm(fk.pose(rng.uniform(robot.lower, robot.upper))[0] - origin) for _ in range(3000)])
+    assert d.max() <= reach and d.max() > 0.75 * reach
+
+
+def test_far_target_reports_a_lower_bound_on_its_distance_to_the_workspace(table_space):
+    goal = PositionGoal((3.0, 0.0, 0.333))
+    res = GoalRegion(table_space, goal, np.random.default_rng(0), IKSettings(stage_seeds=10)).stage()
+    _, reach = IKSolver(table_space.robot).reach()
+    assert res.reach_excess == pytest.approx(3.0 - reach)
+    assert res.best_position_error >= res.reach_excess  # the IK's closest attempt cannot beat the bound
+    assert f"at least {res.reach_excess:.4f} m outside the workspace" in res.reason()
