@@ -161,8 +161,12 @@ class CertifiedMotionValidator:
         max_steps: advancement steps allowed per grid interval.
     """
 
-    def __init__(self, checker: ReachChecker, resolution: float, *, min_reach: float = 1e-7, max_steps: int = 256) -> None:
+    def __init__(
+        self, checker: ReachChecker, resolution: float, *, min_reach: float = 1e-7, max_steps: int = 256,
+        max_states: int = 4096,
+    ) -> None:
         self.checker = checker
+        self.max_states = int(check_positive("max_states", max_states))
         self.resolution = check_positive("resolution", resolution)
         self.min_reach = check_positive("min_reach", min_reach)
         self.max_steps = int(check_positive("max_steps", max_steps))
@@ -178,6 +182,12 @@ class CertifiedMotionValidator:
         if length == 0.0:
             return self.checker.is_valid(q1)
         profile = self.checker.speed_profile(diff)
+        certify = getattr(self.checker, "certify", None)
+        if certify is not None:  # the checker bisects on reaches itself
+            outcome = certify(q0, q1, profile, self.min_reach, self.max_states)
+            if outcome == 2:
+                self.unproven += 1
+            return outcome == 0
         n = max(1, int(math.ceil(length / self.resolution)))
         reach = self.checker.segment_reach(q0, q1, n, profile)
         if reach.min() < 0.0:

@@ -57,6 +57,10 @@ class PlanningSpace(Protocol):
             checked along a motion.
         default_step_size: planner step (space units) used when a planner sets none.
         name: a short label for reports.
+        motion_validator: the object that decides motions (a
+            :class:`~manip_planner.motion.MotionValidator`): ``is_motion_valid`` with no
+            explicit resolution is this object's verdict, and the benchmark hands the same
+            object to OMPL.
     """
 
     dof: int
@@ -65,6 +69,7 @@ class PlanningSpace(Protocol):
     upper: np.ndarray
     resolution: float
     name: str
+    motion_validator: object
 
     def validate_state(self, q: object, what: str = "state") -> np.ndarray: ...
     def sample(self, rng: np.random.Generator) -> np.ndarray: ...

@@ -66,8 +66,11 @@ DEFAULT_PLANNERS = ("apf-rrt-connect", "rrt-connect", "ompl-rrtconnect", "ompl-r
 SETTINGS: dict[str, dict[str, type]] = {
     "apf-rrt-connect": {"step": float, "C": float, "K": float, "R": float, "attraction": str, "goal_weight": float},
     "rrt-connect": {"step": float},
-    **{v: {"range": float} for v in ompl_adapter.VARIANTS},
+    **{v: {"range": float, "validator": str} for v in ompl_adapter.VARIANTS},
 }
+#: Values of an OMPL variant's ``validator`` setting: OMPL's own discrete motion validator, or our
+#: planners' motion-validator object (the same instance, wrapped as an ``ompl.base.MotionValidator``).
+OMPL_VALIDATORS = ("ompl", "ours")
 
 #: Seconds a worker may take to build a world before it is replaced.
 WORLD_BUILD_TIMEOUT_S = 300.0
@@ -149,6 +152,10 @@ def parse_planners(text: str | Sequence[str]) -> list[PlannerSpec]:
                 except ValueError:
                     raise InvalidParameterError(f"planner {kind}: {key} must be a number, got {value!r}") from None
                 v: object = check_positive(f"planner {kind}: {key}", number, allow_zero=(key == "K"))
+            elif key == "validator":
+                if value not in OMPL_VALIDATORS:
+                    raise UnknownNameError("OMPL motion validator", value, OMPL_VALIDATORS)
+                v = value
             else:
                 from manip_planner.planners import Attraction
 
@@ -236,8 +243,10 @@ def run_group(group: Sequence[PlannerSpec], problem: Problem, space: PlanningSpa
               time_limit: float) -> list[Outcome]:
     """The outcomes of one planner group on one run."""
     if group[0].is_ompl:
+        ours = group[0].get("validator", "ompl") == "ours"
         outs = ompl_adapter.run_ompl(space, start, goal, seed, time_limit, tuple(s.kind for s in group),
-                                     planner_range=group[0].get("range"))
+                                     planner_range=group[0].get("range"),
+                                     motion_validator=space.motion_validator if ours else None)
         by_kind = {o.planner: o for o in outs}
         result = []
         for s in group:

@@ -97,6 +97,7 @@ class ArmValidityChecker:
             self._self_rows, self._self_cols = rows.astype(np.int64), cols.astype(np.int64)
             self._link_of_slot = np.array([self.broad.link_of_geom[int(g)] for g in self.broad.geoms], dtype=np.int64)
         self._fromto = np.zeros(6)
+        self._known_s, self._known_r = np.empty(16), np.empty(16)  # scratch of certify (no state between calls)
 
     # ------------------------------------------------------------------ validity
     def _narrow_free(self, q: np.ndarray) -> bool:
@@ -336,6 +337,42 @@ class ArmValidityChecker:
             s += r
             if s >= s_to:
                 return PROVEN
+
+    def certify(self, q0: np.ndarray, q1: np.ndarray, v_link: np.ndarray, min_reach: float, max_states: int) -> int:
+        """Prove ``q0 -> q1`` free by bisection on reaches (counted).
+
+        Returns :data:`PROVEN`, :data:`COLLIDES` or :data:`UNPROVEN`. States whose
+        spheres come within ``sphere_floor`` of touching get their exact reach
+        (:meth:`_exact_reach`), and the bisection resumes with it.
+        """
+        if not self._static_ok:
+            self.state_checks += 1
+            return COLLIDES
+        known_s, known_r = self._known_s, self._known_r
+        n_known = 0
+        used = 0
+        while True:
+            status, s, states = self.broad.certify(
+                q0, q1, v_link, self.sphere_floor, min_reach, max_states - used, known_s, known_r, n_known
+            )
+            used += states
+            self.state_checks += states
+            if status == 0:
+                return PROVEN
+            if status == 2:
+                return UNPROVEN
+            if status == 3:
+                return COLLIDES
+            length = math.sqrt(float((q1 - q0) @ (q1 - q0)))
+            q = q1 if s == length else q0 + (s / length) * (q1 - q0)
+            r = self._exact_reach(q, v_link)
+            if r < 0.0:
+                return COLLIDES
+            if n_known == len(known_s):
+                self._known_s = known_s = np.concatenate([known_s, np.empty(len(known_s))])
+                self._known_r = known_r = np.concatenate([known_r, np.empty(len(known_r))])
+            known_s[n_known], known_r[n_known] = s, r
+            n_known += 1
 
     def explain(self, q: np.ndarray) -> str:
         """Names of the pairs in collision at ``q`` ("" when free); for messages."""

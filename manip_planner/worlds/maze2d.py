@@ -54,6 +54,27 @@ def _check_finite(what: str, values: Sequence[float]) -> None:
         raise InvalidParameterError(f"{what} must be finite, got {list(values)}")
 
 
+class ExactSegmentValidator:
+    """The maze's motion validator: the point robot's straight segment tested analytically against every
+    obstacle (segment-circle and slab tests), so its verdict holds at any resolution.
+
+    The object OMPL gets for ``validator=ours`` on the maze; it counts in the maze's totals.
+    """
+
+    def __init__(self, maze: "Maze2D") -> None:
+        self.maze = maze
+
+    @property
+    def motion_checks(self) -> int:
+        return self.maze._motion_checks
+
+    def is_valid(self, q0: np.ndarray, q1: np.ndarray) -> bool:
+        return self.maze.is_motion_valid(q0, q1)
+
+    def are_valid(self, q0s: np.ndarray, q1s: np.ndarray) -> np.ndarray:
+        return self.maze.motions_valid(q0s, q1s)
+
+
 #: Up to this many obstacles, single checks run as scalar loops; above it they are vectorised over the obstacles.
 SCALAR_MAX_OBSTACLES = 48
 
@@ -97,6 +118,7 @@ class Maze2D(SpaceBase):
         self._vectorised = len(self.circles) + len(self.rectangles) > SCALAR_MAX_OBSTACLES
         self._rect_rows = tuple((r.x_min, r.y_min, r.x_max, r.y_max) for r in self.rectangles)
         self.configurations = {k: self.validate_state(v, f"configuration {k!r}") for k, v in (configurations or {}).items()}
+        self.motion_validator = ExactSegmentValidator(self)
 
     def coordinate_name(self, i: int) -> str:
         return "xy"[i]
