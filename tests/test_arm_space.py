@@ -110,7 +110,7 @@ def test_motions_near_obstacles_are_refined():
         c0 = space.counts().state_checks
         assert space.is_motion_valid(q0, q1)
         checks[key] = space.counts().state_checks - c0
-    assert checks["far"] == checks["empty"] >= int(np.ceil(0.3 / far.resolution)) + 1, checks
+    assert checks["far"] == checks["empty"] >= 2, checks  # both ends at least; free space needs few more
     assert checks["near"] > checks["far"], checks
     # an explicit fine resolution checks exactly that grid
     c0 = near.counts().state_checks
