@@ -20,7 +20,6 @@ import math
 import mujoco
 import numpy as np
 
-from manip_planner.broadphase.kernel import reach_from as _reach_from
 from manip_planner.broadphase.model import SphereBroadPhase
 from manip_planner.broadphase.spheres import RobotSpheres
 from manip_planner.collision import CollisionChecker
@@ -96,6 +95,9 @@ class ArmValidityChecker:
             rows, cols = np.nonzero(np.triu(np.isfinite(probe) | (probe < 0), 1))  # geom pairs on allowed self pairs
             self._self_rows, self._self_cols = rows.astype(np.int64), cols.astype(np.int64)
             self._link_of_slot = np.array([self.broad.link_of_geom[int(g)] for g in self.broad.geoms], dtype=np.int64)
+            self._pair_geoms_list = [int(g) for g in self._pair_geoms]
+            self._obstacle_geoms_list = [int(g) for g in self._obstacle_geoms]
+            self._link_of_slot_list = [int(l) for l in self._link_of_slot]
         self._fromto = np.zeros(6)
         self._known_s, self._known_r = np.empty(16), np.empty(16)  # scratch of certify (no state between calls)
 
@@ -257,26 +259,33 @@ class ArmValidityChecker:
         self.state_checks += 1
         if not self._static_ok:
             return -1.0
+        best, rows = self.broad.near_pairs(q, v_link, self.exact_below)
+        if not len(rows):
+            return max(best, 0.0)
         m, d = self.narrow.model, self.narrow.data
         d.qpos[:] = q
         mujoco.mj_kinematics(m, d)
-        best, rows = self.broad.near_pairs(q, v_link, self.exact_below)
         tol, ft, far = self.distance_tolerance, self._fromto, _EXACT_DISTMAX
-        pg, og, link_of = self._pair_geoms, self._obstacle_geoms, self._link_of_slot
-        gd = mujoco.mj_geomDistance
+        pg, og, link_of = self._pair_geoms_list, self._obstacle_geoms_list, self._link_of_slot_list
+        v = v_link.tolist()
+        gd, sqrt = mujoco.mj_geomDistance, math.sqrt
         touching = False
         for kind, i, j, bound, A, B in rows.tolist():
             i, j = int(i), int(j)
             if kind == 0.0:
-                exact = gd(m, d, int(pg[i]), int(og[j]), far, ft)
-                v = v_link[link_of[i]]
+                exact = gd(m, d, pg[i], og[j], far, ft)
+                speed = v[link_of[i]]
             else:
-                exact = gd(m, d, int(pg[i]), int(pg[j]), far, ft)
-                v = v_link[link_of[i]] + v_link[link_of[j]]
+                exact = gd(m, d, pg[i], pg[j], far, ft)
+                speed = v[link_of[i]] + v[link_of[j]]
             if exact <= tol:
                 touching = True
                 continue
-            r = _reach_from(max(bound, exact - tol), A, B, v)
+            c = exact - tol if exact - tol > bound else bound
+            # reach_from(c, A, B, speed), inlined: the larger of the quadratic and the linear root
+            r = 2.0 * c / (A + sqrt(A * A + 4.0 * B * c)) if (A > 0.0 or B > 0.0) else math.inf
+            if speed > 0.0 and c / speed > r:
+                r = c / speed
             if r < best:
                 best = r
         if touching:
