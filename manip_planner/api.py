@@ -21,8 +21,14 @@ from pathlib import Path
 
 import numpy as np
 
-from manip_planner.budget import Budget
-from manip_planner.errors import InvalidStateError
+from manip_planner.budget import Budget, CancelToken
+from manip_planner.errors import (
+    InvalidParameterError,
+    InvalidStateError,
+    ManipPlannerError,
+    SceneFileError,
+    check_real_coordinates,
+)
 from manip_planner.planners import RRTConnect, make_planner
 from manip_planner.postprocess import Pipeline
 from manip_planner.query import VERIFY_RESOLUTION_FACTOR, solve
@@ -106,9 +112,56 @@ class ArmPlan:
 
 
 def _resolve_world(robot: Robot | str, scene: Scene | str | Path) -> tuple[Robot, Scene]:
+    if not isinstance(robot, (str, Path, Robot)):
+        raise InvalidParameterError(f"robot must be a robot name, a description path or a Robot, got {robot!r}")
+    if not isinstance(scene, (str, Path, Scene)):
+        raise InvalidParameterError(f"scene must be a scene name, a scene file path or a Scene, got {scene!r}")
     robot = load_robot(robot) if isinstance(robot, (str, Path)) else robot
     scene = load_scene(scene) if isinstance(scene, (str, Path)) else scene
     return robot, scene
+
+
+def build_space(robot: Robot, scene: Scene) -> ArmSpace:
+    """``ArmSpace(robot, scene)``, with MuJoCo's own errors (a model it cannot compile) as a
+    :class:`SceneFileError` naming the scene."""
+    try:
+        return ArmSpace(robot, scene)
+    except ManipPlannerError:
+        raise
+    except Exception as exc:  # mujoco.FatalError, ValueError from the model compiler
+        if not type(exc).__module__.startswith("mujoco") and not isinstance(exc, ValueError):
+            raise
+        raise SceneFileError(scene.source, "(obstacles)", f"MuJoCo cannot build the scene: {str(exc)[:300]}") from None
+
+
+#: Seconds of TOPP-RA per call, per waypoint and per grid point (measured on the Panda at 4-30 ms for
+#: 10-300 waypoints, x1.5 for a margin); :func:`plan` falls back to stop-and-go when the remaining
+#: budget is shorter than this estimate.
+TOPPRA_COST_S = (0.003, 1e-4, 3e-5)
+TOPPRA_COST_MARGIN = 1.5
+
+
+def toppra_estimate(path: np.ndarray, settings: TimeParameterization) -> float:
+    """A conservative estimate of :func:`time_parameterize`'s time on ``path``, s."""
+    length = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum()) if len(path) > 1 else 0.0
+    grid = min(max(np.ceil(length / settings.grid_step) + 1, 20), settings.max_gridpoints)
+    base, per_point, per_grid = TOPPRA_COST_S
+    return TOPPRA_COST_MARGIN * (base + per_point * len(path) + per_grid * grid)
+
+
+_TOPPRA_WARM = False
+
+
+def _warm_toppra(robot: Robot, settings: TimeParameterization) -> None:
+    """Run TOPP-RA once per process on a two-waypoint path, outside any query's clock: its first
+    call costs about 0.3 s of one-time set-up that would otherwise count against one query."""
+    global _TOPPRA_WARM
+    if _TOPPRA_WARM:
+        return
+    q = np.zeros((3, robot.dof))
+    q[1, 0], q[2, 0] = 0.05, 0.1
+    time_parameterize(q, robot.velocity_limits, robot.acceleration_limits, settings)
+    _TOPPRA_WARM = True
 
 
 def plan(
@@ -153,17 +206,26 @@ def plan(
     """
     if space is None:
         robot_obj, scene_obj = _resolve_world(robot, scene)
-        space = ArmSpace(robot_obj, scene_obj)
+        space = build_space(robot_obj, scene_obj)
+    elif not isinstance(space, ArmSpace):
+        raise InvalidParameterError(f"space must be an ArmSpace, got {type(space).__name__}")
+    for which, q in (("start", start), ("goal", goal)):
+        if not isinstance(q, str):
+            check_real_coordinates(q, which)
     q_start = space.configuration(start, "start")
     q_goal = space.configuration(goal, "goal")
+    if not isinstance(planner, (str, RRTConnect)):
+        raise InvalidParameterError(f"planner must be a planner name or a planner object, got {planner!r}")
     planner_obj = make_planner(planner) if isinstance(planner, str) else planner
+    if budget is not None and not isinstance(budget, Budget):
+        raise InvalidParameterError(f"budget must be a Budget, got {type(budget).__name__}")
     budget = budget if budget is not None else Budget(time_limit=time_limit)
     plan_budget = budget
     if time_parameterization is not None and budget.time_limit is not None:
         reserve = min(TRAJECTORY_RESERVE * budget.time_limit, TRAJECTORY_RESERVE_MAX)
         plan_budget = dataclasses.replace(budget, time_limit=budget.time_limit - reserve)
     if time_parameterization is not None:
-        import toppra  # noqa: F401  (import once, outside the timed stages)
+        _warm_toppra(space.robot, time_parameterization)  # one-time set-up, outside the timed stages
 
     t_query = time.perf_counter()
     result = solve(space, q_start, q_goal, planner_obj, postprocess, seed=seed, budget=plan_budget)
@@ -175,22 +237,33 @@ def plan(
     if not result.solved or time_parameterization is None:
         return out
     robot_obj = space.robot
+    deadline = None if budget.time_limit is None else t_query + budget.time_limit
+    if budget.cancel is not None and budget.cancel.cancelled:
+        result.status, out.message = Status.CANCELLED, "cancelled before the trajectory stage"
+        return out
     t0 = time.perf_counter()
-    traj = time_parameterize(result.path, robot_obj.velocity_limits, robot_obj.acceleration_limits, time_parameterization)
+    remaining = float("inf") if deadline is None else deadline - t0
+    if toppra_estimate(result.path, time_parameterization) <= remaining:
+        traj = time_parameterize(result.path, robot_obj.velocity_limits, robot_obj.acceleration_limits,
+                                 time_parameterization, deadline=deadline)
+    else:  # TOPP-RA cannot be interrupted: take the cheap exact parameterisation instead of overrunning
+        traj = stop_and_go(result.path, robot_obj.velocity_limits, robot_obj.acceleration_limits, time_parameterization)
+        out.message = (f"{remaining * 1000:.0f} ms of budget left, too little for TOPP-RA; "
+                       "using the exact polyline (stop-and-go)")
     out.timings["time_parameterize"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     fine = space.resolution * VERIFY_RESOLUTION_FACTOR
-    deadline = None if budget.time_limit is None else t_query + budget.time_limit
-    valid = trajectory_free(space, traj, fine, deadline)
+    valid = trajectory_free(space, traj, fine, deadline, budget.cancel)
     if valid is False:  # the spline left the verified path somewhere: follow the polyline exactly
         traj = stop_and_go(result.path, robot_obj.velocity_limits, robot_obj.acceleration_limits, time_parameterization)
         valid = trajectory_free(space, traj, fine, deadline)
         out.message = "the spline trajectory failed the collision check; using the exact polyline (stop-and-go)"
     out.timings["trajectory_check"] = time.perf_counter() - t0
     if valid is None:
-        result.status = Status.TIMEOUT
+        cancelled = budget.cancel is not None and budget.cancel.cancelled
+        result.status = Status.CANCELLED if cancelled else Status.TIMEOUT
         out.trajectory = traj
-        out.message = "the budget ran out while checking the trajectory for collisions"
+        out.message = ("cancelled" if cancelled else "the budget ran out") + " while checking the trajectory for collisions"
         return out
     elapsed = time.perf_counter() - t_query
     if budget.time_limit is not None and elapsed > budget.time_limit:
@@ -202,6 +275,9 @@ def plan(
         out.message = "no collision-free trajectory along the verified path"
         return out
     if playback is not None:
+        if budget.cancel is not None and budget.cancel.cancelled:
+            result.status, out.message = Status.CANCELLED, "cancelled before the playback"
+            return out
         t0 = time.perf_counter()
         out.playback = Player(robot_obj, space.scene, playback).play(traj)
         out.timings["playback"] = time.perf_counter() - t0
@@ -213,12 +289,14 @@ _TRAJECTORY_CHUNK = 64
 
 
 def trajectory_free(
-    space: ArmSpace, trajectory: Trajectory, spacing: float, deadline: float | None = None
+    space: ArmSpace, trajectory: Trajectory, spacing: float, deadline: float | None = None,
+    cancel: CancelToken | None = None,
 ) -> bool | None:
     """True when the trajectory's positions, resampled so that consecutive states are at most
     ``spacing`` rad apart (joint-space distance), are all collision-free (exact geometry).
 
-    ``deadline`` is a ``time.perf_counter()`` value; past it the check stops and returns ``None``.
+    ``deadline`` is a ``time.perf_counter()`` value; past it, or once ``cancel`` is set, the check
+    stops and returns ``None``.
     """
     pts = trajectory.positions
     if len(pts) < 2:
@@ -230,6 +308,8 @@ def trajectory_free(
     dense = np.concatenate([pts[:1], pts[owner] + frac[:, None] * (pts[owner + 1] - pts[owner])])
     for i in range(0, len(dense), _TRAJECTORY_CHUNK):
         if deadline is not None and time.perf_counter() > deadline:
+            return None
+        if cancel is not None and cancel.cancelled:
             return None
         if not space.states_valid(dense[i : i + _TRAJECTORY_CHUNK]):
             return False
@@ -256,7 +336,7 @@ def plan_mbm(
     prob = load_mbm_problem(path, problem)
     robot_obj = load_robot(robot or prob.robot) if not isinstance(robot, Robot) else robot
     _check_joint_names(prob, robot_obj)
-    space = kwargs.pop("space", None) or ArmSpace(robot_obj, prob.scene)
+    space = kwargs.pop("space", None) or build_space(robot_obj, prob.scene)
     for which, q in (("start", prob.start), ("goal", prob.goal)):
         try:
             space.validate_state(q, which)
@@ -278,4 +358,4 @@ def _check_joint_names(prob: MBMProblem, robot: Robot) -> None:
         )
 
 
-__all__ = ["ArmPlan", "plan", "plan_mbm", "trajectory_free"]
+__all__ = ["ArmPlan", "build_space", "plan", "plan_mbm", "toppra_estimate", "trajectory_free"]

@@ -8,11 +8,26 @@ stage polls.
 from __future__ import annotations
 
 import enum
+import numbers
 import threading
 import time
 from dataclasses import dataclass, field
 
-from manip_planner.errors import check_positive
+from manip_planner.errors import InvalidParameterError, check_positive
+
+#: Largest ``time_limit`` a :class:`Budget` accepts, s (one hour). A query that may run longer
+#: states ``time_limit=None`` and bounds itself with ``max_iterations`` or ``max_checks``.
+MAX_TIME_LIMIT_S = 3600.0
+
+
+def _real(name: str, value: object) -> None:
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise InvalidParameterError(f"{name} must be a number, got {value!r} ({type(value).__name__})")
+
+
+def _count(name: str, value: object) -> None:
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
+        raise InvalidParameterError(f"{name} must be a positive integer, got {value!r}")
 
 
 class StopReason(enum.Enum):
@@ -44,7 +59,8 @@ class Budget:
     """Limits for one query.
 
     Attributes:
-        time_limit: wall-clock seconds for the whole query (all stages); ``None`` for no limit.
+        time_limit: wall-clock seconds for the whole query (all stages), at most
+            :data:`MAX_TIME_LIMIT_S`; ``None`` for no limit.
         max_iterations: planner iterations (one sample each); ``None`` for no limit.
         max_checks: state validity checks, counted by the space; ``None`` for no limit.
         cancel: optional token to stop the query from another thread.
@@ -57,11 +73,19 @@ class Budget:
 
     def __post_init__(self) -> None:
         if self.time_limit is not None:
+            _real("time_limit", self.time_limit)
             check_positive("time_limit", self.time_limit)
+            if self.time_limit > MAX_TIME_LIMIT_S:
+                raise InvalidParameterError(
+                    f"time_limit must be at most {MAX_TIME_LIMIT_S:g} s, got {self.time_limit!r}; for a longer run "
+                    "give time_limit=None and bound it with max_iterations or max_checks")
+            object.__setattr__(self, "time_limit", float(self.time_limit))
         if self.max_iterations is not None:
-            check_positive("max_iterations", self.max_iterations)
+            _count("max_iterations", self.max_iterations)
         if self.max_checks is not None:
-            check_positive("max_checks", self.max_checks)
+            _count("max_checks", self.max_checks)
+        if self.cancel is not None and not isinstance(self.cancel, CancelToken):
+            raise InvalidParameterError(f"cancel must be a CancelToken, got {type(self.cancel).__name__}")
 
     def start(self, check_counter: "callable[[], int] | None" = None) -> "BudgetClock":
         """Start the clock now. ``check_counter`` returns the space's current state-check count."""

@@ -6,12 +6,15 @@ are capped, and a name never resolves to a path outside its folder.
 
 from __future__ import annotations
 
+import errno
 import math
+import os
+import stat
 import tomllib
 from collections.abc import Sequence
 from pathlib import Path
 
-from manip_planner.errors import SceneFileError, UnknownNameError
+from manip_planner.errors import MissingFileError, SceneFileError, UnknownNameError
 
 #: Largest description file read, in bytes.
 MAX_FILE_BYTES = 4 * 1024 * 1024
@@ -33,20 +36,64 @@ def available(kind: str, suffix: str = ".toml") -> list[str]:
     return sorted(p.stem for p in data_dir(kind).glob(f"*{suffix}"))
 
 
+def input_file_problem(path: str | Path) -> tuple[str, bool] | None:
+    """Why ``path`` is not a readable regular file, or ``None`` when it is one.
+
+    Returns ``(problem, missing)``: the problem in words ("does not exist", "is a symlink loop",
+    "is a folder" ...) and whether the file is simply not there (as opposed to being something
+    that is not a file).
+    """
+    p = Path(path)
+    try:
+        st = os.stat(p)
+    except ValueError:  # a NUL byte
+        return "is not a valid path", True
+    except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            return "is a symlink loop", False
+        if exc.errno == errno.ENOENT:
+            return ("is a symlink to a missing file" if os.path.islink(p) else "does not exist"), True
+        if exc.errno == errno.ENAMETOOLONG:
+            return "has a name too long for the file system", True
+        if exc.errno == errno.ENOTDIR:
+            return "does not exist (a part of its path is a file, not a folder)", True
+        return f"cannot be opened ({exc.strerror or exc})", False
+    if stat.S_ISDIR(st.st_mode):
+        return "is a folder, not a file", False
+    if not stat.S_ISREG(st.st_mode):
+        return "is not a regular file (a device, FIFO or socket)", False
+    return None
+
+
+def check_input_file(path: str | Path) -> Path:
+    """``path`` if it is a regular file, else :class:`SceneFileError` saying exactly what it is."""
+    found = input_file_problem(path)
+    if found is not None:
+        raise SceneFileError(path, "(file)", found[0])
+    return Path(path)
+
+
 def resolve(kind: str, name_or_path: str | Path, suffix: str = ".toml") -> Path:
     """A file of ``kind`` by bare name (``"maze_2d"``) or by an explicit path to an existing file.
 
     A bare name must be one of :func:`available`; ``..`` and separators are not
     names, so a name cannot escape the folder.
+
+    Raises:
+        UnknownNameError: not a known name; :class:`MissingFileError` (a subclass) for a path
+            ending in ``suffix`` that does not exist, saying so.
+        SceneFileError: a path ending in ``suffix`` that is a folder, a symlink loop or a device.
     """
     text = str(name_or_path)
     candidate = Path(text)
-    try:
-        is_file = candidate.suffix == suffix and candidate.is_file()
-    except (OSError, ValueError):  # a name too long for the OS, or one it cannot represent
-        is_file = False
-    if is_file:
-        return candidate
+    if text.endswith(suffix) and text.strip() == text and len(text) > len(suffix):
+        found = input_file_problem(candidate)
+        if found is None:
+            return candidate
+        problem, missing = found
+        if missing:
+            raise MissingFileError(kind.rstrip("s"), text, problem, available(kind, suffix))
+        raise SceneFileError(text, "(file)", problem)
     if "/" in text or "\\" in text or text.startswith(".") or text not in available(kind, suffix):
         raise UnknownNameError(kind.rstrip("s"), text, available(kind, suffix))
     return data_dir(kind) / f"{text}{suffix}"

@@ -49,6 +49,16 @@ class UnknownNameError(ManipPlannerError, KeyError):
         return str(self.args[0])
 
 
+class MissingFileError(UnknownNameError):
+    """A path given where a name or a file is expected does not lead to a file (missing, a dangling
+    symlink, a name too long for the OS). The message says which, and lists the valid names."""
+
+    def __init__(self, kind: str, path: object, problem: str, valid: Iterable[str]) -> None:
+        self.kind, self.name, self.valid, self.problem = kind, path, sorted(valid), problem
+        Exception.__init__(self, f"{kind} file {str(path)[:300]!r} {problem}; valid {kind} names: "
+                                 f"{', '.join(self.valid) or '(none)'}")
+
+
 class SceneFileError(ManipPlannerError, ValueError):
     """A scene, robot or suite file is malformed. The message names the file and the field."""
 
@@ -78,3 +88,33 @@ def check_positive(name: str, value: float, *, allow_zero: bool = False) -> floa
 
 class RecordingError(ManipPlannerError, OSError):
     """A rerun recording cannot be written: a missing output folder, an unwritable path, no viewer to reach."""
+
+
+class OutputError(ManipPlannerError, OSError):
+    """An output file cannot be written: a missing or read-only folder, a path that is a folder or a
+    device, two outputs on the same path, or an error (a full disk ...) while writing it."""
+
+
+def check_real_coordinates(value: object, what: str) -> None:
+    """Raise :class:`InvalidStateError` if ``value`` (a state) holds strings, bytes, complex numbers,
+    booleans or other non-real entries; NumPy would otherwise turn ``"1"`` into 1.0 and drop the
+    imaginary part of ``1+2j`` silently. Shape, NaN and bounds are checked by the space."""
+    import numbers
+
+    import numpy as np
+
+    if isinstance(value, (str, bytes, bytearray)):
+        raise InvalidStateError(f"{what} must be numbers, got the string {str(value)[:80]!r}")
+    if isinstance(value, np.ndarray):
+        if value.dtype.kind in "fiu":
+            return
+        if value.dtype.kind != "O":
+            raise InvalidStateError(f"{what} must hold real numbers, got an array of dtype {value.dtype}")
+        items = value.ravel().tolist()
+    elif isinstance(value, (list, tuple)):
+        items = list(value)
+    else:
+        return  # the space reports the wrong shape
+    for x in items:
+        if isinstance(x, (bool, np.bool_)) or not isinstance(x, (numbers.Real, np.floating, np.integer)):
+            raise InvalidStateError(f"{what} must hold real numbers, got {x!r} ({type(x).__name__})")

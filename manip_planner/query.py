@@ -7,7 +7,7 @@ import time
 import numpy as np
 
 from manip_planner.budget import Budget, BudgetClock, StopReason
-from manip_planner.errors import InvalidParameterError
+from manip_planner.errors import InvalidParameterError, check_real_coordinates
 from manip_planner.planners import RRTConnect, make_planner
 from manip_planner.postprocess import Pipeline
 from manip_planner.result import CheckCounts, PlanResult, Status
@@ -62,8 +62,12 @@ def solve(
     """
     if isinstance(planner, str):
         planner = make_planner(planner)
+    elif not callable(getattr(planner, "solve", None)):
+        raise InvalidParameterError(f"planner must be a planner name or a planner object, got {planner!r}")
     postprocess = Pipeline() if postprocess is None else postprocess
     budget = Budget() if budget is None else budget
+    check_real_coordinates(start, "start")
+    check_real_coordinates(goal, "goal")
     q_start = space.validate_state(start, "start")
     q_goal = space.validate_state(goal, "goal")
     rng, seed_int = _rng(seed)

@@ -41,7 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
-from manip_planner.data import MAX_FILE_BYTES, Fields, data_dir, read_toml, resolve
+from manip_planner.data import MAX_FILE_BYTES, Fields, check_input_file, data_dir, read_toml, resolve
 from manip_planner.errors import InvalidParameterError, SceneFileError, UnknownNameError
 
 #: Obstacle shapes and the size fields each one needs.
@@ -52,6 +52,9 @@ SHAPES: dict[str, tuple[str, ...]] = {
 }
 #: Most obstacles in one scene.
 MAX_OBSTACLES = 10_000
+#: Largest obstacle coordinate (|x|, |y|, |z| of ``pos``) and size (half extent, radius, length), m.
+#: Far beyond any robot cell; larger values make MuJoCo's bounding volumes overflow.
+MAX_EXTENT_M = 1000.0
 
 
 @dataclass(frozen=True)
@@ -84,6 +87,8 @@ class Obstacle:
         n = float(np.linalg.norm(quat))
         if n < 1e-9:
             raise InvalidParameterError(f"quat_wxyz must not be zero, got {self.quat_wxyz}")
+        if max(abs(v) for v in pos) > MAX_EXTENT_M:
+            raise InvalidParameterError(f"pos must lie within {MAX_EXTENT_M:g} m of the origin on every axis, got {list(pos)}")
         object.__setattr__(self, "pos", pos)
         object.__setattr__(self, "quat_wxyz", tuple(float(v) for v in quat / n))
         needed = SHAPES[self.type]
@@ -97,13 +102,13 @@ class Obstacle:
                 raise InvalidParameterError(f"a {self.type} needs {key}")
             if key == "half_extents":
                 he = _finite_tuple(key, value, 3)
-                if min(he) <= 0:
-                    raise InvalidParameterError(f"half_extents must all be > 0, got {list(he)}")
+                if min(he) <= 0 or max(he) > MAX_EXTENT_M:
+                    raise InvalidParameterError(f"half_extents must all be in (0, {MAX_EXTENT_M:g}] m, got {list(he)}")
                 object.__setattr__(self, key, he)
             else:
                 v = _finite_scalar(key, value)
-                if v <= 0:
-                    raise InvalidParameterError(f"{key} must be > 0, got {value!r}")
+                if not 0 < v <= MAX_EXTENT_M:
+                    raise InvalidParameterError(f"{key} must be in (0, {MAX_EXTENT_M:g}] m, got {value!r}")
                 object.__setattr__(self, key, v)
 
     @classmethod
@@ -212,6 +217,8 @@ def _obstacle(f: Fields) -> Obstacle:
         raise f.error("type", f"must be one of {', '.join(SHAPES)}, got {kind!r}")
     name = f.text("name", "")
     pos = f.vector("pos", 3)
+    if max(abs(v) for v in pos) > MAX_EXTENT_M:
+        raise f.error("pos", f"must lie within {MAX_EXTENT_M:g} m of the origin on every axis, got {pos}")
     quat = f.vector("quat_wxyz", 4, [1.0, 0.0, 0.0, 0.0])
     if sum(v * v for v in quat) < 1e-18:
         raise f.error("quat_wxyz", "must not be zero")
@@ -223,13 +230,13 @@ def _obstacle(f: Fields) -> Obstacle:
             continue
         if key == "half_extents":
             he = f.vector(key, 3)
-            if min(he) <= 0:
-                raise f.error(key, f"must all be > 0, got {he}")
+            if min(he) <= 0 or max(he) > MAX_EXTENT_M:
+                raise f.error(key, f"must all be in (0, {MAX_EXTENT_M:g}] m, got {he}")
             sizes[key] = tuple(he)
         else:
             v = f.number(key)
-            if v <= 0:
-                raise f.error(key, f"must be > 0, got {v}")
+            if not 0 < v <= MAX_EXTENT_M:
+                raise f.error(key, f"must be in (0, {MAX_EXTENT_M:g}] m, got {v}")
             sizes[key] = v
     return Obstacle(kind, tuple(pos), tuple(quat), name=name, **sizes)
 
@@ -311,7 +318,7 @@ def load_mbm_problems(path: str | Path) -> list[MBMProblem]:
     Raises:
         SceneFileError: unreadable or malformed file (the message names the problem and field).
     """
-    path = Path(path)
+    path = check_input_file(path)
     try:
         size = path.stat().st_size
     except OSError as exc:
@@ -320,6 +327,8 @@ def load_mbm_problems(path: str | Path) -> list[MBMProblem]:
         raise SceneFileError(path, "(file)", f"is {size} bytes; the limit is {8 * MAX_FILE_BYTES}")
     try:
         raw = json.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise SceneFileError(path, "(file)", f"cannot be read: {exc.strerror or exc}") from None
     except UnicodeDecodeError:
         raise SceneFileError(path, "(file)", "is not UTF-8 text") from None
     except RecursionError:

@@ -16,12 +16,18 @@ from __future__ import annotations
 
 import logging
 import math
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from manip_planner.errors import InvalidParameterError, check_positive
+
+
+#: Upper bound on the time to evaluate one trajectory sample (TOPP-RA's dense limit check and the
+#: output sampling), s; measured at about 0.25 µs.
+SAMPLING_COST_S = 1e-6
 
 
 @dataclass(frozen=True)
@@ -160,6 +166,7 @@ def time_parameterize(
     velocity_limits: np.ndarray,
     acceleration_limits: np.ndarray,
     settings: TimeParameterization = TimeParameterization(),
+    deadline: float | None = None,
 ) -> Trajectory:
     """Time-optimal rest-to-rest trajectory along a cubic spline through ``path`` (TOPP-RA).
 
@@ -171,7 +178,10 @@ def time_parameterize(
         The trajectory sampled at ``settings.sample_rate``; it meets the limits
         at ``settings.check_rate`` (it is slowed down uniformly where TOPP-RA's
         grid lets it exceed them). Falls back to :func:`stop_and_go` if TOPP-RA
-        finds no parameterisation.
+        finds no parameterisation, or if sampling TOPP-RA's result densely would not end by
+        ``deadline`` (a ``time.perf_counter()`` value; sampling costs about
+        :data:`SAMPLING_COST_S` per sample, and a badly conditioned spline can give a trajectory
+        of minutes).
     """
     import toppra as ta
     import toppra.algorithm as algo
@@ -199,6 +209,10 @@ def time_parameterize(
         return stop_and_go(path, velocity_limits, acceleration_limits, settings)
     raw = _ConstAccelPath(spline.cspl, np.asarray(data.gridpoints, dtype=float), np.asarray(data.sd_vec, dtype=float))
     base_duration = raw.duration
+    if deadline is not None:
+        samples = base_duration * (settings.check_rate + 2.0 * settings.sample_rate)
+        if time.perf_counter() + SAMPLING_COST_S * samples > deadline:
+            return stop_and_go(path, velocity_limits, acceleration_limits, settings)
 
     # TOPP-RA meets the limits at its grid points; between them the joint
     # acceleration can exceed them slightly. Slow the whole trajectory down

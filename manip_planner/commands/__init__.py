@@ -20,8 +20,8 @@ import threading
 from collections.abc import Iterator
 from pathlib import Path
 
+from manip_planner.atomic import check_distinct_outputs, check_output_path
 from manip_planner.budget import CancelToken
-from manip_planner.errors import InvalidParameterError
 from manip_planner.result import Status
 
 EXIT_OK = 0
@@ -32,28 +32,26 @@ EXIT_CANCELLED = 130
 
 
 def check_output_file(path: Path | None, flag: str) -> None:
-    """Fail before any work if ``path`` (given as ``flag``) cannot be written.
+    """Fail before any work if ``path`` (given as ``flag``) cannot be written atomically.
 
     Raises:
-        InvalidParameterError: the folder is missing or not a folder, the path is a folder,
-            or creating the file fails (read-only or virtual file systems included).
+        OutputError: the folder is missing, not a folder or read-only, the path is a folder or
+            not a regular file (see :func:`manip_planner.atomic.check_output_path`).
     """
     if path is None:
         return
-    path = Path(path)
-    folder = path.parent
-    if not folder.is_dir():
-        raise InvalidParameterError(f"{flag}: cannot write {path}: folder {folder} does not exist or is not a folder")
-    if path.is_dir():
-        raise InvalidParameterError(f"{flag}: cannot write {path}: it is a folder")
-    existed = path.exists()
-    try:
-        with path.open("a"):
-            pass
-    except OSError as exc:
-        raise InvalidParameterError(f"{flag}: cannot write {path}: {exc.strerror or exc}") from None
-    if not existed:
-        path.unlink(missing_ok=True)
+    check_output_path(path, flag)
+
+
+def check_outputs(outputs: dict[str, Path | None], inputs: dict[str, Path | None] | None = None) -> None:
+    """Check every output file and refuse two of them, or an output and an input, on the same path.
+
+    Raises:
+        OutputError: naming the flag and the reason.
+    """
+    check_distinct_outputs({**(inputs or {}), **outputs})
+    for flag, path in outputs.items():
+        check_output_file(path, flag)
 
 
 def exit_code_for(status: Status) -> int:

@@ -20,7 +20,8 @@ import math
 import re
 from pathlib import Path
 
-from manip_planner.commands import EXIT_OK, cancel_on_sigint, check_output_file, exit_code_for
+from manip_planner.atomic import write_text
+from manip_planner.commands import EXIT_OK, cancel_on_sigint, check_outputs, exit_code_for
 from manip_planner.errors import InvalidParameterError
 
 
@@ -37,10 +38,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
             "scene's or the robot's, e.g. 'home') or joint values in rad ('0, -0.78, 0, -2.36, 0, 1.57, 0.78')."
         ),
     )
-    p.add_argument("--robot", default="panda", help="robot name (default panda)")
-    p.add_argument("--scene", default="empty", help="scene name or .toml path (default empty)")
-    p.add_argument("--start", default=None, help="start configuration: name or joint values (default home; MBM: the problem's)")
-    p.add_argument("--goal", default=None, help="goal configuration: name or joint values (required without --mbm)")
+    p.add_argument("--robot", default=None, help="robot name (default panda; not with --mbm)")
+    p.add_argument("--scene", default=None, help="scene name or .toml path (default empty; not with --mbm)")
+    p.add_argument("--start", default=None,
+                   help="start configuration: name or joint values, separated by commas or spaces, negative values "
+                        "allowed ('--start -1.5,0.2,...' or '--start=-1.5 0.2 ...') (default home; MBM: the problem's)")
+    p.add_argument("--goal", default=None, help="goal configuration, like --start (required without --mbm)")
     p.add_argument("--mbm", type=Path, help="a MotionBenchMaker problem file (JSON); plans its problem --problem")
     p.add_argument("--problem", type=int, help="problem id within --mbm")
     p.add_argument("--planner", default="apf-rrt-connect", choices=sorted(PLANNERS), help="planner (default apf-rrt-connect)")
@@ -53,14 +56,68 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(run=run)
 
 
+#: Options whose value is a configuration; see :func:`join_configuration_args`.
+CONFIGURATION_OPTIONS = ("--start", "--goal")
+
+
+def _numeric_token(token: str) -> bool:
+    """True for a token made only of numbers separated by commas (``-1.5``, ``-1.5,0.2,``)."""
+    parts = [t for t in token.strip("[]()").split(",") if t.strip()]
+    if not parts:
+        return False
+    try:
+        for t in parts:
+            float(t)
+    except ValueError:
+        return False
+    return True
+
+
+def join_configuration_args(argv: list[str]) -> list[str]:
+    """Rewrite ``--goal -1.5,-0.78 ...`` and ``--goal -1.5 -0.78 ...`` as ``--goal=-1.5,-0.78 ...``.
+
+    argparse reads a value that starts with ``-`` (and is not a plain negative number) as an
+    option and fails with "expected one argument". After a configuration option, the next token
+    is its value unless it is an option of this command, and the numeric tokens that follow
+    are joined to it with spaces.
+    """
+    out: list[str] = []
+    i = 0
+    while i < len(argv):
+        tok = argv[i]
+        if tok in CONFIGURATION_OPTIONS and i + 1 < len(argv) and not argv[i + 1].startswith("--"):
+            values = [argv[i + 1]]
+            i += 2
+            if _numeric_token(values[0]):
+                while i < len(argv) and _numeric_token(argv[i]):
+                    values.append(argv[i])
+                    i += 1
+            out.append(f"{tok}={' '.join(values)}")
+            continue
+        out.append(tok)
+        i += 1
+    return out
+
+
 def parse_configuration(text: str) -> str | list[float]:
-    """A configuration argument: a name, or joint values separated by commas and/or spaces (brackets allowed)."""
+    """A configuration argument: a name, or joint values separated by commas and/or spaces (brackets allowed).
+
+    Raises:
+        InvalidParameterError: no value, or an empty field between two commas (``"0,0,,0"``).
+    """
     stripped = text.strip().strip("[]()").strip()
-    parts = [s for s in re.split(r"[,\s]+", stripped) if s]
+    if not stripped:
+        raise InvalidParameterError(f"empty configuration {text!r}")
+    fields = [f.strip() for f in stripped.split(",")]
+    parts = [p for f in fields for p in f.split()]
     try:
         values = [float(s) for s in parts]
     except ValueError:
         return text.strip()
+    empty = [i + 1 for i, f in enumerate(fields) if not f]
+    if empty:
+        raise InvalidParameterError(f"configuration {text!r} has an empty field (value {empty[0]}); "
+                                    "give one number per joint")
     if not values:
         raise InvalidParameterError(f"empty configuration {text!r}")
     return values
@@ -103,7 +160,8 @@ def run(args: argparse.Namespace) -> int:
     from manip_planner.budget import Budget
     from manip_planner.playback import KinematicPlayback, PDPlayback
 
-    check_output_file(args.json, "--json")
+    check_outputs({"--json": args.json, "--rrd": args.rrd},
+                  {"--mbm": args.mbm, "--scene": Path(args.scene) if args.scene and args.scene.endswith(".toml") else None})
     if args.rrd is not None:
         from manip_planner.commands.recording import check_recording_args
 
@@ -116,8 +174,10 @@ def run(args: argparse.Namespace) -> int:
         if args.mbm is not None:
             if args.problem is None:
                 raise InvalidParameterError("--mbm needs --problem ID")
-            if not args.mbm.is_file():
-                raise InvalidParameterError(f"--mbm: no file {args.mbm}")
+            given = [flag for flag, value in (("--robot", args.robot), ("--scene", args.scene)) if value is not None]
+            if given:
+                raise InvalidParameterError(f"{' and '.join(given)} cannot be combined with --mbm "
+                                            "(the problem file gives the robot and the scene)")
             if args.start is not None or args.goal is not None:
                 raise InvalidParameterError("--start/--goal cannot be combined with --mbm (the problem gives them)")
             result = plan_mbm(args.mbm, args.problem, args.planner, seed=args.seed, budget=budget, playback=playback)
@@ -128,11 +188,12 @@ def run(args: argparse.Namespace) -> int:
                 raise InvalidParameterError("--goal is required (a configuration name or joint values)")
             start = parse_configuration(args.start or "home")
             goal = parse_configuration(args.goal)
-            result = plan(args.robot, args.scene, start, goal, args.planner, seed=args.seed, budget=budget, playback=playback)
+            scene = args.scene or "empty"
+            result = plan(args.robot or "panda", scene, start, goal, args.planner, seed=args.seed, budget=budget, playback=playback)
     for line in _summary_lines(result):
         print(line)
     if args.json is not None:
-        args.json.write_text(json.dumps(_json_ready(result.summary()), indent=2) + "\n")
+        write_text(args.json, json.dumps(_json_ready(result.summary()), indent=2) + "\n")
         print(f"wrote {args.json}")
     if args.rrd is not None or args.spawn:
         from manip_planner.commands.recording import write_arm_recording

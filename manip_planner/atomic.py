@@ -1,0 +1,204 @@
+"""Atomic output files: every file the tool writes goes through this module.
+
+A file is written to a temporary file in the same folder and then moved over the
+target with :func:`os.replace`, so a reader (or a later run) sees either the old
+file or the complete new one, never a partial one: a full disk, an exception or a
+Ctrl-C while writing leaves the old file as it was and no temporary file behind.
+
+:func:`check_output_path` and :func:`check_distinct_outputs` let a command refuse
+an output path before it does any work.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import stat
+import tempfile
+from collections.abc import Iterator, Mapping
+from pathlib import Path
+from typing import IO
+
+from manip_planner.errors import OutputError
+
+
+def _describe(exc: OSError) -> str:
+    return exc.strerror or str(exc) or type(exc).__name__
+
+
+def check_output_path(path: str | os.PathLike[str], what: str = "output") -> Path:
+    """Fail now if ``path`` cannot be written atomically; returns it as a :class:`Path`.
+
+    The folder must exist, be a folder and accept a new file (checked by creating and
+    removing a temporary file there, which also catches read-only and virtual file
+    systems); the path must not be a folder, and an existing path must be a regular file
+    (a device such as ``/dev/full`` or a FIFO cannot be replaced).
+
+    Raises:
+        OutputError: with ``what`` (e.g. ``"--json"``) and the reason.
+    """
+    p = Path(path)
+    if not str(p) or str(p) in (".", "..") or p.name in ("", ".", ".."):
+        raise OutputError(f"{what}: {str(p)!r} is not a file name")
+    folder = p.parent
+    try:
+        if not folder.exists():
+            raise OutputError(f"{what}: cannot write {p}: folder {folder} does not exist")
+        if not folder.is_dir():
+            raise OutputError(f"{what}: cannot write {p}: {folder} is not a folder")
+        if p.is_dir():
+            raise OutputError(f"{what}: cannot write {p}: it is a folder")
+        if p.exists() or p.is_symlink():
+            mode = os.stat(p).st_mode
+            if not stat.S_ISREG(mode):
+                raise OutputError(f"{what}: cannot write {p}: it exists and is not a regular file")
+    except OSError as exc:
+        if isinstance(exc, OutputError):
+            raise
+        raise OutputError(f"{what}: cannot write {p}: {_describe(exc)}") from None
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{p.name[:100]}.", suffix=".check", dir=folder)
+    except OSError as exc:
+        raise OutputError(f"{what}: cannot write {p}: folder {folder} is not writable ({_describe(exc)})") from None
+    os.close(fd)
+    os.unlink(tmp)
+    return p
+
+
+def check_output_folder(path: str | os.PathLike[str], what: str = "output folder") -> Path:
+    """Fail now if ``path`` cannot be used as an output folder (created if missing, then checked writable).
+
+    Raises:
+        OutputError: the path is a file, its parent is missing, or the folder does not accept files.
+    """
+    p = Path(path)
+    try:
+        if p.exists() and not p.is_dir():
+            raise OutputError(f"{what}: {p} exists and is not a folder")
+        if not p.exists():
+            if not p.parent.is_dir():
+                raise OutputError(f"{what}: cannot create {p}: folder {p.parent} does not exist")
+            p.mkdir()
+    except OSError as exc:
+        if isinstance(exc, OutputError):
+            raise
+        raise OutputError(f"{what}: cannot create {p}: {_describe(exc)}") from None
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=".write-check.", dir=p)
+    except OSError as exc:
+        raise OutputError(f"{what}: folder {p} is not writable ({_describe(exc)})") from None
+    os.close(fd)
+    os.unlink(tmp)
+    return p
+
+
+def check_distinct_outputs(outputs: Mapping[str, str | os.PathLike[str] | None]) -> None:
+    """Refuse two outputs on the same file (``--json X --rrd X``); ``None`` entries are skipped.
+
+    Raises:
+        OutputError: naming both flags and the path.
+    """
+    seen: dict[str, str] = {}
+    for flag, path in outputs.items():
+        if path is None:
+            continue
+        try:
+            key = str(Path(path).resolve())
+        except (OSError, RuntimeError, ValueError):
+            key = os.path.abspath(os.fspath(path))
+        if key in seen:
+            raise OutputError(f"{seen[key]} and {flag} name the same file {path}; give each output its own path")
+        seen[key] = flag
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | os.PathLike[str], suffix: str = "") -> Iterator[Path]:
+    """A temporary path in ``path``'s folder for a writer that takes a file name (SQLite, matplotlib, rerun).
+
+    When the block ends normally the temporary file replaces ``path``; on any exception
+    (a full disk, Ctrl-C) it is removed and ``path`` is left as it was. ``suffix`` is the
+    temporary file's ending (some writers pick the format from it).
+
+    Raises:
+        OutputError: the temporary file cannot be created or moved into place.
+    """
+    target = Path(path)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{target.name[:100]}.", suffix=f".tmp{suffix}", dir=target.parent)
+    except OSError as exc:
+        raise OutputError(f"cannot write {target}: {_describe(exc)}") from None
+    os.close(fd)
+    tmp_path = Path(tmp)
+    try:
+        yield tmp_path
+        _keep_mode(target, tmp_path)
+        os.replace(tmp_path, target)
+    except OSError as exc:
+        _remove(tmp_path)
+        if isinstance(exc, OutputError):
+            raise
+        raise OutputError(f"cannot write {target}: {_describe(exc)}") from None
+    except BaseException:
+        _remove(tmp_path)
+        raise
+
+
+@contextlib.contextmanager
+def atomic_open(path: str | os.PathLike[str], mode: str = "w", *, encoding: str | None = "utf-8",
+                newline: str | None = None) -> Iterator[IO]:
+    """Open a temporary file for writing; it replaces ``path`` (flushed and fsynced) when the block ends.
+
+    ``mode`` is ``"w"`` or ``"wb"``. On an exception ``path`` keeps its old content.
+
+    Raises:
+        OutputError: writing fails (for example ``ENOSPC``, a full disk).
+    """
+    if mode not in ("w", "wb"):
+        raise ValueError(f"mode must be 'w' or 'wb', got {mode!r}")
+    with atomic_path(path) as tmp:
+        kwargs = {} if mode == "wb" else {"encoding": encoding, "newline": newline}
+        with open(tmp, mode, **kwargs) as fh:
+            yield fh
+            fh.flush()
+            os.fsync(fh.fileno())
+
+
+def write_text(path: str | os.PathLike[str], text: str, *, newline: str | None = None) -> Path:
+    """Write ``text`` (UTF-8) to ``path`` atomically; returns the path."""
+    with atomic_open(path, "w", newline=newline) as fh:
+        fh.write(text)
+    return Path(path)
+
+
+def write_bytes(path: str | os.PathLike[str], data: bytes) -> Path:
+    """Write ``data`` to ``path`` atomically; returns the path."""
+    with atomic_open(path, "wb") as fh:
+        fh.write(data)
+    return Path(path)
+
+
+def _keep_mode(target: Path, tmp: Path) -> None:
+    """Give the new file the old file's permissions, or the usual ones (umask applied) for a new file."""
+    try:
+        mode = target.stat().st_mode & 0o7777
+    except OSError:
+        umask = os.umask(0)
+        os.umask(umask)
+        mode = 0o666 & ~umask
+    os.chmod(tmp, mode)
+
+
+def _remove(p: Path) -> None:
+    with contextlib.suppress(OSError):
+        p.unlink()
+
+
+__all__ = [
+    "atomic_open",
+    "atomic_path",
+    "check_distinct_outputs",
+    "check_output_folder",
+    "check_output_path",
+    "write_bytes",
+    "write_text",
+]
