@@ -103,18 +103,19 @@ def check_real_coordinates(value: object, what: str) -> None:
 
     import numpy as np
 
-    if isinstance(value, (str, bytes, bytearray)):
-        raise InvalidStateError(f"{what} must be numbers, got the string {str(value)[:80]!r}")
     if isinstance(value, np.ndarray):
-        if value.dtype.kind in "fiu":
+        if value.dtype.kind in "fiu" or value.ndim != 1:
             return
         if value.dtype.kind != "O":
             raise InvalidStateError(f"{what} must hold real numbers, got an array of dtype {value.dtype}")
-        items = value.ravel().tolist()
+        items = value.tolist()
     elif isinstance(value, (list, tuple)):
         items = list(value)
     else:
-        return  # the space reports the wrong shape
+        return  # a string, a scalar ...: the space reports the wrong shape
+    for x in items:
+        if isinstance(x, (list, tuple, np.ndarray)):
+            return  # nested: the space reports the wrong shape
     for x in items:
         if isinstance(x, (bool, np.bool_)) or not isinstance(x, (numbers.Real, np.floating, np.integer)):
             raise InvalidStateError(f"{what} must hold real numbers, got {x!r} ({type(x).__name__})")

@@ -9,7 +9,7 @@ import pytest
 
 from arm_support import MBM
 from manip_planner.commands import plan as plan_command
-from manip_planner.errors import InvalidParameterError, ManipPlannerError, UnknownNameError
+from manip_planner.errors import InvalidParameterError, ManipPlannerError, OutputError, UnknownNameError
 
 
 def _main(argv):
@@ -59,7 +59,7 @@ def test_typed_errors_reach_the_caller():
     with pytest.raises(UnknownNameError, match="low_left"):
         args = parser.parse_args(["plan", "--scene", "shelf", "--goal", "top"])
         args.run(args)
-    with pytest.raises(InvalidParameterError):
+    with pytest.raises(OutputError, match="does not exist"):
         args = parser.parse_args(["plan", "--goal", "home", "--json", "/no/such/dir/out.json"])
         args.run(args)
 

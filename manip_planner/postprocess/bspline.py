@@ -34,7 +34,9 @@ class BSplineSmoothing:
         sample_spacing: distance between curve samples (space units); ``None``:
             the space's default step size / 2. Each sample-to-sample motion is
             checked at the space's resolution.
-        max_control_points: cap on the control polygon's size.
+        max_control_points: cap on the control polygon's size. A longer input is down-sampled to
+            this many control points (endpoints kept); if the curve then fails its check where
+            the repair cannot fix it, the input comes back unchanged.
     """
 
     degree: int = 3
@@ -56,7 +58,11 @@ class BSplineSmoothing:
         if len(path) <= 2:
             return path.copy()
         spacing = self.control_spacing if self.control_spacing is not None else 2.0 * space.default_step_size
-        ctrl = densify(path, spacing, self.max_control_points)
+        if len(path) > self.max_control_points:  # down-sample a long input; the curve is checked as usual
+            keep = np.unique(np.linspace(0, len(path) - 1, int(self.max_control_points)).round().astype(int))
+            ctrl = path[keep]
+        else:
+            ctrl = densify(path, spacing, self.max_control_points)
         k = min(self.degree, len(ctrl) - 1)
         m = len(ctrl)
         mult = np.ones(m, dtype=int)
