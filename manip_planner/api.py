@@ -279,8 +279,10 @@ def plan(
             result.status, out.message = Status.CANCELLED, "cancelled before the playback"
             return out
         t0 = time.perf_counter()
-        out.playback = Player(robot_obj, space.scene, playback).play(traj)
+        out.playback = Player(robot_obj, space.scene, playback).play(traj, cancel=budget.cancel)
         out.timings["playback"] = time.perf_counter() - t0
+        if out.playback.cancelled:
+            result.status, out.message = Status.CANCELLED, "cancelled during the playback"
     return out
 
 

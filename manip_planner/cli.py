@@ -6,7 +6,7 @@ import argparse
 import importlib
 import sys
 
-from manip_planner.commands import EXIT_BAD_INPUT, EXIT_CANCELLED
+from manip_planner.commands import EXIT_BAD_INPUT, EXIT_CANCELLED, EXIT_FAILED
 from manip_planner.errors import ManipPlannerError
 
 #: Sub-command modules under manip_planner.commands, in the order ``--help`` lists them.
@@ -26,13 +26,22 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit code (see :mod:`manip_planner.commands`)."""
+    from manip_planner.commands.plan import join_configuration_args
+
     parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] == "plan":
+        argv = join_configuration_args(argv)  # '--goal -1.5,...' is a value, not an option
     args = parser.parse_args(argv)
     try:
         return int(args.run(args))
     except ManipPlannerError as exc:
         print(f"manip-planner {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except OSError as exc:  # a write that failed after the checks (a full disk ...)
+        print(f"manip-planner {args.command}: error: {exc.strerror or exc}"
+              + (f": {exc.filename}" if getattr(exc, "filename", None) else ""), file=sys.stderr)
+        return EXIT_FAILED
     except KeyboardInterrupt:
         print(f"manip-planner {args.command}: cancelled", file=sys.stderr)
         return EXIT_CANCELLED

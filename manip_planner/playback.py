@@ -23,10 +23,15 @@ import mujoco
 import numpy as np
 
 from manip_planner.collision import GeomIndex, build_spec, qpos_addresses
+from manip_planner.budget import CancelToken
 from manip_planner.errors import check_positive
 from manip_planner.robots import Robot
 from manip_planner.scenes import Scene
 from manip_planner.trajectory import Trajectory
+
+
+#: Playback steps between two looks at the cancel token.
+CANCEL_POLL_STEPS = 256
 
 
 @dataclass(frozen=True)
@@ -91,6 +96,7 @@ class PlaybackReport:
         contacts: every contact seen (first occurrence of each pair only), in time order.
         obstacle_contacts: number of steps with a robot-obstacle contact.
         self_contacts: number of steps with a self contact.
+        cancelled: the playback was stopped by a cancel token; the arrays end at that step.
     """
 
     mode: str
@@ -102,6 +108,7 @@ class PlaybackReport:
     contacts: tuple[ContactEvent, ...] = field(default=())
     obstacle_contacts: int = 0
     self_contacts: int = 0
+    cancelled: bool = False
 
     @property
     def collision_free(self) -> bool:
@@ -175,8 +182,12 @@ class Player:
             m.actuator_biasprm[i, :3] = (0.0, -kp, -kv)
         return inertia
 
-    def play(self, trajectory: Trajectory) -> PlaybackReport:
-        """Execute ``trajectory`` from its first position, at rest."""
+    def play(self, trajectory: Trajectory, cancel: "CancelToken | None" = None) -> PlaybackReport:
+        """Execute ``trajectory`` from its first position, at rest.
+
+        ``cancel`` is polled every :data:`CANCEL_POLL_STEPS` steps; once it is set the playback
+        stops and the report (``cancelled=True``) covers the steps done.
+        """
         if trajectory.dof != self.robot.dof:
             raise ValueError(f"trajectory has {trajectory.dof} joints; {self.robot.name} has {self.robot.dof}")
         m, d = self.model, self.data
@@ -205,7 +216,12 @@ class Player:
         if pd:
             kp = m.actuator_gainprm[: self.robot.dof, 0].copy()
             kv = -m.actuator_biasprm[: self.robot.dof, 2].copy()
+        cancelled = False
         for k in range(n):
+            if cancel is not None and k % CANCEL_POLL_STEPS == 0 and cancel.cancelled:
+                cancelled, n = True, k
+                positions, reference, times = positions[:k], reference[:k], times[:k]
+                break
             qr = ref_at(k, 0)
             if pd:
                 # the whole control goes through the servos (and their joints' effort limits):
@@ -243,10 +259,11 @@ class Player:
             positions=positions,
             reference=reference,
             max_tracking_error=float(err.max()) if len(err) else 0.0,
-            final_error=float(np.abs(positions[-1] - goal).max()),
+            final_error=float(np.abs(positions[-1] - goal).max()) if len(positions) else float("nan"),
             contacts=tuple(sorted(contacts.values(), key=lambda c: c.time)),
             obstacle_contacts=int(obstacle_steps),
             self_contacts=int(self_steps),
+            cancelled=cancelled,
         )
 
 

@@ -61,6 +61,22 @@ if TYPE_CHECKING:  # pragma: no cover
 # ----------------------------------------------------------------------------------------- the format
 #: Top-level keys of a suite file.
 SUITE_KEYS = ("name", "description", "robot", "scene", "seed", "planner", "trajectory", "playback", "defaults", "queries")
+#: Allowed range (inclusive; a lower bound of 0 is exclusive where the value must be positive) of the
+#: numeric settings of a suite. The resolution and the step size have lower bounds because their
+#: cost grows as 1/value: at a resolution of 1e-6 rad one query's checks take about 45 s, and
+#: 1e-9 tried to allocate 35 GiB.
+SETTING_RANGES: dict[str, tuple[float, float]] = {
+    "budget": (0.0, 3600.0),
+    "resolution": (1e-3, 1.0),
+    "step_size": (1e-3, 3.2),
+    "max_tracking_error": (0.0, 3.2),
+    "golden_length": (0.0, 1e4),
+    "golden_tolerance": (0.0, 10.0),
+    "min_clearance": (0.0, 1.0),
+    "limit_tolerance": (0.0, 1.0),
+    "goal_weight": (0.0, 1e3),
+}
+
 #: Keys of ``[planner]`` (``attraction`` and ``goal_weight`` apply to ``apf-rrt-connect`` only).
 PLANNER_KEYS = ("name", "step_size", "attraction", "goal_weight", "postprocess")
 #: Keys of ``[trajectory]``.
@@ -538,15 +554,21 @@ class _Parser:
             raise self.error(f._name("mode"), f"must be one of {', '.join(PLAYBACK_MODES)}, got {mode!r}", PLAYBACK_MODES)
         return {"pd": PDPlayback(), "kinematic": KinematicPlayback(), "none": None}[mode]
 
-    def _number(self, f: Fields, key: str, unit: str, *, lower: float | None = None, strict: bool = False) -> float:
+    def _number(self, f: Fields, key: str, unit: str, *, lower: float | None = None, strict: bool = False,
+                upper: float | None = None) -> float:
         value = f.get(key)
         note = f" ({unit})" if unit else ""
         if not _is_finite_number(value):
             raise self.error(f._name(key), f"must be a finite number{note}, got {_short(value)}")
         v = float(value)
+        if key in SETTING_RANGES:  # sane bounds: a tiny resolution or step would allocate or run for ever
+            lower, upper = SETTING_RANGES[key]
+            strict = lower == 0.0 and key not in ("min_clearance", "limit_tolerance", "goal_weight")
         if lower is not None and (v <= lower if strict else v < lower):
             bound = f"> {lower:g}" if strict else f">= {lower:g}"
             raise self.error(f._name(key), f"must be {bound}{note}, got {value!r}")
+        if upper is not None and v > upper:
+            raise self.error(f._name(key), f"must be <= {upper:g}{note}, got {value!r}")
         return v
 
     def _bool(self, f: Fields, key: str, default: bool) -> bool:
@@ -814,6 +836,11 @@ def run_query(suite: Suite, query: QuerySpec, *, cancel: "CancelToken | None" = 
         outcome.status = plan.status.value
         outcome.timings = dict(plan.timings)
         outcome.length = float(plan.result.length) if plan.path is not None else None
+        if cancel is not None and cancel.cancelled:  # stop now: the checks below take time
+            outcome.status = "cancelled"
+            outcome.reasons = ["cancelled: the suite was cancelled while this query ran"]
+            outcome.seconds = time.perf_counter() - t0
+            return outcome
         t1 = time.perf_counter()
         outcome.reasons = evaluate_plan(plan, query.expect, check_golden=check_golden, metrics=outcome.metrics)
         outcome.timings["checks"] = time.perf_counter() - t1
@@ -932,8 +959,11 @@ def junit_xml(report: SuiteReport) -> ET.ElementTree:
 
 def write_junit(report: SuiteReport, path: str | Path) -> Path:
     """Write :func:`junit_xml` of ``report`` to ``path`` (UTF-8, with an XML declaration)."""
+    from manip_planner.atomic import atomic_open
+
     p = Path(path)
-    junit_xml(report).write(p, encoding="utf-8", xml_declaration=True)
+    with atomic_open(p, "wb") as fh:
+        junit_xml(report).write(fh, encoding="utf-8", xml_declaration=True)
     return p
 
 
@@ -1044,16 +1074,9 @@ def record_golden(suite: Suite, report: SuiteReport, *,
 
 def _replace_file(path: Path, text: str) -> None:
     """Write ``text`` (UTF-8, newlines as they are) to ``path`` atomically, keeping its permissions."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
-            fh.write(text)
-        os.chmod(tmp, path.stat().st_mode & 0o7777)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    from manip_planner.atomic import write_text
+
+    write_text(path, text, newline="")
 
 
 def recording_name(outcome: QueryOutcome) -> str:

@@ -20,7 +20,8 @@ PLANNER_NAMES = {"rrt-connect", "apf-rrt-connect"}
 
 
 def check_doc(doc: dict, runs: int, cases: list[int]) -> None:
-    assert set(doc) == {"cases"}
+    assert set(doc) == {"cases", "partial", "queries_planned", "queries_done"}
+    assert doc["partial"] is False and doc["queries_done"] == doc["queries_planned"] == 2 * runs * len(cases)
     entries = doc["cases"]
     assert len(entries) == 2 * len(cases)
     seen = set()
@@ -85,8 +86,8 @@ def _run(args, capsys):
         (["--cases", ","], ["--cases"]),  # no case at all is not a study
         (["--runs", "0"], ["runs"]),
         (["--runs", "-3"], ["runs"]),
-        (["--time-limit", "0"], ["time_limit"]),
-        (["--time-limit", "nan"], ["time_limit"]),
+        (["--time-limit", "0"], ["--time-limit"]),
+        (["--time-limit", "nan"], ["--time-limit"]),
     ],
     ids=["unknown-case", "one-unknown-case", "not-integers", "no-case", "zero-runs", "negative-runs", "zero-time",
          "nan-time"],

@@ -15,7 +15,7 @@ from manip_planner.budget import Budget, CancelToken
 from manip_planner.errors import check_positive
 from manip_planner.planners import APFSteering, Attraction, RRTConnect, StraightSteering
 from manip_planner.query import solve
-from manip_planner.result import PlanResult
+from manip_planner.result import PlanResult, Status
 from manip_planner.space import APFParams
 from manip_planner.worlds.maze2d import Maze2D, load_maze
 
@@ -114,7 +114,9 @@ def run_study(
     """Run the study; run ``i`` of every case and planner uses seed ``seed + i``.
 
     Returns one :class:`CaseStats` per case and planner, in case order, baseline first.
-    A cancelled ``cancel`` token ends the study early; the cases done so far are returned.
+    A cancelled ``cancel`` token ends the study early; the runs done so far are returned. The
+    query that was running when the token was cancelled is dropped (it is not a failure), so
+    every counted run ran to its end.
     """
     check_positive("runs", runs)
     check_positive("time_limit", time_limit)
@@ -134,7 +136,10 @@ def run_study(
             if cancel is not None and cancel.cancelled:
                 break
             for name, planner in planners.items():
-                results[name].append(solve(maze, case.start, case.goal, planner, seed=seed + i, budget=budget))
+                result = solve(maze, case.start, case.goal, planner, seed=seed + i, budget=budget)
+                if result.status is Status.CANCELLED:
+                    break  # not a failure: the study stops here
+                results[name].append(result)
                 done += 1
                 if progress is not None:
                     progress(done, total)
@@ -144,9 +149,22 @@ def run_study(
     return out
 
 
-def format_table(stats: Sequence[CaseStats]) -> str:
-    """A markdown table in the shape of the report's Tables I and II, plus success, medians and ratios."""
-    rows = [
+def partial_note(stats: Sequence[CaseStats], planned: int) -> str:
+    """The line that marks a cancelled study's table: how many of the ``planned`` queries ran."""
+    done = sum(s.runs for s in stats)
+    return (f"**Partial results: the study was cancelled after {done} of {planned} queries.** Only completed "
+            "queries are counted; the query that was cancelled is not counted as a failure.")
+
+
+def format_table(stats: Sequence[CaseStats], planned: int | None = None) -> str:
+    """A markdown table in the shape of the report's Tables I and II, plus success, medians and ratios.
+
+    With ``planned`` (the number of queries the study was to run) the table is marked partial
+    when fewer ran (see :func:`partial_note`).
+    """
+    done = sum(s.runs for s in stats)
+    head = [partial_note(stats, planned), ""] if planned is not None and done < planned else []
+    rows = head + [
         "| case | planner | runs | success | mean time (ms) | median time (ms) | mean length | median length "
         "| time ratio improved/baseline | report: mean time (s) | report: length |",
         "|---|---|---|---|---|---|---|---|---|---|---|",
@@ -172,10 +190,19 @@ def format_table(stats: Sequence[CaseStats]) -> str:
     return "\n".join(rows)
 
 
-def study_json(stats: Sequence[CaseStats]) -> dict[str, object]:
-    """The ``--json`` document: ``{"cases": [...]}``, one entry per case and planner."""
-    return {"cases": [s.as_json() for s in stats]}
+def study_json(stats: Sequence[CaseStats], planned: int | None = None) -> dict[str, object]:
+    """The ``--json`` document: ``{"cases": [...]}``, one entry per case and planner.
+
+    With ``planned`` it also holds ``partial`` (fewer queries ran than planned, the study was
+    cancelled), ``queries_planned`` and ``queries_done``.
+    """
+    doc: dict[str, object] = {}
+    if planned is not None:
+        done = sum(s.runs for s in stats)
+        doc.update(partial=done < planned, queries_planned=planned, queries_done=done)
+    doc["cases"] = [s.as_json() for s in stats]
+    return doc
 
 
-__all__ = ["BASELINE", "CASES", "CaseStats", "IMPROVED", "MazeCase", "REPORTED", "format_table", "run_study",
+__all__ = ["BASELINE", "CASES", "CaseStats", "IMPROVED", "MazeCase", "REPORTED", "format_table", "partial_note", "run_study",
            "study_json", "planners_for"]

@@ -15,13 +15,15 @@ are shared by every sub-command:
 from __future__ import annotations
 
 import contextlib
+import math
 import signal
 import threading
 from collections.abc import Iterator
 from pathlib import Path
 
 from manip_planner.atomic import check_distinct_outputs, check_output_path
-from manip_planner.budget import CancelToken
+from manip_planner.budget import MAX_TIME_LIMIT_S, CancelToken
+from manip_planner.errors import InvalidParameterError
 from manip_planner.result import Status
 
 EXIT_OK = 0
@@ -52,6 +54,31 @@ def check_outputs(outputs: dict[str, Path | None], inputs: dict[str, Path | None
     check_distinct_outputs({**(inputs or {}), **outputs})
     for flag, path in outputs.items():
         check_output_file(path, flag)
+
+
+#: Most runs (``--runs``, ``--seeds``) one command accepts.
+MAX_RUNS = 1_000_000
+
+
+def check_time_limit(value: float, flag: str = "--time-limit") -> float:
+    """``value`` if it is a finite number in (0, MAX_TIME_LIMIT_S], else :class:`InvalidParameterError`."""
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and 0 < value <= MAX_TIME_LIMIT_S):
+        raise InvalidParameterError(f"{flag} must be a number of seconds in (0, {MAX_TIME_LIMIT_S:g}], got {value!r}")
+    return float(value)
+
+
+def check_count(flag: str, value: int, most: int, least: int = 1) -> int:
+    """``value`` if it is an integer in [least, most], else :class:`InvalidParameterError`."""
+    if isinstance(value, bool) or not isinstance(value, int) or not least <= value <= most:
+        raise InvalidParameterError(f"{flag} must be an integer in [{least}, {most}], got {value!r}")
+    return value
+
+
+def check_seed(value: int, flag: str = "--seed") -> int:
+    """``value`` if it is an integer in [0, 2**63), else :class:`InvalidParameterError`."""
+    if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value < 2**63:
+        raise InvalidParameterError(f"{flag} must be an integer in [0, 2**63), got {value!r}")
+    return value
 
 
 def exit_code_for(status: Status) -> int:

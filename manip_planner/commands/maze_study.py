@@ -7,7 +7,17 @@ import json
 import sys
 from pathlib import Path
 
-from manip_planner.commands import EXIT_CANCELLED, EXIT_OK, cancel_on_sigint, check_output_file
+from manip_planner.atomic import write_text
+from manip_planner.commands import (
+    EXIT_CANCELLED,
+    EXIT_OK,
+    MAX_RUNS,
+    cancel_on_sigint,
+    check_count,
+    check_outputs,
+    check_seed,
+    check_time_limit,
+)
 from manip_planner.planners import Attraction
 
 
@@ -43,7 +53,10 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidParameterError(f"--cases must be comma-separated integers, got {args.cases!r}") from None
     if not cases:
         raise InvalidParameterError(f"--cases names no case, got {args.cases!r}; valid cases: 1, 2, 3, 4")
-    check_output_file(args.json, "--json")
+    check_time_limit(args.time_limit)
+    check_count("--runs", args.runs, MAX_RUNS)
+    check_seed(args.seed)
+    check_outputs({"--json": args.json, "--rrd": args.rrd})
     if args.rrd is not None or args.spawn:
         from manip_planner.commands.recording import check_recording_args
 
@@ -63,10 +76,15 @@ def run(args: argparse.Namespace) -> int:
             progress=progress,
             cancel=token,
         )
-    print(format_table(stats))
+    planned = len(set(cases)) * args.runs * 2
+    if token.cancelled:
+        print(f"maze-study: cancelled; {sum(s.runs for s in stats)} of {planned} queries ran", file=sys.stderr)
+    print(format_table(stats, planned))
     if args.json is not None:
-        args.json.write_text(json.dumps(study_json(stats), indent=2) + "\n")
+        write_text(args.json, json.dumps(study_json(stats, planned), indent=2) + "\n")
         print(f"wrote {args.json}")
+    if not stats:
+        return EXIT_CANCELLED if token.cancelled else EXIT_OK
     if args.rrd is not None or args.spawn:
         from manip_planner.commands.recording import write_maze_recording
 

@@ -21,7 +21,7 @@ import re
 from pathlib import Path
 
 from manip_planner.atomic import write_text
-from manip_planner.commands import EXIT_OK, cancel_on_sigint, check_outputs, exit_code_for
+from manip_planner.commands import EXIT_OK, cancel_on_sigint, check_outputs, check_seed, check_time_limit, exit_code_for
 from manip_planner.errors import InvalidParameterError
 
 
@@ -166,8 +166,8 @@ def run(args: argparse.Namespace) -> int:
         from manip_planner.commands.recording import check_recording_args
 
         check_recording_args(args.rrd, args.spawn)
-    if args.time_limit is not None and not args.time_limit > 0:
-        raise InvalidParameterError(f"--time-limit must be > 0, got {args.time_limit}")
+    check_time_limit(args.time_limit)
+    check_seed(args.seed)
     playback = {"pd": PDPlayback(), "kinematic": KinematicPlayback(), "none": None}[args.playback]
     with cancel_on_sigint() as token:
         budget = Budget(time_limit=args.time_limit, cancel=token)
