@@ -19,7 +19,7 @@ from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import IO
 
-from manip_planner.errors import OutputError
+from manip_planner.errors import ManipPlannerError, OutputError
 
 
 def _describe(exc: OSError) -> str:
@@ -65,8 +65,10 @@ def check_output_path(path: str | os.PathLike[str], what: str = "output") -> Pat
     return p
 
 
-def check_output_folder(path: str | os.PathLike[str], what: str = "output folder") -> Path:
-    """Fail now if ``path`` cannot be used as an output folder (created if missing, then checked writable).
+def check_output_folder(path: str | os.PathLike[str], what: str = "output folder", *, create: bool = True) -> Path:
+    """Fail now if ``path`` cannot be used as an output folder.
+
+    A missing folder is created (``create``), or else its parent must accept a new folder.
 
     Raises:
         OutputError: the path is a file, its parent is missing, or the folder does not accept files.
@@ -78,6 +80,14 @@ def check_output_folder(path: str | os.PathLike[str], what: str = "output folder
         if not p.exists():
             if not p.parent.is_dir():
                 raise OutputError(f"{what}: cannot create {p}: folder {p.parent} does not exist")
+            if not create:
+                try:
+                    tmp = tempfile.mkdtemp(prefix=f".{p.name[:100]}.", dir=p.parent)
+                except OSError as exc:
+                    raise OutputError(f"{what}: cannot create {p}: folder {p.parent} is not writable "
+                                      f"({_describe(exc)})") from None
+                os.rmdir(tmp)
+                return p
             p.mkdir()
     except OSError as exc:
         if isinstance(exc, OutputError):
@@ -135,7 +145,7 @@ def atomic_path(path: str | os.PathLike[str], suffix: str = "") -> Iterator[Path
         os.replace(tmp_path, target)
     except OSError as exc:
         _remove(tmp_path)
-        if isinstance(exc, OutputError):
+        if isinstance(exc, ManipPlannerError):  # a typed error of the writer (RecordingError ...) stays as it is
             raise
         raise OutputError(f"cannot write {target}: {_describe(exc)}") from None
     except BaseException:

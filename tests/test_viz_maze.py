@@ -7,6 +7,7 @@ import socket
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -177,8 +178,10 @@ def test_streams_to_a_running_viewer(tmp_path, result, maze) -> None:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
     out = tmp_path / "served.rrd"
+    # `rerun` is a Python launcher that starts the viewer binary as its child: give them their own
+    # process group so that the cleanup below ends both (terminating the launcher alone orphaned the server)
     proc = subprocess.Popen([exe, "--port", str(port), "--save", str(out)], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
+                            stderr=subprocess.DEVNULL, start_new_session=True)
     try:
         deadline = time.time() + 20
         while time.time() < deadline:
@@ -201,8 +204,46 @@ def test_streams_to_a_running_viewer(tmp_path, result, maze) -> None:
             time.sleep(0.2)
         assert rows is not None and rows.num_rows == result.trees[0].size
     finally:
-        proc.terminate()
-        proc.wait(timeout=10)
+        _stop_process_group(proc)
+    assert _processes_mentioning(str(out)) == [], "the rerun server outlived the test"
+
+
+def _stop_process_group(proc: subprocess.Popen) -> None:
+    """End ``proc`` and every process of its group: TERM, then KILL if the group is not empty after 10 s."""
+    import signal
+
+    def group_alive() -> bool:
+        try:
+            os.killpg(proc.pid, 0)
+        except ProcessLookupError:
+            return False
+        return True
+
+    for sig, wait in ((signal.SIGTERM, 10.0), (signal.SIGKILL, 5.0)):
+        if group_alive():
+            os.killpg(proc.pid, sig)
+        deadline = time.time() + wait
+        while time.time() < deadline:
+            proc.poll()  # reap the launcher
+            if not group_alive():
+                return
+            time.sleep(0.1)
+
+
+def _processes_mentioning(text: str) -> list[int]:
+    """Pids of the live processes whose command line contains ``text`` (Linux /proc)."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            cmd = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+            state = (entry / "stat").read_text().split(") ", 1)[1][0]
+        except OSError:
+            continue
+        if text in cmd and state != "Z":
+            found.append(int(entry.name))
+    return found
 
 
 class _quiet:

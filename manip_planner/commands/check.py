@@ -20,8 +20,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from manip_planner.commands import EXIT_CANCELLED, EXIT_FAILED, EXIT_OK, cancel_on_sigint
-from manip_planner.errors import InvalidParameterError
+from manip_planner.commands import EXIT_CANCELLED, EXIT_FAILED, EXIT_OK, cancel_on_sigint, check_outputs
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -64,17 +63,17 @@ def _line(outcome) -> str:
 
 
 def _check_outputs(args: argparse.Namespace) -> None:
-    """Fail before planning if the report or the recordings cannot be written."""
-    if args.junit is not None:
-        if args.junit.is_dir():
-            raise InvalidParameterError(f"--junit: {args.junit} is a folder; give a file name")
-        if not args.junit.parent.is_dir():
-            raise InvalidParameterError(f"--junit: folder {args.junit.parent} does not exist")
+    """Fail before planning if the report or the recordings cannot be written, or if the report
+    would overwrite the suite file.
+
+    Raises:
+        OutputError: naming the flag and the reason.
+    """
+    from manip_planner.atomic import check_output_folder
+
+    check_outputs({"--junit": args.junit}, {"SUITE": args.suite})
     if args.rrd is not None:
-        if args.rrd.exists() and not args.rrd.is_dir():
-            raise InvalidParameterError(f"--rrd: {args.rrd} is not a folder")
-        if not args.rrd.exists() and not args.rrd.parent.is_dir():
-            raise InvalidParameterError(f"--rrd: folder {args.rrd.parent} does not exist")
+        check_output_folder(args.rrd, "--rrd", create=False)
 
 
 def run(args: argparse.Namespace) -> int:

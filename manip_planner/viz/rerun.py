@@ -33,6 +33,7 @@ The arm layout is documented at :func:`record_arm`.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import shutil
 import sys
@@ -48,7 +49,8 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from manip_planner.errors import InvalidParameterError, RecordingError
+from manip_planner.atomic import atomic_path, check_output_path
+from manip_planner.errors import InvalidParameterError, OutputError, RecordingError
 from manip_planner.result import PlanResult, TreeData, path_length
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -151,6 +153,10 @@ class RecordingTarget:
             raise RecordingError(f"cannot write recording {p}: the file is not writable")
         if not os.access(folder, os.W_OK | os.X_OK):
             raise RecordingError(f"cannot write recording {p}: folder {folder} is not writable")
+        try:
+            check_output_path(p, "recording")  # a real write test (read-only file systems, root), not a device
+        except OutputError as exc:
+            raise RecordingError(str(exc).removeprefix("recording: ")) from None
 
 
 @dataclass(frozen=True)
@@ -233,16 +239,29 @@ def open_recording(
 ) -> Iterator[rr.RecordingStream]:
     """A fresh :class:`rerun.RecordingStream` connected to ``target``; flushed and closed on exit.
 
-    The file is complete (footer written) when the ``with`` block ends.
+    The file is complete (footer written) when the ``with`` block ends; it is written under a
+    temporary name and replaces ``target.path`` only then, so an exception inside the block
+    leaves an existing recording as it was.
 
     Raises:
         RecordingError: the file cannot be written, or the viewer cannot be spawned.
     """
     target.check()
+    with contextlib.ExitStack() as stack:
+        # the file is written under a temporary name in the same folder and moved over the target
+        # only once complete, so an error or a full disk never leaves a truncated recording
+        tmp = None if target.path is None else stack.enter_context(atomic_path(target.path, suffix=".rrd"))
+        with _open_stream(target, blueprint, name, tmp) as rec:
+            yield rec
+
+
+@contextmanager
+def _open_stream(target: RecordingTarget, blueprint: rrb.Blueprint | None, name: str | None,
+                 file_path: Path | None) -> Iterator[rr.RecordingStream]:
     rec = rr.RecordingStream(target.application_id, recording_id=uuid.uuid4(), send_properties=True)
     sinks: list[Any] = []
-    if target.path is not None:
-        sinks.append(rr.FileSink(str(target.path)))
+    if file_path is not None:
+        sinks.append(rr.FileSink(str(file_path)))
     url = target.url
     if target.spawn:
         exe = _viewer_executable()
