@@ -25,6 +25,8 @@ from collections import defaultdict
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 
+from manip_planner.atomic import atomic_path, write_text
+
 IMPROVED, BASELINE = "apf-rrt-connect", "rrt-connect"
 OMPL_RAW, OMPL_SIMPLIFIED, OMPL_OURS = "ompl-rrtconnect", "ompl-rrtconnect-simplified", "ompl-rrtconnect+ours"
 ALL = "all scenes"
@@ -32,12 +34,23 @@ ALL = "all scenes"
 
 # ----------------------------------------------------------------------------- loading
 def load_runs(path: str | Path) -> list[dict]:
-    """Records of ``runs.jsonl`` (or of a folder holding one)."""
+    """Records of ``runs.jsonl`` (or of a folder holding one, else the ``runs.jsonl.partial`` of a
+    killed run, whose last line may be cut short and is then skipped)."""
     p = Path(path)
     if p.is_dir():
-        p = p / "runs.jsonl"
+        p = p / "runs.jsonl" if (p / "runs.jsonl").is_file() or not (p / "runs.jsonl.partial").is_file() \
+            else p / "runs.jsonl.partial"
     with p.open() as fh:
-        return [json.loads(line) for line in fh if line.strip()]
+        lines = [line for line in fh if line.strip()]
+    out = []
+    for i, line in enumerate(lines):
+        try:
+            out.append(json.loads(line))
+        except ValueError:
+            if i == len(lines) - 1 and p.name.endswith(".partial"):
+                break  # the line the killed run was writing
+            raise ValueError(f"{p}: line {i + 1} is not a JSON record") from None
+    return out
 
 
 def load_meta(folder: str | Path) -> dict:
@@ -459,7 +472,8 @@ def plots(records: Sequence[dict], folder: str | Path) -> list[Path]:
         fig.suptitle(label, fontsize=10)
         fig.tight_layout(rect=(0, 0.06 + 0.03 * math.ceil(len(planners) / 3), 1, 0.96))
         path = folder / fname
-        fig.savefig(path, dpi=110)
+        with atomic_path(path, suffix=".png") as tmp:
+            fig.savefig(tmp, dpi=110, format="png")
         plt.close(fig)
         written.append(path)
 
@@ -484,7 +498,8 @@ def plots(records: Sequence[dict], folder: str | Path) -> list[Path]:
     ax.legend(fontsize=8)
     fig.tight_layout()
     path = folder / "success_vs_budget.png"
-    fig.savefig(path, dpi=110)
+    with atomic_path(path, suffix=".png") as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
     plt.close(fig)
     written.append(path)
     return written
@@ -521,8 +536,13 @@ def planner_arena(records: Sequence[dict], path: str | Path, meta: dict | None =
     """Write a Planner Arena (plannerarena.org) SQLite database: one experiment per scene."""
     meta = meta or {}
     path = Path(path)
-    if path.exists():
-        path.unlink()
+    with atomic_path(path, suffix=".db") as tmp:
+        _write_arena(records, tmp, meta)
+    return path
+
+
+def _write_arena(records: Sequence[dict], path: Path, meta: dict) -> None:
+    path.unlink()  # sqlite3 creates the file itself
     con = sqlite3.connect(path)
     c = con.cursor()
     cols = ", ".join(f"{name} {kind}" for name, kind, _ in ARENA_COLUMNS)
@@ -573,7 +593,6 @@ def planner_arena(records: Sequence[dict], path: str | Path, meta: dict | None =
                       (eid, planner_ids[r["planner"]], code, *values))
     con.commit()
     con.close()
-    return path
 
 
 # ----------------------------------------------------------------------------- all together
@@ -589,7 +608,7 @@ def write_report(folder: str | Path, records: Sequence[dict] | None = None, meta
     pngs = plots(records, folder / "plots")
     roles = roles_in(records)
     md = markdown(records, meta, [str(p.relative_to(folder)) for p in pngs], title, roles)
-    (folder / "report.md").write_text(md + "\n")
+    write_text(folder / "report.md", md + "\n")
     written["report"] = folder / "report.md"
     summary = summarize(records)
     doc = {
@@ -601,7 +620,7 @@ def write_report(folder: str | Path, records: Sequence[dict] | None = None, meta
                     for i, (imp, base) in enumerate(roles)
                     for t, m, ok in targets(records, summary, meta, imp, base, include_run=(i == 0))],
     }
-    (folder / "summary.json").write_text(json.dumps(doc, indent=1) + "\n")
+    write_text(folder / "summary.json", json.dumps(doc, indent=1) + "\n")
     written["summary"] = folder / "summary.json"
     written["database"] = planner_arena(records, folder / "benchmark.db", meta)
     for p in pngs:
@@ -616,7 +635,12 @@ def main(argv: Sequence[str] | None = None) -> int:
                                  description="Rebuild the report of a benchmark results folder.")
     ap.add_argument("folder", type=Path)
     args = ap.parse_args(argv)
-    for name, p in write_report(args.folder).items():
+    try:
+        written = write_report(args.folder)
+    except (OSError, ValueError) as exc:  # no runs, an unreadable folder, a malformed record
+        print(f"{ap.prog}: error: {exc}", file=__import__("sys").stderr)
+        return 2
+    for name, p in written.items():
         print(f"{name}: {p}")
     return 0
 

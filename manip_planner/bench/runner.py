@@ -23,8 +23,15 @@ Budgets and failures
     ``crash`` or ``overrun``, and the benchmark goes on with the rest.
 
 Output
-    Each record is appended to ``OUT/runs.jsonl`` as soon as it arrives, and
-    the file is rewritten in problem, seed, planner order at the end.
+    One run owns its output folder: it holds ``OUT/.bench.lock`` (an OS file lock,
+    released even if the process is killed) and a second run on the same folder is
+    refused. At the start the previous run's outputs are removed and ``meta.json``
+    is written with ``"state": "running"``; each record is appended to
+    ``OUT/runs.jsonl.partial`` as soon as it arrives. At the end (or on Ctrl-C)
+    ``runs.jsonl`` is written atomically in problem, seed, planner order, the
+    partial file removed, and ``meta.json`` rewritten (``"state": "finished"`` or
+    ``"interrupted"``). A killed run leaves its own ``meta.json`` and partial file,
+    never a previous run's metadata beside new runs.
 """
 
 from __future__ import annotations
@@ -50,8 +57,9 @@ from manip_planner.bench import ompl_adapter
 from manip_planner.bench.metrics import INDEPENDENT_RESOLUTION_FACTOR, evaluate
 from manip_planner.bench.ompl_adapter import Outcome
 from manip_planner.bench.problems import Problem, problem_seed
-from manip_planner.budget import Budget
-from manip_planner.errors import InvalidParameterError, UnknownNameError, check_positive
+from manip_planner.atomic import check_output_folder, write_text
+from manip_planner.budget import MAX_TIME_LIMIT_S, Budget
+from manip_planner.errors import InvalidParameterError, OutputError, UnknownNameError, check_positive
 from manip_planner.postprocess import Pipeline
 from manip_planner.space import APFParams, PlanningSpace
 
@@ -511,10 +519,76 @@ def run_benchmark(
                 "run_seed": problem_seed(p, k, base_seed),
                 "groups": groups[r:] + groups[:r],
             })
+    if isinstance(base_seed, bool) or not isinstance(base_seed, (int, np.integer)) or not 0 <= base_seed < 2**63:
+        raise InvalidParameterError(f"base_seed must be an integer in [0, 2**63), got {base_seed!r}")
+    if time_limit > MAX_TIME_LIMIT_S:
+        raise InvalidParameterError(f"time_limit must be at most {MAX_TIME_LIMIT_S:g} s, got {time_limit!r}")
     ctx = _Context(list(problems), float(time_limit), float(independent_factor), time_param)
     out_dir = Path(out) if out is not None else None
+    lock = None
     if out_dir is not None:
-        out_dir.mkdir(parents=True, exist_ok=True)
+        try:
+            out_dir.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise OutputError(f"--out: cannot create {out_dir.parent}: {exc.strerror or exc}") from None
+        check_output_folder(out_dir, "--out")
+        lock = OutputLock(out_dir)
+    try:
+        return _run(tasks, specs, problems, ctx, out_dir, workers, seeds, base_seed, time_limit,
+                    independent_factor, command, progress, hard_timeout, world_timeout)
+    finally:
+        if lock is not None:
+            lock.release()
+
+
+#: Files of a previous run that a new run in the same folder removes before it starts.
+RUN_FILES = ("runs.jsonl", "runs.jsonl.partial", "meta.json", "report.md", "summary.json", "benchmark.db")
+
+
+class OutputLock:
+    """An exclusive lock on a benchmark output folder (``.bench.lock``, :func:`fcntl.flock`).
+
+    The OS releases it when the process ends, even if it is killed, so a stale lock file never blocks.
+
+    Raises:
+        OutputError: another process holds the lock (its pid is in the message).
+    """
+
+    NAME = ".bench.lock"
+
+    def __init__(self, folder: Path) -> None:
+        import fcntl
+
+        self.path = folder / self.NAME
+        try:
+            self._fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        except OSError as exc:
+            raise OutputError(f"--out: cannot create the lock file {self.path}: {exc.strerror or exc}") from None
+        try:
+            fcntl.flock(self._fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            other = os.pread(self._fd, 64, 0).decode(errors="replace").strip() or "?"
+            os.close(self._fd)
+            raise OutputError(f"--out: another bench run (pid {other}) is writing to {folder}; wait for it to "
+                              "finish or give another --out folder") from None
+        os.ftruncate(self._fd, 0)
+        os.pwrite(self._fd, f"{os.getpid()}\n".encode(), 0)
+
+    def release(self) -> None:
+        import fcntl
+
+        if self._fd is not None:
+            fcntl.flock(self._fd, fcntl.LOCK_UN)
+            os.close(self._fd)
+            self._fd = None
+
+
+def _write_meta(out_dir: Path, meta: dict) -> None:
+    write_text(out_dir / "meta.json", json.dumps(meta, indent=2, default=_json_default) + "\n")
+
+
+def _run(tasks, specs, problems, ctx, out_dir, workers, seeds, base_seed, time_limit, independent_factor, command,
+         progress, hard_timeout, world_timeout) -> BenchmarkResult:
     started = time.time()
     meta: dict[str, object] = {
         "command": command,
@@ -532,7 +606,13 @@ def run_benchmark(
         "git": _git(),
         "started": time.strftime("%Y-%m-%d %H:%M:%S %Z", time.localtime(started)),
         "load_average_start": _load(),
+        "state": "running",
+        "pid": os.getpid(),
     }
+    if out_dir is not None:
+        for name in RUN_FILES:
+            (out_dir / name).unlink(missing_ok=True)
+        _write_meta(out_dir, meta)
     n_runs = len(tasks) * len(specs)
     bar = None
     if progress:
@@ -540,7 +620,7 @@ def run_benchmark(
 
         bar = tqdm(total=n_runs, unit="run", file=sys.stderr, mininterval=0.5, dynamic_ncols=True)
     records: list[dict] = []
-    sink = (out_dir / "runs.jsonl").open("w") if out_dir is not None else None
+    sink = (out_dir / "runs.jsonl.partial").open("w") if out_dir is not None else None
 
     def emit(rec: dict) -> None:
         records.append(rec)
@@ -571,14 +651,14 @@ def run_benchmark(
     meta["load_average_end"] = _load()
     meta["runs"] = len(records)
     meta["interrupted"] = interrupted
+    meta["state"] = "interrupted" if interrupted else "finished"
     key = {p.name: i for i, p in enumerate(problems)}
     plan_order = {s.label: i for i, s in enumerate(specs)}
     records.sort(key=lambda r: (r["seed"], key[r["problem"]], plan_order.get(r["planner"], 99)))
     if out_dir is not None:
-        with (out_dir / "runs.jsonl").open("w") as fh:
-            for rec in records:
-                fh.write(json.dumps(rec, default=_json_default) + "\n")
-        (out_dir / "meta.json").write_text(json.dumps(meta, indent=2, default=_json_default) + "\n")
+        write_text(out_dir / "runs.jsonl", "".join(json.dumps(rec, default=_json_default) + "\n" for rec in records))
+        (out_dir / "runs.jsonl.partial").unlink(missing_ok=True)
+        _write_meta(out_dir, meta)
     if interrupted:
         raise KeyboardInterrupt
     return BenchmarkResult(records, meta, out_dir)
@@ -728,6 +808,7 @@ def _run_pool(tasks: list[dict], ctx: _Context, n: int, hard_timeout: float, wor
 
 __all__ = [
     "BenchmarkResult",
+    "OutputLock",
     "DEFAULT_PLANNERS",
     "PLANNERS",
     "PlannerSpec",

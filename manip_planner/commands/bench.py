@@ -7,7 +7,8 @@ import shlex
 import sys
 from pathlib import Path
 
-from manip_planner.commands import EXIT_OK
+from manip_planner.atomic import check_output_folder
+from manip_planner.commands import EXIT_CANCELLED, EXIT_OK, MAX_RUNS, check_count, check_seed, check_time_limit
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -55,13 +56,15 @@ def run(args: argparse.Namespace) -> int:
     from manip_planner.bench.problems import select_problems
     from manip_planner.bench.report import roles_in, summarize, targets, write_report
     from manip_planner.bench.runner import parse_planners, run_benchmark
-    from manip_planner.errors import InvalidParameterError
 
+    check_seed(args.seed)
+    check_time_limit(args.time_limit)
+    check_count("--seeds", args.seeds, MAX_RUNS)
+    check_count("--workers", args.workers, 64, least=0)
+    check_output_folder(args.out, "--out", create=False)
     planners = parse_planners(args.planners)
     scenes = [s.strip() for s in args.scenes.split(",") if s.strip()] if args.scenes else None
     problems = select_problems(args.problems, args.split, scenes, args.count, args.mbm_dir)
-    if args.out.exists() and not args.out.is_dir():
-        raise InvalidParameterError(f"--out: {args.out} exists and is not a folder")
     factor = INDEPENDENT_RESOLUTION_FACTOR if args.independent_factor is None else args.independent_factor
     command = "manip-planner " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv else None
     print(
@@ -69,11 +72,22 @@ def run(args: argparse.Namespace) -> int:
         f"({', '.join(s.label for s in planners)}), {args.time_limit:g} s per run, {args.workers} workers",
         file=sys.stderr,
     )
-    result = run_benchmark(
-        problems, planners, seeds=args.seeds, time_limit=args.time_limit, workers=args.workers,
-        base_seed=args.seed, out=args.out, progress=not args.no_progress, independent_factor=factor,
-        command=command,
-    )
+    try:
+        result = run_benchmark(
+            problems, planners, seeds=args.seeds, time_limit=args.time_limit, workers=args.workers,
+            base_seed=args.seed, out=args.out, progress=not args.no_progress, independent_factor=factor,
+            command=command,
+        )
+    except KeyboardInterrupt:
+        runs = args.out / "runs.jsonl"
+        kept = sum(1 for line in runs.open() if line.strip()) if runs.is_file() else 0
+        if kept:
+            print(f"bench: cancelled; {kept} finished runs kept in {runs} (meta.json says interrupted). Build the "
+                  f"report from them with: python -m manip_planner.bench.report {shlex.quote(str(args.out))}",
+                  file=sys.stderr)
+        else:
+            print("bench: cancelled before any run finished; nothing to report", file=sys.stderr)
+        return EXIT_CANCELLED
     print(f"wrote {args.out / 'runs.jsonl'} ({len(result.records)} runs, {result.meta['wall_time_s']:.1f} s)")
     if not args.no_report:
         written = write_report(args.out, result.records, result.meta, args.title)
