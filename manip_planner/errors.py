@@ -43,7 +43,10 @@ class UnknownNameError(ManipPlannerError, KeyError):
         self.kind = kind
         self.name = name
         self.valid = sorted(valid)
-        super().__init__(f"unknown {kind} {name!r}; valid {kind} names: {', '.join(self.valid) or '(none)'}")
+        shown = repr(name)
+        if len(shown) > 200:  # a hostile name must not flood the terminal
+            shown = f"{shown[:200]}... ({len(str(name))} characters)"
+        super().__init__(f"unknown {kind} {shown}; valid {kind} names: {', '.join(self.valid) or '(none)'}")
 
     def __str__(self) -> str:  # KeyError would otherwise quote the message
         return str(self.args[0])
