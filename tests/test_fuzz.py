@@ -1,0 +1,33 @@
+"""Fuzz run (issue 14): fuzzed arm and maze queries with independent oracles (see ``fuzz_report.py``).
+
+Excluded from the default run (marker ``soak``). The counts and a wall-time bound are parameters:
+``FUZZ_ARM=100000 FUZZ_MAZE=100000 FUZZ_MAX_SECONDS=0 pytest -m soak tests/test_fuzz.py -s``
+(``FUZZ_MAX_SECONDS=0``: no bound). The test fails when the bound stopped the run before the counts.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+
+import pytest
+
+from fuzz_report import run_fuzz
+
+#: Largest RSS growth (MB) allowed between the end of the warm-up and the end of the run.
+MAX_GROWTH_MB = 100.0
+
+
+@pytest.mark.soak
+def test_fuzz():
+    arm = int(os.environ.get("FUZZ_ARM", "100000"))
+    maze = int(os.environ.get("FUZZ_MAZE", "100000"))
+    bound = float(os.environ.get("FUZZ_MAX_SECONDS", "0")) or None
+    s = run_fuzz(arm, maze, seed=int(os.environ.get("FUZZ_SEED", "0")), max_seconds=bound, progress=True)
+    print(json.dumps(s, indent=2))
+    assert s["crashes"] == 0, s["crash_details"]
+    assert s["invalid_final_paths"] == 0, s["invalid_final_details"]
+    assert s["invalid_stage_paths"] == 0, s["invalid_stage_details"]
+    assert s["budget_overruns"] == 0, s["overrun_details"]
+    assert s["rss_growth_after_warmup_mb"] < MAX_GROWTH_MB, s["rss_mb_samples"]
+    assert not s["stopped_by_time_limit"], f"only {s['queries_run']} of {s['queries_asked']} queries ran"
