@@ -31,3 +31,27 @@ def test_fuzz():
     assert s["budget_overruns"] == 0, s["overrun_details"]
     assert s["rss_growth_after_warmup_mb"] < MAX_GROWTH_MB, s["rss_mb_samples"]
     assert not s["stopped_by_time_limit"], f"only {s['queries_run']} of {s['queries_asked']} queries ran"
+
+
+def test_the_exact_maze_oracle_agrees_with_dense_sampling():
+    """The fuzz run's maze oracle flags every segment that a dense sampling finds blocked, and
+    passes every segment whose samples (1e-3 apart) are all free, except within 1e-3 of a tangent."""
+    import numpy as np
+
+    import planning_support as ps
+    from fuzz_report import maze_exact_bad_segment, random_maze
+
+    rng = np.random.default_rng(7)
+    agree = flagged = 0
+    for _ in range(20):
+        maze = random_maze(rng)
+        for _ in range(50):
+            a, b = rng.uniform([0, 0], [maze.width, maze.height], size=(2, 2))
+            pts = ps.dense_segment_points(a, b, 1e-3)
+            dense = bool(ps.maze_blocked(maze, pts).any())
+            exact = maze_exact_bad_segment(maze, np.stack([a, b])) is not None
+            if dense:
+                assert exact, (a, b)
+            flagged += exact
+            agree += exact == dense
+    assert flagged > 100 and agree >= 995, (flagged, agree)
