@@ -152,7 +152,7 @@ def toppra_estimate(path: np.ndarray, settings: TimeParameterization) -> float:
 _TOPPRA_WARM = False
 
 
-def _warm_toppra(robot: Robot, settings: TimeParameterization) -> None:
+def warm_up_trajectory(robot: Robot, settings: TimeParameterization = TimeParameterization()) -> None:
     """Run TOPP-RA once per process on a two-waypoint path, outside any query's clock: its first
     call costs about 0.3 s of one-time set-up that would otherwise count against one query."""
     global _TOPPRA_WARM
@@ -225,7 +225,7 @@ def plan(
         reserve = min(TRAJECTORY_RESERVE * budget.time_limit, TRAJECTORY_RESERVE_MAX)
         plan_budget = dataclasses.replace(budget, time_limit=budget.time_limit - reserve)
     if time_parameterization is not None:
-        _warm_toppra(space.robot, time_parameterization)  # one-time set-up, outside the timed stages
+        warm_up_trajectory(space.robot, time_parameterization)  # one-time set-up, outside the timed stages
 
     t_query = time.perf_counter()
     result = solve(space, q_start, q_goal, planner_obj, postprocess, seed=seed, budget=plan_budget)
@@ -360,4 +360,4 @@ def _check_joint_names(prob: MBMProblem, robot: Robot) -> None:
         )
 
 
-__all__ = ["ArmPlan", "build_space", "plan", "plan_mbm", "toppra_estimate", "trajectory_free"]
+__all__ = ["ArmPlan", "build_space", "plan", "plan_mbm", "toppra_estimate", "trajectory_free", "warm_up_trajectory"]

@@ -895,7 +895,12 @@ def run_suite(
             report.cancelled = True
             report.outcomes.append(QueryOutcome(q, "not_run", ["not run: the suite was cancelled"]))
             continue
-        out = run_query(suite, q, cancel=cancel, check_golden=check_golden, keep_plan=keep_plans != "none")
+        try:
+            out = run_query(suite, q, cancel=cancel, check_golden=check_golden, keep_plan=keep_plans != "none")
+        except KeyboardInterrupt:  # a hard stop after a cancel (see commands.cancel_on_sigint): keep the report
+            if cancel is None or not cancel.cancelled:
+                raise
+            out = QueryOutcome(q, "cancelled", ["cancelled: the suite was cancelled while this query ran"])
         if keep_plans == "failed" and out.passed:
             out.plan = None
         if out.status == "cancelled":

@@ -423,28 +423,38 @@ def test_run_query_skips_the_checks_of_a_cancelled_query(monkeypatch):
 
 
 def test_ctrl_c_during_check_stops_within_a_second(tmp_path):
-    """A real SIGINT to `manip-planner check` while a query with a long trajectory runs."""
+    """A real SIGINT to `manip-planner check` while a query runs whose trajectory lasts minutes
+    (1 % of the velocity and acceleration limits), so it is in planning, the trajectory stage or
+    the playback when the signal comes. The old command ignored the cancel after planning and
+    waited for the query to finish. Measured: from the signal to the suite's summary line (the
+    interpreter's own exit comes after it)."""
     suite = tmp_path / "slow.toml"
-    suite.write_text('name = "slow"\nrobot = "panda"\nscene = "shelf"\n[[queries]]\nname = "q"\nstart = "home"\n'
-                     'goal = "mid_right"\nseed = 3\nbudget = 30.0\n')
-    env = {**os.environ, "PYTHONPATH": str(REPO)}
-    proc = subprocess.Popen([sys.executable, "-m", "manip_planner.cli", "check", str(suite)], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, env=env, cwd=tmp_path)
-    try:
-        assert proc.stdout.readline().startswith("suite slow")
-        time.sleep(1.0)  # building the world, planning, the trajectory stage ...
-        t0 = time.perf_counter()
-        proc.send_signal(signal.SIGINT)
-        out, err = proc.communicate(timeout=30)
-        latency = time.perf_counter() - t0
-    finally:
-        with contextlib.suppress(ProcessLookupError):
-            proc.kill()
-    if proc.returncode == 0:
-        pytest.fail(f"the query finished before the signal: {out}")
-    assert proc.returncode == 130, (out, err)
-    assert latency < 1.0, latency
-    assert "Traceback" not in err
+    suite.write_text('name = "slow"\nrobot = "panda"\nscene = "shelf"\n[trajectory]\nvelocity_scale = 0.01\n'
+                     'acceleration_scale = 0.01\n[[queries]]\nname = "q"\nstart = "home"\ngoal = "mid_right"\n'
+                     'budget = 30.0\n')
+    env = {**os.environ, "PYTHONPATH": str(REPO), "PYTHONUNBUFFERED": "1"}
+    for delay in (1.0,):
+        proc = subprocess.Popen([sys.executable, "-m", "manip_planner.cli", "check", str(suite)], stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True, env=env, cwd=tmp_path)
+        try:
+            assert proc.stdout.readline().startswith("suite slow")
+            time.sleep(delay)
+            t0 = time.perf_counter()
+            proc.send_signal(signal.SIGINT)
+            lines = []
+            for line in proc.stdout:
+                lines.append(line)
+                if line.startswith("slow:"):
+                    break
+            latency = time.perf_counter() - t0
+            rest, err = proc.communicate(timeout=30)
+        finally:
+            with contextlib.suppress(ProcessLookupError):
+                proc.kill()
+        assert proc.returncode == 130, (delay, lines, err)
+        assert lines and lines[-1].rstrip().endswith("-- cancelled"), lines
+        assert latency < 1.0, (delay, latency, lines)
+        assert "Traceback" not in err
 
 
 def _cancel_during_solve(monkeypatch, token: CancelToken, at_call: int) -> None:

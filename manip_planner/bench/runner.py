@@ -587,8 +587,10 @@ def _write_meta(out_dir: Path, meta: dict) -> None:
     write_text(out_dir / "meta.json", json.dumps(meta, indent=2, default=_json_default) + "\n")
 
 
-def _run(tasks, specs, problems, ctx, out_dir, workers, seeds, base_seed, time_limit, independent_factor, command,
-         progress, hard_timeout, world_timeout) -> BenchmarkResult:
+def _run(tasks: list[dict], specs: list[PlannerSpec], problems: Sequence[Problem], ctx: _Context, out_dir: Path | None,
+         workers: int, seeds: int, base_seed: int, time_limit: float, independent_factor: float, command: str | None,
+         progress: bool, hard_timeout: float, world_timeout: float) -> BenchmarkResult:
+    """Run the tasks of :func:`run_benchmark` (its checks done, its output folder locked)."""
     started = time.time()
     meta: dict[str, object] = {
         "command": command,

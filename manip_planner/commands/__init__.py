@@ -14,6 +14,7 @@ are shared by every sub-command:
 
 from __future__ import annotations
 
+import _thread
 import contextlib
 import math
 import signal
@@ -93,25 +94,35 @@ def exit_code_for(status: Status) -> int:
 
 
 @contextlib.contextmanager
-def cancel_on_sigint() -> Iterator[CancelToken]:
+def cancel_on_sigint(hard_stop_after: float | None = None) -> Iterator[CancelToken]:
     """A :class:`CancelToken` that Ctrl-C (SIGINT) cancels, for the duration of the block.
 
     A running query then returns with ``Status.CANCELLED`` instead of dying in
-    a KeyboardInterrupt. A second Ctrl-C interrupts as usual.
+    a KeyboardInterrupt. A second Ctrl-C interrupts as usual. With ``hard_stop_after``
+    (s), a block still running that long after the first Ctrl-C (a stage that cannot look
+    at the token: building a MuJoCo model, a first import) gets a KeyboardInterrupt then.
     """
     token = CancelToken()
     if threading.current_thread() is not threading.main_thread():
         yield token
         return
     previous = signal.getsignal(signal.SIGINT)
+    timers: list[threading.Timer] = []
 
     def handler(signum, frame):  # noqa: ARG001 - signal handler signature
         if token.cancelled:
             raise KeyboardInterrupt
         token.cancel()
+        if hard_stop_after is not None:
+            timer = threading.Timer(hard_stop_after, _thread.interrupt_main)
+            timer.daemon = True
+            timers.append(timer)
+            timer.start()
 
     signal.signal(signal.SIGINT, handler)
     try:
         yield token
     finally:
+        for timer in timers:
+            timer.cancel()
         signal.signal(signal.SIGINT, previous)

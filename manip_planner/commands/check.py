@@ -23,6 +23,11 @@ from pathlib import Path
 from manip_planner.commands import EXIT_CANCELLED, EXIT_FAILED, EXIT_OK, cancel_on_sigint, check_outputs
 
 
+#: Seconds after a Ctrl-C after which a query that has not stopped at its next look at the cancel
+#: token is interrupted (see :func:`manip_planner.commands.cancel_on_sigint`).
+HARD_STOP_S = 0.7
+
+
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register the ``check`` sub-command."""
     p = sub.add_parser(
@@ -86,13 +91,17 @@ def run(args: argparse.Namespace) -> int:
         for name in args.query:
             suite.query(name)  # unknown names are bad input (exit 2), listed
     selected = len(set(args.query)) if args.query else len(suite.queries)
+    if suite.trajectory is not None:  # the first TOPP-RA call's set-up (about 1 s), before any query runs
+        from manip_planner.api import warm_up_trajectory
+
+        warm_up_trajectory(suite.robot, suite.trajectory)
     print(f"suite {suite.name} ({suite.path}): {suite.robot.name} in {suite.scene.name}, planner {suite.planner.name}, "
           f"{selected} of {len(suite.queries)} queries")
 
     def progress(outcome) -> None:
         print("  " + _line(outcome), flush=True)
 
-    with cancel_on_sigint() as token:
+    with cancel_on_sigint(hard_stop_after=HARD_STOP_S) as token:
         report = run_suite(suite, only=args.query, progress=progress, cancel=token,
                            check_golden=not args.update_golden, keep_plans="failed" if args.rrd else "none")
     for o in report.outcomes:
