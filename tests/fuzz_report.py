@@ -22,8 +22,10 @@ Oracles (they never use the space's own checks)
     every resolution / 8 along each segment, joint limits (50 µm depth tolerance).
 
 Per query: no exception (a crash), a solved path that passes the oracle with exact endpoints,
-every stage's path too, and wall time within the time limit plus the slack. RSS is sampled
-every 500 queries.
+every stage's path too, and wall time within the time limit plus the slack. An overrun is also
+timed in CPU time, so that one caused by other processes taking the CPU (wall time over, CPU
+time within the slack) can be told from one of the planner's own. RSS is sampled every 500
+queries.
 """
 
 from __future__ import annotations
@@ -198,7 +200,8 @@ def run_fuzz(arm_queries: int, maze_queries: int, seed: int = 0, max_seconds: fl
     crashes: list[str] = []
     invalid_final: list[str] = []
     invalid_stage: list[str] = []
-    overruns: list[tuple[str, float, float]] = []
+    overruns: list[tuple[str, float, float, float]] = []  # (query, limit, wall s, CPU s)
+    cpu_overruns: list[tuple[str, float, float, float]] = []  # also beyond the slack in CPU time
     worst_over = {"maze": -math.inf, "arm": -math.inf}
     rss = [(0, round(rss_mb(), 1))]
     peak0 = peak_rss_mb()
@@ -221,7 +224,7 @@ def run_fuzz(arm_queries: int, maze_queries: int, seed: int = 0, max_seconds: fl
             i += 1
             continue
         pid = planners[i % len(planners)]
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         try:
             r = solve(space, start, goal, ps.planner(pid), seed=int(fuzz.rng.integers(2**31)),
                       budget=Budget(time_limit=limit))
@@ -231,11 +234,13 @@ def run_fuzz(arm_queries: int, maze_queries: int, seed: int = 0, max_seconds: fl
             done[kind] += 1
             i += 1
             continue
-        elapsed = time.perf_counter() - t0
+        elapsed, cpu = time.perf_counter() - t0, time.process_time() - c0
         statuses[kind][r.status.value] += 1
         worst_over[kind] = max(worst_over[kind], elapsed - limit)
         if elapsed > limit + SLACK[kind]:
-            overruns.append((f"{i} {label} {pid} {r.status.value}", limit, round(elapsed, 4)))
+            overruns.append((f"{i} {label} {pid} {r.status.value}", limit, round(elapsed, 4), round(cpu, 4)))
+            if cpu > limit + SLACK[kind]:
+                cpu_overruns.append(overruns[-1])
         if r.solved:
             if r.path is None or check(r.path) is not None or not (
                 np.array_equal(r.path[0], r.start) and np.array_equal(r.path[-1], r.goal)
@@ -270,6 +275,7 @@ def run_fuzz(arm_queries: int, maze_queries: int, seed: int = 0, max_seconds: fl
         "invalid_stage_paths": len(invalid_stage),
         "invalid_stage_details": invalid_stage[:20],
         "budget_overruns": len(overruns),
+        "budget_overruns_in_cpu_time": len(cpu_overruns),
         "overrun_details": overruns[:20],
         "slack_s": SLACK,
         "worst_overrun_s": {k: (round(v, 4) if v > -math.inf else None) for k, v in worst_over.items()},

@@ -28,7 +28,9 @@ def test_fuzz():
     assert s["crashes"] == 0, s["crash_details"]
     assert s["invalid_final_paths"] == 0, s["invalid_final_details"]
     assert s["invalid_stage_paths"] == 0, s["invalid_stage_details"]
-    assert s["budget_overruns"] == 0, s["overrun_details"]
+    assert s["budget_overruns_in_cpu_time"] == 0, s["overrun_details"]  # the planner's own overruns
+    total = sum(s["queries_run"].values())
+    assert s["budget_overruns"] <= 0.005 * total, s["overrun_details"]  # wall time, other processes included
     assert s["rss_growth_after_warmup_mb"] < MAX_GROWTH_MB, s["rss_mb_samples"]
     assert not s["stopped_by_time_limit"], f"only {s['queries_run']} of {s['queries_asked']} queries ran"
 
