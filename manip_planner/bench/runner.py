@@ -542,7 +542,8 @@ def run_benchmark(
 
 
 #: Files of a previous run that a new run in the same folder removes before it starts.
-RUN_FILES = ("runs.jsonl", "runs.jsonl.partial", "meta.json", "report.md", "summary.json", "benchmark.db")
+RUN_FILES = ("runs.jsonl", "runs.jsonl.partial", "meta.json", "report.md", "summary.json", "benchmark.db",
+             "plots/time_boxplot.png", "plots/length_boxplot.png", "plots/success_vs_budget.png")
 
 
 class OutputLock:
