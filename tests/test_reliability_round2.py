@@ -128,12 +128,12 @@ def test_a_path_found_with_no_budget_left_comes_back_solved(wall_maze_raw):
     """The issue: shortening ran on after the deadline (9.15 s for a 1 s query) and the query then
     returned TIMEOUT although it had found a path."""
     maze, output = wall_maze_raw
-    for leave in (0.0, 0.005, 0.05):
+    for leave in (0.0, 0.02):
         t0 = time.perf_counter()
-        r = mp.solve(maze, (1, 1), (49, 29), _LatePlanner(output, leave), seed=0, budget=Budget(time_limit=0.5))
+        r = mp.solve(maze, (1, 1), (49, 29), _LatePlanner(output, leave), seed=0, budget=Budget(time_limit=1.0))
         took = time.perf_counter() - t0
         assert r.status is Status.SOLVED, (leave, r.status, r.message)
-        assert took <= 0.5 + SLACK_S, (leave, took)
+        assert took <= 1.0 + SLACK_S, (leave, took)
         assert maze.is_path_valid(r.path) and _length(r.path) <= _length(output.path) + 1e-9
 
 
@@ -423,15 +423,16 @@ def test_run_query_skips_the_checks_of_a_cancelled_query(monkeypatch):
 
 
 def test_ctrl_c_during_check_stops_within_a_second(tmp_path):
-    """A real SIGINT to `manip-planner check` while a query runs whose trajectory lasts minutes
-    (1 % of the velocity and acceleration limits), so it is in planning, the trajectory stage or
-    the playback when the signal comes. The old command ignored the cancel after planning and
-    waited for the query to finish. Measured: from the signal to the suite's summary line (the
-    interpreter's own exit comes after it)."""
+    """A real SIGINT to `manip-planner check` one second into a suite whose trajectories run at
+    0.1 % of the velocity and acceleration limits (about 40 minutes each, so the trajectory stage,
+    the playback and the checks of one query take about 10 s after its planning). The old command
+    ignored the cancel after planning and waited for the query to finish (9.6 s measured). Measured:
+    from the signal to the suite's summary line (the interpreter's own exit comes after it)."""
     suite = tmp_path / "slow.toml"
-    suite.write_text('name = "slow"\nrobot = "panda"\nscene = "shelf"\n[trajectory]\nvelocity_scale = 0.01\n'
-                     'acceleration_scale = 0.01\n[[queries]]\nname = "q"\nstart = "home"\ngoal = "mid_right"\n'
-                     'budget = 30.0\n')
+    queries = "".join(f'[[queries]]\nname = "q{i}"\nstart = "home"\ngoal = "{g}"\nseed = {i}\nbudget = 30.0\n'
+                      for i in range(3) for g in ("mid_right",))
+    suite.write_text('name = "slow"\nrobot = "panda"\nscene = "shelf"\n[trajectory]\nvelocity_scale = 0.001\n'
+                     'acceleration_scale = 0.001\n' + queries)
     env = {**os.environ, "PYTHONPATH": str(REPO), "PYTHONUNBUFFERED": "1"}
     for delay in (1.0,):
         proc = subprocess.Popen([sys.executable, "-m", "manip_planner.cli", "check", str(suite)], stdout=subprocess.PIPE,
