@@ -14,13 +14,16 @@ are shared by every sub-command:
 
 from __future__ import annotations
 
+import _thread
 import contextlib
+import math
 import signal
 import threading
 from collections.abc import Iterator
 from pathlib import Path
 
-from manip_planner.budget import CancelToken
+from manip_planner.atomic import check_distinct_outputs, check_output_path
+from manip_planner.budget import MAX_TIME_LIMIT_S, CancelToken
 from manip_planner.errors import InvalidParameterError
 from manip_planner.result import Status
 
@@ -32,28 +35,51 @@ EXIT_CANCELLED = 130
 
 
 def check_output_file(path: Path | None, flag: str) -> None:
-    """Fail before any work if ``path`` (given as ``flag``) cannot be written.
+    """Fail before any work if ``path`` (given as ``flag``) cannot be written atomically.
 
     Raises:
-        InvalidParameterError: the folder is missing or not a folder, the path is a folder,
-            or creating the file fails (read-only or virtual file systems included).
+        OutputError: the folder is missing, not a folder or read-only, the path is a folder or
+            not a regular file (see :func:`manip_planner.atomic.check_output_path`).
     """
     if path is None:
         return
-    path = Path(path)
-    folder = path.parent
-    if not folder.is_dir():
-        raise InvalidParameterError(f"{flag}: cannot write {path}: folder {folder} does not exist or is not a folder")
-    if path.is_dir():
-        raise InvalidParameterError(f"{flag}: cannot write {path}: it is a folder")
-    existed = path.exists()
-    try:
-        with path.open("a"):
-            pass
-    except OSError as exc:
-        raise InvalidParameterError(f"{flag}: cannot write {path}: {exc.strerror or exc}") from None
-    if not existed:
-        path.unlink(missing_ok=True)
+    check_output_path(path, flag)
+
+
+def check_outputs(outputs: dict[str, Path | None], inputs: dict[str, Path | None] | None = None) -> None:
+    """Check every output file and refuse two of them, or an output and an input, on the same path.
+
+    Raises:
+        OutputError: naming the flag and the reason.
+    """
+    check_distinct_outputs({**(inputs or {}), **outputs})
+    for flag, path in outputs.items():
+        check_output_file(path, flag)
+
+
+#: Most runs (``--runs``, ``--seeds``) one command accepts.
+MAX_RUNS = 1_000_000
+
+
+def check_time_limit(value: float, flag: str = "--time-limit") -> float:
+    """``value`` if it is a finite number in (0, MAX_TIME_LIMIT_S], else :class:`InvalidParameterError`."""
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and 0 < value <= MAX_TIME_LIMIT_S):
+        raise InvalidParameterError(f"{flag} must be a number of seconds in (0, {MAX_TIME_LIMIT_S:g}], got {value!r}")
+    return float(value)
+
+
+def check_count(flag: str, value: int, most: int, least: int = 1) -> int:
+    """``value`` if it is an integer in [least, most], else :class:`InvalidParameterError`."""
+    if isinstance(value, bool) or not isinstance(value, int) or not least <= value <= most:
+        raise InvalidParameterError(f"{flag} must be an integer in [{least}, {most}], got {value!r}")
+    return value
+
+
+def check_seed(value: int, flag: str = "--seed") -> int:
+    """``value`` if it is an integer in [0, 2**63), else :class:`InvalidParameterError`."""
+    if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value < 2**63:
+        raise InvalidParameterError(f"{flag} must be an integer in [0, 2**63), got {value!r}")
+    return value
 
 
 def exit_code_for(status: Status) -> int:
@@ -68,25 +94,35 @@ def exit_code_for(status: Status) -> int:
 
 
 @contextlib.contextmanager
-def cancel_on_sigint() -> Iterator[CancelToken]:
+def cancel_on_sigint(hard_stop_after: float | None = None) -> Iterator[CancelToken]:
     """A :class:`CancelToken` that Ctrl-C (SIGINT) cancels, for the duration of the block.
 
     A running query then returns with ``Status.CANCELLED`` instead of dying in
-    a KeyboardInterrupt. A second Ctrl-C interrupts as usual.
+    a KeyboardInterrupt. A second Ctrl-C interrupts as usual. With ``hard_stop_after``
+    (s), a block still running that long after the first Ctrl-C (a stage that cannot look
+    at the token: building a MuJoCo model, a first import) gets a KeyboardInterrupt then.
     """
     token = CancelToken()
     if threading.current_thread() is not threading.main_thread():
         yield token
         return
     previous = signal.getsignal(signal.SIGINT)
+    timers: list[threading.Timer] = []
 
     def handler(signum, frame):  # noqa: ARG001 - signal handler signature
         if token.cancelled:
             raise KeyboardInterrupt
         token.cancel()
+        if hard_stop_after is not None:
+            timer = threading.Timer(hard_stop_after, _thread.interrupt_main)
+            timer.daemon = True
+            timers.append(timer)
+            timer.start()
 
     signal.signal(signal.SIGINT, handler)
     try:
         yield token
     finally:
+        for timer in timers:
+            timer.cancel()
         signal.signal(signal.SIGINT, previous)
