@@ -8,8 +8,8 @@ The independent checks deliberately do not use the space's own motion check:
 * arm: every segment is sampled at ``ARM_REFINE`` x the space's resolution
   (finer than the planner's check and than ``solve``'s verification) and each
   sample is tested with a *separate* MuJoCo collision checker built with zero
-  margin (no "near" logic, no refinement, no caches), plus the joint limits;
-  penetrations shallower than ``ARM_DEPTH_TOL`` (numerical noise) are ignored.
+  margin (no broad phase, no certification, no caches), plus the joint limits;
+  any contact at all fails (``ARM_DEPTH_TOL`` is zero).
 
 This module is also a small command-line tool, used by the cross-process
 determinism test: ``python planning_support.py hashes '<json list of jobs>'``
@@ -46,9 +46,9 @@ from manip_planner import (
 MAZE_SPACING = 0.01
 #: The independent arm check samples segments at this fraction of the space's resolution.
 ARM_REFINE = 1.0 / 8.0
-#: Penetration (m) below which the independent arm check calls a contact numerical noise: MuJoCo's
-#: convex-hull distance of the same pair differs by a few micrometres between models with different margins.
-ARM_DEPTH_TOL = 5e-5
+#: Penetration (m) the independent arm check forgives: none. Planned motions are certified against the
+#: same zero-margin geometry, so any contact MuJoCo reports is a fault.
+ARM_DEPTH_TOL = 0.0
 #: Folder of the shared data (MotionBenchMaker problems).
 SHARED = Path(__file__).resolve().parents[2] / "shared"
 #: Fixed MBM dev problems used for the arm (family, id): both endpoints valid, straight line blocked.

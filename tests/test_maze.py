@@ -490,3 +490,20 @@ def test_steering_inputs_are_checked():
         APFSteering(goal_weight=-1.0)
     make_planner("apf-rrt-connect", attraction=Attraction.SAMPLE_AND_GOAL, goal_weight=0.0)  # zero is allowed
     assert Budget(time_limit=None).time_limit is None
+
+
+@pytest.mark.parametrize("circles", [[(5, 5, -1)], [(5, 5)], ["abc"], [(5, 5, 1j)], [object()], [(5, float("nan"), 1)]])
+def test_bad_circles_are_typed_errors(circles):
+    from manip_planner.errors import InvalidParameterError
+    from manip_planner.worlds.maze2d import Maze2D
+
+    with pytest.raises(InvalidParameterError):
+        Maze2D(circles=circles)
+
+
+def test_circles_and_rectangles_may_be_tuples():
+    from manip_planner.worlds.maze2d import Circle, Maze2D, Rectangle
+
+    m = Maze2D(circles=[(5, 5, 1)], rectangles=[(10, 10, 12, 12)])
+    assert m.circles == (Circle(5, 5, 1),) and m.rectangles == (Rectangle(10, 10, 12, 12),)
+    assert not m.is_valid((5, 5)) and not m.is_valid((11, 11)) and m.is_valid((20, 20))

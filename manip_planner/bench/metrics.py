@@ -41,12 +41,13 @@ OVERRUN_SLACK_S = 0.02
 PATH_STAGES = ("raw", "shortened", "smoothed", "simplified")
 #: Stage names of the times, and their record keys.
 TIME_STAGES = {"plan": "time_plan_s", "shortened": "time_shorten_s", "smoothed": "time_smooth_s",
-               "simplify": "time_simplify_s"}
+               "simplify": "time_simplify_s", "verify": "time_verify_s"}
 
 #: Keys that every record has (the test suite checks them).
 REQUIRED_KEYS = (
     "planner", "problem", "scene", "source", "split", "seed", "run_seed", "solved", "status",
-    "time_limit_s", "time_plan_s", "time_shorten_s", "time_smooth_s", "time_simplify_s", "time_param_s",
+    "time_limit_s", "time_plan_s", "time_shorten_s", "time_smooth_s", "time_simplify_s", "time_verify_s",
+    "time_param_s",
     "time_total_s", "length_raw", "length_final", "ee_length_raw", "ee_length_final", "smoothness_final",
     "clearance_min_final", "waypoints_final", "state_checks", "motion_checks", "nearest_queries",
     "tree_nodes", "valid_independent", "independent_resolution", "valid_verify_grid", "problem_valid",

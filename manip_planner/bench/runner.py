@@ -215,11 +215,11 @@ def _our_planner(spec: PlannerSpec, problem: Problem, space: PlanningSpace):
 
 def run_ours(spec: PlannerSpec, problem: Problem, space: PlanningSpace, start, goal, seed: int,
              time_limit: float) -> Outcome:
-    """One query of our planner (plan, shorten, smooth), without the planner's own verification."""
+    """One query of our planner, end to end: plan, shorten, smooth and verify (``solve``'s own verification)."""
     from manip_planner.query import solve
 
     planner = _our_planner(spec, problem, space)
-    r = solve(space, start, goal, planner, Pipeline(), seed=seed, budget=Budget(time_limit=time_limit), verify=False)
+    r = solve(space, start, goal, planner, Pipeline(), seed=seed, budget=Budget(time_limit=time_limit), verify=True)
     steer = planner.steering
     settings: dict[str, object] = {
         "step": float(steer.step_size if steer.step_size is not None else space.default_step_size),
@@ -232,7 +232,7 @@ def run_ours(spec: PlannerSpec, problem: Problem, space: PlanningSpace, start, g
         arm_apf = getattr(space, "apf", None)
         if arm_apf is not None and hasattr(arm_apf, "task_weight"):
             settings.update(task_weight=arm_apf.task_weight, orientation_scale=arm_apf.orientation_scale)
-    times = {k: v for k, v in r.stage_times.items() if k != "verify"}
+    times = dict(r.stage_times)  # the verification is part of the query, and of its time
     return Outcome(
         planner=spec.label,
         status=r.status.value,
@@ -240,7 +240,7 @@ def run_ours(spec: PlannerSpec, problem: Problem, space: PlanningSpace, start, g
         paths=dict(r.paths),
         path=r.path if r.solved else None,
         stage_times=times,
-        stage_counts={k: v for k, v in r.stage_counts.items() if k != "verify"},
+        stage_counts=dict(r.stage_counts),
         tree_sizes=r.tree_sizes,
         iterations=r.iterations,
         extra={"settings": settings},

@@ -48,6 +48,22 @@ class Rectangle:
             )
 
 
+def _as_shape(kind: type, value: object, what: str, fields: str):
+    """``value`` as a ``kind`` (a :class:`Circle` or :class:`Rectangle`, or a tuple of its fields), or a typed error."""
+    if isinstance(value, kind):
+        return value
+    try:
+        items = tuple(value)  # type: ignore[arg-type]
+    except TypeError:
+        raise InvalidParameterError(f"each {what} must be a {kind.__name__} or {fields}, got {value!r}") from None
+    n = len(kind.__dataclass_fields__)
+    if len(items) != n:
+        raise InvalidParameterError(f"a {what} needs {n} numbers {fields}, got {value!r}")
+    if not all(isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool) for v in items):
+        raise InvalidParameterError(f"a {what}'s fields {fields} must be real numbers, got {value!r}")
+    return kind(*(float(v) for v in items))
+
+
 def _check_finite(what: str, values: Sequence[float]) -> None:
     arr = np.asarray(values, dtype=float)
     if not np.all(np.isfinite(arr)):
@@ -106,8 +122,8 @@ class Maze2D(SpaceBase):
         check_positive("height", height)
         super().__init__(np.zeros(2), np.array([width, height], dtype=float), resolution, step_size)
         self.width, self.height = float(width), float(height)
-        self.circles = tuple(circles)
-        self.rectangles = tuple(rectangles)
+        self.circles = tuple(_as_shape(Circle, c, "circle", "(x, y, radius)") for c in circles)
+        self.rectangles = tuple(_as_shape(Rectangle, r, "rectangle", "(x_min, y_min, x_max, y_max)") for r in rectangles)
         self._centres = np.array([[c.x, c.y] for c in self.circles], dtype=float).reshape(-1, 2)
         self._radii = np.array([c.radius for c in self.circles], dtype=float)
         self._rmin = np.array([[r.x_min, r.y_min] for r in self.rectangles], dtype=float).reshape(-1, 2)
