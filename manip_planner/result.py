@@ -66,17 +66,24 @@ class TreeData:
 
 @dataclass(frozen=True)
 class CheckCounts:
-    """Work done by a stage or a query: state checks, motion checks, nearest-neighbour queries."""
+    """Work done by a stage or a query: state checks, motion checks, nearest-neighbour queries.
+
+    ``exact_checks`` counts the state checks that reached an exact (narrow-phase)
+    collision test, for worlds with a broad phase in front of it (the arms: MuJoCo's
+    ``mj_collision`` or ``mj_geomDistance``); ``state_checks`` counts every state.
+    """
 
     state_checks: int = 0
     motion_checks: int = 0
     nearest_queries: int = 0
+    exact_checks: int = 0
 
     def __add__(self, other: "CheckCounts") -> "CheckCounts":
         return CheckCounts(
             self.state_checks + other.state_checks,
             self.motion_checks + other.motion_checks,
             self.nearest_queries + other.nearest_queries,
+            self.exact_checks + other.exact_checks,
         )
 
     def __sub__(self, other: "CheckCounts") -> "CheckCounts":
@@ -84,6 +91,7 @@ class CheckCounts:
             self.state_checks - other.state_checks,
             self.motion_checks - other.motion_checks,
             self.nearest_queries - other.nearest_queries,
+            self.exact_checks - other.exact_checks,
         )
 
 

@@ -111,3 +111,23 @@ def impossible(request) -> ImpossibleQuery:
         else:
             _IMPOSSIBLE_CACHE[kind] = _arm_impossible()
     return _IMPOSSIBLE_CACHE[kind]
+
+
+# --------------------------------------------------------------------------- CI: no green skips
+# In CI every dependency (mujoco, pinocchio, coal, ompl, ray, the notebook kernel) is installed, so a
+# skipped test means one failed to import: the run fails instead of passing with the tests unrun.
+def pytest_terminal_summary(terminalreporter, exitstatus, config):
+    skipped = terminalreporter.stats.get("skipped", [])
+    if os.environ.get("CI") and skipped:
+        terminalreporter.write_line(
+            f"CI: {len(skipped)} test(s) skipped; in CI a skip means a dependency did not import, so the run fails",
+            red=True,
+        )
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_sessionfinish(session, exitstatus):
+    reporter = session.config.pluginmanager.get_plugin("terminalreporter")
+    skipped = reporter.stats.get("skipped", []) if reporter is not None else []
+    if os.environ.get("CI") and skipped and exitstatus == 0:
+        session.exitstatus = 1

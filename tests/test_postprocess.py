@@ -36,11 +36,10 @@ TOL = 1e-9
 class DiscWorld(SpaceBase):
     """A 10 x 10 square with disc obstacles, checked by SpaceBase's bisection (not batched).
 
-    Shortening therefore takes the lazy route: edges are checked one at a time.
+    Shortening checks its edges one at a time.
     """
 
     name = "discs"
-    batched_motion_checks = False
 
     def __init__(self, discs=(), resolution=0.01, step=0.5):
         super().__init__(np.zeros(2), np.full(2, 10.0), resolution, step)
@@ -54,12 +53,6 @@ class DiscWorld(SpaceBase):
 
     def repulsion(self, q, influence_radius):
         return np.zeros(2)
-
-
-class LazyMaze(Maze2D):
-    """The maze with batched checks switched off, so shortening takes the lazy route."""
-
-    batched_motion_checks = False
 
 
 def disc_world_bad_segment(world: DiscWorld, path, spacing=0.002):
@@ -119,18 +112,16 @@ DETOUR = np.array(
 
 def _spaces():
     return {
-        "maze-eager": lambda: Maze2D(10.0, 10.0),
-        "maze-lazy": lambda: LazyMaze(10.0, 10.0),
-        "discworld-lazy": lambda: DiscWorld(),
+        "maze": lambda: Maze2D(10.0, 10.0),
+        "discworld": lambda: DiscWorld(),
     }
 
 
 def _spaces_with_a_disc():
     disc = Circle(5.0, 5.0, 1.0)
     return {
-        "maze-eager": lambda: Maze2D(10.0, 10.0, circles=[disc]),
-        "maze-lazy": lambda: LazyMaze(10.0, 10.0, circles=[disc]),
-        "discworld-lazy": lambda: DiscWorld(discs=[(disc.x, disc.y, disc.radius)]),
+        "maze": lambda: Maze2D(10.0, 10.0, circles=[disc]),
+        "discworld": lambda: DiscWorld(discs=[(disc.x, disc.y, disc.radius)]),
     }
 
 
@@ -150,23 +141,14 @@ def test_detour_in_free_space_becomes_a_straight_line(free_space):
     assert len(out) == 2
 
 
-@pytest.mark.parametrize("lazy", [False, True])
-def test_shortcut_around_an_obstacle_is_valid_and_shorter(lazy):
-    space = LazyMaze(20.0, 10.0, circles=OBSTACLE_MAZE.circles) if lazy else OBSTACLE_MAZE
+def test_shortcut_around_an_obstacle_is_valid_and_shorter():
+    space = OBSTACLE_MAZE
     assert ps.maze_first_bad_segment(space, DETOUR) is None
     out = DijkstraShortcut().apply(space, DETOUR, clock())
     assert_good(space, DETOUR, out, "shortcut")
     assert path_length(out) < 0.75 * path_length(DETOUR)
     # the straight line is blocked, so the result must bend
     assert len(out) >= 3
-
-
-def test_shortening_does_not_depend_on_batched_checks():
-    """A space that declares batched checks and one that does not find equally short routes."""
-    batched = DijkstraShortcut().apply(OBSTACLE_MAZE, DETOUR, clock())
-    lazy_space = LazyMaze(20.0, 10.0, circles=OBSTACLE_MAZE.circles)
-    lazy = DijkstraShortcut().apply(lazy_space, DETOUR, clock())
-    assert path_length(lazy) == pytest.approx(path_length(batched), abs=1e-9)
 
 
 def test_shortening_finds_the_shortest_route_through_the_densified_states():
@@ -249,11 +231,9 @@ def _naive_spline(ctrl, degree, samples=2000):
     return BSpline(t, ctrl, degree)(np.linspace(0.0, 1.0, samples))
 
 
-@pytest.mark.parametrize("lazy", [False, True])
-def test_smoothing_repairs_a_path_that_hugs_an_obstacle_corner(lazy):
+def test_smoothing_repairs_a_path_that_hugs_an_obstacle_corner():
     rect = Rectangle(10.0, 0.0, 12.0, 20.0)
-    cls = LazyMaze if lazy else Maze2D
-    space = cls(30.0, 30.0, rectangles=[rect])
+    space = Maze2D(30.0, 30.0, rectangles=[rect])
     path = np.array([[5.0, 5.0], [9.95, 20.05], [12.05, 20.05], [17.0, 5.0]])
     assert ps.maze_first_bad_segment(space, path) is None
     smoothing = BSplineSmoothing(control_spacing=1.0)
@@ -285,7 +265,7 @@ def _exhausted_clocks():
 
 
 @pytest.mark.parametrize("how", ["cancelled", "iterations"])
-@pytest.mark.parametrize("space_name", ["maze-eager", "maze-lazy", "discworld-lazy"])
+@pytest.mark.parametrize("space_name", ["maze", "discworld"])
 @pytest.mark.parametrize("pass_name", ["shortcut", "bspline"])
 def test_exhausted_budget_still_returns_a_valid_path(how, space_name, pass_name):
     space = _spaces_with_a_disc()[space_name]()
@@ -329,7 +309,7 @@ def test_two_point_path_is_returned_as_a_copy(pass_name):
 
 
 @pytest.mark.parametrize("pass_name", ["shortcut", "bspline"])
-@pytest.mark.parametrize("space_name", ["maze-eager", "maze-lazy", "discworld-lazy"])
+@pytest.mark.parametrize("space_name", ["maze", "discworld"])
 def test_repeated_waypoints_and_loops(pass_name, space_name):
     space = _spaces()[space_name]()
     p = DijkstraShortcut() if pass_name == "shortcut" else BSplineSmoothing()

@@ -177,10 +177,6 @@ def mazes_with_valid_paths(draw):
     return maze, np.array(pts)
 
 
-class LazyMaze(Maze2D):
-    batched_motion_checks = False
-
-
 passes = st.one_of(
     st.builds(DijkstraShortcut, densify_step=st.one_of(st.none(), st.floats(0.05, 5.0)), max_points=st.integers(2, 80)),
     st.builds(
@@ -194,12 +190,10 @@ passes = st.one_of(
 
 
 @PROPERTY_SETTINGS
-@given(mp=mazes_with_valid_paths(), p=passes, lazy=st.booleans(),
+@given(mp=mazes_with_valid_paths(), p=passes,
        budget=st.one_of(st.none(), st.builds(Budget, time_limit=st.just(30.0), max_checks=st.integers(1, 300))))
-def test_post_processing_never_lengthens_or_invalidates(mp, p, lazy, budget):
+def test_post_processing_never_lengthens_or_invalidates(mp, p, budget):
     maze, path = mp
-    if lazy:
-        maze = LazyMaze(maze.width, maze.height, maze.circles, maze.rectangles, maze.resolution, maze.default_step_size)
     assert ps.maze_first_bad_segment(maze, path) is None
     clock = (budget or Budget(time_limit=30.0)).start(maze.state_check_count)
     out = p.apply(maze, path, clock)

@@ -174,7 +174,7 @@ class SphereBroadPhase:
         self.segment_reach(q, q, 1, v)
         self.advance(q, np.ones(self.robot.dof) / math.sqrt(self.robot.dof), 0.0, 0.0, v, 1e-9, 1)
         self.near_pairs(q, v, 0.01)
-        self.certify(q, q + 0.1, v, 0.0, 1e-9, 4, np.zeros(4), np.zeros(4), 0)
+        self.certify(q, q + 0.1, v, 0.0, 1e-9, 4, np.zeros(4), np.zeros(4), 0, np.empty((8, 4)), 0)
         self.calls = self.states = 0
 
     @property
@@ -307,16 +307,17 @@ class SphereBroadPhase:
 
     def certify(
         self, q0: np.ndarray, q1: np.ndarray, v_link: np.ndarray, floor: float, min_reach: float, max_states: int,
-        known_s: np.ndarray, known_r: np.ndarray, n_known: int,
-    ) -> tuple[int, float, int]:
-        """Bisection certification of ``q0 -> q1`` on spheres (see :func:`kernel.p_certify`)."""
+        known_s: np.ndarray, known_r: np.ndarray, n_known: int, stack: np.ndarray, top: int,
+    ) -> tuple[int, float, int, int]:
+        """Bisection certification of ``q0 -> q1`` on spheres (see :func:`kernel.p_certify`):
+        ``(status, s, states, top)``."""
         self.calls += 1
-        status, s, states = kernel.p_certify(
+        status, s, states, top = kernel.p_certify(
             q0, q1, v_link, self._ints, self._floats, self._scratch, float(floor), float(min_reach), int(max_states),
-            known_s, known_r, int(n_known),
+            known_s, known_r, int(n_known), stack, int(top),
         )
         self.states += states
-        return int(status), float(s), int(states)
+        return int(status), float(s), int(states), int(top)
 
     def sphere_centres(self, q: np.ndarray) -> np.ndarray:
         """World centres ``(S, 3)`` of the spheres at ``q`` (order of :attr:`sphere_geom`), m."""

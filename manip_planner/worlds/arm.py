@@ -191,7 +191,7 @@ class ArmSpace(SpaceBase):
     def counts(self) -> CheckCounts:
         """Checks done so far by this space's checker and validators (monotonic)."""
         motions = self.motion_validator.motion_checks + sum(v.motion_checks for v in self._fine.values())
-        return CheckCounts(self.checker.state_checks, motions, 0)
+        return CheckCounts(self.checker.state_checks, motions, 0, getattr(self.checker, "narrow_checks", 0))
 
     def state_check_count(self) -> int:
         return self.checker.state_checks

@@ -99,7 +99,9 @@ class ArmValidityChecker:
             self._obstacle_geoms_list = [int(g) for g in self._obstacle_geoms]
             self._link_of_slot_list = [int(l) for l in self._link_of_slot]
         self._fromto = np.zeros(6)
-        self._known_s, self._known_r = np.empty(16), np.empty(16)  # scratch of certify (no state between calls)
+        # scratch of certify, refilled by every call (no state passes between calls)
+        self._known_s, self._known_r = np.empty(64), np.empty(64)
+        self._stack = np.empty((8192, 4))
 
     # ------------------------------------------------------------------ validity
     def _narrow_free(self, q: np.ndarray) -> bool:
@@ -262,6 +264,7 @@ class ArmValidityChecker:
         best, rows = self.broad.near_pairs(q, v_link, self.exact_below)
         if not len(rows):
             return max(best, 0.0)
+        self.narrow_checks += 1
         m, d = self.narrow.model, self.narrow.data
         d.qpos[:] = q
         mujoco.mj_kinematics(m, d)
@@ -289,7 +292,6 @@ class ArmValidityChecker:
             if r < best:
                 best = r
         if touching:
-            self.narrow_checks += 1
             mujoco.mj_collision(m, d)
             if d.ncon:
                 return -1.0
@@ -347,22 +349,28 @@ class ArmValidityChecker:
             if s >= s_to:
                 return PROVEN
 
-    def certify(self, q0: np.ndarray, q1: np.ndarray, v_link: np.ndarray, min_reach: float, max_states: int) -> int:
+    def certify(
+        self, q0: np.ndarray, q1: np.ndarray, v_link: np.ndarray, min_reach: float, max_states: int,
+        max_exact: int = 48,
+    ) -> int:
         """Prove ``q0 -> q1`` free by bisection on reaches (counted).
 
         Returns :data:`PROVEN`, :data:`COLLIDES` or :data:`UNPROVEN`. States whose
         spheres come within ``sphere_floor`` of touching get their exact reach
-        (:meth:`_exact_reach`), and the bisection resumes with it.
+        (:meth:`_exact_reach`), and the bisection resumes with it; a motion that
+        needs more than ``max_exact`` of them is :data:`UNPROVEN` (a cost bound:
+        such a motion hugs an obstacle along its length).
         """
         if not self._static_ok:
             self.state_checks += 1
             return COLLIDES
-        known_s, known_r = self._known_s, self._known_r
+        known_s, known_r, stack = self._known_s, self._known_r, self._stack
         n_known = 0
         used = 0
+        top = 0
         while True:
-            status, s, states = self.broad.certify(
-                q0, q1, v_link, self.sphere_floor, min_reach, max_states - used, known_s, known_r, n_known
+            status, s, states, top = self.broad.certify(
+                q0, q1, v_link, self.sphere_floor, min_reach, max_states - used, known_s, known_r, n_known, stack, top
             )
             used += states
             self.state_checks += states
@@ -372,14 +380,13 @@ class ArmValidityChecker:
                 return UNPROVEN
             if status == 3:
                 return COLLIDES
+            if n_known >= min(max_exact, len(known_s)):
+                return UNPROVEN
             length = math.sqrt(float((q1 - q0) @ (q1 - q0)))
             q = q1 if s == length else q0 + (s / length) * (q1 - q0)
             r = self._exact_reach(q, v_link)
             if r < 0.0:
                 return COLLIDES
-            if n_known == len(known_s):
-                self._known_s = known_s = np.concatenate([known_s, np.empty(len(known_s))])
-                self._known_r = known_r = np.concatenate([known_r, np.empty(len(known_r))])
             known_s[n_known], known_r[n_known] = s, r
             n_known += 1
 
