@@ -92,7 +92,6 @@ class RobotDescription:
     fixed_joints: dict[str, float]
     resolution: float
     step_size: float
-    safety_margin: float
     apf: APFDefaults
     configurations: dict[str, tuple[float, ...]]
     source: str = ""
@@ -114,7 +113,7 @@ def load_description(name_or_path: str | Path) -> RobotDescription:
         raise top.error("acceleration_limits", f"must all be > 0, got {acc}")
     fixed_t = top.sub("fixed_joints")
     fixed = {k: fixed_t.number(k) for k in fixed_t.table}
-    plan = top.sub("planning")
+    plan = top.sub("planning").only("resolution", "step_size")
     apf_t = top.sub("apf")
     links = tuple(_names(apf_t, "links")) if apf_t.has("links") else ()
     apf = APFDefaults(
@@ -144,7 +143,6 @@ def load_description(name_or_path: str | Path) -> RobotDescription:
         fixed_joints=fixed,
         resolution=plan.number("resolution", 0.05, positive=True),
         step_size=plan.number("step_size", 0.4, positive=True),
-        safety_margin=plan.number("safety_margin", 0.02, positive=True),
         apf=apf,
         configurations=confs,
         source=str(path),

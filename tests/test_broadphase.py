@@ -167,3 +167,47 @@ def test_link_speed_bounds_hold_for_every_vertex(panda):
             if v[l] > 0:
                 worst = max(worst, speed / v[l])
     assert worst > 0.3  # bounds that are not absurdly loose
+
+
+def test_reach_is_a_true_bound_along_the_ray(panda):
+    """From a free state, the reach along a direction is never past the first contact on that ray (MuJoCo at
+    zero margin, exact-sphere and exact-distance reaches alike), and not absurdly short of it."""
+    from manip_planner.worlds.arm_checker import ArmValidityChecker
+
+    scene = load_mbm_problem(MBM / "box.json", 4).scene
+    checker = ArmValidityChecker(panda, scene)
+    mj = CollisionChecker(panda, scene, margin=0.0)
+    rng = np.random.default_rng(8)
+    ratios = []
+    while len(ratios) < 80:
+        q = rng.uniform(panda.lower, panda.upper)
+        if not mj.is_free(q):
+            continue
+        u = rng.normal(size=panda.dof)
+        u /= np.linalg.norm(u)
+        profile = checker.speed_profile(u)
+        r = checker.broad.reach(q, profile, floor=0.0)
+        if r < 0:  # spheres touch: the exact reach
+            r = checker._exact_reach(q, profile)
+        # first contact along the ray: march, then bisect (a graze thinner than the march step may be missed;
+        # it can only make the reference contact later, so the test stays one-sided)
+        s, step, hit = 0.0, 4e-3, None
+        while s < 1.0:
+            s += step
+            x = q + s * u
+            if np.any(x < panda.lower) or np.any(x > panda.upper):
+                break
+            if not mj.is_free(x):
+                hit = s
+                break
+        if hit is None:
+            continue
+        lo, hi = hit - step, hit
+        for _ in range(14):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if mj.is_free(q + mid * u) else (lo, mid)
+        assert r <= hi, f"reach {r} beyond the first contact at {hi} rad"
+        ratios.append(r / hi)
+    # a useful bound (a reach of 0 would pass the first assert); measured: median about 0.08 on random rays,
+    # which is what clearance over the fastest point's speed gives when the ray does not head for the obstacle
+    assert np.median(ratios) > 0.03

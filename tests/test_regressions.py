@@ -81,3 +81,24 @@ def test_the_colliding_path_is_rejected_and_a_new_plan_is_free(name):
             assert _free_at(plain, stage_path, 0.002)
         coal = CoalCheck(space.robot, space.scene)
         assert coal.first_bad_state(result.path, 0.002) is None
+
+
+def test_mbm_box_41_no_longer_grazes_the_can():
+    """MBM eval box/41 with run seed 225855682 once returned a path whose segment 26 put the right finger
+    0.043 mm into Can1 (accepted by the old near-obstacle certification). Every path that comes back now is
+    free under zero-margin MuJoCo at 0.002 rad and under coal on the exact meshes at 0.005 rad."""
+    from arm_support import MBM
+    from manip_planner.scenes import load_mbm_problem
+
+    p = load_mbm_problem(MBM / "box.json", 41)
+    space = ArmSpace(p.robot, p.scene)
+    plain = CollisionChecker(space.robot, space.scene, margin=0.0)
+    coal = CoalCheck(space.robot, space.scene)
+    solved = 0
+    for planner in ("apf-rrt-connect", "rrt-connect"):
+        result = solve(space, p.start, p.goal, planner, seed=225855682, budget=Budget(time_limit=2.0))
+        if result.solved:
+            solved += 1
+            assert _free_at(plain, result.path, 0.002)
+            assert coal.first_bad_state(result.path, 0.005) is None
+    assert solved >= 1  # the problem is solvable: the test must look at a path

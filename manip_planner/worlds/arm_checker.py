@@ -100,7 +100,7 @@ class ArmValidityChecker:
             self._link_of_slot_list = [int(l) for l in self._link_of_slot]
         self._fromto = np.zeros(6)
         # scratch of certify, refilled by every call (no state passes between calls)
-        self._known_s, self._known_r = np.empty(64), np.empty(64)
+        self._known_s, self._known_r = np.empty(256), np.empty(256)
         self._stack = np.empty((8192, 4))
 
     # ------------------------------------------------------------------ validity
@@ -351,7 +351,7 @@ class ArmValidityChecker:
 
     def certify(
         self, q0: np.ndarray, q1: np.ndarray, v_link: np.ndarray, min_reach: float, max_states: int,
-        max_exact: int = 48,
+        max_exact: int = 160,
     ) -> int:
         """Prove ``q0 -> q1`` free by bisection on reaches (counted).
 
