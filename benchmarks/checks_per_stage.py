@@ -23,6 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
+from manip_planner.atomic import write_text
+
 MBM = Path(__file__).resolve().parents[2] / "shared" / "mbm" / "panda"
 FAMILIES = ("bookshelf_small", "bookshelf_tall", "bookshelf_thin", "box", "cage", "table_pick", "table_under_pick")
 
@@ -90,9 +92,7 @@ def main() -> int:
     out.mkdir(parents=True, exist_ok=True)
     for name, text in (("checks_per_stage.json", json.dumps({"new": new, "old": old}, indent=1)),
                        ("checks_per_stage.md", "\n".join(lines) + "\n")):
-        tmp = out / f".{name}.tmp"
-        tmp.write_text(text)
-        os.replace(tmp, out / name)
+        write_text(out / name, text)
     print("\n".join(lines))
     return 0
 

@@ -34,6 +34,8 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from manip_planner.atomic import write_text
+
 FAMILIES = ("bookshelf_small", "bookshelf_tall", "bookshelf_thin", "box", "cage", "table_pick", "table_under_pick")
 MBM = Path(__file__).resolve().parents[2] / "shared" / "mbm" / "panda"
 
@@ -153,9 +155,7 @@ def main() -> int:
         lines.append(f"Ratios: previous is_valid / batched = {med('old_is_valid_us') / med('batched_us'):.1f}x, "
                      f"previous is_valid / single = {med('old_is_valid_us') / med('single_us'):.1f}x.")
     for name, text in (("state_checks.json", json.dumps(rows, indent=1)), ("state_checks.md", "\n".join(lines) + "\n")):
-        tmp = out / f".{name}.tmp"
-        tmp.write_text(text)
-        os.replace(tmp, out / name)
+        write_text(out / name, text)
     print("\n".join(lines))
     return 0
 

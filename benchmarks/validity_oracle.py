@@ -20,17 +20,18 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
+from manip_planner.atomic import write_text
+
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 
-from arm_support import MBM, CoalCheck  # noqa: E402
+from arm_support import MBM, CoalCheck, dense  # noqa: E402
 from fuzz_report import random_arm_scene  # noqa: E402
 from manip_planner import Budget, solve  # noqa: E402
 from manip_planner.collision import CollisionChecker  # noqa: E402
@@ -41,18 +42,10 @@ SPACING = 0.005
 FAMILIES = ("bookshelf_small", "bookshelf_tall", "bookshelf_thin", "box", "cage", "table_pick", "table_under_pick")
 
 
-def samples(path: np.ndarray, spacing: float) -> np.ndarray:
-    out = [path[:1]]
-    for a, b in zip(path[:-1], path[1:]):
-        n = max(1, int(np.ceil(np.linalg.norm(b - a) / spacing)))
-        out.append(a + (np.arange(1, n + 1) / n)[:, None] * (b - a))
-    return np.concatenate(out)
-
-
 def check(space: ArmSpace, path: np.ndarray) -> dict:
     coal = CoalCheck(space.robot, space.scene)
     mj = CollisionChecker(space.robot, space.scene, margin=0.0)
-    qs = samples(np.asarray(path, dtype=float), SPACING)
+    qs = dense(np.asarray(path, dtype=float), SPACING)
     coal_bad = sum(not coal.state_free(q) for q in qs)
     mj_bad = sum(not mj.is_free(q) for q in qs)
     return {"samples": int(len(qs)), "coal_bad": int(coal_bad), "mujoco_bad": int(mj_bad)}
@@ -132,9 +125,7 @@ def main() -> int:
     lines.append(f"Fuzzed queries run: {done} of {args.fuzz} asked.")
     for name, text in (("validity.json", json.dumps({"summary": summary, "rows": rows}, indent=1)),
                        ("validity.md", "\n".join(lines) + "\n")):
-        tmp = out / f".{name}.tmp"
-        tmp.write_text(text)
-        os.replace(tmp, out / name)
+        write_text(out / name, text)
     print("\n".join(lines))
     return 0
 

@@ -22,6 +22,7 @@ from manip_planner.errors import (
     StateDimensionError,
     check_positive,
 )
+from manip_planner.motion import bisection_order  # noqa: F401  (re-exported: it lived here)
 from manip_planner.result import CheckCounts
 
 
@@ -91,25 +92,6 @@ def unit(v: np.ndarray) -> np.ndarray:
     """``v / |v|``, or zeros for a zero vector."""
     n = math.sqrt(float(v @ v))
     return v / n if n > 0.0 else np.zeros_like(v)
-
-
-def bisection_order(n: int) -> np.ndarray:
-    """Indices ``1 .. n-1`` ordered by bisection (middle first), so collisions are found early."""
-    if n <= 1:
-        return np.zeros(0, dtype=int)
-    order: list[int] = []
-    queue = [(0, n)]
-    while queue:
-        nxt = []
-        for lo, hi in queue:
-            if hi - lo < 2:
-                continue
-            mid = (lo + hi) // 2
-            order.append(mid)
-            nxt.append((lo, mid))
-            nxt.append((mid, hi))
-        queue = nxt
-    return np.asarray(order, dtype=int)
 
 
 class SpaceBase(abc.ABC):
