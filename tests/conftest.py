@@ -97,7 +97,10 @@ def _arm_impossible() -> ImpossibleQuery:
                 picks[sign] = q
                 break
     assert set(picks) == {-1.0, 1.0}, "no valid arm configurations on both sides of the slab"
-    return ImpossibleQuery("arm", space, picks[-1.0], picks[1.0], slack=0.05, check_slack=5_000)
+    # slack: the clock is read once per extension; one arm extension (an APF step, a motion check in compiled
+    # code that holds the GIL) plus the timer thread's hand-off on a loaded 2-core machine measured up to
+    # ~0.06 s. 0.1 s still fails a planner that ignores the token (the budget here is 5 s).
+    return ImpossibleQuery("arm", space, picks[-1.0], picks[1.0], slack=0.1, check_slack=5_000)
 
 
 @pytest.fixture(params=["maze", "arm"])

@@ -1,7 +1,8 @@
 """A point robot in a 2D map of circles and axis-aligned rectangles.
 
 The degenerate case of the planner, and the setting of Zhu et al.'s 2D study.
-All checks are vectorised over obstacles and over the states of a motion.
+Single checks (a state, an exact segment test, the APF repulsion) run in compiled kernels
+(:mod:`manip_planner.worlds.maze_kernel`); batches of states are vectorised with numpy.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import numpy as np
 
 from manip_planner.errors import InvalidParameterError, check_positive
 from manip_planner.space import SpaceBase
+from manip_planner.worlds import maze_kernel
 
 
 @dataclass(frozen=True)
@@ -91,10 +93,6 @@ class ExactSegmentValidator:
         return self.maze.motions_valid(q0s, q1s)
 
 
-#: Up to this many obstacles, single checks run as scalar loops; above it they are vectorised over the obstacles.
-SCALAR_MAX_OBSTACLES = 48
-
-
 class Maze2D(SpaceBase):
     """Planning space of a point robot in a ``width x height`` map.
 
@@ -128,11 +126,11 @@ class Maze2D(SpaceBase):
         self._radii = np.array([c.radius for c in self.circles], dtype=float)
         self._rmin = np.array([[r.x_min, r.y_min] for r in self.rectangles], dtype=float).reshape(-1, 2)
         self._rmax = np.array([[r.x_max, r.y_max] for r in self.rectangles], dtype=float).reshape(-1, 2)
-        self._circle_rows = tuple((c.x, c.y, c.radius**2) for c in self.circles)
-        self._circle_radii = tuple((c.x, c.y, c.radius) for c in self.circles)
-        # Few obstacles: plain float loops beat numpy's per-call overhead; many: vectorise over them.
-        self._vectorised = len(self.circles) + len(self.rectangles) > SCALAR_MAX_OBSTACLES
-        self._rect_rows = tuple((r.x_min, r.y_min, r.x_max, r.y_max) for r in self.rectangles)
+        # the compiled kernels' obstacle tables
+        self._circle_table = np.array([[c.x, c.y, c.radius] for c in self.circles], dtype=float).reshape(-1, 3)
+        self._rect_table = np.array([[r.x_min, r.y_min, r.x_max, r.y_max] for r in self.rectangles],
+                                    dtype=float).reshape(-1, 4)
+        maze_kernel.warm_up()
         self.configurations = {k: self.validate_state(v, f"configuration {k!r}") for k, v in (configurations or {}).items()}
         self.motion_validator = ExactSegmentValidator(self)
 
@@ -152,50 +150,8 @@ class Maze2D(SpaceBase):
         return out
 
     def _is_valid(self, q: np.ndarray) -> bool:
-        if self._vectorised:
-            return not bool(self._collides(np.asarray(q, dtype=float).reshape(1, 2))[0])
-        x, y = float(q[0]), float(q[1])
-        if not (0.0 <= x <= self.width and 0.0 <= y <= self.height):
-            return False
-        for cx, cy, r2 in self._circle_rows:
-            if (x - cx) ** 2 + (y - cy) ** 2 <= r2:
-                return False
-        for x0, y0, x1, y1 in self._rect_rows:
-            if x0 <= x <= x1 and y0 <= y <= y1:
-                return False
-        return True
-
-    def _segment_free(self, ax: float, ay: float, bx: float, by: float) -> bool:
-        """Exact test of one segment against every obstacle (scalar fast path)."""
-        w, h = self.width, self.height
-        if not (0.0 <= ax <= w and 0.0 <= bx <= w and 0.0 <= ay <= h and 0.0 <= by <= h):
-            return False  # the map is convex: in-bounds endpoints keep the segment in bounds
-        dx, dy = bx - ax, by - ay
-        dd = dx * dx + dy * dy
-        for cx, cy, r2 in self._circle_rows:
-            t = ((cx - ax) * dx + (cy - ay) * dy) / dd if dd > 0.0 else 0.0
-            t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
-            ex, ey = ax + t * dx - cx, ay + t * dy - cy
-            if ex * ex + ey * ey <= r2:
-                return False
-        for x0, y0, x1, y1 in self._rect_rows:
-            t_in, t_out = 0.0, 1.0
-            for a, d, lo, hi in ((ax, dx, x0, x1), (ay, dy, y0, y1)):
-                if d == 0.0:
-                    if a < lo or a > hi:
-                        t_in, t_out = 1.0, 0.0
-                        break
-                    continue
-                t1, t2 = (lo - a) / d, (hi - a) / d
-                if t1 > t2:
-                    t1, t2 = t2, t1
-                t_in = t1 if t1 > t_in else t_in
-                t_out = t2 if t2 < t_out else t_out
-                if t_in > t_out:
-                    break
-            if t_in <= t_out:
-                return False
-        return True
+        return bool(maze_kernel.point_free(float(q[0]), float(q[1]), self.width, self.height, self._circle_table,
+                                           self._rect_table))
 
     def _are_valid(self, qs: np.ndarray) -> bool:
         self._state_checks += len(qs)
@@ -229,7 +185,7 @@ class Maze2D(SpaceBase):
         return hit
 
     def is_motion_valid(self, q0: np.ndarray, q1: np.ndarray, resolution: float | None = None) -> bool:
-        """Exact continuous check of the segment ``q0 -> q1``.
+        """Exact continuous check of the segment ``q0 -> q1`` (compiled).
 
         The point robot's segment is tested analytically against every
         obstacle, so the answer holds at any resolution (``resolution`` is
@@ -237,18 +193,18 @@ class Maze2D(SpaceBase):
         """
         self._motion_checks += 1
         self._state_checks += 1
-        if self._vectorised:
-            a = np.asarray(q0, dtype=float).reshape(1, 2)
-            return not bool(self._segments_collide(a, np.asarray(q1, dtype=float).reshape(1, 2))[0])
-        return self._segment_free(float(q0[0]), float(q0[1]), float(q1[0]), float(q1[1]))
+        return bool(maze_kernel.segment_free(float(q0[0]), float(q0[1]), float(q1[0]), float(q1[1]), self.width,
+                                             self.height, self._circle_table, self._rect_table))
 
     def motions_valid(self, q0s: np.ndarray, q1s: np.ndarray) -> np.ndarray:
-        """Exact validity of many segments at once (batched)."""
-        q0s = np.asarray(q0s, dtype=float).reshape(-1, 2)
-        q1s = np.asarray(q1s, dtype=float).reshape(-1, 2)
+        """Exact validity of many segments at once (one compiled call)."""
+        q0s = np.ascontiguousarray(q0s, dtype=float).reshape(-1, 2)
+        q1s = np.ascontiguousarray(q1s, dtype=float).reshape(-1, 2)
         self._motion_checks += len(q0s)
         self._state_checks += len(q0s)
-        return ~self._segments_collide(q0s, q1s)
+        out = np.empty(len(q0s), dtype=np.bool_)
+        maze_kernel.segments_free(q0s, q1s, self.width, self.height, self._circle_table, self._rect_table, out)
+        return out
 
     def are_valid(self, qs: np.ndarray) -> np.ndarray:
         """Per-state validity of ``(M, 2)`` states (not counted; for plots and tests)."""
@@ -282,50 +238,16 @@ class Maze2D(SpaceBase):
         return np.concatenate(dists), np.concatenate(dirs)
 
     def repulsion(self, q: np.ndarray, influence_radius: float) -> np.ndarray:
-        """Khatib repulsion ``sum (1/d - 1/R) / d^2 * n`` over obstacles with ``d < R``.
+        """Khatib repulsion ``sum (1/d - 1/R) / d^2 * n`` over obstacles with ``d < R`` (compiled).
 
         ``d`` is the distance to the obstacle's boundary and ``n`` the unit
         direction from its nearest point to ``q``.
         """
-        if self._vectorised:
-            return self._repulsion_vectorised(np.asarray(q, dtype=float), influence_radius)
-        return np.array(self._repulsion_xy(float(q[0]), float(q[1]), influence_radius))
-
-    def _repulsion_vectorised(self, q: np.ndarray, influence_radius: float) -> np.ndarray:
-        d, n = self.obstacle_distances(q)
-        near = (d < influence_radius) & (np.linalg.norm(n, axis=1) > 0.5)
-        if not near.any():
-            return np.zeros(2)
-        d = np.maximum(d[near], 1e-6)
-        return ((1.0 / d - 1.0 / influence_radius) / d**2) @ n[near]
-
-    def _repulsion_xy(self, x: float, y: float, influence_radius: float) -> tuple[float, float]:
-        fx = fy = 0.0
-        inv_r = 1.0 / influence_radius
-        for cx, cy, radius in self._circle_radii:
-            vx, vy = x - cx, y - cy
-            n = math.hypot(vx, vy)
-            d = n - radius
-            if d < influence_radius and n > 1e-9:  # no direction at (or next to) the centre
-                d = d if d > 1e-6 else 1e-6
-                mag = (1.0 / d - inv_r) / (d * d * n)
-                fx += mag * vx
-                fy += mag * vy
-        for x0, y0, x1, y1 in self._rect_rows:
-            vx = x - (x0 if x < x0 else (x1 if x > x1 else x))
-            vy = y - (y0 if y < y0 else (y1 if y > y1 else y))
-            n = math.hypot(vx, vy)
-            if n < influence_radius and n > 1e-9:  # on the boundary: no direction
-                d = n if n > 1e-6 else 1e-6
-                mag = (1.0 / d - inv_r) / (d * d * n)
-                fx += mag * vx
-                fy += mag * vy
-        return fx, fy
+        return np.array(maze_kernel.repulsion(float(q[0]), float(q[1]), float(influence_radius), self._circle_table,
+                                              self._rect_table))
 
     def apf_force(self, q, target, params, goal=None, goal_weight=1.0):
-        """Same force as :meth:`SpaceBase.apf_force`, in scalar arithmetic (the maze's hot path)."""
-        if self._vectorised:
-            return SpaceBase.apf_force(self, q, target, params, goal, goal_weight)
+        """Same force as :meth:`SpaceBase.apf_force`, in scalar arithmetic around the compiled repulsion."""
         x, y = float(q[0]), float(q[1])
         c = params.attraction_gain
         fx = fy = 0.0
@@ -337,7 +259,7 @@ class Maze2D(SpaceBase):
             if n > 0.0:
                 fx += c * w * dx / n
                 fy += c * w * dy / n
-        rx, ry = self._repulsion_xy(x, y, params.influence_radius)
+        rx, ry = maze_kernel.repulsion(x, y, float(params.influence_radius), self._circle_table, self._rect_table)
         rn = math.hypot(rx, ry)
         if rn > 0.0:
             fx += params.repulsion_gain * rx / rn
