@@ -1,0 +1,139 @@
+"""The Ray engine: one Ray task per query, on a local Ray or on a cluster.
+
+``RayEngine(address=None)`` starts a local Ray with ``workers`` CPUs (or
+reuses the Ray already running in this process); ``address="HOST:PORT"``
+(or ``"auto"``, or ``"ray://HOST:PORT"``) joins a cluster, after a check that
+the address answers. Tasks run :func:`~manip_planner.batch.execute.execute_job`
+with ``max_retries=0``: Ray reuses its worker processes across tasks, so the
+per-process world cache of :mod:`manip_planner.batch.execute` works as in the
+local engine. A task whose worker dies gives ``worker_died``; a task past its
+deadline is cancelled with ``force=True`` (which kills its worker; Ray starts
+another) and gives ``hung``. At most ``workers`` tasks are in flight, so a
+task's deadline starts when it is submitted.
+"""
+
+from __future__ import annotations
+
+import socket
+import time
+from collections.abc import Callable, Iterable
+
+from manip_planner.batch.engines import TIMEOUT_FACTOR, TIMEOUT_GRACE_S, RayUnavailableError, deadline_s
+from manip_planner.batch.execute import STATUS_ERROR, STATUS_HUNG, STATUS_WORKER_DIED, Job, execute_job, failure_row
+
+#: Seconds to wait for a cluster address to accept a TCP connection.
+CONNECT_TIMEOUT_S = 5.0
+#: Seconds between two looks of the watchdog.
+POLL_S = 0.1
+
+
+def check_address(address: str, timeout: float = CONNECT_TIMEOUT_S) -> None:
+    """Raise :class:`RayUnavailableError` unless ``HOST:PORT`` accepts a TCP connection within ``timeout`` s
+    (``"auto"`` is left to Ray)."""
+    if address == "auto":
+        return
+    hostport = address.split("://", 1)[-1]
+    host, sep, port = hostport.rpartition(":")
+    if not sep or not host or not port.isdigit():
+        raise RayUnavailableError(f"Ray address {address!r} is not HOST:PORT (or auto, or ray://HOST:PORT)")
+    try:
+        with socket.create_connection((host, int(port)), timeout=timeout):
+            pass
+    except OSError as exc:
+        raise RayUnavailableError(
+            f"cannot reach a Ray cluster at {address!r}: {exc.strerror or exc}. Start one with "
+            "'ray start --head --port=6379' and pass the address it prints."
+        ) from None
+
+
+class RayEngine:
+    """Ray tasks on a local Ray (``address=None``) or a cluster.
+
+    Args:
+        workers: tasks in flight (and the CPUs of a local Ray); default: the cluster's CPUs.
+        address: a cluster address, or ``None`` for a local Ray.
+        timeout_factor, timeout_grace: a task is cancelled after ``time_limit x factor + grace`` s.
+        execute: the job function (default :func:`~manip_planner.batch.execute.execute_job`).
+
+    Raises:
+        RayUnavailableError: Ray is not installed, or the address does not answer (before any work).
+    """
+
+    name = "ray"
+
+    def __init__(self, workers: int | None = None, address: str | None = None, *,
+                 timeout_factor: float = TIMEOUT_FACTOR, timeout_grace: float = TIMEOUT_GRACE_S,
+                 execute: Callable[[Job], dict] = execute_job) -> None:
+        try:
+            import ray
+        except ImportError:
+            raise RayUnavailableError("the ray engine needs Ray: pip install 'manip_planner[batch]'") from None
+        self._ray = ray
+        self.timeout_factor, self.timeout_grace = float(timeout_factor), float(timeout_grace)
+        self._started = False
+        if address is not None:
+            check_address(address)
+        if not ray.is_initialized():
+            kwargs: dict[str, object] = dict(include_dashboard=False, log_to_driver=False)
+            if address is None:
+                kwargs["num_cpus"] = workers or 2
+            try:
+                ray.init(address=address, **kwargs)
+            except (ConnectionError, RuntimeError, ValueError) as exc:
+                raise RayUnavailableError(f"cannot start or join Ray (address {address!r}): {exc}") from None
+            self._started = True
+        cpus = int(ray.cluster_resources().get("CPU", 1))
+        self.workers = int(workers) if workers else max(1, cpus)
+        self._task = ray.remote(num_cpus=1, max_retries=0)(execute)
+
+    def close(self) -> None:
+        """Shut down the Ray this engine started (a Ray it joined or found stays up)."""
+        if self._started and self._ray.is_initialized():
+            self._ray.shutdown()
+        self._started = False
+
+    def run(self, jobs: Iterable[Job], emit: Callable[[dict], None]) -> None:
+        """Run ``jobs`` and ``emit`` one row per job; see the module docstring."""
+        ray = self._ray
+        from ray.exceptions import RayError, TaskCancelledError, WorkerCrashedError
+
+        it = iter(jobs)
+        exhausted = False
+        running: dict[object, tuple[Job, float]] = {}
+        try:
+            while True:
+                while not exhausted and len(running) < self.workers:
+                    job = next(it, None)
+                    if job is None:
+                        exhausted = True
+                        break
+                    running[self._task.remote(job)] = (job, time.monotonic())
+                if not running:
+                    return
+                ready, _ = ray.wait(list(running), num_returns=len(running), timeout=POLL_S, fetch_local=True)
+                for ref in ready:
+                    job, _t = running.pop(ref)
+                    try:
+                        emit(ray.get(ref))
+                    except WorkerCrashedError:
+                        emit(failure_row(job, STATUS_WORKER_DIED, "the Ray worker process died while running this query"))
+                    except TaskCancelledError:
+                        emit(failure_row(job, STATUS_HUNG, "the Ray task was cancelled"))
+                    except RayError as exc:
+                        emit(failure_row(job, STATUS_ERROR, f"{type(exc).__name__}: {str(exc).splitlines()[0][:300]}"))
+                now = time.monotonic()
+                for ref, (job, since) in list(running.items()):
+                    limit = deadline_s(job, self.timeout_factor, self.timeout_grace)
+                    if now - since > limit:
+                        ray.cancel(ref, force=True)
+                        running.pop(ref)
+                        emit(failure_row(job, STATUS_HUNG,
+                                         f"killed after {now - since:.1f} s (deadline {limit:g} s = "
+                                         f"{job.query.time_limit:g} s x {self.timeout_factor:g} + {self.timeout_grace:g} s)"))
+        except BaseException:
+            for ref in running:
+                ray.cancel(ref, force=True)
+            raise
+
+
+__all__ = ["RayEngine", "check_address"]
