@@ -1,0 +1,53 @@
+"""Fault injection for the batch engine tests: job functions that misbehave on chosen query ids.
+
+They run in worker processes (spawned local workers import this module by name; Ray gets it by value).
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import time
+
+from manip_planner.batch.execute import Job, execute_job
+
+#: Query ids whose worker process kills itself (SIGKILL) mid-query.
+KILL_IDS = ("shelf-7",)
+#: Query ids that hang (sleep far past any deadline).
+HANG_IDS = ("shelf-5",)
+#: Query ids whose job raises.
+RAISE_IDS = ("shelf-3",)
+
+
+def killing(job: Job) -> dict:
+    """Like execute_job, but the worker dies (SIGKILL) on KILL_IDS."""
+    if job.query.id in KILL_IDS:
+        os.kill(os.getpid(), signal.SIGKILL)
+        time.sleep(60)
+    return execute_job(job)
+
+
+def hanging(job: Job) -> dict:
+    """Like execute_job, but hangs on HANG_IDS."""
+    if job.query.id in HANG_IDS:
+        time.sleep(3600)
+    return execute_job(job)
+
+
+def raising_world(job: Job) -> dict:
+    """Like execute_job, but the query's world cannot be built on RAISE_IDS (execute_job records it)."""
+    if job.query.id in RAISE_IDS:
+        import manip_planner.batch.execute as ex
+
+        real = ex.build_world
+
+        def broken(query):
+            raise RuntimeError("injected: the world cannot be built")
+
+        ex.build_world = broken
+        try:
+            ex._CACHE._worlds.clear()
+            return execute_job(job)
+        finally:
+            ex.build_world = real
+    return execute_job(job)
