@@ -8,7 +8,7 @@
 engine configuration in turn, each into a fresh folder, and prints queries/s
 and the ratio to the local engine with 2 workers. ``memory`` runs one local
 batch and samples the resident memory (RSS) of each worker process every
-``--every`` seconds, printing (queries done, RSS per worker).
+``--every`` seconds, printing (queries done, RSS per worker); ``--engine ray`` samples the Ray workers.
 """
 
 from __future__ import annotations
@@ -30,23 +30,44 @@ def _queries(args):
 
 
 def throughput(args) -> dict:
+    """Each configuration on the same queries, in ``--rounds`` interleaved rounds (the configurations'
+    order rotates from round to round), so that the machine's load hits every configuration alike.
+    A local Ray is started once, before the first round, and its start-up time is reported apart."""
     qs = _queries(args)
-    configs = [c.split(":") for c in args.configs.split(",")]
-    results = {}
-    for engine, workers in configs:
-        out = Path(args.out) / f"{engine}-{workers}"
-        shutil.rmtree(out, ignore_errors=True)
-        s = plan_many(qs, out=out, engine=engine, workers=int(workers), progress=False)
-        solved = sum(load_results(out, ["solved"]).column("solved").to_pylist())
-        results[f"{engine}:{workers}"] = {"queries": s.ran, "wall_s": round(s.wall_s, 1), "rate": round(s.rate, 2),
-                                          "solved": solved, "failed": s.failed}
-        print(f"{engine:5s} {workers} workers: {s.ran} queries in {s.wall_s:7.1f} s = {s.rate:6.2f} queries/s "
-              f"({solved} solved, {s.failed} failed)", flush=True)
-    ref = results.get("local:2")
+    configs = [tuple(c.split(":")) for c in args.configs.split(",")]
+    ray_start_s = None
+    if any(e == "ray" for e, _ in configs):
+        import ray
+
+        t = time.monotonic()
+        ray.init(num_cpus=max(int(w) for e, w in configs if e == "ray"), include_dashboard=False, log_to_driver=False)
+        ray_start_s = round(time.monotonic() - t, 2)
+    totals = {f"{e}:{w}": {"queries": 0, "wall_s": 0.0, "solved": 0, "failed": 0} for e, w in configs}
+    n = len(qs)
+    for r in range(args.rounds):
+        chunk = qs[r * n // args.rounds:(r + 1) * n // args.rounds]
+        for engine, workers in configs[r % len(configs):] + configs[:r % len(configs)]:
+            out = Path(args.out) / f"{engine}-{workers}" / f"round-{r}"
+            shutil.rmtree(out, ignore_errors=True)
+            s = plan_many(chunk, out=out, engine=engine, workers=int(workers), progress=False)
+            solved = sum(load_results(out, ["solved"]).column("solved").to_pylist())
+            t = totals[f"{engine}:{workers}"]
+            t["queries"] += s.ran
+            t["wall_s"] += s.wall_s
+            t["solved"] += solved
+            t["failed"] += s.failed
+            print(f"round {r}: {engine:5s} {workers} workers: {s.ran} queries in {s.wall_s:6.1f} s = "
+                  f"{s.rate:6.2f} queries/s ({solved} solved, {s.failed} failed)", flush=True)
+    for t in totals.values():
+        t["rate"] = round(t["queries"] / t["wall_s"], 2)
+        t["wall_s"] = round(t["wall_s"], 1)
+    ref = totals.get("local:2")
     if ref:
-        for k, v in results.items():
-            v["ratio_to_local_2"] = round(v["rate"] / ref["rate"], 3)
-    return results
+        for t in totals.values():
+            t["ratio_to_local_2"] = round(t["rate"] / ref["rate"], 3)
+    for k, t in totals.items():
+        print(f"{k}: {t}", flush=True)
+    return {"configs": totals, "ray_start_s": ray_start_s}
 
 
 def _children_rss() -> dict[int, int]:
@@ -69,6 +90,24 @@ def _children_rss() -> dict[int, int]:
     return out
 
 
+def _ray_workers_rss() -> dict[int, int]:
+    """RSS (kB) of the Ray worker processes (``ray::IDLE`` / ``ray::execute_job``), from /proc."""
+    out = {}
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            cmd = (d / "cmdline").read_bytes()
+            status = (d / "status").read_text()
+        except OSError:
+            continue
+        if cmd.startswith(b"ray::") and not cmd.startswith((b"ray::Dashboard", b"ray::RuntimeEnv")):
+            fields = dict(line.split(":", 1) for line in status.splitlines() if ":" in line)
+            if "VmRSS" in fields:
+                out[int(d.name)] = int(fields["VmRSS"].split()[0])
+    return out
+
+
 def memory(args) -> dict:
     qs = _queries(args)
     out = Path(args.out) / "memory"
@@ -79,18 +118,17 @@ def memory(args) -> dict:
 
     def sample() -> None:
         while not stop.wait(args.every):
-            done = 0
-            for p in out.glob("part-*.parquet"):
-                done += 1
-            samples.append({"t_s": round(time.monotonic() - t0, 1), "parts": done, "rss_kB": _children_rss()})
+            parts = len(list(out.glob("part-*.parquet")))
+            samples.append({"t_s": round(time.monotonic() - t0, 1), "queries_written": parts * args.part_rows,
+                            "rss_kB": _ray_workers_rss() if args.engine == "ray" else _children_rss()})
             print(json.dumps(samples[-1]), flush=True)
 
     th = threading.Thread(target=sample, daemon=True)
     th.start()
-    s = plan_many(qs, out=out, engine="local", workers=2, progress=False, rows_per_part=args.part_rows)
+    s = plan_many(qs, out=out, engine=args.engine, workers=2, progress=False, rows_per_part=args.part_rows)
     stop.set()
     th.join()
-    return {"queries": s.ran, "wall_s": round(s.wall_s, 1), "rows_per_part": args.part_rows, "samples": samples}
+    return {"engine": args.engine, "queries": s.ran, "wall_s": round(s.wall_s, 1), "rows_per_part": args.part_rows, "samples": samples}
 
 
 def main() -> None:
@@ -101,6 +139,8 @@ def main() -> None:
     p.add_argument("--split", default="all")
     p.add_argument("--mbm-dir")
     p.add_argument("--configs", default="local:2,ray:2,local:1")
+    p.add_argument("--engine", default="local", help="engine of the memory run")
+    p.add_argument("--rounds", type=int, default=4, help="interleaved rounds (throughput)")
     p.add_argument("--every", type=float, default=20.0)
     p.add_argument("--part-rows", type=int, default=500)
     p.add_argument("--out", default="/tmp/batch_bench")

@@ -118,3 +118,12 @@ def test_cli_generates_and_resumes(tmp_path, capsys):
     other = ["batch", "--generate", "random", "--scene", "empty", "--count", "7", "--out", str(tmp_path), "--quiet"]
     assert main(other) == 2
     assert "another query source" in capsys.readouterr().err
+
+
+def test_progress_bar_shows_done_failed_and_rate_and_is_off_when_not_a_terminal(tmp_path, capsys):
+    qs = random_queries("empty", 3, seed=5, time_limit=1.0)
+    plan_many(qs, out=tmp_path / "a", workers=1, progress=True)
+    err = capsys.readouterr().err
+    assert "3/3" in err and "failed=0" in err and "solved=" in err and ("query/s" in err or "s/query" in err), err
+    plan_many(qs, out=tmp_path / "b", workers=1)  # stderr is not a terminal under pytest
+    assert capsys.readouterr().err == ""

@@ -145,7 +145,6 @@ def test_random_queries_are_free_and_depend_only_on_the_seed():
         random_queries("moon", 1)
 
 
-@pytest.mark.skipif(not MBM.is_dir(), reason="needs ../shared/mbm")
 def test_mbm_queries_cycle_the_problems_with_unique_ids():
     qs = mbm_queries([MBM / "box.json"], split="dev", count=25)
     assert len(qs) == 25 and len({q.id for q in qs}) == 25
@@ -191,7 +190,6 @@ def test_plan_many_refuses_a_dataset_of_another_query_file_before_any_work(tmp_p
 
 
 def test_unreachable_ray_address_is_a_typed_error_before_any_work(tmp_path):
-    pytest.importorskip("ray")
     q = _jsonl(tmp_path / "q.jsonl", [GOOD])
     with pytest.raises(RayUnavailableError, match="cannot reach a Ray cluster at '127.0.0.1:9'"):
         plan_many(q, out=tmp_path / "out", engine="ray", address="127.0.0.1:9", progress=False)

@@ -7,10 +7,10 @@ import time
 
 import pytest
 
-ray = pytest.importorskip("ray", reason="the test extra installs ray; CI runs these tests")
+import ray  # the test extra installs it: these tests run in CI, they are never skipped
 
-import batch_faults  # noqa: E402
-from manip_planner.batch import TIMING_COLUMNS, load_results, plan_many, random_queries  # noqa: E402
+import batch_faults
+from manip_planner.batch import TIMING_COLUMNS, load_results, plan_many, random_queries
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -62,3 +62,12 @@ def test_ray_resumes_a_local_dataset(tmp_path):
     first = plan_many(qs, out=tmp_path / "out", engine="local", workers=1, progress=False)
     again = plan_many(qs, out=tmp_path / "out", engine="ray", progress=False)
     assert (first.ran, again.skipped, again.ran) == (10, 10, 0)
+
+
+def test_more_workers_than_ray_cpus_is_refused_before_any_work(tmp_path):
+    from manip_planner.errors import InvalidParameterError
+
+    qs = random_queries("empty", 2, seed=2, time_limit=1.0)
+    with pytest.raises(InvalidParameterError, match="more than the Ray cluster's 2 CPUs"):
+        plan_many(qs, out=tmp_path / "out", engine="ray", workers=3, progress=False)
+    assert not (tmp_path / "out").exists() and ray.is_initialized()

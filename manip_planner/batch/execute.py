@@ -29,6 +29,8 @@ from manip_planner.batch.queries import Query
 
 #: Worlds a worker process keeps.
 WORLD_CACHE_SIZE = 4
+#: Jobs between two returns of freed heap memory to the system (see :func:`execute_job`).
+TRIM_EVERY = 100
 #: Stage names of :func:`manip_planner.plan` that get a ``time_<stage>_s`` column.
 STAGES = ("plan", "shortened", "smoothed", "verify", "time_parameterize", "trajectory_check")
 #: Path stages that get a ``length_<stage>`` column (plus ``final``).
@@ -199,13 +201,37 @@ def run_job(job: Job, cache: WorldCache | None = None) -> dict[str, object]:
     return row
 
 
+def _malloc_trim():
+    """glibc's ``malloc_trim`` (``None`` elsewhere)."""
+    try:
+        import ctypes
+
+        return ctypes.CDLL("libc.so.6").malloc_trim
+    except (OSError, AttributeError):
+        return None
+
+
+_TRIM = _malloc_trim()
+_jobs_run = 0
+
+
 def execute_job(job: Job) -> dict[str, object]:
-    """Run one query and return its row; a query that raises gives a row with status ``error``."""
+    """Run one query and return its row; a query that raises gives a row with status ``error``.
+
+    Every :data:`TRIM_EVERY` jobs the process hands freed heap memory back to the system (glibc
+    ``malloc_trim``): planning frees all it allocates, but without this the worker's resident
+    memory creeps up as the allocator keeps freed pages of worlds and trees of different sizes.
+    """
+    global _jobs_run
     try:
         return run_job(job)
     except Exception as exc:  # the batch goes on; the reason is in the row
         tb = traceback.format_exception_only(type(exc), exc)[-1].strip()
         return failure_row(job, STATUS_ERROR, tb)
+    finally:
+        _jobs_run += 1
+        if _TRIM is not None and _jobs_run % TRIM_EVERY == 0:
+            _TRIM(0)
 
 
 def worker_pid() -> int:
@@ -217,9 +243,13 @@ def worker_pid() -> int:
     return os.getpid()
 
 
-def exit_with_parent(parent_pid: int, interval: float = 1.0) -> None:
-    """End this process (``os._exit``) soon after ``parent_pid`` is gone, so that a killed driver
-    leaves no orphaned workers behind."""
+def worker_init(parent_pid: int, interval: float = 1.0) -> None:
+    """Set up a local worker process: Ctrl-C is the driver's business (the driver stops the workers, so an
+    interrupted query is not recorded as a failure), and the process ends (``os._exit``) soon after
+    ``parent_pid`` is gone, so that a killed driver leaves no orphaned workers behind."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
     def watch() -> None:
         while True:
@@ -238,7 +268,7 @@ __all__ = [
     "WorldCache",
     "build_world",
     "execute_job",
-    "exit_with_parent",
+    "worker_init",
     "failure_row",
     "run_job",
     "worker_pid",

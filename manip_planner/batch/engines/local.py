@@ -26,8 +26,8 @@ from manip_planner.batch.execute import (
     STATUS_WORKER_DIED,
     Job,
     execute_job,
-    exit_with_parent,
     failure_row,
+    worker_init,
     worker_pid,
 )
 
@@ -72,7 +72,7 @@ class LocalEngine:
 
     # --------------------------------------------------------------- workers
     def _new_slot(self) -> _Slot:
-        pool = ProcessPoolExecutor(1, mp_context=self._ctx, initializer=exit_with_parent, initargs=(os.getpid(),))
+        pool = ProcessPoolExecutor(1, mp_context=self._ctx, initializer=worker_init, initargs=(os.getpid(),))
         return _Slot(pool, pool.submit(worker_pid), since=time.monotonic())
 
     @staticmethod

@@ -19,6 +19,7 @@ import time
 from collections.abc import Callable, Iterable
 
 from manip_planner.batch.engines import TIMEOUT_FACTOR, TIMEOUT_GRACE_S, RayUnavailableError, deadline_s
+from manip_planner.errors import InvalidParameterError
 from manip_planner.batch.execute import STATUS_ERROR, STATUS_HUNG, STATUS_WORKER_DIED, Job, execute_job, failure_row
 
 #: Seconds to wait for a cluster address to accept a TCP connection.
@@ -83,6 +84,12 @@ class RayEngine:
                 raise RayUnavailableError(f"cannot start or join Ray (address {address!r}): {exc}") from None
             self._started = True
         cpus = int(ray.cluster_resources().get("CPU", 1))
+        if workers and workers > cpus:
+            self.close()
+            raise InvalidParameterError(
+                f"--workers {workers} is more than the Ray cluster's {cpus} CPUs (queued tasks would count "
+                "against their deadline); leave --workers out to use every CPU"
+            )
         self.workers = int(workers) if workers else max(1, cpus)
         self._task = ray.remote(num_cpus=1, max_retries=0)(execute)
 
@@ -110,7 +117,7 @@ class RayEngine:
                     running[self._task.remote(job)] = (job, time.monotonic())
                 if not running:
                     return
-                ready, _ = ray.wait(list(running), num_returns=len(running), timeout=POLL_S, fetch_local=True)
+                ready, _ = ray.wait(list(running), num_returns=1, timeout=POLL_S)  # returns at the first done
                 for ref in ready:
                     job, _t = running.pop(ref)
                     try:
