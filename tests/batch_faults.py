@@ -51,3 +51,15 @@ def raising_world(job: Job) -> dict:
         finally:
             ex.build_world = real
     return execute_job(job)
+
+
+#: Query id on which the worker presses Ctrl-C in the driver (SIGINT to its parent).
+INTERRUPT_ID = "shelf-6"
+
+
+def interrupting(job: Job) -> dict:
+    """Like execute_job, but sends SIGINT to the driver on INTERRUPT_ID (as Ctrl-C in its terminal would)."""
+    if job.query.id == INTERRUPT_ID:
+        os.kill(os.getppid(), signal.SIGINT)
+        time.sleep(5)
+    return execute_job(job)

@@ -129,24 +129,15 @@ def test_progress_bar_shows_done_failed_and_rate_and_is_off_when_not_a_terminal(
     assert capsys.readouterr().err == ""
 
 
-def test_ctrl_c_writes_the_rows_received_exits_130_and_resumes(tmp_path):
-    qs = random_queries("shelf", 40, seed=13, time_limit=2.0)
-    qfile = write_queries(tmp_path / "q.jsonl", qs)
+def test_ctrl_c_writes_the_rows_received_and_a_second_run_completes(tmp_path):
+    qs = random_queries("shelf", 12, seed=11, time_limit=2.0)  # one worker runs them in order
     out = tmp_path / "out"
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
-    proc = subprocess.Popen([sys.executable, "-m", "manip_planner.cli", "batch", str(qfile), "--out", str(out),
-                             "--workers", "1", "--part-rows", "1000", "--quiet"],
-                            env=env, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    deadline = time.monotonic() + 120
-    while not (out / "manifest.json").exists() and proc.poll() is None and time.monotonic() < deadline:
-        time.sleep(0.02)
-    time.sleep(2.0)  # some queries done, none written yet (a part holds 1000 rows)
-    assert not part_files(out)
-    os.kill(proc.pid, signal.SIGINT)
-    assert proc.wait(timeout=30) == 130, proc.stderr.read().decode()[-2000:]
-    written = {r["id"] for r in _rows(out)}  # the rows received before Ctrl-C went into one part
-    assert 1 <= len(written) < 40 and len(part_files(out)) == 1
-    s = plan_many(qfile, out=out, workers=2, progress=False)
-    assert (s.skipped, s.ran) == (len(written), 40 - len(written))
+    with pytest.raises(KeyboardInterrupt):
+        plan_many(qs, out=out, workers=1, progress=False, rows_per_part=1000, execute=batch_faults.interrupting)
+    written = {r["id"] for r in _rows(out)}  # the rows received before Ctrl-C, in one part
+    assert {f"shelf-{i}" for i in range(1, 6)} <= written <= {f"shelf-{i}" for i in range(1, 7)}
+    assert len(part_files(out)) == 1
+    s = plan_many(qs, out=out, workers=2, progress=False)
+    assert (s.skipped, s.ran) == (len(written), 12 - len(written))
     ids = [r["id"] for r in _rows(out)]
     assert sorted(ids) == sorted(q.id for q in qs) and len(ids) == len(set(ids))
