@@ -330,3 +330,29 @@ def test_ompl_with_our_validator_receives_our_validator_object():
     assert raw.extra["settings"]["motion_validator"] == "CertifiedMotionValidator"
     if raw.solved:
         assert space.is_path_valid(raw.path)  # every edge was certified by our validator
+
+
+def test_an_invalid_path_at_any_grid_is_a_failure():
+    base = {"solved": True, "valid_independent": True, "valid_verify_grid": True}
+    assert report.success(base)
+    assert not report.success({**base, "valid_verify_grid": False})  # a collision at the 0.25 x grid
+    assert not report.success({**base, "valid_independent": False})  # or at the 0.1 x grid
+    assert not report.success({**base, "solved": False})
+
+
+def test_ompl_set_up_is_reported_apart_from_its_planning_time():
+    """OMPL's clock starts at the start/goal checks and stops with the path in hand, as ours does; building the
+    state space and the planner is set-up, recorded as ``setup_s``, and not in the plan time."""
+    pytest.importorskip("ompl")
+    from manip_planner.bench.ompl_adapter import RAW, run_ompl
+    from manip_planner.scenes import Scene
+    from manip_planner.worlds.arm import ArmSpace
+
+    space = ArmSpace("panda", Scene("empty"))
+    home = space.configuration("home")
+    t0 = time.perf_counter()
+    [raw] = run_ompl(space, home, home + 0.3, seed=1, time_limit=1.0, variants=(RAW,))
+    wall = time.perf_counter() - t0
+    setup, plan = raw.extra["settings"]["setup_s"], raw.stage_times["plan"]
+    assert raw.solved and setup > 0.0 and plan > 0.0
+    assert setup + plan <= wall

@@ -215,10 +215,15 @@ def run_ompl(
     try:
         status, message = Status.SOLVED, ""
         goals = [np.asarray(goal, float)] if goal_states is None else [np.asarray(g, float) for g in goal_states]
+        # the clock: the start and goal checks, then solve() and the path in hand, as for our planners;
+        # building the state space, the planner and its setup() is set-up, reported apart
+        t_checks = time.perf_counter()
         if not is_valid(start):
             status, message = Status.INVALID_START, "start is in collision"
         elif not goals or not all(is_valid(g) for g in goals):
             status, message = Status.INVALID_GOAL, "goal is in collision"
+        check_time = time.perf_counter() - t_checks
+        solve_time = 0.0
         raw = None
         tree_nodes = 0
         used_range = None
@@ -238,10 +243,11 @@ def run_ompl(
             planner.setProblemDefinition(pdef)
             planner.setup()
             used_range = float(planner.getRange())
-            remaining = time_limit - (time.perf_counter() - t0)
+            remaining = time_limit - check_time
             if remaining <= 0:
                 status, message = Status.TIMEOUT, "budget spent before planning started"
             else:
+                t_solve = time.perf_counter()
                 result = planner.solve(float(remaining))
                 code = result.getStatus()
                 exact = pdef.hasExactSolution()
@@ -256,10 +262,12 @@ def run_ompl(
                     status, message = Status.INVALID_GOAL, f"OMPL: {result.asString()}"
                 else:
                     status, message = Status.TIMEOUT, f"OMPL: {result.asString()}"
+                solve_time = time.perf_counter() - t_solve
             pd = ob.PlannerData(si)
             planner.getPlannerData(pd)
             tree_nodes = int(pd.numVertices())
-        plan_time = time.perf_counter() - t0
+        plan_time = check_time + solve_time
+        setup_time = time.perf_counter() - t0 - plan_time
         plan_counts = space.counts() - c0 + CheckCounts(motion_checks=int(si.getCheckedMotionCount()))
 
         base = dict(
@@ -269,7 +277,8 @@ def run_ompl(
         )
         settings = {"range": used_range, "resolution": float(space.resolution),
                     "longest_valid_segment_fraction": float(space.resolution) / sp.getMaximumExtent(),
-                    "motion_validator": type(motion_validator).__name__ if motion_validator is not None else "ompl"}
+                    "motion_validator": type(motion_validator).__name__ if motion_validator is not None else "ompl",
+                    "setup_s": round(setup_time, 6)}
         out: dict[str, Outcome] = {}
         if goal_states is not None and raw is not None:
             settings["goal_index"] = int(np.argmin([np.linalg.norm(raw[-1] - g) for g in goals]))

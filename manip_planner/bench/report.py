@@ -84,8 +84,9 @@ def percentile(xs: Iterable[float | None], q: float) -> float | None:
 
 
 def success(r: dict) -> bool:
-    """Solved within budget and independently valid."""
-    return bool(r.get("solved")) and r.get("valid_independent") is True
+    """Solved within budget and valid at every grid the benchmark checks (0.1 x and 0.25 x the resolution):
+    a collision found at either grid is a failure."""
+    return bool(r.get("solved")) and r.get("valid_independent") is True and r.get("valid_verify_grid") is not False
 
 
 def run_time(r: dict) -> float:
@@ -127,7 +128,8 @@ def summarize(records: Sequence[dict]) -> dict[tuple[str, str], dict[str, object
             "success_verify_grid": sum(bool(r.get("solved")) and r.get("valid_verify_grid") is True for r in valid) / n
             if n else None,
             "claimed": sum(bool(r.get("solved")) for r in valid) / n if n else None,
-            "invalid_paths": sum(bool(r.get("solved")) and r.get("valid_independent") is False for r in valid),
+            "invalid_paths": sum(bool(r.get("solved")) and (r.get("valid_independent") is False
+                                                            or r.get("valid_verify_grid") is False) for r in valid),
             "crashes": sum(r.get("status") == "crash" for r in valid),
             "overruns": sum(r.get("status") == "overrun" for r in valid),
             "time_median": median(run_time(r) for r in valid),
