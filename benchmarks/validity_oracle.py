@@ -66,13 +66,14 @@ def main() -> int:
     ap.add_argument("--planners", default="apf-rrt-connect,rrt-connect")
     ap.add_argument("--max-seconds", type=float, default=None, help="stop part 2 after this long (the count is reported)")
     ap.add_argument("--seed", type=int, default=20261215)
+    ap.add_argument("--skip-eval", action="store_true", help="run part 2 only (e.g. more fuzzed queries, another seed)")
     args = ap.parse_args()
     planners = args.planners.split(",")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     rows = []
     t0 = time.time()
-    for fam in FAMILIES:
+    for fam in () if args.skip_eval else FAMILIES:
         for p in load_mbm_problems(MBM / f"{fam}.json"):
             if p.split != "eval":
                 continue
@@ -115,8 +116,9 @@ def main() -> int:
                 "samples": sum(r["samples"] for r in solved),
             }
     lines = ["# Final paths against exact oracles (every 0.005 rad)", "",
-             f"`python benchmarks/validity_oracle.py --out {args.out} --fuzz {args.fuzz}"
-             + (f" --max-seconds {args.max_seconds:g}" if args.max_seconds else "") + "`", "",
+             f"`python benchmarks/validity_oracle.py --out {args.out} --fuzz {args.fuzz} --seed {args.seed}"
+             + (f" --max-seconds {args.max_seconds:g}" if args.max_seconds else "")
+             + (" --skip-eval" if args.skip_eval else "") + "`", "",
              "| part / planner | queries | solved | samples checked | invalid (coal, exact meshes) | invalid (MuJoCo, zero margin) |",
              "|---|---|---|---|---|---|"]
     for k, v in summary.items():

@@ -21,6 +21,13 @@ One OMPL plan gives up to three measured variants (:data:`VARIANTS`):
     Our post-processing (Dijkstra shortening, B-spline smoothing) on the same
     raw path, timed separately: the two post-processors on the same inputs.
 
+Validators and clock: by default OMPL checks motions with its own discrete
+validator; with ``motion_validator=`` it checks them with our object, the very
+instance our planners use (:func:`ompl_motion_validator`). The plan time covers
+the start and goal checks and ``solve()`` up to the path in hand, as for our
+planners; building the state space and the planner, and ``setup()``, is set-up,
+recorded apart as ``settings["setup_s"]``.
+
 OMPL is an optional dependency (the ``bench`` extra); it is imported only when
 an OMPL planner runs.
 
