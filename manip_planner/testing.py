@@ -210,21 +210,27 @@ def assert_path_valid(space: Any, path: object, resolution: float | None = None)
 
 
 # ---------------------------------------------------------------------------------------- clearance
-#: Clearance models per space and radius (each is a compiled MuJoCo model; built on first use).
-_CLEARANCE_MODELS: "weakref.WeakKeyDictionary[Any, dict[float, ProximityModel]]" = weakref.WeakKeyDictionary()
+#: Zero-margin MuJoCo models per space for exact distances (each compiled on first use).
+_CLEARANCE_MODELS: "weakref.WeakKeyDictionary[Any, Any]" = weakref.WeakKeyDictionary()
 
 
-def _clearance_model(space: Any, radius: float) -> "ProximityModel":
-    from manip_planner.collision import ProximityModel
+def _clearance_model(space: Any):
+    """``(checker, pairs)``: a zero-margin MuJoCo model of ``space``'s robot and scene with its own data, and
+    every (moving robot geom, obstacle geom) pair of it."""
+    from manip_planner.collision import CollisionChecker
 
     robot, scene = getattr(space, "robot", None), getattr(space, "scene", None)
     if robot is None or scene is None:
         raise InvalidParameterError("clearance checks need an ArmSpace (a space with .robot and .scene)")
-    models = _CLEARANCE_MODELS.setdefault(space, {})
-    model = models.get(radius)
-    if model is None:
-        model = models[radius] = ProximityModel(robot, scene, radius, robot.moving_links)
-    return model
+    cached = _CLEARANCE_MODELS.get(space)
+    if cached is None:
+        checker = CollisionChecker(robot, scene, margin=0.0, self_collision=False)
+        index = checker.index
+        moving = [g for g in range(checker.model.ngeom) if index.link_index[g] >= 0
+                  and robot.links[int(index.link_index[g])] not in robot.static_links]
+        obstacles = [g for g in range(checker.model.ngeom) if index.obstacle_index[g] >= 0]
+        cached = _CLEARANCE_MODELS[space] = (checker, [(g, o) for g in moving for o in obstacles])
+    return cached
 
 
 @dataclass(frozen=True)
@@ -252,6 +258,10 @@ def path_clearance(space: "ArmSpace", path: object, radius: float, resolution: f
     """Smallest distance (m) between the moving links and the obstacles along ``path``, looked for within
     ``radius`` m, at the waypoints and at states at most ``resolution`` rad apart along each segment.
 
+    Distances are exact: ``mj_geomDistance`` of every moving-link geom and obstacle pair on a zero-margin
+    model (GJK on the same convex shapes MuJoCo collides), not the contacts of a margin model, whose
+    distances can over-state a box's clearance.
+
     The robot's static links (its base) are not included: they do not move. With ``stop_below``
     (m), the search stops at the first state (in path order) nearer than that.
 
@@ -265,24 +275,33 @@ def path_clearance(space: "ArmSpace", path: object, radius: float, resolution: f
     arr, bad = _as_path(space, path)
     if arr is None:
         raise InvalidParameterError(bad[0].message)
-    model = _clearance_model(space, rad)
+    import mujoco
+
+    checker, pairs = _clearance_model(space)
+    m, d, index = checker.model, checker.data, checker.index
     robot, scene = space.robot, space.scene
     n = len(arr)
     best = ClearanceReport(math.inf, rad)
+    fromto = np.zeros(6)
 
-    def visit(q: np.ndarray, where: str, index: int) -> bool:
+    def visit(q: np.ndarray, where: str, index_: int) -> bool:
         nonlocal best
-        prox = model.query(q)
-        if prox.size == 0:
+        d.qpos[:] = q
+        mujoco.mj_kinematics(m, d)
+        dist, pair = math.inf, None
+        for g, o in pairs:  # exact distances of every pair (GJK on the convex shapes), within the radius
+            x = mujoco.mj_geomDistance(m, d, g, o, rad, fromto)
+            if x < dist:
+                dist, pair = x, (g, o)
+        if pair is None or dist >= rad:
             return False
-        k = int(np.argmin(prox.dist))
-        d = float(prox.dist[k])
-        if d < best.distance:
-            ob = int(prox.obstacles[k])
+        if dist < best.distance:
+            ob = int(index.obstacle_index[pair[1]])
             name = scene.obstacles[ob].name
-            pair = (robot.links[int(prox.links[k])], f"obstacle {ob}" + (f" ({name})" if name else ""))
-            best = ClearanceReport(d, rad, where, pair, index)
-        return stop_below is not None and d < stop_below
+            link = robot.links[int(index.link_index[pair[0]])]
+            best = ClearanceReport(float(dist), rad, where, (link, f"obstacle {ob}" + (f" ({name})" if name else "")),
+                                   index_)
+        return stop_below is not None and dist < stop_below
 
     if visit(arr[0], _waypoint_label(0, n), 0):
         return best

@@ -323,3 +323,34 @@ def test_arm_verified_paths_pass_the_finer_check(pid, seed, start, goal):
     for name, path in list(r.paths.items()) + [("final", r.path)]:
         bad = check.first_bad_segment(path)
         assert bad is None, f"{name} path: segment {bad} penetrates an obstacle between verification samples"
+
+
+def test_as_written_attraction_and_straight_connect_plan_valid_paths(maze):
+    """The study's literal attraction C (target - q) and straight CONNECT steps are planner options that solve."""
+    from manip_planner.planners import APFSteering, Attraction, RRTConnect, StraightSteering
+
+    for planner in (RRTConnect(APFSteering(attraction=Attraction.AS_WRITTEN)),
+                    RRTConnect(APFSteering(), connect_steering=StraightSteering())):
+        r = solve(maze, (2, 2), (48, 24), planner, seed=3)
+        assert r.solved and ps.maze_first_bad_segment(maze, r.path) is None
+
+
+def test_as_written_attraction_grows_with_the_distance(maze):
+    """C (target - q): with no repulsion, the step points straight at the target whatever its distance,
+    while the force itself scales with the distance (it is not normalised before K's term is added)."""
+    from manip_planner.planners import APFSteering, Attraction
+    from manip_planner.space import APFParams
+
+    steer = APFSteering(params=APFParams(1.0, 0.0, 1.0), attraction=Attraction.AS_WRITTEN)
+    q = np.array([25.0, 28.0])
+    for target in (np.array([27.0, 28.0]), np.array([45.0, 28.0])):
+        new = steer.steer(maze, q, target, target, 1.0)
+        np.testing.assert_allclose(new - q, [1.0, 0.0], atol=1e-12)
+    near = APFParams(1.0, 1.0, 50.0)
+    steer_k = APFSteering(params=near, attraction=Attraction.AS_WRITTEN)
+    rep = maze.repulsion(q, 50.0)
+    assert np.linalg.norm(rep) > 0
+    d_near = steer_k.steer(maze, q, q + np.array([2.0, 0.0]), q, 1.0) - q
+    d_far = steer_k.steer(maze, q, q + np.array([40.0, 0.0]), q, 1.0) - q
+    # the repulsion's unit push weighs less against the larger attraction of the far target
+    assert abs(d_far[1]) < abs(d_near[1])

@@ -122,7 +122,7 @@ def test_query_outcome_is_deterministic_and_independent_of_order(panda_report):
     np.testing.assert_array_equal(alone.plan.path, in_suite.plan.path)
 
 
-def test_golden_deviation_is_reported(panda_report):
+def test_golden_deviation_is_reported(panda_report, monkeypatch):
     o = panda_report.outcomes[0]
     loose = Expectations(limit_tolerance=1.0, max_tracking_error=1.0)  # only the check under test can fail
     reasons = evaluate_plan(o.plan, replace(loose, golden_length=o.length * 1.2, golden_tolerance=0.05))
@@ -134,6 +134,11 @@ def test_golden_deviation_is_reported(panda_report):
     assert "mm <" in strict[0] and "tracking error" in strict[1]
     over = evaluate_plan(o.plan, replace(loose, limit_tolerance=0.0))
     assert all(r.startswith("limits: ") for r in over)  # whatever TOPP-RA's overshoot is, it is reported as limits
+    # and the limits check can fail: against velocity limits half as large the same trajectory is reported
+    robot = o.plan.space.robot
+    monkeypatch.setattr(o.plan.space, "robot", replace(robot, velocity_limits=0.5 * robot.velocity_limits))
+    halved = evaluate_plan(o.plan, replace(loose, limit_tolerance=0.0))
+    assert any(r.startswith("limits: ") and "velocity" in r for r in halved), halved
 
 
 # ---------------------------------------------------------------------------------- impossible query

@@ -49,11 +49,13 @@ REPORTED: dict[int, tuple[float, float, float, float]] = {
 BASELINE, IMPROVED = "rrt-connect", "apf-rrt-connect"
 
 
-def planners_for(case: MazeCase, attraction: Attraction = Attraction.SAMPLE) -> dict[str, RRTConnect]:
-    """The baseline and the improved planner with the case's gains."""
+def planners_for(case: MazeCase, attraction: Attraction = Attraction.SAMPLE,
+                 straight_connect: bool = False) -> dict[str, RRTConnect]:
+    """The baseline and the improved planner with the case's gains (CONNECT APF-steered, or straight)."""
+    connect = StraightSteering() if straight_connect else None
     return {
         BASELINE: RRTConnect(StraightSteering()),
-        IMPROVED: RRTConnect(APFSteering(params=case.apf, attraction=attraction)),
+        IMPROVED: RRTConnect(APFSteering(params=case.apf, attraction=attraction), connect_steering=connect),
     }
 
 
@@ -108,6 +110,7 @@ def run_study(
     seed: int = 0,
     maze: Maze2D | None = None,
     attraction: Attraction = Attraction.SAMPLE,
+    straight_connect: bool = False,
     progress: Callable[[int, int], None] | None = None,
     cancel: CancelToken | None = None,
 ) -> list[CaseStats]:
@@ -130,7 +133,7 @@ def run_study(
     out: list[CaseStats] = []
     total, done = len(chosen) * runs * 2, 0
     for case in chosen:
-        planners = planners_for(case, attraction)
+        planners = planners_for(case, attraction, straight_connect)
         results: dict[str, list[PlanResult]] = {name: [] for name in planners}
         for i in range(runs):
             if cancel is not None and cancel.cancelled:

@@ -37,6 +37,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         default=Attraction.SAMPLE.value,
         help="APF attraction mode (default: sample)",
     )
+    p.add_argument("--straight-connect", action="store_true",
+                   help="the improved planner's CONNECT steps go straight (default: APF-steered like EXTEND)")
     p.add_argument("--json", type=Path, help="write the aggregated results as JSON here")
     p.add_argument("--rrd", type=Path, help="write a rerun recording of one run per case here")
     p.add_argument("--spawn", action="store_true", help="open the rerun viewer with the recording")
@@ -73,6 +75,7 @@ def run(args: argparse.Namespace) -> int:
             time_limit=args.time_limit,
             seed=args.seed,
             attraction=Attraction(args.attraction),
+            straight_connect=args.straight_connect,
             progress=progress,
             cancel=token,
         )

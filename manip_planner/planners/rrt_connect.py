@@ -60,12 +60,15 @@ class RRTConnect:
 
     Attributes:
         steering: how a new node is placed (straight or APF).
+        connect_steering: how CONNECT places its nodes; ``None`` (default) uses ``steering``, so
+            the APF steers CONNECT too; ``StraightSteering()`` gives straight CONNECT steps.
         max_connect_steps: cap on EXTEND calls within one CONNECT; CONNECT also
             stops when a step does not bring the tree closer to its target.
         name: label used in results and reports.
     """
 
     steering: Steering = field(default_factory=StraightSteering)
+    connect_steering: Steering | None = None
     max_connect_steps: int = 10_000
     name: str = ""
 
@@ -85,10 +88,12 @@ class RRTConnect:
         step: float,
         it: int,
         near: tuple[int, float] | None = None,
+        steering: Steering | None = None,
     ) -> tuple[ExtendResult, int, float]:
         """EXTEND ``tree`` toward ``target``; returns the outcome, the new (or nearest) node and its distance.
 
-        ``near`` is the nearest node and its distance when the caller already knows them.
+        ``near`` is the nearest node and its distance when the caller already knows them;
+        ``steering`` overrides :attr:`steering` (CONNECT's own steering).
         """
         if near is None:
             i_near = tree.nearest(target)
@@ -99,7 +104,7 @@ class RRTConnect:
         if d <= step:
             q_new, reached = target, True
         else:
-            q_new = self.steering.steer(space, q_near, target, tree_goal, step)
+            q_new = (steering or self.steering).steer(space, q_near, target, tree_goal, step)
             reached = False
             if space.distance(q_near, q_new) < 1e-12:
                 return ExtendResult.TRAPPED, i_near, d
@@ -126,14 +131,15 @@ class RRTConnect:
         nearest node is either the previous nearest or the node just added:
         tracking it gives the same answer as a fresh query at no cost.
         """
-        result, i, d = self._extend(space, tree, target, tree_goal, step, it)
+        steer = self.connect_steering
+        result, i, d = self._extend(space, tree, target, tree_goal, step, it, steering=steer)
         for k in range(self.max_connect_steps):
             if result is not ExtendResult.ADVANCED:
                 return result, i
             if clock.exhausted():
                 break
             best = d
-            result, i, d = self._extend(space, tree, target, tree_goal, step, it, near=(i, d))
+            result, i, d = self._extend(space, tree, target, tree_goal, step, it, near=(i, d), steering=steer)
             if result is ExtendResult.ADVANCED and d >= best - 1e-12:
                 # no progress (an APF equilibrium): give up like a trapped step
                 return ExtendResult.TRAPPED, i

@@ -47,15 +47,20 @@ class StraightSteering:
 
 
 class Attraction(enum.Enum):
-    """What attracts an APF step.
+    """What attracts an APF step, and how.
 
-    ``SAMPLE``: only the random sample (or the other tree's node in CONNECT).
+    ``SAMPLE``: only the random sample (or the other tree's node in CONNECT), as the
+    space's unit attraction ``C * unit(target - q)`` (for an arm, blended with the
+    end effector's pull).
     ``SAMPLE_AND_GOAL``: the sample plus the tree's own goal (the other tree's
-    root), as Zhu et al. intend, to make the growth less blind.
+    root), to make the growth less blind.
+    ``AS_WRITTEN``: the study's formula literally, ``C * (target - q) + K * unit(rep)``:
+    the attraction grows with the distance to the target (joint space; no end-effector term).
     """
 
     SAMPLE = "sample"
     SAMPLE_AND_GOAL = "sample_and_goal"
+    AS_WRITTEN = "as_written"
 
 
 @dataclass(frozen=True)
@@ -86,8 +91,13 @@ class APFSteering:
 
     def steer(self, space, q_near, target, tree_goal, step):
         params = self.params if self.params is not None else space.default_apf_params()
-        goal = tree_goal if self.attraction is Attraction.SAMPLE_AND_GOAL else None
-        force = space.apf_force(q_near, target, params, goal=goal, goal_weight=self.goal_weight)
+        if self.attraction is Attraction.AS_WRITTEN:
+            force = params.attraction_gain * (target - q_near)
+            if params.repulsion_gain > 0.0:
+                force = force + params.repulsion_gain * unit(space.repulsion(q_near, params.influence_radius))
+        else:
+            goal = tree_goal if self.attraction is Attraction.SAMPLE_AND_GOAL else None
+            force = space.apf_force(q_near, target, params, goal=goal, goal_weight=self.goal_weight)
         direction = unit(force)
         if not direction.any():
             direction = unit(target - q_near)
