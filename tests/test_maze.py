@@ -320,8 +320,12 @@ def test_apf_steering_moves_one_step_along_the_unit_force(attraction):
     s = APFSteering(step_size=0.7, params=p, attraction=attraction)
     q, target, goal = np.array([12.5, 10.0]), np.array([0.0, 20.0]), np.array([25.0, 25.0])
     new = s.steer(ONE_CIRCLE, q, target, goal, 0.7)
-    g = goal if attraction is Attraction.SAMPLE_AND_GOAL else None
-    expected = q + 0.7 * unit(ONE_CIRCLE.apf_force(q, target, p, goal=g, goal_weight=s.goal_weight))
+    if attraction is Attraction.AS_WRITTEN:  # the study's formula: C (target - q) + K unit(rep)
+        force = p.attraction_gain * (target - q) + p.repulsion_gain * unit(ONE_CIRCLE.repulsion(q, p.influence_radius))
+    else:
+        g = goal if attraction is Attraction.SAMPLE_AND_GOAL else None
+        force = ONE_CIRCLE.apf_force(q, target, p, goal=g, goal_weight=s.goal_weight)
+    expected = q + 0.7 * unit(force)
     assert np.allclose(new, expected)
     assert math.dist(new, q) == pytest.approx(0.7)
 
