@@ -10,7 +10,6 @@ array, our check), in CPU time, best of 5 interleaved rounds. The difference is 
 from __future__ import annotations
 
 import argparse
-import time
 from pathlib import Path
 
 import numpy as np
@@ -19,17 +18,9 @@ from manip_planner.atomic import write_text
 from manip_planner.bench.ompl_adapter import ompl_motion_validator, require_ompl
 from manip_planner.scenes import load_mbm_problem
 from manip_planner.worlds.arm import ArmSpace
+from state_checks import best_time as best  # the same timing rule (this folder is on sys.path)
 
 MBM = Path(__file__).resolve().parents[2] / "shared" / "mbm" / "panda"
-
-
-def best(fn, rounds=5):
-    out = float("inf")
-    for _ in range(rounds):
-        t = time.thread_time()
-        fn()
-        out = min(out, time.thread_time() - t)
-    return out
 
 
 def main() -> int:
