@@ -16,7 +16,7 @@ import math
 import numpy as np
 import pinocchio as pin
 
-from manip_planner.broadphase import kernel
+from manip_planner.broadphase import kernel, packed
 from manip_planner.broadphase.spheres import RobotSpheres, robot_spheres
 from manip_planner.errors import StateDimensionError
 from manip_planner.robots import Robot
@@ -147,11 +147,11 @@ class SphereBroadPhase:
         self._s_slot = np.array([self._geom_slot[int(g)] for g in self.sphere_geom], dtype=np.int64)
         self._speed_radii = self._link_speed_radii()
         moving_u8 = moving.astype(np.int64)
-        self._ints, self._floats = kernel.pack(
+        self._ints, self._floats = packed.pack(
             self.chain, self.spheres_packed, (starts, ends, joint.copy(), l_c, l_r, moving_u8), self.pairs,
             self.scene_packed, self._s_slot,
         )
-        self._scratch = np.empty(kernel.scratch_size(self._ints))
+        self._scratch = np.empty(packed.scratch_size(self._ints))
         self._pair_rows = np.empty((64, 6))
         self.link_of_geom = {int(g): int(l) for g, l in zip(self.sphere_geom, li)}
         self._geom_link = np.array([self.link_of_geom[int(g)] for g in self._geoms], dtype=np.int64)
@@ -186,7 +186,7 @@ class SphereBroadPhase:
         """``(obstacle, self)`` lower bounds (m) at one state; the search may stop once a bound is ``<= stop_at``."""
         self.calls += 1
         self.states += 1
-        return kernel.p_state_clearance(np.asarray(q, dtype=float), self._ints, self._floats, self._scratch, stop_at)
+        return packed.p_state_clearance(np.asarray(q, dtype=float), self._ints, self._floats, self._scratch, stop_at)
 
     def clearances(self, Q: np.ndarray, stop_at: float = -math.inf) -> tuple[np.ndarray, np.ndarray]:
         """``(obstacle (N,), self (N,))`` lower bounds (m) for the rows of ``Q`` ``(N, dof)``."""
@@ -195,7 +195,7 @@ class SphereBroadPhase:
         a, b = np.empty(n), np.empty(n)
         self.calls += 1
         self.states += n
-        kernel.p_batch_clearance(Q, self._ints, self._floats, self._scratch, stop_at, a, b)
+        packed.p_batch_clearance(Q, self._ints, self._floats, self._scratch, stop_at, a, b)
         return a, b
 
     def segment(self, q0: np.ndarray, q1: np.ndarray, n: int, stop_at: float = -math.inf) -> tuple[np.ndarray, np.ndarray]:
@@ -203,7 +203,7 @@ class SphereBroadPhase:
         a, b = np.empty(n + 1), np.empty(n + 1)
         self.calls += 1
         self.states += n + 1
-        kernel.p_segment_clearance(
+        packed.p_segment_clearance(
             np.asarray(q0, dtype=float), np.asarray(q1, dtype=float), int(n), self._ints, self._floats, self._scratch,
             stop_at, a, b,
         )
@@ -215,7 +215,7 @@ class SphereBroadPhase:
         a, b = np.empty((G, O)), np.empty((G, G))
         self.calls += 1
         self.states += 1
-        kernel.p_geom_pair_bounds(np.asarray(q, dtype=float), self._ints, self._floats, self._scratch, a, b)
+        packed.p_geom_pair_bounds(np.asarray(q, dtype=float), self._ints, self._floats, self._scratch, a, b)
         return a, b
 
     # ------------------------------------------------------------------ reach
@@ -260,7 +260,7 @@ class SphereBroadPhase:
         ``-1`` when spheres touch."""
         self.calls += 1
         self.states += 1
-        return kernel.p_state_reach(
+        return packed.p_state_reach(
             np.asarray(q, dtype=float), v_link, self._ints, self._floats, self._scratch, floor, cap
         )
 
@@ -271,7 +271,7 @@ class SphereBroadPhase:
         out = np.empty(n + 1)
         self.calls += 1
         self.states += n + 1
-        kernel.p_segment_reach(
+        packed.p_segment_reach(
             np.asarray(q0, dtype=float), np.asarray(q1, dtype=float), int(n), v_link, self._ints, self._floats,
             self._scratch, floor, cap, out,
         )
@@ -281,9 +281,9 @@ class SphereBroadPhase:
         self, q0: np.ndarray, unit_dir: np.ndarray, s_from: float, s_to: float, v_link: np.ndarray,
         min_reach: float, max_steps: int, floor: float = 0.0,
     ) -> tuple[int, float, int]:
-        """Conservative advancement on spheres (see :func:`kernel.advance`): ``(status, s, steps)``."""
+        """Conservative advancement on spheres (see :func:`reach.advance`): ``(status, s, steps)``."""
         self.calls += 1
-        status, s, steps = kernel.p_advance(
+        status, s, steps = packed.p_advance(
             q0, unit_dir, float(s_from), float(s_to), v_link, self._ints, self._floats, self._scratch, floor,
             float(min_reach), int(max_steps),
         )
@@ -293,15 +293,15 @@ class SphereBroadPhase:
     def near_pairs(self, q: np.ndarray, v_link: np.ndarray, threshold: float) -> tuple[float, np.ndarray]:
         """Reach from ``q`` allowed by the pairs at least ``threshold`` m apart (by spheres), and the nearer pairs
         as rows ``(kind 0 obstacle / 1 self, geom slot, obstacle or geom slot, sphere distance m, A, B)``
-        (see :func:`kernel.near_pairs`)."""
+        (see :func:`packed.near_pairs`)."""
         self.calls += 1
         self.states += 1
         out = self._pair_rows
-        reach, count = kernel.near_pairs(np.asarray(q, dtype=float), v_link, self._ints, self._floats, self._scratch,
+        reach, count = packed.near_pairs(np.asarray(q, dtype=float), v_link, self._ints, self._floats, self._scratch,
                                          float(threshold), self._geom_link, out)
         if count > len(out):  # more near pairs than rows: grow and ask again
             self._pair_rows = out = np.empty((2 * count, 6))
-            reach, count = kernel.near_pairs(np.asarray(q, dtype=float), v_link, self._ints, self._floats,
+            reach, count = packed.near_pairs(np.asarray(q, dtype=float), v_link, self._ints, self._floats,
                                              self._scratch, float(threshold), self._geom_link, out)
         return reach, out[:count]
 
@@ -309,10 +309,10 @@ class SphereBroadPhase:
         self, q0: np.ndarray, q1: np.ndarray, v_link: np.ndarray, floor: float, min_reach: float, max_states: int,
         known_s: np.ndarray, known_r: np.ndarray, n_known: int, stack: np.ndarray, top: int,
     ) -> tuple[int, float, int, int]:
-        """Bisection certification of ``q0 -> q1`` on spheres (see :func:`kernel.p_certify`):
+        """Bisection certification of ``q0 -> q1`` on spheres (see :func:`packed.p_certify`):
         ``(status, s, states, top)``."""
         self.calls += 1
-        status, s, states, top = kernel.p_certify(
+        status, s, states, top = packed.p_certify(
             q0, q1, v_link, self._ints, self._floats, self._scratch, float(floor), float(min_reach), int(max_states),
             known_s, known_r, int(n_known), stack, int(top),
         )
