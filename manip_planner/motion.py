@@ -9,13 +9,10 @@ baseline.
   stopping at the first collision. It says nothing about what lies between
   its samples.
 * :class:`CertifiedMotionValidator` proves a motion free. With ``v`` a bound on
-  how fast any point of the robot moves per unit of joint-space motion
-  (m/rad) and ``c`` a true lower bound of a state's clearance (m), the motion
-  is free within ``c / v`` of that state (self pairs: ``c / 2v``, both links
-  move). States on a grid are bounded in one batch; an interval the two
-  balls do not cover is refined by conservative advancement. A motion whose
-  freedom cannot be shown with a clearance of at least ``min_clearance`` within
-  ``max_refinements`` steps is rejected, never assumed.
+  how fast a pair's points close in per unit of joint-space motion (m/rad) and
+  ``c`` a true lower bound of the pair's distance (m), the motion is free within
+  ``c / v`` of that state; the checker covers the motion with such stretches by
+  bisection. A motion whose freedom cannot be shown is rejected, never assumed.
 
 Both assume the start state valid (it is a tree node or a path waypoint).
 """
@@ -123,53 +120,39 @@ class DiscreteMotionValidator:
 
 @runtime_checkable
 class ReachChecker(StateValidityChecker, Protocol):
-    """A checker that bounds how far a state can move along a direction without contact.
+    """A checker that can prove a motion free by bounding how far states can move without contact.
 
     ``speed_profile(direction)`` describes how fast the robot's geometry moves
-    along ``direction`` (opaque to the validator); a *reach* is a true lower
-    bound (state-space units) of the free motion from a state at that speed.
+    along ``direction`` (opaque to the validator); ``certify`` proves or refutes
+    the motion with it.
     """
 
     def speed_profile(self, direction: np.ndarray) -> object: ...
 
-    def segment_reach(self, q0: np.ndarray, q1: np.ndarray, n: int, profile: object) -> np.ndarray:
-        """Reach at the ``n + 1`` evenly spaced states of ``q0 -> q1``; ``-1`` marks a colliding state."""
-        ...
-
-    def advance(
-        self, q0: np.ndarray, unit_dir: np.ndarray, s_from: float, s_to: float, profile: object,
-        min_reach: float, max_steps: int,
-    ) -> int:
-        """0: ``[s_from, s_to]`` proven free; 1: a state collides; 2: not provable within the limits."""
+    def certify(self, q0: np.ndarray, q1: np.ndarray, profile: object, min_reach: float, max_states: int) -> int:
+        """0: ``q0 -> q1`` proven free; 1: a state on it collides; 2: not provable within the limits."""
         ...
 
 
 class CertifiedMotionValidator:
     """Proves motions free by clearance over speed.
 
-    The motion's grid states (every ``resolution``) are bounded in one batch;
-    the reach of each state is a proven free stretch on both sides of it. An
-    interval that the reaches of its two ends do not cover is closed by
-    conservative advancement. A motion whose freedom cannot be shown (reach
-    below ``min_reach``, or more than ``max_steps`` steps in one interval) is
-    rejected and counted in :attr:`unproven`.
+    From a state with a true clearance lower bound, the motion is free for as long
+    as no pair of the robot's points can close that clearance (its *reach*); the
+    checker covers the motion with reaches by bisection (:meth:`ReachChecker.certify`).
+    A motion whose freedom cannot be shown (a reach below ``min_reach``, or more
+    than ``max_states`` states) is rejected and counted in :attr:`unproven`.
 
     Args:
-        checker: gives the reaches.
-        resolution: grid step, state-space units (rad).
-        min_reach: smallest useful reach, state-space units.
-        max_steps: advancement steps allowed per grid interval.
+        checker: proves the motions.
+        min_reach: smallest useful reach, state-space units (rad).
+        max_states: states the checker may bound for one motion.
     """
 
-    def __init__(
-        self, checker: ReachChecker, resolution: float, *, min_reach: float = 1e-7, max_steps: int = 256,
-        max_states: int = 4096,
-    ) -> None:
+    def __init__(self, checker: ReachChecker, *, min_reach: float = 1e-7, max_states: int = 4096) -> None:
         self.checker = checker
-        self.max_states = int(check_positive("max_states", max_states))
-        self.resolution = check_positive("resolution", resolution)
         self.min_reach = check_positive("min_reach", min_reach)
-        self.max_steps = int(check_positive("max_steps", max_steps))
+        self.max_states = int(check_positive("max_states", max_states))
         self.motion_checks = 0
         self.unproven = 0
 
@@ -178,35 +161,12 @@ class CertifiedMotionValidator:
         q0 = np.asarray(q0, dtype=float)
         q1 = np.asarray(q1, dtype=float)
         diff = q1 - q0
-        length = math.sqrt(float(diff @ diff))
-        if length == 0.0:
+        if not diff.any():
             return self.checker.is_valid(q1)
-        profile = self.checker.speed_profile(diff)
-        certify = getattr(self.checker, "certify", None)
-        if certify is not None:  # the checker bisects on reaches itself
-            outcome = certify(q0, q1, profile, self.min_reach, self.max_states)
-            if outcome == 2:
-                self.unproven += 1
-            return outcome == 0
-        n = max(1, int(math.ceil(length / self.resolution)))
-        reach = self.checker.segment_reach(q0, q1, n, profile)
-        if reach.min() < 0.0:
-            return False
-        h = length / n
-        gaps = np.flatnonzero(reach[:-1] + reach[1:] < h)
-        if not gaps.size:
-            return True
-        unit_dir = diff / length
-        for k in gaps.tolist():
-            outcome = self.checker.advance(
-                q0, unit_dir, k * h + reach[k], (k + 1) * h - reach[k + 1], profile, self.min_reach, self.max_steps
-            )
-            if outcome == 1:
-                return False
-            if outcome == 2:
-                self.unproven += 1
-                return False
-        return True
+        outcome = self.checker.certify(q0, q1, self.checker.speed_profile(diff), self.min_reach, self.max_states)
+        if outcome == 2:
+            self.unproven += 1
+        return outcome == 0
 
     def are_valid(self, q0s: np.ndarray, q1s: np.ndarray) -> np.ndarray:
         return np.array([self.is_valid(a, b) for a, b in zip(q0s, q1s)], dtype=bool)

@@ -157,29 +157,6 @@ def test_verdicts_do_not_depend_on_what_was_checked_before(bookshelf):
     assert 10 < sum(first) < len(first)
 
 
-def test_joint_radii_bound_the_speed_of_every_point():
-    from manip_planner.worlds.arm import joint_radii
-    import mujoco
-
-    space = ArmSpace("panda", Scene("empty"))
-    radii = joint_radii(space.robot)
-    assert np.all(radii > 0) and radii[0] > 1.0  # the first joint swings the whole arm (> 1 m)
-    m = space.robot.mj_spec().compile()
-    d = mujoco.MjData(m)
-    rng = np.random.default_rng(1)
-    for _ in range(50):
-        q = space.sample(rng)
-        u = rng.normal(size=7)
-        u /= np.linalg.norm(u)
-        eps = 1e-5
-        pts = []
-        for x in (q, q + eps * u):
-            d.qpos[:] = x
-            mujoco.mj_kinematics(m, d)
-            pts.append(d.geom_xpos.copy())
-        assert np.linalg.norm(pts[1] - pts[0], axis=1).max() / eps <= space.speed_bound(u) + 1e-6
-
-
 def test_states_outside_the_joint_limits_are_invalid():
     space = ArmSpace("panda", Scene("empty"))
     q = space.configuration("home")

@@ -210,23 +210,7 @@ def batch_clearance(Q, chain, spheres, links, pairs, scene, scratch, stop_at, ou
 
 
 @njit(cache=True)
-def segment_clearance(q0, q1, n, chain, spheres, links, pairs, scene, scratch, stop_at, out_obstacle, out_self):
-    """:func:`state_clearance` at the ``n + 1`` states ``q0 + k / n (q1 - q0)``, ``k = 0 .. n`` (endpoints exact)."""
-    q = np.empty(q0.shape[0])
-    for k in range(n + 1):
-        if k == n:
-            q[:] = q1
-        else:
-            t = k / n
-            for i in range(q0.shape[0]):
-                q[i] = q0[i] + t * (q1[i] - q0[i])
-        a, b = state_clearance(q, chain, spheres, links, pairs, scene, scratch, stop_at, stop_at if stop_at > -math.inf else math.inf)
-        out_obstacle[k] = a
-        out_self[k] = b
-
-
-@njit(cache=True)
-def geom_pair_bounds(q, chain, spheres, s_geom, n_geom, links, pairs, scene, scratch, out_obstacle, out_self):
+def geom_pair_bounds(q, chain, spheres, s_geom, links, pairs, scene, scratch, out_obstacle, out_self):
     """Per robot geom and obstacle, and per pair of robot geoms on an allowed self pair, the smallest sphere
     distance (m) at ``q``: ``out_obstacle (G, O)`` and ``out_self (G, G)`` (``inf`` where not tested)."""
     j_parent, j_q, j_type, j_R, j_p, j_axis, base_R, base_p = chain
@@ -260,4 +244,4 @@ def geom_pair_bounds(q, chain, spheres, s_geom, n_geom, links, pairs, scene, scr
 
 
 __all__ = ["BOX", "CYLINDER", "PRISMATIC", "REVOLUTE", "SPHERE", "batch_clearance", "forward_kinematics",
-           "geom_pair_bounds", "point_obstacle_distance", "segment_clearance", "state_clearance"]
+           "geom_pair_bounds", "point_obstacle_distance", "state_clearance"]

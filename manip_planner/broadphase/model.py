@@ -138,8 +138,6 @@ class SphereBroadPhase:
         self.pairs = np.array(pairs, dtype=np.int64).reshape(-1, 2)
         self.scene_packed = pack_scene(scene)
         S = len(radii)
-        J = len(self.chain[0])
-        self.scratch = (np.empty((J, 3, 3)), np.empty((J, 3)), np.empty((S, 3)), np.empty((L, 3)))
         self.n_spheres = S
         self.sphere_geom = sp.geom[order]
         self._geoms = np.unique(self.sphere_geom)
@@ -167,12 +165,9 @@ class SphereBroadPhase:
         q = np.clip(np.zeros(self.robot.dof), self.robot.lower, self.robot.upper)
         self.clearance(q)
         self.clearances(q[None, :])
-        self.segment(q, q, 1)
         self.geom_bounds(q)
         v = self.speed_profile(np.ones(self.robot.dof))
         self.reach(q, v)
-        self.segment_reach(q, q, 1, v)
-        self.advance(q, np.ones(self.robot.dof) / math.sqrt(self.robot.dof), 0.0, 0.0, v, 1e-9, 1)
         self.near_pairs(q, v, 0.01)
         self.certify(q, q + 0.1, v, 0.0, 1e-9, 4, np.zeros(4), np.zeros(4), 0, np.empty((8, 4)), 0)
         self.calls = self.states = 0
@@ -196,17 +191,6 @@ class SphereBroadPhase:
         self.calls += 1
         self.states += n
         packed.p_batch_clearance(Q, self._ints, self._floats, self._scratch, stop_at, a, b)
-        return a, b
-
-    def segment(self, q0: np.ndarray, q1: np.ndarray, n: int, stop_at: float = -math.inf) -> tuple[np.ndarray, np.ndarray]:
-        """Bounds at the ``n + 1`` evenly spaced states from ``q0`` to ``q1`` (both included)."""
-        a, b = np.empty(n + 1), np.empty(n + 1)
-        self.calls += 1
-        self.states += n + 1
-        packed.p_segment_clearance(
-            np.asarray(q0, dtype=float), np.asarray(q1, dtype=float), int(n), self._ints, self._floats, self._scratch,
-            stop_at, a, b,
-        )
         return a, b
 
     def geom_bounds(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -263,32 +247,6 @@ class SphereBroadPhase:
         return packed.p_state_reach(
             np.asarray(q, dtype=float), v_link, self._ints, self._floats, self._scratch, floor, cap
         )
-
-    def segment_reach(
-        self, q0: np.ndarray, q1: np.ndarray, n: int, v_link: np.ndarray, floor: float = 0.0, cap: float = math.inf
-    ) -> np.ndarray:
-        """:meth:`reach` at the ``n + 1`` evenly spaced states of ``q0 -> q1`` (both included)."""
-        out = np.empty(n + 1)
-        self.calls += 1
-        self.states += n + 1
-        packed.p_segment_reach(
-            np.asarray(q0, dtype=float), np.asarray(q1, dtype=float), int(n), v_link, self._ints, self._floats,
-            self._scratch, floor, cap, out,
-        )
-        return out
-
-    def advance(
-        self, q0: np.ndarray, unit_dir: np.ndarray, s_from: float, s_to: float, v_link: np.ndarray,
-        min_reach: float, max_steps: int, floor: float = 0.0,
-    ) -> tuple[int, float, int]:
-        """Conservative advancement on spheres (see :func:`reach.advance`): ``(status, s, steps)``."""
-        self.calls += 1
-        status, s, steps = packed.p_advance(
-            q0, unit_dir, float(s_from), float(s_to), v_link, self._ints, self._floats, self._scratch, floor,
-            float(min_reach), int(max_steps),
-        )
-        self.states += steps
-        return int(status), float(s), int(steps)
 
     def near_pairs(self, q: np.ndarray, v_link: np.ndarray, threshold: float) -> tuple[float, np.ndarray]:
         """Reach from ``q`` allowed by the pairs at least ``threshold`` m apart (by spheres), and the nearer pairs

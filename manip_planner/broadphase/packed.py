@@ -20,10 +20,9 @@ from manip_planner.broadphase.kernel import (
     forward_kinematics,
     geom_pair_bounds,
     point_obstacle_distance,
-    segment_clearance,
     state_clearance,
 )
-from manip_planner.broadphase.reach import _point_speed, advance, reach_from, segment_reach, state_reach
+from manip_planner.broadphase.reach import _point_speed, reach_from, state_reach
 
 
 # ----------------------------------------------------------------------------- packed entry points
@@ -144,34 +143,15 @@ def p_batch_clearance(Q, ints, floats, scratch, stop_at, out_obstacle, out_self)
 
 
 @njit(cache=True)
-def p_segment_clearance(q0, q1, n, ints, floats, scratch, stop_at, out_obstacle, out_self):
-    chain, spheres, links, pairs, scene, sc, _ = unpack(ints, floats, scratch)
-    segment_clearance(q0, q1, n, chain, spheres, links, pairs, scene, sc, stop_at, out_obstacle, out_self)
-
-
-@njit(cache=True)
 def p_geom_pair_bounds(q, ints, floats, scratch, out_obstacle, out_self):
     chain, spheres, links, pairs, scene, sc, s_slot = unpack(ints, floats, scratch)
-    geom_pair_bounds(q, chain, spheres, s_slot, 0, links, pairs, scene, sc, out_obstacle, out_self)
+    geom_pair_bounds(q, chain, spheres, s_slot, links, pairs, scene, sc, out_obstacle, out_self)
 
 
 @njit(cache=True)
 def p_state_reach(q, v_link, ints, floats, scratch, floor, cap):
     chain, spheres, links, pairs, scene, sc, _ = unpack(ints, floats, scratch)
     return state_reach(q, v_link, chain, spheres, links, pairs, scene, sc, floor, cap)
-
-
-@njit(cache=True)
-def p_segment_reach(q0, q1, n, v_link, ints, floats, scratch, floor, cap, out):
-    chain, spheres, links, pairs, scene, sc, _ = unpack(ints, floats, scratch)
-    segment_reach(q0, q1, n, v_link, chain, spheres, links, pairs, scene, sc, floor, cap, out)
-
-
-@njit(cache=True)
-def p_advance(q0, unit_dir, s_from, s_to, v_link, ints, floats, scratch, floor, min_reach, max_steps):
-    chain, spheres, links, pairs, scene, sc, _ = unpack(ints, floats, scratch)
-    return advance(q0, unit_dir, s_from, s_to, v_link, chain, spheres, links, pairs, scene, sc, floor, min_reach,
-                   max_steps)
 
 
 @njit(cache=True)
@@ -389,5 +369,5 @@ def p_certify(q0, q1, v_link, ints, floats, scratch, floor, min_reach, max_state
     return 0, L, states, 0
 
 
-__all__ = ["near_pairs", "pack", "p_advance", "p_batch_clearance", "p_certify", "p_geom_pair_bounds",
-           "p_segment_clearance", "p_segment_reach", "p_state_clearance", "p_state_reach", "scratch_size", "unpack"]
+__all__ = ["near_pairs", "pack", "p_batch_clearance", "p_certify", "p_geom_pair_bounds", "p_state_clearance",
+           "p_state_reach", "scratch_size", "unpack"]

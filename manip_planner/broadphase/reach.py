@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 from numba import njit
 
 from manip_planner.broadphase.kernel import (
@@ -127,46 +126,4 @@ def state_reach(q, v_link, chain, spheres, links, pairs, scene, scratch, floor, 
     return best
 
 
-@njit(cache=True)
-def segment_reach(q0, q1, n, v_link, chain, spheres, links, pairs, scene, scratch, floor, cap, out):
-    """:func:`state_reach` at the ``n + 1`` evenly spaced states of ``q0 -> q1`` (endpoints exact) into ``out``."""
-    q = np.empty(q0.shape[0])
-    for k in range(n + 1):
-        if k == n:
-            q[:] = q1
-        else:
-            t = k / n
-            for i in range(q0.shape[0]):
-                q[i] = q0[i] + t * (q1[i] - q0[i])
-        out[k] = state_reach(q, v_link, chain, spheres, links, pairs, scene, scratch, floor, cap)
-
-
-@njit(cache=True)
-def advance(q0, unit_dir, s_from, s_to, v_link, chain, spheres, links, pairs, scene, scratch, floor, min_reach,
-            max_steps):
-    """Conservative advancement along ``q0 + s * unit_dir`` from arc length ``s_from`` to ``s_to``.
-
-    Returns ``(status, s, steps)``: status 0 when ``[s_from, s_to]`` is proven
-    free; 1 when the state at ``s`` has touching spheres (it needs the exact
-    check); 2 when the reach fell below ``min_reach`` or ``max_steps`` ran out
-    (nothing more can be proven with spheres).
-    """
-    q = np.empty(q0.shape[0])
-    s = s_from
-    steps = 0
-    while s < s_to:
-        if steps >= max_steps:
-            return 2, s, steps
-        for i in range(q0.shape[0]):
-            q[i] = q0[i] + s * unit_dir[i]
-        r = state_reach(q, v_link, chain, spheres, links, pairs, scene, scratch, floor, s_to - s)
-        steps += 1
-        if r < 0.0:
-            return 1, s, steps
-        if r < min_reach:
-            return 2, s, steps
-        s += r
-    return 0, s, steps
-
-
-__all__ = ["advance", "reach_from", "segment_reach", "state_reach"]
+__all__ = ["reach_from", "state_reach"]

@@ -6,8 +6,8 @@
   a sphere broad phase in front of MuJoCo's exact check at zero margin;
 * the motion validator: by default
   :class:`~manip_planner.motion.CertifiedMotionValidator`, which proves every
-  motion free by clearance over speed (:func:`joint_radii` bounds the speed of
-  every point of the arm, m/rad), or a
+  motion free by clearance over speed (the checker's sphere model bounds how fast
+  each link moves, m/rad), or a
   :class:`~manip_planner.motion.DiscreteMotionValidator` with ``certified=False``;
 * the potential field: :class:`~manip_planner.worlds.arm_field.ArmPotentialField`.
 
@@ -19,10 +19,7 @@ resolution: the independent check of verification.
 
 from __future__ import annotations
 
-import functools
-import math
 
-import mujoco
 import numpy as np
 
 from manip_planner.errors import StateDimensionError, UnknownNameError
@@ -80,10 +77,9 @@ class ArmSpace(SpaceBase):
         self._apf_params = apf_params or APFParams(d.attraction_gain, d.repulsion_gain, d.influence_radius)
         self.apf = apf or ArmAPF(d.task_weight, d.orientation_scale, d.links)
         self.checker = ArmValidityChecker(robot, scene) if checker is None else checker
-        self.joint_radii = joint_radii(robot)
         self.certified = bool(certified)
         self.motion_validator: MotionValidator = (
-            CertifiedMotionValidator(self.checker, self.resolution)
+            CertifiedMotionValidator(self.checker)
             if self.certified
             else DiscreteMotionValidator(self.checker, self.resolution)
         )
@@ -150,16 +146,6 @@ class ArmSpace(SpaceBase):
         if np.any(qs < self.lower - 1e-9) or np.any(qs > self.upper + 1e-9):
             return False
         return self.checker.all_valid(qs)
-
-    def speed_bound(self, direction: np.ndarray) -> float:
-        """Largest speed (m per rad of joint-space motion) of any point of the arm's geometry along ``direction``.
-
-        ``sum_i r_i |u_i|`` for the unit direction ``u``, where ``r_i`` bounds the
-        distance from joint ``i``'s axis of every geometry it moves (:attr:`joint_radii`).
-        """
-        u = np.abs(direction)
-        n = math.sqrt(float(u @ u))
-        return float(self.joint_radii @ u) / n if n > 0 else 0.0
 
     def fine_validator(self, resolution: float) -> DiscreteMotionValidator:
         """The discrete validator at ``resolution`` rad (the independent check), built on first use."""
@@ -234,45 +220,4 @@ class ArmSpace(SpaceBase):
         return self.field.apf_calls
 
 
-def joint_radii(robot: Robot) -> np.ndarray:
-    """Per arm joint, a bound (m) on the distance from its axis of any collision geometry it moves (cached per robot)."""
-    return _joint_radii(robot).copy()
-
-
-@functools.lru_cache(maxsize=32)
-def _joint_radii(robot: Robot) -> np.ndarray:
-    """Per arm joint, a bound (m) on the distance from its axis of any collision geometry it moves.
-
-    By the triangle inequality along the chain: the distances between
-    consecutive joint anchors (constant), plus the distance from the last
-    joint's anchor to the geom's centre, plus the geom's bounding radius.
-    """
-    m = robot.mj_spec().compile()
-    d = mujoco.MjData(m)
-    d.qpos[:] = robot.configurations.get("home", np.clip(np.zeros(robot.dof), robot.lower, robot.upper))
-    mujoco.mj_kinematics(m, d)
-    joint_of_body: dict[int, list[int]] = {}
-    for j in range(m.njnt):
-        joint_of_body.setdefault(int(m.jnt_bodyid[j]), []).append(j)
-    radii = np.zeros(m.njnt)
-    for j in range(m.njnt):
-        if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_SLIDE:
-            radii[j] = 1.0  # every point moves 1 m per m
-    for g in range(m.ngeom):
-        chain, b = [], int(m.geom_bodyid[g])
-        while b > 0:
-            chain.extend(joint_of_body.get(b, []))
-            b = int(m.body_parentid[b])
-        chain.sort()
-        if not chain:
-            continue
-        tail = float(np.linalg.norm(d.geom_xpos[g] - d.xanchor[chain[-1]]) + m.geom_rbound[g])
-        links = [float(np.linalg.norm(d.xanchor[chain[k + 1]] - d.xanchor[chain[k]])) for k in range(len(chain) - 1)]
-        for idx, j in enumerate(chain):
-            if m.jnt_type[j] != mujoco.mjtJoint.mjJNT_SLIDE:
-                radii[j] = max(radii[j], sum(links[idx:]) + tail)
-    adr = [m.joint(n).id for n in robot.joint_names]
-    return radii[adr]
-
-
-__all__ = ["ArmAPF", "ArmSpace", "joint_radii"]
+__all__ = ["ArmAPF", "ArmSpace"]

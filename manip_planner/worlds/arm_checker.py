@@ -28,7 +28,7 @@ from manip_planner.robots import Robot
 from manip_planner.scenes import Scene
 
 
-#: Outcomes of :meth:`ArmValidityChecker.advance`.
+#: Outcomes of :meth:`ArmValidityChecker.certify`.
 PROVEN, COLLIDES, UNPROVEN = 0, 1, 2
 
 #: ``distmax`` of the exact distance queries, m (a pair farther than this counts as this far).
@@ -90,7 +90,6 @@ class ArmValidityChecker:
             if bodies != mine:  # pragma: no cover - both come from the same URDF
                 raise RuntimeError("robot geoms differ between the robot model and the checker model")
             self._pair_geoms = self._robot_geoms[self.broad.geoms]
-            G = len(self.broad.geoms)
             probe = self.broad.geom_bounds(np.clip(np.zeros(robot.dof), robot.lower, robot.upper))[1]
             rows, cols = np.nonzero(np.triu(np.isfinite(probe) | (probe < 0), 1))  # geom pairs on allowed self pairs
             self._self_rows, self._self_cols = rows.astype(np.int64), cols.astype(np.int64)
@@ -216,35 +215,6 @@ class ArmValidityChecker:
         """``min(obstacle, self)`` lower bound (m) at ``q``; negative when ``q`` is invalid (counted)."""
         return min(self.clearance_pair(q))
 
-    def segment_clearances(self, q0: np.ndarray, q1: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
-        """Lower bounds at the ``n + 1`` evenly spaced states of ``q0 -> q1`` (both included; counted).
-
-        Undecided states go to MuJoCo end state first, then in bisection order; at
-        the first collision the check stops and that state's bounds are ``-1``.
-        """
-        if self.broad is None or not self._static_ok:
-            t = np.arange(n + 1) / n
-            qs = q0 + t[:, None] * (q1 - q0)
-            qs[-1] = q1
-            return self.clearances(qs)
-        a, b = self.broad.segment(q0, q1, n)
-        self.state_checks += n + 1
-        undecided = (a <= 0.0) | (b <= 0.0)
-        if undecided.any():
-            for k in self._undecided_order(undecided, n):
-                q = q1 if k == n else q0 + (k / n) * (q1 - q0)
-                if not self._narrow_free(q):
-                    a[k] = b[k] = -1.0
-                    return a, b
-                a[k], b[k] = self._exact(q)
-        return a, b
-
-    @staticmethod
-    def _undecided_order(undecided: np.ndarray, n: int) -> list[int]:
-        """Undecided grid indices: the end state, then the rest by distance from the middle."""
-        idx = np.flatnonzero(undecided)
-        return sorted(idx.tolist(), key=lambda k: (k != n, abs(2 * k - n)))
-
     # ------------------------------------------------------------------ reach (for certification)
     def speed_profile(self, direction: np.ndarray) -> np.ndarray:
         """Per-link speed bounds (m per rad) along ``direction`` (see :meth:`SphereBroadPhase.speed_profile`)."""
@@ -297,57 +267,6 @@ class ArmValidityChecker:
                 return -1.0
             return 0.0
         return max(best, 0.0)
-
-    def segment_reach(self, q0: np.ndarray, q1: np.ndarray, n: int, v_link: np.ndarray) -> np.ndarray:
-        """Provable reach (rad) at the ``n + 1`` evenly spaced states of ``q0 -> q1`` (counted).
-
-        States whose spheres touch go to MuJoCo, the end state first, then by
-        distance from the middle; at the first collision the check stops with
-        that state's reach ``-1``.
-        """
-        d = q1 - q0
-        reach = self.broad.segment_reach(q0, q1, n, v_link, floor=self.sphere_floor, cap=math.sqrt(float(d @ d)) / n)
-        self.state_checks += n + 1
-        if not self._static_ok:
-            reach[:] = -1.0
-            return reach
-        undecided = reach < 0.0
-        if undecided.any():
-            for k in self._undecided_order(undecided, n):
-                q = q1 if k == n else q0 + (k / n) * (q1 - q0)
-                reach[k] = self._exact_reach(q, v_link)
-                if reach[k] < 0.0:
-                    return reach
-        return reach
-
-    def advance(
-        self, q0: np.ndarray, unit_dir: np.ndarray, s_from: float, s_to: float, v_link: np.ndarray,
-        min_reach: float, max_steps: int,
-    ) -> int:
-        """Prove ``q0 + s * unit_dir`` free for ``s`` in ``[s_from, s_to]`` by conservative advancement.
-
-        Returns :data:`PROVEN`, :data:`COLLIDES` (a state on the way collides) or
-        :data:`UNPROVEN` (the reach fell below ``min_reach`` rad, or ``max_steps`` ran out).
-        """
-        s, steps = s_from, 0
-        while True:
-            status, s, used = self.broad.advance(
-                q0, unit_dir, s, s_to, v_link, min_reach, max_steps - steps, floor=self.sphere_floor
-            )
-            steps += used
-            self.state_checks += used
-            if status == 0:
-                return PROVEN
-            if status == 2:
-                return UNPROVEN
-            r = self._exact_reach(q0 + s * unit_dir, v_link)
-            if r < 0.0:
-                return COLLIDES
-            if r < min_reach:
-                return UNPROVEN
-            s += r
-            if s >= s_to:
-                return PROVEN
 
     def certify(
         self, q0: np.ndarray, q1: np.ndarray, v_link: np.ndarray, min_reach: float, max_states: int,
