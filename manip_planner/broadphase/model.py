@@ -74,8 +74,13 @@ def _link_frames(robot: Robot) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return joint, R, p
 
 
-def pack_scene(scene: Scene) -> tuple:
-    """The scene's primitives as kernel arrays (type code, world rotation, position, MuJoCo size triple)."""
+def pack_scene(scene: Scene, padding: float = 0.0) -> tuple:
+    """The scene's primitives as kernel arrays (type code, world rotation, position, MuJoCo size triple).
+
+    With ``padding`` (m) > 0 every primitive is grown by it (a box's half extents, a cylinder's radius and
+    half length, a sphere's radius), so the grown shape contains the set of points within ``padding`` of
+    the original: a sphere's distance to it is a lower bound of its distance to the original less ``padding``.
+    """
     O = len(scene.obstacles)
     code = np.empty(O, dtype=np.int64)
     R = np.empty((O, 3, 3))
@@ -89,6 +94,8 @@ def pack_scene(scene: Scene) -> tuple:
         R[i] = pin.Quaternion(w, x, y, z).normalized().toRotationMatrix()
         p[i] = ob.pos
         size[i] = ob.mujoco_size()
+        grow = 3 if ob.type == "box" else 2 if ob.type == "cylinder" else 1
+        size[i, :grow] += padding
     return (code, R, p, size)
 
 
@@ -98,6 +105,8 @@ class SphereBroadPhase:
     Args:
         robot, scene: what to check.
         spheres: the robot's covering spheres (default: :func:`robot_spheres`, fitted once and cached).
+        padding: obstacle padding, m: every robot-obstacle bound is a lower bound of the distance less
+            ``padding`` (the obstacles are grown by it, see :func:`pack_scene`); self bounds are unchanged.
 
     Attributes:
         spheres: the sphere model; ``n_spheres`` their number.
@@ -105,8 +114,9 @@ class SphereBroadPhase:
         calls, states: kernel calls and states bounded so far.
     """
 
-    def __init__(self, robot: Robot, scene: Scene, spheres: RobotSpheres | None = None) -> None:
+    def __init__(self, robot: Robot, scene: Scene, spheres: RobotSpheres | None = None, padding: float = 0.0) -> None:
         self.robot, self.scene = robot, scene
+        self.padding = float(padding)
         self.spheres = robot_spheres(robot) if spheres is None else spheres
         sp = self.spheres
         if tuple(sp.links) != tuple(robot.links):
@@ -136,7 +146,7 @@ class SphereBroadPhase:
         index = {l: i for i, l in enumerate(robot.links)}
         pairs = [(index[a], index[b]) for a, b in robot.self_pairs if a in index and b in index]
         self.pairs = np.array(pairs, dtype=np.int64).reshape(-1, 2)
-        self.scene_packed = pack_scene(scene)
+        self.scene_packed = pack_scene(scene, self.padding)
         S = len(radii)
         self.n_spheres = S
         self.sphere_geom = sp.geom[order]

@@ -11,10 +11,22 @@ Clearance is a true lower bound (m): the sphere bound, raised where the
 spheres of a pair come within ``exact_below`` of touching by the pair's
 distance from ``mj_geomDistance`` (GJK on the same convex shapes) less
 ``distance_tolerance``.
+
+**Padding** ``p`` (m): with ``p > 0`` a state is valid when it is valid at zero
+padding and no moving-link / obstacle pair is nearer than ``p`` (its
+``mj_geomDistance`` less ``distance_tolerance`` is at least ``p``). Self pairs
+and the static links keep zero padding (the arm's own links are modelled
+exactly and the SRDF already allows their contacts; the static base cannot
+move away from anything). The one threshold enters in one place: the broad
+phase's obstacles are grown by ``p`` (:func:`~manip_planner.broadphase.model.pack_scene`),
+so every sphere bound, reach and certification works on distance less ``p``,
+and every exact obstacle distance here is taken less ``p``. The obstacle
+clearance reported is then the distance less ``p`` (negative: the state is invalid).
 """
 
 from __future__ import annotations
 
+import copy
 import math
 
 import mujoco
@@ -23,7 +35,7 @@ import numpy as np
 from manip_planner.broadphase.model import SphereBroadPhase
 from manip_planner.broadphase.spheres import RobotSpheres
 from manip_planner.collision import CollisionChecker
-from manip_planner.errors import check_positive
+from manip_planner.errors import InvalidParameterError, check_positive
 from manip_planner.robots import Robot
 from manip_planner.scenes import Scene
 
@@ -33,6 +45,9 @@ PROVEN, COLLIDES, UNPROVEN = 0, 1, 2
 
 #: ``distmax`` of the exact distance queries, m (a pair farther than this counts as this far).
 _EXACT_DISTMAX = 0.5
+
+#: Largest padding accepted, m (exact distances are taken up to ``_EXACT_DISTMAX``).
+MAX_PADDING = 0.2
 
 
 class ArmValidityChecker:
@@ -46,6 +61,8 @@ class ArmValidityChecker:
         sphere_floor: in certification, a state whose sphere bound is at or below this (m) gets exact distances
             (crawling on loose sphere bounds would cost more steps than one exact query).
         distance_tolerance: subtracted from every ``mj_geomDistance`` result (m), for GJK's tolerance.
+        padding: the distance (m) states keep from the obstacles (see the module's docstring);
+            ``0 <= padding <= MAX_PADDING``.
 
     Attributes:
         narrow: the zero-margin MuJoCo checker (its ``model`` and ``data`` are reused by every check).
@@ -66,13 +83,17 @@ class ArmValidityChecker:
         exact_below: float = 0.01,
         distance_tolerance: float = 1e-6,
         sphere_floor: float = 0.002,
+        padding: float = 0.0,
     ) -> None:
         self.robot, self.scene = robot, scene
+        self.padding = check_padding(padding)
+        if self.padding > 0.0 and not broad_phase:
+            raise InvalidParameterError("a padding needs the sphere broad phase (broad_phase=True)")
         self.exact_below = check_positive("exact_below", exact_below, allow_zero=True)
         self.distance_tolerance = check_positive("distance_tolerance", distance_tolerance, allow_zero=True)
         self.sphere_floor = check_positive("sphere_floor", sphere_floor, allow_zero=True)
         self.narrow = CollisionChecker(robot, scene, margin=0.0)
-        self.broad = SphereBroadPhase(robot, scene, spheres) if broad_phase else None
+        self.broad = SphereBroadPhase(robot, scene, spheres, self.padding) if broad_phase else None
         self.static_contacts = self.narrow.static_contacts
         self._static_ok = not self.static_contacts
         self.state_checks = 0
@@ -98,14 +119,68 @@ class ArmValidityChecker:
             self._obstacle_geoms_list = [int(g) for g in self._obstacle_geoms]
             self._link_of_slot_list = [int(l) for l in self._link_of_slot]
         self._fromto = np.zeros(6)
+        self._new_scratch()
+
+    def _new_scratch(self) -> None:
         # scratch of certify, refilled by every call (no state passes between calls)
         self._known_s, self._known_r = np.empty(256), np.empty(256)
         self._stack = np.empty((8192, 4))
 
+    def with_padding(self, padding: float) -> "ArmValidityChecker":
+        """A checker of the same robot and scene at another padding (m); it shares this one's MuJoCo
+        models and data (so: the same thread), and has its own broad phase and counters."""
+        p = check_padding(padding)
+        if p == self.padding:
+            return self
+        if self.broad is None:
+            raise InvalidParameterError("a padding needs the sphere broad phase (broad_phase=True)")
+        out = copy.copy(self)
+        out.padding = p
+        out.broad = SphereBroadPhase(self.robot, self.scene, self.broad.spheres, p)
+        out.state_checks = out.narrow_checks = 0
+        out._fromto = np.zeros(6)
+        out._new_scratch()
+        return out
+
     # ------------------------------------------------------------------ validity
     def _narrow_free(self, q: np.ndarray) -> bool:
         self.narrow_checks += 1
-        return self.narrow.is_free(q)
+        if not self.narrow.is_free(q):
+            return False
+        return self.padding == 0.0 or self._padding_kept(q)
+
+    def _padding_kept(self, q: np.ndarray) -> bool:
+        """Every moving-link / obstacle pair at least ``padding`` apart, at a state MuJoCo found free
+        (its kinematics are current): exact distances of the pairs whose spheres come within it."""
+        obs, _ = self.broad.geom_bounds(q)
+        if not obs.size:
+            return True
+        m, d, ft = self.narrow.model, self.narrow.data, self._fromto
+        limit = self.padding + self.distance_tolerance
+        pg, og = self._pair_geoms, self._obstacle_geoms
+        for i, j in zip(*np.nonzero(obs <= 0.0)):
+            if mujoco.mj_geomDistance(m, d, int(pg[i]), int(og[j]), _EXACT_DISTMAX, ft) < limit:
+                return False
+        return True
+
+    def padding_violations(self, q: np.ndarray) -> list[tuple[str, str, float]]:
+        """Moving-link / obstacle pairs nearer than the padding at ``q``: ``(link, obstacle, distance m)``,
+        nearest first; exact distances (``mj_geomDistance``), not counted. Empty at zero padding."""
+        if self.padding == 0.0 or self.broad is None:
+            return []
+        q = np.asarray(q, dtype=float)
+        m, d, ft = self.narrow.model, self.narrow.data, self._fromto
+        d.qpos[:] = q
+        mujoco.mj_kinematics(m, d)
+        obs, _ = self.broad.geom_bounds(q)
+        out = []
+        label = self.narrow.index.label
+        for i, j in zip(*np.nonzero(obs <= 0.0)):
+            g, o = int(self._pair_geoms[i]), int(self._obstacle_geoms[j])
+            dist = mujoco.mj_geomDistance(m, d, g, o, _EXACT_DISTMAX, ft)
+            if dist < self.padding + self.distance_tolerance:
+                out.append((label(g), label(o), float(dist)))
+        return sorted(out, key=lambda t: t[2])
 
     def is_valid(self, q: np.ndarray) -> bool:
         """True when ``q`` is collision-free (counted)."""
@@ -163,11 +238,14 @@ class ArmValidityChecker:
         a = math.inf
         if obs.size:
             ii, jj = np.nonzero(obs < thr)
+            tol_p = tol + self.padding
             for i, j in zip(ii.tolist(), jj.tolist()):
-                exact = gd(m, d, int(pg[i]), int(og[j]), far, ft) - tol
+                exact = gd(m, d, int(pg[i]), int(og[j]), far, ft) - tol_p
                 if exact > obs[i, j]:
                     obs[i, j] = exact
             a = float(obs.min())
+            if a < 0.0 and self.padding > 0.0:  # pragma: no cover - callers ask at states found valid
+                return -1.0, -1.0
         pairs = slf[self._self_rows, self._self_cols]
         b = math.inf
         if pairs.size:
@@ -180,7 +258,9 @@ class ArmValidityChecker:
         return max(a, 0.0), max(b, 0.0)
 
     def clearances(self, qs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``(obstacle (N,), self (N,))`` lower bounds (m) for the rows of ``qs``; ``-1`` on invalid rows (counted)."""
+        """``(obstacle (N,), self (N,))`` lower bounds (m) for the rows of ``qs``; ``-1`` on invalid rows (counted).
+
+        The obstacle bound is of the distance less the padding."""
         qs = np.asarray(qs, dtype=float)
         n = len(qs)
         self.state_checks += n
@@ -198,7 +278,8 @@ class ArmValidityChecker:
         return a, b
 
     def clearance_pair(self, q: np.ndarray) -> tuple[float, float]:
-        """``(obstacle, self)`` lower bounds (m) at ``q``; ``(-1, -1)`` when ``q`` is invalid (counted)."""
+        """``(obstacle, self)`` lower bounds (m) at ``q`` (obstacle: distance less the padding);
+        ``(-1, -1)`` when ``q`` is invalid (counted)."""
         self.state_checks += 1
         if not self._static_ok:
             return -1.0, -1.0
@@ -239,6 +320,7 @@ class ArmValidityChecker:
         d.qpos[:] = q
         mujoco.mj_kinematics(m, d)
         tol, ft, far = self.distance_tolerance, self._fromto, _EXACT_DISTMAX
+        pad = self.padding
         pg, og, link_of = self._pair_geoms_list, self._obstacle_geoms_list, self._link_of_slot_list
         v = v_link.tolist()
         gd, sqrt = mujoco.mj_geomDistance, math.sqrt
@@ -248,6 +330,10 @@ class ArmValidityChecker:
             if kind == 0.0:
                 exact = gd(m, d, pg[i], og[j], far, ft)
                 speed = v[link_of[i]]
+                if pad > 0.0:  # padded: a pair nearer than the padding makes the state invalid, outright
+                    exact -= pad
+                    if exact < tol:
+                        return -1.0
             else:
                 exact = gd(m, d, pg[i], pg[j], far, ft)
                 speed = v[link_of[i]] + v[link_of[j]]
@@ -310,8 +396,23 @@ class ArmValidityChecker:
             n_known += 1
 
     def explain(self, q: np.ndarray) -> str:
-        """Names of the pairs in collision at ``q`` ("" when free); for messages."""
-        return self.narrow.explain(np.asarray(q, dtype=float))
+        """Names of the pairs in collision at ``q``, or else of the pairs nearer than the padding
+        ("" when valid); for messages."""
+        text = self.narrow.explain(np.asarray(q, dtype=float))
+        if text:
+            return text
+        near = self.padding_violations(q)
+        parts = [f"{a} - {b} ({1000 * x:.2f} mm apart)" for a, b, x in near[:4]]
+        more = f" and {len(near) - 4} more" if len(near) > 4 else ""
+        return ("; ".join(parts) + more + f", within the padding of {1000 * self.padding:g} mm") if near else ""
 
 
-__all__ = ["ArmValidityChecker", "COLLIDES", "PROVEN", "UNPROVEN"]
+def check_padding(padding: float) -> float:
+    """``padding`` as a float (m), or :class:`InvalidParameterError` unless ``0 <= padding <= MAX_PADDING``."""
+    p = check_positive("padding", padding, allow_zero=True)
+    if p > MAX_PADDING:
+        raise InvalidParameterError(f"padding must be at most {MAX_PADDING} m, got {padding!r}")
+    return p
+
+
+__all__ = ["ArmValidityChecker", "COLLIDES", "MAX_PADDING", "PROVEN", "UNPROVEN", "check_padding"]
