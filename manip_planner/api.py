@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from manip_planner.budget import Budget, CancelToken
+from manip_planner.departure import departure_floor
 from manip_planner.errors import (
     InvalidParameterError,
     InvalidStateError,
@@ -182,6 +183,7 @@ def plan(
     time_parameterization: TimeParameterization | None = TimeParameterization(),
     playback: PDPlayback | KinematicPlayback | None = PDPlayback(),
     ik: IKSettings | None = None,
+    padding: float | None = None,
 ) -> ArmPlan:
     """Plan a collision-free motion of an arm, time-parameterise it and execute it in MuJoCo.
 
@@ -202,6 +204,9 @@ def plan(
         time_parameterization: trajectory settings; ``None`` skips the trajectory (and playback).
         playback: playback settings; ``None`` skips playback.
         ik: IK settings for task-space goals (default :class:`~manip_planner.ik.IKSettings`).
+        padding: the distance (m) the path and its trajectory keep from the obstacles (default: the
+            robot's ``[planning] padding``, or the given space's); a start or goal nearer than it leaves it
+            along a short certified departure (:mod:`manip_planner.departure`).
 
     Returns:
         An :class:`ArmPlan`. A start or goal in collision gives status
@@ -217,6 +222,8 @@ def plan(
         space = build_space(robot_obj, scene_obj)
     elif not isinstance(space, ArmSpace):
         raise InvalidParameterError(f"space must be an ArmSpace, got {type(space).__name__}")
+    if padding is not None:
+        space = space.with_padding(padding)
     for which, q in (("start", start), ("goal", goal)):
         if not isinstance(q, str):
             check_real_coordinates(q, which)
@@ -239,9 +246,12 @@ def plan(
     result = solve(space, q_start, q_goal, planner_obj, postprocess, seed=seed, budget=plan_budget, ik=ik)
     out = ArmPlan(result, None, None, space, timings=dict(result.stage_times))
     if result.status is Status.INVALID_START:
-        out.message = f"start is in collision: {space.explain(q_start)}"
+        in_padding = space.padding > 0 and space.with_padding(0.0).is_valid(q_start)
+        out.message = result.message if in_padding else f"start is in collision: {space.explain(q_start)}"
     elif result.status is Status.INVALID_GOAL:
-        if isinstance(q_goal, np.ndarray):
+        if isinstance(q_goal, np.ndarray) and space.padding > 0 and space.with_padding(0.0).is_valid(q_goal):
+            out.message = result.message
+        elif isinstance(q_goal, np.ndarray):
             out.message = f"goal is in collision: {space.explain(q_goal)}"
         else:
             out.message = f"goal: {result.message}"
@@ -264,10 +274,11 @@ def plan(
     out.timings["time_parameterize"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     fine = space.resolution * VERIFY_RESOLUTION_FACTOR
-    valid = trajectory_free(space, traj, fine, deadline, budget.cancel)
+    check_space = space.with_padding(departure_floor(space, result.path)) if space.padding > 0 else space
+    valid = trajectory_free(check_space, traj, fine, deadline, budget.cancel)
     if valid is False:  # the spline left the verified path somewhere: follow the polyline exactly
         traj = stop_and_go(result.path, robot_obj.velocity_limits, robot_obj.acceleration_limits, time_parameterization)
-        valid = trajectory_free(space, traj, fine, deadline)
+        valid = trajectory_free(check_space, traj, fine, deadline)
         out.message = "the spline trajectory failed the collision check; using the exact polyline (stop-and-go)"
     out.timings["trajectory_check"] = time.perf_counter() - t0
     if valid is None:

@@ -47,8 +47,43 @@ def solve(
     budget: Budget | None = None,
     verify: bool = True,
     ik: "IKSettings | None" = None,
+    padding: float | None = None,
 ) -> PlanResult:
     """Plan from ``start`` to ``goal`` in ``space`` and post-process the path.
+
+    With a padding (``padding`` m, or the arm space's own, see :meth:`ArmSpace.with_padding`) every
+    state of the path keeps at least that distance from the obstacles, except for the departures
+    of a start or goal nearer than it (:mod:`manip_planner.departure`). Other arguments: see
+    :func:`_solve`.
+
+    Raises:
+        InvalidParameterError: a negative padding (or above ``MAX_PADDING``), or one in a space without padding.
+    """
+    if padding is not None:
+        if not hasattr(space, "with_padding"):
+            raise InvalidParameterError(f"padding needs an arm space (ArmSpace), not {type(space).__name__}")
+        space = space.with_padding(padding)
+    if getattr(space, "padding", 0.0) > 0.0:
+        from manip_planner.departure import solve_departing
+
+        return solve_departing(_solve, space, start, goal, planner, postprocess, seed=seed, budget=budget,
+                               verify=verify, ik=ik)
+    return _solve(space, start, goal, planner, postprocess, seed=seed, budget=budget, verify=verify, ik=ik)
+
+
+def _solve(
+    space: PlanningSpace,
+    start: object,
+    goal: object,
+    planner: RRTConnect | str = "apf-rrt-connect",
+    postprocess: Pipeline | None = None,
+    *,
+    seed: int | np.random.Generator = 0,
+    budget: Budget | None = None,
+    verify: bool = True,
+    ik: "IKSettings | None" = None,
+) -> PlanResult:
+    """Plan from ``start`` to ``goal`` in ``space`` (at its padding) and post-process the path.
 
     Args:
         space: the planning space.

@@ -95,6 +95,11 @@ class RobotDescription:
     apf: APFDefaults
     configurations: dict[str, tuple[float, ...]]
     source: str = ""
+    padding: float = 0.0
+
+
+#: ``[planning] padding`` of a robot file without one, m (see the benchmark notes on choosing it).
+DEFAULT_PADDING = 0.0
 
 
 def load_description(name_or_path: str | Path) -> RobotDescription:
@@ -113,7 +118,10 @@ def load_description(name_or_path: str | Path) -> RobotDescription:
         raise top.error("acceleration_limits", f"must all be > 0, got {acc}")
     fixed_t = top.sub("fixed_joints")
     fixed = {k: fixed_t.number(k) for k in fixed_t.table}
-    plan = top.sub("planning").only("resolution", "step_size")
+    plan = top.sub("planning").only("resolution", "step_size", "padding")
+    padding = plan.number("padding", DEFAULT_PADDING)
+    if not 0.0 <= padding <= 0.2:
+        raise plan.error("padding", f"must be between 0 and 0.2 (m), got {padding}")
     apf_t = top.sub("apf")
     links = tuple(_names(apf_t, "links")) if apf_t.has("links") else ()
     apf = APFDefaults(
@@ -146,6 +154,7 @@ def load_description(name_or_path: str | Path) -> RobotDescription:
         apf=apf,
         configurations=confs,
         source=str(path),
+        padding=padding,
     )
 
 

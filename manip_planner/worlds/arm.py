@@ -20,16 +20,18 @@ resolution: the independent check of verification.
 from __future__ import annotations
 
 
+import copy
+
 import numpy as np
 
-from manip_planner.errors import StateDimensionError, UnknownNameError
+from manip_planner.errors import InvalidParameterError, StateDimensionError, UnknownNameError
 from manip_planner.motion import CertifiedMotionValidator, DiscreteMotionValidator, MotionValidator
 from manip_planner.result import CheckCounts
 from manip_planner.robots import Robot, load_robot
 from manip_planner.scenes import Scene, load_scene
 from manip_planner.space import APFParams, SpaceBase
 from manip_planner.validity import ClearanceChecker
-from manip_planner.worlds.arm_checker import ArmValidityChecker
+from manip_planner.worlds.arm_checker import ArmValidityChecker, check_padding
 from manip_planner.worlds.arm_field import ArmAPF, ArmPotentialField
 
 
@@ -45,6 +47,8 @@ class ArmSpace(SpaceBase):
         certified: prove motions free (:class:`CertifiedMotionValidator`); ``False``
             checks states every ``resolution`` only (:class:`DiscreteMotionValidator`).
         checker: the state validity checker (default: :class:`ArmValidityChecker`).
+        padding: the distance (m) every state keeps from the obstacles (default: the robot's
+            ``[planning] padding``; ignored when ``checker`` is given, which has its own).
 
     A space owns MuJoCo and Pinocchio data that every check reuses: use one
     space per thread (or process).
@@ -61,6 +65,7 @@ class ArmSpace(SpaceBase):
         apf: ArmAPF | None = None,
         certified: bool = True,
         checker: ClearanceChecker | None = None,
+        padding: float | None = None,
     ) -> None:
         robot = load_robot(robot) if isinstance(robot, str) else robot
         scene = load_scene(scene) if isinstance(scene, str) else scene
@@ -76,16 +81,49 @@ class ArmSpace(SpaceBase):
         d = desc.apf
         self._apf_params = apf_params or APFParams(d.attraction_gain, d.repulsion_gain, d.influence_radius)
         self.apf = apf or ArmAPF(d.task_weight, d.orientation_scale, d.links)
-        self.checker = ArmValidityChecker(robot, scene) if checker is None else checker
-        self.certified = bool(certified)
+        if checker is None:
+            pad = check_padding(desc.padding if padding is None else padding)
+            checker = ArmValidityChecker(robot, scene, padding=pad)
+        self.field = ArmPotentialField(robot, scene, self._apf_params, self.apf)
+        self._lo, self._hi = (self.lower - 1e-9).tolist(), (self.upper + 1e-9).tolist()
+        self._use_checker(checker, bool(certified))
+        self._padded: dict[float, ArmSpace] = {}
+
+    def _use_checker(self, checker: ClearanceChecker, certified: bool) -> None:
+        self.checker = checker
+        self.certified = certified
         self.motion_validator: MotionValidator = (
             CertifiedMotionValidator(self.checker)
             if self.certified
             else DiscreteMotionValidator(self.checker, self.resolution)
         )
-        self.field = ArmPotentialField(robot, scene, self._apf_params, self.apf)
         self._fine: dict[float, DiscreteMotionValidator] = {}
-        self._lo, self._hi = (self.lower - 1e-9).tolist(), (self.upper + 1e-9).tolist()
+
+    @property
+    def padding(self) -> float:
+        """The distance (m) valid states keep from the obstacles (0 for a checker without padding)."""
+        return float(getattr(self.checker, "padding", 0.0))
+
+    def with_padding(self, padding: float) -> "ArmSpace":
+        """This space at another padding (m): the same robot, scene, field and MuJoCo models, its own
+        checker (:meth:`ArmValidityChecker.with_padding`), validators and counters. Built once per
+        padding and kept (``self`` for its own padding); use it in this space's thread.
+
+        Raises:
+            InvalidParameterError: a negative padding, one above ``MAX_PADDING``, or a checker without padding.
+        """
+        p = check_padding(padding)
+        if p == self.padding:
+            return self
+        out = self._padded.get(p)
+        if out is None:
+            if not hasattr(self.checker, "with_padding"):
+                raise InvalidParameterError(f"{type(self.checker).__name__} has no padding")
+            out = copy.copy(self)
+            out._padded = {}
+            out._use_checker(self.checker.with_padding(p), self.certified)
+            self._padded[p] = out
+        return out
 
     # ----------------------------------------------------------------- naming
     def coordinate_name(self, i: int) -> str:
