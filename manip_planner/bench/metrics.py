@@ -164,6 +164,47 @@ def min_clearance(space: PlanningSpace, path: np.ndarray | None) -> float | None
     return float(min(float(fn(q)) for q in states))
 
 
+def path_and_playback_clearance(space: PlanningSpace, path: np.ndarray | None) -> dict[str, object]:
+    """Exact clearance of an arm's final path and of its PD playback (m, capped at :data:`ARM_CLEARANCE_CAP_M`),
+    and the playback's steps with a robot-obstacle contact; ``{}`` for other spaces or no path.
+
+    The path's clearance is :func:`manip_planner.testing.path_clearance` (``mj_geomDistance`` of every
+    moving-link / obstacle pair at the waypoints and at states ``space.resolution`` apart); the playback
+    executes the path's TOPP-RA trajectory (robot limits, default settings) with :class:`PDPlayback` and
+    its clearance is taken at every 4th 2 ms step (joined by states ``space.resolution`` apart).
+    Keys: ``clearance_exact_final``, ``playback_contact_steps``, ``playback_clearance``.
+    """
+    robot, scene = getattr(space, "robot", None), getattr(space, "scene", None)
+    if path is None or len(path) == 0 or robot is None or scene is None or not hasattr(robot, "velocity_limits"):
+        return {}
+    from manip_planner.playback import PDPlayback, Player
+    from manip_planner.testing import path_clearance
+    from manip_planner.trajectory import TimeParameterization, time_parameterize
+
+    cap = ARM_CLEARANCE_CAP_M
+    out: dict[str, object] = {"clearance_exact_final": min(path_clearance(space, path, cap).distance, cap)}
+    try:
+        traj = time_parameterize(np.asarray(path, dtype=float), robot.velocity_limits, robot.acceleration_limits,
+                                 TimeParameterization())
+        report = Player(robot, scene, PDPlayback()).play(traj)
+    except Exception as exc:  # a failed parameterisation is a fact of the run, not a crash
+        out["playback_error"] = f"{type(exc).__name__}: {exc}"
+        return out
+    out["playback_contact_steps"] = int(report.obstacle_contacts)
+    out["playback_clearance"] = min(path_clearance(space, report.positions[::4], cap).distance, cap)
+    return out
+
+
+def _departure_space(space: PlanningSpace, path: np.ndarray | None) -> PlanningSpace:
+    """``space`` at the padding ``path`` keeps everywhere, its departures from a start or goal within the
+    padding included (:func:`manip_planner.departure.departure_floor`); ``space`` itself without padding."""
+    if path is None or len(path) == 0 or getattr(space, "padding", 0.0) <= 0.0:
+        return space
+    from manip_planner.departure import departure_floor
+
+    return space.with_padding(departure_floor(space, np.asarray(path, dtype=float)))
+
+
 def independent_check(
     space: PlanningSpace,
     path: np.ndarray | None,
@@ -268,13 +309,16 @@ def evaluate(
     rec["tree_nodes"] = int(sum(outcome.tree_sizes))
     rec["iterations"] = outcome.iterations
 
-    valid, reason, n_states, res = independent_check(space, final, start, goal, independent_factor)
+    checked = _departure_space(space, final)
+    valid, reason, n_states, res = independent_check(checked, final, start, goal, independent_factor)
     rec["valid_independent"] = valid
     rec["resolution"] = float(space.resolution)
     rec["independent_resolution"] = _round(res)
     rec["independent_states"] = n_states
     rec["invalid_reason"] = reason if valid is False else ""
-    rec["valid_verify_grid"] = independent_check(space, final, start, goal, VERIFY_GRID_FACTOR)[0]
+    rec["valid_verify_grid"] = independent_check(checked, final, start, goal, VERIFY_GRID_FACTOR)[0]
+    rec["padding"] = float(getattr(space, "padding", 0.0))
+    rec.update(path_and_playback_clearance(space, final))
     if valid is False:  # keep the evidence: the path the check rejected
         rec["path_final"] = np.round(np.asarray(final, dtype=float), 9).tolist()
 
@@ -305,6 +349,7 @@ __all__ = [
     "evaluate",
     "independent_check",
     "min_clearance",
+    "path_and_playback_clearance",
     "path_length",
     "turning_angles",
 ]

@@ -142,6 +142,10 @@ def summarize(records: Sequence[dict]) -> dict[tuple[str, str], dict[str, object
             "ee_length_final_median": median(r.get("ee_length_final") for r in ok),
             "smoothness_final_median": median(r.get("smoothness_final") for r in ok),
             "clearance_median": median(r.get("clearance_min_final") for r in ok),
+            "clearance_exact_median": median(r.get("clearance_exact_final") for r in ok),
+            "playback_touching": sum((r.get("playback_contact_steps") or 0) > 0 for r in ok),
+            "playback_clearance_min": min((r["playback_clearance"] for r in ok if r.get("playback_clearance") is not None),
+                                          default=None),
             "checks_median": median(r.get("state_checks") for r in valid if r.get("state_checks") is not None),
             "tree_nodes_median": median(r.get("tree_nodes") for r in valid if r.get("tree_nodes") is not None),
             "time_param_median": median(r.get("time_param_s") for r in ok),
@@ -280,6 +284,10 @@ def _f(x, d: int = 2) -> str:
     return "-" if x is None else f"{x:.{d}f}"
 
 
+def _mm(x) -> str:
+    return "-" if x is None else f"{1000 * x:.2f}"
+
+
 def _pct(x) -> str:
     return "-" if x is None else f"{100 * x:.1f}%"
 
@@ -291,8 +299,9 @@ def _int(x) -> str:
 TABLE_HEADER = (
     "| planner | runs | success | success @0.25x | claimed | invalid paths | median time (ms) | mean time (ms) | p95 time (ms) "
     "| median plan (ms) | median post (ms) | median raw length | median final length | median EE length "
-    "| median turning (rad) | median clearance | median checks | median tree nodes |\n"
-    "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+    "| median turning (rad) | median clearance | median checks | median tree nodes "
+    "| median exact clearance (mm) | playbacks touching | min playback clearance (mm) |\n"
+    "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
 )
 
 
@@ -309,7 +318,9 @@ def scene_table(summary: dict, scene: str, planners: Sequence[str]) -> str:
             f"| {_ms(s['time_plan_median'])} | {_ms(s['time_post_median'])} "
             f"| {_f(s['length_raw_median'])} | {_f(s['length_final_median'])} | {_f(s['ee_length_final_median'])} "
             f"| {_f(s['smoothness_final_median'])} | {_f(s['clearance_median'], 3)} | {_int(s['checks_median'])} "
-            f"| {_int(s['tree_nodes_median'])} |"
+            f"| {_int(s['tree_nodes_median'])} "
+            f"| {_mm(s.get('clearance_exact_median'))} | {s.get('playback_touching', '-')} "
+            f"| {_mm(s.get('playback_clearance_min'))} |"
         )
     return "\n".join(rows)
 

@@ -344,7 +344,8 @@ class _Executor:
                     send(("record", task["id"], rec))
             return
         if problem.name not in self._valid:
-            self._valid[problem.name] = bool(space.is_valid(start) and space.is_valid(goal))
+            free = space.with_padding(0.0) if hasattr(space, "with_padding") else space  # a start within the padding departs
+            self._valid[problem.name] = bool(free.is_valid(start) and free.is_valid(goal))
         valid = self._valid[problem.name]
         tp = _time_parameterizer(space) if self.ctx.time_param else None
         for gi, group in enumerate(groups):

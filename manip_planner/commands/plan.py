@@ -60,6 +60,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--planner", default="apf-rrt-connect", choices=sorted(PLANNERS), help="planner (default apf-rrt-connect)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--time-limit", type=float, default=1.0, help="seconds for planning and post-processing (default 1)")
+    p.add_argument("--padding", type=float, default=None,
+                   help="distance (m) the path keeps from obstacles (default: the robot's [planning] padding)")
     p.add_argument("--playback", choices=("pd", "kinematic", "none"), default="pd", help="MuJoCo playback mode (default pd)")
     p.add_argument("--json", type=Path, help="write the result as JSON here")
     p.add_argument("--rrd", type=Path, help="write a rerun recording (scene, robot, trees, paths, executed motion) here")
@@ -185,7 +187,8 @@ def _summary_lines(plan) -> list[str]:
         t = plan.timings
         stages = ", ".join(f"{k} {1000 * v:.1f} ms" for k, v in t.items())
         lines.append(f"  path: {len(res.path)} waypoints, {res.length:.3f} rad; {stages}")
-        lines.append(f"  checks: {res.counts.state_checks} states, {res.counts.motion_checks} motions")
+        lines.append(f"  checks: {res.counts.state_checks} states, {res.counts.motion_checks} motions; "
+                     f"padding {1000 * getattr(plan.space, 'padding', 0.0):g} mm")
     report = res.goal_report
     if report is not None and report.ik is not None:
         ik = report.ik
@@ -228,6 +231,11 @@ def run(args: argparse.Namespace) -> int:
         check_recording_args(args.rrd, args.spawn)
     check_time_limit(args.time_limit)
     check_seed(args.seed)
+    if args.padding is not None:
+        from manip_planner.worlds.arm_checker import check_padding
+
+        check_padding(args.padding)
+    pad = {} if args.padding is None else {"padding": args.padding}
     playback = {"pd": PDPlayback(), "kinematic": KinematicPlayback(), "none": None}[args.playback]
     with cancel_on_sigint() as token:
         budget = Budget(time_limit=args.time_limit, cancel=token)
@@ -243,14 +251,16 @@ def run(args: argparse.Namespace) -> int:
             if args.start is not None or args.goal is not None or args.goal_pose is not None or args.goal_position is not None:
                 raise InvalidParameterError("--start/--goal/--goal-pose/--goal-position cannot be combined with --mbm "
                                             "(the problem gives them)")
-            result = plan_mbm(args.mbm, args.problem, args.planner, seed=args.seed, budget=budget, playback=playback)
+            result = plan_mbm(args.mbm, args.problem, args.planner, seed=args.seed, budget=budget, playback=playback,
+                              **pad)
         else:
             if args.problem is not None:
                 raise InvalidParameterError("--problem needs --mbm FILE")
             goal = goal_from_args(args)
             start = parse_configuration(args.start or "home")
             scene = args.scene or "empty"
-            result = plan(args.robot or "panda", scene, start, goal, args.planner, seed=args.seed, budget=budget, playback=playback)
+            result = plan(args.robot or "panda", scene, start, goal, args.planner, seed=args.seed, budget=budget,
+                          playback=playback, **pad)
     for line in _summary_lines(result):
         print(line)
     if args.json is not None:
