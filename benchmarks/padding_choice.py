@@ -9,7 +9,9 @@ the problem), time-parameterise, play back with PD control, and measure
   obstacle pair, waypoints and states 0.01 rad apart);
 * the playback's obstacle-contact steps (MuJoCo at zero margin, every 2 ms step) and its exact clearance
   (``path_clearance`` over the executed positions, every 4th step joined by states 0.01 rad apart);
-* the largest tracking error (rad).
+* the largest tracking error (rad);
+* the largest *playback approach*: how much nearer to an obstacle the executed motion came than the planned
+  path's clearance (path clearance less playback clearance, over the runs), i.e. what tracking costs.
 
 Usage::
 
@@ -31,6 +33,7 @@ import numpy as np
 
 from manip_planner.api import plan
 from manip_planner.atomic import write_text
+from manip_planner.errors import InvalidStateError
 from manip_planner.bench.problems import problem_seed, select_problems
 from manip_planner.testing import path_clearance
 
@@ -47,8 +50,13 @@ def run(paddings: list[float], time_limit: float, count: int | None) -> list[dic
         for p in order:
             space = base.with_padding(p)
             t0 = time.perf_counter()
-            out = plan(space.robot, space.scene, np.array(prob.start), np.array(prob.goal), "apf-rrt-connect",
-                       seed=seed, time_limit=time_limit, space=space)
+            try:
+                out = plan(space.robot, space.scene, np.array(prob.start), np.array(prob.goal), "apf-rrt-connect",
+                           seed=seed, time_limit=time_limit, space=space)
+            except InvalidStateError as exc:  # an endpoint outside the joint limits: not a plannable problem
+                rows.append({"problem": prob.name, "padding": p, "status": "INVALID_PROBLEM", "solved": False,
+                             "time": 0.0, "wall": 0.0, "message": str(exc), "departed": False})
+                continue
             wall = time.perf_counter() - t0
             r = out.result
             row = {"problem": prob.name, "padding": p, "status": r.status.name, "solved": bool(r.solved and r.verified),
@@ -81,11 +89,11 @@ def table(rows: list[dict], paddings: list[float]) -> str:
     lines = [
         "| padding | problems | success | median time | p95 time | departures | median path clearance | "
         "paths below the padding outside departures | playback runs touching | contact steps | median playback clearance | "
-        "min playback clearance | playback < 1 mm | median tracking error |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "min playback clearance | playback < 1 mm | largest playback approach | median tracking error |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for p in paddings:
-        rs = [r for r in rows if r["padding"] == p]
+        rs = [r for r in rows if r["padding"] == p and r["status"] != "INVALID_PROBLEM"]
         ok = [r for r in rs if r["solved"]]
         times = np.array([r["time"] for r in rs])
         pc = np.array([r["path_clearance"] for r in ok if "path_clearance" in r])
@@ -101,9 +109,12 @@ def table(rows: list[dict], paddings: list[float]) -> str:
             f"{1000 * np.median(times):.1f} ms | {1000 * np.percentile(times, 95):.1f} ms | {dep} | "
             f"{1000 * np.median(pc):.2f} mm | {below} | {touching}/{len(pb)} | {steps} | "
             f"{1000 * np.median(pbc):.2f} mm | {1000 * pbc.min():.2f} mm | {int(np.sum(pbc < 0.001))} | "
+            f"{1000 * max(r['path_clearance'] - r['playback_clearance'] for r in pb):.2f} mm | "
             f"{1000 * np.median([r['tracking_error'] for r in pb]):.2f} mrad |"
         )
-    return "\n".join(lines) + f"\n\n{len(problems)} MBM dev problems (ids 1-10 of each scene).\n"
+    bad = sorted({r["problem"] for r in rows if r["status"] == "INVALID_PROBLEM"})
+    return "\n".join(lines) + (f"\n\n{len(problems)} MBM dev problems (ids 1-10 of each scene); "
+                               f"left out, an endpoint outside the joint limits: {', '.join(bad) or 'none'}.\n")
 
 
 def main() -> None:
@@ -112,9 +123,16 @@ def main() -> None:
     ap.add_argument("--paddings", default="0,0.001,0.002,0.003,0.005,0.01", help="candidate paddings, m, comma-separated")
     ap.add_argument("--time-limit", type=float, default=1.0)
     ap.add_argument("--count", type=int, default=None, help="at most this many dev problems per scene")
+    ap.add_argument("--table-only", action="store_true", help="rebuild the table from OUT/padding_choice.json")
     a = ap.parse_args()
     paddings = [float(x) for x in a.paddings.split(",")]
     out = Path(a.out)
+    if a.table_only:
+        data = json.loads((out / "padding_choice.json").read_text())
+        md = "# Padding on the MBM dev split\n\n" + table(data["runs"], data["meta"]["paddings"])
+        write_text(out / "padding_choice.md", md)
+        print(md)
+        return
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.time()
     rows = run(paddings, a.time_limit, a.count)
