@@ -99,7 +99,7 @@ class RobotDescription:
 
 
 #: ``[planning] padding`` of a robot file without one, m (see the benchmark notes on choosing it).
-DEFAULT_PADDING = 0.0
+DEFAULT_PADDING = 0.003
 
 
 def load_description(name_or_path: str | Path) -> RobotDescription:

@@ -15,7 +15,7 @@ from manip_planner.api import plan_mbm
 from manip_planner.bench.problems import problem_seed, select_problems
 from manip_planner.commands import plan as plan_command
 from manip_planner.departure import DEPARTURE_SLACK, MAX_DEPARTURE
-from manip_planner.errors import InvalidParameterError, ManipPlannerError, SceneFileError
+from manip_planner.errors import InvalidParameterError, InvalidStateError, ManipPlannerError, SceneFileError
 from manip_planner.result import Status
 from manip_planner.robots import load_description, load_robot
 from manip_planner.scenes import load_mbm_problem
@@ -227,8 +227,11 @@ def dev_runs():
     runs = []
     for prob in select_problems("mbm", "dev"):
         space = prob.world()
-        out = plan(space.robot, space.scene, np.array(prob.start), np.array(prob.goal), seed=problem_seed(prob, 0),
-                   time_limit=1.0, space=space)
+        try:
+            out = plan(space.robot, space.scene, np.array(prob.start), np.array(prob.goal),
+                       seed=problem_seed(prob, 0), time_limit=1.0, space=space)
+        except InvalidStateError:  # an endpoint outside the joint limits: refused before any work
+            out = None
         runs.append((prob, space, out))
     return runs
 
@@ -241,10 +244,10 @@ def test_the_default_padding_is_the_robots_and_is_positive(dev_runs):
 def test_playback_of_the_mbm_dev_split_touches_nothing(dev_runs):
     """All 70 dev problems, none left out: every solved one's PD playback has no obstacle contact."""
     assert len(dev_runs) == 70
-    solved = [(p, s, o) for p, s, o in dev_runs if o.result.solved]
-    # the dev problems whose start and goal are collision-free (the others are refused, as they must be)
-    free = [(p, s, o) for p, s, o in dev_runs
-            if s.with_padding(0.0).is_valid(np.array(p.start)) and s.with_padding(0.0).is_valid(np.array(p.goal))]
+    solved = [(p, s, o) for p, s, o in dev_runs if o is not None and o.result.solved]
+    # the dev problems whose start and goal are in bounds and collision-free (the others are refused, as they must be)
+    free = [(p, s, o) for p, s, o in dev_runs if o is not None
+            and s.with_padding(0.0).is_valid(np.array(p.start)) and s.with_padding(0.0).is_valid(np.array(p.goal))]
     assert len(solved) >= len(free) - 2, [(p.name, o.result.status, o.result.message) for p, s, o in free
                                            if not o.result.solved]
     for prob, _, out in solved:
@@ -257,6 +260,8 @@ def test_dev_paths_keep_the_padding_by_the_oracle(dev_runs):
     (states 0.02 rad apart), and its departures never touch."""
     checked = 0
     for prob, space, out in dev_runs:
+        if out is None or not out.result.solved:
+            continue
         r = out.result
         if not r.solved:
             continue
