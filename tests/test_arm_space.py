@@ -102,8 +102,8 @@ def test_motions_near_obstacles_are_refined():
     for _ in range(25):
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if _clearance_along(robot, scene(mid), q0, q1) < 0.003 else (lo, mid)
-    far = ArmSpace(robot, scene(0.6))
-    near = ArmSpace(robot, scene(hi))
+    far = ArmSpace(robot, scene(0.6), padding=0.0)  # the refinement at zero padding; 3 mm is inside the default
+    near = ArmSpace(robot, scene(hi), padding=0.0)
     checks = {}
     for key, space in (("empty", empty), ("far", far), ("near", near)):
         assert space.is_valid(q0) and space.is_valid(q1)

@@ -273,3 +273,27 @@ def test_dev_paths_keep_the_padding_by_the_oracle(dev_runs):
             assert oracle.path_distance(r.path, 0.01) > 0, prob.name
         checked += 1
     assert checked >= 60
+
+
+# ------------------------------------------------------------------ batch queries
+def test_a_batch_query_takes_a_padding_and_refuses_a_negative_one(tmp_path):
+    import json
+
+    from manip_planner.batch import QueryFileError, plan_many, read_queries
+    from manip_planner.batch.store import load_results
+
+    good = {"id": "a", "robot": "panda", "scene": "shelf", "start": "home", "goal": [0.0, -0.5, 0.0, -2.0, 0.0, 1.6, 0.8]}
+    path = tmp_path / "q.jsonl"
+    path.write_text(json.dumps({**good, "padding": -0.001}) + "\n")
+    with pytest.raises(QueryFileError, match="padding"):
+        read_queries(path)
+    path.write_text(json.dumps({**good, "padding": True}) + "\n")
+    with pytest.raises(QueryFileError, match="padding"):
+        read_queries(path)
+    path.write_text(json.dumps({**good, "padding": 0.01}) + "\n" + json.dumps({**good, "id": "b"}) + "\n")
+    qa, qb = read_queries(path)
+    assert qa.padding == 0.01 and qb.padding is None and "padding" not in qb.to_dict()
+    plan_many(path, out=tmp_path / "out", engine="local", workers=1, seed=0)
+    rows = {r["id"]: r for r in load_results(tmp_path / "out").to_pylist()}
+    assert rows["a"]["solved"] and rows["a"]["padding_m"] == 0.01
+    assert rows["b"]["solved"] and rows["b"]["padding_m"] == DEFAULT_PADDING

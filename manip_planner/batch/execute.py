@@ -173,7 +173,8 @@ def run_job(job: Job, cache: WorldCache | None = None) -> dict[str, object]:
     row["start"], row["goal"] = start.tolist(), goal.tolist()
     t0 = time.perf_counter()
     out = plan(space.robot, space.scene, start, goal, planner, seed=job.seed, time_limit=q.time_limit,
-               space=space, playback=None)
+               space=space, playback=None, padding=q.padding)
+    row["padding_m"] = float(out.space.padding)
     row["time_total_s"] = time.perf_counter() - t0
     r = out.result
     row.update(status=r.status.value, solved=bool(out.solved), verified=bool(r.verified),

@@ -11,7 +11,8 @@ One query is one JSON object (one line of a ``.jsonl`` file, or one row of a
      "start": "home",                        # a named configuration or joint values, rad
      "goal": [0.1, -0.5, 0, -2.0, 0, 1.6, 0.8],
      "planner": "apf-rrt-connect(step=0.5)", # optional; the benchmark's planner syntax
-     "time_limit": 1.0}                      # optional; s, all stages of the query
+     "time_limit": 1.0,                      # optional; s, all stages of the query
+     "padding": 0.005}                       # optional; m kept from obstacles (default: the robot's)
 
 The planner spec is parsed by :func:`manip_planner.bench.runner.parse_planners`
 (the syntax of ``manip-planner bench --planners``), restricted to one of our
@@ -33,7 +34,7 @@ from pathlib import Path
 from manip_planner.errors import InvalidParameterError, ManipPlannerError, SceneFileError, UnknownNameError
 
 #: Keys a query may have.
-QUERY_KEYS = ("id", "robot", "scene", "start", "goal", "planner", "time_limit")
+QUERY_KEYS = ("id", "robot", "scene", "start", "goal", "planner", "time_limit", "padding")
 #: Keys of an inline scene.
 INLINE_SCENE_KEYS = ("name", "obstacles", "configurations")
 #: A scene may also be ``{"file": path}`` or ``{"name": scene name}``.
@@ -68,6 +69,7 @@ class Query:
         start, goal: a configuration name or joint values (rad) as a tuple.
         planner: the planner spec text, as :func:`~manip_planner.bench.runner.parse_planners` reads it.
         time_limit: s, for all stages together.
+        padding: m kept from the obstacles, or ``None`` for the robot's ``[planning] padding``.
     """
 
     id: str
@@ -77,6 +79,7 @@ class Query:
     goal: str | tuple[float, ...]
     planner: str = DEFAULT_PLANNER
     time_limit: float = DEFAULT_TIME_LIMIT
+    padding: float | None = None
 
     @property
     def world_key(self) -> str:
@@ -97,6 +100,7 @@ class Query:
             "start": self.start if isinstance(self.start, str) else list(self.start),
             "goal": self.goal if isinstance(self.goal, str) else list(self.goal),
             "planner": self.planner, "time_limit": self.time_limit,
+            **({} if self.padding is None else {"padding": self.padding}),
         }
 
 
@@ -161,7 +165,17 @@ class _Checker:
         tl = raw.get("time_limit", self.default_time_limit)
         if isinstance(tl, bool) or not isinstance(tl, (int, float)) or not math.isfinite(tl) or tl <= 0:
             raise self.error(line, "time_limit", f"must be a finite number of seconds > 0, got {tl!r}")
-        return Query(str(qid), robot_name, scene, start, goal, planner, float(tl))
+        pad = raw.get("padding")
+        if pad is not None:
+            from manip_planner.worlds.arm_checker import check_padding
+
+            if isinstance(pad, bool):
+                raise self.error(line, "padding", f"must be a number of metres, got {pad!r}")
+            try:
+                pad = check_padding(pad)
+            except InvalidParameterError as exc:
+                raise self.error(line, "padding", f"{exc} (m)") from None
+        return Query(str(qid), robot_name, scene, start, goal, planner, float(tl), pad)
 
     def _scene(self, value: object, line: int | None) -> tuple[dict[str, object], object]:
         from manip_planner.scenes import Scene, load_scene

@@ -50,6 +50,7 @@ SCHEMA = pa.schema([
     ("path", _PATH),
     ("trajectory_method", _S), ("trajectory_duration_s", _F), ("trajectory_collision_free", _B),
     ("trajectory_times", _VEC), ("trajectory_positions", _PATH),
+    ("padding_m", _F),
 ])
 #: Columns that hold timings (differ run to run).
 TIMING_COLUMNS = tuple(n for n in SCHEMA.names if n.startswith("time_"))
