@@ -138,27 +138,32 @@ def _start_inside_padding(prob, oracle: CoalDistance, target: float):
     raise AssertionError("no start inside the padding found")  # pragma: no cover
 
 
-def test_a_start_inside_the_padding_leaves_it_along_a_certified_departure(table):
+@pytest.mark.parametrize("end", ["start", "goal"])
+def test_a_start_or_goal_inside_the_padding_leaves_it_along_a_certified_departure(table, end):
     prob, oracle = table
     p = 0.005
-    start, d0 = _start_inside_padding(prob, oracle, 0.002)
+    q_in, d0 = _start_inside_padding(prob, oracle, 0.002)
     space = ArmSpace(PANDA, prob.scene, padding=p)
-    assert not space.is_valid(start) and space.with_padding(0.0).is_valid(start)
-    r = solve(space, start, np.array(prob.goal), "apf-rrt-connect", seed=0)
+    assert not space.is_valid(q_in) and space.with_padding(0.0).is_valid(q_in)
+    other = np.array(prob.goal if end == "start" else prob.start)
+    start, goal = (q_in, other) if end == "start" else (other, q_in)
+    r = solve(space, start, goal, "apf-rrt-connect", seed=0)
     assert r.status is Status.SOLVED and r.verified, r.message
-    assert np.array_equal(r.path[0], start) and np.array_equal(r.start, start)
-    exit_ = r.path[1]
-    assert np.linalg.norm(exit_ - start) <= MAX_DEPARTURE + 1e-12
+    path = r.path if end == "start" else r.path[::-1]  # departure first
+    assert np.array_equal(path[0], q_in) and np.array_equal(r.start, start) and np.array_equal(r.goal, goal)
+    exit_ = path[1]
+    assert np.linalg.norm(exit_ - q_in) <= MAX_DEPARTURE + 1e-12
     assert oracle.distance(exit_) >= p - ORACLE_TOL
     # along the departure the robot comes at most DEPARTURE_SLACK nearer than it started, and never touches
-    dep = oracle.path_distance(r.path[:2], 0.0005)
+    dep = oracle.path_distance(path[:2], 0.0005)
     assert dep >= d0 - DEPARTURE_SLACK - ORACLE_TOL and dep > 0
     # the rest keeps the padding
-    assert oracle.path_distance(r.path[1:], 0.005) >= p - ORACLE_TOL
-    # shortening and smoothing kept the departure: every stage's path begins with it
-    for stage, path in r.paths.items():
-        assert np.array_equal(path[0], start) and np.array_equal(path[1], exit_), stage
-    assert "leaves the padding" in r.message and "depart" in r.stage_times
+    assert oracle.path_distance(path[1:], 0.005) >= p - ORACLE_TOL
+    # shortening and smoothing kept the departure: every stage's path has it
+    for stage, stage_path in r.paths.items():
+        sp = stage_path if end == "start" else stage_path[::-1]
+        assert np.array_equal(sp[0], q_in) and np.array_equal(sp[1], exit_), stage
+    assert f"{end} " in r.message and "leaves the padding" in r.message and "depart" in r.stage_times
 
 
 def test_a_start_in_collision_is_still_refused_with_the_contacts_named(table):

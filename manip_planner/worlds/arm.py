@@ -35,6 +35,10 @@ from manip_planner.worlds.arm_checker import ArmValidityChecker, check_padding
 from manip_planner.worlds.arm_field import ArmAPF, ArmPotentialField
 
 
+#: Spaces at other paddings an :class:`ArmSpace` keeps built (see :meth:`ArmSpace.with_padding`).
+_PADDED_KEPT = 8
+
+
 class ArmSpace(SpaceBase):
     """Joint space of ``robot`` among ``scene``'s obstacles.
 
@@ -106,8 +110,8 @@ class ArmSpace(SpaceBase):
 
     def with_padding(self, padding: float) -> "ArmSpace":
         """This space at another padding (m): the same robot, scene, field and MuJoCo models, its own
-        checker (:meth:`ArmValidityChecker.with_padding`), validators and counters. Built once per
-        padding and kept (``self`` for its own padding); use it in this space's thread.
+        checker (:meth:`ArmValidityChecker.with_padding`), validators and counters. Built on first use
+        and kept (the newest few paddings; ``self`` for its own padding); use it in this space's thread.
 
         Raises:
             InvalidParameterError: a negative padding, one above ``MAX_PADDING``, or a checker without padding.
@@ -122,6 +126,8 @@ class ArmSpace(SpaceBase):
             out = copy.copy(self)
             out._padded = {}
             out._use_checker(self.checker.with_padding(p), self.certified)
+            if len(self._padded) >= _PADDED_KEPT:  # departures ask for arbitrary paddings: keep the newest few
+                self._padded.pop(next(iter(self._padded)))
             self._padded[p] = out
         return out
 
