@@ -302,3 +302,19 @@ def test_a_batch_query_takes_a_padding_and_refuses_a_negative_one(tmp_path):
     rows = {r["id"]: r for r in load_results(tmp_path / "out").to_pylist()}
     assert rows["a"]["solved"] and rows["a"]["padding_m"] == 0.01
     assert rows["b"]["solved"] and rows["b"]["padding_m"] == DEFAULT_PADDING
+
+
+# ------------------------------------------------------------------ benchmark columns
+def test_the_benchmark_measures_exact_and_playback_clearance(table):
+    from manip_planner.bench.metrics import path_and_playback_clearance
+    from manip_planner.bench.report import TABLE_HEADER
+
+    prob, oracle = table
+    space = ArmSpace(PANDA, prob.scene)
+    r = solve(space, np.array(prob.start), np.array(prob.goal), seed=0)
+    m = path_and_playback_clearance(space, r.path)
+    # the same grid (waypoints and states space.resolution apart) by coal: the same distance
+    assert abs(m["clearance_exact_final"] - oracle.path_distance(r.path, space.resolution)) < ORACLE_TOL
+    assert m["clearance_exact_final"] >= space.padding - ORACLE_TOL
+    assert m["playback_contact_steps"] == 0 and 0 < m["playback_clearance"] < 0.3
+    assert "median exact clearance (mm)" in TABLE_HEADER and "playbacks touching" in TABLE_HEADER
