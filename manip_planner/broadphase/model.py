@@ -94,9 +94,15 @@ def pack_scene(scene: Scene, padding: float = 0.0) -> tuple:
         R[i] = pin.Quaternion(w, x, y, z).normalized().toRotationMatrix()
         p[i] = ob.pos
         size[i] = ob.mujoco_size()
-        grow = 3 if ob.type == "box" else 2 if ob.type == "cylinder" else 1
-        size[i, :grow] += padding
+    _grow(code, size, padding)
     return (code, R, p, size)
+
+
+def _grow(code: np.ndarray, size: np.ndarray, padding: float) -> None:
+    """Grow each kernel shape by ``padding`` m in place: a box's three half extents, a cylinder's radius and
+    half length, a sphere's radius (the grown shape contains every point within ``padding`` of the shape)."""
+    for i, c in enumerate(code.tolist()):
+        size[i, : 3 if c == kernel.BOX else 2 if c == kernel.CYLINDER else 1] += padding
 
 
 class SphereBroadPhase:
