@@ -170,22 +170,30 @@ def path_and_playback_clearance(space: PlanningSpace, path: np.ndarray | None) -
 
     The path's clearance is :func:`manip_planner.testing.path_clearance` (``mj_geomDistance`` of every
     moving-link / obstacle pair at the waypoints and at states ``space.resolution`` apart); the playback
-    executes the path's TOPP-RA trajectory (robot limits, default settings) with :class:`PDPlayback` and
-    its clearance is taken at every 4th 2 ms step (joined by states ``space.resolution`` apart).
+    executes the trajectory :func:`manip_planner.plan` would (TOPP-RA at the robot's limits, replaced by
+    the exact stop-and-go polyline when the spline fails the collision check at the path's padding) with
+    :class:`PDPlayback`, and its clearance is taken at every 4th 2 ms step (joined by states
+    ``space.resolution`` apart).
     Keys: ``clearance_exact_final``, ``playback_contact_steps``, ``playback_clearance``.
     """
     robot, scene = getattr(space, "robot", None), getattr(space, "scene", None)
     if path is None or len(path) == 0 or robot is None or scene is None or not hasattr(robot, "velocity_limits"):
         return {}
+    from manip_planner.api import trajectory_free
     from manip_planner.playback import PDPlayback, Player
+    from manip_planner.query import VERIFY_RESOLUTION_FACTOR
     from manip_planner.testing import path_clearance
-    from manip_planner.trajectory import TimeParameterization, time_parameterize
+    from manip_planner.trajectory import TimeParameterization, stop_and_go, time_parameterize
 
     cap = ARM_CLEARANCE_CAP_M
     out: dict[str, object] = {"clearance_exact_final": min(path_clearance(space, path, cap).distance, cap)}
+    path = np.asarray(path, dtype=float)
     try:
-        traj = time_parameterize(np.asarray(path, dtype=float), robot.velocity_limits, robot.acceleration_limits,
-                                 TimeParameterization())
+        settings = TimeParameterization()
+        traj = time_parameterize(path, robot.velocity_limits, robot.acceleration_limits, settings)
+        if not trajectory_free(_departure_space(space, path), traj, space.resolution * VERIFY_RESOLUTION_FACTOR):
+            traj = stop_and_go(path, robot.velocity_limits, robot.acceleration_limits, settings)
+        out["trajectory_method"] = traj.method
         report = Player(robot, scene, PDPlayback()).play(traj)
     except Exception as exc:  # a failed parameterisation is a fact of the run, not a crash
         out["playback_error"] = f"{type(exc).__name__}: {exc}"
