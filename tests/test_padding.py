@@ -318,3 +318,17 @@ def test_the_benchmark_measures_exact_and_playback_clearance(table):
     assert m["clearance_exact_final"] >= space.padding - ORACLE_TOL
     assert m["playback_contact_steps"] == 0 and 0 < m["playback_clearance"] < 0.3
     assert "median exact clearance (mm)" in TABLE_HEADER and "playbacks touching" in TABLE_HEADER
+
+
+def test_self_pairs_keep_zero_padding():
+    """Without obstacles a padding changes nothing, also where two of the arm's links are nearer than it."""
+    from manip_planner.scenes import Scene
+
+    zero = ArmValidityChecker(PANDA, Scene("empty"))
+    padded = zero.with_padding(0.01)
+    rng = np.random.default_rng(2)
+    qs = rng.uniform(PANDA.lower, PANDA.upper, size=(3000, PANDA.dof))
+    assert np.array_equal(padded.are_valid(qs), zero.are_valid(qs))
+    _, self_clearance = zero.clearances(qs)
+    near = int(np.sum((self_clearance >= 0) & (self_clearance < 0.01)))
+    assert near > 20  # valid states whose self clearance bound is inside the padding were compared
