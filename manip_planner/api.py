@@ -103,6 +103,7 @@ class ArmPlan:
                 "robot": self.robot.name,
                 "scene": self.scene.name,
                 "joint_names": list(self.robot.joint_names),
+                "padding_m": float(getattr(self.space, "padding", 0.0)),
                 "message": self.message or self.result.message,
                 "timings": dict(self.timings),
                 "time_total_s": float(sum(self.timings.values())),

@@ -218,10 +218,14 @@ def test_a_negative_padding_in_a_robot_file_names_the_field(tmp_path):
         load_description(path)
 
 
-def test_the_command_line_padding_reaches_the_plan(capsys):
+def test_the_command_line_padding_reaches_the_plan(capsys, tmp_path):
+    import json
+
+    out = tmp_path / "plan.json"
     assert _main(["plan", "--mbm", str(MBM / "table_pick.json"), "--problem", "2", "--padding", "0.01",
-                  "--playback", "none"]) == 0
+                  "--playback", "none", "--json", str(out)]) == 0
     assert "padding 10 mm" in capsys.readouterr().out
+    assert json.loads(out.read_text())["padding_m"] == 0.01
 
 
 # ------------------------------------------------------------------ the MBM dev split at the default padding
