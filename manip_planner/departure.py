@@ -15,7 +15,9 @@ start (or goal) is joined to a nearby *exit* state that keeps the padding by a s
   :data:`DIRECTIONS` directions drawn from the query's generator.
 
 Shortening and smoothing run on the padded part only (between the exits), so they cannot remove the
-departures; verification re-checks each departure at its own padding at the fine resolution.
+departures; verification re-checks each departure at its own padding at the fine resolution. The random
+directions come from a generator seeded by the query's seed (an int), or by one draw from the query's
+generator, only when a departure is needed.
 """
 
 from __future__ import annotations
