@@ -32,6 +32,7 @@ from manip_planner.errors import (
 )
 from manip_planner.goals import Goal, GoalSet, JointGoal, PoseGoal, PositionGoal
 from manip_planner.ik import IKSettings
+from manip_planner.paths import densify, path_length
 from manip_planner.planners import RRTConnect, make_planner
 from manip_planner.postprocess import Pipeline
 from manip_planner.query import VERIFY_RESOLUTION_FACTOR, solve
@@ -146,7 +147,7 @@ TOPPRA_COST_MARGIN = 1.5
 
 def toppra_estimate(path: np.ndarray, settings: TimeParameterization) -> float:
     """A conservative estimate of :func:`time_parameterize`'s time on ``path``, s."""
-    length = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum()) if len(path) > 1 else 0.0
+    length = path_length(path) if len(path) else 0.0
     grid = min(max(np.ceil(length / settings.grid_step) + 1, 20), settings.max_gridpoints)
     base, per_point, per_grid = TOPPRA_COST_S
     return TOPPRA_COST_MARGIN * (base + per_point * len(path) + per_grid * grid)
@@ -339,11 +340,7 @@ def trajectory_free(
     pts = trajectory.positions
     if len(pts) < 2:
         return space.states_valid(pts)
-    seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
-    n = np.maximum(1, np.ceil(seg / spacing).astype(int))
-    owner = np.repeat(np.arange(len(seg)), n)
-    frac = (np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n) + 1) / np.repeat(n, n)
-    dense = np.concatenate([pts[:1], pts[owner] + frac[:, None] * (pts[owner + 1] - pts[owner])])
+    dense = densify(pts, spacing)
     for i in range(0, len(dense), _TRAJECTORY_CHUNK):
         if deadline is not None and time.perf_counter() > deadline:
             return None

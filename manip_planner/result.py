@@ -10,6 +10,7 @@ import numpy as np
 
 from manip_planner.budget import StopReason
 from manip_planner.errors import PlanningFailedError
+from manip_planner.paths import path_length
 
 if TYPE_CHECKING:  # pragma: no cover
     from manip_planner.goals import GoalReport
@@ -93,13 +94,6 @@ class CheckCounts:
             self.nearest_queries - other.nearest_queries,
             self.exact_checks - other.exact_checks,
         )
-
-
-def path_length(path: np.ndarray | None) -> float:
-    """Sum of Euclidean segment lengths of an ``(N, dof)`` path (space units); ``nan`` for no path."""
-    if path is None or len(path) == 0:
-        return float("nan")
-    return float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
 
 
 @dataclass

@@ -26,7 +26,8 @@ from manip_planner import (
     Status,
     solve,
 )
-from manip_planner.postprocess import NO_POSTPROCESSING, densify
+from manip_planner.paths import densify
+from manip_planner.postprocess import NO_POSTPROCESSING
 from manip_planner.result import path_length
 from manip_planner.space import unit
 
@@ -153,7 +154,7 @@ def test_shortcut_around_an_obstacle_is_valid_and_shorter():
 
 def test_shortening_finds_the_shortest_route_through_the_densified_states():
     """Brute force over the same densified states (Floyd-Warshall on valid edges) gives the same length."""
-    from manip_planner.postprocess import densify as dens
+    from manip_planner.paths import densify as dens
 
     space = OBSTACLE_MAZE
     pts = dens(DETOUR, space.default_step_size, 60)

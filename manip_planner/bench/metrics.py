@@ -15,12 +15,12 @@ space), never from what a planner says about itself:
 
 from __future__ import annotations
 
-import math
 import weakref
 from collections.abc import Callable
 
 import numpy as np
 
+from manip_planner.paths import densify, path_length, segment_lengths, turning_angles
 from manip_planner.result import CheckCounts
 from manip_planner.space import PlanningSpace
 
@@ -52,46 +52,6 @@ REQUIRED_KEYS = (
     "clearance_min_final", "waypoints_final", "state_checks", "motion_checks", "nearest_queries",
     "tree_nodes", "valid_independent", "independent_resolution", "valid_verify_grid", "problem_valid",
 )
-
-
-def path_length(path: np.ndarray | None) -> float | None:
-    """Sum of segment lengths (space units); ``None`` for no path."""
-    if path is None or len(path) == 0:
-        return None
-    return float(np.linalg.norm(np.diff(np.asarray(path, dtype=float), axis=0), axis=1).sum())
-
-
-def turning_angles(path: np.ndarray | None) -> float | None:
-    """Sum of the angles (rad) between consecutive non-degenerate segments; 0 for a straight path."""
-    if path is None or len(path) == 0:
-        return None
-    d = np.diff(np.asarray(path, dtype=float), axis=0)
-    n = np.linalg.norm(d, axis=1)
-    d = d[n > 1e-12] / n[n > 1e-12][:, None]
-    if len(d) < 2:
-        return 0.0
-    cos = np.clip(np.einsum("ij,ij->i", d[:-1], d[1:]), -1.0, 1.0)
-    return float(np.arccos(cos).sum())
-
-
-def densify(path: np.ndarray, step: float, max_states: int | None = None) -> np.ndarray:
-    """States along ``path`` at most ``step`` apart (waypoints kept; the step grows to fit ``max_states``)."""
-    path = np.asarray(path, dtype=float)
-    if len(path) < 2:
-        return path.copy()
-    seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
-    if max_states is not None:
-        total = float(seg.sum())
-        if total / step + len(path) > max_states:
-            step = max(step, total / max(max_states - len(path), 1))
-    pieces = [path[:1]]
-    for a, b, L in zip(path[:-1], path[1:], seg):
-        n = max(1, int(math.ceil(L / step)))
-        t = np.arange(1, n + 1)[:, None] / n
-        pieces.append(a + t * (b - a))
-    out = np.concatenate(pieces)
-    out[-1] = path[-1]
-    return out
 
 
 #: Arm clearance is measured up to this distance (m); farther counts as this.
@@ -129,7 +89,7 @@ def ee_path_length(space: PlanningSpace, path: np.ndarray | None) -> float | Non
     pos = end_effector_positions(space, states)
     if pos is None:
         return None
-    return float(np.linalg.norm(np.diff(pos, axis=0), axis=1).sum())
+    return path_length(pos)
 
 
 def _clearance_fn(space: PlanningSpace) -> Callable[[np.ndarray], float] | None:
@@ -191,7 +151,7 @@ def independent_check(
         return False, "the path leaves the bounds", 0, resolution
     states = densify(path, resolution, INDEPENDENT_MAX_STATES)
     if len(states) >= INDEPENDENT_MAX_STATES:
-        resolution = float(np.linalg.norm(np.diff(states, axis=0), axis=1).max())
+        resolution = float(segment_lengths(states).max())
     batch = getattr(space, "are_valid", None)
     if callable(batch):
         ok = np.asarray(batch(states), dtype=bool)
@@ -248,12 +208,14 @@ def evaluate(
     final = outcome.path if outcome.path is not None else None
     for stage in PATH_STAGES:
         p = outcome.paths.get(stage)
-        rec[f"length_{stage}"] = _round(path_length(p))
+        has = p is not None and len(p) > 0  # no path: null in the record (path_length and turning_angles give nan)
+        rec[f"length_{stage}"] = _round(path_length(p)) if has else None
         rec[f"ee_length_{stage}"] = _round(ee_path_length(space, p)) if p is not None else None
-        rec[f"smoothness_{stage}"] = _round(turning_angles(p)) if p is not None else None
-    rec["length_final"] = _round(path_length(final))
+        rec[f"smoothness_{stage}"] = _round(turning_angles(p)) if has else None
+    has = final is not None and len(final) > 0
+    rec["length_final"] = _round(path_length(final)) if has else None
     rec["ee_length_final"] = _round(ee_path_length(space, final))
-    rec["smoothness_final"] = _round(turning_angles(final))
+    rec["smoothness_final"] = _round(turning_angles(final)) if has else None
     rec["clearance_min_final"] = _round(min_clearance(space, final))
     rec["waypoints_final"] = None if final is None else int(len(final))
 
@@ -299,12 +261,9 @@ __all__ = [
     "OVERRUN_SLACK_S",
     "OVERRUN_TOLERANCE",
     "REQUIRED_KEYS",
-    "densify",
     "ee_path_length",
     "end_effector_positions",
     "evaluate",
     "independent_check",
     "min_clearance",
-    "path_length",
-    "turning_angles",
 ]

@@ -19,7 +19,7 @@ from scipy.interpolate import BSpline
 
 from manip_planner.budget import BudgetClock
 from manip_planner.errors import InvalidParameterError, check_positive
-from manip_planner.postprocess.pipeline import densify
+from manip_planner.paths import densify, path_length
 from manip_planner.space import PlanningSpace
 
 
@@ -111,7 +111,7 @@ def _evaluate(ctrl: np.ndarray, mult: np.ndarray, k: int, sample_step: float) ->
     n = len(c)
     inner = np.linspace(0.0, 1.0, n - k + 1)[1:-1]
     t = np.concatenate([np.zeros(k + 1), inner, np.ones(k + 1)])
-    polygon = float(np.linalg.norm(np.diff(ctrl, axis=0), axis=1).sum())
+    polygon = path_length(ctrl)
     samples = max(int(np.ceil(polygon / sample_step)) + 1, 2 * len(ctrl))
     u = np.linspace(0.0, 1.0, samples)
     curve = BSpline(t, c, k)(u)

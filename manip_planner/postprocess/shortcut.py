@@ -30,7 +30,7 @@ import numpy as np
 
 from manip_planner.budget import BudgetClock
 from manip_planner.errors import check_positive
-from manip_planner.postprocess.pipeline import densify
+from manip_planner.paths import densify
 from manip_planner.space import PlanningSpace
 
 
