@@ -23,7 +23,9 @@ import numpy as np
 from manip_planner.result import PlanResult, Status, TreeData
 from manip_planner.robots import load_robot
 from manip_planner.scenes import Obstacle, Scene
-from manip_planner.viz.rerun import RecordingTarget, record_arm_result, record_maze
+from manip_planner.viz.arm import record_arm_result
+from manip_planner.viz.maze import record_maze
+from manip_planner.viz.targets import RecordingTarget
 from manip_planner.worlds.maze2d import load_maze
 
 

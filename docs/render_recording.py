@@ -79,7 +79,7 @@ def maze(out: Path) -> None:
 
     from manip_planner.bench.maze_study import CASES, planners_for
     from manip_planner.query import solve
-    from manip_planner.viz.rerun import RecordingTarget, read_recording, record_maze
+    from manip_planner.viz import RecordingTarget, read_recording, record_maze
     from manip_planner.worlds.maze2d import load_maze
 
     m = load_maze()
@@ -109,7 +109,7 @@ def arm(out: Path) -> None:
 
     from manip_planner.api import plan_mbm
     from manip_planner.bench.problems import default_mbm_dir
-    from manip_planner.viz.rerun import RecordingTarget, read_recording, record_arm
+    from manip_planner.viz import RecordingTarget, read_recording, record_arm
 
     plan = plan_mbm(default_mbm_dir() / "bookshelf_small.json", 2, seed=0, time_limit=5.0)
     with tempfile.TemporaryDirectory() as tmp:

@@ -248,7 +248,7 @@ def test_plan_json_on_a_full_disk_keeps_the_old_file_and_exits_with_a_message(tm
 
 def test_an_interrupted_recording_leaves_the_old_one(tmp_path, monkeypatch):
     """rerun's FileSink truncated an existing .rrd at once; an error later left a partial file."""
-    import manip_planner.viz.rerun as rr_viz
+    import manip_planner.viz.maze as rr_viz
 
     maze = mp.load_maze()
     result = mp.solve(maze, (2, 2), (48, 24), seed=1)

@@ -8,15 +8,12 @@ import pytest
 from manip_planner.budget import Budget
 from manip_planner.query import solve
 from manip_planner.scenes import Obstacle, Scene
-from manip_planner.viz.rerun import (
-    GOAL_TREE_COLOR,
-    START_TREE_COLOR,
-    RecordingTarget,
-    densify,
-    read_recording,
-    record_arm_result,
-    robot_geometry,
-)
+from manip_planner.paths import densify
+from manip_planner.viz.arm import record_arm_result
+from manip_planner.viz.common import GOAL_TREE_COLOR, START_TREE_COLOR
+from manip_planner.viz.reading import read_recording
+from manip_planner.viz.robot import robot_geometry
+from manip_planner.viz.targets import RecordingTarget
 from manip_planner.worlds.arm import ArmSpace
 
 F32 = dict(rtol=0, atol=2e-5)  # m, float32 storage
@@ -193,6 +190,101 @@ def test_densify_keeps_waypoints_and_bounds_steps() -> None:
         assert np.min(np.linalg.norm(d - w, axis=1)) < 1e-12
 
 
+# ------------------------------------------------------------------ link poses, geometry placements and carried shapes
+def _pose(ent, row: int = -1) -> np.ndarray:
+    """The ``(4, 4)`` pose in one row of an entity's Transform3D (float32 storage)."""
+    from scipy.spatial.transform import Rotation
+
+    M = np.eye(4)
+    M[:3, 3] = ent.column("Transform3D:translation")[row][0]
+    M[:3, :3] = Rotation.from_quat(ent.column("Transform3D:quaternion")[row][0]).as_matrix()
+    return M
+
+
+def _record_motion(path, robot, qs, attached=()):
+    from manip_planner.viz.arm import log_attached_shape
+    from manip_planner.viz.robot import log_robot_geometry, log_robot_motion
+    from manip_planner.viz.targets import open_recording
+
+    with open_recording(RecordingTarget.file(path)) as rec:
+        log_robot_geometry(rec, robot)
+        for i, (link, pose, obstacle) in enumerate(attached):
+            log_attached_shape(rec, robot, link, pose, obstacle, name=f"shape{i}")
+        log_robot_motion(rec, robot, 0.1 * np.arange(len(qs)), qs)
+    return read_recording(path)
+
+
+@pytest.mark.parametrize("robot_name", ["panda", "ur5"])
+def test_link_poses_match_pinocchio_fk_at_random_states(tmp_path, robot_name) -> None:
+    """Every link's recorded transform at random states is Robot.link_poses (Pinocchio FK), rotation included."""
+    import pinocchio as pin
+
+    from manip_planner.robots import load_robot
+
+    robot = load_robot(robot_name)
+    qs = np.random.default_rng(11).uniform(robot.lower, robot.upper, size=(4, robot.dof))
+    data = _record_motion(tmp_path / "fk.rrd", robot, qs)
+    for step, q in enumerate(qs):
+        expected = robot.link_poses(q)
+        for link in robot.moving_links:
+            M = _pose(data[f"arm/robot/{link}"], step + 1)  # row 0: the first state at iteration 0
+            assert np.allclose(M[:3, 3], expected[link][0], rtol=0, atol=1e-5), (link, step)
+            assert np.allclose(M[:3, :3], expected[link][1], rtol=0, atol=1e-5), (link, step)
+        ee = data["arm/motion/ee"].column("Points3D:positions")[step][0]
+        assert np.allclose(ee, robot.ee_pose(q)[0], rtol=0, atol=1e-5)
+    for link in robot.static_links:
+        M, (at, R) = _pose(data[f"arm/robot/{link}"]), robot.link_poses(qs[0])[link]
+        assert np.allclose(M[:3, 3], at, rtol=0, atol=1e-5) and np.allclose(M[:3, :3], R, rtol=0, atol=1e-5)
+    # each geometry, placed in its link by the recording, is where Pinocchio puts it (oMg at the last state)
+    geom_model = pin.buildGeomFromUrdfString(robot.model, robot.urdf_xml, pin.GeometryType.COLLISION)
+    geom_data = geom_model.createData()
+    pin.updateGeometryPlacements(robot.model, robot.model.createData(), geom_model, geom_data, qs[-1])
+    seen: dict[str, int] = {}
+    for obj, oMg in zip(geom_model.geometryObjects, geom_data.oMg):
+        link = robot.model.frames[obj.parentFrame].name
+        i = seen.get(link, 0)
+        seen[link] = i + 1
+        world = _pose(data[f"arm/robot/{link}"]) @ _pose(data[f"arm/robot/{link}/geom{i}"])
+        assert np.allclose(world, oMg.homogeneous, rtol=0, atol=1e-5), (link, i)
+    assert sum(seen.values()) == len(robot_geometry(robot))
+
+
+def test_a_shape_carried_by_a_link_moves_with_it(tmp_path, space) -> None:
+    robot = space.robot
+    box = Obstacle.box((0.0, 0.0, 0.05), (0.02, 0.03, 0.05), name="held")
+    ball = Obstacle.sphere((0.0, 0.0, 0.0), 0.03, name="tcp ball")
+    quarter = (np.cos(np.pi / 4), 0.0, 0.0, np.sin(np.pi / 4))  # 90 deg about z (w, x, y, z)
+    attached = [("panda_hand", ((0.01, 0.0, 0.1), quarter), box),
+                (robot.ee_frame, np.eye(4), ball)]  # a frame without geometry: carried by its link
+    qs = np.random.default_rng(5).uniform(robot.lower, robot.upper, size=(3, robot.dof))
+    data = _record_motion(tmp_path / "held.rrd", robot, qs, attached)
+    ent = data["arm/robot/panda_hand/attached/shape0"]
+    assert np.allclose(ent.column("Boxes3D:half_sizes")[0], [[0.02, 0.03, 0.05]], **F32)
+    assert np.allclose(ent.column("Boxes3D:centers")[0], [[0.0, 0.0, 0.05]], **F32)
+    hand_at, hand_R = robot.link_poses(qs[-1])["panda_hand"]
+    centre = _pose(data["arm/robot/panda_hand"]) @ _pose(ent) @ np.array([0.0, 0.0, 0.05, 1.0])
+    R_z = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    expected = hand_at + hand_R @ (np.array([0.01, 0.0, 0.1]) + R_z @ np.array([0.0, 0.0, 0.05]))
+    assert np.allclose(centre[:3], expected, rtol=0, atol=1e-5)
+    (ball_path,) = [e for e in data if e.endswith("/attached/shape1")]  # under the link that carries the frame
+    host = ball_path.split("/")[2]
+    assert host in robot.moving_links
+    ball_ent = data[ball_path]
+    ball_world = _pose(data[f"arm/robot/{host}"]) @ _pose(ball_ent)
+    assert np.allclose(ball_world[:3, 3], robot.ee_pose(qs[-1])[0], rtol=0, atol=1e-5)  # at the end effector
+
+
+def test_carried_shape_errors(tmp_path, space) -> None:
+    from manip_planner.errors import InvalidParameterError, UnknownNameError
+
+    ball = Obstacle.sphere((0.0, 0.0, 0.0), 0.03)
+    with pytest.raises(UnknownNameError, match="no_such_link"):
+        _record_motion(tmp_path / "a.rrd", space.robot, space.robot.lower[None], [("no_such_link", np.eye(4), ball)])
+    for bad in (np.ones((4, 4)), ((0.0, 0.0), (1.0, 0.0, 0.0, 0.0)), ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0))):
+        with pytest.raises(InvalidParameterError, match="pose"):
+            _record_motion(tmp_path / "b.rrd", space.robot, space.robot.lower[None], [("panda_hand", bad, ball)])
+
+
 # ------------------------------------------------------------------ through the arm API and the command layer
 @pytest.fixture(scope="module")
 def arm_plan(space):
@@ -226,7 +318,7 @@ def test_write_arm_recording_of_an_api_plan(tmp_path, arm_plan, space) -> None:
 def test_arm_recording_without_playback_uses_the_trajectory(tmp_path, arm_plan) -> None:
     from dataclasses import replace
 
-    from manip_planner.viz.rerun import record_arm
+    from manip_planner.viz.arm import record_arm
 
     no_pb = replace(arm_plan, playback=None)
     info = record_arm(no_pb, target=RecordingTarget.file(tmp_path / "traj.rrd"))

@@ -18,16 +18,11 @@ from manip_planner.errors import ManipPlannerError, RecordingError
 from manip_planner.query import solve
 from manip_planner.worlds.maze2d import load_maze
 
-import manip_planner.viz.rerun as rr_viz
-from manip_planner.viz.rerun import (
-    GOAL_TREE_COLOR,
-    PATH_COLORS,
-    START_TREE_COLOR,
-    RecordingTarget,
-    headless_fallback,
-    read_recording,
-    record_maze,
-)
+import manip_planner.viz.targets as rr_viz
+from manip_planner.viz.common import GOAL_TREE_COLOR, PATH_COLORS, START_TREE_COLOR
+from manip_planner.viz.maze import record_maze
+from manip_planner.viz.reading import read_recording
+from manip_planner.viz.targets import RecordingTarget, headless_fallback
 
 F32 = dict(rtol=0, atol=1e-4)  # positions are stored as float32 (map units up to 50)
 
@@ -310,7 +305,7 @@ def test_spawn_that_fails_falls_back_to_a_file(tmp_path) -> None:
     import io
 
     from manip_planner.commands.recording import _record
-    from manip_planner.viz.rerun import RecordingInfo, ViewerUnavailableError
+    from manip_planner.viz.targets import RecordingInfo, ViewerUnavailableError
 
     seen = []
 

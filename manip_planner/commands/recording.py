@@ -1,7 +1,7 @@
 """``--rrd`` / ``--spawn`` of the sub-commands: write rerun recordings of their results.
 
-The recording code itself lives in :mod:`manip_planner.viz.rerun`; this module
-turns command-line flags into a :class:`~manip_planner.viz.rerun.RecordingTarget`,
+The recording code itself lives in :mod:`manip_planner.viz`; this module
+turns command-line flags into a :class:`~manip_planner.viz.targets.RecordingTarget`,
 applies the headless fallback of ``--spawn`` and prints what was written.
 """
 
@@ -17,7 +17,7 @@ from manip_planner.errors import RecordingError
 if TYPE_CHECKING:  # pragma: no cover
     from manip_planner.bench.maze_study import CaseStats
     from manip_planner.result import PlanResult
-    from manip_planner.viz.rerun import RecordingInfo, RecordingTarget
+    from manip_planner.viz.targets import RecordingInfo, RecordingTarget
     from manip_planner.worlds.maze2d import Maze2D
 
 #: File written by ``--spawn`` without ``--rrd`` when there is no display.
@@ -33,13 +33,13 @@ def check_recording_args(rrd_path: Path | None, spawn: bool = False) -> None:
     """
     if rrd_path is None:
         return
-    from manip_planner.viz.rerun import RecordingTarget
+    from manip_planner.viz.targets import RecordingTarget
 
     RecordingTarget(path=Path(rrd_path), spawn=spawn).check()
 
 
 def _target(rrd_path: Path | None, spawn: bool, default: Path, out: TextIO) -> "RecordingTarget":
-    from manip_planner.viz.rerun import RecordingTarget, headless_fallback
+    from manip_planner.viz.targets import RecordingTarget, headless_fallback
 
     if rrd_path is None and not spawn:
         raise RecordingError("nothing to record to: give --rrd PATH and/or --spawn")
@@ -55,7 +55,7 @@ def _record(write: Callable[["RecordingTarget"], "RecordingInfo"], target: "Reco
     """Run ``write(target)``; if the spawned viewer does not start, write the file instead and say so."""
     from dataclasses import replace
 
-    from manip_planner.viz.rerun import ViewerUnavailableError
+    from manip_planner.viz.targets import ViewerUnavailableError
 
     try:
         return write(target)
@@ -110,7 +110,7 @@ def write_maze_recording(
     Raises:
         RecordingError: the file cannot be written, or the viewer cannot be started.
     """
-    from manip_planner.viz.rerun import record_maze_runs
+    from manip_planner.viz.maze import record_maze_runs
     from manip_planner.worlds.maze2d import load_maze
 
     out = sys.stdout if out is None else out
@@ -132,7 +132,7 @@ def write_arm_recording(
     out: TextIO | None = None,
     **options: Any,
 ) -> "RecordingInfo":
-    """Record an arm plan (scene, robot, trees, paths, executed motion); see :func:`manip_planner.viz.rerun.record_arm`.
+    """Record an arm plan (scene, robot, trees, paths, executed motion); see :func:`manip_planner.viz.arm.record_arm`.
 
     Args:
         plan: what :func:`manip_planner.api.plan` returned.
@@ -145,7 +145,7 @@ def write_arm_recording(
     Raises:
         RecordingError: the file cannot be written, or the viewer cannot be started.
     """
-    from manip_planner.viz.rerun import record_arm
+    from manip_planner.viz.arm import record_arm
 
     out = sys.stdout if out is None else out
     info = _record(lambda t: record_arm(plan, target=t, **options), _target(rrd_path, spawn, DEFAULT_PLAN_RRD, out),

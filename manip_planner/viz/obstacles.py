@@ -1,0 +1,65 @@
+"""Obstacle primitives (:class:`manip_planner.scenes.Obstacle`) as rerun shapes: the scene's, and shapes held by a link.
+
+Entities under ``root``::
+
+    root/world/{boxes,cylinders,spheres}   the scene's obstacles (static, world frame, m), one entity per type
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import rerun as rr
+
+from manip_planner.errors import InvalidParameterError
+from manip_planner.scenes import Obstacle, Scene
+from manip_planner.viz.common import entity_path
+
+#: Colour of scene obstacles (RGBA).
+SCENE_COLOR = (150, 150, 160, 255)
+#: Entity name of each obstacle type under ``root/world``.
+WORLD_ENTITIES = {"box": "boxes", "cylinder": "cylinders", "sphere": "spheres"}
+
+
+def _xyzw(quat_wxyz: Sequence[float]) -> list[float]:
+    """A (w, x, y, z) quaternion in rerun's (x, y, z, w) order."""
+    return [float(quat_wxyz[1]), float(quat_wxyz[2]), float(quat_wxyz[3]), float(quat_wxyz[0])]
+
+
+def obstacle_shapes(obstacles: Sequence[Obstacle], color: Sequence[int] = SCENE_COLOR) -> rr.AsComponents:
+    """One rerun archetype holding ``obstacles``, all of one type, each at its ``pos`` / ``quat_wxyz`` (m).
+
+    Boxes become Boxes3D, cylinders Cylinders3D (along their local z) and spheres Ellipsoids3D,
+    solid, labelled with the obstacles' names (labels hidden).
+
+    Raises:
+        InvalidParameterError: no obstacles, or obstacles of more than one type.
+    """
+    kinds = {o.type for o in obstacles}
+    if len(kinds) != 1:
+        raise InvalidParameterError(f"obstacle_shapes needs obstacles of one type, got {sorted(kinds) or 'none'}")
+    kind = kinds.pop()
+    common = dict(centers=[o.pos for o in obstacles], colors=[tuple(color)], fill_mode="solid",
+                  labels=[o.name for o in obstacles], show_labels=False)
+    if kind == "box":
+        return rr.Boxes3D(half_sizes=[o.half_extents for o in obstacles],
+                          quaternions=[_xyzw(o.quat_wxyz) for o in obstacles], **common)
+    if kind == "cylinder":
+        return rr.Cylinders3D(radii=[o.radius for o in obstacles], lengths=[o.length for o in obstacles],
+                              quaternions=[_xyzw(o.quat_wxyz) for o in obstacles], **common)
+    return rr.Ellipsoids3D(half_sizes=[[o.radius] * 3 for o in obstacles], **common)
+
+
+def log_scene(rec: rr.RecordingStream, scene: Scene, root: str = "arm") -> list[str]:
+    """Log a scene's obstacles (static, world frame, m) under ``root/world/<type>``. Returns the entities logged."""
+    out = []
+    for kind, name in WORLD_ENTITIES.items():
+        group = [o for o in scene.obstacles if o.type == kind]
+        if group:
+            e = entity_path(root, "world", name)
+            rec.log(e, obstacle_shapes(group), static=True)
+            out.append(e)
+    return out
+
+
+__all__ = ["SCENE_COLOR", "WORLD_ENTITIES", "log_scene", "obstacle_shapes"]

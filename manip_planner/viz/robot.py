@@ -1,0 +1,244 @@
+"""The robot in an arm recording: its collision geometry and its link poses, both from Pinocchio.
+
+The geometry is Pinocchio's collision :class:`pinocchio.GeometryModel` of the robot's prepared URDF
+(the meshes the collision checker uses; rerun reads the STL files themselves). Link and end-effector
+poses are Pinocchio's forward kinematics. Entities under ``root``::
+
+    root/robot/<link>            Transform3D per motion step (time) + one at iteration 0; static for fixed links
+    root/robot/<link>/geom<i>    collision mesh (Asset3D) or primitive, static, placed in the link frame
+    root/motion/ee               end-effector position per motion step (m)
+    root/joints                  joint angles per motion step (Scalars, rad)
+"""
+
+from __future__ import annotations
+
+import weakref
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import coal
+import numpy as np
+import pinocchio as pin
+import rerun as rr
+from scipy.spatial.transform import Rotation
+
+from manip_planner.errors import InvalidParameterError, RecordingError
+from manip_planner.robots import Robot
+from manip_planner.viz.common import TIME_TIMELINE, entity_path, iteration_column, packed_colors
+
+#: Colour of the robot's links (RGBA).
+LINK_COLOR = (235, 235, 240, 255)
+#: Colour of the end-effector trace of a motion (RGB).
+EE_TRACE_COLOR = (120, 40, 160)
+
+
+@dataclass(frozen=True)
+class LinkGeometry:
+    """One collision geometry of a link.
+
+    Attributes:
+        link: the link's name.
+        position, rotation: its pose in the link frame, ``(3,)`` m and ``(3, 3)``.
+        kind: ``"mesh"``, ``"box"``, ``"cylinder"`` or ``"sphere"``.
+        mesh, scale: the mesh file (absolute path) and its scale per axis (mesh only).
+        half_extents: ``(3,)`` box half sizes, m (box only).
+        radius, length: m (sphere and cylinder; length is the cylinder's full length along z).
+    """
+
+    link: str
+    position: np.ndarray
+    rotation: np.ndarray
+    kind: str
+    mesh: Path | None = None
+    scale: np.ndarray | None = None
+    half_extents: np.ndarray | None = None
+    radius: float = 0.0
+    length: float = 0.0
+
+
+_GEOMETRY: "weakref.WeakKeyDictionary[Robot, list[LinkGeometry]]" = weakref.WeakKeyDictionary()
+
+
+def robot_geometry(robot: Robot) -> list[LinkGeometry]:
+    """The collision geometry of the links in ``robot.links``, in URDF order, from Pinocchio's GeometryModel.
+
+    Raises:
+        RecordingError: Pinocchio cannot read the geometry, or a shape is none of mesh, box, cylinder, sphere.
+    """
+    cached = _GEOMETRY.get(robot)
+    if cached is not None:
+        return cached
+    model = robot.model
+    try:
+        geom_model = pin.buildGeomFromUrdfString(model, robot.urdf_xml, pin.GeometryType.COLLISION)
+    except Exception as exc:  # Pinocchio raises RuntimeError/ValueError with its own message
+        raise RecordingError(f"cannot read the collision geometry of {robot.name}: {exc}") from None
+    wanted = set(robot.links)
+    out: list[LinkGeometry] = []
+    for obj in geom_model.geometryObjects:
+        frame = model.frames[int(obj.parentFrame)]
+        if frame.name not in wanted:
+            continue
+        in_link = frame.placement.inverse() * obj.placement  # obj.placement is relative to the parent joint
+        pose = dict(link=frame.name, position=np.array(in_link.translation), rotation=np.array(in_link.rotation))
+        shape = obj.geometry
+        if isinstance(shape, coal.BVHModelBase):
+            out.append(LinkGeometry(kind="mesh", mesh=Path(obj.meshPath), scale=np.array(obj.meshScale), **pose))
+        elif isinstance(shape, coal.Box):
+            out.append(LinkGeometry(kind="box", half_extents=np.array(shape.halfSide), **pose))
+        elif isinstance(shape, coal.Cylinder):
+            out.append(LinkGeometry(kind="cylinder", radius=float(shape.radius), length=2.0 * float(shape.halfLength),
+                                    **pose))
+        elif isinstance(shape, coal.Sphere):
+            out.append(LinkGeometry(kind="sphere", radius=float(shape.radius), **pose))
+        else:
+            raise RecordingError(f"link {frame.name!r} of {robot.name} has a {type(shape).__name__} collision shape; "
+                                 "recordings draw meshes, boxes, cylinders and spheres")
+    _GEOMETRY[robot] = out
+    return out
+
+
+def quaternions_xyzw(rotations: np.ndarray) -> np.ndarray:
+    """``(..., 4)`` unit quaternions (x, y, z, w), rerun's order, of ``(..., 3, 3)`` rotation matrices."""
+    R = np.asarray(rotations, dtype=float)
+    return Rotation.from_matrix(R.reshape(-1, 3, 3)).as_quat().reshape(*R.shape[:-2], 4)
+
+
+class ArmKinematics:
+    """World poses of a robot's links and end effector over many configurations (Pinocchio's forward kinematics)."""
+
+    def __init__(self, robot: Robot) -> None:
+        self.robot = robot
+        self.model = robot.model
+        self.data = self.model.createData()
+        self.link_frames = [int(self.model.getFrameId(link, pin.BODY)) for link in robot.links]
+        self.ee = int(robot.ee_frame_id)
+
+    def frame_poses(self, qs: np.ndarray, frames: Sequence[int]) -> np.ndarray:
+        """``(N, F, 4, 4)`` world placements of Pinocchio frames ``frames`` at ``(N, dof)`` configurations."""
+        qs = np.asarray(qs, dtype=float).reshape(-1, self.model.nq)
+        out = np.empty((len(qs), len(frames), 4, 4))
+        m, d = self.model, self.data
+        for i, q in enumerate(qs):
+            pin.forwardKinematics(m, d, q)
+            for k, f in enumerate(frames):
+                out[i, k] = pin.updateFramePlacement(m, d, f).homogeneous
+        return out
+
+    def ee_positions(self, qs: np.ndarray) -> np.ndarray:
+        """``(N, 3)`` end-effector positions (m) of ``(N, dof)`` configurations."""
+        return self.frame_poses(qs, [self.ee])[:, 0, :3, 3].copy()
+
+    def link_poses(self, qs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Translations ``(N, L, 3)`` m and rotations ``(N, L, 3, 3)`` of ``robot.links``, and EE positions ``(N, 3)``."""
+        M = self.frame_poses(qs, [*self.link_frames, self.ee])
+        return M[:, :-1, :3, 3].copy(), M[:, :-1, :3, :3].copy(), M[:, -1, :3, 3].copy()
+
+    def ee_jacobian_linear(self, q: np.ndarray) -> np.ndarray:
+        """``(3, dof)`` linear part of the end-effector Jacobian in the world-aligned frame (m/rad)."""
+        J = pin.computeFrameJacobian(self.model, self.data, np.asarray(q, dtype=float), self.ee,
+                                     pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        return np.asarray(J[:3])
+
+
+def log_robot_geometry(rec: rr.RecordingStream, robot: Robot, root: str = "arm") -> list[str]:
+    """Log the robot's collision meshes and primitives (static) under ``root/robot/<link>/geom<i>``.
+
+    Each geometry entity has a static Transform3D (its pose in the link frame, and the mesh
+    scale); the link entities get their poses from :func:`log_robot_motion`.
+
+    Raises:
+        RecordingError: a mesh file is missing.
+    """
+    out = []
+    counter: dict[str, int] = {}
+    for g in robot_geometry(robot):
+        i = counter.get(g.link, 0)
+        counter[g.link] = i + 1
+        e = entity_path(root, "robot", g.link, f"geom{i}")
+        placement = rr.Transform3D(translation=g.position, quaternion=quaternions_xyzw(g.rotation),
+                                   scale=g.scale if g.kind == "mesh" else None)
+        if g.kind == "mesh":
+            if g.mesh is None or not g.mesh.is_file():
+                raise RecordingError(f"robot mesh {g.mesh} of link {g.link!r} not found")
+            shape: object = rr.Asset3D(path=g.mesh, albedo_factor=LINK_COLOR)
+        elif g.kind == "box":
+            shape = rr.Boxes3D(half_sizes=[g.half_extents], colors=[LINK_COLOR], fill_mode="solid")
+        elif g.kind == "cylinder":
+            shape = rr.Cylinders3D(lengths=[g.length], radii=[g.radius], colors=[LINK_COLOR], fill_mode="solid")
+        else:
+            shape = rr.Ellipsoids3D(half_sizes=[[g.radius] * 3], colors=[LINK_COLOR], fill_mode="solid")
+        rec.log(e, placement, shape, static=True)
+        out.append(e)
+    return out
+
+
+def log_robot_motion(
+    rec: rr.RecordingStream,
+    robot: Robot,
+    times: np.ndarray,
+    positions: np.ndarray,
+    *,
+    root: str = "arm",
+    iteration: int = 0,
+    kin: ArmKinematics | None = None,
+) -> list[str]:
+    """Log an executed motion: link transforms, end-effector trace and joint angles per step, batched.
+
+    Args:
+        times: ``(T,)`` step times, s (the ``time`` timeline).
+        positions: ``(T, dof)`` joint positions, rad (or m), one row per step.
+        iteration: index of the motion rows on the ``iteration`` timeline (the search's last
+            iteration + 1), so that the arm is drawn on that timeline too; an extra row at
+            iteration 0 holds the first configuration.
+
+    Entities: ``root/robot/<link>`` Transform3D (T + 1 rows), ``root/motion/ee`` Points3D
+    (T rows, m), ``root/joints`` Scalars (T rows of ``dof`` values, rad).
+    """
+    times = np.asarray(times, dtype=float).reshape(-1)
+    qs = np.asarray(positions, dtype=float)
+    if qs.ndim != 2 or qs.shape[1] != robot.dof or len(qs) != len(times):
+        raise InvalidParameterError(
+            f"motion needs (T,) times and (T, {robot.dof}) positions, got {times.shape} and {qs.shape}"
+        )
+    if len(qs) == 0:
+        return []
+    kin = kin or ArmKinematics(robot)
+    p, R, ee = kin.link_poses(qs)
+    quats = quaternions_xyzw(R)
+    out = []
+    t_col = rr.TimeColumn(TIME_TIMELINE, duration=np.concatenate([[times[0]], times]))
+    it_col = iteration_column(np.concatenate([[0], np.full(len(times), iteration)]))
+    for j, link in enumerate(robot.links):
+        e = entity_path(root, "robot", link)
+        if link in robot.static_links:
+            rec.log(e, rr.Transform3D(translation=p[0, j], quaternion=quats[0, j]), static=True)
+        else:
+            tr = np.concatenate([p[:1, j], p[:, j]])
+            qu = np.concatenate([quats[:1, j], quats[:, j]])
+            rec.send_columns(e, indexes=[t_col, it_col],
+                             columns=rr.Transform3D.columns(translation=tr, quaternion=qu))
+        out.append(e)
+    e = entity_path(root, "motion/ee")
+    rec.send_columns(e, indexes=[rr.TimeColumn(TIME_TIMELINE, duration=times)],
+                     columns=rr.Points3D.columns(positions=ee.astype(np.float32),
+                                                 colors=packed_colors(EE_TRACE_COLOR, len(ee)),
+                                                 radii=np.full(len(ee), 0.004, np.float32)))
+    out.append(e)
+    e = entity_path(root, "joints")
+    rec.log(e, rr.SeriesLines(names=list(robot.joint_names)), static=True)
+    rec.send_columns(e, indexes=[rr.TimeColumn(TIME_TIMELINE, duration=times)],
+                     columns=rr.Scalars.columns(scalars=qs.reshape(-1)).partition(np.full(len(qs), qs.shape[1])))
+    out.append(e)
+    return out
+
+
+__all__ = [
+    "ArmKinematics",
+    "LinkGeometry",
+    "log_robot_geometry",
+    "log_robot_motion",
+    "quaternions_xyzw",
+    "robot_geometry",
+]
