@@ -17,7 +17,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-import coal
 import numpy as np
 import pinocchio as pin
 import rerun as rr
@@ -83,17 +82,18 @@ def robot_geometry(robot: Robot) -> list[LinkGeometry]:
         in_link = frame.placement.inverse() * obj.placement  # obj.placement is relative to the parent joint
         pose = dict(link=frame.name, position=np.array(in_link.translation), rotation=np.array(in_link.rotation))
         shape = obj.geometry
-        if isinstance(shape, coal.BVHModelBase):
+        kind = type(shape).__name__  # coal's (formerly hpp-fcl's) class: BVHModel<BV> for a mesh, Box, ...
+        if kind.startswith("BVHModel"):
             out.append(LinkGeometry(kind="mesh", mesh=Path(obj.meshPath), scale=np.array(obj.meshScale), **pose))
-        elif isinstance(shape, coal.Box):
+        elif kind == "Box":
             out.append(LinkGeometry(kind="box", half_extents=np.array(shape.halfSide), **pose))
-        elif isinstance(shape, coal.Cylinder):
+        elif kind == "Cylinder":
             out.append(LinkGeometry(kind="cylinder", radius=float(shape.radius), length=2.0 * float(shape.halfLength),
                                     **pose))
-        elif isinstance(shape, coal.Sphere):
+        elif kind == "Sphere":
             out.append(LinkGeometry(kind="sphere", radius=float(shape.radius), **pose))
         else:
-            raise RecordingError(f"link {frame.name!r} of {robot.name} has a {type(shape).__name__} collision shape; "
+            raise RecordingError(f"link {frame.name!r} of {robot.name} has a {kind} collision shape; "
                                  "recordings draw meshes, boxes, cylinders and spheres")
     _GEOMETRY[robot] = out
     return out
