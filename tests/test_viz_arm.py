@@ -274,6 +274,18 @@ def test_a_shape_carried_by_a_link_moves_with_it(tmp_path, space) -> None:
     assert np.allclose(ball_world[:3, 3], robot.ee_pose(qs[-1])[0], rtol=0, atol=1e-5)  # at the end effector
 
 
+def test_record_arm_result_draws_attached_shapes(tmp_path, space, result) -> None:
+    ball = Obstacle.sphere((0.0, 0.0, 0.02), 0.03, name="held ball")
+    info = record_arm_result(result, space.robot, space.scene, target=RecordingTarget.file(tmp_path / "held.rrd"),
+                             attached=[("panda_hand", np.eye(4), ball)])
+    data = read_recording(info.path)
+    assert "arm/robot/panda_hand/attached/shape0" in info.entities
+    ent = data["arm/robot/panda_hand/attached/shape0"]
+    assert np.allclose(ent.column("Ellipsoids3D:half_sizes")[0], [[0.03] * 3], **F32)
+    assert np.allclose(ent.column("Ellipsoids3D:centers")[0], [[0.0, 0.0, 0.02]], **F32)
+    assert ent.column("Ellipsoids3D:labels")[0] == ["held ball"]
+
+
 def test_carried_shape_errors(tmp_path, space) -> None:
     from manip_planner.errors import InvalidParameterError, UnknownNameError
 
