@@ -10,7 +10,7 @@ from manip_planner.commands import EXIT_BAD_INPUT, EXIT_CANCELLED, EXIT_FAILED
 from manip_planner.errors import ManipPlannerError
 
 #: Sub-command modules under manip_planner.commands, in the order ``--help`` lists them.
-COMMANDS = ("plan", "maze_study", "bench", "check", "batch")
+COMMANDS = ("plan", "maze_study", "bench", "check", "batch", "robots")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,6 +1,8 @@
 """Robot descriptions (``robots/*.toml``) -> :class:`Robot`: one Pinocchio model and one MuJoCo spec.
 
-A description names the URDF and SRDF of example-robot-data to use, the arm
+A description names the URDF and SRDF to use (example-robot-data's, through
+``package://example-robot-data/robots/...``, or any file on disk), or an MJCF file
+(:mod:`manip_planner.robots_mjcf`), the arm
 joints, the end-effector frame, joints held at fixed values, planning and APF
 defaults and named configurations (the format is documented at the top of
 ``robots/panda.toml``).
@@ -12,7 +14,8 @@ defaults and named configurations (the format is documented at the top of
 * every joint of ``[fixed_joints]`` becomes a ``fixed`` joint whose origin
   includes its value, so Pinocchio and MuJoCo both get exactly the arm joints
   as their configuration;
-* ``package://example-robot-data/robots/`` becomes the absolute robots folder.
+* the description's ``package_prefix`` becomes its ``package_dir`` (by default
+  ``package://example-robot-data/robots/`` becomes example-robot-data's robots folder).
 
 Pinocchio builds its model from that text; MuJoCo gets the same text with a
 ``<mujoco><compiler .../></mujoco>`` block and imports the URDF's collision
@@ -78,9 +81,18 @@ class APFDefaults:
     orientation_scale: float = 0.1
 
 
+#: The ``package://`` prefix that stands for example-robot-data's robots folder.
+ERD_PREFIX = "package://example-robot-data/robots/"
+
+
 @dataclass(frozen=True)
 class RobotDescription:
-    """The parsed contents of one ``robots/*.toml`` file (units: m, rad, s)."""
+    """The parsed contents of one ``robots/*.toml`` file (units: m, rad, s).
+
+    ``urdf``, ``srdf`` and ``mjcf`` are the values as written; ``urdf_path``, ``srdf_path`` and
+    ``mjcf_path`` the absolute files they name (``None`` when absent). ``package_dir`` is the
+    folder that ``package_prefix`` stands for in the URDF's mesh paths.
+    """
 
     name: str
     urdf: str
@@ -95,6 +107,26 @@ class RobotDescription:
     apf: APFDefaults
     configurations: dict[str, tuple[float, ...]]
     source: str = ""
+    mjcf: str = ""
+    urdf_path: Path | None = None
+    srdf_path: Path | None = None
+    mjcf_path: Path | None = None
+    package_dir: Path | None = None
+    velocity_limits: tuple[float, ...] | None = None
+
+    @property
+    def model_file(self) -> Path:
+        """The URDF or MJCF file the robot is built from."""
+        return self.mjcf_path if self.mjcf_path is not None else self.urdf_path  # type: ignore[return-value]
+
+    @property
+    def model_source(self) -> str:
+        """``"example-robot-data"`` for a model inside it, else the model file's path."""
+        try:
+            self.model_file.relative_to(robots_folder())
+            return "example-robot-data"
+        except ValueError:
+            return str(self.model_file)
 
 
 def load_description(name_or_path: str | Path) -> RobotDescription:
@@ -132,11 +164,27 @@ def load_description(name_or_path: str | Path) -> RobotDescription:
     name = top.text("name")
     if name != path.stem:
         raise top.error("name", f"is {name!r} but the file is {path.name}; they must agree")
+    prefix = top.text("package_prefix", ERD_PREFIX)
+    package_dir = _package_dir(top, path, prefix)
+    if top.has("mjcf") == top.has("urdf"):
+        raise top.error("urdf", "give exactly one of urdf (a URDF file) and mjcf (an MJCF file)")
+    urdf_path = _model_path(top, "urdf", path, prefix, package_dir) if top.has("urdf") else None
+    mjcf_path = _model_path(top, "mjcf", path, prefix, package_dir) if top.has("mjcf") else None
+    srdf_path = _model_path(top, "srdf", path, prefix, package_dir) if top.has("srdf") else None
+    if urdf_path is not None and srdf_path is None:
+        raise top.error("srdf", "is missing; a URDF robot needs its SRDF (the self-collision pairs it disables)")
+    vel = None
+    if top.has("velocity_limits"):
+        vel = tuple(top.vector("velocity_limits", dof))
+        if any(v <= 0 for v in vel):
+            raise top.error("velocity_limits", f"must all be > 0, got {list(vel)}")
+    elif mjcf_path is not None:
+        raise top.error("velocity_limits", "is missing; an MJCF file states no joint velocity limits, so give them (rad/s)")
     return RobotDescription(
         name=name,
-        urdf=top.text("urdf"),
-        srdf=top.text("srdf"),
-        package_prefix=top.text("package_prefix", "package://example-robot-data/robots/"),
+        urdf=top.text("urdf", ""),
+        srdf=top.text("srdf", ""),
+        package_prefix=prefix,
         arm_joints=tuple(joints),
         end_effector=top.text("end_effector"),
         acceleration_limits=tuple(acc),
@@ -146,7 +194,46 @@ def load_description(name_or_path: str | Path) -> RobotDescription:
         apf=apf,
         configurations=confs,
         source=str(path),
+        mjcf=top.text("mjcf", ""),
+        urdf_path=urdf_path,
+        srdf_path=srdf_path,
+        mjcf_path=mjcf_path,
+        package_dir=package_dir,
+        velocity_limits=vel,
     )
+
+
+def _package_dir(top: Fields, path: Path, prefix: str) -> Path:
+    """The folder ``prefix`` stands for: ``package_dir`` (absolute or relative to the TOML's folder), or
+    example-robot-data's robots folder for its own prefix."""
+    if top.has("package_dir"):
+        folder = Path(top.text("package_dir")).expanduser()
+        folder = folder if folder.is_absolute() else path.parent / folder
+        if not folder.is_dir():
+            raise top.error("package_dir", f"folder {folder} does not exist")
+        return folder.resolve()
+    if prefix != ERD_PREFIX and prefix.startswith("package://"):
+        raise top.error("package_dir", f"is missing; it names the folder that {prefix!r} stands for")
+    return robots_folder()
+
+
+def _model_path(top: Fields, key: str, path: Path, prefix: str, package_dir: Path) -> Path:
+    """The file named by ``key``: ``package_prefix...`` under ``package_dir``, an absolute path,
+    or a path relative to the description's folder. It must exist."""
+    value = top.text(key)
+    if value.startswith(prefix):
+        file = package_dir / value[len(prefix) :]
+    elif value.startswith(ERD_PREFIX):
+        file = robots_folder() / value[len(ERD_PREFIX) :]
+    else:
+        file = Path(value).expanduser()
+        file = file if file.is_absolute() else path.parent / file
+    if not file.is_file():
+        hint = ""
+        if not Path(value).is_absolute() and not value.startswith("package://") and (robots_folder() / value).is_file():
+            hint = f"; for example-robot-data's file write {ERD_PREFIX + value!r}"
+        raise top.error(key, f"file {file} does not exist (relative paths are read from {path.parent}){hint}")
+    return file.resolve()
 
 
 def _names(f: Fields, key: str) -> list[str]:
@@ -158,6 +245,7 @@ def _names(f: Fields, key: str) -> list[str]:
     return list(value)
 
 
+@functools.cache
 def robots_folder() -> Path:
     """example-robot-data's ``robots`` folder (found through example-robot-data-loaders)."""
     import example_robot_data
@@ -257,9 +345,9 @@ class _UrdfInfo:
     static_links: frozenset[str]  # links welded to the root
 
 
-def _prepare_urdf(desc: RobotDescription, robots_dir: Path) -> _UrdfInfo:
+def _prepare_urdf(desc: RobotDescription) -> _UrdfInfo:
     src = desc.source
-    root = _read_xml(robots_dir / desc.urdf, src, "urdf")
+    root = _read_xml(desc.urdf_path, src, "urdf")
     if root.tag != "robot":
         raise SceneFileError(src, "urdf", f"{desc.urdf} is not a URDF (top element <{root.tag}>)")
     for link in root.findall("link"):
@@ -302,12 +390,16 @@ def _prepare_urdf(desc: RobotDescription, robots_dir: Path) -> _UrdfInfo:
         if cur not in parent_link:  # reached the root through fixed joints only
             static.add(link)
     text = ET.tostring(root, encoding="unicode")
-    text = text.replace(desc.package_prefix, str(robots_dir) + "/")
+    text = text.replace(desc.package_prefix, str(desc.package_dir) + "/")
+    if desc.package_prefix != ERD_PREFIX:  # a user's URDF may still use example-robot-data's meshes
+        text = text.replace(ERD_PREFIX, str(robots_folder()) + "/")
     return _UrdfInfo(text, geometry, parent_link, frozenset(static))
 
 
-def _srdf_disabled_pairs(desc: RobotDescription, robots_dir: Path, links: set[str]) -> frozenset[tuple[str, str]]:
-    root = _read_xml(robots_dir / desc.srdf, desc.source, "srdf")
+def _srdf_disabled_pairs(desc: RobotDescription, links: set[str]) -> frozenset[tuple[str, str]]:
+    if desc.srdf_path is None:
+        return frozenset()
+    root = _read_xml(desc.srdf_path, desc.source, "srdf")
     pairs = set()
     for el in root.findall("disable_collisions"):
         a, b = el.get("link1"), el.get("link2")
@@ -414,9 +506,13 @@ class Robot:
         return head + sep + tag + tail
 
     def mj_spec(self):
-        """A new :class:`mujoco.MjSpec` of the robot alone (bodies named like the URDF links)."""
+        """A new :class:`mujoco.MjSpec` of the robot alone (bodies named like the URDF links / MJCF bodies)."""
         import mujoco
 
+        if self.description.mjcf_path is not None:
+            from manip_planner.robots_mjcf import robot_spec
+
+            return robot_spec(self.description)
         return mujoco.MjSpec.from_string(self.mujoco_urdf())
 
     def link_poses(self, q: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
@@ -460,12 +556,42 @@ def _load_robot_cached(path: str, _mtime: int, _size: int) -> Robot:
     import pinocchio as pin
 
     desc = load_description(path)
-    robots_dir = robots_folder()
-    info = _prepare_urdf(desc, robots_dir)
+    if desc.mjcf_path is not None:
+        from manip_planner.robots_mjcf import load_mjcf_robot
+
+        return load_mjcf_robot(desc)
+    info = _prepare_urdf(desc)
     try:
         model = pin.buildModelFromXML(info.xml)
     except Exception as exc:  # pinocchio raises plain RuntimeError/ValueError
         raise SceneFileError(desc.source, "urdf", f"Pinocchio cannot build {desc.urdf}: {exc}") from None
+    all_links = set(info.parent_link) | set(info.parent_link.values())
+    disabled = _srdf_disabled_pairs(desc, all_links)
+    return assemble_robot(desc, model, info.xml, info.links_with_geometry, info.parent_link, info.static_links,
+                          disabled, "urdf")
+
+
+def assemble_robot(
+    desc: RobotDescription,
+    model: object,
+    urdf_xml: str,
+    links: tuple[str, ...],
+    parent_link: dict[str, str],
+    static: frozenset[str],
+    disabled: frozenset[tuple[str, str]],
+    model_field: str,
+) -> Robot:
+    """The :class:`Robot` of a Pinocchio ``model`` and its link tree (shared by the URDF and MJCF loaders).
+
+    Args:
+        links: links (bodies) with collision geometry, in model order.
+        parent_link: child link -> parent link, for every link.
+        static: links welded to the root.
+        disabled: self pairs disabled by the SRDF (or the MJCF's ``<exclude>``).
+        model_field: the description field that named the model file (for messages).
+    """
+    import pinocchio as pin
+
     names = tuple(model.names[1:])
     if names != desc.arm_joints or model.nq != len(names):
         raise SceneFileError(desc.source, "arm_joints", f"Pinocchio's joints are {list(names)} (nq={model.nq})")
@@ -473,42 +599,42 @@ def _load_robot_cached(path: str, _mtime: int, _size: int) -> Robot:
     if desc.end_effector not in frames:
         raise UnknownNameError("frame", desc.end_effector, frames)
     ee_id = model.getFrameId(desc.end_effector)
-    all_links = set(info.parent_link) | set(info.parent_link.values())
-    links = info.links_with_geometry
     link_set = set(links)
-    disabled = _srdf_disabled_pairs(desc, robots_dir, all_links)
     adjacent = set()
     for link in links:
-        cur = info.parent_link.get(link)
+        cur = parent_link.get(link)
         while cur is not None and cur not in link_set:
-            cur = info.parent_link.get(cur)
+            cur = parent_link.get(cur)
         if cur is not None:
             adjacent.add(_pair(cur, link))
     self_pairs = tuple(
         p
         for p in (_pair(a, b) for a, b in itertools.combinations(links, 2))
-        if p not in disabled and p not in adjacent and not (p[0] in info.static_links and p[1] in info.static_links)
+        if p not in disabled and p not in adjacent and not (p[0] in static and p[1] in static)
     )
     link_joint = {l: int(model.frames[model.getFrameId(l, pin.BODY)].parentJoint) for l in links}
-    apf_links = desc.apf.links or tuple(l for l in links if l not in info.static_links)
+    apf_links = desc.apf.links or tuple(l for l in links if l not in static)
     for l in apf_links:
         if l not in link_set:
             raise SceneFileError(desc.source, "apf.links", f"link {l!r} has no collision geometry; links with geometry: {list(links)}")
     if apf_links != desc.apf.links:
         desc = RobotDescription(**{**desc.__dict__, "apf": APFDefaults(**{**desc.apf.__dict__, "links": apf_links})})
+    velocity = np.array(model.velocityLimit, dtype=float)
+    if desc.velocity_limits is not None:
+        velocity = np.array(desc.velocity_limits, dtype=float)
     robot = Robot(
         description=desc,
-        urdf_xml=info.xml,
+        urdf_xml=urdf_xml,
         model=model,
         joint_names=names,
         lower=np.array(model.lowerPositionLimit, dtype=float),
         upper=np.array(model.upperPositionLimit, dtype=float),
-        velocity_limits=np.array(model.velocityLimit, dtype=float),
+        velocity_limits=velocity,
         acceleration_limits=np.array(desc.acceleration_limits, dtype=float),
         ee_frame=desc.end_effector,
         ee_frame_id=int(ee_id),
         links=links,
-        static_links=frozenset(l for l in links if l in info.static_links),
+        static_links=frozenset(l for l in links if l in static),
         disabled_pairs=disabled,
         adjacent_pairs=frozenset(adjacent),
         self_pairs=self_pairs,
@@ -516,7 +642,11 @@ def _load_robot_cached(path: str, _mtime: int, _size: int) -> Robot:
         link_joint=link_joint,
     )
     if not np.all(robot.velocity_limits > 0):
-        raise SceneFileError(desc.source, "urdf", f"every arm joint needs a velocity limit > 0, got {robot.velocity_limits}")
+        raise SceneFileError(desc.source, model_field,
+                             f"every arm joint needs a velocity limit > 0, got {robot.velocity_limits}")
+    if not (np.all(np.isfinite(robot.lower)) and np.all(np.isfinite(robot.upper)) and np.all(robot.lower < robot.upper)):
+        raise SceneFileError(desc.source, model_field,
+                             f"every arm joint needs finite limits lower < upper, got {robot.lower} and {robot.upper}")
     for k, v in desc.configurations.items():
         try:
             robot.configurations[k] = robot.check_configuration(v, f"configuration {k!r}")
@@ -527,8 +657,10 @@ def _load_robot_cached(path: str, _mtime: int, _size: int) -> Robot:
 
 __all__ = [
     "APFDefaults",
+    "ERD_PREFIX",
     "Robot",
     "RobotDescription",
+    "assemble_robot",
     "available_robots",
     "load_description",
     "load_robot",

@@ -16,7 +16,7 @@ from manip_planner.robots import load_robot
 from manip_planner.scenes import Obstacle, Scene, load_mbm_problems
 
 
-@pytest.fixture(scope="module", params=["panda", "ur5"])
+@pytest.fixture(scope="module", params=["panda", "ur5", "xarm7"])
 def robot(request):
     return load_robot(request.param)
 

@@ -145,7 +145,7 @@ def test_unreachable_reason_names_the_distance(table_space):
     assert "out of reach" in res.reason() and f"{res.best_position_error:.4f} m" in res.reason()
 
 
-@pytest.mark.parametrize("name", ["panda", "ur5"])
+@pytest.mark.parametrize("name", ["panda", "ur5", "xarm7"])
 def test_reach_bound_holds_for_random_configurations(name):
     """The reach bound is never exceeded, by MuJoCo's FK of random configurations, and is not vacuous."""
     robot = load_robot(name)

@@ -19,19 +19,23 @@ from manip_planner.errors import (
 from manip_planner.robots import available_robots, load_robot, robots_folder
 
 
-@pytest.fixture(scope="module", params=["panda", "ur5"])
+#: The shipped robots; every contract test below runs on each.
+ROBOTS = ["panda", "ur5", "xarm7"]
+
+
+@pytest.fixture(scope="module", params=ROBOTS)
 def robot(request):
     return load_robot(request.param)
 
 
-def test_both_robots_are_available():
-    assert {"panda", "ur5"} <= set(available_robots())
+def test_every_robot_is_available():
+    assert set(ROBOTS) <= set(available_robots())
 
 
 def test_unknown_robot_lists_valid_names():
     with pytest.raises(UnknownNameError) as info:
         load_robot("pandaa")
-    assert "panda" in str(info.value) and "ur5" in str(info.value)
+    assert all(n in str(info.value) for n in ROBOTS)
 
 
 def test_joints_and_limits_come_from_the_urdf(robot):
@@ -40,10 +44,15 @@ def test_joints_and_limits_come_from_the_urdf(robot):
         np.testing.assert_allclose(robot.velocity_limits, [2.175] * 4 + [2.61] * 3)
         assert robot.upper[3] == pytest.approx(-0.0698)
         assert robot.ee_frame == "panda_hand_tcp"
-    else:
+    elif robot.name == "ur5":
         assert robot.dof == 6
         np.testing.assert_allclose(robot.velocity_limits, [3.15] * 3 + [3.2] * 3)
         np.testing.assert_allclose(robot.upper, np.pi, atol=1e-6)
+    else:
+        assert robot.joint_names == tuple(f"joint{i}" for i in range(1, 8))
+        np.testing.assert_allclose(robot.velocity_limits, [3.14] * 7)
+        assert (robot.lower[3], robot.upper[3]) == pytest.approx((-0.19198, 3.927))
+        assert robot.static_links == {"link_base"}
     assert robot.model.nq == robot.dof
     assert np.all(robot.acceleration_limits > 0)
     assert "home" in robot.configurations
@@ -88,7 +97,7 @@ def test_panda_fingers_are_held_open():
 
 def test_self_collision_filtering_is_srdf_plus_adjacency(robot):
     desc = robot.description
-    srdf = ET.parse(robots_folder() / desc.srdf).getroot()
+    srdf = ET.parse(desc.srdf_path).getroot()
     expected = {tuple(sorted((e.get("link1"), e.get("link2")))) for e in srdf.findall("disable_collisions")}
     assert robot.disabled_pairs == expected
     all_pairs = {tuple(sorted(p)) for p in itertools.combinations(robot.links, 2)}
@@ -141,8 +150,8 @@ def test_configuration_errors_name_the_joints(robot):
 
 _GOOD = """
 name = "{name}"
-urdf = "panda_description/urdf/panda.urdf"
-srdf = "panda_description/srdf/panda.srdf"
+urdf = "package://example-robot-data/robots/panda_description/urdf/panda.urdf"
+srdf = "package://example-robot-data/robots/panda_description/srdf/panda.srdf"
 arm_joints = ["panda_joint1", "panda_joint2", "panda_joint3", "panda_joint4", "panda_joint5", "panda_joint6", "panda_joint7"]
 end_effector = "panda_hand_tcp"
 acceleration_limits = [1, 1, 1, 1, 1, 1, 1]
@@ -170,7 +179,16 @@ def test_a_custom_description_loads(tmp_path):
 @pytest.mark.parametrize(
     "edit, error, text",
     [
-        (lambda s: s.replace('urdf = "panda_description/urdf/panda.urdf"\n', ""), SceneFileError, "urdf"),
+        (lambda s: s.replace('urdf = "package://example-robot-data/robots/panda_description/urdf/panda.urdf"\n', ""),
+         SceneFileError, "urdf"),
+        (lambda s: s.replace("panda.urdf", "nothing.urdf"), SceneFileError, r"field 'urdf'.*nothing\.urdf.* does not exist"),
+        (lambda s: s.replace("srdf/panda.srdf", "srdf/no.srdf"), SceneFileError, r"field 'srdf'.*no\.srdf.* does not exist"),
+        (lambda s: s.replace("package://example-robot-data/robots/panda_description/urdf", "panda_description/urdf"),
+         SceneFileError, "package://example-robot-data/robots/panda_description/urdf/panda.urdf"),
+        (lambda s: s.replace("[fixed_joints]", 'package_prefix = "package://mine/"\n[fixed_joints]'), SceneFileError,
+         "package_dir"),
+        (lambda s: s.replace("[fixed_joints]", 'package_dir = "no/such/folder"\n[fixed_joints]'), SceneFileError,
+         "package_dir.*does not exist"),
         (lambda s: s.replace("panda_finger_joint2 = 0.02", ""), SceneFileError, "panda_finger_joint2"),
         (lambda s: s.replace("panda_finger_joint1 = 0.02", "panda_finger_joint1 = 0.5"), SceneFileError, "limits"),
         (lambda s: s.replace("panda_finger_joint2 = 0.02", "panda_finger_joint9 = 0.02"), UnknownNameError, "panda_finger_joint9"),
@@ -183,3 +201,40 @@ def test_a_custom_description_loads(tmp_path):
 def test_malformed_descriptions_are_typed_errors(tmp_path, edit, error, text):
     with pytest.raises(error, match=text):
         load_robot(_write(tmp_path, edit(_GOOD)))
+
+
+def test_a_urdf_anywhere_on_disk_with_its_own_package_prefix(tmp_path):
+    """A user's copy of the Panda's URDF and SRDF in their own folder, meshes named ``package://mine/...``:
+    paths relative to the description, the prefix resolved against ``package_dir``. Same robot as the stock one."""
+    stock = load_robot("panda")
+    (tmp_path / "model" / "urdf").mkdir(parents=True)
+    urdf = stock.description.urdf_path.read_text().replace("package://example-robot-data/robots/", "package://mine/")
+    assert "package://mine/panda_description/meshes" in urdf
+    (tmp_path / "model" / "urdf" / "arm.urdf").write_text(urdf)
+    (tmp_path / "model" / "arm.srdf").write_text(stock.description.srdf_path.read_text())
+    text = (_GOOD.replace("package://example-robot-data/robots/panda_description/urdf/panda.urdf", "model/urdf/arm.urdf")
+            .replace("package://example-robot-data/robots/panda_description/srdf/panda.srdf", "model/arm.srdf")
+            .replace("[fixed_joints]", f'package_prefix = "package://mine/"\npackage_dir = "{robots_folder()}"\n'
+                     "[fixed_joints]")
+            .replace("0.02", "0.04"))
+    mine = load_robot(_write(tmp_path, text))
+    assert mine.description.model_source == str(tmp_path / "model" / "urdf" / "arm.urdf")
+    assert stock.description.model_source == "example-robot-data"
+    assert mine.links == stock.links and mine.self_pairs == stock.self_pairs
+    m1, m2 = _plain_model(mine), _plain_model(stock)
+    assert m1.ngeom == m2.ngeom and m1.nmeshvert == m2.nmeshvert > 0
+    q = stock.configurations["home"]
+    for link, (p, R) in stock.link_poses(q).items():
+        np.testing.assert_allclose(mine.link_poses(q)[link][0], p, atol=1e-12)
+
+
+def test_robots_command_lists_every_description(capsys):
+    from manip_planner.cli import main
+
+    assert main(["robots"]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert lines[0].split() == ["name", "dof", "source", "end_effector"]
+    rows = {l.split()[0]: l.split() for l in lines[1:]}
+    assert set(rows) == set(available_robots())
+    assert rows["xarm7"][1:] == ["7", "example-robot-data", "(urdf)", "link_eef"]
+    assert rows["ur5"][1] == "6" and rows["panda"][-1] == "panda_hand_tcp"

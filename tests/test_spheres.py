@@ -26,7 +26,7 @@ from manip_planner.broadphase.spheres import (
 from manip_planner.errors import InvalidParameterError, ManipPlannerError, UnknownNameError
 from manip_planner.robots import load_robot
 
-GEOM_COUNTS = {"panda": 17, "ur5": 8}
+GEOM_COUNTS = {"panda": 17, "ur5": 8, "xarm7": 8}
 SURFACE_POINTS = 20_000
 TOL = 1e-12
 
@@ -36,7 +36,7 @@ def cache_root(tmp_path_factory):
     return tmp_path_factory.mktemp("sphere-cache")
 
 
-@pytest.fixture(scope="module", params=["panda", "ur5"])
+@pytest.fixture(scope="module", params=["panda", "ur5", "xarm7"])
 def fitted(request, cache_root):
     robot = load_robot(request.param)
     return robot, robot_spheres(robot, cache_dir=cache_root), robot.mj_spec().compile()
@@ -176,7 +176,7 @@ def test_power_weights_never_grow_a_radius():
 
 
 #: Regression floors of the fit (deterministic): sphere count and area-weighted mean overshoot, m.
-QUALITY = {"panda": (60, 0.0135), "ur5": (50, 0.0155)}
+QUALITY = {"panda": (60, 0.0135), "ur5": (50, 0.0155), "xarm7": (46, 0.0115)}
 
 
 def test_quality_floor(fitted, cache_root):
