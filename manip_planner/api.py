@@ -94,6 +94,17 @@ class ArmPlan:
     def scene(self) -> Scene:
         return self.space.scene
 
+    def trajectory_samples(self, rate: float = 100.0):
+        """The trajectory for a controller: time, positions, velocities and accelerations per joint at
+        ``rate`` Hz plus the final instant (:class:`manip_planner.trajectory_export.TrajectorySamples`),
+        or ``None`` when there is no trajectory (unsolved)."""
+        from manip_planner.trajectory_export import check_rate, joint_units, sample_trajectory
+
+        check_rate(rate)
+        if self.trajectory is None:
+            return None
+        return sample_trajectory(self.trajectory, self.robot.joint_names, rate, joint_units(self.robot))
+
     def summary(self) -> dict[str, object]:
         """JSON-ready summary: status, path, timings, lengths, counts, trajectory and playback."""
         out = self.result.summary()

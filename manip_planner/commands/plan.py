@@ -10,7 +10,10 @@ Examples::
 
 Prints a short summary and, with ``--json``, writes ``status``, ``path`` (the
 final joint-space waypoints, rad), ``timings`` (s per stage), ``trajectory``
-and ``playback`` (``max_tracking_error`` in rad, ``contacts``) among others.
+and ``playback`` (``max_tracking_error`` in rad, ``contacts``) among others, and
+``trajectory_samples``: time, positions, velocities and accelerations per joint at
+``--rate`` Hz (default 100) and at the final instant. ``--csv FILE`` writes the same
+samples as CSV (:mod:`manip_planner.trajectory_export`).
 Exit codes are those of :mod:`manip_planner.commands`.
 """
 
@@ -25,6 +28,7 @@ from pathlib import Path
 from manip_planner.atomic import write_text
 from manip_planner.commands import EXIT_OK, cancel_on_sigint, check_outputs, check_seed, check_time_limit, exit_code_for
 from manip_planner.errors import InvalidParameterError
+from manip_planner.trajectory_export import DEFAULT_RATE_HZ, check_rate
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -61,7 +65,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--time-limit", type=float, default=1.0, help="seconds for planning and post-processing (default 1)")
     p.add_argument("--playback", choices=("pd", "kinematic", "none"), default="pd", help="MuJoCo playback mode (default pd)")
-    p.add_argument("--json", type=Path, help="write the result as JSON here")
+    p.add_argument("--json", type=Path, help="write the result as JSON here (with the sampled trajectory, see --rate)")
+    p.add_argument("--rate", type=float, default=DEFAULT_RATE_HZ, metavar="HZ",
+                   help=f"sampling rate of the trajectory in --json and --csv, Hz (default {DEFAULT_RATE_HZ:g})")
+    p.add_argument("--csv", type=Path, metavar="FILE",
+                   help="write the trajectory as CSV here: time_s, then each joint's position, velocity, acceleration")
     p.add_argument("--rrd", type=Path, help="write a rerun recording (scene, robot, trees, paths, executed motion) here")
     p.add_argument("--spawn", action="store_true", help="open the rerun viewer with the recording (no display: writes a file)")
     p.set_defaults(run=run)
@@ -220,7 +228,8 @@ def run(args: argparse.Namespace) -> int:
     from manip_planner.budget import Budget
     from manip_planner.playback import KinematicPlayback, PDPlayback
 
-    check_outputs({"--json": args.json, "--rrd": args.rrd},
+    check_rate(args.rate, "--rate")
+    check_outputs({"--json": args.json, "--rrd": args.rrd, "--csv": args.csv},
                   {"--mbm": args.mbm, "--scene": Path(args.scene) if args.scene and args.scene.endswith(".toml") else None})
     if args.rrd is not None:
         from manip_planner.commands.recording import check_recording_args
@@ -253,9 +262,20 @@ def run(args: argparse.Namespace) -> int:
             result = plan(args.robot or "panda", scene, start, goal, args.planner, seed=args.seed, budget=budget, playback=playback)
     for line in _summary_lines(result):
         print(line)
+    samples = result.trajectory_samples(args.rate) if (args.json or args.csv) else None
     if args.json is not None:
-        write_text(args.json, json.dumps(_json_ready(result.summary()), indent=2) + "\n")
+        out = result.summary()
+        out["trajectory_samples"] = None if samples is None else samples.to_dict()
+        write_text(args.json, json.dumps(_json_ready(out), indent=2) + "\n")
         print(f"wrote {args.json}")
+    if args.csv is not None:
+        if samples is None:
+            print(f"no trajectory (status {result.status.value}): {args.csv} not written")
+        else:
+            from manip_planner.trajectory_export import write_csv
+
+            write_csv(samples, args.csv)
+            print(f"wrote {args.csv} ({len(samples.times)} samples at {samples.rate_hz:g} Hz)")
     if args.rrd is not None or args.spawn:
         from manip_planner.commands.recording import write_arm_recording
 
