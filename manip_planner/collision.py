@@ -41,6 +41,8 @@ _GEOM_TYPES = {
     "box": mujoco.mjtGeom.mjGEOM_BOX,
     "cylinder": mujoco.mjtGeom.mjGEOM_CYLINDER,
     "sphere": mujoco.mjtGeom.mjGEOM_SPHERE,
+    "capsule": mujoco.mjtGeom.mjGEOM_CAPSULE,
+    "mesh": mujoco.mjtGeom.mjGEOM_MESH,
 }
 
 #: Result codes of :meth:`CollisionChecker.classify`.
@@ -58,7 +60,13 @@ def add_obstacles(spec: "mujoco.MjSpec", scene: Scene, margin: float = 0.0, rgba
         g = spec.worldbody.add_geom()
         g.name = obstacle_geom_name(i)
         g.type = _GEOM_TYPES[ob.type]
-        g.size = ob.mujoco_size()
+        if ob.type == "mesh":  # MuJoCo collides a mesh through its convex hull, which is what the obstacle is
+            mesh = spec.add_mesh()
+            mesh.name = f"obstacle_mesh:{i}"
+            mesh.uservert = np.asarray(ob.vertices, dtype=float).ravel().tolist()
+            g.meshname = mesh.name
+        else:
+            g.size = ob.mujoco_size()
         g.pos = list(ob.pos)
         g.quat = list(ob.quat_wxyz)
         g.contype = 0

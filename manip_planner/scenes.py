@@ -1,8 +1,9 @@
-"""Arm scenes: obstacles (boxes, cylinders, spheres) and named configurations.
+"""Arm scenes: obstacles (boxes, cylinders, spheres, capsules, convex meshes) and named configurations.
 
-Three sources give a :class:`Scene`:
+Four sources give a :class:`Scene`:
 
 * a TOML file in ``scenes/`` with ``kind = "arm"`` (:func:`load_scene`);
+* an MJCF file (``load_scene("cell.xml")``): its static geoms (:mod:`manip_planner.scenes_mjcf`);
 * one problem of a MotionBenchMaker JSON file (:func:`load_mbm_problem`);
 * a list of primitives built in Python (:meth:`Scene.from_primitives`).
 
@@ -13,12 +14,15 @@ Scene file format (lengths in m, angles in rad, world frame = the robot's base f
 
     [[obstacles]]
     name = "table_top"          # optional; need not be unique
-    type = "box"                # "box", "cylinder" or "sphere"
+    type = "box"                # "box", "cylinder", "sphere", "capsule" or "mesh"
     pos = [x, y, z]             # centre
     quat_wxyz = [w, x, y, z]    # optional orientation, default identity; normalised on load
     half_extents = [hx, hy, hz] # box only, each > 0
     radius = r                  # cylinder and sphere, > 0
-    length = l                  # cylinder only: full length along its local z axis, > 0
+    length = l                  # cylinder and capsule: full length along the local z axis, > 0
+                                # (a capsule's cylinder part; its caps add r at each end)
+    vertices = [[x, y, z], ...] # mesh only: points in the obstacle's frame (m); the obstacle is
+                                # their convex hull (MuJoCo collides a mesh through its hull)
 
     [configurations.panda]      # named configurations, per robot (rad, the robot's arm joints)
     start_low = [q1, ..., q7]
@@ -57,7 +61,13 @@ SHAPES: dict[str, tuple[str, ...]] = {
     "box": ("half_extents",),
     "cylinder": ("radius", "length"),
     "sphere": ("radius",),
+    "capsule": ("radius", "length"),
+    "mesh": ("vertices",),
 }
+#: Size fields of the shapes, in file order.
+SIZE_FIELDS = ("half_extents", "radius", "length", "vertices")
+#: Most vertices of one mesh obstacle (only its convex hull's vertices are kept).
+MAX_MESH_VERTICES = 100_000
 #: Most obstacles in one scene.
 MAX_OBSTACLES = 10_000
 #: Largest obstacle coordinate (|x|, |y|, |z| of ``pos``) and size (half extent, radius, length), m.
@@ -74,8 +84,10 @@ class Obstacle:
         pos: centre, m.
         quat_wxyz: unit orientation quaternion (w, x, y, z).
         half_extents: box half sizes along its local axes, m (box only).
-        radius: m (cylinder and sphere).
-        length: full length along the local z axis, m (cylinder only).
+        radius: m (cylinder, sphere and capsule).
+        length: full length along the local z axis, m (cylinder; a capsule's cylinder part).
+        vertices: mesh only: the vertices of its convex hull in the obstacle's frame, m
+            (given points are reduced to their hull's vertices; the hull must have volume).
         name: a label (need not be unique).
     """
 
@@ -86,6 +98,7 @@ class Obstacle:
     radius: float | None = None
     length: float | None = None
     name: str = ""
+    vertices: tuple[tuple[float, float, float], ...] | None = None
 
     def __post_init__(self) -> None:
         if self.type not in SHAPES:
@@ -100,7 +113,7 @@ class Obstacle:
         object.__setattr__(self, "pos", pos)
         object.__setattr__(self, "quat_wxyz", tuple(float(v) for v in quat / n))
         needed = SHAPES[self.type]
-        for key in ("half_extents", "radius", "length"):
+        for key in SIZE_FIELDS:
             value = getattr(self, key)
             if key not in needed:
                 if value is not None:
@@ -108,7 +121,9 @@ class Obstacle:
                 continue
             if value is None:
                 raise InvalidParameterError(f"a {self.type} needs {key}")
-            if key == "half_extents":
+            if key == "vertices":
+                object.__setattr__(self, key, hull_vertices(value))
+            elif key == "half_extents":
                 he = _finite_tuple(key, value, 3)
                 if min(he) <= 0 or max(he) > MAX_EXTENT_M:
                     raise InvalidParameterError(f"half_extents must all be in (0, {MAX_EXTENT_M:g}] m, got {list(he)}")
@@ -131,21 +146,73 @@ class Obstacle:
     def sphere(cls, pos: Sequence[float], radius: float, name: str = "") -> "Obstacle":
         return cls("sphere", tuple(pos), radius=radius, name=name)
 
+    @classmethod
+    def capsule(cls, pos: Sequence[float], radius: float, length: float, quat_wxyz=(1.0, 0.0, 0.0, 0.0), name: str = "") -> "Obstacle":
+        return cls("capsule", tuple(pos), tuple(quat_wxyz), radius=radius, length=length, name=name)
+
+    @classmethod
+    def mesh(cls, pos: Sequence[float], vertices: object, quat_wxyz=(1.0, 0.0, 0.0, 0.0), name: str = "") -> "Obstacle":
+        return cls("mesh", tuple(pos), tuple(quat_wxyz), vertices=vertices, name=name)
+
     def mujoco_size(self) -> list[float]:
-        """MuJoCo's ``size`` triple for this shape (half sizes; a cylinder's half length)."""
+        """MuJoCo's ``size`` triple for this shape (half sizes; a cylinder's or capsule's half length; none for a mesh)."""
         if self.type == "box":
             return list(self.half_extents)
-        if self.type == "cylinder":
+        if self.type in ("cylinder", "capsule"):
             return [self.radius, 0.5 * self.length, 0.0]
+        if self.type == "mesh":
+            return [0.0, 0.0, 0.0]
         return [self.radius, 0.0, 0.0]
+
+    def local_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Centre ``(3,)`` and half sizes ``(3,)`` of a box in the obstacle's frame that contains the shape, m."""
+        if self.type == "mesh":
+            v = np.asarray(self.vertices, dtype=float)
+            lo, hi = v.min(axis=0), v.max(axis=0)
+            return 0.5 * (lo + hi), 0.5 * (hi - lo)
+        if self.type == "box":
+            return np.zeros(3), np.asarray(self.half_extents, dtype=float)
+        if self.type == "sphere":
+            return np.zeros(3), np.full(3, self.radius)
+        cap = self.radius if self.type == "capsule" else 0.0
+        return np.zeros(3), np.array([self.radius, self.radius, 0.5 * self.length + cap])
 
     def to_dict(self) -> dict[str, object]:
         """The obstacle in the file format's fields."""
         out: dict[str, object] = {"name": self.name, "type": self.type, "pos": list(self.pos), "quat_wxyz": list(self.quat_wxyz)}
         for key in SHAPES[self.type]:
             v = getattr(self, key)
-            out[key] = list(v) if isinstance(v, tuple) else v
+            if key == "vertices":
+                out[key] = [list(p) for p in v]
+            else:
+                out[key] = list(v) if isinstance(v, tuple) else v
         return out
+
+
+def hull_vertices(value: object) -> tuple[tuple[float, float, float], ...]:
+    """The vertices of the convex hull of ``value`` (points ``(V, 3)``, m), or :class:`InvalidParameterError`."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    try:
+        pts = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidParameterError(f"vertices must be a list of [x, y, z] points, got {_short_repr(value)}") from None
+    if pts.ndim != 2 or pts.shape[1] != 3 or not 4 <= len(pts) <= MAX_MESH_VERTICES:
+        raise InvalidParameterError(f"vertices must be 4 to {MAX_MESH_VERTICES} [x, y, z] points, got shape {pts.shape}")
+    if not np.all(np.isfinite(pts)) or np.abs(pts).max() > MAX_EXTENT_M:
+        raise InvalidParameterError(f"vertices must be finite and within {MAX_EXTENT_M:g} m of the obstacle's origin")
+    try:
+        hull = ConvexHull(pts)
+    except QhullError:
+        raise InvalidParameterError("vertices are flat or degenerate: their convex hull has no volume") from None
+    if hull.volume <= 1e-15:
+        raise InvalidParameterError("vertices are flat or degenerate: their convex hull has no volume")
+    return tuple(tuple(float(c) for c in pts[i]) for i in sorted(hull.vertices))
+
+
+def _short_repr(value: object, limit: int = 80) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def _finite_tuple(name: str, value: object, n: int) -> tuple[float, ...]:
@@ -237,12 +304,17 @@ def _obstacle(f: Fields) -> Obstacle:
     if sum(v * v for v in quat) < 1e-18:
         raise f.error("quat_wxyz", "must not be zero")
     sizes: dict[str, object] = {}
-    for key in ("half_extents", "radius", "length"):
+    for key in SIZE_FIELDS:
         if key not in SHAPES[kind]:
             if f.has(key):
                 raise f.error(key, f"does not apply to a {kind} (it needs {', '.join(SHAPES[kind])})")
             continue
-        if key == "half_extents":
+        if key == "vertices":
+            try:
+                sizes[key] = hull_vertices(f.get(key))
+            except InvalidParameterError as exc:
+                raise f.error(key, str(exc)) from None
+        elif key == "half_extents":
             he = f.vector(key, 3)
             if min(he) <= 0 or max(he) > MAX_EXTENT_M:
                 raise f.error(key, f"must all be in (0, {MAX_EXTENT_M:g}] m, got {he}")
@@ -270,13 +342,18 @@ def available_scenes() -> list[str]:
 
 
 def load_scene(name_or_path: str | Path) -> Scene:
-    """Load an arm scene by name (``"shelf"``) or path to a ``.toml`` file.
+    """Load an arm scene by name (``"shelf"``), path to a ``.toml`` file, or path to an MJCF ``.xml`` file
+    (its static collision geoms, see :mod:`manip_planner.scenes_mjcf`).
 
     Raises:
         UnknownNameError: no arm scene of that name (the message lists the valid names).
         SceneFileError: a malformed file; the message names the file and the field.
     """
     text = str(name_or_path)
+    if text.endswith(".xml"):
+        from manip_planner.scenes_mjcf import load_mjcf_scene
+
+        return load_mjcf_scene(name_or_path)
     if not text.endswith(".toml") and text not in available_scenes():
         raise UnknownNameError("scene", text, available_scenes())
     path = resolve("scenes", name_or_path)
@@ -427,6 +504,7 @@ __all__ = [
     "Obstacle",
     "POSE_KEYS",
     "SHAPES",
+    "hull_vertices",
     "Scene",
     "available_scenes",
     "load_mbm_problem",

@@ -22,7 +22,11 @@ from manip_planner.errors import StateDimensionError
 from manip_planner.robots import Robot
 from manip_planner.scenes import Scene
 
-_OBSTACLE_CODES = {"box": kernel.BOX, "cylinder": kernel.CYLINDER, "sphere": kernel.SPHERE}
+#: Kernel shape of each obstacle type (a capsule is bounded by a cylinder and a mesh by a box, see pack_scene).
+_OBSTACLE_CODES = {"box": kernel.BOX, "cylinder": kernel.CYLINDER, "sphere": kernel.SPHERE,
+                   "capsule": kernel.CYLINDER, "mesh": kernel.BOX}
+#: Growth of a mesh obstacle's bounding box, m: covers MuJoCo's float32 rounding of its vertices.
+MESH_BOX_PAD_M = 1e-6
 _AXES = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
 
 
@@ -75,7 +79,13 @@ def _link_frames(robot: Robot) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def pack_scene(scene: Scene) -> tuple:
-    """The scene's primitives as kernel arrays (type code, world rotation, position, MuJoCo size triple)."""
+    """The scene's primitives as kernel arrays (type code, world rotation, position, MuJoCo size triple).
+
+    Shapes without a kernel distance get a shape that contains them, so a bound on the distance to it
+    is a bound on the distance to them: a capsule its bounding cylinder (radius r, half length
+    l/2 + r), a mesh the box of its vertices' extents in its own frame (which contains their convex
+    hull, the geometry MuJoCo collides), grown by :data:`MESH_BOX_PAD_M` because MuJoCo stores mesh
+    vertices in single precision (they move by up to ~1e-8 m)."""
     O = len(scene.obstacles)
     code = np.empty(O, dtype=np.int64)
     R = np.empty((O, 3, 3))
@@ -88,7 +98,14 @@ def pack_scene(scene: Scene) -> tuple:
         w, x, y, z = ob.quat_wxyz
         R[i] = pin.Quaternion(w, x, y, z).normalized().toRotationMatrix()
         p[i] = ob.pos
-        size[i] = ob.mujoco_size()
+        if ob.type == "capsule":
+            size[i] = (ob.radius, 0.5 * ob.length + ob.radius, 0.0)
+        elif ob.type == "mesh":
+            centre, half = ob.local_bounds()
+            p[i] = np.asarray(ob.pos) + R[i] @ centre
+            size[i] = half + MESH_BOX_PAD_M
+        else:
+            size[i] = ob.mujoco_size()
     return (code, R, p, size)
 
 

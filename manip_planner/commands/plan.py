@@ -230,7 +230,7 @@ def run(args: argparse.Namespace) -> int:
 
     check_rate(args.rate, "--rate")
     check_outputs({"--json": args.json, "--rrd": args.rrd, "--csv": args.csv},
-                  {"--mbm": args.mbm, "--scene": Path(args.scene) if args.scene and args.scene.endswith(".toml") else None})
+                  {"--mbm": args.mbm, "--scene": Path(args.scene) if args.scene and args.scene.endswith((".toml", ".xml")) else None})
     if args.rrd is not None:
         from manip_planner.commands.recording import check_recording_args
 
