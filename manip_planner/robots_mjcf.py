@@ -131,6 +131,10 @@ def robot_spec(desc: RobotDescription):
         visual = model.geom_contype[g] == 0 and model.geom_conaffinity[g] == 0
         if visual or not robot[b]:
             spec.delete(geoms[g])
+    used = {g.meshname for g in spec.geoms}
+    for mesh in list(spec.meshes):  # the scenery's meshes go with its geoms
+        if mesh.name not in used:
+            spec.delete(mesh)
     _bake_fixed_joints(desc, spec, model)
     spec.option.disableflags = 0
     spec.option.enableflags = 0

@@ -27,8 +27,8 @@ from manip_planner.scenes import MAX_EXTENT_M, MAX_OBSTACLES, Obstacle, Scene
 
 #: Largest MJCF file read, bytes.
 MAX_MJCF_BYTES = 16 * 1024 * 1024
-#: Half thickness of the slab that stands for a plane, m.
-PLANE_HALF_THICKNESS_M = 0.05
+#: Half thickness of the slab that stands for a plane, m (10 m: deeper than any arm reaches below it).
+PLANE_HALF_THICKNESS_M = 5.0
 #: Half width of the slab of an infinite plane (size 0), m.
 PLANE_HALF_SIZE_M = 50.0
 
