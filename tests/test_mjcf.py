@@ -296,3 +296,23 @@ def test_bad_capsule_and_mesh_obstacles_name_the_field(tmp_path, fields, text):
     with pytest.raises(SceneFileError, match=text) as info:
         load_scene(path)
     assert "obstacles[0]" in str(info.value)
+
+
+def test_planning_with_an_mjcf_robot_in_an_mjcf_scene(files, capsys):
+    """plan() and the command line take the MJCF files as they are."""
+    import manip_planner as mp
+    from manip_planner.cli import main
+
+    robot = load_robot(_description(files, "saved.xml"))
+    checker = CollisionChecker(robot, load_scene(files / "hand.xml"))
+    rng = np.random.default_rng(2)
+    home = robot.configurations["home"]
+    goal = next(q for q in rng.uniform(robot.lower, robot.upper, (5000, 7))
+                if checker.is_free(q) and np.linalg.norm(q - home) > 2.5).round(4).tolist()
+    out = mp.plan(robot, str(files / "hand.xml"), "home", goal, seed=0, time_limit=3.0, playback=None)
+    assert out.result.status is mp.Status.SOLVED, out.result.message
+    dense = [a + t * (b - a) for a, b in zip(out.path[:-1], out.path[1:]) for t in np.linspace(0, 1, 30)]
+    assert all(checker.is_free(q) for q in dense)
+    code = main(["plan", "--robot", str(files / "pandamj.toml"), "--scene", str(files / "hand.xml"),
+                 "--goal", ",".join(map(str, goal)), "--playback", "none", "--time-limit", "3"])
+    assert code == 0, capsys.readouterr()
