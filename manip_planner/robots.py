@@ -393,6 +393,11 @@ def _prepare_urdf(desc: RobotDescription) -> _UrdfInfo:
     text = text.replace(desc.package_prefix, str(desc.package_dir) + "/")
     if desc.package_prefix != ERD_PREFIX:  # a user's URDF may still use example-robot-data's meshes
         text = text.replace(ERD_PREFIX, str(robots_folder()) + "/")
+    if "package://" in text:
+        at = text.index("package://")
+        example = text[at : text.find('"', at)]
+        raise SceneFileError(src, "package_prefix", f"{desc.urdf_path} refers to {example}, which package_prefix "
+                                                    f"{desc.package_prefix!r} (package_dir {desc.package_dir}) does not cover")
     return _UrdfInfo(text, geometry, parent_link, frozenset(static))
 
 
@@ -567,8 +572,13 @@ def _load_robot_cached(path: str, _mtime: int, _size: int) -> Robot:
         raise SceneFileError(desc.source, "urdf", f"Pinocchio cannot build {desc.urdf}: {exc}") from None
     all_links = set(info.parent_link) | set(info.parent_link.values())
     disabled = _srdf_disabled_pairs(desc, all_links)
-    return assemble_robot(desc, model, info.xml, info.links_with_geometry, info.parent_link, info.static_links,
+    robot = assemble_robot(desc, model, info.xml, info.links_with_geometry, info.parent_link, info.static_links,
                           disabled, "urdf")
+    try:  # MuJoCo's import of the same text (meshes found and readable)
+        robot.mj_spec().compile()
+    except ValueError as exc:
+        raise SceneFileError(desc.source, "urdf", f"MuJoCo cannot import {desc.urdf_path}: {str(exc).strip()[:300]}") from None
+    return robot
 
 
 def assemble_robot(

@@ -238,3 +238,15 @@ def test_robots_command_lists_every_description(capsys):
     assert set(rows) == set(available_robots())
     assert rows["xarm7"][1:] == ["7", "example-robot-data", "(urdf)", "link_eef"]
     assert rows["ur5"][1] == "6" and rows["panda"][-1] == "panda_hand_tcp"
+
+
+def test_mesh_paths_the_prefix_does_not_cover_and_missing_meshes_are_typed_errors(tmp_path):
+    stock = load_robot("panda")
+    urdf = stock.description.urdf_path.read_text()
+    (tmp_path / "other.urdf").write_text(urdf.replace("package://example-robot-data/robots/", "package://other/"))
+    (tmp_path / "gone.urdf").write_text(urdf.replace("link3.stl", "link3_missing.stl"))
+    base = _GOOD.replace("package://example-robot-data/robots/panda_description/urdf/panda.urdf", "{urdf}")
+    with pytest.raises(SceneFileError, match=r"package_prefix.*package://other/panda_description"):
+        load_robot(_write(tmp_path, base.replace("{urdf}", "other.urdf").replace("{name}", "{name}"), "a1"))
+    with pytest.raises(SceneFileError, match=r"field 'urdf'.*MuJoCo cannot import"):
+        load_robot(_write(tmp_path, base.replace("{urdf}", "gone.urdf"), "a2"))

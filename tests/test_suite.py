@@ -258,7 +258,7 @@ def test_unknown_names_carry_the_valid_names(tmp_path):
     err = _error(tmp_path, BASE.replace('goal = "low_left"', 'goal = "nowhere"'))
     assert err.valid == ["high_left", "home", "low_left", "low_right", "mid_left", "mid_right", "ready"]
     err = _error(tmp_path, BASE.replace('robot = "panda"', 'robot = "kuka"'))
-    assert err.valid == ["panda", "ur5"]
+    assert err.valid == ["panda", "ur5", "xarm7"]
 
 
 def test_golden_tolerance_from_defaults_is_enough(tmp_path):
