@@ -45,11 +45,11 @@ def test_scene_files_parse(name):
         assert {o.type for o in scene.obstacles} <= {"box", "cylinder", "sphere"}
     for ob in scene.obstacles:
         assert np.linalg.norm(ob.quat_wxyz) == pytest.approx(1.0)
-    assert {"panda", "ur5"} <= set(scene.queries)
+    assert {"panda", "ur5", "xarm7"} <= set(scene.queries)
 
 
 @pytest.mark.parametrize("name", SCENES)
-@pytest.mark.parametrize("robot", ["panda", "ur5"])
+@pytest.mark.parametrize("robot", ["panda", "ur5", "xarm7"])
 def test_named_configurations_are_valid_and_queries_are_not_all_straight(name, robot):
     space = ArmSpace(robot, load_scene(name))
     for conf in space.scene.named_configurations(robot):
