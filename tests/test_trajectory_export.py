@@ -111,3 +111,10 @@ def test_cli_bad_rate_is_refused_before_any_work(tmp_path, rate, capsys):
     c = tmp_path / "plan.csv"
     assert main(["plan", "--scene", "table", "--rate", rate, "--csv", str(c)]) == 2
     assert "--rate" in capsys.readouterr().err and not c.exists()
+
+
+def test_cli_csv_and_json_on_one_path_are_refused(tmp_path, capsys):
+    same = tmp_path / "out.txt"
+    assert main(["plan", "--scene", "table", "--json", str(same), "--csv", str(same)]) == 2
+    err = capsys.readouterr().err
+    assert "--json" in err and "--csv" in err and not same.exists()
