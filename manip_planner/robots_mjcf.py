@@ -12,7 +12,7 @@ are checked to place every link alike before the robot is used. What comes from 
   disabled pairs if the description names one, plus adjacent links (as for a URDF); the file's
   ``<pair>`` elements, actuators, tendons, equalities, sensors and keyframes are not used, and its
   ``<option><flag>`` settings are reset (a file that disables contacts must not disable our checks);
-* **limits**: joint ``range`` (every arm joint needs one); velocity limits from the description's
+* **limits**: joint ``range`` as MuJoCo compiles it (every arm joint needs one); velocity limits from the description's
   ``velocity_limits`` (MJCF has none); ``[fixed_joints]`` values are in the file's ``qpos`` convention
   (hinge and slide joints; the joint is removed and its body placed at that value).
 
@@ -168,6 +168,7 @@ def load_mjcf_robot(desc: RobotDescription) -> Robot:
             q_ref[full.joints[full.getJointId(name)].idx_q] = value
         lock = [full.getJointId(n) for n in desc.fixed_joints]
         full = pin.buildReducedModel(full, lock, q_ref)
+    _limits_from_mujoco(desc, full, model)
     body_names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, b) for b in range(model.nbody)]
     if any(not n for n in body_names[1:]):
         raise _error(desc, "every body of the robot needs a name (links are named after bodies)")
@@ -184,6 +185,21 @@ def load_mjcf_robot(desc: RobotDescription) -> Robot:
     robot = assemble_robot(desc, full, "", links, parent_link, static, disabled, "mjcf")
     _check_agreement(desc, robot, model)
     return robot
+
+
+def _limits_from_mujoco(desc: RobotDescription, pin_model, model) -> None:
+    """Set the Pinocchio model's position limits to MuJoCo's compiled joint ranges (MuJoCo applies the file's
+    ``<compiler angle>`` and defaults); every arm joint needs a range."""
+    lower = np.array(pin_model.lowerPositionLimit, dtype=float)
+    upper = np.array(pin_model.upperPositionLimit, dtype=float)
+    for name in desc.arm_joints:
+        jid = model.joint(name).id
+        if not model.jnt_limited[jid]:
+            raise _error(desc, f"joint {name!r} has no range; every arm joint needs its limits", "arm_joints")
+        i = pin_model.joints[pin_model.getJointId(name)].idx_q
+        lower[i], upper[i] = model.jnt_range[jid]
+    pin_model.lowerPositionLimit = lower
+    pin_model.upperPositionLimit = upper
 
 
 def _excludes(desc: RobotDescription, bodies: set[str]) -> frozenset[tuple[str, str]]:

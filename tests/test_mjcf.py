@@ -271,12 +271,18 @@ def test_round_trip_same_verdicts_from_urdf_and_toml_and_from_mjcf(files):
     (lambda s: s.replace('mjcf = "saved.xml"', 'mjcf = "static.xml"'), SceneFileError, "has no joints"),
     (lambda s: s.replace('mjcf = "saved.xml"', 'mjcf = "broken.xml"'), SceneFileError, "MuJoCo cannot load"),
     (lambda s: s.replace('mjcf = "saved.xml"', 'mjcf = "free.xml"'), SceneFileError, "free or ball joint"),
+    (lambda s: s.replace('mjcf = "saved.xml"', 'mjcf = "norange.xml"'), SceneFileError, "'panda_joint2' has no range"),
+    (lambda s: s.replace("'panda_joint1', 'panda_joint2'", "'panda_joint2', 'panda_joint1'"), SceneFileError,
+     "in the file's order"),
 ])
 def test_bad_mjcf_robots_are_typed_errors(files, edit, error, text):
     (files / "static.xml").write_text("<mujoco><worldbody><geom type='box' size='1 1 1'/></worldbody></mujoco>")
     (files / "broken.xml").write_text("<mujoco><worldbody><body><joint/></worldbody></mujoco>")
     (files / "free.xml").write_text('<mujoco><include file="panda.xml"/><worldbody><body name="cube"><freejoint/>'
                                     '<geom type="box" size="0.1 0.1 0.1"/></body></worldbody></mujoco>')
+    saved = (files / "saved.xml").read_text()
+    (files / "norange.xml").write_text(saved.replace('<joint name="panda_joint2" range="-1.7628 1.7628"',
+                                                     '<joint name="panda_joint2"'))
     path = files / "bad.toml"
     path.write_text(edit(DESCRIPTION.format(name="bad", mjcf="saved.xml", fixed="")))
     with pytest.raises(error, match=text):
@@ -316,3 +322,60 @@ def test_planning_with_an_mjcf_robot_in_an_mjcf_scene(files, capsys):
     code = main(["plan", "--robot", str(files / "pandamj.toml"), "--scene", str(files / "hand.xml"),
                  "--goal", ",".join(map(str, goal)), "--playback", "none", "--time-limit", "3"])
     assert code == 0, capsys.readouterr()
+
+
+HAND_ARM = """<mujoco model="arm3">
+  <compiler angle="degree"/>
+  <worldbody>
+    <geom name="table" type="box" size="0.5 0.5 0.02" pos="0.4 0 -0.03"/>
+    <body name="base" pos="0 0 0">
+      <geom name="base_geom" type="cylinder" size="0.06 0.04" pos="0 0 0.04"/>
+      <body name="upper" pos="0 0 0.08" euler="0 0 30">
+        <joint name="j1" axis="0 0 1" range="-170 170"/>
+        <geom name="upper_geom" type="capsule" fromto="0 0 0 0 0 0.3" size="0.04"/>
+        <geom name="upper_skin" type="sphere" size="0.2" contype="0" conaffinity="0"/>
+        <body name="fore" pos="0 0 0.3">
+          <joint name="j2" axis="0 1 0" range="-120 120"/>
+          <geom name="fore_geom" type="capsule" fromto="0 0 0 0.3 0 0" size="0.035"/>
+          <body name="hand" pos="0.3 0 0">
+            <joint name="j3" axis="0 1 0" range="-90 90"/>
+            <geom name="hand_geom" type="box" size="0.05 0.03 0.03" pos="0.05 0 0"/>
+            <site name="tip" pos="0.1 0 0"/>
+          </body>
+        </body>
+      </body>
+    </body>
+  </worldbody>
+  <contact><exclude body1="base" body2="fore"/></contact>
+  <actuator><motor joint="j1"/></actuator>
+</mujoco>
+"""
+
+
+def test_a_hand_written_mjcf_arm(tmp_path):
+    """Degrees, euler angles, fromto capsules, a visual-only geom, an exclude, an actuator and scenery in the
+    same file: links, geometry, exclusions and limits come out as MuJoCo reads them, and it plans."""
+    import manip_planner as mp
+
+    (tmp_path / "arm3.xml").write_text(HAND_ARM)
+    (tmp_path / "arm3.toml").write_text("""name = "arm3"
+mjcf = "arm3.xml"
+arm_joints = ["j1", "j2", "j3"]
+end_effector = "hand"
+acceleration_limits = [3, 3, 3]
+velocity_limits = [1.5, 1.5, 2.0]
+[configurations]
+home = [0.0, 0.5, 0.5]
+""")
+    robot = load_robot(tmp_path / "arm3.toml")
+    assert robot.links == ("base", "upper", "fore", "hand") and robot.static_links == {"base"}
+    np.testing.assert_allclose(robot.upper, np.radians([170, 120, 90]))
+    np.testing.assert_allclose(robot.velocity_limits, [1.5, 1.5, 2.0])
+    assert robot.disabled_pairs == {("base", "fore")}
+    assert set(robot.self_pairs) == {("base", "hand"), ("hand", "upper")}  # the rest: adjacent or excluded
+    spec_model = robot.mj_spec().compile()
+    assert spec_model.ngeom == 4 and spec_model.nu == 0  # the skin and the table are gone, so is the motor
+    scene = load_scene(tmp_path / "arm3.xml")
+    assert [o.name for o in scene.obstacles] == ["table"]
+    out = mp.plan(robot, scene, "home", [2.0, -0.8, 1.0], seed=0, time_limit=2.0, playback=None)
+    assert out.result.status is mp.Status.SOLVED, out.result.message
