@@ -578,8 +578,6 @@ def robot_geometry(robot: Any) -> list[_Geom]:
     """
     import xml.etree.ElementTree as ET
 
-    if not robot.urdf_xml:  # a robot from an MJCF file: not drawn yet
-        return []
     root = ET.fromstring(robot.urdf_xml)
     wanted = set(robot.links)
     out: list[_Geom] = []
