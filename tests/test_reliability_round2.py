@@ -412,12 +412,13 @@ def test_playback_polls_the_cancel_token():
 def test_run_query_skips_the_checks_of_a_cancelled_query(monkeypatch):
     import manip_planner.api as api
     import manip_planner.suite as suite_mod
+    import manip_planner.suite.run as suite_run
 
     suite = suite_mod.load_suite(REPO / "scenes" / "suites" / "panda_shelf.toml")
     token = CancelToken()
     original = api.time_parameterize
     monkeypatch.setattr(api, "time_parameterize", lambda *a, **k: (token.cancel(), original(*a, **k))[1])
-    monkeypatch.setattr(suite_mod, "evaluate_plan", lambda *a, **k: pytest.fail("checks ran after the cancel"))
+    monkeypatch.setattr(suite_run, "evaluate_plan", lambda *a, **k: pytest.fail("checks ran after the cancel"))
     out = suite_mod.run_query(suite, suite.queries[0], cancel=token)
     assert out.status == "cancelled"
 

@@ -17,8 +17,8 @@ from manip_planner.errors import ManipPlannerError, SceneFileError, UnknownNameE
 from manip_planner.robots import load_robot
 from manip_planner.suite import (
     Expectations,
+    FieldLines,
     SuiteFileError,
-    TomlLayout,
     evaluate_plan,
     junit_xml,
     load_suite,
@@ -347,8 +347,8 @@ def test_rewrite_golden_refuses_inline_queries():
         rewrite_golden(text, {0: 1.0})
 
 
-def test_layout_lines():
-    layout = TomlLayout(TRICKY)
+def test_field_lines():
+    layout = FieldLines(TRICKY)
     assert layout.line_of("robot") == 2
     assert layout.line_of("queries[0].goal") == 14
     assert layout.line_of("queries[1].name") == 21
@@ -358,6 +358,5 @@ def test_layout_lines():
     assert layout.line_of("nothing") is None
     odd = 'a = ["""x""", \'\'\'y\'\'\'\'\'] # c\nb = """q""""  # d\nc = 1\n'
     assert tomllib.loads(odd) == {"a": ["x", "y\'\'"], "b": 'q"', "c": 1}
-    layout = TomlLayout(odd)
+    layout = FieldLines(odd)
     assert [layout.line_of(k) for k in "abc"] == [1, 2, 3]
-    assert layout.entries["b"].span == (4, 12) and layout.entries["c"].span == (4, 5)

@@ -11,14 +11,13 @@ import pytest
 from manip_planner import load_maze
 from manip_planner.errors import InvalidParameterError, ManipPlannerError
 from manip_planner.playback import ContactEvent
-from manip_planner.suite import load_suite
+from manip_planner.suite import assert_query_passes, load_suite
 from manip_planner.testing import (
     Cell,
     CheckFailedError,
     assert_min_clearance,
     assert_path_valid,
     assert_playback_ok,
-    assert_query_passes,
     assert_trajectory_within_limits,
     find_limit_violations,
     make_cell_fixture,

@@ -1,0 +1,304 @@
+"""Reading a suite file: every value checked before any work, every error naming the file, line and field.
+
+:func:`load_suite` reads the TOML (:func:`manip_planner.data.read_toml`: size cap, UTF-8, syntax
+errors with their line), loads the robot and the scene, and builds a
+:class:`~manip_planner.suite.schema.Suite`; a malformed file raises
+:class:`~manip_planner.suite.schema.SuiteFileError` with the line from
+:class:`~manip_planner.suite.field_lines.FieldLines`.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Iterable, Sequence
+from dataclasses import replace
+from pathlib import Path
+
+from manip_planner.data import Fields, _is_finite_number, _short, read_toml
+from manip_planner.errors import InvalidParameterError, InvalidStateError, SceneFileError, UnknownNameError
+from manip_planner.goals import PoseGoal, PositionGoal
+from manip_planner.planners import PLANNERS, Attraction
+from manip_planner.playback import KinematicPlayback, PDPlayback
+from manip_planner.robots import Robot, available_robots, load_robot
+from manip_planner.scenes import Scene, available_scenes, load_scene, parse_pose
+from manip_planner.suite.field_lines import FieldLines
+from manip_planner.suite.schema import (
+    DEFAULT_KEYS,
+    EXPECTATION_FLAGS,
+    EXPECTATION_UNITS,
+    MAX_QUERIES,
+    PLANNER_KEYS,
+    PLAYBACK_KEYS,
+    PLAYBACK_MODES,
+    QUERY_KEYS,
+    SETTING_RANGES,
+    SUITE_KEYS,
+    TRAJECTORY_KEYS,
+    ZERO_ALLOWED,
+    Expectations,
+    PlannerSpec,
+    QuerySpec,
+    Suite,
+    SuiteFileError,
+)
+from manip_planner.trajectory import TimeParameterization
+
+
+class _Parser:
+    """Builds a :class:`Suite` from the parsed TOML; every error is a :class:`SuiteFileError` with a line."""
+
+    def __init__(self, path: Path, data: dict, text: str) -> None:
+        self.path, self.data, self.text = path, data, text
+        self.lines = FieldLines(text)
+
+    def error(self, field: str, problem: str, valid: Iterable[str] | None = None) -> SuiteFileError:
+        return SuiteFileError(self.path, field, problem, self.lines.line_of(field), valid)
+
+    def located(self, exc: SceneFileError) -> SceneFileError:
+        """``exc`` with the line of its field, when it is about this file."""
+        if isinstance(exc, SuiteFileError) or exc.path != str(self.path):
+            return exc
+        return SuiteFileError(self.path, exc.field, exc.problem, self.lines.line_of(exc.field))
+
+    def check_keys(self, f: Fields, allowed: Sequence[str], what: str) -> None:
+        for key in f.table:
+            if key not in allowed:
+                hint = " (golden_length belongs to each query)" if key == "golden_length" else ""
+                raise self.error(f._name(key), f"unknown key in {what}{hint}; valid keys: {', '.join(allowed)}", allowed)
+
+    # ------------------------------------------------------------------ parts
+    def parse(self) -> Suite:
+        top = Fields(self.data, self.path)
+        self.check_keys(top, SUITE_KEYS, "the suite")
+        name = top.text("name", self.path.stem).strip() or self.path.stem
+        robot, robot_ref = self._robot(top)
+        scene, scene_ref = self._scene(top)
+        seed = self._seed(top, "seed", 0)
+        planner = self._planner(top.sub("planner"))
+        trajectory = self._trajectory(top.sub("trajectory"))
+        playback = self._playback(top.sub("playback"))
+        defaults_f = top.sub("defaults")
+        self.check_keys(defaults_f, DEFAULT_KEYS, "[defaults]")
+        if top.has("queries") and not isinstance(top.get("queries"), list):
+            raise self.error("queries", "must be an array of tables ([[queries]])")
+        tables = top.tables("queries", MAX_QUERIES)
+        if not tables:
+            raise self.error("queries", "is missing: a suite needs at least one [[queries]] table")
+        valid_confs = sorted(set(robot.configurations) | set(scene.named_configurations(robot.name)))
+        queries: list[QuerySpec] = []
+        seen: dict[str, int] = {}
+        for i, qf in enumerate(tables):
+            q = self._query(i, qf, defaults_f, seed, robot, scene, valid_confs)
+            if q.name in seen:
+                raise self.error(f"queries[{i}].name", f"{q.name!r} is already the name of queries[{seen[q.name]}]; "
+                                 "query names must be unique")
+            seen[q.name] = i
+            queries.append(q)
+        return Suite(self.path, name, top.text("description", ""), robot, scene, robot_ref, scene_ref, seed,
+                     planner, trajectory, playback, tuple(queries), self.text)
+
+    def _file_ref(self, value: str) -> Path:
+        p = Path(value)
+        return p if p.is_absolute() else self.path.parent / p
+
+    def _robot(self, top: Fields) -> tuple[Robot, str]:
+        return self._world_part(top, "robot", load_robot, available_robots)
+
+    def _scene(self, top: Fields) -> tuple[Scene, str]:
+        return self._world_part(top, "scene", load_scene, available_scenes)
+
+    def _world_part(self, top: Fields, key: str, load, available) -> tuple[object, str]:
+        """Load the suite's ``robot`` or ``scene``: a packaged name or a .toml path relative to the suite."""
+        if not top.has(key):
+            valid = available()
+            raise self.error(key, f"is missing: name a {key} ({', '.join(valid)}) or a {key} .toml file", valid)
+        ref = top.text(key)
+        target: str | Path = ref
+        if ref.endswith(".toml"):
+            target = self._file_ref(ref)
+            if not target.is_file():
+                raise self.error(key, f"no {key} file {target} (paths are relative to the suite's folder)")
+        try:
+            return load(target), ref
+        except UnknownNameError as exc:
+            raise self.error(key, str(exc), exc.valid) from None
+
+    def _seed(self, f: Fields, key: str, default: int) -> int:
+        value = f.get(key, default)
+        if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value < 2**63:
+            raise self.error(f._name(key), f"must be an integer in [0, 2**63), got {_short(value)}")
+        return int(value)
+
+    def _planner(self, f: Fields) -> PlannerSpec:
+        """``[planner]``: the one place that turns the suite's planner settings into a :class:`PlannerSpec`."""
+        self.check_keys(f, PLANNER_KEYS, "[planner]")
+        name = f.text("name", "apf-rrt-connect")
+        if name not in PLANNERS:
+            raise self.error(f._name("name"), f"unknown planner {name!r}; valid planner names: {', '.join(sorted(PLANNERS))}",
+                             sorted(PLANNERS))
+        settings: dict[str, object] = {}
+        if f.has("step_size"):
+            settings["step_size"] = self._number(f, "step_size", "rad", lower=0.0, strict=True)
+        apf_only = [k for k in ("attraction", "goal_weight") if f.has(k)]
+        if apf_only and name != "apf-rrt-connect":
+            raise self.error(f._name(apf_only[0]), f"applies to apf-rrt-connect only, not to {name}")
+        if f.has("attraction"):
+            valid = [a.value for a in Attraction]
+            value = f.text("attraction")
+            if value not in valid:
+                raise self.error(f._name("attraction"), f"must be one of {', '.join(valid)}, got {value!r}", valid)
+            settings["attraction"] = Attraction(value)
+        if f.has("goal_weight"):
+            settings["goal_weight"] = self._number(f, "goal_weight", "", lower=0.0)
+        postprocess = self._bool(f, "postprocess", True)
+        spec = PlannerSpec(name, settings, postprocess)
+        try:
+            spec.build()
+        except InvalidParameterError as exc:
+            raise self.error(f.prefix, str(exc)) from None
+        return spec
+
+    def _trajectory(self, f: Fields) -> TimeParameterization:
+        self.check_keys(f, TRAJECTORY_KEYS, "[trajectory]")
+        kwargs = {}
+        for key in TRAJECTORY_KEYS:
+            if f.has(key):
+                v = self._number(f, key, "a fraction of the robot's limit", lower=0.0, strict=True)
+                if v > 1.0:
+                    raise self.error(f._name(key), f"must be in (0, 1] (a fraction of the robot's limit), got {v}")
+                kwargs[key] = v
+        return TimeParameterization(**kwargs)
+
+    def _playback(self, f: Fields) -> PDPlayback | KinematicPlayback | None:
+        self.check_keys(f, PLAYBACK_KEYS, "[playback]")
+        mode = f.text("mode", "pd")
+        if mode not in PLAYBACK_MODES:
+            raise self.error(f._name("mode"), f"must be one of {', '.join(PLAYBACK_MODES)}, got {mode!r}", PLAYBACK_MODES)
+        return {"pd": PDPlayback(), "kinematic": KinematicPlayback(), "none": None}[mode]
+
+    def _number(self, f: Fields, key: str, unit: str, *, lower: float | None = None, strict: bool = False,
+                upper: float | None = None) -> float:
+        value = f.get(key)
+        note = f" ({unit})" if unit else ""
+        if not _is_finite_number(value):
+            raise self.error(f._name(key), f"must be a finite number{note}, got {_short(value)}")
+        v = float(value)
+        if key in SETTING_RANGES:  # sane bounds: a tiny resolution or step would allocate or run for ever
+            lower, upper = SETTING_RANGES[key]
+            strict = lower == 0.0 and key not in ZERO_ALLOWED
+        if lower is not None and (v <= lower if strict else v < lower):
+            bound = f"> {lower:g}" if strict else f">= {lower:g}"
+            raise self.error(f._name(key), f"must be {bound}{note}, got {value!r}")
+        if upper is not None and v > upper:
+            raise self.error(f._name(key), f"must be <= {upper:g}{note}, got {value!r}")
+        return v
+
+    def _bool(self, f: Fields, key: str, default: bool) -> bool:
+        value = f.get(key, default)
+        if not isinstance(value, bool):
+            raise self.error(f._name(key), f"must be true or false, got {_short(value)}")
+        return value
+
+    def _configuration(self, f: Fields, key: str, robot: Robot, scene: Scene,
+                       valid: list[str]) -> str | tuple[float, ...]:
+        value = f.get(key)
+        field_name = f._name(key)
+        if isinstance(value, str):
+            if value not in valid:
+                raise self.error(field_name, f"unknown configuration {value!r}; valid configuration names of "
+                                 f"{robot.name} in scene {scene.name!r}: {', '.join(valid) or '(none)'}", valid)
+            scene_named = scene.named_configurations(robot.name)
+            if value in scene_named:  # the scene's values are checked when used; check them now, before planning
+                try:
+                    robot.check_configuration(scene_named[value], f"configuration {value!r} of scene {scene.name!r}")
+                except InvalidStateError as exc:
+                    raise self.error(field_name, f"{exc} (in {scene.source})") from None
+            return value
+        if not isinstance(value, list):
+            raise self.error(field_name, f"must be a configuration name or a list of {robot.dof} joint values (rad), "
+                             f"got {_short(value)}")
+        values = f.vector(key)
+        try:
+            q = robot.check_configuration(values, key)
+        except InvalidStateError as exc:
+            raise self.error(field_name, str(exc)) from None
+        return tuple(float(x) for x in q)
+
+    def _goal(self, qf: Fields, robot: Robot, scene: Scene,
+              valid: list[str]) -> str | tuple[float, ...] | PoseGoal | PositionGoal:
+        """A query's goal: a configuration (name or values), a scene's named pose, or an inline pose table."""
+        value = qf.get("goal")
+        poses = scene.named_poses(robot.name)
+        if isinstance(value, str) and value in poses and value not in valid:
+            return value
+        if isinstance(value, dict):
+            try:
+                return parse_pose(Fields(value, self.path, qf._name("goal")))
+            except SceneFileError as exc:
+                raise self.located(exc) from None
+            except InvalidParameterError as exc:
+                raise self.error(qf._name("goal"), str(exc)) from None
+        if isinstance(value, str) and value not in valid and poses:
+            names = sorted(set(valid) | set(poses))
+            raise self.error(qf._name("goal"), f"unknown configuration or pose {value!r}; valid names of "
+                             f"{robot.name} in scene {scene.name!r}: {', '.join(names) or '(none)'}", names)
+        return self._configuration(qf, "goal", robot, scene, valid)
+
+    def _query(self, i: int, qf: Fields, defaults: Fields, seed: int, robot: Robot, scene: Scene,
+               valid: list[str]) -> QuerySpec:
+        self.check_keys(qf, QUERY_KEYS, f"queries[{i}]")
+        start = self._configuration(qf, "start", robot, scene, valid)
+        goal = self._goal(qf, robot, scene, valid)
+        default_name = f"{start}->{goal}" if isinstance(start, str) and isinstance(goal, str) else f"query{i}"
+        name = qf.text("name", default_name).strip()
+        if not name:
+            raise self.error(qf._name("name"), "must not be empty")
+        q_seed = self._seed(qf, "seed", seed) if qf.has("seed") else seed
+
+        def pick(key: str) -> Fields | None:
+            return qf if qf.has(key) else defaults if defaults.has(key) else None
+
+        base = Expectations()
+        values: dict[str, object] = {}
+        for key, unit in EXPECTATION_UNITS.items():
+            src = pick(key)
+            if src is not None:
+                values[key] = self._number(src, key, unit)
+        for key in EXPECTATION_FLAGS:
+            src = pick(key)
+            if src is not None:
+                values[key] = self._bool(src, key, False)
+        if "golden_length" in values and "golden_tolerance" not in values:
+            raise self.error(qf._name("golden_length"), "has no tolerance: add golden_tolerance (a fraction of "
+                             "golden_length, e.g. 0.05 = 5 %) to this query or to [defaults]")
+        expect = replace(base, **values)
+        return QuerySpec(i, name, start, goal, q_seed, expect, self.lines.line_of(f"queries[{i}]"))
+
+
+def load_suite(path: str | Path) -> Suite:
+    """Read and validate a suite file (its robot and scene are loaded too).
+
+    Raises:
+        SuiteFileError: a malformed suite: unknown key, robot, scene, planner or configuration (the
+            valid names are listed), a bad value (a budget <= 0, a golden value without a tolerance ...);
+            the message names the file, the line and the field.
+        SceneFileError: a malformed robot or scene file that the suite refers to.
+    """
+    p = Path(path)
+    try:
+        data = read_toml(p)  # size cap, UTF-8 and syntax errors name the file
+    except SceneFileError as exc:
+        m = re.search(r"\(at line (\d+), column \d+\)", exc.problem)
+        raise SuiteFileError(p, exc.field, exc.problem, int(m.group(1)) if m else None) from None
+    text = p.read_bytes().decode("utf-8")
+    parser = _Parser(p, data, text)
+    try:
+        return parser.parse()
+    except SceneFileError as exc:
+        located = parser.located(exc)
+        if located is exc:
+            raise
+        raise located from None
+
+
+__all__ = ["load_suite"]

@@ -1,0 +1,246 @@
+"""Running a suite: each query planned, checked and played back headless, in a fresh space with its seed.
+
+:func:`run_query` gives one :class:`QueryOutcome`, :func:`run_suite` a :class:`SuiteReport` of them in
+file order (cancellable). :func:`assert_query_passes` is the same for a user's own pytest test, and
+:func:`query_failure` the error a failed query raises there (the pytest plugin raises it too).
+"""
+
+from __future__ import annotations
+
+import re
+import time
+import traceback
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+
+from manip_planner.api import ArmPlan
+from manip_planner.api import plan as plan_query
+from manip_planner.budget import Budget, CancelToken
+from manip_planner.errors import InvalidParameterError, ManipPlannerError
+from manip_planner.suite.evaluate import evaluate_plan
+from manip_planner.suite.schema import QuerySpec, Suite
+from manip_planner.testing import CheckFailedError, Violation
+from manip_planner.worlds.arm import ArmSpace
+
+
+@dataclass
+class QueryOutcome:
+    """What running one query gave.
+
+    Attributes:
+        query: the query.
+        status: the plan's status (``"solved"``, ``"timeout"``, ``"invalid_goal"`` ...), ``"error"`` when
+            it raised, or ``"not_run"`` when the suite was cancelled before it.
+        reasons: why it failed, one line each (empty when it passed).
+        length: final path length, rad (``None`` when unsolved).
+        seconds: wall-clock time of the query (planning, checks and playback), s.
+        timings: seconds per stage (the plan's stages, plus ``"checks"``).
+        metrics: measured values: ``planning_time`` s, ``resolution`` rad, ``min_clearance`` m (when
+            checked and below the bound's radius), ``max_velocity_ratio``, ``max_acceleration_ratio``,
+            ``duration`` s, ``max_tracking_error`` rad, ``playback_contact_steps``.
+        error: the query raised an exception (``reasons`` holds it) rather than failing a check.
+        details: the traceback of an unexpected exception (not a :class:`ManipPlannerError`), else "".
+        plan: the :class:`~manip_planner.api.ArmPlan` (kept as :func:`run_suite`'s ``keep_plans`` says).
+    """
+
+    query: QuerySpec
+    status: str
+    reasons: list[str] = field(default_factory=list)
+    length: float | None = None
+    seconds: float = 0.0
+    timings: dict[str, float] = field(default_factory=dict)
+    metrics: dict[str, float] = field(default_factory=dict)
+    error: bool = False
+    plan: ArmPlan | None = None
+    details: str = ""
+
+    @property
+    def name(self) -> str:
+        return self.query.name
+
+    @property
+    def passed(self) -> bool:
+        return self.status == "solved" and not self.reasons
+
+    @property
+    def run(self) -> bool:
+        return self.status != "not_run"
+
+
+@dataclass
+class SuiteReport:
+    """The outcomes of a suite run, in file order.
+
+    Attributes:
+        suite: the suite.
+        outcomes: one per query run (or skipped because of a cancel).
+        seconds: wall-clock time of the run, s.
+        cancelled: the run was cancelled (Ctrl-C) before its end.
+        started: when the run started (UTC).
+    """
+
+    suite: Suite
+    outcomes: list[QueryOutcome]
+    seconds: float = 0.0
+    cancelled: bool = False
+    started: datetime = field(default_factory=lambda: datetime.now(timezone.utc))
+
+    @property
+    def passed(self) -> bool:
+        """True when every query ran and passed."""
+        return not self.cancelled and all(o.passed for o in self.outcomes)
+
+    @property
+    def failed(self) -> list[QueryOutcome]:
+        """The queries that ran and failed (a check, or an error)."""
+        return [o for o in self.outcomes if o.run and not o.passed]
+
+    def counts(self) -> dict[str, int]:
+        """``{"queries", "passed", "failed", "errors", "not_run"}``."""
+        return {
+            "queries": len(self.outcomes),
+            "passed": sum(o.passed for o in self.outcomes),
+            "failed": sum(o.run and not o.passed and not o.error for o in self.outcomes),
+            "errors": sum(o.error for o in self.outcomes),
+            "not_run": sum(not o.run for o in self.outcomes),
+        }
+
+
+def run_query(suite: Suite, query: QuerySpec, *, cancel: CancelToken | None = None, check_golden: bool = True,
+              keep_plan: bool = True) -> QueryOutcome:
+    """Plan, check and play back one query of ``suite``, headless.
+
+    Each query plans in a fresh :class:`~manip_planner.worlds.arm.ArmSpace` with its fixed seed, so
+    its outcome does not depend on which queries ran before it.
+
+    Args:
+        cancel: a token that stops the query (status ``"cancelled"``).
+        check_golden: compare the path length with the golden value (off while recording new ones).
+        keep_plan: keep the :class:`~manip_planner.api.ArmPlan` in the outcome.
+    """
+    t0 = time.perf_counter()
+    outcome = QueryOutcome(query, "error")
+    outcome.metrics["seed"] = float(query.seed)
+    try:
+        space = ArmSpace(suite.robot, suite.scene)
+        plan = plan_query(
+            suite.robot, suite.scene, _configuration_arg(query.start), _configuration_arg(query.goal),
+            suite.planner.build(), seed=query.seed, budget=Budget(time_limit=query.expect.budget, cancel=cancel),
+            postprocess=suite.planner.pipeline(), space=space, time_parameterization=suite.trajectory,
+            playback=suite.playback,
+        )
+        outcome.status = plan.status.value
+        outcome.timings = dict(plan.timings)
+        outcome.length = float(plan.result.length) if plan.path is not None else None
+        if cancel is not None and cancel.cancelled:  # stop now: the checks below take time
+            outcome.status = "cancelled"
+            outcome.reasons = ["cancelled: the suite was cancelled while this query ran"]
+            outcome.seconds = time.perf_counter() - t0
+            return outcome
+        t1 = time.perf_counter()
+        outcome.reasons = evaluate_plan(plan, query.expect, check_golden=check_golden, metrics=outcome.metrics)
+        outcome.timings["checks"] = time.perf_counter() - t1
+        if keep_plan:
+            outcome.plan = plan
+    except Exception as exc:  # noqa: BLE001 - one broken query must not stop the suite; the report names it
+        outcome.status, outcome.error = "error", True
+        outcome.reasons = [f"error: {type(exc).__name__}: {exc}"]
+        if not isinstance(exc, ManipPlannerError):  # an unexpected exception: keep the traceback for the report
+            outcome.details = traceback.format_exc()
+    outcome.seconds = time.perf_counter() - t0
+    return outcome
+
+
+def _configuration_arg(value: object) -> object:
+    return list(value) if isinstance(value, tuple) else value
+
+
+def run_suite(
+    suite: Suite,
+    *,
+    only: Sequence[str] | None = None,
+    progress: Callable[[QueryOutcome], None] | None = None,
+    cancel: CancelToken | None = None,
+    check_golden: bool = True,
+    keep_plans: str = "failed",
+) -> SuiteReport:
+    """Run the queries of ``suite`` in file order (see :func:`run_query`).
+
+    Args:
+        only: run only the queries with these names (file order kept).
+        progress: called with each outcome as soon as it is known (the command prints a line).
+        cancel: a token that stops the run; the query in progress ends ``"cancelled"`` and the rest
+            are reported ``"not_run"``.
+        check_golden: compare path lengths with the golden values.
+        keep_plans: which plans the outcomes keep: ``"all"``, ``"failed"`` (for recordings) or ``"none"``.
+
+    Raises:
+        UnknownNameError: a name in ``only`` is not a query of the suite (the names are listed).
+        InvalidParameterError: a bad ``keep_plans``.
+    """
+    if keep_plans not in ("all", "failed", "none"):
+        raise InvalidParameterError(f"keep_plans must be 'all', 'failed' or 'none', got {keep_plans!r}")
+    queries = list(suite.queries)
+    if only:
+        wanted = {suite.query(n).name for n in only}
+        queries = [q for q in queries if q.name in wanted]
+    report = SuiteReport(suite, [])
+    t0 = time.perf_counter()
+    for q in queries:
+        if report.cancelled or (cancel is not None and cancel.cancelled):
+            report.cancelled = True
+            report.outcomes.append(QueryOutcome(q, "not_run", ["not run: the suite was cancelled"]))
+            continue
+        try:
+            out = run_query(suite, q, cancel=cancel, check_golden=check_golden, keep_plan=keep_plans != "none")
+        except KeyboardInterrupt:  # a hard stop after a cancel (see commands.cancel_on_sigint): keep the report
+            if cancel is None or not cancel.cancelled:
+                raise
+            out = QueryOutcome(q, "cancelled", ["cancelled: the suite was cancelled while this query ran"])
+        if keep_plans == "failed" and out.passed:
+            out.plan = None
+        if out.status == "cancelled":
+            report.cancelled = True
+        report.outcomes.append(out)
+        if progress is not None:
+            progress(out)
+    report.seconds = time.perf_counter() - t0
+    return report
+
+
+def query_failure(suite: Suite, outcome: QueryOutcome) -> CheckFailedError:
+    """The :class:`~manip_planner.testing.CheckFailedError` of a query that did not pass: one
+    :class:`~manip_planner.testing.Violation` (check ``"suite"``) per reason, ``"<suite> / <query>: <reason>"``."""
+    reasons = outcome.reasons or [outcome.status]
+    return CheckFailedError([Violation("suite", f"{suite.name} / {outcome.name}: {r}") for r in reasons])
+
+
+def assert_query_passes(suite: Suite, query: QuerySpec | str) -> QueryOutcome:
+    """Run one query of ``suite`` (a :class:`QuerySpec` or its name) and raise
+    :class:`~manip_planner.testing.CheckFailedError` with its reasons unless it passes; returns the outcome.
+
+    For ``pytest.mark.parametrize("query", suite.queries, ids=lambda q: q.name)``.
+    """
+    spec = suite.query(query) if isinstance(query, str) else query
+    outcome = run_query(suite, spec)
+    if not outcome.passed:
+        raise query_failure(suite, outcome)
+    return outcome
+
+
+def recording_name(outcome: QueryOutcome) -> str:
+    """File name of a query's recording: ``<index>_<name>.rrd`` with unsafe characters replaced."""
+    safe = re.sub(r"[^A-Za-z0-9_.-]+", "_", outcome.name).strip("._") or "query"
+    return f"{outcome.query.index:02d}_{safe[:80]}.rrd"
+
+
+__all__ = [
+    "QueryOutcome",
+    "SuiteReport",
+    "assert_query_passes",
+    "query_failure",
+    "recording_name",
+    "run_query",
+    "run_suite",
+]
