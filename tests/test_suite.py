@@ -360,3 +360,97 @@ def test_field_lines():
     assert tomllib.loads(odd) == {"a": ["x", "y\'\'"], "b": 'q"', "c": 1}
     layout = FieldLines(odd)
     assert [layout.line_of(k) for k in "abc"] == [1, 2, 3]
+
+
+def test_rewrite_golden_of_the_examples_changes_only_the_golden_numbers():
+    """tomlkit edits the examples in place: every line but the golden_length lines is kept byte for byte, and in
+    those only the number changes (key, spacing and any comment stay)."""
+    for path in EXAMPLES.values():
+        text = path.read_text()
+        n = len(tomllib.loads(text)["queries"])
+        out, changes = rewrite_golden(text, {i: 1.0 + i / 7 for i in range(n)})
+        before, after = text.split("\n"), out.split("\n")
+        assert len(before) == len(after) and [c.new for c in changes] == [round(1.0 + i / 7, 4) for i in range(n)]
+        changed = [i for i, (a, b) in enumerate(zip(before, after)) if a != b]
+        assert len(changed) == n
+        for k, i in enumerate(changed):
+            key, _, rest = before[i].partition("=")
+            assert key.strip() == "golden_length"
+            assert after[i] == f"{key}= {1.0 + k / 7:.4f}{rest.strip().partition(' ')[1]}{rest.strip().partition(' ')[2]}"
+        assert [q.get("golden_length") for q in tomllib.loads(out)["queries"]] == [round(1.0 + i / 7, 4) for i in range(n)]
+
+
+def test_rewrite_golden_keeps_comments_around_edited_and_added_values():
+    text = ("# head\n[defaults]  # the defaults\ngolden_tolerance = 0.1\n\n"
+            "[[queries]]  # first\nname = 'a'\nstart = 'home'   # from home\ngoal = 'low_left'\n"
+            "golden_length = 2.0     # old value, recorded by hand\nseed = 4 # fixed\n\n"
+            "# the second query has no golden value yet\n[[queries]]\nname = 'b'\nstart = 'home'\n"
+            "goal = [0.0, 0.1,  # a comment inside the goal\n  0.2]\nbudget = 1.5\n\n# tail comment\n")
+    out, changes = rewrite_golden(text, {0: 2.5, 1: 3.25})
+    assert out == text.replace("golden_length = 2.0     # old", "golden_length = 2.5000     # old").replace(
+        "  0.2]\n", "  0.2]\ngolden_length = 3.2500\n")  # right after the (multi-line) goal, as before
+    assert [(c.query, c.old, c.new, c.added_tolerance) for c in changes] == [("a", 2.0, 2.5, False), ("b", None, 3.25, False)]
+    sub = "[[queries]]\nname = 'c'\nstart = 'home'\n[queries.goal]\nposition = [0.5, 0.0, 0.5]\n"
+    out, changes = rewrite_golden(sub, {0: 1.5})  # a goal written as a sub-table: tomlkit puts the keys before it
+    assert tomllib.loads(out)["queries"][0] == {"name": "c", "start": "home", "golden_length": 1.5, "golden_tolerance": 0.05,
+                                                "goal": {"position": [0.5, 0.0, 0.5]}}
+    assert out.startswith("[[queries]]\nname = 'c'\nstart = 'home'\ngolden_length = 1.5000\ngolden_tolerance = 0.05\n")
+
+
+def _generated_suite(rng: np.random.Generator) -> tuple[str, dict[str, int]]:
+    """A suite-like TOML text with comments, blank lines, multi-line arrays and strings placed at random, and the
+    line of every key and [[queries]] header as written (the oracle for FieldLines)."""
+    lines: list[str] = []  # physical lines
+    where: dict[str, int] = {}
+
+    def filler() -> None:
+        for _ in range(int(rng.integers(0, 3))):
+            lines.append(str(rng.choice(["", "# a comment with [[queries]] and x = 1 in it", "   ", "  # indented"])))
+
+    def key(name: str, field: str) -> None:
+        filler()
+        where[field] = len(lines) + 1
+        kind = int(rng.integers(0, 4))
+        if kind == 0:
+            lines.append(f"{name} = {float(rng.uniform(0, 5)):.3f}   # trailing")
+        elif kind == 1:
+            lines.append(f"{name} = [")
+            lines.extend(f"  {float(v):.2f},  # ] inside" for v in rng.uniform(-1, 1, int(rng.integers(1, 4))))
+            lines.append("]")
+        elif kind == 2:
+            lines.extend([f'{name} = """multi', "[[queries]]", 'line = 3"""'])
+        else:
+            lines.append(f"{name} = 'x = [1]'")
+
+    key("robot", "robot")
+    for i in range(int(rng.integers(1, 5))):
+        filler()
+        where[f"queries[{i}]"] = len(lines) + 1
+        lines.append(str(rng.choice(["[[queries]]", "  [[queries]]", "[[queries]]  # q"])))
+        for k in ("name", "start", "goal"):
+            key(k, f"queries[{i}].{k}")
+    return "\n".join(lines) + "\n", where
+
+
+def test_field_lines_match_the_lines_as_written():
+    rng = np.random.default_rng(7)
+    for _ in range(60):
+        text, where = _generated_suite(rng)
+        found = FieldLines(text)
+        assert {f: found.line_of(f) for f in where} == where, text
+
+
+def test_testing_is_the_layer_below_suite():
+    """manip_planner.testing imports nothing of manip_planner.suite, at module level or inside functions."""
+    import ast
+
+    package = Path(__file__).resolve().parents[1] / "manip_planner" / "testing"
+    imported = set()
+    for source in package.glob("*.py"):
+        for node in ast.walk(ast.parse(source.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.module:
+                imported.add(node.module)
+            elif isinstance(node, ast.Import):
+                imported.update(a.name for a in node.names)
+    assert "manip_planner.testing.violations" in imported  # the walk sees the package's own imports
+    assert not [m for m in imported if m == "manip_planner.suite" or m.startswith("manip_planner.suite.")]

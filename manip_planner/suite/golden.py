@@ -2,8 +2,9 @@
 
 The file is edited as a tomlkit document, which keeps every comment, blank line, key order,
 spacing and line ending: only the value of ``golden_length`` changes (its comment stays), and a
-query without one gets a ``golden_length`` key after its table's last key (plus a
-``golden_tolerance`` when neither the query nor ``[defaults]`` has one). The result is parsed again
+query without one gets a ``golden_length`` line right after its ``goal`` (plus a
+``golden_tolerance`` when neither the query nor ``[defaults]`` has one), placed by the line that
+:class:`~manip_planner.suite.field_lines.FieldLines` finds for the goal. The result is parsed again
 and compared with the original data, so an edit that would change anything else is refused.
 """
 
@@ -46,50 +47,76 @@ def _line_end(text: str) -> str:
     return "\r\n" if "\r\n" in text else "\n"
 
 
+def _goal_end(text: str, i: int, where: FieldLines) -> int | None:
+    """The last line (1-based) of query ``i``'s one ``goal = ...`` key, or ``None`` when it is not a plain key."""
+    line = where.lines.get(f"queries[{i}].goal")
+    goal = tomlkit.parse(text)["queries"][i].get("goal") if line is not None else None
+    if goal is None or isinstance(goal, (Table, AoT)):
+        return None
+    return line + goal.as_string().count("\n")
+
+
 def rewrite_golden(text: str, lengths: Mapping[int, float], *, path: str | Path = "<suite>",
                    default_tolerance: float = DEFAULT_GOLDEN_TOLERANCE) -> tuple[str, list[GoldenChange]]:
     """Set ``golden_length`` of the queries ``lengths`` names (by index) in a suite's text (see the module).
+
+    A new ``golden_length`` line goes right after the query's ``goal`` (same indentation and line
+    ending; where the goal is a sub-table, tomlkit adds the key to the query's table).
 
     Raises:
         SuiteFileError: the text cannot be edited safely (e.g. the queries written as inline tables).
     """
     data = tomllib.loads(text)
-    doc = tomlkit.parse(text)
-    queries = doc.get("queries")
     where = FieldLines(text)
-    if not isinstance(queries, AoT):
+    queries = data.get("queries")
+    if not isinstance(tomlkit.parse(text).get("queries"), AoT):
         raise SuiteFileError(path, "queries", "cannot add golden values: write the query as a [[queries]] table "
                              "(not an inline table)", where.line_of("queries"))
     has_default_tol = "golden_tolerance" in (data.get("defaults") or {})
-    line_end = _line_end(text)
     expected = copy.deepcopy(data)
     changes: list[GoldenChange] = []
+    edited: dict[int, str] = {}  # query -> the new text of its golden_length
+    added: dict[int, list[tuple[str, str]]] = {}  # query -> the keys to add to it, with their text
     for i, value in sorted(lengths.items()):
-        if not 0 <= i < len(queries) or not isinstance(queries[i], Table):
+        if not 0 <= i < len(queries) or not isinstance(queries[i], dict):
             raise SuiteFileError(path, f"queries[{i}]", "no such query table")
-        table = queries[i]
-        name = str(data["queries"][i].get("name", f"queries[{i}]"))
+        q = queries[i]
         new_text = f"{value:.{GOLDEN_DECIMALS}f}"
-        new = float(new_text)
-        old = data["queries"][i].get("golden_length")
-        added_tol = False
-        if old is not None:
-            table["golden_length"] = _number(new_text, line_end)  # tomlkit keeps the key's spacing and comment
+        old, new = q.get("golden_length"), float(new_text)
+        added_tol = old is None and "golden_tolerance" not in q and not has_default_tol
+        if old is None:
+            added[i] = [("golden_length", new_text)]
         else:
-            table.add("golden_length", _number(new_text, line_end))
-            if "golden_tolerance" not in table and not has_default_tol:
-                tol_text = f"{default_tolerance:g}"
-                table.add("golden_tolerance", _number(tol_text, line_end))
-                expected["queries"][i]["golden_tolerance"] = tomllib.loads(f"x = {tol_text}")["x"]
-                added_tol = True
+            edited[i] = new_text
+        if added_tol:
+            tol_text = f"{default_tolerance:g}"
+            added[i].append(("golden_tolerance", tol_text))
+            expected["queries"][i]["golden_tolerance"] = tomllib.loads(f"x = {tol_text}")["x"]
         expected["queries"][i]["golden_length"] = new
-        changes.append(GoldenChange(name, None if old is None else float(old), new, added_tol))
+        changes.append(GoldenChange(str(q.get("name", f"queries[{i}]")), None if old is None else float(old), new,
+                                    added_tol))
+    # new keys after their query's goal line, bottom up so that the lines above keep their numbers
+    lines = text.split("\n")
+    for i in sorted(added, reverse=True):
+        end = _goal_end(text, i, where)
+        if end is None:
+            continue
+        anchor = lines[where.lines[f"queries[{i}].goal"] - 1]
+        indent, cr = anchor[: len(anchor) - len(anchor.lstrip(" \t"))], "\r" if lines[end - 1].endswith("\r") else ""
+        lines[end:end] = [f"{indent}{key} = {value}{cr}" for key, value in added.pop(i)]
+    doc = tomlkit.parse("\n".join(lines))
+    line_end = _line_end(text)
+    for i, new_text in edited.items():
+        doc["queries"][i]["golden_length"] = _number(new_text, line_end)  # tomlkit keeps the spacing and comment
+    for i, keys in added.items():  # a goal that is not a plain key (a sub-table): tomlkit places the keys
+        for key, value in keys:
+            doc["queries"][i].add(key, _number(value, line_end))
     out = doc.as_string()
     try:
         reparsed = tomllib.loads(out)
-    except tomllib.TOMLDecodeError as exc:  # pragma: no cover - a tomlkit bug
+    except tomllib.TOMLDecodeError as exc:  # pragma: no cover - an editing bug
         raise SuiteFileError(path, "(golden update)", f"the edited text would not parse ({exc}); file left unchanged") from None
-    if reparsed != expected:  # pragma: no cover - a tomlkit bug
+    if reparsed != expected:  # pragma: no cover - an editing bug
         raise SuiteFileError(path, "(golden update)", "the edit would change more than the golden values; file left unchanged")
     return out, changes
 
