@@ -47,10 +47,10 @@ def _line_end(text: str) -> str:
     return "\r\n" if "\r\n" in text else "\n"
 
 
-def _goal_end(text: str, i: int, where: FieldLines) -> int | None:
-    """The last line (1-based) of query ``i``'s one ``goal = ...`` key, or ``None`` when it is not a plain key."""
+def _goal_end(queries: AoT, i: int, where: FieldLines) -> int | None:
+    """The last line (1-based) of query ``i``'s ``goal = ...`` key, or ``None`` when it is not a plain key."""
     line = where.lines.get(f"queries[{i}].goal")
-    goal = tomlkit.parse(text)["queries"][i].get("goal") if line is not None else None
+    goal = queries[i].get("goal") if line is not None else None
     if goal is None or isinstance(goal, (Table, AoT)):
         return None
     return line + goal.as_string().count("\n")
@@ -69,7 +69,8 @@ def rewrite_golden(text: str, lengths: Mapping[int, float], *, path: str | Path 
     data = tomllib.loads(text)
     where = FieldLines(text)
     queries = data.get("queries")
-    if not isinstance(tomlkit.parse(text).get("queries"), AoT):
+    tables = tomlkit.parse(text).get("queries")
+    if not isinstance(tables, AoT):
         raise SuiteFileError(path, "queries", "cannot add golden values: write the query as a [[queries]] table "
                              "(not an inline table)", where.line_of("queries"))
     has_default_tol = "golden_tolerance" in (data.get("defaults") or {})
@@ -98,7 +99,7 @@ def rewrite_golden(text: str, lengths: Mapping[int, float], *, path: str | Path 
     # new keys after their query's goal line, bottom up so that the lines above keep their numbers
     lines = text.split("\n")
     for i in sorted(added, reverse=True):
-        end = _goal_end(text, i, where)
+        end = _goal_end(tables, i, where)
         if end is None:
             continue
         anchor = lines[where.lines[f"queries[{i}].goal"] - 1]
