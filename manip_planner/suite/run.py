@@ -11,7 +11,7 @@ import re
 import time
 import traceback
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from datetime import datetime, timezone
 
 from manip_planner.api import ArmPlan
@@ -24,9 +24,9 @@ from manip_planner.testing import CheckFailedError, Violation
 from manip_planner.worlds.arm import ArmSpace
 
 
-@dataclass
+@dataclass(frozen=True)
 class QueryOutcome:
-    """What running one query gave.
+    """What running one query gave (built once, when the query has ended).
 
     Attributes:
         query: the query.
@@ -68,9 +68,9 @@ class QueryOutcome:
         return self.status != "not_run"
 
 
-@dataclass
+@dataclass(frozen=True)
 class SuiteReport:
-    """The outcomes of a suite run, in file order.
+    """The outcomes of a suite run, in file order (built once, when the run has ended).
 
     Attributes:
         suite: the suite.
@@ -120,8 +120,9 @@ def run_query(suite: Suite, query: QuerySpec, *, cancel: CancelToken | None = No
         keep_plan: keep the :class:`~manip_planner.api.ArmPlan` in the outcome.
     """
     t0 = time.perf_counter()
-    outcome = QueryOutcome(query, "error")
-    outcome.metrics["seed"] = float(query.seed)
+    metrics: dict[str, float] = {"seed": float(query.seed)}
+    timings: dict[str, float] = {}
+    length: float | None = None
     try:
         space = ArmSpace(suite.robot, suite.scene)
         plan = plan_query(
@@ -130,26 +131,21 @@ def run_query(suite: Suite, query: QuerySpec, *, cancel: CancelToken | None = No
             postprocess=suite.planner.pipeline(), space=space, time_parameterization=suite.trajectory,
             playback=suite.playback,
         )
-        outcome.status = plan.status.value
-        outcome.timings = dict(plan.timings)
-        outcome.length = float(plan.result.length) if plan.path is not None else None
+        timings = dict(plan.timings)
+        length = float(plan.result.length) if plan.path is not None else None
         if cancel is not None and cancel.cancelled:  # stop now: the checks below take time
-            outcome.status = "cancelled"
-            outcome.reasons = ["cancelled: the suite was cancelled while this query ran"]
-            outcome.seconds = time.perf_counter() - t0
-            return outcome
+            return QueryOutcome(query, "cancelled", ["cancelled: the suite was cancelled while this query ran"],
+                                length, time.perf_counter() - t0, timings, metrics)
         t1 = time.perf_counter()
-        outcome.reasons = evaluate_plan(plan, query.expect, check_golden=check_golden, metrics=outcome.metrics)
-        outcome.timings["checks"] = time.perf_counter() - t1
-        if keep_plan:
-            outcome.plan = plan
+        reasons = evaluate_plan(plan, query.expect, check_golden=check_golden, metrics=metrics)
+        timings["checks"] = time.perf_counter() - t1
+        return QueryOutcome(query, plan.status.value, reasons, length, time.perf_counter() - t0, timings, metrics,
+                            plan=plan if keep_plan else None)
     except Exception as exc:  # noqa: BLE001 - one broken query must not stop the suite; the report names it
-        outcome.status, outcome.error = "error", True
-        outcome.reasons = [f"error: {type(exc).__name__}: {exc}"]
-        if not isinstance(exc, ManipPlannerError):  # an unexpected exception: keep the traceback for the report
-            outcome.details = traceback.format_exc()
-    outcome.seconds = time.perf_counter() - t0
-    return outcome
+        # an unexpected exception (not a ManipPlannerError): keep the traceback for the report
+        details = "" if isinstance(exc, ManipPlannerError) else traceback.format_exc()
+        return QueryOutcome(query, "error", [f"error: {type(exc).__name__}: {exc}"], length, time.perf_counter() - t0,
+                            timings, metrics, error=True, details=details)
 
 
 def _configuration_arg(value: object) -> object:
@@ -185,12 +181,14 @@ def run_suite(
     if only:
         wanted = {suite.query(n).name for n in only}
         queries = [q for q in queries if q.name in wanted]
-    report = SuiteReport(suite, [])
+    started = datetime.now(timezone.utc)
     t0 = time.perf_counter()
+    outcomes: list[QueryOutcome] = []
+    cancelled = False
     for q in queries:
-        if report.cancelled or (cancel is not None and cancel.cancelled):
-            report.cancelled = True
-            report.outcomes.append(QueryOutcome(q, "not_run", ["not run: the suite was cancelled"]))
+        if cancelled or (cancel is not None and cancel.cancelled):
+            cancelled = True
+            outcomes.append(QueryOutcome(q, "not_run", ["not run: the suite was cancelled"]))
             continue
         try:
             out = run_query(suite, q, cancel=cancel, check_golden=check_golden, keep_plan=keep_plans != "none")
@@ -198,15 +196,13 @@ def run_suite(
             if cancel is None or not cancel.cancelled:
                 raise
             out = QueryOutcome(q, "cancelled", ["cancelled: the suite was cancelled while this query ran"])
-        if keep_plans == "failed" and out.passed:
-            out.plan = None
-        if out.status == "cancelled":
-            report.cancelled = True
-        report.outcomes.append(out)
+        if keep_plans == "failed" and out.passed and out.plan is not None:
+            out = replace(out, plan=None)
+        cancelled = cancelled or out.status == "cancelled"
+        outcomes.append(out)
         if progress is not None:
             progress(out)
-    report.seconds = time.perf_counter() - t0
-    return report
+    return SuiteReport(suite, outcomes, time.perf_counter() - t0, cancelled, started)
 
 
 def query_failure(suite: Suite, outcome: QueryOutcome) -> CheckFailedError:
