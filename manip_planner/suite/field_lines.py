@@ -4,8 +4,10 @@
 either, so the index is taken from tomlkit's own rendering: every plain value of the parsed document
 is replaced by a unique marker, the document is rendered again, and each marker's line, corrected
 for the line breaks inside the values it replaced, is the line of its key. A table's header line
-is read off the first marker in its body. Keys inside inline tables are not indexed (a field in one
-resolves to the inline table's key).
+is read off the first marker in its body (a table without plain keys gets a marker key for this).
+Keys inside inline tables are not indexed (a field in one resolves to the inline table's key), nor
+are the headers of a table written in several places (``[a]``, ``[b]``, ``[a.c]``); a text tomlkit
+cannot read has no lines at all (the parse that reports the error has its own line).
 
 Fields are named the way :class:`manip_planner.data.Fields` names them: ``"robot"``,
 ``"planner.name"``, ``"queries[2].goal"``.
