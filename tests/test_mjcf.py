@@ -379,3 +379,57 @@ home = [0.0, 0.5, 0.5]
     assert [o.name for o in scene.obstacles] == ["table"]
     out = mp.plan(robot, scene, "home", [2.0, -0.8, 1.0], seed=0, time_limit=2.0, playback=None)
     assert out.result.status is mp.Status.SOLVED, out.result.message
+
+
+def test_recording_an_mjcf_robot_in_a_scene_with_capsules_and_meshes(tmp_path):
+    """A robot read from MJCF is drawn from MuJoCo's compiled geoms, placed where Pinocchio puts its links;
+    capsule and mesh obstacles are drawn as capsules and as their hulls' triangles."""
+    from scipy.spatial.transform import Rotation
+
+    from manip_planner.viz.obstacles import log_scene
+    from manip_planner.viz.reading import read_recording
+    from manip_planner.viz.robot import log_robot_geometry, log_robot_motion, robot_geometry
+    from manip_planner.viz.targets import RecordingTarget, open_recording
+
+    (tmp_path / "arm3.xml").write_text(HAND_ARM)
+    (tmp_path / "arm3.toml").write_text('name = "arm3"\nmjcf = "arm3.xml"\narm_joints = ["j1", "j2", "j3"]\n'
+                                        'end_effector = "hand"\nacceleration_limits = [3, 3, 3]\n'
+                                        'velocity_limits = [1.5, 1.5, 2.0]\n[configurations]\nhome = [0.0, 0.5, 0.5]\n')
+    robot = load_robot(tmp_path / "arm3.toml")
+    geoms = robot_geometry(robot)
+    assert sorted(g.kind for g in geoms) == ["box", "capsule", "capsule", "cylinder"]  # the skin is visual only
+    scene = Scene.from_primitives(PRIMITIVES)
+    qs = np.random.default_rng(3).uniform(robot.lower, robot.upper, (3, 3))
+    path = tmp_path / "arm3.rrd"
+    with open_recording(RecordingTarget.file(path)) as rec:
+        log_robot_geometry(rec, robot)
+        log_scene(rec, scene)
+        log_robot_motion(rec, robot, 0.1 * np.arange(len(qs)), qs)
+    data = read_recording(path)
+    caps = data["arm/world/capsules"]
+    assert np.allclose(caps.column("Capsules3D:radii")[0], [0.04], atol=1e-6)
+    assert np.allclose(caps.column("Capsules3D:lengths")[0], [0.5], atol=1e-6)
+    mesh = data["arm/world/meshes"]
+    verts = np.asarray(mesh.column("Mesh3D:vertex_positions")[0])
+    rock = PRIMITIVES[-1]
+    R = Rotation.from_quat([*rock.quat_wxyz[1:], rock.quat_wxyz[0]]).as_matrix()
+    assert np.allclose(verts, np.asarray(rock.vertices) @ R.T + rock.pos, atol=1e-6)
+    # the fore link's capsule, placed by the recording, lies where MuJoCo puts that geom at the last state
+    m = robot.mj_spec().compile()
+    d = mujoco.MjData(m)
+    d.qpos[:] = qs[-1]
+    mujoco.mj_kinematics(m, d)
+    g = next(i for i in range(m.ngeom) if m.geom(i).name == "fore_geom")
+    T = np.eye(4)
+    tr = data["arm/robot/fore"]
+    T[:3, 3] = tr.column("Transform3D:translation")[-1][0]
+    T[:3, :3] = Rotation.from_quat(tr.column("Transform3D:quaternion")[-1][0]).as_matrix()
+    k = [x.link for x in geoms].index("fore")
+    local = data[f"arm/robot/fore/geom0"]
+    L = np.eye(4)
+    L[:3, 3] = local.column("Transform3D:translation")[0][0]
+    L[:3, :3] = Rotation.from_quat(local.column("Transform3D:quaternion")[0][0]).as_matrix()
+    world = T @ L
+    assert geoms[k].kind == "capsule"
+    assert np.allclose(world[:3, 3], d.geom_xpos[g], atol=1e-5)
+    assert np.allclose(world[:3, :3], d.geom_xmat[g].reshape(3, 3), atol=1e-5)

@@ -2,14 +2,17 @@
 
 Entities under ``root``::
 
-    root/world/{boxes,cylinders,spheres}   the scene's obstacles (static, world frame, m), one entity per type
+    root/world/{boxes,cylinders,capsules,spheres,meshes}   the scene's obstacles (static, world frame, m), one entity per type
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 
+import numpy as np
 import rerun as rr
+from scipy.spatial import ConvexHull
+from scipy.spatial.transform import Rotation
 
 from manip_planner.errors import InvalidParameterError
 from manip_planner.scenes import Obstacle, Scene
@@ -18,7 +21,8 @@ from manip_planner.viz.common import entity_path
 #: Colour of scene obstacles (RGBA).
 SCENE_COLOR = (150, 150, 160, 255)
 #: Entity name of each obstacle type under ``root/world``.
-WORLD_ENTITIES = {"box": "boxes", "cylinder": "cylinders", "sphere": "spheres"}
+WORLD_ENTITIES = {"box": "boxes", "cylinder": "cylinders", "capsule": "capsules", "sphere": "spheres",
+                  "mesh": "meshes"}
 
 
 def _xyzw(quat_wxyz: Sequence[float]) -> list[float]:
@@ -29,8 +33,9 @@ def _xyzw(quat_wxyz: Sequence[float]) -> list[float]:
 def obstacle_shapes(obstacles: Sequence[Obstacle], color: Sequence[int] = SCENE_COLOR) -> rr.AsComponents:
     """One rerun archetype holding ``obstacles``, all of one type, each at its ``pos`` / ``quat_wxyz`` (m).
 
-    Boxes become Boxes3D, cylinders Cylinders3D (along their local z) and spheres Ellipsoids3D,
-    solid, labelled with the obstacles' names (labels hidden).
+    Boxes become Boxes3D, cylinders Cylinders3D and capsules Capsules3D (along their local z),
+    spheres Ellipsoids3D, solid, labelled with the obstacles' names (labels hidden); meshes become
+    one Mesh3D of their convex hulls' triangles, in the world frame.
 
     Raises:
         InvalidParameterError: no obstacles, or obstacles of more than one type.
@@ -47,7 +52,28 @@ def obstacle_shapes(obstacles: Sequence[Obstacle], color: Sequence[int] = SCENE_
     if kind == "cylinder":
         return rr.Cylinders3D(radii=[o.radius for o in obstacles], lengths=[o.length for o in obstacles],
                               quaternions=[_xyzw(o.quat_wxyz) for o in obstacles], **common)
+    if kind == "capsule":
+        return rr.Capsules3D(radii=[o.radius for o in obstacles], lengths=[o.length for o in obstacles],
+                             translations=[o.pos for o in obstacles],
+                             quaternions=[_xyzw(o.quat_wxyz) for o in obstacles],
+                             **{k: v for k, v in common.items() if k != "centers"})
+    if kind == "mesh":
+        return _hull_meshes(obstacles, color)
     return rr.Ellipsoids3D(half_sizes=[[o.radius] * 3 for o in obstacles], **common)
+
+
+def _hull_meshes(obstacles: Sequence[Obstacle], color: Sequence[int]) -> rr.Mesh3D:
+    """One Mesh3D holding the convex hulls of mesh obstacles, placed in the world frame (m)."""
+    verts, faces, offset = [], [], 0
+    for o in obstacles:
+        local = np.asarray(o.vertices, dtype=float)
+        hull = ConvexHull(local)
+        rot = Rotation.from_quat(_xyzw(o.quat_wxyz)).as_matrix()
+        verts.append(local @ rot.T + np.asarray(o.pos))
+        faces.append(hull.simplices + offset)
+        offset += len(local)
+    return rr.Mesh3D(vertex_positions=np.concatenate(verts), triangle_indices=np.concatenate(faces),
+                     albedo_factor=tuple(color))
 
 
 def log_scene(rec: rr.RecordingStream, scene: Scene, root: str = "arm") -> list[str]:

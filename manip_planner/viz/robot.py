@@ -39,8 +39,9 @@ class LinkGeometry:
     Attributes:
         link: the link's name.
         position, rotation: its pose in the link frame, ``(3,)`` m and ``(3, 3)``.
-        kind: ``"mesh"``, ``"box"``, ``"cylinder"`` or ``"sphere"``.
+        kind: ``"mesh"``, ``"trimesh"``, ``"box"``, ``"cylinder"``, ``"capsule"`` or ``"sphere"``.
         mesh, scale: the mesh file (absolute path) and its scale per axis (mesh only).
+        vertices, faces: ``(V, 3)`` m and ``(F, 3)`` vertex indices (trimesh only: a mesh held in memory).
         half_extents: ``(3,)`` box half sizes, m (box only).
         radius, length: m (sphere and cylinder; length is the cylinder's full length along z).
     """
@@ -54,6 +55,8 @@ class LinkGeometry:
     half_extents: np.ndarray | None = None
     radius: float = 0.0
     length: float = 0.0
+    vertices: np.ndarray | None = None
+    faces: np.ndarray | None = None
 
 
 _GEOMETRY: "weakref.WeakKeyDictionary[Robot, list[LinkGeometry]]" = weakref.WeakKeyDictionary()
@@ -68,6 +71,10 @@ def robot_geometry(robot: Robot) -> list[LinkGeometry]:
     cached = _GEOMETRY.get(robot)
     if cached is not None:
         return cached
+    if not robot.urdf_xml:  # a robot read from MJCF: its geometry as MuJoCo compiled it
+        out = _mujoco_geometry(robot)
+        _GEOMETRY[robot] = out
+        return out
     model = robot.model
     try:
         geom_model = pin.buildGeomFromUrdfString(model, robot.urdf_xml, pin.GeometryType.COLLISION)
@@ -96,6 +103,47 @@ def robot_geometry(robot: Robot) -> list[LinkGeometry]:
             raise RecordingError(f"link {frame.name!r} of {robot.name} has a {kind} collision shape; "
                                  "recordings draw meshes, boxes, cylinders and spheres")
     _GEOMETRY[robot] = out
+    return out
+
+
+def _mujoco_geometry(robot: Robot) -> list[LinkGeometry]:
+    """The collision geometry of ``robot.links`` from its compiled MuJoCo model (robots read from MJCF).
+
+    MuJoCo's bodies are the links, so each geom's ``geom_pos`` / ``geom_quat`` is its pose in
+    the link frame; meshes are drawn from the compiled vertices and faces.
+    """
+    import mujoco  # only robots read from MJCF need it here
+
+    m = robot.mj_spec().compile()
+    wanted = set(robot.links)
+    kinds = {int(mujoco.mjtGeom.mjGEOM_BOX): "box", int(mujoco.mjtGeom.mjGEOM_CYLINDER): "cylinder",
+             int(mujoco.mjtGeom.mjGEOM_SPHERE): "sphere", int(mujoco.mjtGeom.mjGEOM_CAPSULE): "capsule",
+             int(mujoco.mjtGeom.mjGEOM_MESH): "trimesh"}
+    out: list[LinkGeometry] = []
+    for g in range(m.ngeom):
+        link = m.body(int(m.geom_bodyid[g])).name
+        if link not in wanted or not (m.geom_contype[g] or m.geom_conaffinity[g]):
+            continue
+        kind = kinds.get(int(m.geom_type[g]))
+        if kind is None:
+            raise RecordingError(f"link {link!r} of {robot.name} has a geom of MuJoCo type {int(m.geom_type[g])}; "
+                                 "recordings draw meshes, boxes, cylinders, capsules and spheres")
+        rot = np.empty(9)
+        mujoco.mju_quat2Mat(rot, m.geom_quat[g])
+        size = np.array(m.geom_size[g])
+        pose = dict(link=link, position=np.array(m.geom_pos[g]), rotation=rot.reshape(3, 3))
+        if kind == "trimesh":
+            k = int(m.geom_dataid[g])
+            v0, nv = int(m.mesh_vertadr[k]), int(m.mesh_vertnum[k])
+            f0, nf = int(m.mesh_faceadr[k]), int(m.mesh_facenum[k])
+            out.append(LinkGeometry(kind=kind, vertices=np.array(m.mesh_vert[v0:v0 + nv], dtype=float),
+                                    faces=np.array(m.mesh_face[f0:f0 + nf], dtype=np.int64), **pose))
+        elif kind == "box":
+            out.append(LinkGeometry(kind=kind, half_extents=size.copy(), **pose))
+        elif kind == "sphere":
+            out.append(LinkGeometry(kind=kind, radius=float(size[0]), **pose))
+        else:  # cylinder, capsule: radius and half-length (of the cylindrical part) along z
+            out.append(LinkGeometry(kind=kind, radius=float(size[0]), length=2.0 * float(size[1]), **pose))
     return out
 
 
@@ -165,8 +213,12 @@ def log_robot_geometry(rec: rr.RecordingStream, robot: Robot, root: str = "arm")
             shape: object = rr.Asset3D(path=g.mesh, albedo_factor=LINK_COLOR)
         elif g.kind == "box":
             shape = rr.Boxes3D(half_sizes=[g.half_extents], colors=[LINK_COLOR], fill_mode="solid")
+        elif g.kind == "trimesh":
+            shape = rr.Mesh3D(vertex_positions=g.vertices, triangle_indices=g.faces, albedo_factor=LINK_COLOR)
         elif g.kind == "cylinder":
             shape = rr.Cylinders3D(lengths=[g.length], radii=[g.radius], colors=[LINK_COLOR], fill_mode="solid")
+        elif g.kind == "capsule":
+            shape = rr.Capsules3D(lengths=[g.length], radii=[g.radius], colors=[LINK_COLOR], fill_mode="solid")
         else:
             shape = rr.Ellipsoids3D(half_sizes=[[g.radius] * 3], colors=[LINK_COLOR], fill_mode="solid")
         rec.log(e, placement, shape, static=True)
