@@ -17,6 +17,7 @@ from __future__ import annotations
 import dataclasses
 import time
 from dataclasses import dataclass, field
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
@@ -35,7 +36,7 @@ from manip_planner.ik import IKSettings
 from manip_planner.planners import RRTConnect, make_planner
 from manip_planner.postprocess import Pipeline
 from manip_planner.query import VERIFY_RESOLUTION_FACTOR, solve
-from manip_planner.result import PlanResult, Status
+from manip_planner.result import FrozenDict, PlanResult, Status
 from manip_planner.robots import Robot, load_robot
 from manip_planner.scenes import MBMProblem, Scene, load_mbm_problem, load_scene
 from manip_planner.playback import KinematicPlayback, PDPlayback, PlaybackReport, Player
@@ -49,9 +50,16 @@ TRAJECTORY_RESERVE = 0.1
 TRAJECTORY_RESERVE_MAX = 0.15
 
 
-@dataclass
+@dataclass(frozen=True)
 class ArmPlan:
-    """Everything :func:`plan` produced.
+    """Everything :func:`plan` produced, built once when it ends (frozen, like :class:`PlanResult`).
+
+    The core result and the two stages after it each keep their own status: ``result.status`` is
+    how planning, post-processing and verification ended (``solve``'s result, never rewritten),
+    ``trajectory_status`` and ``playback_status`` how the trajectory and playback stages did.
+    ``status`` is the first failure of the three, so a query whose trajectory check ran out of
+    time has ``status`` TIMEOUT and ``trajectory_status`` TIMEOUT, while ``result`` stays the
+    solved, verified result it was.
 
     Attributes:
         result: the core :class:`PlanResult` (status, paths per stage, timings, counts, trees).
@@ -62,28 +70,47 @@ class ArmPlan:
             ``"trajectory_check"`` and ``"playback"``.
         trajectory_valid: whether the sampled trajectory passed the fine collision check.
         message: why the query failed or what was changed (empty when nothing to say).
+        trajectory_status: the trajectory stage: ``SOLVED`` (a collision-free trajectory),
+            ``TIMEOUT`` / ``CANCELLED`` (its collision check did not finish, or a cancel came before
+            it), ``VERIFICATION_FAILED`` (no collision-free trajectory); ``None`` when it did not run.
+        playback_status: the playback stage: ``SOLVED`` (played to the end), ``CANCELLED``
+            (cancelled before or during it); ``None`` when it did not run.
     """
 
     result: PlanResult
     trajectory: Trajectory | None
     playback: PlaybackReport | None
     space: ArmSpace
-    timings: dict[str, float] = field(default_factory=dict)
+    timings: Mapping[str, float] = field(default_factory=FrozenDict)
     trajectory_valid: bool | None = None
     message: str = ""
+    trajectory_status: Status | None = None
+    playback_status: Status | None = None
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.timings, FrozenDict):
+            object.__setattr__(self, "timings", FrozenDict(self.timings))
+        if not self.result.solved and (self.trajectory_status is not None or self.playback_status is not None):
+            raise InvalidParameterError("an unsolved result has no trajectory or playback stage")
+        if self.playback_status is not None and self.trajectory_status is not Status.SOLVED:
+            raise InvalidParameterError("playback runs only after a collision-free trajectory")
 
     @property
     def status(self) -> Status:
-        return self.result.status
+        """The first failure among planning, the trajectory stage and playback; ``SOLVED`` if none."""
+        for s in (self.result.status, self.trajectory_status, self.playback_status):
+            if s is not None and not s.solved:
+                return s
+        return Status.SOLVED
 
     @property
     def solved(self) -> bool:
-        """True when the query was solved and the trajectory is collision-free."""
-        return self.result.solved
+        """True when the query was solved and every stage after it (trajectory, playback) that ran succeeded."""
+        return self.status.solved
 
     @property
     def path(self) -> np.ndarray | None:
-        """The final joint-space waypoints, ``(N, dof)`` rad."""
+        """The final joint-space waypoints (the verified path of ``result``), ``(N, dof)`` rad."""
         return self.result.path
 
     @property
@@ -99,6 +126,12 @@ class ArmPlan:
         out = self.result.summary()
         out.update(
             {
+                "status": self.status.value,
+                "stage_status": {
+                    "plan": self.result.status.value,
+                    "trajectory": None if self.trajectory_status is None else self.trajectory_status.value,
+                    "playback": None if self.playback_status is None else self.playback_status.value,
+                },
                 "robot": self.robot.name,
                 "scene": self.scene.name,
                 "joint_names": list(self.robot.joint_names),
@@ -237,63 +270,74 @@ def plan(
 
     t_query = time.perf_counter()
     result = solve(space, q_start, q_goal, planner_obj, postprocess, seed=seed, budget=plan_budget, ik=ik)
-    out = ArmPlan(result, None, None, space, timings=dict(result.stage_times))
+    message = ""
     if result.status is Status.INVALID_START:
-        out.message = f"start is in collision: {space.explain(q_start)}"
+        message = f"start is in collision: {space.explain(q_start)}"
     elif result.status is Status.INVALID_GOAL:
         if isinstance(q_goal, np.ndarray):
-            out.message = f"goal is in collision: {space.explain(q_goal)}"
+            message = f"goal is in collision: {space.explain(q_goal)}"
         else:
-            out.message = f"goal: {result.message}"
+            message = f"goal: {result.message}"
     if not result.solved or time_parameterization is None:
-        return out
+        return ArmPlan(result, None, None, space, timings=dict(result.stage_times), message=message)
+    stages = _after_planning(space, result, budget, t_query, time_parameterization, playback)
+    return ArmPlan(result, space=space, timings={**result.stage_times, **stages.pop("timings")}, **stages)
+
+
+def _after_planning(
+    space: ArmSpace, result: PlanResult, budget: Budget, t_query: float,
+    settings: TimeParameterization, playback: PDPlayback | KinematicPlayback | None,
+) -> dict[str, object]:
+    """The trajectory and playback stages of a solved ``result``: the :class:`ArmPlan` fields they fill."""
     robot_obj = space.robot
+    timings: dict[str, float] = {}
+    out: dict[str, object] = {"trajectory": None, "playback": None, "timings": timings}
     deadline = None if budget.time_limit is None else t_query + budget.time_limit
     if budget.cancel is not None and budget.cancel.cancelled:
-        result.status, out.message = Status.CANCELLED, "cancelled before the trajectory stage"
-        return out
+        return {**out, "trajectory_status": Status.CANCELLED, "message": "cancelled before the trajectory stage"}
+    message = ""
     t0 = time.perf_counter()
     remaining = float("inf") if deadline is None else deadline - t0
-    if toppra_estimate(result.path, time_parameterization) <= remaining:
+    if toppra_estimate(result.path, settings) <= remaining:
         traj = time_parameterize(result.path, robot_obj.velocity_limits, robot_obj.acceleration_limits,
-                                 time_parameterization, deadline=deadline)
+                                 settings, deadline=deadline)
     else:  # TOPP-RA cannot be interrupted: take the cheap exact parameterisation instead of overrunning
-        traj = stop_and_go(result.path, robot_obj.velocity_limits, robot_obj.acceleration_limits, time_parameterization)
-        out.message = (f"{remaining * 1000:.0f} ms of budget left, too little for TOPP-RA; "
-                       "using the exact polyline (stop-and-go)")
-    out.timings["time_parameterize"] = time.perf_counter() - t0
+        traj = stop_and_go(result.path, robot_obj.velocity_limits, robot_obj.acceleration_limits, settings)
+        message = (f"{remaining * 1000:.0f} ms of budget left, too little for TOPP-RA; "
+                   "using the exact polyline (stop-and-go)")
+    timings["time_parameterize"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     fine = space.resolution * VERIFY_RESOLUTION_FACTOR
     valid = trajectory_free(space, traj, fine, deadline, budget.cancel)
     if valid is False:  # the spline left the verified path somewhere: follow the polyline exactly
-        traj = stop_and_go(result.path, robot_obj.velocity_limits, robot_obj.acceleration_limits, time_parameterization)
+        traj = stop_and_go(result.path, robot_obj.velocity_limits, robot_obj.acceleration_limits, settings)
         valid = trajectory_free(space, traj, fine, deadline)
-        out.message = "the spline trajectory failed the collision check; using the exact polyline (stop-and-go)"
-    out.timings["trajectory_check"] = time.perf_counter() - t0
+        message = "the spline trajectory failed the collision check; using the exact polyline (stop-and-go)"
+    timings["trajectory_check"] = time.perf_counter() - t0
+    out["trajectory"] = traj
     if valid is None:
         cancelled = budget.cancel is not None and budget.cancel.cancelled
-        result.status = Status.CANCELLED if cancelled else Status.TIMEOUT
-        out.trajectory = traj
-        out.message = ("cancelled" if cancelled else "the budget ran out") + " while checking the trajectory for collisions"
-        return out
+        return {**out, "trajectory_status": Status.CANCELLED if cancelled else Status.TIMEOUT,
+                "message": ("cancelled" if cancelled else "the budget ran out") + " while checking the trajectory for collisions"}
     elapsed = time.perf_counter() - t_query
     if budget.time_limit is not None and elapsed > budget.time_limit:
         over = f"the query took {elapsed:.3f} s of its {budget.time_limit:.3f} s budget (the trajectory stage overran)"
-        out.message = f"{out.message}; {over}" if out.message else over
-    out.trajectory, out.trajectory_valid = traj, valid
+        message = f"{message}; {over}" if message else over
+    out["trajectory_valid"] = valid
     if not valid:
-        result.status = Status.VERIFICATION_FAILED
-        out.message = "no collision-free trajectory along the verified path"
+        return {**out, "trajectory_status": Status.VERIFICATION_FAILED,
+                "message": "no collision-free trajectory along the verified path"}
+    out.update(trajectory_status=Status.SOLVED, message=message)
+    if playback is None:
         return out
-    if playback is not None:
-        if budget.cancel is not None and budget.cancel.cancelled:
-            result.status, out.message = Status.CANCELLED, "cancelled before the playback"
-            return out
-        t0 = time.perf_counter()
-        out.playback = Player(robot_obj, space.scene, playback).play(traj, cancel=budget.cancel)
-        out.timings["playback"] = time.perf_counter() - t0
-        if out.playback.cancelled:
-            result.status, out.message = Status.CANCELLED, "cancelled during the playback"
+    if budget.cancel is not None and budget.cancel.cancelled:
+        return {**out, "playback_status": Status.CANCELLED, "message": "cancelled before the playback"}
+    t0 = time.perf_counter()
+    report = Player(robot_obj, space.scene, playback).play(traj, cancel=budget.cancel)
+    timings["playback"] = time.perf_counter() - t0
+    out.update(playback=report, playback_status=Status.SOLVED)
+    if report.cancelled:
+        out.update(playback_status=Status.CANCELLED, message="cancelled during the playback")
     return out
 
 

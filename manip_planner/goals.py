@@ -213,9 +213,9 @@ def is_task_goal(value: object) -> bool:
     return isinstance(value, (PoseGoal, PositionGoal))
 
 
-@dataclass
+@dataclass(frozen=True)
 class GoalReport:
-    """How a query's goal was met.
+    """How a query's goal was met (built once when the query ends, like the :class:`PlanResult` holding it).
 
     Attributes:
         kind: ``"pose"``, ``"position"`` or ``"set"``.

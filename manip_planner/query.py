@@ -109,106 +109,119 @@ def solve(
 
         ik_rng = np.random.default_rng(int(rng.integers(2**63)))
         region = GoalRegion(space, task, ik_rng, ik, first_seeds=(q_start,))  # an unknown frame fails here
-    result = PlanResult(Status.SOLVED, planner.name, q_start, q_goal, seed=seed_int)
     clock = budget.start(space.state_check_count)
     reserve = VERIFY_RESERVE_FRACTION * budget.time_limit if (verify and budget.time_limit is not None) else 0.0
     work_clock = clock.with_reserve(reserve)
+    # the parts of the result, gathered as the stages run; the PlanResult is built once, at the end
+    times: dict[str, float] = {}
+    counts: dict[str, CheckCounts] = {}
+    paths: dict[str, np.ndarray] = {}
+    report: dict[str, object] | None = None  # GoalReport fields, for goal objects
+    iterations, trees = 0, ()
 
     def stage(name: str, t0: float, c0: CheckCounts) -> None:
-        result.stage_times[name] = time.perf_counter() - t0
-        result.stage_counts[name] = space.counts() - c0
+        times[name] = time.perf_counter() - t0
+        counts[name] = space.counts() - c0
+
+    def finish(status: Status, message: str, path: np.ndarray | None = None, verified: bool = False) -> PlanResult:
+        return PlanResult(
+            status, planner.name, q_start, q_goal, paths=paths, path=path, stage_times=times, stage_counts=counts,
+            iterations=iterations, trees=trees, seed=seed_int, message=message, verified=verified,
+            goal_report=None if report is None else GoalReport(**report),
+        )
 
     t0, c0 = time.perf_counter(), space.counts()
     goal_args: dict[str, object] = {}
+    status, message = Status.SOLVED, ""
     if not space.is_valid(q_start):
-        result.status, result.message = Status.INVALID_START, "start is in collision"
+        status, message = Status.INVALID_START, "start is in collision"
     elif region is not None:
         pre_t, pre_c = time.perf_counter() - t0, space.counts() - c0
         t1, c1 = time.perf_counter(), space.counts()
         found = region.stage(work_clock)
         stage("ik", t1, c1)
         t0, c0 = time.perf_counter() - pre_t, space.counts() - pre_c
-        result.goal_report = GoalReport(type(task).__name__.removesuffix("Goal").lower(), ik=found, goal=task)
+        report = {"kind": type(task).__name__.removesuffix("Goal").lower(), "ik": found, "goal": task}
         if len(found.solutions) == 0:
-            result.status = Status.INVALID_GOAL
-            result.message = found.reason()
+            status, message = Status.INVALID_GOAL, found.reason()
             reason = work_clock.stop_reason()
             if reason is not None and found.seeds < region.settings.stage_seeds:
-                result.status = Status.from_stop(reason)
-                result.message = f"the budget ran out in the IK stage; {found.reason()}"
+                status = Status.from_stop(reason)
+                message = f"the budget ran out in the IK stage; {found.reason()}"
         else:
-            result.goal = q_goal = found.solutions[0]
+            q_goal = found.solutions[0]
             goal_args = {"goal_roots": list(found.solutions[1:]), "goal_sampler": region}
     elif members is not None:
         valid = [q for q in members if space.is_valid(q)]
-        result.goal_report = GoalReport("set", in_collision=len(members) - len(valid), goal=goal)
+        report = {"kind": "set", "in_collision": len(members) - len(valid), "goal": goal}
         if not valid:
-            result.status, result.message = Status.INVALID_GOAL, f"all {len(members)} goal configurations are in collision"
+            status, message = Status.INVALID_GOAL, f"all {len(members)} goal configurations are in collision"
         else:
-            result.goal = q_goal = valid[0]
+            q_goal = valid[0]
             goal_args = {"goal_roots": valid[1:]}
     elif not space.is_valid(q_goal):
-        result.status, result.message = Status.INVALID_GOAL, "goal is in collision"
-    if not result.solved:
+        status, message = Status.INVALID_GOAL, "goal is in collision"
+    if not status.solved:
         stage("plan", t0, c0)
-        return result
+        return finish(status, message)
 
     out = planner.solve(space, q_start, q_goal, rng, work_clock, **goal_args)
     stage("plan", t0, c0)
-    result.stage_counts["plan"] = result.stage_counts["plan"] + CheckCounts(nearest_queries=out.nearest_queries)
-    result.iterations, result.trees = out.iterations, out.trees
-    result.status, result.message = out.status, out.message
-    if result.goal_report is not None:
-        result.goal_report.candidates = out.goal_roots
-        result.goal_report.reached = out.goal_index
+    counts["plan"] = counts["plan"] + CheckCounts(nearest_queries=out.nearest_queries)
+    iterations, trees = out.iterations, out.trees
+    status, message = out.status, out.message
+    if report is not None:
+        report.update(candidates=out.goal_roots, reached=out.goal_index)
     if not out.status.solved:
-        return result
+        return finish(status, message)
     if goal_args:
-        result.goal = q_goal = out.path[-1].copy()
-    path = result.paths["raw"] = out.path
+        q_goal = out.path[-1].copy()
+    path = paths["raw"] = out.path
     for p in postprocess:
         if work_clock.exhausted():
-            result.message = f"budget ran out before the {p.stage} pass; returning the earlier path"
+            message = f"budget ran out before the {p.stage} pass; returning the earlier path"
             break
         t0, c0 = time.perf_counter(), space.counts()
-        path = result.paths[p.stage] = p.apply(space, path, work_clock)
+        path = paths[p.stage] = p.apply(space, path, work_clock)
         stage(p.stage, t0, c0)
-    stages = list(result.paths.items())
+    stages = list(paths.items())
 
     t0, c0 = time.perf_counter(), space.counts()
+    final, verified = None, False
     if not verify:
-        result.path = path
+        final = path
     else:
         fine = space.resolution * VERIFY_RESOLUTION_FACTOR
         for name, candidate in reversed(stages):
             verdict = _endpoints_exact(candidate, q_start, q_goal) and _verify(space, candidate, fine, clock)
             if verdict is None:
-                result.status = Status.CANCELLED if clock.stop_reason() is StopReason.CANCELLED else Status.TIMEOUT
-                result.message = f"the budget ran out while verifying the {name} path"
+                status = Status.CANCELLED if clock.stop_reason() is StopReason.CANCELLED else Status.TIMEOUT
+                message = f"the budget ran out while verifying the {name} path"
                 break
             if verdict:
-                result.path, result.verified = candidate, True
+                final, verified = candidate, True
                 if name != stages[-1][0]:
-                    result.message = f"{stages[-1][0]} path failed verification; returning the {name} path"
+                    message = f"{stages[-1][0]} path failed verification; returning the {name} path"
                 break
         else:
-            result.status = Status.VERIFICATION_FAILED
-            result.message = "no stage's path passed the fine independent check"
+            status = Status.VERIFICATION_FAILED
+            message = "no stage's path passed the fine independent check"
         stage("verify", t0, c0)
-    if region is not None and result.path is not None:
-        _check_task_goal(result, region)
-    return result
+    if region is not None and final is not None:
+        errors = _task_goal_errors(region, final[-1])
+        report.update(errors)
+        if not errors["within_tolerance"]:
+            status, final, verified = Status.VERIFICATION_FAILED, None, False
+            message = (f"the final pose error ({errors['position_error']:.2e} m, {errors['orientation_error']} rad) "
+                       "exceeds the goal's tolerance")
+    return finish(status, message, final, verified)
 
 
-def _check_task_goal(result: PlanResult, region: "GoalRegion") -> None:
-    """Record the final path's pose error (forward kinematics of its last state); out of tolerance fails."""
-    report = result.goal_report
-    p_err, o_err = region.solver.errors(region.goal, result.path[-1])
-    report.position_error, report.orientation_error = p_err, o_err
-    report.within_tolerance = region.goal.satisfied(*region.solver.frame_pose(result.path[-1]))
-    if not report.within_tolerance and result.solved:
-        result.status = Status.VERIFICATION_FAILED
-        result.message = f"the final pose error ({p_err:.2e} m, {o_err} rad) exceeds the goal's tolerance"
+def _task_goal_errors(region: "GoalRegion", q_end: np.ndarray) -> dict[str, object]:
+    """The final state's pose error (forward kinematics): the :class:`GoalReport` fields it fills."""
+    p_err, o_err = region.solver.errors(region.goal, q_end)
+    within = region.goal.satisfied(*region.solver.frame_pose(q_end))
+    return {"position_error": p_err, "orientation_error": o_err, "within_tolerance": bool(within)}
 
 
 def _configuration(space: PlanningSpace, value: object, what: str) -> np.ndarray:

@@ -1,15 +1,21 @@
-"""Outcomes of a query: :class:`Status` and the plain :class:`PlanResult` record."""
+"""Outcomes of a query: :class:`Status` and the frozen :class:`PlanResult` record.
+
+A :class:`PlanResult` is built once, when its query ends, and never changed afterwards: its
+attributes cannot be assigned and its mappings (``paths``, ``stage_times``, ``stage_counts``) are
+read-only. Code that needs a different result makes a new one with :func:`dataclasses.replace`.
+"""
 
 from __future__ import annotations
 
 import enum
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from manip_planner.budget import StopReason
-from manip_planner.errors import PlanningFailedError
+from manip_planner.errors import InvalidParameterError, PlanningFailedError
 
 if TYPE_CHECKING:  # pragma: no cover
     from manip_planner.goals import GoalReport
@@ -95,6 +101,30 @@ class CheckCounts:
         )
 
 
+class FrozenDict(dict):
+    """A ``dict`` that refuses every change after construction (it still pickles and copies).
+
+    Used for the mappings of a frozen :class:`PlanResult`; ``dict(d)`` gives a mutable copy.
+    """
+
+    def _refuse(self, *args: object, **kwargs: object) -> None:
+        raise TypeError(f"{type(self).__name__} is read-only; make a new one (dict(d) is a mutable copy)")
+
+    __setitem__ = __delitem__ = __ior__ = _refuse  # type: ignore[assignment]
+    clear = pop = popitem = setdefault = update = _refuse  # type: ignore[assignment]
+
+    def __reduce__(self):
+        return (type(self), (dict(self),))
+
+    def __copy__(self) -> "FrozenDict":
+        return self
+
+    def __deepcopy__(self, memo: dict) -> "FrozenDict":
+        import copy
+
+        return type(self)({k: copy.deepcopy(v, memo) for k, v in self.items()})
+
+
 def path_length(path: np.ndarray | None) -> float:
     """Sum of Euclidean segment lengths of an ``(N, dof)`` path (space units); ``nan`` for no path."""
     if path is None or len(path) == 0:
@@ -102,9 +132,13 @@ def path_length(path: np.ndarray | None) -> float:
     return float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
 
 
-@dataclass
+@dataclass(frozen=True)
 class PlanResult:
-    """Everything one query produced.
+    """Everything one query produced, built once when the query ends (frozen: see the module docstring).
+
+    Only a solved result carries a final path: for every other status ``path`` is ``None`` and
+    ``verified`` is False (the constructor refuses anything else), so a ``TIMEOUT`` result can never
+    hold a verified path. The paths of the stages that ran stay in ``paths`` in every case.
 
     Attributes:
         status: how the query ended.
@@ -128,16 +162,31 @@ class PlanResult:
     planner: str
     start: np.ndarray
     goal: np.ndarray
-    paths: dict[str, np.ndarray] = field(default_factory=dict)
+    paths: Mapping[str, np.ndarray] = field(default_factory=FrozenDict)
     path: np.ndarray | None = None
-    stage_times: dict[str, float] = field(default_factory=dict)
-    stage_counts: dict[str, CheckCounts] = field(default_factory=dict)
+    stage_times: Mapping[str, float] = field(default_factory=FrozenDict)
+    stage_counts: Mapping[str, CheckCounts] = field(default_factory=FrozenDict)
     iterations: int = 0
     trees: tuple[TreeData, ...] = ()
     seed: int | None = None
     message: str = ""
     verified: bool = False
     goal_report: "GoalReport | None" = None
+
+    def __post_init__(self) -> None:
+        for name in ("paths", "stage_times", "stage_counts"):
+            value = getattr(self, name)
+            if not isinstance(value, FrozenDict):
+                object.__setattr__(self, name, FrozenDict(value))
+        object.__setattr__(self, "trees", tuple(self.trees))
+        if not isinstance(self.status, Status):
+            raise InvalidParameterError(f"status must be a Status, got {self.status!r}")
+        if not self.status.solved and (self.path is not None or self.verified):
+            raise InvalidParameterError(
+                f"a {self.status.value} result cannot carry a final path (path and verified are for solved results only)"
+            )
+        if self.verified and self.path is None:
+            raise InvalidParameterError("verified=True needs a path")
 
     @property
     def solved(self) -> bool:

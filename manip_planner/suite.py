@@ -787,11 +787,11 @@ def evaluate_plan(plan: "ArmPlan", expect: Expectations, *, check_golden: bool =
     metrics = {} if metrics is None else metrics
     res = plan.result
     metrics["planning_time"] = float(sum(v for k, v in res.stage_times.items() if k != "verify"))
-    if not res.solved:
+    if not plan.solved:
         msg = plan.message or res.message
-        if res.status.value == "timeout":
+        if plan.status.value == "timeout":
             msg = f"not solved within the budget of {expect.budget:g} s" + (f" ({msg})" if msg else "")
-        return [f"{res.status.value}: {msg}" if msg else res.status.value]
+        return [f"{plan.status.value}: {msg}" if msg else plan.status.value]
     reasons: list[str] = []
     space = plan.space
     resolution = expect.resolution if expect.resolution is not None else space.resolution * VERIFY_RESOLUTION_FACTOR

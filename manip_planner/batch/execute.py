@@ -176,7 +176,7 @@ def run_job(job: Job, cache: WorldCache | None = None) -> dict[str, object]:
                space=space, playback=None)
     row["time_total_s"] = time.perf_counter() - t0
     r = out.result
-    row.update(status=r.status.value, solved=bool(out.solved), verified=bool(r.verified),
+    row.update(status=out.status.value, solved=bool(out.solved), verified=bool(r.verified),
                message=out.message or r.message, iterations=int(r.iterations))
     for stage in STAGES:
         if stage in out.timings:

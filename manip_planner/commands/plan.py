@@ -177,7 +177,7 @@ def goal_from_args(args: argparse.Namespace):
 
 def _summary_lines(plan) -> list[str]:
     res = plan.result
-    lines = [f"{res.planner} on {plan.robot.name}/{plan.scene.name}: {res.status.value}"]
+    lines = [f"{res.planner} on {plan.robot.name}/{plan.scene.name}: {plan.status.value}"]
     msg = plan.message or res.message
     if msg:
         lines.append(f"  {msg}")
