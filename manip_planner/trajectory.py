@@ -2,10 +2,11 @@
 
 :func:`time_parameterize` fits a cubic spline through the path's waypoints
 (parameterised by joint-space arc length) and computes the time-optimal
-rest-to-rest timing along it with TOPP-RA (toppra); the path velocities at
-TOPP-RA's grid points become times with constant path acceleration between
-grid points, and the trajectory is slowed down uniformly if a dense check
-finds a limit exceeded between grid points. The spline stays very
+rest-to-rest timing along it with TOPP-RA, through toppra's public API only
+(``TOPPRA(..., parametrizer="ParametrizeConstAccel").compute_trajectory()``: the path
+velocities at TOPP-RA's grid points become times with constant path acceleration between
+grid points); the trajectory is slowed down uniformly if a dense check finds a limit
+exceeded between grid points (TOPP-RA meets the limits at its grid points only). The spline stays very
 close to a dense smoothed path, but it can cut or round the corners of a
 polyline; callers that need the exact path (for example when the spline
 trajectory fails a collision check) use :func:`stop_and_go`, which follows the
@@ -25,9 +26,10 @@ import numpy as np
 from manip_planner.errors import InvalidParameterError, check_positive
 
 
-#: Upper bound on the time to evaluate one trajectory sample (TOPP-RA's dense limit check and the
-#: output sampling), s; measured at about 0.25 µs.
-SAMPLING_COST_S = 1e-6
+#: Upper bound on the time to evaluate one derivative order of a TOPP-RA trajectory at one instant
+#: (toppra's ``ParametrizeConstAccel`` evaluates instant by instant in Python), s; measured at
+#: about 1.0 µs on this machine, x2 for a margin.
+SAMPLING_COST_S = 2e-6
 
 
 @dataclass(frozen=True)
@@ -175,9 +177,12 @@ def time_parameterize(
         velocity_limits: ``(dof,)`` rad/s; acceleration_limits: ``(dof,)`` rad/s^2 (both scaled by ``settings``).
 
     Returns:
-        The trajectory sampled at ``settings.sample_rate``; it meets the limits
-        at ``settings.check_rate`` (it is slowed down uniformly where TOPP-RA's
-        grid lets it exceed them). Falls back to :func:`stop_and_go` if TOPP-RA
+        The trajectory sampled at ``settings.sample_rate``. TOPP-RA meets the limits at its grid
+        points only (between them its output reached 1.20x the acceleration limit on the paths of
+        ``benchmarks/toppra_limits.py``); the trajectory is slowed down uniformly until the limits
+        hold at instants ``1 / settings.check_rate`` apart. Between those instants the acceleration
+        can still exceed the limit slightly (at most 1.2% measured at 10 kHz over those 50 paths,
+        the velocity none). Falls back to :func:`stop_and_go` if TOPP-RA
         finds no parameterisation, or if sampling TOPP-RA's result densely would not end by
         ``deadline`` (a ``time.perf_counter()`` value; sampling costs about
         :data:`SAMPLING_COST_S` per sample, and a badly conditioned spline can give a trajectory
@@ -200,18 +205,16 @@ def time_parameterize(
         spline,
         gridpoints=grid,
         solver_wrapper="seidel",
+        parametrizer="ParametrizeConstAccel",
     )
-    from toppra.algorithm.algorithm import ParameterizationReturnCode
-
-    instance.compute_parameterization(0.0, 0.0)
-    data = instance.problem_data
-    if data.return_code != ParameterizationReturnCode.Ok:
+    raw = instance.compute_trajectory(0.0, 0.0)  # None when TOPP-RA finds no parameterisation
+    if raw is None:
         return stop_and_go(path, velocity_limits, acceleration_limits, settings)
-    raw = _ConstAccelPath(spline.cspl, np.asarray(data.gridpoints, dtype=float), np.asarray(data.sd_vec, dtype=float))
-    base_duration = raw.duration
+    base_duration = float(raw.duration)
     if deadline is not None:
-        samples = base_duration * (settings.check_rate + 2.0 * settings.sample_rate)
-        if time.perf_counter() + SAMPLING_COST_S * samples > deadline:
+        # the dense check evaluates 2 orders at check_rate, the output 3 orders at sample_rate
+        evaluations = base_duration * (2.0 * settings.check_rate + 3.0 * settings.sample_rate)
+        if time.perf_counter() + SAMPLING_COST_S * evaluations > deadline:
             return stop_and_go(path, velocity_limits, acceleration_limits, settings)
 
     # TOPP-RA meets the limits at its grid points; between them the joint
@@ -225,7 +228,7 @@ def time_parameterize(
 
     def evaluate(times: np.ndarray, order: int) -> np.ndarray:
         times = np.asarray(times, dtype=float)
-        out = raw(times / k, order) / k**order
+        out = np.asarray(raw(np.clip(times / k, 0.0, base_duration), order), dtype=float) / k**order
         if order == 0:
             out[times <= 0.0] = pts[0]
             out[times >= duration] = pts[-1]
@@ -235,32 +238,6 @@ def time_parameterize(
 
     times = _sample_times(duration, settings.sample_rate)
     return Trajectory(times, evaluate(times, 0), evaluate(times, 1), evaluate(times, 2), "toppra", evaluate)
-
-
-class _ConstAccelPath:
-    """A path ``q(s)`` timed by path velocities ``sd`` at grid points ``s``, with constant path
-    acceleration between grid points (TOPP-RA's usual output), evaluated with vectorised NumPy."""
-
-    def __init__(self, spline, grid: np.ndarray, sd: np.ndarray) -> None:
-        self.spline, self.d1, self.d2 = spline, spline.derivative(1), spline.derivative(2)
-        ds = np.diff(grid)
-        self.grid, self.sd = grid, sd
-        self.sdd = (sd[1:] ** 2 - sd[:-1] ** 2) / (2.0 * ds)
-        dt = 2.0 * ds / np.maximum(sd[:-1] + sd[1:], 1e-12)
-        self.t = np.concatenate([[0.0], np.cumsum(dt)])
-        self.duration = float(self.t[-1])
-
-    def __call__(self, times: np.ndarray, order: int) -> np.ndarray:
-        times = np.clip(np.asarray(times, dtype=float), 0.0, self.duration)
-        i = np.clip(np.searchsorted(self.t, times, side="right") - 1, 0, len(self.sdd) - 1)
-        tau = times - self.t[i]
-        s = np.minimum(self.grid[i] + self.sd[i] * tau + 0.5 * self.sdd[i] * tau**2, self.grid[-1])
-        if order == 0:
-            return self.spline(s)
-        sd = np.maximum(self.sd[i] + self.sdd[i] * tau, 0.0)
-        if order == 1:
-            return self.d1(s) * sd[:, None]
-        return self.d2(s) * (sd**2)[:, None] + self.d1(s) * self.sdd[i][:, None]
 
 
 def stop_and_go(

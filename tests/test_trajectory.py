@@ -86,3 +86,38 @@ def test_degenerate_and_bad_inputs():
         time_parameterize(np.full((3, 3), np.nan), VMAX, AMAX)
     with pytest.raises(InvalidParameterError):
         TimeParameterization(velocity_scale=1.5)
+
+
+def _toppra_own(path, vlim, alim, settings=TimeParameterization()):
+    """TOPP-RA's own trajectory through its public API, on the spline and grid time_parameterize uses."""
+    import toppra as ta
+    import toppra.algorithm as algo
+    import toppra.constraint as constraint
+
+    s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))]
+    n = int(np.clip(np.ceil(s[-1] / settings.grid_step) + 1, 20, settings.max_gridpoints))
+    inst = algo.TOPPRA([constraint.JointVelocityConstraint(vlim), constraint.JointAccelerationConstraint(alim)],
+                       ta.SplineInterpolator(s, path, bc_type="clamped"), gridpoints=np.linspace(0, s[-1], n),
+                       solver_wrapper="seidel", parametrizer="ParametrizeConstAccel")
+    return inst.compute_trajectory(0.0, 0.0)
+
+
+def test_the_trajectory_is_toppras_own_output_slowed_down_uniformly():
+    """time_parameterize returns toppra's compute_trajectory() result, time-scaled by k >= 1, and
+    the limits hold exactly at its check instants (1 / check_rate apart on toppra's time axis)."""
+    path = _path()
+    traj = time_parameterize(path, VMAX, AMAX)
+    own = _toppra_own(path, VMAX, AMAX)
+    k = traj.duration / own.duration
+    assert 1.0 <= k < 1.1, k
+    t = traj.sample(500).times[1:-1]
+    np.testing.assert_allclose(traj.sample(500).positions[1:-1], own(t / k, 0), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(traj.sample(500).velocities[1:-1], own(t / k, 1) / k, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(traj.sample(500).accelerations[1:-1], own(t / k, 2) / k**2, rtol=0, atol=1e-12)
+    check = np.arange(0.0, own.duration, 1.0 / TimeParameterization().check_rate) * k
+    v = np.abs(traj._evaluate(check, 1)) / VMAX
+    a = np.abs(traj._evaluate(check, 2)) / AMAX
+    assert v.max() <= 1.0 and a.max() <= 1.0
+    # toppra alone exceeds the acceleration limit between its grid points: the slow-down is not idle
+    dense = np.linspace(0.0, own.duration, 20_000)
+    assert np.max(np.abs(own(dense, 2)) / AMAX) > 1.0
