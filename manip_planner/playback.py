@@ -6,8 +6,13 @@ Two modes, chosen by the settings object:
   (gains from each joint's inertia at the start configuration, for a chosen
   natural frequency), gravity compensation, and feed-forward terms for the
   reference velocity and acceleration folded into the servo targets, so that
-  the URDF's effort limits bound the whole command; the obstacles are solid. The report
-  gives the executed joint trajectory and the largest tracking error.
+  the servo's whole command (PD plus feed-forward) is one actuator force, which
+  MuJoCo clamps to the joint's actuator force range: MuJoCo's URDF import sets
+  that range to the URDF's effort limit. Gravity compensation is not part of
+  it: it is a passive force (MuJoCo's body ``gravcomp``) added on top, so the
+  total joint torque can exceed the effort limit by the gravity torque. The
+  obstacles are solid. The report gives the executed joint trajectory and the
+  largest tracking error.
 * :class:`KinematicPlayback`: the reference is written to ``qpos`` at every
   simulation step and only kinematics and collision run (tracking error 0).
 
@@ -224,7 +229,8 @@ class Player:
                 break
             qr = ref_at(k, 0)
             if pd:
-                # the whole control goes through the servos (and their joints' effort limits):
+                # the servo command, feed-forward included, goes through the joint's actuator force range
+                # (the URDF effort limit); gravity compensation is a passive force outside it:
                 # kp (q_r - q) + kv (v_r - v) + M a_r  ==  servo with target q_r + (kv v_r + M a_r) / kp
                 vr, ar = ref_at(k, 1), ref_at(k, 2)
                 qacc[self._dof_adr] = ar

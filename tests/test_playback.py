@@ -54,3 +54,42 @@ def test_a_trajectory_through_an_obstacle_is_reported(table):
     assert hit and any("obstacle" in c.geom1 or "obstacle" in c.geom2 for c in hit)
     pd = Player(robot, space.scene, PDPlayback()).play(straight)
     assert not pd.collision_free
+
+
+def test_effort_limits_bound_the_servo_command_but_not_gravity_compensation(monkeypatch):
+    """What the module docstring says: the servo force (PD + feed-forward) is clamped at the URDF's
+    effort limit; gravity compensation is a passive force outside that limit. Checked on MuJoCo's
+    own per-step forces for a trajectory 20x over the acceleration limits (so the servos saturate)."""
+    import xml.etree.ElementTree as ET
+
+    import mujoco
+
+    import manip_planner.playback as playback_mod
+    from manip_planner.robots import load_robot
+    from manip_planner.trajectory import stop_and_go
+
+    robot = load_robot("panda")
+    joints = {j.get("name"): j for j in ET.fromstring(robot.urdf_xml).iter("joint")}
+    effort = np.array([float(joints[n].find("limit").get("effort")) for n in robot.joint_names])  # the URDF's
+    player = Player(robot, load_scene("empty"))
+    dofs = player._dof_adr
+    q0 = robot.configurations["home"]
+    q1 = q0 + np.array([1.0, 0, 0, 0.5, 0, 0, 0])
+    traj = stop_and_go(np.array([q0, q1]), robot.velocity_limits, 20 * robot.acceleration_limits)
+    forces, gravity = [], []
+    real_step = mujoco.mj_step
+
+    def step(m, d, *args):
+        real_step(m, d, *args)
+        forces.append(d.qfrc_actuator[dofs].copy())
+        gravity.append(d.qfrc_gravcomp[dofs].copy())
+
+    monkeypatch.setattr(playback_mod.mujoco, "mj_step", step)
+    report = player.play(traj)
+    assert len(forces) == len(report.times)
+    ratio = np.abs(np.array(forces)) / effort
+    assert ratio.max() <= 1.0 + 1e-9  # the whole servo command stays within the effort limit
+    assert ratio.max() >= 1.0 - 1e-9  # and this trajectory does reach it: the clamp is what bounds it
+    grav = np.abs(np.array(gravity)).max(axis=0)
+    assert grav[3] > 0.1 * effort[3]  # gravity compensation is applied, outside the actuator force
+    assert not player.model.jnt_actgravcomp[player.model.dof_jntid[dofs]].any()

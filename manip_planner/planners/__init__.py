@@ -12,6 +12,7 @@ import dataclasses
 import inspect
 
 from manip_planner.errors import InvalidParameterError, UnknownNameError
+from manip_planner.planners.nearest import BruteForceNeighbors, KDTreeNeighbors, NearestNeighbors
 from manip_planner.planners.rrt_connect import ExtendResult, PlannerOutput, RRTConnect, apf_rrt_connect, baseline
 from manip_planner.planners.steering import APFSteering, Attraction, Steering, StraightSteering
 from manip_planner.planners.tree import Tree
@@ -42,7 +43,10 @@ def make_planner(name: str, **settings: object) -> RRTConnect:
 __all__ = [
     "APFSteering",
     "Attraction",
+    "BruteForceNeighbors",
     "ExtendResult",
+    "KDTreeNeighbors",
+    "NearestNeighbors",
     "PLANNERS",
     "PlannerOutput",
     "RRTConnect",

@@ -4,22 +4,24 @@ from __future__ import annotations
 
 import numpy as np
 
+from manip_planner.planners.nearest import KDTreeNeighbors, NearestNeighbors
 from manip_planner.result import TreeData
 
 
 class Tree:
     """Nodes in a growing ``(capacity, dof)`` array with a parent index per node.
 
-    Nearest-neighbour search is a vectorised brute-force scan (exact); for the
-    tree sizes RRT-Connect builds (up to a few 10^4 nodes) it beats a rebuilt
-    k-d tree.
+    Nearest-neighbour search is exact and goes through a :class:`NearestNeighbors` object
+    (default :class:`KDTreeNeighbors`: a vectorised brute-force scan below
+    :data:`~manip_planner.planners.nearest.KD_TREE_MIN_SIZE` nodes, a k-d tree with a scanned
+    tail above; ``benchmarks/nearest_neighbors.py`` measures where the k-d tree starts to pay).
 
     A tree may have several roots (a goal tree rooted at several goal
     configurations): :meth:`add_root` adds one, :attr:`roots` lists their node
     indices, and :attr:`root` stays the first.
     """
 
-    def __init__(self, root: np.ndarray, capacity: int = 1024) -> None:
+    def __init__(self, root: np.ndarray, capacity: int = 1024, neighbors: NearestNeighbors | None = None) -> None:
         root = np.asarray(root, dtype=float)
         self.dof = root.shape[0]
         self._nodes = np.empty((capacity, self.dof))
@@ -31,6 +33,7 @@ class Tree:
         self.size = 1
         self.nearest_queries = 0
         self.roots: list[int] = [0]
+        self.neighbors: NearestNeighbors = KDTreeNeighbors() if neighbors is None else neighbors
 
     @property
     def root(self) -> np.ndarray:
@@ -73,8 +76,7 @@ class Tree:
     def nearest(self, q: np.ndarray) -> int:
         """Index of the node nearest to ``q`` (Euclidean)."""
         self.nearest_queries += 1
-        diff = self._nodes[: self.size] - q
-        return int(np.argmin(np.einsum("ij,ij->i", diff, diff)))
+        return self.neighbors.nearest(self._nodes[: self.size], q)
 
     def path_to_root(self, i: int) -> np.ndarray:
         """``(k, dof)`` states from node ``i`` up to the root, inclusive."""

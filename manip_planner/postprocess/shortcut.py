@@ -1,4 +1,4 @@
-"""Path shortening by Dijkstra over the graph of collision-free shortcuts.
+"""Path shortening: the shortest route over the graph of collision-free shortcuts (lazy A*).
 
 The path is densified so that shortcuts may start in the middle of long
 segments. Every pair of states is a candidate edge weighted by its length;
@@ -7,9 +7,10 @@ exists and the result is never longer than the input.
 
 Edges are checked lazily: the search pops candidate edges in order of the
 route cost they would give and checks an edge only when it would settle a
-state (Lazy Weighted A*). The straight-line distance to the last state is a
-consistent heuristic, so the search is Dijkstra's with the same optimal
-result while settling only the states that can lie on a shorter route; far
+state (Lazy Weighted A* with weight 1: priority = route cost so far + the
+straight-line distance to the last state). That heuristic is consistent, so
+the route is the shortest one, the same as Dijkstra's (zero heuristic) would
+find, while only the states that can lie on a shorter route are settled; far
 fewer than the n^2 / 2 candidate motions are checked.
 
 A path with more than ``max_points`` waypoints (the planner's CONNECT step can
