@@ -36,6 +36,8 @@ from pathlib import Path
 
 import numpy as np
 
+from manip_planner.apf_defaults import FALLBACK as APF_FALLBACK
+from manip_planner.apf_defaults import APFDefaults
 from manip_planner.data import Fields, available, read_toml, resolve
 from manip_planner.errors import (
     NonFiniteStateError,
@@ -54,28 +56,6 @@ _MAX_XML_BYTES = 8 * 1024 * 1024
 def available_robots() -> list[str]:
     """Names of the robot description files in ``robots/``."""
     return available("robots")
-
-
-@dataclass(frozen=True)
-class APFDefaults:
-    """A robot's APF defaults (see :class:`manip_planner.worlds.arm.ArmAPF`).
-
-    Attributes:
-        links: links whose collision geometry the obstacles repel.
-        influence_radius: R, m.
-        attraction_gain, repulsion_gain: C and K (relative weights of two unit vectors).
-        task_weight: weight of the end-effector (task-space) attraction relative
-            to the joint-space attraction (weight 1).
-        orientation_scale: metres of end-effector position error that count as
-            one radian of orientation error, m/rad.
-    """
-
-    links: tuple[str, ...]
-    influence_radius: float = 0.06
-    attraction_gain: float = 1.0
-    repulsion_gain: float = 0.25
-    task_weight: float = 1.0
-    orientation_scale: float = 0.1
 
 
 @dataclass(frozen=True)
@@ -116,13 +96,14 @@ def load_description(name_or_path: str | Path) -> RobotDescription:
     plan = top.sub("planning").only("resolution", "step_size")
     apf_t = top.sub("apf")
     links = tuple(_names(apf_t, "links")) if apf_t.has("links") else ()
+    fb = APF_FALLBACK  # keys the file leaves out
     apf = APFDefaults(
         links=links,
-        influence_radius=apf_t.number("influence_radius", 0.06, positive=True),
-        attraction_gain=apf_t.number("attraction_gain", 1.0, positive=True),
-        repulsion_gain=apf_t.number("repulsion_gain", 0.25),
-        task_weight=apf_t.number("task_weight", 1.0),
-        orientation_scale=apf_t.number("orientation_scale", 0.1, positive=True),
+        influence_radius=apf_t.number("influence_radius", fb.influence_radius, positive=True),
+        attraction_gain=apf_t.number("attraction_gain", fb.attraction_gain, positive=True),
+        repulsion_gain=apf_t.number("repulsion_gain", fb.repulsion_gain),
+        task_weight=apf_t.number("task_weight", fb.task_weight),
+        orientation_scale=apf_t.number("orientation_scale", fb.orientation_scale, positive=True),
     )
     for key in ("repulsion_gain", "task_weight"):
         if getattr(apf, key) < 0:

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from manip_planner.apf_defaults import FALLBACK as APF_FALLBACK
 from manip_planner.collision import ProximityModel
 from manip_planner.errors import check_positive
 from manip_planner.robots import Robot
@@ -34,7 +35,8 @@ _CACHE_LIMIT = 50_000
 
 @dataclass(frozen=True)
 class ArmAPF:
-    """Arm-specific APF settings (the gains C, K and R are in :class:`APFParams`).
+    """Arm-specific APF settings (the gains C, K and R are in :class:`APFParams`); the defaults are
+    :data:`manip_planner.apf_defaults.FALLBACK`'s (an :class:`ArmSpace` takes its robot's instead).
 
     Attributes:
         task_weight: weight of the end-effector attraction relative to the
@@ -45,8 +47,8 @@ class ArmAPF:
         min_distance: distances below this (m) count as this in the repulsion magnitude.
     """
 
-    task_weight: float = 1.0
-    orientation_scale: float = 0.1
+    task_weight: float = APF_FALLBACK.task_weight
+    orientation_scale: float = APF_FALLBACK.orientation_scale
     links: tuple[str, ...] | None = None
     min_distance: float = 1e-3
 
