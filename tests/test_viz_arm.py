@@ -379,3 +379,14 @@ def test_cli_plan_rrd_and_spawn(tmp_path, monkeypatch, capsys) -> None:
     assert "no display" in capsys.readouterr().out
     data = read_recording(tmp_path / "plan.rrd")
     assert data["arm/joints"].rows_with("Scalars:scalars") > 1  # the trajectory stands in for the playback
+
+
+def test_summary_headline_is_the_first_failed_stage(result) -> None:
+    """A plan whose trajectory stage failed is not summarised as solved, though its planning result is."""
+    from manip_planner.result import Status
+    from manip_planner.viz.common import summary_markdown
+
+    assert result.status is Status.SOLVED
+    text = summary_markdown(result, "t", {"trajectory": Status.TIMEOUT, "playback": None})
+    assert "* status: **timeout**" in text and "* trajectory stage: timeout" in text and "playback" not in text
+    assert "* status: **solved**" in summary_markdown(result, "t")

@@ -9,7 +9,7 @@ layout is documented at :func:`record_arm_result`.
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -19,7 +19,7 @@ import rerun.blueprint as rrb
 
 from manip_planner.errors import InvalidParameterError, UnknownNameError, check_positive
 from manip_planner.paths import densify
-from manip_planner.result import PlanResult
+from manip_planner.result import PlanResult, Status
 from manip_planner.robots import Robot
 from manip_planner.scenes import Obstacle, Scene
 from manip_planner.viz.common import (
@@ -184,6 +184,7 @@ def log_arm_result(
     root: str = "arm",
     trace_step: float = 0.02,
     attached: Sequence[tuple[str, Pose, Obstacle]] = (),
+    stage_status: Mapping[str, Status | None] | None = None,
 ) -> list[str]:
     """Log an arm result under ``root``; see :func:`record_arm_result` for the arguments and layout."""
     check_positive("trace_step", trace_step)
@@ -246,7 +247,7 @@ def log_arm_result(
         if e:
             out.append(e)
     e = entity_path(root, "summary")
-    rec.log(e, rr.TextDocument(summary_markdown(result, f"{robot.name} in {scene.name}"), media_type="text/markdown"),
+    rec.log(e, rr.TextDocument(summary_markdown(result, f"{robot.name} in {scene.name}", stage_status), media_type="text/markdown"),
             static=True)
     out.append(e)
     return out
@@ -290,6 +291,7 @@ def record_arm_result(
     root: str = "arm",
     trace_step: float = 0.02,
     attached: Sequence[tuple[str, Pose, Obstacle]] = (),
+    stage_status: Mapping[str, Status | None] | None = None,
 ) -> RecordingInfo:
     """Write an arm result to ``target``.
 
@@ -308,10 +310,12 @@ def record_arm_result(
             dense end-effector traces of the paths.
         attached: shapes carried by links, ``(link, pose in the link frame, obstacle)``; see
             :func:`log_attached_shape`.
+        stage_status: statuses of the stages after planning (``trajectory``, ``playback``; ``None``: not
+            run), shown in the summary, whose headline is the first failure (:func:`record_arm` passes them).
 
     Entity layout under ``root``::
 
-        root/world/{boxes,cylinders,spheres}   the scene's obstacles (m, world frame)
+        root/world/{boxes,cylinders,capsules,spheres,meshes}   the scene's obstacles (m, world frame)
         root/robot/<link>                       Transform3D per motion step (time) + one at iteration 0
         root/robot/<link>/geom<i>               collision mesh (Asset3D, STL) or primitive, static
         root/robot/<link>/attached/<name>       a shape carried by the link (``attached``), static
@@ -332,7 +336,7 @@ def record_arm_result(
     with open_recording(target, arm_blueprint(root), name=f"{robot.name}/{scene.name}") as rec:
         entities = log_arm_result(rec, result, robot, scene, times=times, positions=positions, playback=playback,
                                   space=space, force_nodes=force_nodes, root=root, trace_step=trace_step,
-                                  attached=attached)
+                                  attached=attached, stage_status=stage_status)
     return recording_info(target, entities, t0)
 
 
@@ -359,7 +363,9 @@ def record_arm(
         times, positions = np.asarray(trajectory.times), np.asarray(trajectory.positions)
     return record_arm_result(plan.result, plan.robot, plan.scene, target=target, times=times, positions=positions,
                              playback=playback, space=getattr(plan, "space", None), force_nodes=force_nodes,
-                             root=root, trace_step=trace_step, attached=attached)
+                             root=root, trace_step=trace_step, attached=attached,
+                             stage_status={"trajectory": getattr(plan, "trajectory_status", None),
+                                           "playback": getattr(plan, "playback_status", None)})
 
 
 __all__ = [

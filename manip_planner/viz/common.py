@@ -11,7 +11,7 @@ Every ``log_*`` function sends one batched ``send_columns`` call per entity, nev
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 
 import numpy as np
 import rerun as rr
@@ -19,7 +19,7 @@ import rerun.blueprint as rrb
 
 from manip_planner.errors import InvalidParameterError
 from manip_planner.paths import path_length
-from manip_planner.result import PlanResult, TreeData
+from manip_planner.result import PlanResult, Status, TreeData
 
 #: Sequence timeline of tree growth (planner iterations).
 ITERATION_TIMELINE = "iteration"
@@ -96,12 +96,19 @@ def result_trees(result: PlanResult) -> Iterator[tuple[str, TreeData, tuple[int,
         yield name, tree, ((START_TREE_COLOR, GOAL_TREE_COLOR)[i] if i < 2 else OTHER_TREE_COLOR)
 
 
-def summary_markdown(result: PlanResult, title: str) -> str:
-    """Status, planner, sizes, times (ms) and path lengths of a result, as markdown."""
+def summary_markdown(result: PlanResult, title: str, stage_status: Mapping[str, Status | None] | None = None) -> str:
+    """Status, planner, sizes, times (ms) and path lengths of a result, as markdown.
+
+    ``stage_status`` holds the statuses of the stages after planning (``trajectory``, ``playback``;
+    ``None`` for a stage that did not run); the headline status is the first failure among them.
+    """
+    after = {k: v for k, v in (stage_status or {}).items() if v is not None}
+    overall = next((s for s in (result.status, *after.values()) if not s.solved), result.status)
     lines = [
         f"# {title}",
         "",
-        f"* status: **{result.status.value}**" + (f" ({result.message})" if result.message else ""),
+        f"* status: **{overall.value}**" + (f" ({result.message})" if result.message else ""),
+        *(f"* {k} stage: {v.value}" for k, v in after.items()),
         f"* planner: {result.planner}, seed {result.seed}",
         f"* iterations: {result.iterations}; tree sizes (start, goal): {', '.join(map(str, result.tree_sizes))}",
         f"* total time: {1e3 * result.total_time:.2f} ms ("
