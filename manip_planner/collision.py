@@ -13,7 +13,15 @@ plus the scene's primitives, with collision filtering done by MuJoCo itself:
   removes every self pair (proximity model);
 * MuJoCo never tests two bodies welded to the world, so the robot's static
   links (its base) are tested against the obstacles once, when the checker
-  is built (:attr:`CollisionChecker.static_contacts`).
+  is built (:attr:`CollisionChecker.static_contacts`). Neither side of such a
+  pair can move, so it is no planning constraint: it is reported (and warned
+  about by :class:`~manip_planner.worlds.arm_checker.ArmValidityChecker`), never a collision;
+* held objects (``scene.held``) are bodies welded to their link, named
+  ``held:<i>``, with ``<exclude>`` pairs for the links they may touch;
+* allowed contacts (``scene.allowed``) are filtered after ``mj_collision``: a
+  contact between a slot (link or held object) and an obstacle whose entry in
+  the ``allowed`` mask (:class:`~manip_planner.worlds.contacts.ContactRules`) is
+  set is no collision.
 
 A check is ``mj_kinematics`` + ``mj_collision`` (no full forward pass), with
 preallocated data; the number of checks is counted.
@@ -104,8 +112,44 @@ def build_spec(
         for a, b in exclude_pairs(robot):
             e = spec.add_exclude()
             e.bodyname1, e.bodyname2 = a, b
+    add_held(spec, robot, scene, self_collision)
     add_obstacles(spec, scene, obstacle_margin)
     return spec
+
+
+def held_geom_name(i: int) -> str:
+    """MuJoCo name of the geom (and body) of held object ``i``."""
+    return f"held:{i}"
+
+
+def add_held(spec: "mujoco.MjSpec", robot: Robot, scene: Scene, self_collision: bool = True,
+             rgba=(0.85, 0.55, 0.2, 1.0)) -> None:
+    """Add ``scene.held`` to ``spec``: one body welded to each carrying link, excluded from the links it may touch."""
+    from manip_planner.worlds.contacts import default_touch
+
+    for i, h in enumerate(getattr(scene, "held", ())):
+        parent = spec.body(h.link)
+        if parent is None:
+            from manip_planner.errors import UnknownNameError
+
+            raise UnknownNameError(f"{robot.name} link to attach to", h.link, robot.links)
+        b = parent.add_body()
+        b.name = held_geom_name(i)
+        b.pos = list(h.shape.pos)
+        b.quat = list(h.shape.quat_wxyz)
+        g = b.add_geom()
+        g.name = held_geom_name(i)
+        g.type = _GEOM_TYPES[h.shape.type]
+        g.size = h.shape.mujoco_size()
+        g.contype = 1
+        g.conaffinity = 1 if self_collision else 0
+        g.margin = 0.0
+        g.gap = 0.0
+        g.rgba = list(rgba)
+        if self_collision:
+            for link in (default_touch(robot, h.link) if h.touch is None else h.touch):
+                e = spec.add_exclude()
+                e.bodyname1, e.bodyname2 = b.name, link
 
 
 @dataclass(frozen=True)
@@ -124,17 +168,40 @@ class GeomIndex:
     def __init__(self, robot: Robot, scene: Scene, model: "mujoco.MjModel") -> None:
         self.link_index = np.full(model.ngeom, -1, dtype=np.int64)
         self.obstacle_index = np.full(model.ngeom, -1, dtype=np.int64)
+        self.held_index = np.full(model.ngeom, -1, dtype=np.int64)
         link_pos = {l: i for i, l in enumerate(robot.links)}
+        held = getattr(scene, "held", ())
+        #: per geom: its collision slot (link index, or L + held index; -1 for obstacles) and the link carrying it
+        self.slot_index = np.full(model.ngeom, -1, dtype=np.int64)
+        self.carrier_index = np.full(model.ngeom, -1, dtype=np.int64)
         for g in range(model.ngeom):
             name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g) or ""
             if name.startswith("obstacle:"):
                 self.obstacle_index[g] = int(name.split(":", 1)[1])
+            elif name.startswith("held:"):
+                h = int(name.split(":", 1)[1])
+                self.held_index[g] = h
+                self.slot_index[g] = len(robot.links) + h
+                self.carrier_index[g] = link_pos[held[h].link]
             else:
                 body = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, model.geom_bodyid[g])
                 self.link_index[g] = link_pos.get(body, -1)
+                self.slot_index[g] = self.carrier_index[g] = self.link_index[g]
         self.robot, self.scene = robot, scene
 
+    def allowed_contacts(self, g1: np.ndarray, g2: np.ndarray, allowed: np.ndarray) -> np.ndarray:
+        """Per contact ``(g1[k], g2[k])``: True when it is a slot / obstacle pair set in ``allowed`` (slots, O)."""
+        s = np.maximum(self.slot_index[g1], self.slot_index[g2])  # a robot-obstacle pair has one slot, one -1
+        o = np.maximum(self.obstacle_index[g1], self.obstacle_index[g2])
+        ok = (s >= 0) & (o >= 0) & (np.minimum(self.slot_index[g1], self.slot_index[g2]) < 0)
+        out = np.zeros(len(s), dtype=bool)
+        out[ok] = allowed[s[ok], o[ok]]
+        return out
+
     def label(self, g: int) -> str:
+        if self.held_index[g] >= 0:
+            h = int(self.held_index[g])
+            return f"held object {h} ({self.scene.held[h].name})"
         if self.obstacle_index[g] >= 0:
             i = int(self.obstacle_index[g])
             name = self.scene.obstacles[i].name
@@ -159,7 +226,10 @@ class CollisionChecker:
     Attributes:
         model, data: the MuJoCo model and its (reused) data.
         checks: number of states checked so far.
-        static_contacts: base-link / obstacle pairs in collision (they make every state colliding).
+        static_contacts: static-link / obstacle pairs in contact (no constraint: nothing can move them apart).
+
+    ``allowed`` (``(slots, obstacles)`` bool, see :class:`~manip_planner.worlds.contacts.ContactRules`) given
+    to :meth:`classify`, :meth:`is_free` and :meth:`contacts` drops the contacts it allows.
     """
 
     def __init__(self, robot: Robot, scene: Scene, margin: float = 0.0, self_collision: bool = True) -> None:
@@ -175,7 +245,6 @@ class CollisionChecker:
         self._qpos = self.data.qpos
         self.checks = 0
         self.static_contacts = self._static_contacts()
-        self._static_ok = not self.static_contacts
 
     def _static_contacts(self) -> tuple[Contact, ...]:
         m, d = self.model, self.data
@@ -193,43 +262,50 @@ class CollisionChecker:
         return tuple(out)
 
     # ------------------------------------------------------------------ hot path
-    def classify(self, q: np.ndarray) -> int:
+    def classify(self, q: np.ndarray, allowed: np.ndarray | None = None) -> int:
         """:data:`FREE`, :data:`NEAR` or :data:`COLLIDING` for one configuration (counted)."""
         self.checks += 1
         self._qpos[:] = q
         m, d = self.model, self.data
         mujoco.mj_kinematics(m, d)
         mujoco.mj_collision(m, d)
-        if not self._static_ok:
-            return COLLIDING
         if d.ncon == 0:
             return FREE
-        return COLLIDING if d.contact.dist.min() < 0.0 else NEAR
+        dist = d.contact.dist
+        if allowed is not None:
+            keep = ~self.index.allowed_contacts(d.contact.geom1, d.contact.geom2, allowed)
+            if not keep.any():
+                return FREE
+            dist = dist[keep]
+        return COLLIDING if dist.min() < 0.0 else NEAR
 
-    def is_free(self, q: np.ndarray) -> bool:
-        """True when ``q`` is collision-free (counted)."""
-        return self.classify(q) != COLLIDING
+    def is_free(self, q: np.ndarray, allowed: np.ndarray | None = None) -> bool:
+        """True when ``q`` is collision-free (counted); contacts set in ``allowed`` do not count."""
+        return self.classify(q, allowed) != COLLIDING
 
     # ------------------------------------------------------------------ reports
-    def contacts(self, q: np.ndarray, include_near: bool = False) -> list[Contact]:
-        """Pairs in collision at ``q`` (and near pairs if asked), with names; not counted. Includes static contacts."""
+    def contacts(self, q: np.ndarray, include_near: bool = False, allowed: np.ndarray | None = None) -> list[Contact]:
+        """Pairs in collision at ``q`` (and near pairs if asked), with names; not counted. Static contacts are
+        not collisions (see :attr:`static_contacts`), nor are the pairs ``allowed`` sets."""
         self._qpos[:] = q
         m, d = self.model, self.data
         mujoco.mj_kinematics(m, d)
         mujoco.mj_collision(m, d)
         seen: dict[tuple[int, int], Contact] = {}
+        skip = (self.index.allowed_contacts(d.contact.geom1, d.contact.geom2, allowed)
+                if allowed is not None and d.ncon else np.zeros(d.ncon, dtype=bool))
         for i in range(d.ncon):
             c = d.contact[i]
-            if c.dist >= 0 and not include_near:
+            if (c.dist >= 0 and not include_near) or skip[i]:
                 continue
             key = (int(c.geom1), int(c.geom2))
             if key not in seen or c.dist < seen[key].dist:
                 seen[key] = Contact(self.index.label(key[0]), self.index.label(key[1]), float(c.dist), tuple(c.pos))
-        return list(self.static_contacts) + sorted(seen.values(), key=lambda c: c.dist)
+        return sorted(seen.values(), key=lambda c: c.dist)
 
-    def explain(self, q: np.ndarray, limit: int = 4) -> str:
+    def explain(self, q: np.ndarray, limit: int = 4, allowed: np.ndarray | None = None) -> str:
         """A short text naming the pairs in collision at ``q`` ("" when free)."""
-        cs = self.contacts(q)
+        cs = self.contacts(q, allowed=allowed)
         if not cs:
             return ""
         parts = [f"{c.geom1} - {c.geom2} ({-1000 * c.dist:.1f} mm deep)" for c in cs[:limit]]
@@ -285,11 +361,13 @@ class ProximityModel:
         self.data = mujoco.MjData(self.model)
         self.index = GeomIndex(robot, scene, self.model)
         self._qpos = self.data.qpos
-        self._is_robot = self.index.link_index >= 0
+        self._is_robot = self.index.slot_index >= 0
         self.queries = 0
 
-    def query(self, q: np.ndarray) -> Proximity:
-        """Pairs within R at ``q`` (counted in :attr:`queries`)."""
+    def query(self, q: np.ndarray, allowed: np.ndarray | None = None) -> Proximity:
+        """Pairs within R at ``q`` (counted in :attr:`queries`), less the slot / obstacle pairs set in ``allowed``.
+
+        A held object's rows carry the index of the link holding it."""
         self.queries += 1
         m, d = self.model, self.data
         self._qpos[:] = q
@@ -309,6 +387,13 @@ class ProximityModel:
         sign = np.where(robot_first, -1.0, 1.0)[:, None]  # the normal points from geom1 to geom2
         away = sign * normal
         points = pos + (0.5 * dist)[:, None] * away  # robot point: the midpoint moved toward the robot
+        if allowed is not None:
+            keep = ~self.index.allowed_contacts(rg, og, allowed)
+            if not keep.all():
+                if not keep.any():
+                    return _EMPTY
+                dist, points, away, rg, og = dist[keep], points[keep], away[keep], rg[keep], og[keep]
+                n = len(dist)
         if n > 1:  # keep the nearest contact of each geom pair
             key = rg * m.ngeom + og
             order = np.lexsort((dist, key))
@@ -320,7 +405,7 @@ class ProximityModel:
             dist=np.asarray(dist, dtype=float),
             points=np.asarray(points, dtype=float),
             away=np.asarray(away, dtype=float),
-            links=self.index.link_index[rg],
+            links=self.index.carrier_index[rg],
             obstacles=self.index.obstacle_index[og],
             geoms=np.asarray(rg, dtype=np.int64),
         )
@@ -341,9 +426,11 @@ __all__ = [
     "NEAR",
     "Proximity",
     "ProximityModel",
+    "add_held",
     "add_obstacles",
     "build_spec",
     "exclude_pairs",
+    "held_geom_name",
     "obstacle_geom_name",
     "qpos_addresses",
 ]

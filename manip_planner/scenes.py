@@ -33,6 +33,19 @@ Scene file format (lengths in m, angles in rad, world frame = the robot's base f
     [queries]                   # optional: standard start/goal pairs, per robot
     panda = [["home", "start_low"], ...]
 
+    [[allow]]                   # optional: allowed contacts (see manip_planner.cell)
+    link = "gripper"            # a link, a group ("gripper", "arm") or a held object's name
+    obstacle = "cube"           # every obstacle of this name
+    near = "goal"               # optional, with within: only within `within` rad of this configuration
+    within = 0.3
+
+    [[held]]                    # optional: a primitive held by a link (see manip_planner.cell)
+    link = "panda_hand"         # the carrying link
+    type = "box"                # the obstacle fields; pos / quat_wxyz in the link's body frame
+    pos = [0.0, 0.0, 0.15]
+    half_extents = [0.03, 0.03, 0.03]
+    touch = ["panda_hand", "panda_leftfinger", "panda_rightfinger"]  # optional (default: see cell.py)
+
 The robot's own named configurations (``home`` ...) are usable in every scene.
 MotionBenchMaker obstacles use the same fields (``type``, ``pos``,
 ``quat_wxyz``, ``half_extents``, ``radius``, ``length``).
@@ -48,6 +61,7 @@ from pathlib import Path
 
 import numpy as np
 
+from manip_planner.cell import AllowedContact, HeldObject
 from manip_planner.data import MAX_FILE_BYTES, Fields, check_input_file, data_dir, read_toml, resolve
 from manip_planner.errors import InvalidParameterError, SceneFileError, UnknownNameError
 from manip_planner.goals import PoseGoal, PositionGoal
@@ -181,6 +195,8 @@ class Scene:
         description: free text.
         source: where the scene came from (file path, ``file#problem``, or ``"python"``).
         poses: ``robot name -> {pose name -> PoseGoal or PositionGoal}``: named task-space goals.
+        allowed: allowed contacts (:class:`~manip_planner.cell.AllowedContact`).
+        held: objects held by links (:class:`~manip_planner.cell.HeldObject`), in their links' frames.
     """
 
     name: str
@@ -190,6 +206,8 @@ class Scene:
     description: str = ""
     source: str = "python"
     poses: Mapping[str, Mapping[str, PoseGoal | PositionGoal]] = field(default_factory=dict)
+    allowed: tuple[AllowedContact, ...] = ()
+    held: tuple[HeldObject, ...] = ()
 
     def named_configurations(self, robot: str) -> dict[str, tuple[float, ...]]:
         """This scene's named configurations for ``robot`` (may be empty)."""
@@ -307,7 +325,35 @@ def load_scene(name_or_path: str | Path) -> Scene:
         clash = sorted(set(poses[robot]) & set(confs.get(robot, {})))
         if clash:
             raise pt.error(robot, f"names {clash} are both a pose and a configuration; a name must be one of them")
-    return Scene(path.stem, obstacles, confs, queries, top.text("description", ""), str(path), poses)
+    allowed = tuple(_allowed(f, obstacles) for f in top.tables("allow", MAX_OBSTACLES))
+    held = tuple(_held(f) for f in top.tables("held", 64))
+    return Scene(path.stem, obstacles, confs, queries, top.text("description", ""), str(path), poses, allowed, held)
+
+
+def _allowed(f: Fields, obstacles: tuple[Obstacle, ...]) -> AllowedContact:
+    """Parse one ``[[allow]]`` table; the obstacle name must exist (errors name the file and field)."""
+    f.only("link", "obstacle", "near", "within")
+    names = sorted({o.name for o in obstacles if o.name})
+    obstacle = f.text("obstacle")
+    if obstacle not in names:
+        raise f.error("obstacle", f"no obstacle is named {obstacle!r}; obstacle names: {', '.join(names) or '(none)'}")
+    near = f.text("near") if f.has("near") else None
+    within = f.number("within") if f.has("within") else None
+    if (near is None) != (within is None):
+        raise f.error("within" if near is not None else "near", "near and within go together")
+    if within is not None and not within > 0:
+        raise f.error("within", f"must be > 0 rad, got {within}")
+    return AllowedContact(f.text("link"), obstacle, near, within)
+
+
+def _held(f: Fields) -> HeldObject:
+    """Parse one ``[[held]]`` table: ``link``, optional ``touch``, and an obstacle's fields in the link frame."""
+    touch = f.get("touch", None)
+    if touch is not None and (not isinstance(touch, list) or not all(isinstance(t, str) for t in touch)):
+        raise f.error("touch", f"must be a list of link names, got {touch!r}")
+    link = f.text("link")
+    shape = _obstacle(Fields({k: v for k, v in f.table.items() if k not in ("link", "touch")}, f.path, f.prefix))
+    return HeldObject(shape, link, None if touch is None else tuple(touch))
 
 
 #: Keys of a named pose.

@@ -139,7 +139,7 @@ def state_clearance(q, chain, spheres, links, pairs, scene, scratch, stop_at, pr
     j_parent, j_q, j_type, j_R, j_p, j_axis, base_R, base_p = chain
     s_joint, s_c, s_r = spheres
     l_start, l_end, l_joint, l_c, l_r, l_moving = links
-    o_type, o_R, o_p, o_size = scene
+    o_type, o_R, o_p, o_size, o_skip = scene
     oR, op, sw, lw = scratch
     forward_kinematics(q, j_parent, j_q, j_type, j_R, j_p, j_axis, oR, op)
     L = l_start.shape[0]
@@ -151,6 +151,8 @@ def state_clearance(q, chain, spheres, links, pairs, scene, scratch, stop_at, pr
         if not l_moving[l]:
             continue
         for o in range(O):
+            if o_skip[l, o]:  # an allowed contact
+                continue
             dl = point_obstacle_distance(lw[l, 0], lw[l, 1], lw[l, 2], o, o_type, o_R, o_p, o_size) - l_r[l]
             if dl >= best:
                 continue
@@ -216,7 +218,7 @@ def geom_pair_bounds(q, chain, spheres, s_geom, links, pairs, scene, scratch, ou
     j_parent, j_q, j_type, j_R, j_p, j_axis, base_R, base_p = chain
     s_joint, s_c, s_r = spheres
     l_start, l_end, l_joint, l_c, l_r, l_moving = links
-    o_type, o_R, o_p, o_size = scene
+    o_type, o_R, o_p, o_size, o_skip = scene
     oR, op, sw, lw = scratch
     forward_kinematics(q, j_parent, j_q, j_type, j_R, j_p, j_axis, oR, op)
     _place_all(s_joint, s_c, oR, op, base_R, base_p, sw)
@@ -228,6 +230,8 @@ def geom_pair_bounds(q, chain, spheres, s_geom, links, pairs, scene, scratch, ou
         for s in range(l_start[l], l_end[l]):
             g = s_geom[s]
             for o in range(o_type.shape[0]):
+                if o_skip[l, o]:  # an allowed contact
+                    continue
                 d = point_obstacle_distance(sw[s, 0], sw[s, 1], sw[s, 2], o, o_type, o_R, o_p, o_size) - s_r[s]
                 if d < out_obstacle[g, o]:
                     out_obstacle[g, o] = d

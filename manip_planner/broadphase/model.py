@@ -74,8 +74,9 @@ def _link_frames(robot: Robot) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return joint, R, p
 
 
-def pack_scene(scene: Scene) -> tuple:
-    """The scene's primitives as kernel arrays (type code, world rotation, position, MuJoCo size triple)."""
+def pack_scene(scene: Scene, allowed: np.ndarray | None = None, n_slots: int = 0) -> tuple:
+    """The scene's primitives as kernel arrays (type code, world rotation, position, MuJoCo size triple), and the
+    ``(n_slots, O)`` mask of allowed slot / obstacle contacts (1: skipped; default none)."""
     O = len(scene.obstacles)
     code = np.empty(O, dtype=np.int64)
     R = np.empty((O, 3, 3))
@@ -89,15 +90,22 @@ def pack_scene(scene: Scene) -> tuple:
         R[i] = pin.Quaternion(w, x, y, z).normalized().toRotationMatrix()
         p[i] = ob.pos
         size[i] = ob.mujoco_size()
-    return (code, R, p, size)
+    skip = np.zeros((n_slots, O), dtype=np.int64)
+    if allowed is not None:
+        if allowed.shape != (n_slots, O):
+            raise StateDimensionError(f"allowed-contact mask has shape {allowed.shape}, expected {(n_slots, O)}")
+        skip[:] = allowed
+    return (code, R, p, size, skip)
 
 
 class SphereBroadPhase:
     """Lower bounds of a robot's clearance among a scene's primitives, from covering spheres.
 
     Args:
-        robot, scene: what to check.
+        robot, scene: what to check; ``scene.held`` objects become extra slots (after the robot's links),
+            covered by :func:`~manip_planner.worlds.contacts.cover_primitive`'s spheres and carried by their link.
         spheres: the robot's covering spheres (default: :func:`robot_spheres`, fitted once and cached).
+        allowed: ``(L + H, O)`` mask of allowed slot / obstacle contacts, skipped by every bound (default: none).
 
     Attributes:
         spheres: the sphere model; ``n_spheres`` their number.
@@ -105,7 +113,11 @@ class SphereBroadPhase:
         calls, states: kernel calls and states bounded so far.
     """
 
-    def __init__(self, robot: Robot, scene: Scene, spheres: RobotSpheres | None = None) -> None:
+    def __init__(
+        self, robot: Robot, scene: Scene, spheres: RobotSpheres | None = None, allowed: np.ndarray | None = None
+    ) -> None:
+        from manip_planner.worlds.contacts import held_geometry
+
         self.robot, self.scene = robot, scene
         self.spheres = robot_spheres(robot) if spheres is None else spheres
         sp = self.spheres
@@ -117,9 +129,23 @@ class SphereBroadPhase:
         li = sp.link_index[order]
         centers_link = sp.centers[order]
         radii = sp.radii[order]
+        geom_ids = sp.geom[order]
+        # held objects: slot L + h, carried by their link's joint, a geom id after the robot's
+        L0 = len(robot.links)
+        held = [held_geometry(robot, h) for h in getattr(scene, "held", ())]
+        self.n_held = len(held)
+        next_geom = int(sp.geom.max()) + 1 if len(sp.geom) else 0
+        for h, hg in enumerate(held):
+            li = np.concatenate([li, np.full(len(hg.radii), L0 + h, dtype=li.dtype)])
+            centers_link = np.concatenate([centers_link, hg.centers])
+            radii = np.concatenate([radii, hg.radii])
+            geom_ids = np.concatenate([geom_ids, np.full(len(hg.radii), next_geom + h, dtype=geom_ids.dtype)])
+            joint = np.concatenate([joint, joint[hg.link_index : hg.link_index + 1]])
+            fR = np.concatenate([fR, fR[hg.link_index : hg.link_index + 1]])
+            fp = np.concatenate([fp, fp[hg.link_index : hg.link_index + 1]])
         s_joint = joint[li]
         s_c = np.einsum("sij,sj->si", fR[li], centers_link) + fp[li]
-        L = len(robot.links)
+        L = L0 + len(held)
         starts = np.searchsorted(li, np.arange(L), side="left").astype(np.int64)
         ends = np.searchsorted(li, np.arange(L), side="right").astype(np.int64)
         l_c = np.zeros((L, 3))
@@ -130,16 +156,18 @@ class SphereBroadPhase:
                 centre = 0.5 * (c.min(axis=0) + c.max(axis=0))
                 l_c[l] = centre
                 l_r[l] = float((np.linalg.norm(c - centre, axis=1) + r).max())
-        moving = np.array([l not in robot.static_links for l in robot.links], dtype=np.bool_)
+        moving = np.array([l not in robot.static_links for l in robot.links] + [True] * len(held), dtype=np.bool_)
         self.spheres_packed = (s_joint, s_c, radii)
         self.links_packed = (starts, ends, joint.copy(), l_c, l_r, moving)
         index = {l: i for i, l in enumerate(robot.links)}
         pairs = [(index[a], index[b]) for a, b in robot.self_pairs if a in index and b in index]
+        for h, hg in enumerate(held):
+            pairs += [(L0 + h, l) for l in hg.checked_links if ends[l] > starts[l]]
         self.pairs = np.array(pairs, dtype=np.int64).reshape(-1, 2)
-        self.scene_packed = pack_scene(scene)
+        self.scene_packed = pack_scene(scene, allowed, L)
         S = len(radii)
         self.n_spheres = S
-        self.sphere_geom = sp.geom[order]
+        self.sphere_geom = geom_ids
         self._geoms = np.unique(self.sphere_geom)
         self._geom_slot = {int(g): i for i, g in enumerate(self._geoms)}
         self._s_slot = np.array([self._geom_slot[int(g)] for g in self.sphere_geom], dtype=np.int64)
@@ -174,7 +202,8 @@ class SphereBroadPhase:
 
     @property
     def geoms(self) -> np.ndarray:
-        """Robot geom ids (of the robot-alone MuJoCo model) with spheres; the rows of :meth:`geom_bounds`."""
+        """Robot geom ids (of the robot-alone MuJoCo model) with spheres, then one id per held object (after the
+        robot's ids, in ``scene.held`` order); the rows of :meth:`geom_bounds`."""
         return self._geoms
 
     def clearance(self, q: np.ndarray, stop_at: float = -math.inf) -> tuple[float, float]:

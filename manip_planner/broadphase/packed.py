@@ -36,9 +36,9 @@ def pack(chain, spheres, links, pairs, scene, s_slot):
     j_parent, j_q, j_type, j_R, j_p, j_axis, base_R, base_p = chain
     s_joint, s_c, s_r = spheres
     l_start, l_end, l_joint, l_c, l_r, l_moving = links
-    o_type, o_R, o_p, o_size = scene
+    o_type, o_R, o_p, o_size, o_skip = scene
     J, S, L, P, O = j_parent.shape[0], s_joint.shape[0], l_start.shape[0], pairs.shape[0], o_type.shape[0]
-    ints = np.empty(5 + 3 * J + 2 * S + 4 * L + 2 * P + O, dtype=np.int64)
+    ints = np.empty(5 + 3 * J + 2 * S + 4 * L + 2 * P + O + L * O, dtype=np.int64)
     ints[0], ints[1], ints[2], ints[3], ints[4] = J, S, L, P, O
     k = 5
     for arr in (j_parent, j_q, j_type, s_joint, s_slot, l_start, l_end, l_joint):
@@ -50,6 +50,8 @@ def pack(chain, spheres, links, pairs, scene, s_slot):
     ints[k : k + 2 * P] = pairs.reshape(-1)
     k += 2 * P
     ints[k : k + O] = o_type
+    k += O
+    ints[k : k + L * O] = o_skip.reshape(-1)
     floats = np.empty(15 * J + 12 + 4 * S + 4 * L + 15 * O)
     k = 0
     for arr in (j_R.reshape(-1), j_p.reshape(-1), j_axis.reshape(-1), base_R.reshape(-1), base_p, s_c.reshape(-1),
@@ -85,6 +87,8 @@ def unpack(ints, floats, scratch):
     pairs = ints[k : k + 2 * P].reshape((P, 2))
     k += 2 * P
     o_type = ints[k : k + O]
+    k += O
+    o_skip = ints[k : k + L * O].reshape((L, O))
     f = 0
     j_R = floats[f : f + 9 * J].reshape((J, 3, 3))
     f += 9 * J
@@ -120,7 +124,7 @@ def unpack(ints, floats, scratch):
     chain = (j_parent, j_q, j_type, j_R, j_p, j_axis, base_R, base_p)
     spheres = (s_joint, s_c, s_r)
     links = (l_start, l_end, l_joint, l_c, l_r, l_moving)
-    scene = (o_type, o_R, o_p, o_size)
+    scene = (o_type, o_R, o_p, o_size, o_skip)
     return chain, spheres, links, pairs, scene, (oR, op, sw, lw), s_slot
 
 
@@ -186,7 +190,7 @@ def near_pairs(q, v_link, ints, floats, scratch, threshold, geom_link, out_pairs
     j_parent, j_q, j_type, j_R, j_p, j_axis, base_R, base_p = chain
     s_joint, s_c, s_r = spheres
     l_start, l_end, l_joint, l_c, l_r, l_moving = links
-    o_type, o_R, o_p, o_size = scene
+    o_type, o_R, o_p, o_size, o_skip = scene
     oR, op, sw, lw = sc
     L = l_start.shape[0]
     u_abs = v_link[L:]
@@ -204,7 +208,7 @@ def near_pairs(q, v_link, ints, floats, scratch, threshold, geom_link, out_pairs
     for o in range(O):
         for l in range(L):
             v = v_link[l]
-            if not l_moving[l] or v <= 0.0:
+            if not l_moving[l] or v <= 0.0 or o_skip[l, o]:
                 continue
             dl = point_obstacle_distance(lw[l, 0], lw[l, 1], lw[l, 2], o, o_type, o_R, o_p, o_size) - l_r[l]
             if dl >= threshold:

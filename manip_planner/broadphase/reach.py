@@ -76,7 +76,7 @@ def state_reach(q, v_link, chain, spheres, links, pairs, scene, scratch, floor, 
     j_parent, j_q, j_type, j_R, j_p, j_axis, base_R, base_p = chain
     s_joint, s_c, s_r = spheres
     l_start, l_end, l_joint, l_c, l_r, l_moving = links
-    o_type, o_R, o_p, o_size = scene
+    o_type, o_R, o_p, o_size, o_skip = scene
     oR, op, sw, lw = scratch
     forward_kinematics(q, j_parent, j_q, j_type, j_R, j_p, j_axis, oR, op)
     L = l_start.shape[0]
@@ -92,6 +92,8 @@ def state_reach(q, v_link, chain, spheres, links, pairs, scene, scratch, floor, 
         if v <= 0.0:
             continue
         for o in range(O):
+            if o_skip[l, o]:  # an allowed contact
+                continue
             dl = point_obstacle_distance(lw[l, 0], lw[l, 1], lw[l, 2], o, o_type, o_R, o_p, o_size) - l_r[l]
             if dl / v >= best:
                 continue

@@ -11,21 +11,40 @@ Clearance is a true lower bound (m): the sphere bound, raised where the
 spheres of a pair come within ``exact_below`` of touching by the pair's
 distance from ``mj_geomDistance`` (GJK on the same convex shapes) less
 ``distance_tolerance``.
+
+The cell's rules (:mod:`manip_planner.cell`) hold everywhere here:
+
+* a static link touching an obstacle is no constraint (neither can move): it is
+  reported once, as a :class:`~manip_planner.cell.StaticContactWarning`, when the
+  checker is built; the broad phase never tests static links against obstacles,
+  and MuJoCo never collides two world-welded bodies;
+* allowed contacts (:class:`~manip_planner.worlds.contacts.ContactRules`): the
+  state's *active set* (which ``near`` scopes it lies in) picks the allowed mask;
+  MuJoCo's contacts on allowed pairs are dropped, and the sphere broad phase of that
+  active set skips those pairs (one broad phase per active set, built on first use);
+  a motion is cut where it crosses a scope's boundary and each piece is certified
+  with the pairs allowed on all of it (a scope counts on a piece only if the whole
+  piece lies ``scope_shrink`` rad inside it);
+* held objects are extra slots of the broad phase (their spheres move with their
+  link, so reaches include them) and extra bodies of the MuJoCo model.
 """
 
 from __future__ import annotations
 
 import math
+import warnings
 
 import mujoco
 import numpy as np
 
 from manip_planner.broadphase.model import SphereBroadPhase
 from manip_planner.broadphase.spheres import RobotSpheres
+from manip_planner.cell import StaticContactWarning
 from manip_planner.collision import CollisionChecker
 from manip_planner.errors import check_positive
 from manip_planner.robots import Robot
 from manip_planner.scenes import Scene
+from manip_planner.worlds.contacts import ContactRules
 
 
 #: Outcomes of :meth:`ArmValidityChecker.certify`.
@@ -33,6 +52,14 @@ PROVEN, COLLIDES, UNPROVEN = 0, 1, 2
 
 #: ``distmax`` of the exact distance queries, m (a pair farther than this counts as this far).
 _EXACT_DISTMAX = 0.5
+#: A ``near`` scope counts on a piece of a certified motion only this far (rad) inside its ball.
+SCOPE_SHRINK = 1e-9
+
+
+def static_contact_message(contacts) -> str:
+    """The warning text for static pairs in contact (both sides named)."""
+    pairs = "; ".join(f"{c.geom1} - {c.geom2} ({-1000 * c.dist:.3f} mm deep)" for c in contacts)
+    return (f"static pairs in contact (neither side can move, so they are ignored): {pairs}")
 
 
 class ArmValidityChecker:
@@ -51,7 +78,8 @@ class ArmValidityChecker:
         narrow: the zero-margin MuJoCo checker (its ``model`` and ``data`` are reused by every check).
         broad: the sphere broad phase, or ``None``.
         state_checks: states checked; ``narrow_checks``: of those, states that reached MuJoCo.
-        static_contacts: base-link / obstacle pairs in contact (they make every state invalid).
+        static_contacts: static-link / obstacle pairs in contact (ignored; warned about once, here).
+        rules: the allowed contacts (:class:`ContactRules`).
 
     One checker owns MuJoCo data: use one per thread.
     """
@@ -71,10 +99,19 @@ class ArmValidityChecker:
         self.exact_below = check_positive("exact_below", exact_below, allow_zero=True)
         self.distance_tolerance = check_positive("distance_tolerance", distance_tolerance, allow_zero=True)
         self.sphere_floor = check_positive("sphere_floor", sphere_floor, allow_zero=True)
+        self.rules = ContactRules(robot, scene)
         self.narrow = CollisionChecker(robot, scene, margin=0.0)
-        self.broad = SphereBroadPhase(robot, scene, spheres) if broad_phase else None
+        self._scoped = bool(self.rules.scope_centres)
+        self._key0 = tuple(False for _ in self.rules.scope_centres)
+        self._mask0 = self.rules.mask(self._key0) if self.rules.any else None
+        self.broad = (
+            SphereBroadPhase(robot, scene, spheres, allowed=self._mask0 if self._mask0 is not None else None)
+            if broad_phase else None
+        )
+        self._broads = {self._key0: self.broad}
         self.static_contacts = self.narrow.static_contacts
-        self._static_ok = not self.static_contacts
+        if self.static_contacts:
+            warnings.warn(static_contact_message(self.static_contacts), StaticContactWarning, stacklevel=2)
         self.state_checks = 0
         self.narrow_checks = 0
         m = self.narrow.model
@@ -89,7 +126,10 @@ class ArmValidityChecker:
             mine = [m.body(int(m.geom_bodyid[g])).name for g in self._robot_geoms]
             if bodies != mine:  # pragma: no cover - both come from the same URDF
                 raise RuntimeError("robot geoms differ between the robot model and the checker model")
-            self._pair_geoms = self._robot_geoms[self.broad.geoms]
+            held_geoms = [int(np.flatnonzero(idx.held_index == h)[0]) for h in range(self.broad.n_held)]
+            n_robot = len(self.broad.geoms) - self.broad.n_held
+            self._pair_geoms = np.concatenate([self._robot_geoms[self.broad.geoms[:n_robot]],
+                                               np.asarray(held_geoms, dtype=np.int64)]).astype(np.int64)
             probe = self.broad.geom_bounds(np.clip(np.zeros(robot.dof), robot.lower, robot.upper))[1]
             rows, cols = np.nonzero(np.triu(np.isfinite(probe) | (probe < 0), 1))  # geom pairs on allowed self pairs
             self._self_rows, self._self_cols = rows.astype(np.int64), cols.astype(np.int64)
@@ -102,21 +142,39 @@ class ArmValidityChecker:
         self._known_s, self._known_r = np.empty(256), np.empty(256)
         self._stack = np.empty((8192, 4))
 
+    # ------------------------------------------------------------------ active sets
+    def _broad_for(self, key: tuple[bool, ...]) -> SphereBroadPhase | None:
+        """The broad phase of an active set (built on first use)."""
+        b = self._broads.get(key)
+        if b is None and self.broad is not None:
+            b = self._broads[key] = SphereBroadPhase(self.robot, self.scene, self.broad.spheres,
+                                                     allowed=self.rules.mask(key))
+        return b
+
+    def _active(self, q: np.ndarray) -> tuple[SphereBroadPhase | None, np.ndarray | None]:
+        """The broad phase and the allowed mask at ``q``."""
+        if not self._scoped:
+            return self.broad, self._mask0
+        key = self.rules.key(q)
+        return self._broad_for(key), self.rules.mask(key)
+
     # ------------------------------------------------------------------ validity
-    def _narrow_free(self, q: np.ndarray) -> bool:
+    def _narrow_free(self, q: np.ndarray, mask: np.ndarray | None) -> bool:
         self.narrow_checks += 1
-        return self.narrow.is_free(q)
+        return self.narrow.is_free(q, mask)
+
+    def _valid(self, q: np.ndarray) -> bool:
+        broad, mask = self._active(q)
+        if broad is not None:
+            a, b = broad.clearance(q, 0.0)
+            if a > 0.0 and b > 0.0:
+                return True
+        return self._narrow_free(q, mask)
 
     def is_valid(self, q: np.ndarray) -> bool:
         """True when ``q`` is collision-free (counted)."""
         self.state_checks += 1
-        if not self._static_ok:
-            return False
-        if self.broad is not None:
-            a, b = self.broad.clearance(q, 0.0)
-            if a > 0.0 and b > 0.0:
-                return True
-        return self._narrow_free(q)
+        return self._valid(q)
 
     def _undecided(self, qs: np.ndarray) -> np.ndarray:
         if self.broad is None:
@@ -128,11 +186,11 @@ class ArmValidityChecker:
         """Validity of every row of ``qs`` ``(N, dof)`` (counted)."""
         qs = np.asarray(qs, dtype=float)
         self.state_checks += len(qs)
-        if not self._static_ok:
-            return np.zeros(len(qs), dtype=bool)
+        if self._scoped:
+            return np.array([self._valid(q) for q in qs], dtype=bool)
         out = np.ones(len(qs), dtype=bool)
         for i in np.flatnonzero(self._undecided(qs)):
-            out[i] = self._narrow_free(qs[i])
+            out[i] = self._narrow_free(qs[i], self._mask0)
         return out
 
     def all_valid(self, qs: np.ndarray) -> bool:
@@ -140,22 +198,21 @@ class ArmValidityChecker:
         qs = np.asarray(qs, dtype=float)
         if not len(qs):
             return True
-        if not self._static_ok:
-            self.state_checks += 1
-            return False
         self.state_checks += len(qs)
+        if self._scoped:
+            return all(self._valid(q) for q in qs)
         for i in np.flatnonzero(self._undecided(qs)):
-            if not self._narrow_free(qs[i]):
+            if not self._narrow_free(qs[i], self._mask0):
                 return False
         return True
 
     # ------------------------------------------------------------------ clearance
-    def _exact(self, q: np.ndarray) -> tuple[float, float]:
+    def _exact(self, q: np.ndarray, broad: SphereBroadPhase | None) -> tuple[float, float]:
         """Lower bounds at a state MuJoCo found free (its kinematics are current in ``narrow.data``)."""
-        if self.broad is None:
+        if broad is None:
             return 0.0, 0.0
         m, d = self.narrow.model, self.narrow.data
-        obs, slf = self.broad.geom_bounds(q)
+        obs, slf = broad.geom_bounds(q)
         thr, tol, ft = self.exact_below, self.distance_tolerance, self._fromto
         far = _EXACT_DISTMAX
         pg, og = self._pair_geoms, self._obstacle_geoms
@@ -183,33 +240,33 @@ class ArmValidityChecker:
         """``(obstacle (N,), self (N,))`` lower bounds (m) for the rows of ``qs``; ``-1`` on invalid rows (counted)."""
         qs = np.asarray(qs, dtype=float)
         n = len(qs)
+        if self._scoped:
+            pairs = [self.clearance_pair(q) for q in qs]
+            return np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs])
         self.state_checks += n
-        if not self._static_ok:
-            return np.full(n, -1.0), np.full(n, -1.0)
         if self.broad is None:
             a, b = np.zeros(n), np.zeros(n)
         else:
             a, b = self.broad.clearances(qs)
         for i in np.flatnonzero((a <= 0.0) | (b <= 0.0)):
-            if not self._narrow_free(qs[i]):
+            if not self._narrow_free(qs[i], self._mask0):
                 a[i] = b[i] = -1.0
             else:
-                a[i], b[i] = self._exact(qs[i])
+                a[i], b[i] = self._exact(qs[i], self.broad)
         return a, b
 
     def clearance_pair(self, q: np.ndarray) -> tuple[float, float]:
         """``(obstacle, self)`` lower bounds (m) at ``q``; ``(-1, -1)`` when ``q`` is invalid (counted)."""
         self.state_checks += 1
-        if not self._static_ok:
-            return -1.0, -1.0
-        if self.broad is None:
-            return (0.0, 0.0) if self._narrow_free(q) else (-1.0, -1.0)
-        a, b = self.broad.clearance(q)
+        broad, mask = self._active(q)
+        if broad is None:
+            return (0.0, 0.0) if self._narrow_free(q, mask) else (-1.0, -1.0)
+        a, b = broad.clearance(q)
         if a > 0.0 and b > 0.0 and min(a, b) >= self.exact_below:
             return a, b
-        if not self._narrow_free(q):
+        if not self._narrow_free(q, mask):
             return -1.0, -1.0
-        return self._exact(q)
+        return self._exact(q, broad)
 
     def clearance(self, q: np.ndarray) -> float:
         """``min(obstacle, self)`` lower bound (m) at ``q``; negative when ``q`` is invalid (counted)."""
@@ -220,7 +277,9 @@ class ArmValidityChecker:
         """Per-link speed bounds (m per rad) along ``direction`` (see :meth:`SphereBroadPhase.speed_profile`)."""
         return self.broad.speed_profile(direction)
 
-    def _exact_reach(self, q: np.ndarray, v_link: np.ndarray) -> float:
+    def _exact_reach(
+        self, q: np.ndarray, v_link: np.ndarray, broad: SphereBroadPhase, mask: np.ndarray | None
+    ) -> float:
         """Provable free motion (rad) from a state whose spheres come near something; ``-1`` when ``q`` collides.
 
         The pairs whose spheres are within ``exact_below`` get their exact distance
@@ -229,9 +288,7 @@ class ArmValidityChecker:
         is needed. Otherwise ``mj_collision`` decides. Counted.
         """
         self.state_checks += 1
-        if not self._static_ok:
-            return -1.0
-        best, rows = self.broad.near_pairs(q, v_link, self.exact_below)
+        best, rows = broad.near_pairs(q, v_link, self.exact_below)
         if not len(rows):
             return max(best, 0.0)
         self.narrow_checks += 1
@@ -263,7 +320,8 @@ class ArmValidityChecker:
                 best = r
         if touching:
             mujoco.mj_collision(m, d)
-            if d.ncon:
+            if d.ncon and (mask is None or not self.narrow.index.allowed_contacts(
+                    d.contact.geom1, d.contact.geom2, mask).all()):
                 return -1.0
             return 0.0
         return max(best, 0.0)
@@ -278,40 +336,67 @@ class ArmValidityChecker:
         spheres come within ``sphere_floor`` of touching get their exact reach
         (:meth:`_exact_reach`), and the bisection resumes with it; a motion that
         needs more than ``max_exact`` of them is :data:`UNPROVEN` (a cost bound:
-        such a motion hugs an obstacle along its length).
+        such a motion hugs an obstacle along its length). With ``near`` scopes the
+        motion is cut at their boundaries and every piece is proven with the pairs
+        allowed on all of it (:meth:`ContactRules.pieces`).
         """
-        if not self._static_ok:
-            self.state_checks += 1
-            return COLLIDES
+        if not self._scoped:
+            status, _ = self._certify_piece(q0, q1, v_link, min_reach, max_states, max_exact, self.broad,
+                                            self._mask0)
+            return status
+        d = q1 - q0
+        used = 0
+        for t0, t1, key in self.rules.pieces(q0, q1, SCOPE_SHRINK):
+            a = q0 if t0 == 0.0 else q0 + t0 * d
+            b = q1 if t1 == 1.0 else q0 + t1 * d
+            status, states = self._certify_piece(a, b, v_link, min_reach, max_states - used, max_exact,
+                                                 self._broad_for(key), self.rules.mask(key))
+            used += states
+            if status != PROVEN:
+                return status
+        return PROVEN
+
+    def _certify_piece(
+        self, q0: np.ndarray, q1: np.ndarray, v_link: np.ndarray, min_reach: float, max_states: int,
+        max_exact: int, broad: SphereBroadPhase, mask: np.ndarray | None,
+    ) -> tuple[int, int]:
+        """:meth:`certify` of one piece with one active set: ``(status, states used)``."""
+        if max_states <= 0:
+            return UNPROVEN, 0
         known_s, known_r, stack = self._known_s, self._known_r, self._stack
         n_known = 0
         used = 0
         top = 0
         while True:
-            status, s, states, top = self.broad.certify(
+            status, s, states, top = broad.certify(
                 q0, q1, v_link, self.sphere_floor, min_reach, max_states - used, known_s, known_r, n_known, stack, top
             )
             used += states
             self.state_checks += states
             if status == 0:
-                return PROVEN
+                return PROVEN, used
             if status == 2:
-                return UNPROVEN
+                return UNPROVEN, used
             if status == 3:
-                return COLLIDES
+                return COLLIDES, used
             if n_known >= min(max_exact, len(known_s)):
-                return UNPROVEN
+                return UNPROVEN, used
             length = math.sqrt(float((q1 - q0) @ (q1 - q0)))
             q = q1 if s == length else q0 + (s / length) * (q1 - q0)
-            r = self._exact_reach(q, v_link)
+            r = self._exact_reach(q, v_link, broad, mask)
             if r < 0.0:
-                return COLLIDES
+                return COLLIDES, used
             known_s[n_known], known_r[n_known] = s, r
             n_known += 1
 
+    def allowed_mask(self, q: np.ndarray) -> np.ndarray | None:
+        """The ``(slots, obstacles)`` allowed-contact mask at ``q`` (``None``: nothing is allowed anywhere)."""
+        return self._active(np.asarray(q, dtype=float))[1]
+
     def explain(self, q: np.ndarray) -> str:
         """Names of the pairs in collision at ``q`` ("" when free); for messages."""
-        return self.narrow.explain(np.asarray(q, dtype=float))
+        q = np.asarray(q, dtype=float)
+        return self.narrow.explain(q, allowed=self._active(q)[1])
 
 
 __all__ = ["ArmValidityChecker", "COLLIDES", "PROVEN", "UNPROVEN"]

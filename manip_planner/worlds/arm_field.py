@@ -11,7 +11,9 @@ target so that the tree still reaches the exact configuration. Both are unit
 vectors; :meth:`ArmPotentialField.force` combines them with the gains C and K.
 
 The margin-R model only steers; validity is decided elsewhere
-(:mod:`manip_planner.worlds.arm_checker`).
+(:mod:`manip_planner.worlds.arm_checker`). Held objects are repelled like the
+link holding them; allowed contacts (:class:`~manip_planner.worlds.contacts.ContactRules`,
+the same rules as the checker's) do not repel.
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ from manip_planner.errors import check_positive
 from manip_planner.robots import Robot
 from manip_planner.scenes import Scene
 from manip_planner.space import APFParams
+from manip_planner.worlds.contacts import ContactRules
 
 #: Entries kept in the per-state APF caches before they are cleared.
 _CACHE_LIMIT = 50_000
@@ -83,6 +86,8 @@ class ArmPotentialField:
         self._target_cache: dict[bytes, tuple[list[float], list[list[float]]]] = {}
         self._rep_cache: dict[tuple[bytes, float], np.ndarray] = {}
         self._link_mask = self._support_masks()
+        self.rules = ContactRules(robot, scene)
+        self._rules_any = self.rules.any
         self._rho2 = self.apf.orientation_scale**2
         self.apf_calls = 0
         self.proximity_model(params.influence_radius)  # built now, not inside the first query
@@ -209,7 +214,8 @@ class ArmPotentialField:
         if cached is not None:
             return cached
         self.apf_calls += 1
-        prox = self.proximity_model(float(influence_radius)).query(q)
+        allowed = self.rules.mask(self.rules.key(q)) if self._rules_any else None
+        prox = self.proximity_model(float(influence_radius)).query(q, allowed)
         if prox.size == 0:
             tau = np.zeros(self.dof)
         else:
@@ -229,7 +235,9 @@ class ArmPotentialField:
 
     def clearance_pairs(self, q: np.ndarray, radius: float) -> int:
         """Number of (link geom, obstacle) pairs within ``radius`` m at ``q`` (for tests and reports)."""
-        return self.proximity_model(radius).query(np.asarray(q, dtype=float)).size
+        q = np.asarray(q, dtype=float)
+        allowed = self.rules.mask(self.rules.key(q)) if self._rules_any else None
+        return self.proximity_model(radius).query(q, allowed).size
 
 
 
