@@ -29,6 +29,10 @@ class OutOfBoundsError(InvalidStateError):
     """A configuration lies outside the space's bounds (joint limits, map size)."""
 
 
+class HeldObjectCollisionError(InvalidStateError):
+    """An attached (held) object is in collision with a link it is not allowed to touch."""
+
+
 class InvalidParameterError(ManipPlannerError, ValueError):
     """A setting is out of its allowed range (for example a non-positive step size)."""
 

@@ -180,8 +180,7 @@ class ArmIndependentCheck:
         if not np.all(np.isfinite(q)) or np.any(q < self.lower - 1e-9) or np.any(q > self.upper + 1e-9):
             return False
         c = self.checker
-        if any(s.dist < -ARM_DEPTH_TOL for s in c.static_contacts):
-            return False
+        # static pairs (a static link against an obstacle) are no constraint; MuJoCo never collides them
         c.data.qpos[:] = q
         mujoco.mj_kinematics(c.model, c.data)
         mujoco.mj_collision(c.model, c.data)

@@ -93,13 +93,16 @@ def _robot_geoms(robot):
     return list(range(m.ngeom))
 
 
-def test_a_base_inside_an_obstacle_makes_every_state_colliding(robot):
+def test_a_base_inside_an_obstacle_is_reported_but_is_no_collision(robot):
+    # neither the base nor the plinth can move: the pair is no planning constraint (issue 12)
     base = next(iter(robot.static_links))
     scene = Scene.from_primitives([Obstacle.box((0.0, 0.0, 0.02), (0.05, 0.05, 0.02), name="plinth")])
     checker = CollisionChecker(robot, scene)
     assert checker.static_contacts and base in (checker.static_contacts[0].geom1, checker.static_contacts[0].geom2)
-    assert not checker.is_free(robot.configurations["home"])
-    assert "plinth" in checker.explain(robot.configurations["home"])
+    home = robot.configurations["home"]
+    # only moving links can make a state collide (the UR5's shoulder does reach into this plinth)
+    assert all(base not in (c.geom1, c.geom2) for c in checker.contacts(home))
+    assert checker.is_free(home) == (not checker.contacts(home))
 
 
 def test_checks_are_counted(robot):

@@ -11,6 +11,10 @@
   :class:`~manip_planner.motion.DiscreteMotionValidator` with ``certified=False``;
 * the potential field: :class:`~manip_planner.worlds.arm_field.ArmPotentialField`.
 
+Held objects: :meth:`ArmSpace.attach` and :meth:`ArmSpace.detach` return a *new*
+space (the old one, and every planner holding it, is unchanged): data flows one
+way, from robot + scene to space.
+
 Obstacle pairs and the robot's allowed self pairs are both certified. The
 explicit-resolution check (``is_motion_valid(q0, q1, resolution)`` with a
 resolution finer than the space's) is a plain discrete check at that
@@ -19,14 +23,16 @@ resolution: the independent check of verification.
 
 from __future__ import annotations
 
+import dataclasses
 
 import numpy as np
 
-from manip_planner.errors import StateDimensionError, UnknownNameError
+from manip_planner.cell import HeldObject
+from manip_planner.errors import HeldObjectCollisionError, InvalidParameterError, StateDimensionError, UnknownNameError
 from manip_planner.motion import CertifiedMotionValidator, DiscreteMotionValidator, MotionValidator
 from manip_planner.result import CheckCounts
 from manip_planner.robots import Robot, load_robot
-from manip_planner.scenes import Scene, load_scene
+from manip_planner.scenes import Obstacle, Scene, load_scene
 from manip_planner.space import APFParams, SpaceBase
 from manip_planner.validity import ClearanceChecker
 from manip_planner.worlds.arm_checker import ArmValidityChecker
@@ -64,6 +70,8 @@ class ArmSpace(SpaceBase):
     ) -> None:
         robot = load_robot(robot) if isinstance(robot, str) else robot
         scene = load_scene(scene) if isinstance(scene, str) else scene
+        self._settings = dict(resolution=resolution, step_size=step_size, apf_params=apf_params, apf=apf,
+                              certified=certified)
         desc = robot.description
         super().__init__(
             robot.lower,
@@ -86,6 +94,101 @@ class ArmSpace(SpaceBase):
         self.field = ArmPotentialField(robot, scene, self._apf_params, self.apf)
         self._fine: dict[float, DiscreteMotionValidator] = {}
         self._lo, self._hi = (self.lower - 1e-9).tolist(), (self.upper + 1e-9).tolist()
+
+    # ----------------------------------------------------------------- held objects
+    def attach(
+        self,
+        obstacle: Obstacle | str,
+        link: str,
+        *,
+        at: object = None,
+        touch: tuple[str, ...] | None = None,
+        name: str = "",
+    ) -> "ArmSpace":
+        """A new space in which ``link`` holds ``obstacle`` (this space is unchanged).
+
+        Args:
+            obstacle: the name of one obstacle of the scene (it leaves the obstacles; its pose relative to
+                ``link`` is taken at configuration ``at``, which is then required), or an :class:`Obstacle`
+                whose ``pos`` / ``quat_wxyz`` are in ``link``'s body frame (m).
+            link: the carrying link.
+            at: a configuration (name or joint values, rad) at which the held object must not touch a link it
+                may not touch (checked when given).
+            touch: links it may touch (default: ``link`` and its adjacent links).
+            name: label (default: the obstacle's name).
+
+        Raises:
+            UnknownNameError: unknown link, obstacle or configuration (the message lists the valid names).
+            InvalidParameterError: several obstacles share the name, or ``at`` is missing for a named obstacle.
+            HeldObjectCollisionError: at ``at`` the held object touches a link it may not touch.
+        """
+        if link not in self.robot.links:
+            raise UnknownNameError(f"{self.robot.name} link to attach to", link, self.robot.links)
+        q_at = None if at is None else self.configuration(at, "attach configuration")
+        obstacles = list(self.scene.obstacles)
+        if isinstance(obstacle, str):
+            hits = [i for i, o in enumerate(obstacles) if o.name == obstacle]
+            if not hits:
+                raise UnknownNameError("obstacle to attach", obstacle, {o.name for o in obstacles if o.name})
+            if len(hits) > 1:
+                raise InvalidParameterError(f"{len(hits)} obstacles are named {obstacle!r}; attach needs one")
+            if q_at is None:
+                raise InvalidParameterError(f"attaching obstacle {obstacle!r} by name needs `at`, the configuration "
+                                            "at which the link holds it")
+            from manip_planner.worlds.contacts import relative_shape
+
+            shape = relative_shape(self.robot, q_at, obstacles.pop(hits[0]), link)
+        elif isinstance(obstacle, Obstacle):
+            shape = obstacle
+        else:
+            raise InvalidParameterError(f"attach takes an obstacle name or an Obstacle, got {type(obstacle).__name__}")
+        held = HeldObject(shape, link, touch, name)
+        left = {o.name for o in obstacles}
+        allowed = tuple(a for a in self.scene.allowed if a.obstacle in left)
+        scene = dataclasses.replace(self.scene, obstacles=tuple(obstacles), held=self.scene.held + (held,),
+                                    allowed=allowed)
+        space = ArmSpace(self.robot, scene, **self._settings)
+        if q_at is not None:
+            space.check_held(q_at)
+        return space
+
+    def check_held(self, q: np.ndarray) -> None:
+        """Raise :class:`HeldObjectCollisionError` if at ``q`` a held object touches a link it may not touch."""
+        narrow = self.checker.narrow
+        bad = [c for c in narrow.contacts(np.asarray(q, dtype=float))
+               if (c.geom1.startswith("held object") or c.geom2.startswith("held object"))
+               and (c.geom1 in self.robot.links or c.geom2 in self.robot.links)]
+        if bad:
+            pairs = "; ".join(f"{c.geom1} - {c.geom2} ({-1000 * c.dist:.1f} mm deep)" for c in bad)
+            raise HeldObjectCollisionError(f"a held object touches a link it may not touch: {pairs}")
+
+    def detach(self, name: str, *, at: object = None) -> "ArmSpace":
+        """A new space without the held object ``name``; with ``at`` (a configuration) it stays in the scene as an
+        obstacle where the link leaves it at ``at``.
+
+        Raises:
+            UnknownNameError: no held object of that name (the message lists them).
+        """
+        names = [h.name for h in self.scene.held]
+        if name not in names:
+            raise UnknownNameError("held object", name, names)
+        i = names.index(name)
+        h = self.scene.held[i]
+        obstacles = self.scene.obstacles
+        if at is not None:
+            from manip_planner.worlds.contacts import held_world_pose
+            import pinocchio as pin
+
+            p, R = held_world_pose(self.robot, self.configuration(at, "detach configuration"), h)
+            qt = pin.Quaternion(R)
+            d = h.shape
+            obstacles = obstacles + (dataclasses.replace(d, pos=tuple(p.tolist()), quat_wxyz=(qt.w, qt.x, qt.y, qt.z),
+                                                         name=h.name),)
+        held = self.scene.held[:i] + self.scene.held[i + 1 :]
+        slots = set(self.robot.links) | {x.name for x in held} | {"gripper", "arm"}
+        allowed = tuple(a for a in self.scene.allowed if a.link in slots)
+        return ArmSpace(self.robot, dataclasses.replace(self.scene, obstacles=obstacles, held=held, allowed=allowed),
+                        **self._settings)
 
     # ----------------------------------------------------------------- naming
     def coordinate_name(self, i: int) -> str:

@@ -278,7 +278,8 @@ class ArmValidityChecker:
         return self.broad.speed_profile(direction)
 
     def _exact_reach(
-        self, q: np.ndarray, v_link: np.ndarray, broad: SphereBroadPhase, mask: np.ndarray | None
+        self, q: np.ndarray, v_link: np.ndarray, broad: SphereBroadPhase | None = None,
+        mask: np.ndarray | None = None,
     ) -> float:
         """Provable free motion (rad) from a state whose spheres come near something; ``-1`` when ``q`` collides.
 
@@ -288,6 +289,8 @@ class ArmValidityChecker:
         is needed. Otherwise ``mj_collision`` decides. Counted.
         """
         self.state_checks += 1
+        if broad is None:  # the active set of ``q``
+            broad, mask = self._active(q)
         best, rows = broad.near_pairs(q, v_link, self.exact_below)
         if not len(rows):
             return max(best, 0.0)
