@@ -360,9 +360,13 @@ def plan_mbm(
     planner: RRTConnect | str = "apf-rrt-connect",
     *,
     robot: Robot | str | None = None,
+    goal_contact: float | None = None,
     **kwargs: object,
 ) -> ArmPlan:
     """Plan one MotionBenchMaker problem (by its ``id``) the same way as :func:`plan`.
+
+    ``goal_contact`` (rad): the gripper may touch the family's grasp target within that distance of the goal
+    (:func:`manip_planner.cell.allow_goal_contact`; MBM's ``cage`` goals touch their cube).
 
     A start or goal outside the robot's joint limits is reported as status
     ``INVALID_START`` / ``INVALID_GOAL`` with the reason (not raised), like one in collision.
@@ -372,6 +376,10 @@ def plan_mbm(
         SceneFileError: a malformed problem file.
     """
     prob = load_mbm_problem(path, problem)
+    if goal_contact is not None:
+        from manip_planner.cell import allow_goal_contact
+
+        prob = allow_goal_contact(prob, goal_contact)
     robot_obj = load_robot(robot or prob.robot) if not isinstance(robot, Robot) else robot
     _check_joint_names(prob, robot_obj)
     space = kwargs.pop("space", None) or build_space(robot_obj, prob.scene)

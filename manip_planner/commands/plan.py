@@ -17,6 +17,8 @@ Exit codes are those of :mod:`manip_planner.commands`.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import warnings
 import json
 import math
 import re
@@ -57,6 +59,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--orientation-tolerance", type=float, default=None, help="pose goal tolerance, rad (default 0.01)")
     p.add_argument("--mbm", type=Path, help="a MotionBenchMaker problem file (JSON); plans its problem --problem")
     p.add_argument("--problem", type=int, help="problem id within --mbm")
+    p.add_argument("--allow-goal-contact", type=float, default=None, metavar="RAD",
+                   help="with --mbm: the gripper may touch the grasp target (cage: Cube1) within RAD of the goal")
     p.add_argument("--planner", default="apf-rrt-connect", choices=sorted(PLANNERS), help="planner (default apf-rrt-connect)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--time-limit", type=float, default=1.0, help="seconds for planning and post-processing (default 1)")
@@ -214,6 +218,27 @@ def _json_ready(value):
     return value
 
 
+@contextlib.contextmanager
+def cell_warnings():
+    """Collect the cell's warnings (:class:`~manip_planner.cell.StaticContactWarning`) raised inside, once each,
+    for the command's output (a list of messages, filled on exit)."""
+    from manip_planner.cell import StaticContactWarning
+
+    out: list[str] = []
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", StaticContactWarning)
+        try:
+            yield out
+        finally:
+            for w in caught:
+                text = str(w.message)
+                if issubclass(w.category, StaticContactWarning):
+                    if text not in out:
+                        out.append(text)
+                else:  # everything else goes out as it would have
+                    warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+
+
 def run(args: argparse.Namespace) -> int:
     """Run ``plan``; returns the exit code."""
     from manip_planner.api import plan, plan_mbm
@@ -229,7 +254,7 @@ def run(args: argparse.Namespace) -> int:
     check_time_limit(args.time_limit)
     check_seed(args.seed)
     playback = {"pd": PDPlayback(), "kinematic": KinematicPlayback(), "none": None}[args.playback]
-    with cancel_on_sigint() as token:
+    with cell_warnings() as seen, cancel_on_sigint() as token:
         budget = Budget(time_limit=args.time_limit, cancel=token)
         if args.mbm is not None:
             if args.problem is None:
@@ -243,7 +268,8 @@ def run(args: argparse.Namespace) -> int:
             if args.start is not None or args.goal is not None or args.goal_pose is not None or args.goal_position is not None:
                 raise InvalidParameterError("--start/--goal/--goal-pose/--goal-position cannot be combined with --mbm "
                                             "(the problem gives them)")
-            result = plan_mbm(args.mbm, args.problem, args.planner, seed=args.seed, budget=budget, playback=playback)
+            result = plan_mbm(args.mbm, args.problem, args.planner, seed=args.seed, budget=budget, playback=playback,
+                              goal_contact=args.allow_goal_contact)
         else:
             if args.problem is not None:
                 raise InvalidParameterError("--problem needs --mbm FILE")
@@ -251,6 +277,8 @@ def run(args: argparse.Namespace) -> int:
             start = parse_configuration(args.start or "home")
             scene = args.scene or "empty"
             result = plan(args.robot or "panda", scene, start, goal, args.planner, seed=args.seed, budget=budget, playback=playback)
+    for text in seen:
+        print(f"warning: {text}")
     for line in _summary_lines(result):
         print(line)
     if args.json is not None:
