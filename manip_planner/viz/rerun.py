@@ -783,6 +783,27 @@ def log_robot_geometry(rec: rr.RecordingStream, robot: Any, root: str = "arm") -
     return out
 
 
+def log_held_objects(rec: rr.RecordingStream, scene: Any, root: str = "arm") -> list[str]:
+    """Log ``scene.held`` (static) under ``root/robot/<link>/held<i>``: a child of its link's entity, placed by its
+    pose in the link frame (m), so it moves with the link's transforms of :func:`log_robot_motion`."""
+    out = []
+    color = [(220, 140, 50, 255)]
+    for i, h in enumerate(getattr(scene, "held", ())):
+        o = h.shape
+        e = _ent(root, "robot", h.link, f"held{i}")
+        placement = rr.Transform3D(translation=list(o.pos), quaternion=_wxyz_to_xyzw(o.quat_wxyz))
+        if o.type == "box":
+            shape: Any = rr.Boxes3D(half_sizes=[o.half_extents], colors=color, fill_mode="solid", labels=[h.name])
+        elif o.type == "cylinder":
+            shape = rr.Cylinders3D(lengths=[o.length], radii=[o.radius], colors=color, fill_mode="solid",
+                                   labels=[h.name])
+        else:
+            shape = rr.Ellipsoids3D(half_sizes=[[o.radius] * 3], colors=color, fill_mode="solid", labels=[h.name])
+        rec.log(e, placement, shape, static=True)
+        out.append(e)
+    return out
+
+
 def log_robot_motion(
     rec: rr.RecordingStream,
     robot: Any,
@@ -917,6 +938,7 @@ def log_arm_result(
     rec.log(root, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
     out += log_scene(rec, scene, root)
     out += log_robot_geometry(rec, robot, root)
+    out += log_held_objects(rec, scene, root)
     last = _last_iteration(result)
     for name, q, color in (("start", result.start, START_COLOR), ("goal", result.goal, GOAL_COLOR)):
         if not np.all(np.isfinite(q)):  # a task-space goal without an IK solution
