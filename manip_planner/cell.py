@@ -14,7 +14,10 @@
   against the scene's obstacles and against every link except those it may
   ``touch``: by default the link it is attached to and the links adjacent to it
   (joined by a joint, e.g. the Panda's hand and its fingers when held by
-  ``panda_hand``), plus the links welded to that link.
+  ``panda_hand``). Links welded to the carrying link (carried by the same joint:
+  the Panda's ``panda_link7``, hand and fingers) never move relative to the object:
+  they are checked once, when it is attached (touching one that is not in ``touch``
+  is a :class:`~manip_planner.errors.HeldObjectCollisionError`), like static pairs.
 * :class:`StaticContactWarning`: a pair in which neither side can move (a static
   link of the robot, i.e. one before the first arm joint, against an obstacle)
   touches. Such a pair is no planning constraint: it is reported once, when the

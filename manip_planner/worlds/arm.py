@@ -148,9 +148,35 @@ class ArmSpace(SpaceBase):
         scene = dataclasses.replace(self.scene, obstacles=tuple(obstacles), held=self.scene.held + (held,),
                                     allowed=allowed)
         space = ArmSpace(self.robot, scene, **self._settings)
+        space._check_welded(len(scene.held) - 1)
         if q_at is not None:
             space.check_held(q_at)
         return space
+
+    def _check_welded(self, i: int) -> None:
+        """Held object ``i`` must not touch a link welded to its carrier that it may not touch (their relative pose
+        never changes, so this is checked once, here)."""
+        import mujoco
+
+        from manip_planner.collision import held_geom_name
+        from manip_planner.worlds.contacts import default_touch, welded_links
+
+        h = self.scene.held[i]
+        touch = default_touch(self.robot, h.link) if h.touch is None else h.touch
+        m, d = self.checker.narrow.model, self.checker.narrow.data
+        mujoco.mj_kinematics(m, d)
+        g = m.geom(held_geom_name(i)).id
+        fromto = np.zeros(6)
+        for link in welded_links(self.robot, h.link):
+            if link in touch:
+                continue
+            body = m.body(link).id
+            for k in np.flatnonzero(m.geom_bodyid == body):
+                dist = mujoco.mj_geomDistance(m, d, g, int(k), 0.01, fromto)
+                if dist < 0:
+                    raise HeldObjectCollisionError(
+                        f"held object {h.name!r} touches {link} ({-1000 * dist:.1f} mm deep), which is welded to "
+                        f"{h.link} and not among the links it may touch ({', '.join(touch)})")
 
     def check_held(self, q: np.ndarray) -> None:
         """Raise :class:`HeldObjectCollisionError` if at ``q`` a held object touches a link it may not touch."""

@@ -63,6 +63,12 @@ def link_group(robot: Robot, name: str) -> tuple[str, ...]:
     return tuple(l for l in robot.links if l in out)
 
 
+def welded_links(robot: Robot, link: str) -> tuple[str, ...]:
+    """Links that never move relative to ``link`` (carried by the same joint, ``link`` included)."""
+    j = robot.link_joint[link]
+    return tuple(l for l in robot.links if robot.link_joint[l] == j)
+
+
 def default_touch(robot: Robot, link: str) -> tuple[str, ...]:
     """Links a held object may touch by default: the carrying link and the links adjacent to it."""
     out = {link}
@@ -133,7 +139,8 @@ def held_geometry(robot: Robot, held: HeldObject) -> HeldGeometry:
         if t not in robot.links:
             raise UnknownNameError(f"{robot.name} link a held object may touch", t, robot.links)
     centers, radii = cover_primitive(held.shape)
-    checked = tuple(i for i, l in enumerate(robot.links) if l not in touch)
+    welded = welded_links(robot, held.link)  # no relative motion: checked once, when attached
+    checked = tuple(i for i, l in enumerate(robot.links) if l not in touch and l not in welded)
     return HeldGeometry(robot.links.index(held.link), centers, radii, checked)
 
 
@@ -264,14 +271,14 @@ class ContactRules:
         ts = sorted(cuts)
         out = []
         for t0, t1 in zip(ts[:-1], ts[1:]):
-            a, b = q0 + t0 * d, q0 + t1 * d
-            ka, kb = self.key(a, shrink), self.key(b, shrink)
+            # a scope counts on a piece only if both ends lie within `within - shrink / 2` (a cut lies at
+            # `within - shrink` up to rounding) and its middle within `within - shrink`: the closed piece is then
+            # inside the ball (a ball is convex); otherwise the stricter set holds over the whole piece
+            ka, kb = self.key(q0 + t0 * d, 0.5 * shrink), self.key(q0 + t1 * d, 0.5 * shrink)
             km = self.key(q0 + 0.5 * (t0 + t1) * d, shrink)
-            # a scope counts only where both ends and the middle are inside (the piece is then inside: a ball
-            # is convex); otherwise the stricter set is used over the whole piece
             out.append((t0, t1, tuple(x and y and z for x, y, z in zip(ka, kb, km))))
         return out
 
 
-__all__ = ["ContactRules", "HeldGeometry", "cover_primitive", "default_touch", "held_geometry", "held_world_pose",
+__all__ = ["ContactRules", "HeldGeometry", "cover_primitive", "default_touch", "welded_links", "held_geometry", "held_world_pose",
            "link_group", "relative_shape"]
