@@ -325,9 +325,16 @@ def load_scene(name_or_path: str | Path) -> Scene:
         clash = sorted(set(poses[robot]) & set(confs.get(robot, {})))
         if clash:
             raise pt.error(robot, f"names {clash} are both a pose and a configuration; a name must be one of them")
+    allowed, held = parse_cell_sections(top, obstacles)
+    return Scene(path.stem, obstacles, confs, queries, top.text("description", ""), str(path), poses, allowed, held)
+
+
+def parse_cell_sections(top: Fields, obstacles: tuple[Obstacle, ...]) -> tuple[tuple[AllowedContact, ...],
+                                                                             tuple[HeldObject, ...]]:
+    """The ``[[allow]]`` and ``[[held]]`` tables of a scene (or suite) file; errors name the file and field."""
     allowed = tuple(_allowed(f, obstacles) for f in top.tables("allow", MAX_OBSTACLES))
     held = tuple(_held(f) for f in top.tables("held", 64))
-    return Scene(path.stem, obstacles, confs, queries, top.text("description", ""), str(path), poses, allowed, held)
+    return allowed, held
 
 
 def _allowed(f: Fields, obstacles: tuple[Obstacle, ...]) -> AllowedContact:
@@ -478,5 +485,6 @@ __all__ = [
     "load_mbm_problem",
     "load_mbm_problems",
     "load_scene",
+    "parse_cell_sections",
     "parse_pose",
 ]

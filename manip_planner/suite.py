@@ -60,7 +60,8 @@ if TYPE_CHECKING:  # pragma: no cover
 
 # ----------------------------------------------------------------------------------------- the format
 #: Top-level keys of a suite file.
-SUITE_KEYS = ("name", "description", "robot", "scene", "seed", "planner", "trajectory", "playback", "defaults", "queries")
+SUITE_KEYS = ("name", "description", "robot", "scene", "seed", "planner", "trajectory", "playback", "defaults", "queries",
+              "allow", "held")
 #: Allowed range (inclusive; a lower bound of 0 is exclusive where the value must be positive) of the
 #: numeric settings of a suite. The resolution and the step size have lower bounds because their
 #: cost grows as 1/value: at a resolution of 1e-6 rad one query's checks take about 45 s, and
@@ -444,6 +445,7 @@ class _Parser:
         name = top.text("name", self.path.stem).strip() or self.path.stem
         robot, robot_ref = self._robot(top)
         scene, scene_ref = self._scene(top)
+        scene = self._cell(top, robot, scene)
         seed = self._seed(top, "seed", 0)
         planner = self._planner(top.sub("planner"))
         trajectory = self._trajectory(top.sub("trajectory"))
@@ -481,6 +483,27 @@ class _Parser:
         from manip_planner.scenes import available_scenes, load_scene
 
         return self._world_part(top, "scene", load_scene, available_scenes)
+
+    def _cell(self, top: Fields, robot: "Robot", scene: "Scene") -> "Scene":
+        """The scene plus the suite's own ``[[allow]]`` / ``[[held]]`` tables (as in scene files), checked against
+        the robot now (an unknown link or obstacle is an error naming the suite's field)."""
+        from manip_planner.scenes import parse_cell_sections
+        from manip_planner.worlds.contacts import ContactRules, held_geometry
+
+        try:
+            allowed, held = parse_cell_sections(top, scene.obstacles)
+        except SceneFileError as exc:
+            raise self.located(exc) from None
+        scene = replace(scene, allowed=scene.allowed + allowed, held=scene.held + held)
+        for key, check in (("held", lambda: [held_geometry(robot, h) for h in scene.held]),
+                           ("allow", lambda: ContactRules(robot, scene))):
+            try:
+                check()
+            except UnknownNameError as exc:
+                raise self.error(key, str(exc), exc.valid) from None
+            except InvalidParameterError as exc:
+                raise self.error(key, str(exc)) from None
+        return scene
 
     def _world_part(self, top: Fields, key: str, load, available) -> tuple[object, str]:
         """Load the suite's ``robot`` or ``scene``: a packaged name or a .toml path relative to the suite."""

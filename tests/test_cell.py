@@ -449,3 +449,37 @@ def test_no_warning_without_static_contacts(panda):
     with warnings.catch_warnings():
         warnings.simplefilter("error", StaticContactWarning)
         ArmSpace(panda, "shelf")
+
+
+def _suite_text(extra: str) -> str:
+    return ('name = "cell"\nrobot = "panda"\nscene = "shelf"\n' + extra +
+            '\n[[queries]]\nname = "q"\nstart = "home"\ngoal = "mid_right"\nbudget = 20.0\n')
+
+
+def test_a_suite_declares_held_objects_and_allowed_contacts(tmp_path):
+    from manip_planner.suite import load_suite
+
+    f = tmp_path / "s.toml"
+    f.write_text(_suite_text('[[held]]\nlink = "panda_hand"\nname = "parcel"\ntype = "box"\npos = [0.0, 0.0, 0.15]\n'
+                             'half_extents = [0.03, 0.03, 0.05]\n[[allow]]\nlink = "parcel"\nobstacle = "back"\n'))
+    suite = load_suite(f)
+    assert [h.name for h in suite.scene.held] == ["parcel"]
+    assert suite.scene.allowed == (AllowedContact("parcel", "back"),)
+    rules = ArmSpace(suite.robot, suite.scene).checker.rules
+    back = [i for i, o in enumerate(suite.scene.obstacles) if o.name == "back"]
+    assert rules.global_mask[len(suite.robot.links), back].all() and rules.global_mask.sum() == len(back)
+
+
+@pytest.mark.parametrize("extra, field", [
+    ('[[held]]\nlink = "panda_palm"\ntype = "sphere"\npos = [0, 0, 0.1]\nradius = 0.02\n', "held"),
+    ('[[allow]]\nlink = "panda_thumb"\nobstacle = "back"\n', "allow"),
+    ('[[allow]]\nlink = "gripper"\nobstacle = "lamp"\n', "allow[0].obstacle"),
+])
+def test_a_suite_with_bad_cell_tables_is_refused_naming_the_field(tmp_path, extra, field):
+    from manip_planner.suite import SuiteFileError, load_suite
+
+    f = tmp_path / "s.toml"
+    f.write_text(_suite_text(extra))
+    with pytest.raises(SuiteFileError) as e:
+        load_suite(f)
+    assert e.value.field == field and str(f) in str(e.value)

@@ -92,6 +92,9 @@ class ArmSpace(SpaceBase):
             else DiscreteMotionValidator(self.checker, self.resolution)
         )
         self.field = ArmPotentialField(robot, scene, self._apf_params, self.apf)
+        if hasattr(self.checker, "narrow"):
+            for i in range(len(scene.held)):
+                self._check_welded(i)
         self._fine: dict[float, DiscreteMotionValidator] = {}
         self._lo, self._hi = (self.lower - 1e-9).tolist(), (self.upper + 1e-9).tolist()
 
@@ -148,7 +151,6 @@ class ArmSpace(SpaceBase):
         scene = dataclasses.replace(self.scene, obstacles=tuple(obstacles), held=self.scene.held + (held,),
                                     allowed=allowed)
         space = ArmSpace(self.robot, scene, **self._settings)
-        space._check_welded(len(scene.held) - 1)
         if q_at is not None:
             space.check_held(q_at)
         return space
