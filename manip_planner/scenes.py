@@ -217,6 +217,21 @@ class Scene:
         """This scene's named poses for ``robot`` (may be empty)."""
         return dict(self.poses.get(robot, {}))
 
+    def allow(self, link: str, obstacle: str, *, near: str | None = None, within: float | None = None) -> "Scene":
+        """A copy of this scene in which ``link`` (a link, ``"gripper"``, ``"arm"`` or a held object's name) may touch
+        the obstacles named ``obstacle``; with ``near`` / ``within`` only within ``within`` rad of that named
+        configuration (see :mod:`manip_planner.cell`). Names are checked against the robot when a space is built.
+
+        Raises:
+            UnknownNameError: no obstacle is named ``obstacle`` (the message lists the names).
+        """
+        names = {o.name for o in self.obstacles if o.name}
+        if obstacle not in names:
+            raise UnknownNameError("obstacle of an allowed contact", obstacle, names)
+        import dataclasses
+
+        return dataclasses.replace(self, allowed=self.allowed + (AllowedContact(link, obstacle, near, within),))
+
     @classmethod
     def from_primitives(
         cls,

@@ -251,6 +251,11 @@ def test_a_held_box_makes_the_plan_go_around_the_shelf(panda):
     r1 = solve(held, qa, qb, "apf-rrt-connect", seed=0, budget=Budget(time_limit=20.0))
     assert r1.status.name == "SOLVED"
     assert oracle.path_free(r1.path)
+    # the APF repels the parcel too: near the shelf its geom has rows, carried by the hand
+    gid = held.field.proximity_model(0.1).model.geom("held:0").id
+    rows = [held.field.proximity_model(0.1).query(q) for q in r1.path]
+    assert any((p.geoms == gid).any() for p in rows)
+    assert all((p.links[p.geoms == gid] == panda.links.index("panda_hand")).all() for p in rows)
 
 
 class _HeldOracle:
@@ -443,6 +448,15 @@ def test_unknown_names_in_cell_rules_are_typed_errors_listing_the_valid_names(pa
         AllowedContact("gripper", "cube", "home", None)
     with pytest.raises(InvalidParameterError):
         allow_goal_contact(load_mbm_problem(MBM / "box.json", 1), 0.3)
+
+
+def test_scene_allow_returns_a_new_scene(panda):
+    prob = load_mbm_problem(MBM / "cage.json", 1)
+    ruled = prob.scene.allow("gripper", "Cube1", near="goal", within=0.2)
+    assert prob.scene.allowed == () and ruled.allowed == (AllowedContact("gripper", "Cube1", "goal", 0.2),)
+    assert ArmSpace(panda, ruled).is_valid(np.array(prob.goal))
+    with pytest.raises(UnknownNameError, match="Cube1"):
+        prob.scene.allow("gripper", "Cube2")
 
 
 def test_no_warning_without_static_contacts(panda):
