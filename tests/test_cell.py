@@ -497,3 +497,15 @@ def test_a_suite_with_bad_cell_tables_is_refused_naming_the_field(tmp_path, extr
     with pytest.raises(SuiteFileError) as e:
         load_suite(f)
     assert e.value.field == field and str(f) in str(e.value)
+
+
+def test_the_cli_plans_a_cage_grasp_goal_with_allow_goal_contact(capsys):
+    from manip_planner.cli import main
+
+    args = ["plan", "--mbm", str(MBM / "cage.json"), "--problem", "2", "--playback", "none", "--time-limit", "10"]
+    assert main(args) == 3  # the goal touches the cube: in collision
+    assert "Cube1" in capsys.readouterr().out
+    assert main(args + ["--allow-goal-contact", "0.5"]) == 0
+    assert "solved" in capsys.readouterr().out
+    assert main(args + ["--allow-goal-contact", "-1"]) == 2
+    assert "within" in capsys.readouterr().err

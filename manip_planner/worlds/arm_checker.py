@@ -174,7 +174,15 @@ class ArmValidityChecker:
     def is_valid(self, q: np.ndarray) -> bool:
         """True when ``q`` is collision-free (counted)."""
         self.state_checks += 1
-        return self._valid(q)
+        if self._scoped:
+            return self._valid(q)
+        broad = self.broad  # the hot path, inlined: one active set
+        if broad is not None:
+            a, b = broad.clearance(q, 0.0)
+            if a > 0.0 and b > 0.0:
+                return True
+        self.narrow_checks += 1
+        return self.narrow.is_free(q, self._mask0)
 
     def _undecided(self, qs: np.ndarray) -> np.ndarray:
         if self.broad is None:
