@@ -374,6 +374,13 @@ def test_playback_and_the_recording_include_the_held_object(panda, tmp_path):
     rec = rr.RecordingStream("test_cell")
     rec.save(str(tmp_path / "h.rrd"))
     assert log_held_objects(rec, held.scene) == ["arm/robot/panda_hand/held0"]
+    # a whole recording of a held plan carries it (a child of the hand's entity, so it moves with the hand)
+    from manip_planner.viz.rerun import RecordingTarget, record_arm_result
+
+    r = solve(held, held.configuration("home"), held.configuration("left"), "apf-rrt-connect", seed=0,
+              budget=Budget(time_limit=5.0))
+    info = record_arm_result(r, panda, held.scene, target=RecordingTarget.file(tmp_path / "plan.rrd"))
+    assert "arm/robot/panda_hand/held0" in info.entities and (tmp_path / "plan.rrd").stat().st_size > 0
 
 
 # ----------------------------------------------------------------------------- files and bad input
