@@ -134,7 +134,11 @@ def test_an_allowed_pair_flips_exactly_the_states_whose_only_contacts_it_allows(
         assert after or not before  # allowing never invalidates
     assert flipped >= 100 and (not scoped or 0 < inside < len(qs))
     # batch entry points agree with the single-state one
-    assert np.array_equal(ruled.checker.are_valid(qs[:300]), [ruled.is_valid(q) for q in qs[:300]])
+    single = [ruled.is_valid(q) for q in qs[:300]]
+    assert np.array_equal(ruled.checker.are_valid(qs[:300]), single)
+    assert ruled.checker.all_valid(qs[:300]) == all(single)
+    ok = qs[:300][np.array(single)]
+    assert ruled.checker.all_valid(ok) and len(ok) > 10
 
 
 def _grid_with_crossings(a, b, centre, radius, spacing):

@@ -190,12 +190,33 @@ class ArmValidityChecker:
         a, b = self.broad.clearances(qs, 0.0)
         return ~((a > 0.0) & (b > 0.0))
 
+    def _undecided_scoped(self, qs: np.ndarray) -> list[tuple[int, np.ndarray | None]]:
+        """Rows the broad phase of their own active set leaves undecided, in row order, with their allowed masks."""
+        groups: dict[tuple[bool, ...], list[int]] = {}
+        for i, q in enumerate(qs):  # the very test of the single-state path
+            groups.setdefault(self.rules.key(q), []).append(i)
+        out = []
+        for key, members in groups.items():
+            rows = np.asarray(members, dtype=np.int64)
+            broad, mask = self._broad_for(key), self.rules.mask(key)
+            if broad is None:
+                und = rows
+            else:
+                a, b = broad.clearances(qs[rows], 0.0)
+                und = rows[~((a > 0.0) & (b > 0.0))]
+            out += [(int(i), mask) for i in und]
+        out.sort(key=lambda x: x[0])
+        return out
+
     def are_valid(self, qs: np.ndarray) -> np.ndarray:
         """Validity of every row of ``qs`` ``(N, dof)`` (counted)."""
         qs = np.asarray(qs, dtype=float)
         self.state_checks += len(qs)
         if self._scoped:
-            return np.array([self._valid(q) for q in qs], dtype=bool)
+            out = np.ones(len(qs), dtype=bool)
+            for i, mask in self._undecided_scoped(qs):
+                out[i] = self._narrow_free(qs[i], mask)
+            return out
         out = np.ones(len(qs), dtype=bool)
         for i in np.flatnonzero(self._undecided(qs)):
             out[i] = self._narrow_free(qs[i], self._mask0)
@@ -208,7 +229,7 @@ class ArmValidityChecker:
             return True
         self.state_checks += len(qs)
         if self._scoped:
-            return all(self._valid(q) for q in qs)
+            return all(self._narrow_free(qs[i], mask) for i, mask in self._undecided_scoped(qs))
         for i in np.flatnonzero(self._undecided(qs)):
             if not self._narrow_free(qs[i], self._mask0):
                 return False
