@@ -317,6 +317,17 @@ def test_held_objects_and_allowed_pairs_keep_the_broad_phase_and_certification_s
     assert broad_free.sum() > 1000
     for q in qs[broad_free][:4000]:
         assert ch.narrow.is_free(q, mask)
+    # and next to the free/colliding boundary (both sides, ~1e-7 rad), where a loose bound would show
+    from test_broadphase import _boundary_states
+
+    class Masked:
+        def is_free(self, q):
+            return ch.narrow.is_free(q, mask)
+
+    edge = _boundary_states(Masked(), rng, panda.lower, panda.upper, 80)
+    a, b = ch.broad.clearances(edge, 0.0)
+    for q in edge[(a > 0) & (b > 0)]:
+        assert ch.narrow.is_free(q, mask)
     proven = 0
     for _ in range(150):
         q0 = rng.uniform(panda.lower, panda.upper)
