@@ -56,6 +56,9 @@ class StaticContactWarning(UserWarning):
     """A static link of the robot touches a static obstacle (no planning constraint; the pair is ignored)."""
 
 
+#: Shapes a held object may have (primitives; each has a covering-sphere model, see worlds/contacts.py).
+HELD_TYPES = ("box", "cylinder", "sphere")
+
 #: Link groups an :class:`AllowedContact` may name.
 GROUPS = ("gripper", "arm")
 
@@ -104,6 +107,9 @@ class HeldObject:
     def __post_init__(self) -> None:
         if not isinstance(self.link, str) or not self.link:
             raise InvalidParameterError(f"a held object needs a link name, got {self.link!r}")
+        if getattr(self.shape, "type", None) not in HELD_TYPES:
+            raise InvalidParameterError(f"a held object is one of {', '.join(HELD_TYPES)}, got "
+                                        f"{getattr(self.shape, 'type', self.shape)!r}")
         if self.touch is not None:
             object.__setattr__(self, "touch", tuple(str(t) for t in self.touch))
         if not self.name:
@@ -142,5 +148,5 @@ def allow_goal_contact(problem: "MBMProblem", within: float, target: str | None 
     return dataclasses.replace(problem, scene=scene)
 
 
-__all__ = ["AllowedContact", "GROUPS", "HeldObject", "MBM_GRASP_TARGETS", "StaticContactWarning",
+__all__ = ["AllowedContact", "GROUPS", "HELD_TYPES", "HeldObject", "MBM_GRASP_TARGETS", "StaticContactWarning",
            "allow_goal_contact"]

@@ -146,8 +146,14 @@ def add_held(spec: "mujoco.MjSpec", robot: Robot, scene: Scene, self_collision: 
         g.margin = 0.0
         g.gap = 0.0
         g.rgba = list(rgba)
+        touch = default_touch(robot, h.link) if h.touch is None else h.touch
+        for link in touch:
+            if link not in robot.links:
+                from manip_planner.errors import UnknownNameError
+
+                raise UnknownNameError(f"{robot.name} link a held object may touch", link, robot.links)
         if self_collision:
-            for link in (default_touch(robot, h.link) if h.touch is None else h.touch):
+            for link in touch:
                 e = spec.add_exclude()
                 e.bodyname1, e.bodyname2 = b.name, link
 

@@ -374,6 +374,10 @@ def _held(f: Fields) -> HeldObject:
     if touch is not None and (not isinstance(touch, list) or not all(isinstance(t, str) for t in touch)):
         raise f.error("touch", f"must be a list of link names, got {touch!r}")
     link = f.text("link")
+    from manip_planner.cell import HELD_TYPES
+
+    if f.has("type") and f.get("type") not in HELD_TYPES:
+        raise f.error("type", f"a held object is one of {', '.join(HELD_TYPES)}, got {f.get('type')!r}")
     shape = _obstacle(Fields({k: v for k, v in f.table.items() if k not in ("link", "touch")}, f.path, f.prefix))
     return HeldObject(shape, link, None if touch is None else tuple(touch))
 

@@ -464,6 +464,10 @@ def test_unknown_names_in_cell_rules_are_typed_errors_listing_the_valid_names(pa
         space.attach("cube", "panda_hand")
     with pytest.raises(InvalidParameterError, match="does not move"):
         space.attach(PARCEL, "panda_link0")
+    with pytest.raises(UnknownNameError, match="panda_leftfinger"):
+        space.attach(PARCEL, "panda_hand", touch=("panda_thumb",))
+    with pytest.raises(UnknownNameError, match="panda_hand"):  # a scene that declares it, built directly
+        ArmSpace(panda, dataclasses.replace(scene, held=(HeldObject(PARCEL, "panda_palm"),)))
     with pytest.raises(UnknownNameError, match="parcel|none"):
         space.detach("parcel")
     with pytest.raises(InvalidParameterError):

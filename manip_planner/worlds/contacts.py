@@ -103,6 +103,8 @@ def _rotation(quat_wxyz) -> np.ndarray:
 
 def cover_primitive(shape: Obstacle, max_radius: float = COVER_RADIUS) -> tuple[np.ndarray, np.ndarray]:
     """Spheres whose union contains ``shape``, in the frame ``shape.pos`` / ``shape.quat_wxyz`` are given in (m)."""
+    if shape.type not in ("box", "cylinder", "sphere"):
+        raise InvalidParameterError(f"no covering spheres for a held {shape.type}")
     if shape.type == "sphere":
         centers, radii = np.zeros((1, 3)), np.array([shape.radius])
     else:
