@@ -20,7 +20,7 @@ from manip_planner.goals import PoseGoal, PositionGoal
 from manip_planner.planners import PLANNERS, Attraction
 from manip_planner.playback import KinematicPlayback, PDPlayback
 from manip_planner.robots import Robot, available_robots, load_robot
-from manip_planner.scenes import Scene, available_scenes, load_scene, parse_pose
+from manip_planner.scenes import Scene, available_scenes, load_scene, parse_cell_sections, parse_pose
 from manip_planner.suite.field_lines import FieldLines
 from manip_planner.suite.schema import (
     DEFAULT_KEYS,
@@ -42,6 +42,7 @@ from manip_planner.suite.schema import (
     SuiteFileError,
 )
 from manip_planner.trajectory import TimeParameterization
+from manip_planner.worlds.contacts import ContactRules, held_geometry
 
 
 class _Parser:
@@ -73,6 +74,7 @@ class _Parser:
         name = top.text("name", self.path.stem).strip() or self.path.stem
         robot, robot_ref = self._robot(top)
         scene, scene_ref = self._scene(top)
+        scene = self._cell(top, robot, scene)
         seed = self._seed(top, "seed", 0)
         planner = self._planner(top.sub("planner"))
         trajectory = self._trajectory(top.sub("trajectory"))
@@ -106,6 +108,24 @@ class _Parser:
 
     def _scene(self, top: Fields) -> tuple[Scene, str]:
         return self._world_part(top, "scene", load_scene, available_scenes)
+
+    def _cell(self, top: Fields, robot: Robot, scene: Scene) -> Scene:
+        """The scene plus the suite's own ``[[allow]]`` / ``[[held]]`` tables (as in scene files), checked against
+        the robot now (an unknown link or obstacle is an error naming the suite's field)."""
+        try:
+            allowed, held = parse_cell_sections(top, scene.obstacles)
+        except SceneFileError as exc:
+            raise self.located(exc) from None
+        scene = replace(scene, allowed=scene.allowed + allowed, held=scene.held + held)
+        for key, check in (("held", lambda: [held_geometry(robot, h) for h in scene.held]),
+                           ("allow", lambda: ContactRules(robot, scene))):
+            try:
+                check()
+            except UnknownNameError as exc:
+                raise self.error(key, str(exc), exc.valid) from None
+            except InvalidParameterError as exc:
+                raise self.error(key, str(exc)) from None
+        return scene
 
     def _world_part(self, top: Fields, key: str, load, available) -> tuple[object, str]:
         """Load the suite's ``robot`` or ``scene``: a packaged name or a .toml path relative to the suite."""

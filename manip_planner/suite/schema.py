@@ -25,7 +25,8 @@ if TYPE_CHECKING:  # pragma: no cover
     from manip_planner.trajectory import TimeParameterization
 
 #: Top-level keys of a suite file.
-SUITE_KEYS = ("name", "description", "robot", "scene", "seed", "planner", "trajectory", "playback", "defaults", "queries")
+SUITE_KEYS = ("name", "description", "robot", "scene", "seed", "planner", "trajectory", "playback", "defaults", "queries",
+              "allow", "held")
 #: Allowed range (inclusive; a lower bound of 0 is exclusive where the value must be positive) of the
 #: numeric settings of a suite. The resolution and the step size have lower bounds because their
 #: cost grows as 1/value: at a resolution of 1e-6 rad one query's checks take about 45 s, and

@@ -195,6 +195,8 @@ def log_arm_result(
     rec.log(root, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
     out += log_scene(rec, scene, root)
     out += log_robot_geometry(rec, robot, root)
+    for i, held in enumerate(getattr(scene, "held", ())):  # the cell's held objects (pose in the link frame)
+        out.append(log_attached_shape(rec, robot, held.link, np.eye(4), held.shape, root=root, name=f"held{i}"))
     for i, (link, pose, obstacle) in enumerate(attached):
         out.append(log_attached_shape(rec, robot, link, pose, obstacle, root=root, name=f"shape{i}"))
     last = last_iteration(result)
@@ -318,7 +320,8 @@ def record_arm_result(
         root/world/{boxes,cylinders,capsules,spheres,meshes}   the scene's obstacles (m, world frame)
         root/robot/<link>                       Transform3D per motion step (time) + one at iteration 0
         root/robot/<link>/geom<i>               collision mesh (Asset3D, STL) or primitive, static
-        root/robot/<link>/attached/<name>       a shape carried by the link (``attached``), static
+        root/robot/<link>/attached/<name>       a shape carried by the link (``held<i>``: the scene's held
+                                                objects; ``shape<i>``: ``attached``), static
         root/start, root/goal                   end-effector positions
         root/goal_pose[/axes]                   a pose / position goal's target (and its axes, 8 cm)
         root/tree/{start,goal}                  one row per node: EE position and edge to the parent's
