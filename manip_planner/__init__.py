@@ -1,5 +1,7 @@
 """manip_planner: collision-free motion planning for robot arms with APF-guided RRT-Connect."""
 
+import importlib
+
 from manip_planner.budget import Budget, CancelToken
 from manip_planner.errors import (
     InvalidParameterError,
@@ -87,8 +89,6 @@ _LAZY = {
 
 def __getattr__(name: str):
     """Import the arm API on first use (PEP 562), so that ``import manip_planner`` stays light."""
-    import importlib
-
     for module, names in _LAZY.items():
         if name in names:
             value = getattr(importlib.import_module(module), name)

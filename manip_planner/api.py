@@ -16,8 +16,8 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from dataclasses import dataclass, field
 from collections.abc import Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -35,15 +35,15 @@ from manip_planner.goals import Goal, GoalSet, JointGoal, PoseGoal, PositionGoal
 from manip_planner.ik import IKSettings
 from manip_planner.paths import densify, path_length
 from manip_planner.planners import RRTConnect, make_planner
+from manip_planner.playback import KinematicPlayback, PDPlayback, PlaybackReport, Player
 from manip_planner.postprocess import Pipeline
 from manip_planner.query import VERIFY_RESOLUTION_FACTOR, solve
 from manip_planner.result import FrozenDict, PlanResult, Status
 from manip_planner.robots import Robot, load_robot
-from manip_planner.scenes import MBMProblem, Scene, load_mbm_problem, load_scene
-from manip_planner.playback import KinematicPlayback, PDPlayback, PlaybackReport, Player
+from manip_planner.scenes import MBMProblem, Scene, allow_goal_contact, load_mbm_problem, load_scene
 from manip_planner.trajectory import TimeParameterization, Trajectory, stop_and_go, time_parameterize
+from manip_planner.trajectory_export import check_rate, joint_units, sample_trajectory
 from manip_planner.worlds.arm import ArmSpace
-
 
 #: Share of the time limit kept back from planning for time parameterisation and its check.
 TRAJECTORY_RESERVE = 0.1
@@ -126,8 +126,6 @@ class ArmPlan:
         """The trajectory for a controller: time, positions, velocities and accelerations per joint at
         ``rate`` Hz plus the final instant (:class:`manip_planner.trajectory_export.TrajectorySamples`),
         or ``None`` when there is no trajectory (unsolved)."""
-        from manip_planner.trajectory_export import check_rate, joint_units, sample_trajectory
-
         check_rate(rate)
         if self.trajectory is None:
             return None
@@ -418,7 +416,7 @@ def plan_mbm(
     """Plan one MotionBenchMaker problem (by its ``id``) the same way as :func:`plan`.
 
     ``goal_contact`` (rad): the gripper may touch the family's grasp target within that distance of the goal
-    (:func:`manip_planner.cell.allow_goal_contact`; MBM's ``cage`` goals touch their cube).
+    (:func:`manip_planner.scenes.allow_goal_contact`; MBM's ``cage`` goals touch their cube).
 
     A start or goal outside the robot's joint limits is reported as status
     ``INVALID_START`` / ``INVALID_GOAL`` with the reason (not raised), like one in collision.
@@ -429,8 +427,6 @@ def plan_mbm(
     """
     prob = load_mbm_problem(path, problem)
     if goal_contact is not None:
-        from manip_planner.cell import allow_goal_contact
-
         prob = allow_goal_contact(prob, goal_contact)
     robot_obj = load_robot(robot or prob.robot) if not isinstance(robot, Robot) else robot
     _check_joint_names(prob, robot_obj)
@@ -447,8 +443,6 @@ def plan_mbm(
 
 
 def _check_joint_names(prob: MBMProblem, robot: Robot) -> None:
-    from manip_planner.errors import SceneFileError
-
     if tuple(prob.joint_names) != tuple(robot.joint_names):
         raise SceneFileError(
             prob.scene.source, "joint_names",

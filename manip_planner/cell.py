@@ -49,7 +49,7 @@ from typing import TYPE_CHECKING
 from manip_planner.errors import InvalidParameterError
 
 if TYPE_CHECKING:  # pragma: no cover
-    from manip_planner.scenes import MBMProblem, Obstacle
+    from manip_planner.obstacles import Obstacle
 
 
 class StaticContactWarning(UserWarning):
@@ -116,37 +116,4 @@ class HeldObject:
             object.__setattr__(self, "name", self.shape.name or "held")
 
 
-#: The grasp target of MotionBenchMaker scene families whose goals touch it (obstacle name).
-MBM_GRASP_TARGETS = {"cage": "Cube1"}
-
-
-def allow_goal_contact(problem: "MBMProblem", within: float, target: str | None = None) -> "MBMProblem":
-    """``problem`` with its gripper allowed to touch the grasp target within ``within`` rad of its goal.
-
-    Args:
-        within: rad (> 0): the contact is allowed at states ``q`` with ``||q - goal||_2 <= within``.
-        target: the obstacle's name (default: the family's, :data:`MBM_GRASP_TARGETS`).
-
-    Raises:
-        InvalidParameterError: a bad ``within``, or a family without a known target and no ``target``.
-        UnknownNameError: no obstacle of the problem has that name (the message lists them).
-    """
-    import dataclasses
-
-    from manip_planner.errors import UnknownNameError
-
-    if target is None:
-        if problem.family not in MBM_GRASP_TARGETS:
-            raise InvalidParameterError(f"MotionBenchMaker family {problem.family!r} has no known grasp target "
-                                        f"(known: {', '.join(MBM_GRASP_TARGETS)}); name one")
-        target = MBM_GRASP_TARGETS[problem.family]
-    names = {o.name for o in problem.scene.obstacles if o.name}
-    if target not in names:
-        raise UnknownNameError(f"obstacle of {problem.scene.name}", target, names)
-    rule = AllowedContact("gripper", target, near="goal", within=within)
-    scene = dataclasses.replace(problem.scene, allowed=problem.scene.allowed + (rule,))
-    return dataclasses.replace(problem, scene=scene)
-
-
-__all__ = ["AllowedContact", "GROUPS", "HELD_TYPES", "HeldObject", "MBM_GRASP_TARGETS", "StaticContactWarning",
-           "allow_goal_contact"]
+__all__ = ["AllowedContact", "GROUPS", "HELD_TYPES", "HeldObject", "StaticContactWarning"]

@@ -7,6 +7,7 @@ import importlib
 import sys
 
 from manip_planner.commands import EXIT_BAD_INPUT, EXIT_CANCELLED, EXIT_FAILED
+from manip_planner.commands.plan import join_configuration_args
 from manip_planner.errors import ManipPlannerError
 
 #: Sub-command modules under manip_planner.commands, in the order ``--help`` lists them.
@@ -26,8 +27,6 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit code (see :mod:`manip_planner.commands`)."""
-    from manip_planner.commands.plan import join_configuration_args
-
     parser = build_parser()
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv and argv[0] == "plan":

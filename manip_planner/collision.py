@@ -44,6 +44,7 @@ import numpy as np
 from manip_planner.errors import check_positive
 from manip_planner.robots import Robot
 from manip_planner.scenes import Scene
+from manip_planner.worlds.contacts import default_touch
 
 _GEOM_TYPES = {
     "box": mujoco.mjtGeom.mjGEOM_BOX,
@@ -133,8 +134,6 @@ def held_geom_name(i: int) -> str:
 def add_held(spec: "mujoco.MjSpec", robot: Robot, scene: Scene, self_collision: bool = True,
              rgba=(0.85, 0.55, 0.2, 1.0)) -> None:
     """Add ``scene.held`` to ``spec``: one body welded to each carrying link, excluded from the links it may touch."""
-    from manip_planner.worlds.contacts import default_touch
-
     for i, h in enumerate(getattr(scene, "held", ())):
         parent = spec.body(h.link)
         if parent is None:

@@ -6,7 +6,10 @@ call without reading the source.
 
 from __future__ import annotations
 
+import numbers
 from collections.abc import Iterable
+
+import numpy as np
 
 
 class ManipPlannerError(Exception):
@@ -106,10 +109,6 @@ def check_real_coordinates(value: object, what: str) -> None:
     """Raise :class:`InvalidStateError` if ``value`` (a state) holds strings, bytes, complex numbers,
     booleans or other non-real entries; NumPy would otherwise turn ``"1"`` into 1.0 and drop the
     imaginary part of ``1+2j`` silently. Shape, NaN and bounds are checked by the space."""
-    import numbers
-
-    import numpy as np
-
     if isinstance(value, np.ndarray):
         if value.dtype.kind in "fiu" or value.ndim != 1:
             return

@@ -22,7 +22,9 @@ the description does not name, or naming joints the file does not have is a type
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
+import pinocchio as pin
 
 from manip_planner.robot_description import RobotDescription
 from manip_planner.robot_mjcf_spec import _error, robot_spec
@@ -40,9 +42,6 @@ def load_mjcf_robot(desc: RobotDescription) -> Robot:
         SceneFileError: a malformed or unsuitable MJCF file (naming it and the field); UnknownNameError: a
             joint or body the file does not have.
     """
-    import mujoco
-    import pinocchio as pin
-
     spec = robot_spec(desc)
     try:
         model = spec.compile()
@@ -94,8 +93,6 @@ def _limits_from_mujoco(desc: RobotDescription, pin_model, model) -> None:
 
 def _excludes(desc: RobotDescription, bodies: set[str]) -> frozenset[tuple[str, str]]:
     """The file's ``<contact><exclude>`` body pairs (of the robot's bodies)."""
-    import mujoco
-
     spec = mujoco.MjSpec.from_file(str(desc.mjcf_path))
     pairs = set()
     for e in spec.excludes:
@@ -107,8 +104,6 @@ def _excludes(desc: RobotDescription, bodies: set[str]) -> frozenset[tuple[str, 
 
 def _check_agreement(desc: RobotDescription, robot: Robot, model) -> None:
     """Pinocchio's and MuJoCo's link placements agree at a few states, or :class:`SceneFileError`."""
-    import mujoco
-
     data = mujoco.MjData(model)
     rng = np.random.default_rng(0)
     for q in (np.clip(np.zeros(robot.dof), robot.lower, robot.upper), *rng.uniform(robot.lower, robot.upper, (3, robot.dof))):

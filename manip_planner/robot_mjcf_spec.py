@@ -4,11 +4,13 @@ joints baked in and everything else the planner must not inherit removed (see :m
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 
 from manip_planner.errors import SceneFileError, UnknownNameError
 from manip_planner.robot_description import RobotDescription
 from manip_planner.scenes_mjcf import compile_mjcf, static_bodies
+
 
 def _error(desc: RobotDescription, problem: str, field: str = "mjcf") -> SceneFileError:
     return SceneFileError(desc.source, field, f"{desc.mjcf_path}: {problem}")
@@ -22,8 +24,6 @@ def _robot_bodies(model) -> np.ndarray:
 
 
 def _check_joints(desc: RobotDescription, model) -> None:
-    import mujoco
-
     names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j) or f"joint{j}" for j in range(model.njnt)]
     if not names:
         raise _error(desc, "has no joints; an arm needs its arm joints (hinge or slide)")
@@ -43,8 +43,6 @@ def _check_joints(desc: RobotDescription, model) -> None:
 
 
 def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    import mujoco
-
     out = np.zeros(4)
     mujoco.mju_mulQuat(out, a, b)
     return out
@@ -52,8 +50,6 @@ def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def _bake_fixed_joints(desc: RobotDescription, spec, model) -> None:
     """Remove each fixed joint and move its body to the joint's value (MuJoCo's joint transform)."""
-    import mujoco
-
     for name, value in desc.fixed_joints.items():
         jid = model.joint(name).id
         lo, hi = model.jnt_range[jid]
@@ -89,8 +85,6 @@ def _bake_fixed_joints(desc: RobotDescription, spec, model) -> None:
 def robot_spec(desc: RobotDescription):
     """A new :class:`mujoco.MjSpec` of the robot alone: the mechanism's collision geoms, fixed joints baked,
     the file's actuators, tendons, equalities, sensors, keyframes, pairs and excludes removed, flags reset."""
-    import mujoco
-
     model = compile_mjcf(desc.mjcf_path, "mjcf")
     _check_joints(desc, model)
     try:

@@ -11,7 +11,9 @@ from __future__ import annotations
 import itertools
 from dataclasses import dataclass, field
 
+import mujoco
 import numpy as np
+import pinocchio as pin
 
 from manip_planner.apf_defaults import APFDefaults
 from manip_planner.errors import (
@@ -23,6 +25,7 @@ from manip_planner.errors import (
 )
 from manip_planner.robot_description import RobotDescription
 from manip_planner.robot_mjcf_spec import robot_spec
+
 
 def _pair(a: str, b: str) -> tuple[str, str]:
     return (a, b) if a <= b else (b, a)
@@ -121,16 +124,12 @@ class Robot:
 
     def mj_spec(self):
         """A new :class:`mujoco.MjSpec` of the robot alone (bodies named like the URDF links / MJCF bodies)."""
-        import mujoco
-
         if self.description.mjcf_path is not None:
             return robot_spec(self.description)
         return mujoco.MjSpec.from_string(self.mujoco_urdf())
 
     def link_poses(self, q: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         """World pose ``(position (3,), rotation (3, 3))`` of every link with geometry at ``q``, from Pinocchio."""
-        import pinocchio as pin
-
         data = self.model.createData()
         pin.framesForwardKinematics(self.model, data, np.asarray(q, dtype=float))
         out = {}
@@ -141,8 +140,6 @@ class Robot:
 
     def ee_pose(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """End-effector position (m) and rotation matrix at ``q``."""
-        import pinocchio as pin
-
         data = self.model.createData()
         pin.framesForwardKinematics(self.model, data, np.asarray(q, dtype=float))
         M = data.oMf[self.ee_frame_id]
@@ -169,8 +166,6 @@ def assemble_robot(
         disabled: self pairs disabled by the SRDF (or the MJCF's ``<exclude>``).
         model_field: the description field that named the model file (for messages).
     """
-    import pinocchio as pin
-
     names = tuple(model.names[1:])
     if names != desc.arm_joints or model.nq != len(names):
         raise SceneFileError(desc.source, "arm_joints", f"Pinocchio's joints are {list(names)} (nq={model.nq})")

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 
 from manip_planner.errors import SceneFileError, UnknownNameError
 from manip_planner.robot_description import ERD_PREFIX, RobotDescription, robots_folder
@@ -201,8 +202,6 @@ def load_urdf_robot(desc: RobotDescription) -> Robot:
     Raises:
         SceneFileError: Pinocchio or MuJoCo cannot read the prepared URDF, or the SRDF is malformed.
     """
-    import pinocchio as pin
-
     info = _prepare_urdf(desc)
     try:
         model = pin.buildModelFromXML(info.xml)

@@ -19,11 +19,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import mujoco
 import numpy as np
 
 from manip_planner.data import check_input_file
 from manip_planner.errors import InvalidParameterError, SceneFileError
-from manip_planner.scenes import MAX_EXTENT_M, MAX_OBSTACLES, Obstacle, Scene
+from manip_planner.obstacles import MAX_EXTENT_M, MAX_OBSTACLES, Obstacle
 
 #: Largest MJCF file read, bytes.
 MAX_MJCF_BYTES = 16 * 1024 * 1024
@@ -35,8 +36,6 @@ PLANE_HALF_SIZE_M = 50.0
 
 def compile_mjcf(path: str | Path, field: str = "(mjcf)"):
     """``mujoco.MjModel`` of an MJCF file, or :class:`SceneFileError` naming the file and MuJoCo's complaint."""
-    import mujoco
-
     path = check_input_file(path)
     size = path.stat().st_size
     if size > MAX_MJCF_BYTES:
@@ -58,15 +57,14 @@ def static_bodies(model) -> np.ndarray:
     return static
 
 
-def load_mjcf_scene(path: str | Path) -> Scene:
-    """The static collision geoms of an MJCF file as a :class:`Scene` (see the module's docstring).
+def mjcf_obstacles(path: str | Path) -> tuple[tuple[Obstacle, ...], str]:
+    """The static collision geoms of an MJCF file as obstacles, and a description of them (see the module's
+    docstring; :func:`manip_planner.scenes.load_scene` makes the :class:`~manip_planner.scenes.Scene`).
 
     Raises:
         SceneFileError: the file is missing, not MJCF, malformed, or holds a geom that cannot be an obstacle
             (the message names the file and the geom).
     """
-    import mujoco
-
     path = Path(path)
     model = compile_mjcf(path)
     data = mujoco.MjData(model)
@@ -117,7 +115,7 @@ def load_mjcf_scene(path: str | Path) -> Scene:
         if len(obstacles) > MAX_OBSTACLES:
             raise SceneFileError(path, "(mjcf)", f"has more than {MAX_OBSTACLES} static geoms")
     note = f"; {skipped_moving} geoms of moving bodies (or of the bodies that carry them) not read" if skipped_moving else ""
-    return Scene(path.stem, tuple(obstacles), description=f"static geoms of {path.name}{note}", source=str(path))
+    return tuple(obstacles), f"static geoms of {path.name}{note}"
 
 
-__all__ = ["PLANE_HALF_SIZE_M", "PLANE_HALF_THICKNESS_M", "compile_mjcf", "load_mjcf_scene", "static_bodies"]
+__all__ = ["PLANE_HALF_SIZE_M", "PLANE_HALF_THICKNESS_M", "compile_mjcf", "mjcf_obstacles", "static_bodies"]

@@ -22,9 +22,11 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
+import toppra as ta
+import toppra.algorithm as algo
+import toppra.constraint as constraint
 
 from manip_planner.errors import InvalidParameterError, check_positive
-
 
 #: Upper bound on the time to evaluate one derivative order of a TOPP-RA trajectory at one instant
 #: (toppra's ``ParametrizeConstAccel`` evaluates instant by instant in Python), s; measured at
@@ -188,10 +190,6 @@ def time_parameterize(
         :data:`SAMPLING_COST_S` per sample, and a badly conditioned spline can give a trajectory
         of minutes).
     """
-    import toppra as ta
-    import toppra.algorithm as algo
-    import toppra.constraint as constraint
-
     path, pts, vlim, alim = _prepare(path, velocity_limits, acceleration_limits, settings)
     if len(pts) < 2:
         return _static(path[0], "toppra")

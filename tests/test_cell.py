@@ -20,11 +20,11 @@ from arm_support import MBM
 from planning_support import ArmIndependentCheck
 from manip_planner import solve
 from manip_planner.budget import Budget
-from manip_planner.cell import AllowedContact, HeldObject, StaticContactWarning, allow_goal_contact
+from manip_planner.cell import AllowedContact, HeldObject, StaticContactWarning
 from manip_planner.collision import CollisionChecker
 from manip_planner.errors import HeldObjectCollisionError, InvalidParameterError, SceneFileError, UnknownNameError
 from manip_planner.robots import load_robot
-from manip_planner.scenes import Obstacle, Scene, load_mbm_problem, load_scene
+from manip_planner.scenes import Obstacle, Scene, allow_goal_contact, load_mbm_problem, load_scene
 from manip_planner.worlds.arm import ArmSpace
 from manip_planner.worlds.arm_checker import PROVEN
 from manip_planner.worlds.contacts import cover_primitive, held_world_pose, link_group

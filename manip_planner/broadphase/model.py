@@ -21,6 +21,7 @@ from manip_planner.broadphase.spheres import RobotSpheres, robot_spheres
 from manip_planner.errors import StateDimensionError
 from manip_planner.robots import Robot
 from manip_planner.scenes import Scene
+from manip_planner.worlds.contacts import held_geometry
 
 #: Kernel shape of each obstacle type (a capsule is bounded by a cylinder and a mesh by a box, see pack_scene).
 _OBSTACLE_CODES = {"box": kernel.BOX, "cylinder": kernel.CYLINDER, "sphere": kernel.SPHERE,
@@ -133,8 +134,6 @@ class SphereBroadPhase:
     def __init__(
         self, robot: Robot, scene: Scene, spheres: RobotSpheres | None = None, allowed: np.ndarray | None = None
     ) -> None:
-        from manip_planner.worlds.contacts import held_geometry
-
         self.robot, self.scene = robot, scene
         self.spheres = robot_spheres(robot) if spheres is None else spheres
         sp = self.spheres

@@ -33,6 +33,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.optimize import linprog
+from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError
 
 from manip_planner.errors import ManipPlannerError
 
@@ -82,9 +84,6 @@ class Hull:
 
 def convex_hull(vertices: np.ndarray, link: str) -> Hull:
     """The convex hull of ``vertices``; thin or flat point sets are first thickened by :data:`THICKEN`."""
-    from scipy.spatial import ConvexHull
-    from scipy.spatial import QhullError
-
     v = np.asarray(vertices, dtype=float).reshape(-1, 3)
     if v.shape[0] == 0:
         raise SphereFitError(f"link {link!r}: a collision geom has no vertices")
@@ -177,8 +176,6 @@ def bisectors(centres: np.ndarray, weights: np.ndarray, i: int) -> np.ndarray:
 
 def chebyshev_centre(halfspaces: np.ndarray) -> tuple[np.ndarray, float] | None:
     """The centre and radius of the largest ball inside ``{x : n·x + d <= 0}`` (unit normals), or None."""
-    from scipy.optimize import linprog
-
     A = np.hstack([halfspaces[:, :3], np.ones((len(halfspaces), 1))])
     res = linprog(c=[0, 0, 0, -1], A_ub=A, b_ub=-halfspaces[:, 3], bounds=[(None, None)] * 3 + [(0, None)], method="highs")
     if not res.success:
@@ -194,9 +191,6 @@ def power_cells(
     Centres whose cell ∩ hull has no interior are dropped and the cells recomputed
     (the remaining cells then cover the hull on their own).
     """
-    from scipy.spatial import HalfspaceIntersection
-    from scipy.spatial import QhullError
-
     C, W = centres, weights
     while True:
         labels = power_labels(samples, C, W)

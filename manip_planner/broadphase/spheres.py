@@ -25,7 +25,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+import mujoco
 import numpy as np
+from scipy.spatial import HalfspaceIntersection
 
 from manip_planner.broadphase import sphere_fit as fit
 from manip_planner.broadphase.sphere_fit import SphereFitError
@@ -36,8 +38,6 @@ ALGORITHM_VERSION = 1
 _CACHE_FORMAT = "manip_planner.spheres"
 
 if TYPE_CHECKING:
-    import mujoco
-
     from manip_planner.robots import Robot
 
 
@@ -92,8 +92,6 @@ def _quat_matrix(q: np.ndarray) -> np.ndarray:
 
 def _unit_sphere_polytope(n: int = 32) -> np.ndarray:
     """Vertices of a polytope that contains the unit ball: the intersection of ``n`` tangent halfspaces."""
-    from scipy.spatial import HalfspaceIntersection
-
     u = fit.fibonacci_directions(n)
     halfspaces = np.hstack([u, -np.ones((n, 1))])  # u·x - 1 <= 0: tangent planes of the unit sphere
     return HalfspaceIntersection(halfspaces, np.zeros(3)).intersections
@@ -101,8 +99,6 @@ def _unit_sphere_polytope(n: int = 32) -> np.ndarray:
 
 def _geom_local_vertices(model, geom_id: int) -> np.ndarray:
     """Vertices, in the geom's own frame, of a polytope containing the geom's collision shape."""
-    import mujoco
-
     t = int(model.geom_type[geom_id])
     size = np.asarray(model.geom_size[geom_id], dtype=float)
     G = mujoco.mjtGeom
@@ -150,8 +146,6 @@ def geom_hull_vertices(model: mujoco.MjModel, geom_id: int) -> np.ndarray:
 # ----------------------------------------------------------------------------- the robot's spheres
 def _robot_geoms(robot, model) -> list[tuple[int, int]]:
     """``(geom id, link index)`` of every geom of the robot's links; each link must have one."""
-    import mujoco
-
     index = {}
     for g in range(model.ngeom):
         body = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, int(model.geom_bodyid[g]))

@@ -8,6 +8,8 @@ from typing import Protocol
 import numpy as np
 
 from manip_planner.budget import BudgetClock
+from manip_planner.postprocess.bspline import BSplineSmoothing
+from manip_planner.postprocess.shortcut import DijkstraShortcut
 from manip_planner.space import PlanningSpace
 
 
@@ -36,9 +38,6 @@ class Pipeline:
 
 
 def _default_passes() -> tuple[PathPass, ...]:
-    from manip_planner.postprocess.bspline import BSplineSmoothing
-    from manip_planner.postprocess.shortcut import DijkstraShortcut
-
     return (DijkstraShortcut(), BSplineSmoothing())
 
 

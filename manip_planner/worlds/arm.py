@@ -25,9 +25,11 @@ from __future__ import annotations
 
 import dataclasses
 
+import mujoco
 import numpy as np
 
 from manip_planner.cell import HeldObject
+from manip_planner.collision import held_geom_name
 from manip_planner.errors import HeldObjectCollisionError, InvalidParameterError, StateDimensionError, UnknownNameError
 from manip_planner.motion import CertifiedMotionValidator, DiscreteMotionValidator, MotionValidator
 from manip_planner.result import CheckCounts
@@ -37,6 +39,7 @@ from manip_planner.space import APFParams, SpaceBase
 from manip_planner.validity import ClearanceChecker
 from manip_planner.worlds.arm_checker import ArmValidityChecker
 from manip_planner.worlds.arm_field import ArmAPF, ArmPotentialField
+from manip_planner.worlds.contacts import default_touch, welded_links
 
 
 class ArmSpace(SpaceBase):
@@ -158,11 +161,6 @@ class ArmSpace(SpaceBase):
     def _check_welded(self, i: int) -> None:
         """Held object ``i`` must not touch a link welded to its carrier that it may not touch (their relative pose
         never changes, so this is checked once, here)."""
-        import mujoco
-
-        from manip_planner.collision import held_geom_name
-        from manip_planner.worlds.contacts import default_touch, welded_links
-
         h = self.scene.held[i]
         touch = default_touch(self.robot, h.link) if h.touch is None else h.touch
         m, d = self.checker.narrow.model, self.checker.narrow.data
@@ -204,8 +202,9 @@ class ArmSpace(SpaceBase):
         h = self.scene.held[i]
         obstacles = self.scene.obstacles
         if at is not None:
-            from manip_planner.worlds.contacts import held_world_pose
             import pinocchio as pin
+
+            from manip_planner.worlds.contacts import held_world_pose
 
             p, R = held_world_pose(self.robot, self.configuration(at, "detach configuration"), h)
             qt = pin.Quaternion(R)

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from manip_planner.cell import GROUPS, AllowedContact, HeldObject
+from manip_planner.cell import GROUPS, HeldObject
 from manip_planner.errors import InvalidParameterError, UnknownNameError
 from manip_planner.robots import Robot
 from manip_planner.scenes import Obstacle, Scene

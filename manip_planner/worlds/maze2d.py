@@ -8,13 +8,13 @@ Single checks (a state, an exact segment test, the APF repulsion) run in compile
 from __future__ import annotations
 
 import math
-
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-from manip_planner.errors import InvalidParameterError, check_positive
+from manip_planner.data import Fields, read_toml, resolve
+from manip_planner.errors import InvalidParameterError, ManipPlannerError, SceneFileError, check_positive
 from manip_planner.space import SpaceBase
 from manip_planner.worlds import maze_kernel
 
@@ -279,9 +279,6 @@ def load_maze(name_or_path: str = "maze_2d") -> Maze2D:
         UnknownNameError: no scene of that name (the message lists the valid names).
         SceneFileError: a malformed file; the message names the file and the field.
     """
-    from manip_planner.data import Fields, read_toml, resolve
-    from manip_planner.errors import ManipPlannerError, SceneFileError
-
     path = resolve("scenes", name_or_path)
     top = Fields(read_toml(path), path).only("kind", "map", "circles", "rectangles", "configurations")
     kind = top.text("kind", "maze2d")
