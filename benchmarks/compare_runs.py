@@ -14,7 +14,7 @@ import sys
 
 import numpy as np
 
-from manip_planner.bench.report import run_time, success
+from manip_planner.bench.records import run_time, success
 
 
 def main(path: str, a: str, b: str) -> int:

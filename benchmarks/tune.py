@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from manip_planner.atomic import write_text
-from manip_planner.bench.report import run_time, success
+from manip_planner.bench.records import run_time, success
 
 #: setting -> (planner kind, the default's label, {value: label})
 SWEEPS = {

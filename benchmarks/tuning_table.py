@@ -16,7 +16,8 @@ import statistics
 from collections import defaultdict
 from pathlib import Path
 
-from manip_planner.bench.report import load_runs, percentile, run_time, success
+from manip_planner.bench.records import load_runs, run_time, success
+from manip_planner.bench.stats import percentile
 
 
 def table(records: list[dict], reference: str | None = None) -> str:

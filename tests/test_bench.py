@@ -12,7 +12,7 @@ import time
 import numpy as np
 import pytest
 
-from manip_planner.bench import metrics, report, runner
+from manip_planner.bench import groups, markdown, metrics, records, report, runner, stats
 from manip_planner.bench.metrics import REQUIRED_KEYS, evaluate, independent_check
 from manip_planner.bench.ompl_adapter import Outcome, ompl_available
 from manip_planner.bench.problems import EVERY_SPLIT, Problem, maze_world, problem_seed, select_problems
@@ -160,7 +160,7 @@ def test_independent_check_flags_a_path_through_an_obstacle(maze):
 
 def test_an_injected_invalid_path_is_flagged_in_the_benchmark(tmp_path, monkeypatch):
     """A planner that claims a path through the walls: its run is recorded as claimed but not a success."""
-    real = runner.run_group
+    real = groups.run_group
 
     def fake(group, problem, space, start, goal, seed, time_limit):
         if group[0].kind == "rrt-connect":
@@ -169,7 +169,7 @@ def test_an_injected_invalid_path_is_flagged_in_the_benchmark(tmp_path, monkeypa
                             stage_counts={"plan": CheckCounts(1, 1, 0)}, tree_sizes=(1, 1))]
         return real(group, problem, space, start, goal, seed, time_limit)
 
-    monkeypatch.setattr(runner, "run_group", fake)
+    monkeypatch.setattr(groups, "run_group", fake)
     probs = [_maze_problem((2.0, 2.0), (48.0, 24.0))]
     res = runner.run_benchmark(probs, "apf-rrt-connect,rrt-connect", seeds=2, time_limit=1.0, workers=0,
                                out=tmp_path, progress=False)
@@ -178,9 +178,9 @@ def test_an_injected_invalid_path_is_flagged_in_the_benchmark(tmp_path, monkeypa
     assert all("collision" in r["invalid_reason"] for r in bad)
     good = [r for r in res.records if r["planner"] == "apf-rrt-connect"]
     assert all(r["valid_independent"] for r in good)
-    s = report.summarize(res.records)[(report.ALL, "rrt-connect")]
+    s = stats.summarize(res.records)[(records.ALL, "rrt-connect")]
     assert s["claimed"] == 1.0 and s["success"] == 0.0 and s["invalid_paths"] == 2
-    md = report.markdown(res.records, res.meta)
+    md = markdown.markdown(res.records, res.meta)
     assert "| rrt-connect | 2 | 0.0% | 0.0% | 100.0% | 2 |" in md
 
 
@@ -194,14 +194,14 @@ def test_evaluate_marks_an_overrun_as_a_failure(maze):
 
 # ----------------------------------------------------------------------------- failures
 def test_a_crashing_planner_is_recorded_and_the_benchmark_goes_on(tmp_path, monkeypatch):
-    real = runner.run_group
+    real = groups.run_group
 
     def flaky(group, problem, space, start, goal, seed, time_limit):
         if group[0].kind == "rrt-connect" and problem.id == 1:
             raise RuntimeError("boom")
         return real(group, problem, space, start, goal, seed, time_limit)
 
-    monkeypatch.setattr(runner, "run_group", flaky)
+    monkeypatch.setattr(groups, "run_group", flaky)
     probs = [_maze_problem((2.0, 2.0), (48.0, 24.0)),
              Problem("test/maze/2", "maze-test", "maze", EVERY_SPLIT, functools.partial(maze_world, "maze_2d"),
                      "maze:maze_2d", (24.0, 5.0), (4.0, 24.0), 2)]
@@ -223,7 +223,7 @@ def test_a_dying_or_hanging_worker_is_replaced(tmp_path):
     fine = _maze_problem((24.0, 5.0), (4.0, 24.0))
     t0 = time.monotonic()
     res = runner.run_benchmark([dies, hangs, fine], "apf-rrt-connect,rrt-connect", seeds=1, time_limit=0.5,
-                               workers=2, out=tmp_path, progress=False, world_timeout=3.0)
+                               workers=2, out=tmp_path, progress=False, timeout_grace=3.0)
     assert time.monotonic() - t0 < 45
     st = {(r["problem"], r["planner"]): r for r in res.records}
     assert len(st) == 6
@@ -297,7 +297,7 @@ def test_cli_runs_a_small_benchmark(tmp_path, capsys):
     text = capsys.readouterr().out
     assert code == 0
     assert (out / "runs.jsonl").is_file() and (out / "report.md").is_file()
-    recs = report.load_runs(out)
+    recs = records.load_runs(out)
     assert {r["planner"] for r in recs} == {"apf-rrt-connect", "rrt-connect(step=2.0)"}
     assert "wrote" in text and "Targets" not in text
 
@@ -334,10 +334,10 @@ def test_ompl_with_our_validator_receives_our_validator_object():
 
 def test_an_invalid_path_at_any_grid_is_a_failure():
     base = {"solved": True, "valid_independent": True, "valid_verify_grid": True}
-    assert report.success(base)
-    assert not report.success({**base, "valid_verify_grid": False})  # a collision at the 0.25 x grid
-    assert not report.success({**base, "valid_independent": False})  # or at the 0.1 x grid
-    assert not report.success({**base, "solved": False})
+    assert records.success(base)
+    assert not records.success({**base, "valid_verify_grid": False})  # a collision at the 0.25 x grid
+    assert not records.success({**base, "valid_independent": False})  # or at the 0.1 x grid
+    assert not records.success({**base, "solved": False})
 
 
 def test_ompl_set_up_is_reported_apart_from_its_planning_time():

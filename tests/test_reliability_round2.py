@@ -323,7 +323,7 @@ def _bench_argv(out: Path) -> list[str]:
 
 
 def test_a_second_bench_run_on_the_same_folder_is_refused(tmp_path, capsys):
-    from manip_planner.bench.runner import OutputLock
+    from manip_planner.bench.output import OutputLock
 
     out = tmp_path / "res"
     out.mkdir()
@@ -340,20 +340,20 @@ def test_a_second_bench_run_on_the_same_folder_is_refused(tmp_path, capsys):
 
 def test_meta_json_is_written_at_the_start_of_a_bench_run(tmp_path, monkeypatch, capsys):
     """A killed run must not leave the previous run's meta.json beside its own runs."""
-    from manip_planner.bench import runner
+    from manip_planner.bench import tasks
 
     out = tmp_path / "res"
     out.mkdir()
     (out / "meta.json").write_text(json.dumps({"started": "a previous run"}))
     (out / "runs.jsonl").write_text('{"old": 1}\n')
     seen = []
-    original = runner._Executor.run_task
+    original = tasks.run_task
 
-    def spy(self, task, send):
+    def spy(task):
         seen.append((json.loads((out / "meta.json").read_text()), (out / "runs.jsonl").exists()))
-        return original(self, task, send)
+        return original(task)
 
-    monkeypatch.setattr(runner._Executor, "run_task", spy)
+    monkeypatch.setattr(tasks, "run_task", spy)
     code, _, err = _cli(_bench_argv(out), capsys)
     assert code == 0, err
     meta_during, old_runs_present = seen[0]
@@ -365,19 +365,19 @@ def test_meta_json_is_written_at_the_start_of_a_bench_run(tmp_path, monkeypatch,
 
 
 def test_a_cancelled_bench_says_how_to_build_the_report(tmp_path, monkeypatch, capsys):
-    from manip_planner.bench import report, runner
+    from manip_planner.bench import report, tasks
 
     out = tmp_path / "res"
     calls = []
-    original = runner._Executor.run_task
+    original = tasks.run_task
 
-    def interrupt_second(self, task, send):
+    def interrupt_second(task):
         calls.append(1)
         if len(calls) == 2:
             raise KeyboardInterrupt
-        return original(self, task, send)
+        return original(task)
 
-    monkeypatch.setattr(runner._Executor, "run_task", interrupt_second)
+    monkeypatch.setattr(tasks, "run_task", interrupt_second)
     code, _, err = _cli(_bench_argv(out), capsys)
     assert code == 130 and "Traceback" not in err
     assert f"python -m manip_planner.bench.report {out}" in err and "1 finished runs" in err

@@ -55,6 +55,15 @@ class Job:
     code_version: str
     trajectory: bool = False
 
+    @property
+    def budget_s(self) -> float:
+        """The query's budget, s (an engine task: it is hung after ``budget_s x factor + grace``)."""
+        return self.query.time_limit
+
+    def failure(self, status: str, message: str) -> dict[str, object]:
+        """The row of this query when it gave no result (:func:`failure_row`)."""
+        return failure_row(self, status, message)
+
 
 class WorldCache:
     """The last few worlds of this process, by robot and scene (least recently used dropped first)."""
@@ -116,20 +125,6 @@ def failure_row(job: Job, status: str, message: str) -> dict[str, object]:
     return {**base_row(job), "status": status, "message": message}
 
 
-def _planner(label: str, space):
-    """The planner object of a spec label, built the way the benchmark runner builds it."""
-    from manip_planner.bench.runner import _our_planner, parse_planners
-
-    spec = parse_planners(label)[0]
-    return _our_planner(spec, _NoProblemAPF, space)
-
-
-class _NoProblemAPF:
-    """Stands for a benchmark problem that prescribes no APF gains (batch queries use the space's)."""
-
-    apf = None
-
-
 def _settings(planner, space) -> dict[str, object]:
     steer = planner.steering
     out: dict[str, object] = {
@@ -153,6 +148,7 @@ def run_job(job: Job, cache: WorldCache | None = None) -> dict[str, object]:
     """Plan one query (in the current process) and return its row; raises what the query raises."""
     from manip_planner.api import plan
     from manip_planner.errors import InvalidStateError
+    from manip_planner.planner_spec import parse_planner
     from manip_planner.result import path_length
 
     cache = _CACHE if cache is None else cache
@@ -160,7 +156,8 @@ def run_job(job: Job, cache: WorldCache | None = None) -> dict[str, object]:
     row = base_row(job)
     space, t_world = cache.get(q)
     row["time_world_s"] = t_world
-    planner = _planner(q.planner, space)
+    spec = parse_planner(q.planner)  # the query's planner configuration (manip_planner.planner_spec)
+    planner = spec.build(space)
     row["planner_settings"] = json.dumps(_settings(planner, space), sort_keys=True)
     try:
         start = space.configuration(q.start, "start")
@@ -173,7 +170,7 @@ def run_job(job: Job, cache: WorldCache | None = None) -> dict[str, object]:
     row["start"], row["goal"] = start.tolist(), goal.tolist()
     t0 = time.perf_counter()
     out = plan(space.robot, space.scene, start, goal, planner, seed=job.seed, time_limit=q.time_limit,
-               space=space, playback=None)
+               postprocess=spec.pipeline(), space=space, playback=None)
     row["time_total_s"] = time.perf_counter() - t0
     r = out.result
     row.update(status=r.status.value, solved=bool(out.solved), verified=bool(r.verified),

@@ -13,7 +13,7 @@ One query is one JSON object (one line of a ``.jsonl`` file, or one row of a
      "planner": "apf-rrt-connect(step=0.5)", # optional; the benchmark's planner syntax
      "time_limit": 1.0}                      # optional; s, all stages of the query
 
-The planner spec is parsed by :func:`manip_planner.bench.runner.parse_planners`
+The planner spec is parsed by :func:`manip_planner.planner_spec.parse_planners`
 (the syntax of ``manip-planner bench --planners``), restricted to one of our
 planners. Every check that does not need a built world runs here, before any
 planning: names, files, primitives, joint counts, finiteness, duplicate ids.
@@ -66,7 +66,7 @@ class Query:
         robot: robot name.
         scene: ``{"name": str}``, ``{"file": absolute path}`` or ``{"name", "obstacles", "configurations"}``.
         start, goal: a configuration name or joint values (rad) as a tuple.
-        planner: the planner spec text, as :func:`~manip_planner.bench.runner.parse_planners` reads it.
+        planner: the planner spec text, as :func:`~manip_planner.planner_spec.parse_planners` reads it.
         time_limit: s, for all stages together.
     """
 
@@ -231,7 +231,7 @@ class _Checker:
             raise self.error(line, "planner", f"must be a planner spec string, got {value!r}")
         if value in self._planner_cache:
             return self._planner_cache[value]
-        from manip_planner.bench.runner import OURS, parse_planners
+        from manip_planner.planner_spec import OURS, parse_planners
 
         try:
             specs = parse_planners(value)

@@ -1,10 +1,17 @@
 """Engines that run batch jobs: ``local`` (processes on this machine) and ``ray`` (a Ray cluster).
 
-Both have the same contract (:class:`Engine`): ``run(jobs, emit)`` calls
-``emit(row)`` once per job, in any order, with the job's result row or a
-failure row (``error``: the query raised; ``worker_died``: its worker process
-died; ``hung``: it ran past ``time_limit x timeout_factor + timeout_grace`` s and
-its worker was killed). A failure never stops the batch.
+Both have the same contract (:class:`Engine`): ``run(tasks, emit)`` runs each
+:class:`Task` through the engine's ``execute`` function in a worker and calls
+``emit(result)`` once per task, in any order, with what ``execute`` returned or,
+when it gave nothing, with ``task.failure(status, message)`` (``error``: the
+task raised out of ``execute`` or its result did not come back; ``worker_died``:
+its worker process died; ``hung``: it ran past ``budget_s x timeout_factor +
+timeout_grace`` s and its worker was killed). A failure never stops the run.
+
+A batch query (:class:`~manip_planner.batch.execute.Job`, run by
+:func:`~manip_planner.batch.execute.execute_job`) is one kind of task, a
+benchmark run of one planner group (:class:`~manip_planner.bench.tasks.BenchTask`)
+another.
 """
 
 from __future__ import annotations
@@ -12,7 +19,6 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable
 from typing import Protocol
 
-from manip_planner.batch.execute import Job
 from manip_planner.errors import InvalidParameterError, ManipPlannerError, UnknownNameError, check_positive
 
 #: Engine names.
@@ -33,25 +39,39 @@ class RayUnavailableError(EngineError):
     """Ray is not installed, or the cluster address cannot be reached."""
 
 
+class Task(Protocol):
+    """A unit of work an engine runs (picklable plain data; the engine's ``execute`` does the work)."""
+
+    @property
+    def budget_s(self) -> float:
+        """The task's own time budget, s; it counts as hung after ``budget_s x factor + grace``."""
+        ...
+
+    def failure(self, status: str, message: str) -> object:
+        """The result to record when the task gave none (``status`` one of error, worker_died, hung)."""
+        ...
+
+
 class Engine(Protocol):
     workers: int
 
-    def run(self, jobs: Iterable[Job], emit: Callable[[dict], None]) -> None: ...
+    def run(self, tasks: Iterable[Task], emit: Callable[[object], None]) -> None: ...
 
     def close(self) -> None: ...
 
 
-def deadline_s(job: Job, factor: float, grace: float) -> float:
-    """Seconds after which ``job`` counts as hung."""
-    return job.query.time_limit * factor + grace
+def deadline_s(task: Task, factor: float, grace: float) -> float:
+    """Seconds after which ``task`` counts as hung."""
+    return task.budget_s * factor + grace
 
 
 def make_engine(name: str, *, workers: int | None = None, address: str | None = None,
                 timeout_factor: float = TIMEOUT_FACTOR, timeout_grace: float = TIMEOUT_GRACE_S,
-                execute: Callable[[Job], dict] | None = None) -> Engine:
+                execute: Callable[[Task], object] | None = None) -> Engine:
     """An engine by name; every setting is checked (and a Ray address reached) before any work.
 
-    ``execute`` replaces the job function (:func:`manip_planner.batch.execute.execute_job`), for fault injection.
+    ``execute`` is the task function (default :func:`manip_planner.batch.execute.execute_job`, for batch
+    jobs); it must be importable by name in a worker (a module-level function).
 
     Raises:
         UnknownNameError: an unknown engine.
@@ -78,4 +98,5 @@ def make_engine(name: str, *, workers: int | None = None, address: str | None = 
     return RayEngine(workers, address, **kwargs)
 
 
-__all__ = ["ENGINES", "Engine", "EngineError", "RayUnavailableError", "TIMEOUT_FACTOR", "TIMEOUT_GRACE_S", "deadline_s", "make_engine"]
+__all__ = ["ENGINES", "Engine", "EngineError", "RayUnavailableError", "TIMEOUT_FACTOR", "TIMEOUT_GRACE_S", "Task", "deadline_s",
+           "make_engine"]

@@ -19,14 +19,12 @@ from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wai
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 
-from manip_planner.batch.engines import TIMEOUT_FACTOR, TIMEOUT_GRACE_S, WORKER_START_TIMEOUT_S, EngineError, deadline_s
+from manip_planner.batch.engines import TIMEOUT_FACTOR, TIMEOUT_GRACE_S, WORKER_START_TIMEOUT_S, EngineError, Task, deadline_s
 from manip_planner.batch.execute import (
     STATUS_ERROR,
     STATUS_HUNG,
     STATUS_WORKER_DIED,
-    Job,
     execute_job,
-    failure_row,
     worker_init,
     worker_pid,
 )
@@ -42,7 +40,7 @@ class _Slot:
     pool: ProcessPoolExecutor
     future: Future
     pid: int | None = None
-    job: Job | None = None
+    job: Task | None = None
     since: float = 0.0
 
     @property
@@ -56,13 +54,13 @@ class LocalEngine:
     Args:
         workers: worker processes.
         timeout_factor, timeout_grace: a job is killed after ``time_limit x factor + grace`` s.
-        execute: the job function (default :func:`~manip_planner.batch.execute.execute_job`); must be picklable.
+        execute: the task function (default :func:`~manip_planner.batch.execute.execute_job`); must be picklable.
     """
 
     name = "local"
 
     def __init__(self, workers: int = 2, *, timeout_factor: float = TIMEOUT_FACTOR,
-                 timeout_grace: float = TIMEOUT_GRACE_S, execute: Callable[[Job], dict] = execute_job) -> None:
+                 timeout_grace: float = TIMEOUT_GRACE_S, execute: Callable[[Task], object] = execute_job) -> None:
         self.workers = int(workers)
         self.timeout_factor, self.timeout_grace = float(timeout_factor), float(timeout_grace)
         self.execute = execute
@@ -98,8 +96,8 @@ class LocalEngine:
         self._slots = []
 
     # --------------------------------------------------------------- running
-    def run(self, jobs: Iterable[Job], emit: Callable[[dict], None]) -> None:
-        """Run ``jobs`` and ``emit`` one row per job; see the module docstring."""
+    def run(self, jobs: Iterable[Task], emit: Callable[[object], None]) -> None:
+        """Run ``jobs`` (tasks) and ``emit`` one result per task; see :mod:`manip_planner.batch.engines`."""
         it = iter(jobs)
         exhausted = False
         start_failures = 0
@@ -142,16 +140,16 @@ class LocalEngine:
                         try:
                             emit(s.future.result())
                         except BrokenProcessPool:
-                            emit(failure_row(job, STATUS_WORKER_DIED,
-                                             f"the worker process (pid {s.pid}) died while running this query"))
+                            emit(job.failure(STATUS_WORKER_DIED,
+                                             f"the worker process (pid {s.pid}) died while running this task"))
                             self._replace(i)
                         except Exception as exc:  # e.g. a row that does not unpickle
-                            emit(failure_row(job, STATUS_ERROR, f"{type(exc).__name__}: {exc}"))
+                            emit(job.failure(STATUS_ERROR, f"{type(exc).__name__}: {exc}"))
                     elif now - s.since > deadline_s(s.job, self.timeout_factor, self.timeout_grace):
                         limit = deadline_s(s.job, self.timeout_factor, self.timeout_grace)
-                        emit(failure_row(s.job, STATUS_HUNG,
+                        emit(s.job.failure(STATUS_HUNG,
                                          f"killed after {now - s.since:.1f} s (deadline {limit:g} s = "
-                                         f"{s.job.query.time_limit:g} s x {self.timeout_factor:g} + {self.timeout_grace:g} s)"))
+                                         f"{s.job.budget_s:g} s x {self.timeout_factor:g} + {self.timeout_grace:g} s)"))
                         s.job = None
                         self._replace(i)
         except BaseException:

@@ -1,4 +1,4 @@
-"""The Ray engine: one Ray task per query, on a local Ray or on a cluster.
+"""The Ray engine: one Ray task per engine task (a batch query, a benchmark run), on a local Ray or on a cluster.
 
 ``RayEngine(address=None)`` starts a local Ray with ``workers`` CPUs (or
 reuses the Ray already running in this process); ``address="HOST:PORT"``
@@ -18,9 +18,9 @@ import socket
 import time
 from collections.abc import Callable, Iterable
 
-from manip_planner.batch.engines import TIMEOUT_FACTOR, TIMEOUT_GRACE_S, RayUnavailableError, deadline_s
+from manip_planner.batch.engines import TIMEOUT_FACTOR, TIMEOUT_GRACE_S, RayUnavailableError, Task, deadline_s
 from manip_planner.errors import InvalidParameterError
-from manip_planner.batch.execute import STATUS_ERROR, STATUS_HUNG, STATUS_WORKER_DIED, Job, execute_job, failure_row
+from manip_planner.batch.execute import STATUS_ERROR, STATUS_HUNG, STATUS_WORKER_DIED, execute_job
 
 #: Seconds to wait for a cluster address to accept a TCP connection.
 CONNECT_TIMEOUT_S = 5.0
@@ -54,7 +54,7 @@ class RayEngine:
         workers: tasks in flight (and the CPUs of a local Ray); default: the cluster's CPUs.
         address: a cluster address, or ``None`` for a local Ray.
         timeout_factor, timeout_grace: a task is cancelled after ``time_limit x factor + grace`` s.
-        execute: the job function (default :func:`~manip_planner.batch.execute.execute_job`).
+        execute: the task function (default :func:`~manip_planner.batch.execute.execute_job`).
 
     Raises:
         RayUnavailableError: Ray is not installed, or the address does not answer (before any work).
@@ -64,7 +64,7 @@ class RayEngine:
 
     def __init__(self, workers: int | None = None, address: str | None = None, *,
                  timeout_factor: float = TIMEOUT_FACTOR, timeout_grace: float = TIMEOUT_GRACE_S,
-                 execute: Callable[[Job], dict] = execute_job) -> None:
+                 execute: Callable[[Task], object] = execute_job) -> None:
         try:
             import ray
         except ImportError:
@@ -99,14 +99,14 @@ class RayEngine:
             self._ray.shutdown()
         self._started = False
 
-    def run(self, jobs: Iterable[Job], emit: Callable[[dict], None]) -> None:
-        """Run ``jobs`` and ``emit`` one row per job; see the module docstring."""
+    def run(self, jobs: Iterable[Task], emit: Callable[[object], None]) -> None:
+        """Run ``jobs`` (tasks) and ``emit`` one result per task; see :mod:`manip_planner.batch.engines`."""
         ray = self._ray
         from ray.exceptions import RayError, TaskCancelledError, WorkerCrashedError
 
         it = iter(jobs)
         exhausted = False
-        running: dict[object, tuple[Job, float]] = {}
+        running: dict[object, tuple[Task, float]] = {}
         try:
             while True:
                 while not exhausted and len(running) < self.workers:
@@ -123,20 +123,20 @@ class RayEngine:
                     try:
                         emit(ray.get(ref))
                     except WorkerCrashedError:
-                        emit(failure_row(job, STATUS_WORKER_DIED, "the Ray worker process died while running this query"))
+                        emit(job.failure(STATUS_WORKER_DIED, "the Ray worker process died while running this task"))
                     except TaskCancelledError:
-                        emit(failure_row(job, STATUS_HUNG, "the Ray task was cancelled"))
+                        emit(job.failure(STATUS_HUNG, "the Ray task was cancelled"))
                     except RayError as exc:
-                        emit(failure_row(job, STATUS_ERROR, f"{type(exc).__name__}: {str(exc).splitlines()[0][:300]}"))
+                        emit(job.failure(STATUS_ERROR, f"{type(exc).__name__}: {str(exc).splitlines()[0][:300]}"))
                 now = time.monotonic()
                 for ref, (job, since) in list(running.items()):
                     limit = deadline_s(job, self.timeout_factor, self.timeout_grace)
                     if now - since > limit:
                         ray.cancel(ref, force=True)
                         running.pop(ref)
-                        emit(failure_row(job, STATUS_HUNG,
+                        emit(job.failure(STATUS_HUNG,
                                          f"killed after {now - since:.1f} s (deadline {limit:g} s = "
-                                         f"{job.query.time_limit:g} s x {self.timeout_factor:g} + {self.timeout_grace:g} s)"))
+                                         f"{job.budget_s:g} s x {self.timeout_factor:g} + {self.timeout_grace:g} s)"))
         except BaseException:
             for ref in running:
                 ray.cancel(ref, force=True)
