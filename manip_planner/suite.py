@@ -47,13 +47,12 @@ from manip_planner.errors import (
     SceneFileError,
     UnknownNameError,
 )
+from manip_planner.planner_spec import OLD_SPELLINGS, OURS, SETTINGS, ZERO_ALLOWED, PlannerSpec
 
 if TYPE_CHECKING:  # pragma: no cover
     from manip_planner.api import ArmPlan
     from manip_planner.budget import CancelToken
     from manip_planner.playback import KinematicPlayback, PDPlayback
-    from manip_planner.postprocess import Pipeline
-    from manip_planner.planners import RRTConnect
     from manip_planner.robots import Robot
     from manip_planner.scenes import Scene
     from manip_planner.trajectory import TimeParameterization
@@ -68,6 +67,7 @@ SUITE_KEYS = ("name", "description", "robot", "scene", "seed", "planner", "traje
 SETTING_RANGES: dict[str, tuple[float, float]] = {
     "budget": (0.0, 3600.0),
     "resolution": (1e-3, 1.0),
+    "step": (1e-3, 3.2),
     "step_size": (1e-3, 3.2),
     "max_tracking_error": (0.0, 3.2),
     "golden_length": (0.0, 1e4),
@@ -77,8 +77,9 @@ SETTING_RANGES: dict[str, tuple[float, float]] = {
     "goal_weight": (0.0, 1e3),
 }
 
-#: Keys of ``[planner]`` (``attraction`` and ``goal_weight`` apply to ``apf-rrt-connect`` only).
-PLANNER_KEYS = ("name", "step_size", "attraction", "goal_weight", "postprocess")
+#: Keys of ``[planner]``: ``name`` and the settings of :mod:`manip_planner.planner_spec` (which apply to which
+#: planner is its business), and the old spelling ``step_size`` of ``step``.
+PLANNER_KEYS = ("name", *dict.fromkeys(k for name in OURS for k in SETTINGS[name]), *OLD_SPELLINGS)
 #: Keys of ``[trajectory]``.
 TRAJECTORY_KEYS = ("velocity_scale", "acceleration_scale")
 #: Keys of ``[playback]``.
@@ -170,33 +171,6 @@ class QuerySpec:
     seed: int
     expect: Expectations
     line: int | None = None
-
-
-@dataclass(frozen=True)
-class PlannerSpec:
-    """The planner and its settings.
-
-    Attributes:
-        name: registry name (``"apf-rrt-connect"`` or ``"rrt-connect"``).
-        settings: keyword arguments of the planner's factory (``step_size`` rad, ``attraction``, ``goal_weight``).
-        postprocess: run the default post-processing (Dijkstra shortening, then B-spline smoothing).
-    """
-
-    name: str = "apf-rrt-connect"
-    settings: Mapping[str, object] = field(default_factory=dict)
-    postprocess: bool = True
-
-    def build(self) -> "RRTConnect":
-        """A new planner object."""
-        from manip_planner.planners import make_planner
-
-        return make_planner(self.name, **dict(self.settings))
-
-    def pipeline(self) -> "Pipeline":
-        """The post-processing passes."""
-        from manip_planner.postprocess import Pipeline
-
-        return Pipeline() if self.postprocess else Pipeline(passes=())
 
 
 @dataclass(frozen=True, eq=False)
@@ -505,34 +479,36 @@ class _Parser:
         return int(value)
 
     def _planner(self, f: Fields) -> PlannerSpec:
-        from manip_planner.planners import PLANNERS, Attraction
-
+        """The ``[planner]`` table, parsed by :class:`~manip_planner.planner_spec.PlannerSpec` (each value's
+        error names its field)."""
         self.check_keys(f, PLANNER_KEYS, "[planner]")
         name = f.text("name", "apf-rrt-connect")
-        if name not in PLANNERS:
-            raise self.error(f._name("name"), f"unknown planner {name!r}; valid planner names: {', '.join(sorted(PLANNERS))}",
-                             sorted(PLANNERS))
+        if name not in OURS:
+            raise self.error(f._name("name"), f"unknown planner {name!r}; valid planner names: {', '.join(OURS)}",
+                             list(OURS))
         settings: dict[str, object] = {}
-        if f.has("step_size"):
-            settings["step_size"] = self._number(f, "step_size", "rad", lower=0.0, strict=True)
-        apf_only = [k for k in ("attraction", "goal_weight") if f.has(k)]
-        if apf_only and name != "apf-rrt-connect":
-            raise self.error(f._name(apf_only[0]), f"applies to apf-rrt-connect only, not to {name}")
-        if f.has("attraction"):
-            valid = [a.value for a in Attraction]
-            value = f.text("attraction")
-            if value not in valid:
-                raise self.error(f._name("attraction"), f"must be one of {', '.join(valid)}, got {value!r}", valid)
-            settings["attraction"] = Attraction(value)
-        if f.has("goal_weight"):
-            settings["goal_weight"] = self._number(f, "goal_weight", "", lower=0.0)
-        postprocess = self._bool(f, "postprocess", True)
-        spec = PlannerSpec(name, settings, postprocess)
+        for key in PLANNER_KEYS[1:]:
+            if not f.has(key):
+                continue
+            kind = SETTINGS[name].get(OLD_SPELLINGS.get(key, key))
+            if kind is float:
+                value: object = self._number(f, key, "rad" if key in ("step", "step_size") else "", lower=0.0,
+                                             strict=key not in ZERO_ALLOWED)
+            elif kind is bool:
+                value = self._bool(f, key, True)
+            else:
+                value = f.get(key)
+            try:
+                PlannerSpec.from_settings(name, {key: value})
+            except UnknownNameError as exc:
+                raise self.error(f._name(key), str(exc), exc.valid) from None
+            except InvalidParameterError as exc:
+                raise self.error(f._name(key), str(exc)) from None
+            settings[key] = value
         try:
-            spec.build()
-        except InvalidParameterError as exc:
+            return PlannerSpec.from_settings(name, settings)
+        except InvalidParameterError as exc:  # e.g. step and step_size both given
             raise self.error(f.prefix, str(exc)) from None
-        return spec
 
     def _trajectory(self, f: Fields) -> "TimeParameterization":
         from manip_planner.trajectory import TimeParameterization
@@ -860,7 +836,7 @@ def run_query(suite: Suite, query: QuerySpec, *, cancel: "CancelToken | None" = 
         space = ArmSpace(suite.robot, suite.scene)
         plan = plan_query(
             suite.robot, suite.scene, _configuration_arg(query.start), _configuration_arg(query.goal),
-            suite.planner.build(), seed=query.seed, budget=Budget(time_limit=query.expect.budget, cancel=cancel),
+            suite.planner.build(space), seed=query.seed, budget=Budget(time_limit=query.expect.budget, cancel=cancel),
             postprocess=suite.planner.pipeline(), space=space, time_parameterization=suite.trajectory,
             playback=suite.playback,
         )
@@ -969,7 +945,7 @@ def junit_xml(report: SuiteReport) -> ET.ElementTree:
     ts = ET.SubElement(root, "testsuite", {**totals, "timestamp": report.started.strftime("%Y-%m-%dT%H:%M:%S")})
     props = ET.SubElement(ts, "properties")
     for k, v in (("suite_file", str(suite.path)), ("robot", suite.robot.name), ("scene", suite.scene.name),
-                 ("planner", suite.planner.name), ("seed", str(suite.seed))):
+                 ("planner", suite.planner.kind), ("seed", str(suite.seed))):
         ET.SubElement(props, "property", {"name": k, "value": v})
     classname = re.sub(r"[^A-Za-z0-9_.-]+", "_", f"manip_planner.suite.{suite.name}")
     for o in report.outcomes:

@@ -95,7 +95,7 @@ def run(args: argparse.Namespace) -> int:
         from manip_planner.api import warm_up_trajectory
 
         warm_up_trajectory(suite.robot, suite.trajectory)
-    print(f"suite {suite.name} ({suite.path}): {suite.robot.name} in {suite.scene.name}, planner {suite.planner.name}, "
+    print(f"suite {suite.name} ({suite.path}): {suite.robot.name} in {suite.scene.name}, planner {suite.planner.kind}, "
           f"{selected} of {len(suite.queries)} queries")
 
     def progress(outcome) -> None:

@@ -29,7 +29,7 @@ from manip_planner.errors import InvalidParameterError
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register the ``plan`` sub-command."""
-    from manip_planner.planners import PLANNERS
+    from manip_planner.planner_spec import OURS
 
     p = sub.add_parser(
         "plan",
@@ -57,7 +57,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--orientation-tolerance", type=float, default=None, help="pose goal tolerance, rad (default 0.01)")
     p.add_argument("--mbm", type=Path, help="a MotionBenchMaker problem file (JSON); plans its problem --problem")
     p.add_argument("--problem", type=int, help="problem id within --mbm")
-    p.add_argument("--planner", default="apf-rrt-connect", choices=sorted(PLANNERS), help="planner (default apf-rrt-connect)")
+    p.add_argument("--planner", default="apf-rrt-connect",
+                   help=f"planner: {' or '.join(OURS)}, with settings in parentheses as for bench --planners, e.g. "
+                        "'apf-rrt-connect(step=0.3,K=0.5)' (default apf-rrt-connect)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--time-limit", type=float, default=1.0, help="seconds for planning and post-processing (default 1)")
     p.add_argument("--playback", choices=("pd", "kinematic", "none"), default="pd", help="MuJoCo playback mode (default pd)")
@@ -216,8 +218,11 @@ def _json_ready(value):
 
 def run(args: argparse.Namespace) -> int:
     """Run ``plan``; returns the exit code."""
-    from manip_planner.api import plan, plan_mbm
+    from manip_planner.api import build_space, plan, plan_mbm
     from manip_planner.budget import Budget
+    from manip_planner.planner_spec import parse_our_planner
+    from manip_planner.robots import load_robot
+    from manip_planner.scenes import load_mbm_problem, load_scene
     from manip_planner.playback import KinematicPlayback, PDPlayback
 
     check_outputs({"--json": args.json, "--rrd": args.rrd},
@@ -228,6 +233,7 @@ def run(args: argparse.Namespace) -> int:
         check_recording_args(args.rrd, args.spawn)
     check_time_limit(args.time_limit)
     check_seed(args.seed)
+    spec = parse_our_planner(args.planner)
     playback = {"pd": PDPlayback(), "kinematic": KinematicPlayback(), "none": None}[args.playback]
     with cancel_on_sigint() as token:
         budget = Budget(time_limit=args.time_limit, cancel=token)
@@ -243,14 +249,24 @@ def run(args: argparse.Namespace) -> int:
             if args.start is not None or args.goal is not None or args.goal_pose is not None or args.goal_position is not None:
                 raise InvalidParameterError("--start/--goal/--goal-pose/--goal-position cannot be combined with --mbm "
                                             "(the problem gives them)")
-            result = plan_mbm(args.mbm, args.problem, args.planner, seed=args.seed, budget=budget, playback=playback)
+            space = None
+            if any(spec.get(k) is not None for k in ("C", "K", "R")):  # the gains not given are the world's
+                prob = load_mbm_problem(args.mbm, args.problem)
+                space = build_space(load_robot(prob.robot), prob.scene)
+            result = plan_mbm(args.mbm, args.problem, spec.build(space), seed=args.seed, budget=budget,
+                              playback=playback, postprocess=spec.pipeline(), space=space)
         else:
             if args.problem is not None:
                 raise InvalidParameterError("--problem needs --mbm FILE")
             goal = goal_from_args(args)
             start = parse_configuration(args.start or "home")
             scene = args.scene or "empty"
-            result = plan(args.robot or "panda", scene, start, goal, args.planner, seed=args.seed, budget=budget, playback=playback)
+            robot, space = args.robot or "panda", None
+            if any(spec.get(k) is not None for k in ("C", "K", "R")):  # the gains not given are the world's
+                robot, scene = load_robot(robot), load_scene(scene)
+                space = build_space(robot, scene)
+            result = plan(robot, scene, start, goal, spec.build(space), seed=args.seed, budget=budget,
+                          playback=playback, postprocess=spec.pipeline(), space=space)
     for line in _summary_lines(result):
         print(line)
     if args.json is not None:
