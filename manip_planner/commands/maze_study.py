@@ -42,6 +42,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--json", type=Path, help="write the aggregated results as JSON here")
     p.add_argument("--rrd", type=Path, help="write a rerun recording of one run per case here")
     p.add_argument("--spawn", action="store_true", help="open the rerun viewer with the recording")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(run=run)
 
 
@@ -64,21 +65,31 @@ def run(args: argparse.Namespace) -> int:
 
         check_recording_args(args.rrd, args.spawn)
 
+    from tqdm import tqdm
+
+    bars: list[tqdm] = []  # made at the first finished query, after run_study has checked the cases
+
     def progress(done: int, total: int) -> None:
-        if sys.stderr.isatty():
-            print(f"\r{done}/{total} queries", end="" if done < total else "\n", file=sys.stderr)
+        if not bars:
+            bars.append(tqdm(total=total, unit="query", file=sys.stderr, mininterval=0.5, dynamic_ncols=True,
+                             desc="maze-study", disable=args.no_progress))
+        bars[0].update(done - bars[0].n)
 
     with cancel_on_sigint() as token:
-        stats = run_study(
-            runs=args.runs,
-            cases=cases,
-            time_limit=args.time_limit,
-            seed=args.seed,
-            attraction=Attraction(args.attraction),
-            straight_connect=args.straight_connect,
-            progress=progress,
-            cancel=token,
-        )
+        try:
+            stats = run_study(
+                runs=args.runs,
+                cases=cases,
+                time_limit=args.time_limit,
+                seed=args.seed,
+                attraction=Attraction(args.attraction),
+                straight_connect=args.straight_connect,
+                progress=progress,
+                cancel=token,
+            )
+        finally:
+            for bar in bars:
+                bar.close()
     planned = len(set(cases)) * args.runs * 2
     if token.cancelled:
         print(f"maze-study: cancelled; {sum(s.runs for s in stats)} of {planned} queries ran", file=sys.stderr)
