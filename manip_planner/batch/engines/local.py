@@ -19,7 +19,7 @@ from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wai
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 
-from manip_planner.batch.engines import TIMEOUT_FACTOR, TIMEOUT_GRACE_S, WORKER_START_TIMEOUT_S, EngineError, Task, deadline_s
+from manip_planner.batch.engines.contract import TIMEOUT_FACTOR, TIMEOUT_GRACE_S, WORKER_START_TIMEOUT_S, EngineError, Task, deadline_s
 from manip_planner.batch.execute import (
     STATUS_ERROR,
     STATUS_HUNG,

@@ -18,7 +18,7 @@ import socket
 import time
 from collections.abc import Callable, Iterable
 
-from manip_planner.batch.engines import TIMEOUT_FACTOR, TIMEOUT_GRACE_S, RayUnavailableError, Task, deadline_s
+from manip_planner.batch.engines.contract import TIMEOUT_FACTOR, TIMEOUT_GRACE_S, RayUnavailableError, Task, deadline_s
 from manip_planner.errors import InvalidParameterError
 from manip_planner.batch.execute import STATUS_ERROR, STATUS_HUNG, STATUS_WORKER_DIED, execute_job
 
