@@ -102,7 +102,8 @@ def markdown(records: Sequence[dict], meta: dict | None = None, plots: Sequence[
         lines += [
             f"- command: `{meta.get('command') or '(API call)'}`",
             f"- planners: {', '.join(meta.get('planners', planners))}; {meta.get('problems')} problems x "
-            f"{meta.get('seeds')} seeds; budget {meta.get('time_limit_s')} s per run; {meta.get('workers')} workers",
+            f"{meta.get('seeds')} seeds; budget {meta.get('time_limit_s')} s per run; {meta.get('workers')} workers"
+            + (f" ({meta['engine']} engine)" if meta.get("engine") else ""),
             f"- machine: {m.get('cpu')}, {m.get('cores')} cores, Python {m.get('python')}, {m.get('platform')}",
             f"- versions: " + ", ".join(f"{k} {v}" for k, v in (meta.get("versions") or {}).items() if v),
             f"- git: {(meta.get('git') or {}).get('commit')}{' (dirty)' if (meta.get('git') or {}).get('dirty') else ''}; "
