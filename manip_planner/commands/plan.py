@@ -35,7 +35,7 @@ from manip_planner.trajectory_export import DEFAULT_RATE_HZ, check_rate
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register the ``plan`` sub-command."""
-    from manip_planner.planners import PLANNERS
+    from manip_planner.planner_spec import OURS
 
     p = sub.add_parser(
         "plan",
@@ -65,7 +65,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--problem", type=int, help="problem id within --mbm")
     p.add_argument("--allow-goal-contact", type=float, default=None, metavar="RAD",
                    help="with --mbm: the gripper may touch the grasp target (cage: Cube1) within RAD of the goal")
-    p.add_argument("--planner", default="apf-rrt-connect", choices=sorted(PLANNERS), help="planner (default apf-rrt-connect)")
+    p.add_argument("--planner", default="apf-rrt-connect",
+                   help=f"planner: {' or '.join(OURS)}, with settings in parentheses as for bench --planners, e.g. "
+                        "'apf-rrt-connect(step=0.3,K=0.5)' (default apf-rrt-connect)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--time-limit", type=float, default=1.0, help="seconds for planning and post-processing (default 1)")
     p.add_argument("--playback", choices=("pd", "kinematic", "none"), default="pd", help="MuJoCo playback mode (default pd)")
@@ -249,8 +251,11 @@ def cell_warnings():
 
 def run(args: argparse.Namespace) -> int:
     """Run ``plan``; returns the exit code."""
-    from manip_planner.api import plan, plan_mbm
+    from manip_planner.api import build_space, plan, plan_mbm
     from manip_planner.budget import Budget
+    from manip_planner.planner_spec import parse_our_planner
+    from manip_planner.robots import load_robot
+    from manip_planner.scenes import load_mbm_problem, load_scene
     from manip_planner.playback import KinematicPlayback, PDPlayback
 
     check_rate(args.rate, "--rate")
@@ -262,6 +267,7 @@ def run(args: argparse.Namespace) -> int:
         check_recording_args(args.rrd, args.spawn)
     check_time_limit(args.time_limit)
     check_seed(args.seed)
+    spec = parse_our_planner(args.planner)
     playback = {"pd": PDPlayback(), "kinematic": KinematicPlayback(), "none": None}[args.playback]
     with cell_warnings() as seen, cancel_on_sigint() as token:
         budget = Budget(time_limit=args.time_limit, cancel=token)
@@ -279,6 +285,12 @@ def run(args: argparse.Namespace) -> int:
                                             "(the problem gives them)")
             result = plan_mbm(args.mbm, args.problem, args.planner, seed=args.seed, budget=budget, playback=playback,
                               goal_contact=args.allow_goal_contact)
+            space = None
+            if any(spec.get(k) is not None for k in ("C", "K", "R")):  # the gains not given are the world's
+                prob = load_mbm_problem(args.mbm, args.problem)
+                space = build_space(load_robot(prob.robot), prob.scene)
+            result = plan_mbm(args.mbm, args.problem, spec.build(space), seed=args.seed, budget=budget,
+                              playback=playback, postprocess=spec.pipeline(), space=space)
         else:
             if args.problem is not None:
                 raise InvalidParameterError("--problem needs --mbm FILE")
@@ -287,7 +299,12 @@ def run(args: argparse.Namespace) -> int:
             scene = args.scene or "empty"
             result = plan(args.robot or "panda", scene, start, goal, args.planner, seed=args.seed, budget=budget, playback=playback)
     for text in seen:
-        print(f"warning: {text}")
+            robot, space = args.robot or "panda", None
+            if any(spec.get(k) is not None for k in ("C", "K", "R")):  # the gains not given are the world's
+                robot, scene = load_robot(robot), load_scene(scene)
+                space = build_space(robot, scene)
+            result = plan(robot, scene, start, goal, spec.build(space), seed=args.seed, budget=budget,
+                          playback=playback, postprocess=spec.pipeline(), space=space)
     for line in _summary_lines(result):
         print(line)
     samples = result.trajectory_samples(args.rate) if (args.json or args.csv) else None

@@ -61,7 +61,7 @@ def junit_report(report: SuiteReport) -> JUnitXml:
     ts = TestSuite(suite.name)
     ts.timestamp = report.started.strftime("%Y-%m-%dT%H:%M:%S")
     for k, v in (("suite_file", str(suite.path)), ("robot", suite.robot.name), ("scene", suite.scene.name),
-                 ("planner", suite.planner.name), ("seed", str(suite.seed))):
+                 ("planner", suite.planner.kind), ("seed", str(suite.seed))):
         ts.add_property(k, v)
     classname = re.sub(r"[^A-Za-z0-9_.-]+", "_", f"manip_planner.suite.{suite.name}")
     for o in report.outcomes:

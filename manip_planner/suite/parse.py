@@ -17,7 +17,8 @@ from pathlib import Path
 from manip_planner.data import Fields, _is_finite_number, _short, read_toml
 from manip_planner.errors import InvalidParameterError, InvalidStateError, SceneFileError, UnknownNameError
 from manip_planner.goals import PoseGoal, PositionGoal
-from manip_planner.planners import PLANNERS, Attraction
+from manip_planner.planner_spec import OLD_SPELLINGS, OURS, SETTINGS, PlannerSpec
+from manip_planner.planner_spec import ZERO_ALLOWED as PLANNER_ZERO_ALLOWED
 from manip_planner.playback import KinematicPlayback, PDPlayback
 from manip_planner.robots import Robot, available_robots, load_robot
 from manip_planner.scenes import Scene, available_scenes, load_scene, parse_cell_sections, parse_pose
@@ -36,7 +37,6 @@ from manip_planner.suite.schema import (
     TRAJECTORY_KEYS,
     ZERO_ALLOWED,
     Expectations,
-    PlannerSpec,
     QuerySpec,
     Suite,
     SuiteFileError,
@@ -150,33 +150,36 @@ class _Parser:
         return int(value)
 
     def _planner(self, f: Fields) -> PlannerSpec:
-        """``[planner]``: the one place that turns the suite's planner settings into a :class:`PlannerSpec`."""
+        """``[planner]``, parsed by :class:`~manip_planner.planner_spec.PlannerSpec` (each value's error names
+        its field)."""
         self.check_keys(f, PLANNER_KEYS, "[planner]")
         name = f.text("name", "apf-rrt-connect")
-        if name not in PLANNERS:
-            raise self.error(f._name("name"), f"unknown planner {name!r}; valid planner names: {', '.join(sorted(PLANNERS))}",
-                             sorted(PLANNERS))
+        if name not in OURS:
+            raise self.error(f._name("name"), f"unknown planner {name!r}; valid planner names: {', '.join(OURS)}",
+                             list(OURS))
         settings: dict[str, object] = {}
-        if f.has("step_size"):
-            settings["step_size"] = self._number(f, "step_size", "rad", lower=0.0, strict=True)
-        apf_only = [k for k in ("attraction", "goal_weight") if f.has(k)]
-        if apf_only and name != "apf-rrt-connect":
-            raise self.error(f._name(apf_only[0]), f"applies to apf-rrt-connect only, not to {name}")
-        if f.has("attraction"):
-            valid = [a.value for a in Attraction]
-            value = f.text("attraction")
-            if value not in valid:
-                raise self.error(f._name("attraction"), f"must be one of {', '.join(valid)}, got {value!r}", valid)
-            settings["attraction"] = Attraction(value)
-        if f.has("goal_weight"):
-            settings["goal_weight"] = self._number(f, "goal_weight", "", lower=0.0)
-        postprocess = self._bool(f, "postprocess", True)
-        spec = PlannerSpec(name, settings, postprocess)
+        for key in PLANNER_KEYS[1:]:
+            if not f.has(key):
+                continue
+            kind = SETTINGS[name].get(OLD_SPELLINGS.get(key, key))
+            if kind is float:
+                value: object = self._number(f, key, "rad" if key in ("step", "step_size") else "", lower=0.0,
+                                             strict=key not in PLANNER_ZERO_ALLOWED)
+            elif kind is bool:
+                value = self._bool(f, key, True)
+            else:
+                value = f.get(key)
+            try:
+                PlannerSpec.from_settings(name, {key: value})
+            except UnknownNameError as exc:
+                raise self.error(f._name(key), str(exc), exc.valid) from None
+            except InvalidParameterError as exc:
+                raise self.error(f._name(key), str(exc)) from None
+            settings[key] = value
         try:
-            spec.build()
-        except InvalidParameterError as exc:
+            return PlannerSpec.from_settings(name, settings)
+        except InvalidParameterError as exc:  # e.g. step and step_size both given
             raise self.error(f.prefix, str(exc)) from None
-        return spec
 
     def _trajectory(self, f: Fields) -> TimeParameterization:
         self.check_keys(f, TRAJECTORY_KEYS, "[trajectory]")

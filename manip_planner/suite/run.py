@@ -127,7 +127,7 @@ def run_query(suite: Suite, query: QuerySpec, *, cancel: CancelToken | None = No
         space = ArmSpace(suite.robot, suite.scene)
         plan = plan_query(
             suite.robot, suite.scene, _configuration_arg(query.start), _configuration_arg(query.goal),
-            suite.planner.build(), seed=query.seed, budget=Budget(time_limit=query.expect.budget, cancel=cancel),
+            suite.planner.build(space), seed=query.seed, budget=Budget(time_limit=query.expect.budget, cancel=cancel),
             postprocess=suite.planner.pipeline(), space=space, time_parameterization=suite.trajectory,
             playback=suite.playback,
         )

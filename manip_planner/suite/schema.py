@@ -8,14 +8,13 @@ check in :mod:`manip_planner.suite.evaluate`. Units: s, rad, m.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from manip_planner.errors import SceneFileError, UnknownNameError
-from manip_planner.planners import RRTConnect, make_planner
-from manip_planner.postprocess import Pipeline
+from manip_planner.planner_spec import OLD_SPELLINGS, OURS, SETTINGS, PlannerSpec
 
 if TYPE_CHECKING:  # pragma: no cover
     from manip_planner.goals import PoseGoal, PositionGoal
@@ -34,6 +33,7 @@ SUITE_KEYS = ("name", "description", "robot", "scene", "seed", "planner", "traje
 SETTING_RANGES: dict[str, tuple[float, float]] = {
     "budget": (0.0, 3600.0),
     "resolution": (1e-3, 1.0),
+    "step": (1e-3, 3.2),
     "step_size": (1e-3, 3.2),
     "max_tracking_error": (0.0, 3.2),
     "golden_length": (0.0, 1e4),
@@ -43,8 +43,9 @@ SETTING_RANGES: dict[str, tuple[float, float]] = {
     "goal_weight": (0.0, 1e3),
 }
 
-#: Keys of ``[planner]`` (``attraction`` and ``goal_weight`` apply to ``apf-rrt-connect`` only).
-PLANNER_KEYS = ("name", "step_size", "attraction", "goal_weight", "postprocess")
+#: Keys of ``[planner]``: ``name`` and the settings of :mod:`manip_planner.planner_spec` (which apply to which
+#: planner is its business), and the old spelling ``step_size`` of ``step``.
+PLANNER_KEYS = ("name", *dict.fromkeys(k for name in OURS for k in SETTINGS[name]), *OLD_SPELLINGS)
 #: Keys of ``[trajectory]``.
 TRAJECTORY_KEYS = ("velocity_scale", "acceleration_scale")
 #: Keys of ``[playback]``.
@@ -150,29 +151,6 @@ class QuerySpec:
     seed: int
     expect: Expectations
     line: int | None = None
-
-
-@dataclass(frozen=True)
-class PlannerSpec:
-    """The planner and its settings.
-
-    Attributes:
-        name: registry name (``"apf-rrt-connect"`` or ``"rrt-connect"``).
-        settings: keyword arguments of the planner's factory (``step_size`` rad, ``attraction``, ``goal_weight``).
-        postprocess: run the default post-processing (Dijkstra shortening, then B-spline smoothing).
-    """
-
-    name: str = "apf-rrt-connect"
-    settings: Mapping[str, object] = field(default_factory=dict)
-    postprocess: bool = True
-
-    def build(self) -> RRTConnect:
-        """A new planner object."""
-        return make_planner(self.name, **dict(self.settings))
-
-    def pipeline(self) -> Pipeline:
-        """The post-processing passes."""
-        return Pipeline() if self.postprocess else Pipeline(passes=())
 
 
 @dataclass(frozen=True, eq=False)
