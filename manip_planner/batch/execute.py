@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import threading
 import time
 import traceback
@@ -25,7 +26,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from manip_planner.api import plan
 from manip_planner.batch.queries import Query
+from manip_planner.errors import InvalidStateError
+from manip_planner.planner_spec import parse_planner
+from manip_planner.result import path_length
+from manip_planner.scenes import Scene, load_scene
+from manip_planner.worlds.arm import ArmSpace
 
 #: Worlds a worker process keeps.
 WORLD_CACHE_SIZE = 4
@@ -91,9 +98,6 @@ class WorldCache:
 
 def build_world(query: Query):
     """A new :class:`~manip_planner.worlds.arm.ArmSpace` of the query's robot and scene."""
-    from manip_planner.scenes import Scene, load_scene
-    from manip_planner.worlds.arm import ArmSpace
-
     spec = query.scene
     if "obstacles" in spec:
         scene = Scene.from_primitives(spec["obstacles"], name=str(spec.get("name", "inline")),  # type: ignore[arg-type]
@@ -146,11 +150,6 @@ def _path(a: np.ndarray | None) -> list[list[float]] | None:
 
 def run_job(job: Job, cache: WorldCache | None = None) -> dict[str, object]:
     """Plan one query (in the current process) and return its row; raises what the query raises."""
-    from manip_planner.api import plan
-    from manip_planner.errors import InvalidStateError
-    from manip_planner.planner_spec import parse_planner
-    from manip_planner.result import path_length
-
     cache = _CACHE if cache is None else cache
     q = job.query
     row = base_row(job)
@@ -233,9 +232,10 @@ def execute_job(job: Job) -> dict[str, object]:
 
 def worker_pid() -> int:
     """This process's pid (engines call it once per worker, which also imports everything)."""
+    import toppra  # noqa: F401
+
     import manip_planner.api  # noqa: F401  (the heavy imports, before the first timed query)
     import manip_planner.worlds.arm  # noqa: F401
-    import toppra  # noqa: F401
 
     return os.getpid()
 
@@ -244,8 +244,6 @@ def worker_init(parent_pid: int, interval: float = 1.0) -> None:
     """Set up a local worker process: Ctrl-C is the driver's business (the driver stops the workers, so an
     interrupted query is not recorded as a failure), and the process ends (``os._exit``) soon after
     ``parent_pid`` is gone, so that a killed driver leaves no orphaned workers behind."""
-    import signal
-
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
     def watch() -> None:

@@ -13,6 +13,8 @@ import numpy as np
 
 from manip_planner.batch.queries import DEFAULT_PLANNER, DEFAULT_TIME_LIMIT, Query, check_queries
 from manip_planner.errors import InvalidParameterError
+from manip_planner.scenes import load_mbm_problems
+from manip_planner.worlds.arm import ArmSpace
 
 #: Draws per wanted pair before :func:`random_queries` gives up.
 MAX_DRAWS_PER_PAIR = 1000
@@ -48,8 +50,6 @@ def random_queries(
         InvalidParameterError: a bad count, or no free pair found in ``MAX_DRAWS_PER_PAIR * count`` draws.
         UnknownNameError, SceneFileError: unknown robot or scene, a malformed scene file.
     """
-    from manip_planner.worlds.arm import ArmSpace
-
     count = _count(count)
     space = ArmSpace(robot, scene)
     rng = np.random.default_rng(seed)
@@ -91,8 +91,6 @@ def mbm_queries(
         InvalidParameterError: no file, a bad count or split, an empty selection.
         SceneFileError: a malformed problem file.
     """
-    from manip_planner.scenes import load_mbm_problems
-
     if not files:
         raise InvalidParameterError("no MotionBenchMaker file given")
     if split not in ("dev", "eval", "all"):

@@ -26,11 +26,16 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import os
+import tempfile
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 from manip_planner.errors import InvalidParameterError, ManipPlannerError, SceneFileError, UnknownNameError
+from manip_planner.planner_spec import OURS, parse_planners
+from manip_planner.robots import available_robots
+from manip_planner.scenes import Scene, available_scenes, load_scene
 
 #: Keys a query may have.
 QUERY_KEYS = ("id", "robot", "scene", "start", "goal", "planner", "time_limit")
@@ -115,9 +120,6 @@ class _Checker:
     """Checks raw query dicts; caches what it has loaded (robots, scenes, planner specs)."""
 
     def __init__(self, source: str, base: Path, default_planner: str, default_time_limit: float) -> None:
-        from manip_planner.robots import available_robots
-        from manip_planner.scenes import available_scenes
-
         self.source, self.base = source, base
         self.default_planner, self.default_time_limit = default_planner, default_time_limit
         self.robots = available_robots()
@@ -164,8 +166,6 @@ class _Checker:
         return Query(str(qid), robot_name, scene, start, goal, planner, float(tl))
 
     def _scene(self, value: object, line: int | None) -> tuple[dict[str, object], object]:
-        from manip_planner.scenes import Scene, load_scene
-
         if isinstance(value, dict) and len(value) == 1 and isinstance(value.get("file", value.get("name")), str):
             value = str(value.get("file", value.get("name")))  # {"file": path} or {"name": scene}
         if isinstance(value, str):
@@ -231,7 +231,6 @@ class _Checker:
             raise self.error(line, "planner", f"must be a planner spec string, got {value!r}")
         if value in self._planner_cache:
             return self._planner_cache[value]
-        from manip_planner.planner_spec import OURS, parse_planners
 
         try:
             specs = parse_planners(value)
@@ -345,9 +344,6 @@ def queries_hash(queries: Sequence[Query]) -> str:
 
 def write_queries(path: str | Path, queries: Sequence[Query]) -> Path:
     """Write queries as JSONL (atomically: a temporary file in the same folder, then renamed)."""
-    import os
-    import tempfile
-
     path = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:

@@ -9,6 +9,7 @@ from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from manip_planner import __version__
 from manip_planner.batch.engines import TIMEOUT_FACTOR, TIMEOUT_GRACE_S, make_engine
 from manip_planner.batch.execute import STATUS_ERROR, STATUS_HUNG, STATUS_WORKER_DIED, Job
 from manip_planner.batch.queries import Query, check_queries, file_hash, queries_hash, read_queries
@@ -46,8 +47,6 @@ class BatchSummary:
 
 def code_version() -> str:
     """``manip_planner``'s version, plus ``+g<commit>`` (and ``.dirty``) when it runs from a git checkout."""
-    from manip_planner import __version__
-
     root = Path(__file__).resolve().parents[2]
     try:
         rev = subprocess.run(["git", "rev-parse", "--short=12", "HEAD"], cwd=root, capture_output=True, text=True, timeout=5)

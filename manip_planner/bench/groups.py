@@ -13,6 +13,7 @@ from manip_planner.bench.ompl_adapter import Outcome
 from manip_planner.bench.problems import Problem
 from manip_planner.budget import Budget
 from manip_planner.planner_spec import PlannerSpec
+from manip_planner.query import solve
 from manip_planner.space import PlanningSpace
 
 
@@ -33,8 +34,6 @@ def planner_groups(specs: Sequence[PlannerSpec]) -> list[tuple[PlannerSpec, ...]
 def run_ours(spec: PlannerSpec, problem: Problem, space: PlanningSpace, start, goal, seed: int,
              time_limit: float) -> Outcome:
     """One query of our planner, end to end: plan, shorten, smooth and verify (``solve``'s own verification)."""
-    from manip_planner.query import solve
-
     planner = spec.build(space, apf=problem.apf)
     r = solve(space, start, goal, planner, spec.pipeline(), seed=seed, budget=Budget(time_limit=time_limit),
               verify=True)

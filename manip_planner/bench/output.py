@@ -7,6 +7,7 @@ refused. At the start the previous run's outputs (:data:`RUN_FILES`) are removed
 
 from __future__ import annotations
 
+import fcntl
 import hashlib
 import json
 import os
@@ -53,8 +54,6 @@ class OutputLock:
     NAME = ".bench.lock"
 
     def __init__(self, folder: Path) -> None:
-        import fcntl
-
         self.path = folder / self.NAME
         try:
             self._fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
@@ -71,8 +70,6 @@ class OutputLock:
         os.pwrite(self._fd, f"{os.getpid()}\n".encode(), 0)
 
     def release(self) -> None:
-        import fcntl
-
         if self._fd is not None:
             fcntl.flock(self._fd, fcntl.LOCK_UN)
             os.close(self._fd)

@@ -36,8 +36,13 @@ from pathlib import Path
 
 import numpy as np
 
+from manip_planner.bench.maze_study import CASES
 from manip_planner.errors import InvalidParameterError, UnknownNameError
+from manip_planner.robots import available_robots, load_robot
+from manip_planner.scenes import available_scenes, load_mbm_problems, load_scene
 from manip_planner.space import APFParams, PlanningSpace
+from manip_planner.worlds.arm import ArmSpace
+from manip_planner.worlds.maze2d import load_maze
 
 #: Splits a benchmark can select. ``all`` takes every problem.
 SPLITS = ("dev", "eval", "all")
@@ -89,8 +94,6 @@ class Problem:
 # ----------------------------------------------------------------------------- world factories
 @functools.lru_cache(maxsize=4)
 def _maze(name: str = "maze_2d") -> PlanningSpace:
-    from manip_planner.worlds.maze2d import load_maze
-
     return load_maze(name)
 
 
@@ -102,8 +105,6 @@ def maze_world(name: str = "maze_2d") -> PlanningSpace:
 @functools.lru_cache(maxsize=8)
 def _mbm_file(path: str) -> dict:
     """The problems of one MBM file by id (parsed once per process)."""
-    from manip_planner.scenes import load_mbm_problems
-
     return {p.id: p for p in load_mbm_problems(path)}
 
 
@@ -115,23 +116,17 @@ def mbm_world(path: str, problem_id: int) -> PlanningSpace:
 
 def scene_world(robot: str, scene: str) -> PlanningSpace:
     """The arm space of ``robot`` in the project scene ``scene``."""
-    from manip_planner.scenes import load_scene
-
     return _arm_space(robot, load_scene(scene))
 
 
 def _arm_space(robot: str, scene) -> PlanningSpace:
     """An :class:`~manip_planner.worlds.arm.ArmSpace` with the robot's defaults."""
-    from manip_planner.worlds.arm import ArmSpace
-
     return ArmSpace(robot, scene)
 
 
 # ----------------------------------------------------------------------------- sources
 def maze_cases() -> list[Problem]:
     """The four study cases (every split)."""
-    from manip_planner.bench.maze_study import CASES
-
     return [
         Problem(
             name=f"maze/maze-cases/{c.number}",
@@ -234,9 +229,6 @@ def mbm_problems(mbm_dir: str | Path | None = None, scenes: Iterable[str] | None
 
 def scene_problems(scenes: Iterable[str] | None = None) -> list[Problem]:
     """The standard queries of the project's arm scenes, per robot that a scene names."""
-    from manip_planner.robots import available_robots, load_robot
-    from manip_planner.scenes import available_scenes, load_scene
-
     names = available_scenes() if scenes is None else list(scenes)
     out: list[Problem] = []
     for scene_name in names:

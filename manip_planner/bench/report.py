@@ -11,6 +11,7 @@ plots (:mod:`~manip_planner.bench.plots`) and the Planner Arena database
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 from collections.abc import Sequence
@@ -57,8 +58,6 @@ def write_report(folder: str | Path, records: Sequence[dict] | None = None, meta
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    import argparse
-
     ap = argparse.ArgumentParser(prog="python -m manip_planner.bench.report",
                                  description="Rebuild the report of a benchmark results folder.")
     ap.add_argument("folder", type=Path)

@@ -7,6 +7,7 @@ import json
 import os
 import platform
 import subprocess
+from importlib import metadata
 from pathlib import Path
 
 import numpy as np
@@ -34,8 +35,6 @@ def machine_info() -> dict[str, object]:
 
 def versions() -> dict[str, str | None]:
     """Installed versions of manip_planner and the libraries that shape its timings."""
-    from importlib import metadata
-
     out: dict[str, str | None] = {}
     for name in ("manip_planner", "numpy", "scipy", "ompl", "mujoco", "pin"):
         try:

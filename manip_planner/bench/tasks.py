@@ -35,6 +35,7 @@ from manip_planner.bench import groups, ompl_adapter
 from manip_planner.bench.metrics import REQUIRED_KEYS, evaluate
 from manip_planner.bench.ompl_adapter import Outcome
 from manip_planner.bench.problems import Problem
+from manip_planner.errors import InvalidStateError
 from manip_planner.planner_spec import PlannerSpec
 from manip_planner.space import PlanningSpace
 
@@ -130,8 +131,6 @@ def world(problem: Problem) -> PlanningSpace:
 
 def run_task(task: BenchTask) -> list[dict]:
     """The records of one task (one per planner of its group); a planner's fault is a record, not an exception."""
-    from manip_planner.errors import InvalidStateError
-
     problem, ident = task.problem, task.identity(os.getpid())
     try:
         space = world(problem)

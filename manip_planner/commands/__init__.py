@@ -1,6 +1,8 @@
 """Sub-commands of the ``manip-planner`` command line, one module each.
 
-Each module has ``add_parser(subparsers)`` and ``run(args) -> int``. Exit codes
+Each module has ``add_parser(subparsers)`` and ``run(args) -> int``. ``run`` imports the library
+itself (not the module's top), so that building the parser, ``--help`` and bad arguments do not
+pay for MuJoCo, Pinocchio and numba. Exit codes
 are shared by every sub-command:
 
 ====  ==============================================================

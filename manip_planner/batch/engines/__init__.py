@@ -20,6 +20,7 @@ from manip_planner.batch.engines.contract import (
     deadline_s,
 )
 from manip_planner.batch.engines.local import LocalEngine
+from manip_planner.batch.engines.ray_engine import RayEngine
 from manip_planner.errors import InvalidParameterError, UnknownNameError, check_positive
 
 
@@ -49,7 +50,6 @@ def make_engine(name: str, *, workers: int | None = None, address: str | None = 
         if address is not None:
             raise InvalidParameterError("--address is for the ray engine; the local engine runs on this machine")
         return LocalEngine(workers or 2, **kwargs)
-    from manip_planner.batch.engines.ray_engine import RayEngine
 
     return RayEngine(workers, address, **kwargs)
 
