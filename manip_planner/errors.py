@@ -83,6 +83,19 @@ class PlanningFailedError(ManipPlannerError, RuntimeError):
     """Raised by :meth:`PlanResult.raise_for_status` when a query was not solved."""
 
 
+def finite_vector(name: str, value: object, n: int) -> tuple[float, ...]:
+    """``value`` as ``n`` finite floats, or :class:`InvalidParameterError` naming ``name``."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidParameterError(f"{name} must be {n} numbers, got {value!r}") from None
+    if arr.shape != (n,):
+        raise InvalidParameterError(f"{name} must be {n} numbers, got {value!r}")
+    if not np.all(np.isfinite(arr)):
+        raise InvalidParameterError(f"{name} must be finite, got {arr.tolist()}")
+    return tuple(float(v) for v in arr)
+
+
 def check_positive(name: str, value: float, *, allow_zero: bool = False) -> float:
     """Return ``value`` as float, or raise :class:`InvalidParameterError` if it is not > 0 (or >= 0)."""
     try:

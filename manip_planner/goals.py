@@ -21,24 +21,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from manip_planner.errors import InvalidParameterError
+from manip_planner.errors import InvalidParameterError, finite_vector
 
 #: Default position tolerance of a task-space goal, m.
 DEFAULT_POSITION_TOLERANCE = 1e-3
 #: Default orientation tolerance of a pose goal, rad.
 DEFAULT_ORIENTATION_TOLERANCE = 0.01
-
-
-def _vector(name: str, value: object, n: int) -> tuple[float, ...]:
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise InvalidParameterError(f"{name} must be {n} numbers, got {value!r}") from None
-    if arr.shape != (n,):
-        raise InvalidParameterError(f"{name} must be {n} numbers, got {value!r}")
-    if not np.all(np.isfinite(arr)):
-        raise InvalidParameterError(f"{name} must be finite, got {arr.tolist()}")
-    return tuple(float(v) for v in arr)
 
 
 def _tolerance(name: str, value: object, unit: str) -> float:
@@ -127,8 +115,8 @@ class PoseGoal:
     orientation_tolerance: float = DEFAULT_ORIENTATION_TOLERANCE
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "position", _vector("position", self.position, 3))
-        q = np.asarray(_vector("quaternion (w, x, y, z)", self.quaternion, 4))
+        object.__setattr__(self, "position", finite_vector("position", self.position, 3))
+        q = np.asarray(finite_vector("quaternion (w, x, y, z)", self.quaternion, 4))
         n = float(np.linalg.norm(q))
         if n < 1e-9:
             raise InvalidParameterError(f"quaternion (w, x, y, z) must not be zero, got {list(self.quaternion)}")
@@ -171,7 +159,7 @@ class PositionGoal:
     position_tolerance: float = DEFAULT_POSITION_TOLERANCE
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "position", _vector("position", self.position, 3))
+        object.__setattr__(self, "position", finite_vector("position", self.position, 3))
         object.__setattr__(self, "frame", _frame(self.frame))
         object.__setattr__(self, "position_tolerance", _tolerance("position_tolerance", self.position_tolerance, "m"))
 

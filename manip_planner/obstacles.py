@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
-from manip_planner.errors import InvalidParameterError
+from manip_planner.errors import InvalidParameterError, finite_vector
 
 #: Obstacle shapes and the size fields each one needs.
 SHAPES: dict[str, tuple[str, ...]] = {
@@ -61,8 +61,8 @@ class Obstacle:
     def __post_init__(self) -> None:
         if self.type not in SHAPES:
             raise InvalidParameterError(f"obstacle type must be one of {', '.join(SHAPES)}, got {self.type!r}")
-        pos = _finite_tuple("pos", self.pos, 3)
-        quat = np.asarray(_finite_tuple("quat_wxyz", self.quat_wxyz, 4))
+        pos = finite_vector("pos", self.pos, 3)
+        quat = np.asarray(finite_vector("quat_wxyz", self.quat_wxyz, 4))
         n = float(np.linalg.norm(quat))
         if n < 1e-9:
             raise InvalidParameterError(f"quat_wxyz must not be zero, got {self.quat_wxyz}")
@@ -82,7 +82,7 @@ class Obstacle:
             if key == "vertices":
                 object.__setattr__(self, key, hull_vertices(value))
             elif key == "half_extents":
-                he = _finite_tuple(key, value, 3)
+                he = finite_vector(key, value, 3)
                 if min(he) <= 0 or max(he) > MAX_EXTENT_M:
                     raise InvalidParameterError(f"half_extents must all be in (0, {MAX_EXTENT_M:g}] m, got {list(he)}")
                 object.__setattr__(self, key, he)
@@ -169,18 +169,6 @@ def hull_vertices(value: object) -> tuple[tuple[float, float, float], ...]:
 def _short_repr(value: object, limit: int = 80) -> str:
     text = repr(value)
     return text if len(text) <= limit else text[: limit - 3] + "..."
-
-
-def _finite_tuple(name: str, value: object, n: int) -> tuple[float, ...]:
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise InvalidParameterError(f"{name} must be {n} numbers, got {value!r}") from None
-    if arr.shape != (n,):
-        raise InvalidParameterError(f"{name} must be {n} numbers, got {value!r}")
-    if not np.all(np.isfinite(arr)):
-        raise InvalidParameterError(f"{name} must be finite, got {value!r}")
-    return tuple(float(v) for v in arr)
 
 
 def _finite_scalar(name: str, value: object) -> float:

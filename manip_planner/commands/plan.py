@@ -254,9 +254,9 @@ def run(args: argparse.Namespace) -> int:
     from manip_planner.api import build_space, plan, plan_mbm
     from manip_planner.budget import Budget
     from manip_planner.planner_spec import parse_our_planner
-    from manip_planner.robots import load_robot
-    from manip_planner.scenes import load_mbm_problem, load_scene
     from manip_planner.playback import KinematicPlayback, PDPlayback
+    from manip_planner.robots import load_robot
+    from manip_planner.scenes import allow_goal_contact, load_mbm_problem, load_scene
 
     check_rate(args.rate, "--rate")
     check_outputs({"--json": args.json, "--rrd": args.rrd, "--csv": args.csv},
@@ -268,6 +268,7 @@ def run(args: argparse.Namespace) -> int:
     check_time_limit(args.time_limit)
     check_seed(args.seed)
     spec = parse_our_planner(args.planner)
+    custom_gains = any(spec.get(k) is not None for k in ("C", "K", "R"))  # the gains not given are the world's
     playback = {"pd": PDPlayback(), "kinematic": KinematicPlayback(), "none": None}[args.playback]
     with cell_warnings() as seen, cancel_on_sigint() as token:
         budget = Budget(time_limit=args.time_limit, cancel=token)
@@ -283,28 +284,31 @@ def run(args: argparse.Namespace) -> int:
             if args.start is not None or args.goal is not None or args.goal_pose is not None or args.goal_position is not None:
                 raise InvalidParameterError("--start/--goal/--goal-pose/--goal-position cannot be combined with --mbm "
                                             "(the problem gives them)")
-            result = plan_mbm(args.mbm, args.problem, args.planner, seed=args.seed, budget=budget, playback=playback,
-                              goal_contact=args.allow_goal_contact)
             space = None
-            if any(spec.get(k) is not None for k in ("C", "K", "R")):  # the gains not given are the world's
+            if custom_gains:
                 prob = load_mbm_problem(args.mbm, args.problem)
+                if args.allow_goal_contact is not None:
+                    prob = allow_goal_contact(prob, args.allow_goal_contact)
                 space = build_space(load_robot(prob.robot), prob.scene)
             result = plan_mbm(args.mbm, args.problem, spec.build(space), seed=args.seed, budget=budget,
-                              playback=playback, postprocess=spec.pipeline(), space=space)
+                              playback=playback, postprocess=spec.pipeline(), space=space,
+                              goal_contact=args.allow_goal_contact)
         else:
+            if args.allow_goal_contact is not None:
+                raise InvalidParameterError("--allow-goal-contact needs --mbm (a scene file declares [[allow]] instead)")
             if args.problem is not None:
                 raise InvalidParameterError("--problem needs --mbm FILE")
             goal = goal_from_args(args)
             start = parse_configuration(args.start or "home")
             scene = args.scene or "empty"
-            result = plan(args.robot or "panda", scene, start, goal, args.planner, seed=args.seed, budget=budget, playback=playback)
-    for text in seen:
             robot, space = args.robot or "panda", None
-            if any(spec.get(k) is not None for k in ("C", "K", "R")):  # the gains not given are the world's
+            if custom_gains:
                 robot, scene = load_robot(robot), load_scene(scene)
                 space = build_space(robot, scene)
             result = plan(robot, scene, start, goal, spec.build(space), seed=args.seed, budget=budget,
                           playback=playback, postprocess=spec.pipeline(), space=space)
+    for text in seen:
+        print(f"warning: {text}")
     for line in _summary_lines(result):
         print(line)
     samples = result.trajectory_samples(args.rate) if (args.json or args.csv) else None
