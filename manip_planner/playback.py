@@ -17,7 +17,10 @@ Two modes, chosen by the settings object:
   simulation step and only kinematics and collision run (tracking error 0).
 
 In both, every contact MuJoCo finds at a step is recorded; contacts between
-the robot and an obstacle must not happen for a collision-free trajectory.
+the robot and an obstacle must not happen for a collision-free trajectory,
+except those the scene allows (``scene.allowed``, at the executed state: see
+:class:`~manip_planner.worlds.contacts.ContactRules`), which are recorded as
+allowed and counted apart.
 """
 
 from __future__ import annotations
@@ -28,6 +31,7 @@ import mujoco
 import numpy as np
 
 from manip_planner.collision import GeomIndex, build_spec, qpos_addresses
+from manip_planner.worlds.contacts import ContactRules
 from manip_planner.budget import CancelToken
 from manip_planner.errors import check_positive
 from manip_planner.robots import Robot
@@ -78,13 +82,15 @@ class KinematicPlayback:
 
 @dataclass(frozen=True)
 class ContactEvent:
-    """A contact seen during playback: time (s), the two names, signed distance (m)."""
+    """A contact seen during playback: time (s), the two names, signed distance (m); ``allowed``: a robot-obstacle
+    contact the scene allows at that state (not a collision)."""
 
     time: float
     geom1: str
     geom2: str
     dist: float
     with_obstacle: bool
+    allowed: bool = False
 
 
 @dataclass(frozen=True)
@@ -99,8 +105,9 @@ class PlaybackReport:
         max_tracking_error: largest ``|q - q_ref|`` over joints and time, rad.
         final_error: ``|q - q_goal|`` (max over joints) at the end, rad.
         contacts: every contact seen (first occurrence of each pair only), in time order.
-        obstacle_contacts: number of steps with a robot-obstacle contact.
+        obstacle_contacts: number of steps with a robot-obstacle contact the scene does not allow.
         self_contacts: number of steps with a self contact.
+        allowed_contacts: number of steps with a contact the scene allows (and no other obstacle contact counted).
         cancelled: the playback was stopped by a cancel token; the arrays end at that step.
     """
 
@@ -113,6 +120,7 @@ class PlaybackReport:
     contacts: tuple[ContactEvent, ...] = field(default=())
     obstacle_contacts: int = 0
     self_contacts: int = 0
+    allowed_contacts: int = 0
     cancelled: bool = False
 
     @property
@@ -129,11 +137,13 @@ class PlaybackReport:
             "max_tracking_error": self.max_tracking_error,
             "final_error": self.final_error,
             "contacts": [
-                {"time": c.time, "geom1": c.geom1, "geom2": c.geom2, "dist": c.dist, "with_obstacle": c.with_obstacle}
+                {"time": c.time, "geom1": c.geom1, "geom2": c.geom2, "dist": c.dist, "with_obstacle": c.with_obstacle,
+                 "allowed": c.allowed}
                 for c in self.contacts
             ],
             "obstacle_contact_steps": self.obstacle_contacts,
             "self_contact_steps": self.self_contacts,
+            "allowed_contact_steps": self.allowed_contacts,
         }
 
 
@@ -166,6 +176,7 @@ class Player:
         self.model = spec.compile()
         self.data = mujoco.MjData(self.model)
         self.index = GeomIndex(robot, scene, self.model)
+        self.rules = ContactRules(robot, scene) if getattr(scene, "allowed", ()) else None
         self._adr = qpos_addresses(robot, self.model)
         self._dof_adr = np.array([self.model.jnt_dofadr[self.model.joint(n).id] for n in robot.joint_names])
 
@@ -215,7 +226,7 @@ class Player:
         positions = np.empty((n, self.robot.dof))
         reference = np.empty((n, self.robot.dof))
         contacts: dict[tuple[int, int], ContactEvent] = {}
-        obstacle_steps = self_steps = 0
+        obstacle_steps = self_steps = allowed_steps = 0
         qacc = np.zeros(m.nv)
         ff = np.zeros(m.nv)
         if pd:
@@ -244,19 +255,23 @@ class Player:
             positions[k] = d.qpos[self._adr]
             reference[k] = qr
             if d.ncon:
-                hit_obstacle = hit_self = False
+                hit_obstacle = hit_self = hit_allowed = False
+                allowed = (self.index.allowed_contacts(d.contact.geom1[: d.ncon], d.contact.geom2[: d.ncon],
+                                                       self.rules.mask(self.rules.key(positions[k])))
+                           if self.rules is not None else np.zeros(d.ncon, dtype=bool))
                 for i in range(d.ncon):
                     c = d.contact[i]
                     g1, g2 = int(c.geom1), int(c.geom2)
                     with_ob = self.index.obstacle_index[g1] >= 0 or self.index.obstacle_index[g2] >= 0
-                    hit_obstacle |= with_ob
+                    hit_obstacle |= with_ob and not allowed[i]
+                    hit_allowed |= bool(allowed[i])
                     hit_self |= not with_ob
                     if (g1, g2) not in contacts:
-                        contacts[(g1, g2)] = ContactEvent(
-                            float(times[k]), self.index.label(g1), self.index.label(g2), float(c.dist), bool(with_ob)
-                        )
+                        contacts[(g1, g2)] = ContactEvent(float(times[k]), self.index.label(g1), self.index.label(g2),
+                                                          float(c.dist), bool(with_ob), bool(allowed[i]))
                 obstacle_steps += hit_obstacle
                 self_steps += hit_self
+                allowed_steps += hit_allowed and not hit_obstacle
         err = np.abs(positions - reference)
         goal = trajectory.positions[-1]
         return PlaybackReport(
@@ -269,6 +284,7 @@ class Player:
             contacts=tuple(sorted(contacts.values(), key=lambda c: c.time)),
             obstacle_contacts=int(obstacle_steps),
             self_contacts=int(self_steps),
+            allowed_contacts=int(allowed_steps),
             cancelled=cancelled,
         )
 

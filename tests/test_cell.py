@@ -535,3 +535,24 @@ def test_the_cli_plans_a_cage_grasp_goal_with_allow_goal_contact(capsys):
     assert "solved" in capsys.readouterr().out
     assert main(args + ["--allow-goal-contact", "-1"]) == 2
     assert "within" in capsys.readouterr().err
+
+
+def test_playback_counts_allowed_contacts_apart_from_collisions():
+    """A cage grasp goal executed: the fingers' contact with the cube near the goal is allowed (counted apart);
+    the same motion in the scene without the rule is a collision."""
+    import dataclasses
+
+    from manip_planner.api import plan_mbm
+    from manip_planner.playback import KinematicPlayback, Player
+
+    out = plan_mbm(MBM / "cage.json", 2, seed=0, time_limit=10.0, playback=KinematicPlayback(), goal_contact=0.5)
+    assert out.result.solved and out.playback is not None
+    report = out.playback
+    assert report.obstacle_contacts == 0 and report.collision_free
+    assert report.allowed_contacts > 0
+    assert any(c.allowed and "Cube1" in (c.geom1 + c.geom2) for c in report.contacts)
+    assert all(c.allowed for c in report.contacts if c.with_obstacle)
+    bare = dataclasses.replace(out.scene, allowed=())
+    strict = Player(out.robot, bare, KinematicPlayback()).play(out.trajectory)
+    assert strict.obstacle_contacts == report.allowed_contacts and strict.allowed_contacts == 0
+    assert not strict.collision_free
