@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -33,16 +34,17 @@ from manip_planner.errors import (
 )
 from manip_planner.goals import Goal, GoalSet, JointGoal, PoseGoal, PositionGoal
 from manip_planner.ik import IKSettings
+from manip_planner.paths import densify, path_length
 from manip_planner.planners import RRTConnect, make_planner
+from manip_planner.playback import KinematicPlayback, PDPlayback, PlaybackReport, Player
 from manip_planner.postprocess import Pipeline
 from manip_planner.query import VERIFY_RESOLUTION_FACTOR, solve
-from manip_planner.result import PlanResult, Status
+from manip_planner.result import FrozenDict, PlanResult, Status
 from manip_planner.robots import Robot, load_robot
-from manip_planner.scenes import MBMProblem, Scene, load_mbm_problem, load_scene
-from manip_planner.playback import KinematicPlayback, PDPlayback, PlaybackReport, Player
+from manip_planner.scenes import MBMProblem, Scene, allow_goal_contact, load_mbm_problem, load_scene
 from manip_planner.trajectory import TimeParameterization, Trajectory, stop_and_go, time_parameterize
+from manip_planner.trajectory_export import check_rate, joint_units, sample_trajectory
 from manip_planner.worlds.arm import ArmSpace
-
 
 #: Share of the time limit kept back from planning for time parameterisation and its check.
 TRAJECTORY_RESERVE = 0.1
@@ -50,9 +52,16 @@ TRAJECTORY_RESERVE = 0.1
 TRAJECTORY_RESERVE_MAX = 0.15
 
 
-@dataclass
+@dataclass(frozen=True)
 class ArmPlan:
-    """Everything :func:`plan` produced.
+    """Everything :func:`plan` produced, built once when it ends (frozen, like :class:`PlanResult`).
+
+    The core result and the two stages after it each keep their own status: ``result.status`` is
+    how planning, post-processing and verification ended (``solve``'s result, never rewritten),
+    ``trajectory_status`` and ``playback_status`` how the trajectory and playback stages did.
+    ``status`` is the first failure of the three, so a query whose trajectory check ran out of
+    time has ``status`` TIMEOUT and ``trajectory_status`` TIMEOUT, while ``result`` stays the
+    solved, verified result it was.
 
     Attributes:
         result: the core :class:`PlanResult` (status, paths per stage, timings, counts, trees).
@@ -63,28 +72,47 @@ class ArmPlan:
             ``"trajectory_check"`` and ``"playback"``.
         trajectory_valid: whether the sampled trajectory passed the fine collision check.
         message: why the query failed or what was changed (empty when nothing to say).
+        trajectory_status: the trajectory stage: ``SOLVED`` (a collision-free trajectory),
+            ``TIMEOUT`` / ``CANCELLED`` (its collision check did not finish, or a cancel came before
+            it), ``VERIFICATION_FAILED`` (no collision-free trajectory); ``None`` when it did not run.
+        playback_status: the playback stage: ``SOLVED`` (played to the end), ``CANCELLED``
+            (cancelled before or during it); ``None`` when it did not run.
     """
 
     result: PlanResult
     trajectory: Trajectory | None
     playback: PlaybackReport | None
     space: ArmSpace
-    timings: dict[str, float] = field(default_factory=dict)
+    timings: Mapping[str, float] = field(default_factory=FrozenDict)
     trajectory_valid: bool | None = None
     message: str = ""
+    trajectory_status: Status | None = None
+    playback_status: Status | None = None
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.timings, FrozenDict):
+            object.__setattr__(self, "timings", FrozenDict(self.timings))
+        if not self.result.solved and (self.trajectory_status is not None or self.playback_status is not None):
+            raise InvalidParameterError("an unsolved result has no trajectory or playback stage")
+        if self.playback_status is not None and self.trajectory_status is not Status.SOLVED:
+            raise InvalidParameterError("playback runs only after a collision-free trajectory")
 
     @property
     def status(self) -> Status:
-        return self.result.status
+        """The first failure among planning, the trajectory stage and playback; ``SOLVED`` if none."""
+        for s in (self.result.status, self.trajectory_status, self.playback_status):
+            if s is not None and not s.solved:
+                return s
+        return Status.SOLVED
 
     @property
     def solved(self) -> bool:
-        """True when the query was solved and the trajectory is collision-free."""
-        return self.result.solved
+        """True when the query was solved and every stage after it (trajectory, playback) that ran succeeded."""
+        return self.status.solved
 
     @property
     def path(self) -> np.ndarray | None:
-        """The final joint-space waypoints, ``(N, dof)`` rad."""
+        """The final joint-space waypoints (the verified path of ``result``), ``(N, dof)`` rad."""
         return self.result.path
 
     @property
@@ -95,11 +123,26 @@ class ArmPlan:
     def scene(self) -> Scene:
         return self.space.scene
 
+    def trajectory_samples(self, rate: float = 100.0):
+        """The trajectory for a controller: time, positions, velocities and accelerations per joint at
+        ``rate`` Hz plus the final instant (:class:`manip_planner.trajectory_export.TrajectorySamples`),
+        or ``None`` when there is no trajectory (unsolved)."""
+        check_rate(rate)
+        if self.trajectory is None:
+            return None
+        return sample_trajectory(self.trajectory, self.robot.joint_names, rate, joint_units(self.robot))
+
     def summary(self) -> dict[str, object]:
         """JSON-ready summary: status, path, timings, lengths, counts, trajectory and playback."""
         out = self.result.summary()
         out.update(
             {
+                "status": self.status.value,
+                "stage_status": {
+                    "plan": self.result.status.value,
+                    "trajectory": None if self.trajectory_status is None else self.trajectory_status.value,
+                    "playback": None if self.playback_status is None else self.playback_status.value,
+                },
                 "robot": self.robot.name,
                 "scene": self.scene.name,
                 "joint_names": list(self.robot.joint_names),
@@ -148,7 +191,7 @@ TOPPRA_COST_MARGIN = 1.5
 
 def toppra_estimate(path: np.ndarray, settings: TimeParameterization) -> float:
     """A conservative estimate of :func:`time_parameterize`'s time on ``path``, s."""
-    length = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum()) if len(path) > 1 else 0.0
+    length = path_length(path) if len(path) else 0.0
     grid = min(max(np.ceil(length / settings.grid_step) + 1, 20), settings.max_gridpoints)
     base, per_point, per_grid = TOPPRA_COST_S
     return TOPPRA_COST_MARGIN * (base + per_point * len(path) + per_grid * grid)
@@ -245,67 +288,78 @@ def plan(
 
     t_query = time.perf_counter()
     result = solve(space, q_start, q_goal, planner_obj, postprocess, seed=seed, budget=plan_budget, ik=ik)
-    out = ArmPlan(result, None, None, space, timings=dict(result.stage_times))
+    message = ""
     if result.status is Status.INVALID_START:
         in_padding = space.padding > 0 and space.with_padding(0.0).is_valid(q_start)
-        out.message = result.message if in_padding else f"start is in collision: {space.explain(q_start)}"
+        message = result.message if in_padding else f"start is in collision: {space.explain(q_start)}"
     elif result.status is Status.INVALID_GOAL:
         if isinstance(q_goal, np.ndarray) and space.padding > 0 and space.with_padding(0.0).is_valid(q_goal):
-            out.message = result.message
+            message = result.message
         elif isinstance(q_goal, np.ndarray):
-            out.message = f"goal is in collision: {space.explain(q_goal)}"
+            message = f"goal is in collision: {space.explain(q_goal)}"
         else:
-            out.message = f"goal: {result.message}"
+            message = f"goal: {result.message}"
     if not result.solved or time_parameterization is None:
-        return out
+        return ArmPlan(result, None, None, space, timings=dict(result.stage_times), message=message)
+    stages = _after_planning(space, result, budget, t_query, time_parameterization, playback)
+    return ArmPlan(result, space=space, timings={**result.stage_times, **stages.pop("timings")}, **stages)
+
+
+def _after_planning(
+    space: ArmSpace, result: PlanResult, budget: Budget, t_query: float,
+    settings: TimeParameterization, playback: PDPlayback | KinematicPlayback | None,
+) -> dict[str, object]:
+    """The trajectory and playback stages of a solved ``result``: the :class:`ArmPlan` fields they fill."""
     robot_obj = space.robot
+    timings: dict[str, float] = {}
+    out: dict[str, object] = {"trajectory": None, "playback": None, "timings": timings}
     deadline = None if budget.time_limit is None else t_query + budget.time_limit
     if budget.cancel is not None and budget.cancel.cancelled:
-        result.status, out.message = Status.CANCELLED, "cancelled before the trajectory stage"
-        return out
+        return {**out, "trajectory_status": Status.CANCELLED, "message": "cancelled before the trajectory stage"}
+    message = ""
     t0 = time.perf_counter()
     remaining = float("inf") if deadline is None else deadline - t0
-    if toppra_estimate(result.path, time_parameterization) <= remaining:
+    if toppra_estimate(result.path, settings) <= remaining:
         traj = time_parameterize(result.path, robot_obj.velocity_limits, robot_obj.acceleration_limits,
-                                 time_parameterization, deadline=deadline)
+                                 settings, deadline=deadline)
     else:  # TOPP-RA cannot be interrupted: take the cheap exact parameterisation instead of overrunning
-        traj = stop_and_go(result.path, robot_obj.velocity_limits, robot_obj.acceleration_limits, time_parameterization)
-        out.message = (f"{remaining * 1000:.0f} ms of budget left, too little for TOPP-RA; "
-                       "using the exact polyline (stop-and-go)")
-    out.timings["time_parameterize"] = time.perf_counter() - t0
+        traj = stop_and_go(result.path, robot_obj.velocity_limits, robot_obj.acceleration_limits, settings)
+        message = (f"{remaining * 1000:.0f} ms of budget left, too little for TOPP-RA; "
+                   "using the exact polyline (stop-and-go)")
+    timings["time_parameterize"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     fine = space.resolution * VERIFY_RESOLUTION_FACTOR
     check_space = space.with_padding(departure_floor(space, result.path)) if space.padding > 0 else space
     valid = trajectory_free(check_space, traj, fine, deadline, budget.cancel)
     if valid is False:  # the spline left the verified path somewhere: follow the polyline exactly
-        traj = stop_and_go(result.path, robot_obj.velocity_limits, robot_obj.acceleration_limits, time_parameterization)
+        traj = stop_and_go(result.path, robot_obj.velocity_limits, robot_obj.acceleration_limits, settings)
         valid = trajectory_free(check_space, traj, fine, deadline)
-        out.message = "the spline trajectory failed the collision check; using the exact polyline (stop-and-go)"
-    out.timings["trajectory_check"] = time.perf_counter() - t0
+        message = "the spline trajectory failed the collision check; using the exact polyline (stop-and-go)"
+    timings["trajectory_check"] = time.perf_counter() - t0
+    out["trajectory"] = traj
     if valid is None:
         cancelled = budget.cancel is not None and budget.cancel.cancelled
-        result.status = Status.CANCELLED if cancelled else Status.TIMEOUT
-        out.trajectory = traj
-        out.message = ("cancelled" if cancelled else "the budget ran out") + " while checking the trajectory for collisions"
-        return out
+        return {**out, "trajectory_status": Status.CANCELLED if cancelled else Status.TIMEOUT,
+                "message": ("cancelled" if cancelled else "the budget ran out") + " while checking the trajectory for collisions"}
     elapsed = time.perf_counter() - t_query
     if budget.time_limit is not None and elapsed > budget.time_limit:
         over = f"the query took {elapsed:.3f} s of its {budget.time_limit:.3f} s budget (the trajectory stage overran)"
-        out.message = f"{out.message}; {over}" if out.message else over
-    out.trajectory, out.trajectory_valid = traj, valid
+        message = f"{message}; {over}" if message else over
+    out["trajectory_valid"] = valid
     if not valid:
-        result.status = Status.VERIFICATION_FAILED
-        out.message = "no collision-free trajectory along the verified path"
+        return {**out, "trajectory_status": Status.VERIFICATION_FAILED,
+                "message": "no collision-free trajectory along the verified path"}
+    out.update(trajectory_status=Status.SOLVED, message=message)
+    if playback is None:
         return out
-    if playback is not None:
-        if budget.cancel is not None and budget.cancel.cancelled:
-            result.status, out.message = Status.CANCELLED, "cancelled before the playback"
-            return out
-        t0 = time.perf_counter()
-        out.playback = Player(robot_obj, space.scene, playback).play(traj, cancel=budget.cancel)
-        out.timings["playback"] = time.perf_counter() - t0
-        if out.playback.cancelled:
-            result.status, out.message = Status.CANCELLED, "cancelled during the playback"
+    if budget.cancel is not None and budget.cancel.cancelled:
+        return {**out, "playback_status": Status.CANCELLED, "message": "cancelled before the playback"}
+    t0 = time.perf_counter()
+    report = Player(robot_obj, space.scene, playback).play(traj, cancel=budget.cancel)
+    timings["playback"] = time.perf_counter() - t0
+    out.update(playback=report, playback_status=Status.SOLVED)
+    if report.cancelled:
+        out.update(playback_status=Status.CANCELLED, message="cancelled during the playback")
     return out
 
 
@@ -351,11 +405,7 @@ def trajectory_free(
     pts = trajectory.positions
     if len(pts) < 2:
         return space.states_valid(pts)
-    seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
-    n = np.maximum(1, np.ceil(seg / spacing).astype(int))
-    owner = np.repeat(np.arange(len(seg)), n)
-    frac = (np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n) + 1) / np.repeat(n, n)
-    dense = np.concatenate([pts[:1], pts[owner] + frac[:, None] * (pts[owner + 1] - pts[owner])])
+    dense = densify(pts, spacing)
     for i in range(0, len(dense), _TRAJECTORY_CHUNK):
         if deadline is not None and time.perf_counter() > deadline:
             return None
@@ -372,9 +422,13 @@ def plan_mbm(
     planner: RRTConnect | str = "apf-rrt-connect",
     *,
     robot: Robot | str | None = None,
+    goal_contact: float | None = None,
     **kwargs: object,
 ) -> ArmPlan:
     """Plan one MotionBenchMaker problem (by its ``id``) the same way as :func:`plan`.
+
+    ``goal_contact`` (rad): the gripper may touch the family's grasp target within that distance of the goal
+    (:func:`manip_planner.scenes.allow_goal_contact`; MBM's ``cage`` goals touch their cube).
 
     A start or goal outside the robot's joint limits is reported as status
     ``INVALID_START`` / ``INVALID_GOAL`` with the reason (not raised), like one in collision.
@@ -384,6 +438,8 @@ def plan_mbm(
         SceneFileError: a malformed problem file.
     """
     prob = load_mbm_problem(path, problem)
+    if goal_contact is not None:
+        prob = allow_goal_contact(prob, goal_contact)
     robot_obj = load_robot(robot or prob.robot) if not isinstance(robot, Robot) else robot
     _check_joint_names(prob, robot_obj)
     space = kwargs.pop("space", None) or build_space(robot_obj, prob.scene)
@@ -399,8 +455,6 @@ def plan_mbm(
 
 
 def _check_joint_names(prob: MBMProblem, robot: Robot) -> None:
-    from manip_planner.errors import SceneFileError
-
     if tuple(prob.joint_names) != tuple(robot.joint_names):
         raise SceneFileError(
             prob.scene.source, "joint_names",

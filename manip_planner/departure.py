@@ -23,7 +23,6 @@ generator, only when a departure is needed.
 from __future__ import annotations
 
 import dataclasses
-import math
 import time
 from dataclasses import dataclass
 from typing import Callable
@@ -140,10 +139,11 @@ def _departure_rng(seed: object) -> np.random.Generator:
 
 def solve_departing(
     solve: Callable[..., PlanResult], space, start: object, goal: object, planner, postprocess, *,
-    seed, budget: Budget | None, verify: bool, ik,
+    seed, budget: Budget | None, verify: bool, ik, verify_factor: float,
 ) -> PlanResult:
     """:func:`manip_planner.query.solve` in a padded space, leaving the padding at the start and goal
-    when they are nearer to an obstacle than it (see the module docstring). ``solve`` plans one query."""
+    when they are nearer to an obstacle than it (see the module docstring). ``solve`` plans one query;
+    ``verify_factor`` is its independent check's resolution factor (the departures get the same check)."""
     kwargs = dict(seed=seed, budget=budget, verify=verify, ik=ik)
     q_start, q_goal = _state_of(space, start, "start"), _state_of(space, goal, "goal")
     base = space.with_padding(0.0)
@@ -174,10 +174,11 @@ def solve_departing(
     s_exit = departures[0].exit if departures[0] is not None else start
     g_exit = departures[1].exit if departures[1] is not None else goal
     inner = solve(space, s_exit, g_exit, planner, postprocess, **kwargs)
-    return _joined(space, inner, departures, q_start, q_goal, spent, verify)
+    return _joined(space, inner, departures, q_start, q_goal, spent, verify, verify_factor)
 
 
-def _joined(space, inner: PlanResult, departures, q_start, q_goal, spent: float, verify: bool) -> PlanResult:
+def _joined(space, inner: PlanResult, departures, q_start, q_goal, spent: float, verify: bool,
+            verify_factor: float) -> PlanResult:
     """``inner`` with the departures added to each stage's path and to the final one."""
     ds, dg = departures
 
@@ -196,9 +197,7 @@ def _joined(space, inner: PlanResult, departures, q_start, q_goal, spent: float,
     status, verified, message = inner.status, inner.verified, inner.message
     if verify and inner.path is not None:
         t1 = time.perf_counter()
-        from manip_planner.query import VERIFY_RESOLUTION_FACTOR
-
-        fine = space.resolution * VERIFY_RESOLUTION_FACTOR
+        fine = space.resolution * verify_factor
         for dep in (ds, dg):
             if dep is not None and not space.with_padding(dep.floor).is_motion_valid(dep.state, dep.exit, fine):
                 status, verified = Status.VERIFICATION_FAILED, False  # pragma: no cover - the departure is certified

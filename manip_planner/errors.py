@@ -6,7 +6,10 @@ call without reading the source.
 
 from __future__ import annotations
 
+import numbers
 from collections.abc import Iterable
+
+import numpy as np
 
 
 class ManipPlannerError(Exception):
@@ -27,6 +30,10 @@ class NonFiniteStateError(InvalidStateError):
 
 class OutOfBoundsError(InvalidStateError):
     """A configuration lies outside the space's bounds (joint limits, map size)."""
+
+
+class HeldObjectCollisionError(InvalidStateError):
+    """An attached (held) object is in collision with a link it is not allowed to touch."""
 
 
 class InvalidParameterError(ManipPlannerError, ValueError):
@@ -76,6 +83,19 @@ class PlanningFailedError(ManipPlannerError, RuntimeError):
     """Raised by :meth:`PlanResult.raise_for_status` when a query was not solved."""
 
 
+def finite_vector(name: str, value: object, n: int) -> tuple[float, ...]:
+    """``value`` as ``n`` finite floats, or :class:`InvalidParameterError` naming ``name``."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidParameterError(f"{name} must be {n} numbers, got {value!r}") from None
+    if arr.shape != (n,):
+        raise InvalidParameterError(f"{name} must be {n} numbers, got {value!r}")
+    if not np.all(np.isfinite(arr)):
+        raise InvalidParameterError(f"{name} must be finite, got {arr.tolist()}")
+    return tuple(float(v) for v in arr)
+
+
 def check_positive(name: str, value: float, *, allow_zero: bool = False) -> float:
     """Return ``value`` as float, or raise :class:`InvalidParameterError` if it is not > 0 (or >= 0)."""
     try:
@@ -102,10 +122,6 @@ def check_real_coordinates(value: object, what: str) -> None:
     """Raise :class:`InvalidStateError` if ``value`` (a state) holds strings, bytes, complex numbers,
     booleans or other non-real entries; NumPy would otherwise turn ``"1"`` into 1.0 and drop the
     imaginary part of ``1+2j`` silently. Shape, NaN and bounds are checked by the space."""
-    import numbers
-
-    import numpy as np
-
     if isinstance(value, np.ndarray):
         if value.dtype.kind in "fiu" or value.ndim != 1:
             return

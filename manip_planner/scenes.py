@@ -1,8 +1,9 @@
-"""Arm scenes: obstacles (boxes, cylinders, spheres) and named configurations.
+"""Arm scenes: obstacles (boxes, cylinders, spheres, capsules, convex meshes) and named configurations.
 
-Three sources give a :class:`Scene`:
+Four sources give a :class:`Scene`:
 
 * a TOML file in ``scenes/`` with ``kind = "arm"`` (:func:`load_scene`);
+* an MJCF file (``load_scene("cell.xml")``): its static geoms (:mod:`manip_planner.scenes_mjcf`);
 * one problem of a MotionBenchMaker JSON file (:func:`load_mbm_problem`);
 * a list of primitives built in Python (:meth:`Scene.from_primitives`).
 
@@ -13,12 +14,15 @@ Scene file format (lengths in m, angles in rad, world frame = the robot's base f
 
     [[obstacles]]
     name = "table_top"          # optional; need not be unique
-    type = "box"                # "box", "cylinder" or "sphere"
+    type = "box"                # "box", "cylinder", "sphere", "capsule" or "mesh"
     pos = [x, y, z]             # centre
     quat_wxyz = [w, x, y, z]    # optional orientation, default identity; normalised on load
     half_extents = [hx, hy, hz] # box only, each > 0
     radius = r                  # cylinder and sphere, > 0
-    length = l                  # cylinder only: full length along its local z axis, > 0
+    length = l                  # cylinder and capsule: full length along the local z axis, > 0
+                                # (a capsule's cylinder part; its caps add r at each end)
+    vertices = [[x, y, z], ...] # mesh only: points in the obstacle's frame (m); the obstacle is
+                                # their convex hull (MuJoCo collides a mesh through its hull)
 
     [configurations.panda]      # named configurations, per robot (rad, the robot's arm joints)
     start_low = [q1, ..., q7]
@@ -33,6 +37,19 @@ Scene file format (lengths in m, angles in rad, world frame = the robot's base f
     [queries]                   # optional: standard start/goal pairs, per robot
     panda = [["home", "start_low"], ...]
 
+    [[allow]]                   # optional: allowed contacts (see manip_planner.cell)
+    link = "gripper"            # a link, a group ("gripper", "arm") or a held object's name
+    obstacle = "cube"           # every obstacle of this name
+    near = "goal"               # optional, with within: only within `within` rad of this configuration
+    within = 0.3
+
+    [[held]]                    # optional: a primitive held by a link (see manip_planner.cell)
+    link = "panda_hand"         # the carrying link
+    type = "box"                # the obstacle fields; pos / quat_wxyz in the link's body frame
+    pos = [0.0, 0.0, 0.15]
+    half_extents = [0.03, 0.03, 0.03]
+    touch = ["panda_hand", "panda_leftfinger", "panda_rightfinger"]  # optional (default: see cell.py)
+
 The robot's own named configurations (``home`` ...) are usable in every scene.
 MotionBenchMaker obstacles use the same fields (``type``, ``pos``,
 ``quat_wxyz``, ``half_extents``, ``radius``, ``length``).
@@ -40,133 +57,25 @@ MotionBenchMaker obstacles use the same fields (``type``, ``pos``,
 
 from __future__ import annotations
 
+import dataclasses
 import json
-import math
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
-
+from manip_planner.cell import HELD_TYPES, AllowedContact, HeldObject
 from manip_planner.data import MAX_FILE_BYTES, Fields, check_input_file, data_dir, read_toml, resolve
 from manip_planner.errors import InvalidParameterError, SceneFileError, UnknownNameError
 from manip_planner.goals import PoseGoal, PositionGoal
-
-#: Obstacle shapes and the size fields each one needs.
-SHAPES: dict[str, tuple[str, ...]] = {
-    "box": ("half_extents",),
-    "cylinder": ("radius", "length"),
-    "sphere": ("radius",),
-}
-#: Most obstacles in one scene.
-MAX_OBSTACLES = 10_000
-#: Largest obstacle coordinate (|x|, |y|, |z| of ``pos``) and size (half extent, radius, length), m.
-#: Far beyond any robot cell; larger values make MuJoCo's bounding volumes overflow.
-MAX_EXTENT_M = 1000.0
-
-
-@dataclass(frozen=True)
-class Obstacle:
-    """One primitive obstacle in the world frame.
-
-    Attributes:
-        type: ``"box"``, ``"cylinder"`` or ``"sphere"``.
-        pos: centre, m.
-        quat_wxyz: unit orientation quaternion (w, x, y, z).
-        half_extents: box half sizes along its local axes, m (box only).
-        radius: m (cylinder and sphere).
-        length: full length along the local z axis, m (cylinder only).
-        name: a label (need not be unique).
-    """
-
-    type: str
-    pos: tuple[float, float, float]
-    quat_wxyz: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
-    half_extents: tuple[float, float, float] | None = None
-    radius: float | None = None
-    length: float | None = None
-    name: str = ""
-
-    def __post_init__(self) -> None:
-        if self.type not in SHAPES:
-            raise InvalidParameterError(f"obstacle type must be one of {', '.join(SHAPES)}, got {self.type!r}")
-        pos = _finite_tuple("pos", self.pos, 3)
-        quat = np.asarray(_finite_tuple("quat_wxyz", self.quat_wxyz, 4))
-        n = float(np.linalg.norm(quat))
-        if n < 1e-9:
-            raise InvalidParameterError(f"quat_wxyz must not be zero, got {self.quat_wxyz}")
-        if max(abs(v) for v in pos) > MAX_EXTENT_M:
-            raise InvalidParameterError(f"pos must lie within {MAX_EXTENT_M:g} m of the origin on every axis, got {list(pos)}")
-        object.__setattr__(self, "pos", pos)
-        object.__setattr__(self, "quat_wxyz", tuple(float(v) for v in quat / n))
-        needed = SHAPES[self.type]
-        for key in ("half_extents", "radius", "length"):
-            value = getattr(self, key)
-            if key not in needed:
-                if value is not None:
-                    raise InvalidParameterError(f"a {self.type} has no {key} (it needs {', '.join(needed)})")
-                continue
-            if value is None:
-                raise InvalidParameterError(f"a {self.type} needs {key}")
-            if key == "half_extents":
-                he = _finite_tuple(key, value, 3)
-                if min(he) <= 0 or max(he) > MAX_EXTENT_M:
-                    raise InvalidParameterError(f"half_extents must all be in (0, {MAX_EXTENT_M:g}] m, got {list(he)}")
-                object.__setattr__(self, key, he)
-            else:
-                v = _finite_scalar(key, value)
-                if not 0 < v <= MAX_EXTENT_M:
-                    raise InvalidParameterError(f"{key} must be in (0, {MAX_EXTENT_M:g}] m, got {value!r}")
-                object.__setattr__(self, key, v)
-
-    @classmethod
-    def box(cls, pos: Sequence[float], half_extents: Sequence[float], quat_wxyz=(1.0, 0.0, 0.0, 0.0), name: str = "") -> "Obstacle":
-        return cls("box", tuple(pos), tuple(quat_wxyz), half_extents=tuple(half_extents), name=name)
-
-    @classmethod
-    def cylinder(cls, pos: Sequence[float], radius: float, length: float, quat_wxyz=(1.0, 0.0, 0.0, 0.0), name: str = "") -> "Obstacle":
-        return cls("cylinder", tuple(pos), tuple(quat_wxyz), radius=radius, length=length, name=name)
-
-    @classmethod
-    def sphere(cls, pos: Sequence[float], radius: float, name: str = "") -> "Obstacle":
-        return cls("sphere", tuple(pos), radius=radius, name=name)
-
-    def mujoco_size(self) -> list[float]:
-        """MuJoCo's ``size`` triple for this shape (half sizes; a cylinder's half length)."""
-        if self.type == "box":
-            return list(self.half_extents)
-        if self.type == "cylinder":
-            return [self.radius, 0.5 * self.length, 0.0]
-        return [self.radius, 0.0, 0.0]
-
-    def to_dict(self) -> dict[str, object]:
-        """The obstacle in the file format's fields."""
-        out: dict[str, object] = {"name": self.name, "type": self.type, "pos": list(self.pos), "quat_wxyz": list(self.quat_wxyz)}
-        for key in SHAPES[self.type]:
-            v = getattr(self, key)
-            out[key] = list(v) if isinstance(v, tuple) else v
-        return out
-
-
-def _finite_tuple(name: str, value: object, n: int) -> tuple[float, ...]:
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise InvalidParameterError(f"{name} must be {n} numbers, got {value!r}") from None
-    if arr.shape != (n,):
-        raise InvalidParameterError(f"{name} must be {n} numbers, got {value!r}")
-    if not np.all(np.isfinite(arr)):
-        raise InvalidParameterError(f"{name} must be finite, got {value!r}")
-    return tuple(float(v) for v in arr)
-
-
-def _finite_scalar(name: str, value: object) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-        raise InvalidParameterError(f"{name} must be a number, got {value!r}")
-    v = float(value)
-    if not math.isfinite(v):
-        raise InvalidParameterError(f"{name} must be finite, got {value!r}")
-    return v
+from manip_planner.obstacles import (
+    MAX_EXTENT_M,
+    MAX_OBSTACLES,
+    SHAPES,
+    SIZE_FIELDS,
+    Obstacle,
+    hull_vertices,
+)
+from manip_planner.scenes_mjcf import mjcf_obstacles
 
 
 @dataclass(frozen=True)
@@ -181,6 +90,8 @@ class Scene:
         description: free text.
         source: where the scene came from (file path, ``file#problem``, or ``"python"``).
         poses: ``robot name -> {pose name -> PoseGoal or PositionGoal}``: named task-space goals.
+        allowed: allowed contacts (:class:`~manip_planner.cell.AllowedContact`).
+        held: objects held by links (:class:`~manip_planner.cell.HeldObject`), in their links' frames.
     """
 
     name: str
@@ -190,6 +101,8 @@ class Scene:
     description: str = ""
     source: str = "python"
     poses: Mapping[str, Mapping[str, PoseGoal | PositionGoal]] = field(default_factory=dict)
+    allowed: tuple[AllowedContact, ...] = ()
+    held: tuple[HeldObject, ...] = ()
 
     def named_configurations(self, robot: str) -> dict[str, tuple[float, ...]]:
         """This scene's named configurations for ``robot`` (may be empty)."""
@@ -198,6 +111,20 @@ class Scene:
     def named_poses(self, robot: str) -> dict[str, PoseGoal | PositionGoal]:
         """This scene's named poses for ``robot`` (may be empty)."""
         return dict(self.poses.get(robot, {}))
+
+    def allow(self, link: str, obstacle: str, *, near: str | None = None, within: float | None = None) -> "Scene":
+        """A copy of this scene in which ``link`` (a link, ``"gripper"``, ``"arm"`` or a held object's name) may touch
+        the obstacles named ``obstacle``; with ``near`` / ``within`` only within ``within`` rad of that named
+        configuration (see :mod:`manip_planner.cell`). Names are checked against the robot when a space is built.
+
+        Raises:
+            UnknownNameError: no obstacle is named ``obstacle`` (the message lists the names).
+        """
+        names = {o.name for o in self.obstacles if o.name}
+        if obstacle not in names:
+            raise UnknownNameError("obstacle of an allowed contact", obstacle, names)
+
+        return dataclasses.replace(self, allowed=self.allowed + (AllowedContact(link, obstacle, near, within),))
 
     @classmethod
     def from_primitives(
@@ -237,12 +164,17 @@ def _obstacle(f: Fields) -> Obstacle:
     if sum(v * v for v in quat) < 1e-18:
         raise f.error("quat_wxyz", "must not be zero")
     sizes: dict[str, object] = {}
-    for key in ("half_extents", "radius", "length"):
+    for key in SIZE_FIELDS:
         if key not in SHAPES[kind]:
             if f.has(key):
                 raise f.error(key, f"does not apply to a {kind} (it needs {', '.join(SHAPES[kind])})")
             continue
-        if key == "half_extents":
+        if key == "vertices":
+            try:
+                sizes[key] = hull_vertices(f.get(key))
+            except InvalidParameterError as exc:
+                raise f.error(key, str(exc)) from None
+        elif key == "half_extents":
             he = f.vector(key, 3)
             if min(he) <= 0 or max(he) > MAX_EXTENT_M:
                 raise f.error(key, f"must all be in (0, {MAX_EXTENT_M:g}] m, got {he}")
@@ -270,13 +202,18 @@ def available_scenes() -> list[str]:
 
 
 def load_scene(name_or_path: str | Path) -> Scene:
-    """Load an arm scene by name (``"shelf"``) or path to a ``.toml`` file.
+    """Load an arm scene by name (``"shelf"``), path to a ``.toml`` file, or path to an MJCF ``.xml`` file
+    (its static collision geoms, see :mod:`manip_planner.scenes_mjcf`).
 
     Raises:
         UnknownNameError: no arm scene of that name (the message lists the valid names).
         SceneFileError: a malformed file; the message names the file and the field.
     """
     text = str(name_or_path)
+    if text.endswith(".xml"):
+        path = Path(name_or_path)
+        obstacles, description = mjcf_obstacles(path)
+        return Scene(path.stem, obstacles, description=description, source=str(path))
     if not text.endswith(".toml") and text not in available_scenes():
         raise UnknownNameError("scene", text, available_scenes())
     path = resolve("scenes", name_or_path)
@@ -307,7 +244,45 @@ def load_scene(name_or_path: str | Path) -> Scene:
         clash = sorted(set(poses[robot]) & set(confs.get(robot, {})))
         if clash:
             raise pt.error(robot, f"names {clash} are both a pose and a configuration; a name must be one of them")
-    return Scene(path.stem, obstacles, confs, queries, top.text("description", ""), str(path), poses)
+    allowed, held = parse_cell_sections(top, obstacles)
+    return Scene(path.stem, obstacles, confs, queries, top.text("description", ""), str(path), poses, allowed, held)
+
+
+def parse_cell_sections(top: Fields, obstacles: tuple[Obstacle, ...]) -> tuple[tuple[AllowedContact, ...],
+                                                                             tuple[HeldObject, ...]]:
+    """The ``[[allow]]`` and ``[[held]]`` tables of a scene (or suite) file; errors name the file and field."""
+    allowed = tuple(_allowed(f, obstacles) for f in top.tables("allow", MAX_OBSTACLES))
+    held = tuple(_held(f) for f in top.tables("held", 64))
+    return allowed, held
+
+
+def _allowed(f: Fields, obstacles: tuple[Obstacle, ...]) -> AllowedContact:
+    """Parse one ``[[allow]]`` table; the obstacle name must exist (errors name the file and field)."""
+    f.only("link", "obstacle", "near", "within")
+    names = sorted({o.name for o in obstacles if o.name})
+    obstacle = f.text("obstacle")
+    if obstacle not in names:
+        raise f.error("obstacle", f"no obstacle is named {obstacle!r}; obstacle names: {', '.join(names) or '(none)'}")
+    near = f.text("near") if f.has("near") else None
+    within = f.number("within") if f.has("within") else None
+    if (near is None) != (within is None):
+        raise f.error("within" if near is not None else "near", "near and within go together")
+    if within is not None and not within > 0:
+        raise f.error("within", f"must be > 0 rad, got {within}")
+    return AllowedContact(f.text("link"), obstacle, near, within)
+
+
+def _held(f: Fields) -> HeldObject:
+    """Parse one ``[[held]]`` table: ``link``, optional ``touch``, and an obstacle's fields in the link frame."""
+    touch = f.get("touch", None)
+    if touch is not None and (not isinstance(touch, list) or not all(isinstance(t, str) for t in touch)):
+        raise f.error("touch", f"must be a list of link names, got {touch!r}")
+    link = f.text("link")
+
+    if f.has("type") and f.get("type") not in HELD_TYPES:
+        raise f.error("type", f"a held object is one of {', '.join(HELD_TYPES)}, got {f.get('type')!r}")
+    shape = _obstacle(Fields({k: v for k, v in f.table.items() if k not in ("link", "touch")}, f.path, f.prefix))
+    return HeldObject(shape, link, None if touch is None else tuple(touch))
 
 
 #: Keys of a named pose.
@@ -422,15 +397,47 @@ def load_mbm_problem(path: str | Path, problem: int) -> MBMProblem:
     raise UnknownNameError(f"problem id in {Path(path).name}", problem, [str(p.id) for p in problems])
 
 
+#: The grasp target of MotionBenchMaker scene families whose goals touch it (obstacle name).
+MBM_GRASP_TARGETS = {"cage": "Cube1"}
+
+
+def allow_goal_contact(problem: "MBMProblem", within: float, target: str | None = None) -> "MBMProblem":
+    """``problem`` with its gripper allowed to touch the grasp target within ``within`` rad of its goal.
+
+    Args:
+        within: rad (> 0): the contact is allowed at states ``q`` with ``||q - goal||_2 <= within``.
+        target: the obstacle's name (default: the family's, :data:`MBM_GRASP_TARGETS`).
+
+    Raises:
+        InvalidParameterError: a bad ``within``, or a family without a known target and no ``target``.
+        UnknownNameError: no obstacle of the problem has that name (the message lists them).
+    """
+    if target is None:
+        if problem.family not in MBM_GRASP_TARGETS:
+            raise InvalidParameterError(f"MotionBenchMaker family {problem.family!r} has no known grasp target "
+                                        f"(known: {', '.join(MBM_GRASP_TARGETS)}); name one")
+        target = MBM_GRASP_TARGETS[problem.family]
+    names = {o.name for o in problem.scene.obstacles if o.name}
+    if target not in names:
+        raise UnknownNameError(f"obstacle of {problem.scene.name}", target, names)
+    rule = AllowedContact("gripper", target, near="goal", within=within)
+    scene = dataclasses.replace(problem.scene, allowed=problem.scene.allowed + (rule,))
+    return dataclasses.replace(problem, scene=scene)
+
+
 __all__ = [
+    "MBM_GRASP_TARGETS",
+    "allow_goal_contact",
     "MBMProblem",
     "Obstacle",
     "POSE_KEYS",
     "SHAPES",
+    "hull_vertices",
     "Scene",
     "available_scenes",
     "load_mbm_problem",
     "load_mbm_problems",
     "load_scene",
+    "parse_cell_sections",
     "parse_pose",
 ]

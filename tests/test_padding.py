@@ -311,7 +311,7 @@ def test_a_batch_query_takes_a_padding_and_refuses_a_negative_one(tmp_path):
 # ------------------------------------------------------------------ benchmark columns
 def test_the_benchmark_measures_exact_and_playback_clearance(table):
     from manip_planner.bench.metrics import path_and_playback_clearance
-    from manip_planner.bench.report import TABLE_HEADER
+    from manip_planner.bench.markdown import table_header
 
     prob, oracle = table
     space = ArmSpace(PANDA, prob.scene)
@@ -321,7 +321,7 @@ def test_the_benchmark_measures_exact_and_playback_clearance(table):
     assert abs(m["clearance_exact_final"] - oracle.path_distance(r.path, space.resolution)) < ORACLE_TOL
     assert m["clearance_exact_final"] >= space.padding - ORACLE_TOL
     assert m["playback_contact_steps"] == 0 and 0 < m["playback_clearance"] < 0.3
-    assert "median exact clearance (mm)" in TABLE_HEADER and "playbacks touching" in TABLE_HEADER
+    assert "median exact clearance (mm)" in table_header() and "playbacks touching" in table_header()
 
 
 def test_self_pairs_keep_zero_padding():

@@ -248,7 +248,7 @@ def test_plan_json_on_a_full_disk_keeps_the_old_file_and_exits_with_a_message(tm
 
 def test_an_interrupted_recording_leaves_the_old_one(tmp_path, monkeypatch):
     """rerun's FileSink truncated an existing .rrd at once; an error later left a partial file."""
-    import manip_planner.viz.rerun as rr_viz
+    import manip_planner.viz.maze as rr_viz
 
     maze = mp.load_maze()
     result = mp.solve(maze, (2, 2), (48, 24), seed=1)
@@ -323,7 +323,7 @@ def _bench_argv(out: Path) -> list[str]:
 
 
 def test_a_second_bench_run_on_the_same_folder_is_refused(tmp_path, capsys):
-    from manip_planner.bench.runner import OutputLock
+    from manip_planner.bench.output import OutputLock
 
     out = tmp_path / "res"
     out.mkdir()
@@ -340,20 +340,20 @@ def test_a_second_bench_run_on_the_same_folder_is_refused(tmp_path, capsys):
 
 def test_meta_json_is_written_at_the_start_of_a_bench_run(tmp_path, monkeypatch, capsys):
     """A killed run must not leave the previous run's meta.json beside its own runs."""
-    from manip_planner.bench import runner
+    from manip_planner.bench import tasks
 
     out = tmp_path / "res"
     out.mkdir()
     (out / "meta.json").write_text(json.dumps({"started": "a previous run"}))
     (out / "runs.jsonl").write_text('{"old": 1}\n')
     seen = []
-    original = runner._Executor.run_task
+    original = tasks.run_task
 
-    def spy(self, task, send):
+    def spy(task):
         seen.append((json.loads((out / "meta.json").read_text()), (out / "runs.jsonl").exists()))
-        return original(self, task, send)
+        return original(task)
 
-    monkeypatch.setattr(runner._Executor, "run_task", spy)
+    monkeypatch.setattr(tasks, "run_task", spy)
     code, _, err = _cli(_bench_argv(out), capsys)
     assert code == 0, err
     meta_during, old_runs_present = seen[0]
@@ -365,19 +365,19 @@ def test_meta_json_is_written_at_the_start_of_a_bench_run(tmp_path, monkeypatch,
 
 
 def test_a_cancelled_bench_says_how_to_build_the_report(tmp_path, monkeypatch, capsys):
-    from manip_planner.bench import report, runner
+    from manip_planner.bench import report, tasks
 
     out = tmp_path / "res"
     calls = []
-    original = runner._Executor.run_task
+    original = tasks.run_task
 
-    def interrupt_second(self, task, send):
+    def interrupt_second(task):
         calls.append(1)
         if len(calls) == 2:
             raise KeyboardInterrupt
-        return original(self, task, send)
+        return original(task)
 
-    monkeypatch.setattr(runner._Executor, "run_task", interrupt_second)
+    monkeypatch.setattr(tasks, "run_task", interrupt_second)
     code, _, err = _cli(_bench_argv(out), capsys)
     assert code == 130 and "Traceback" not in err
     assert f"python -m manip_planner.bench.report {out}" in err and "1 finished runs" in err
@@ -412,12 +412,13 @@ def test_playback_polls_the_cancel_token():
 def test_run_query_skips_the_checks_of_a_cancelled_query(monkeypatch):
     import manip_planner.api as api
     import manip_planner.suite as suite_mod
+    import manip_planner.suite.run as suite_run
 
     suite = suite_mod.load_suite(REPO / "scenes" / "suites" / "panda_shelf.toml")
     token = CancelToken()
     original = api.time_parameterize
     monkeypatch.setattr(api, "time_parameterize", lambda *a, **k: (token.cancel(), original(*a, **k))[1])
-    monkeypatch.setattr(suite_mod, "evaluate_plan", lambda *a, **k: pytest.fail("checks ran after the cancel"))
+    monkeypatch.setattr(suite_run, "evaluate_plan", lambda *a, **k: pytest.fail("checks ran after the cancel"))
     out = suite_mod.run_query(suite, suite.queries[0], cancel=token)
     assert out.status == "cancelled"
 

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import threading
 import time
 import traceback
@@ -25,7 +26,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from manip_planner.api import plan
 from manip_planner.batch.queries import Query
+from manip_planner.errors import InvalidStateError
+from manip_planner.planner_spec import parse_planner
+from manip_planner.result import path_length
+from manip_planner.scenes import Scene, load_scene
+from manip_planner.worlds.arm import ArmSpace
 
 #: Worlds a worker process keeps.
 WORLD_CACHE_SIZE = 4
@@ -55,6 +62,15 @@ class Job:
     code_version: str
     trajectory: bool = False
 
+    @property
+    def budget_s(self) -> float:
+        """The query's budget, s (an engine task: it is hung after ``budget_s x factor + grace``)."""
+        return self.query.time_limit
+
+    def failure(self, status: str, message: str) -> dict[str, object]:
+        """The row of this query when it gave no result (:func:`failure_row`)."""
+        return failure_row(self, status, message)
+
 
 class WorldCache:
     """The last few worlds of this process, by robot and scene (least recently used dropped first)."""
@@ -82,9 +98,6 @@ class WorldCache:
 
 def build_world(query: Query):
     """A new :class:`~manip_planner.worlds.arm.ArmSpace` of the query's robot and scene."""
-    from manip_planner.scenes import Scene, load_scene
-    from manip_planner.worlds.arm import ArmSpace
-
     spec = query.scene
     if "obstacles" in spec:
         scene = Scene.from_primitives(spec["obstacles"], name=str(spec.get("name", "inline")),  # type: ignore[arg-type]
@@ -116,20 +129,6 @@ def failure_row(job: Job, status: str, message: str) -> dict[str, object]:
     return {**base_row(job), "status": status, "message": message}
 
 
-def _planner(label: str, space):
-    """The planner object of a spec label, built the way the benchmark runner builds it."""
-    from manip_planner.bench.runner import _our_planner, parse_planners
-
-    spec = parse_planners(label)[0]
-    return _our_planner(spec, _NoProblemAPF, space)
-
-
-class _NoProblemAPF:
-    """Stands for a benchmark problem that prescribes no APF gains (batch queries use the space's)."""
-
-    apf = None
-
-
 def _settings(planner, space) -> dict[str, object]:
     steer = planner.steering
     out: dict[str, object] = {
@@ -151,16 +150,13 @@ def _path(a: np.ndarray | None) -> list[list[float]] | None:
 
 def run_job(job: Job, cache: WorldCache | None = None) -> dict[str, object]:
     """Plan one query (in the current process) and return its row; raises what the query raises."""
-    from manip_planner.api import plan
-    from manip_planner.errors import InvalidStateError
-    from manip_planner.result import path_length
-
     cache = _CACHE if cache is None else cache
     q = job.query
     row = base_row(job)
     space, t_world = cache.get(q)
     row["time_world_s"] = t_world
-    planner = _planner(q.planner, space)
+    spec = parse_planner(q.planner)  # the query's planner configuration (manip_planner.planner_spec)
+    planner = spec.build(space)
     row["planner_settings"] = json.dumps(_settings(planner, space), sort_keys=True)
     try:
         start = space.configuration(q.start, "start")
@@ -173,11 +169,11 @@ def run_job(job: Job, cache: WorldCache | None = None) -> dict[str, object]:
     row["start"], row["goal"] = start.tolist(), goal.tolist()
     t0 = time.perf_counter()
     out = plan(space.robot, space.scene, start, goal, planner, seed=job.seed, time_limit=q.time_limit,
-               space=space, playback=None, padding=q.padding)
+               postprocess=spec.pipeline(), space=space, playback=None, padding=q.padding)
     row["padding_m"] = float(out.space.padding)
     row["time_total_s"] = time.perf_counter() - t0
     r = out.result
-    row.update(status=r.status.value, solved=bool(out.solved), verified=bool(r.verified),
+    row.update(status=out.status.value, solved=bool(out.solved), verified=bool(r.verified),
                message=out.message or r.message, iterations=int(r.iterations))
     for stage in STAGES:
         if stage in out.timings:
@@ -237,9 +233,10 @@ def execute_job(job: Job) -> dict[str, object]:
 
 def worker_pid() -> int:
     """This process's pid (engines call it once per worker, which also imports everything)."""
+    import toppra  # noqa: F401
+
     import manip_planner.api  # noqa: F401  (the heavy imports, before the first timed query)
     import manip_planner.worlds.arm  # noqa: F401
-    import toppra  # noqa: F401
 
     return os.getpid()
 
@@ -248,8 +245,6 @@ def worker_init(parent_pid: int, interval: float = 1.0) -> None:
     """Set up a local worker process: Ctrl-C is the driver's business (the driver stops the workers, so an
     interrupted query is not recorded as a failure), and the process ends (``os._exit``) soon after
     ``parent_pid`` is gone, so that a killed driver leaves no orphaned workers behind."""
-    import signal
-
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
     def watch() -> None:

@@ -14,7 +14,7 @@ One query is one JSON object (one line of a ``.jsonl`` file, or one row of a
      "time_limit": 1.0,                      # optional; s, all stages of the query
      "padding": 0.005}                       # optional; m kept from obstacles (default: the robot's)
 
-The planner spec is parsed by :func:`manip_planner.bench.runner.parse_planners`
+The planner spec is parsed by :func:`manip_planner.planner_spec.parse_planners`
 (the syntax of ``manip-planner bench --planners``), restricted to one of our
 planners. Every check that does not need a built world runs here, before any
 planning: names, files, primitives, joint counts, finiteness, duplicate ids.
@@ -27,11 +27,16 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import os
+import tempfile
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 from manip_planner.errors import InvalidParameterError, ManipPlannerError, SceneFileError, UnknownNameError
+from manip_planner.planner_spec import OURS, parse_planners
+from manip_planner.robots import available_robots
+from manip_planner.scenes import Scene, available_scenes, load_scene
 
 #: Keys a query may have.
 QUERY_KEYS = ("id", "robot", "scene", "start", "goal", "planner", "time_limit", "padding")
@@ -67,7 +72,7 @@ class Query:
         robot: robot name.
         scene: ``{"name": str}``, ``{"file": absolute path}`` or ``{"name", "obstacles", "configurations"}``.
         start, goal: a configuration name or joint values (rad) as a tuple.
-        planner: the planner spec text, as :func:`~manip_planner.bench.runner.parse_planners` reads it.
+        planner: the planner spec text, as :func:`~manip_planner.planner_spec.parse_planners` reads it.
         time_limit: s, for all stages together.
         padding: m kept from the obstacles, or ``None`` for the robot's ``[planning] padding``.
     """
@@ -119,9 +124,6 @@ class _Checker:
     """Checks raw query dicts; caches what it has loaded (robots, scenes, planner specs)."""
 
     def __init__(self, source: str, base: Path, default_planner: str, default_time_limit: float) -> None:
-        from manip_planner.robots import available_robots
-        from manip_planner.scenes import available_scenes
-
         self.source, self.base = source, base
         self.default_planner, self.default_time_limit = default_planner, default_time_limit
         self.robots = available_robots()
@@ -178,8 +180,6 @@ class _Checker:
         return Query(str(qid), robot_name, scene, start, goal, planner, float(tl), pad)
 
     def _scene(self, value: object, line: int | None) -> tuple[dict[str, object], object]:
-        from manip_planner.scenes import Scene, load_scene
-
         if isinstance(value, dict) and len(value) == 1 and isinstance(value.get("file", value.get("name")), str):
             value = str(value.get("file", value.get("name")))  # {"file": path} or {"name": scene}
         if isinstance(value, str):
@@ -245,7 +245,6 @@ class _Checker:
             raise self.error(line, "planner", f"must be a planner spec string, got {value!r}")
         if value in self._planner_cache:
             return self._planner_cache[value]
-        from manip_planner.bench.runner import OURS, parse_planners
 
         try:
             specs = parse_planners(value)
@@ -359,9 +358,6 @@ def queries_hash(queries: Sequence[Query]) -> str:
 
 def write_queries(path: str | Path, queries: Sequence[Query]) -> Path:
     """Write queries as JSONL (atomically: a temporary file in the same folder, then renamed)."""
-    import os
-    import tempfile
-
     path = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:

@@ -21,8 +21,13 @@ from manip_planner.broadphase.spheres import RobotSpheres, robot_spheres
 from manip_planner.errors import StateDimensionError
 from manip_planner.robots import Robot
 from manip_planner.scenes import Scene
+from manip_planner.worlds.contacts import held_geometry
 
-_OBSTACLE_CODES = {"box": kernel.BOX, "cylinder": kernel.CYLINDER, "sphere": kernel.SPHERE}
+#: Kernel shape of each obstacle type (a capsule is bounded by a cylinder and a mesh by a box, see pack_scene).
+_OBSTACLE_CODES = {"box": kernel.BOX, "cylinder": kernel.CYLINDER, "sphere": kernel.SPHERE,
+                   "capsule": kernel.CYLINDER, "mesh": kernel.BOX}
+#: Growth of a mesh obstacle's bounding box, m: covers MuJoCo's float32 rounding of its vertices.
+MESH_BOX_PAD_M = 1e-6
 _AXES = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
 
 
@@ -74,12 +79,20 @@ def _link_frames(robot: Robot) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return joint, R, p
 
 
-def pack_scene(scene: Scene, padding: float = 0.0) -> tuple:
-    """The scene's primitives as kernel arrays (type code, world rotation, position, MuJoCo size triple).
+def pack_scene(scene: Scene, allowed: np.ndarray | None = None, n_slots: int = 0, padding: float = 0.0) -> tuple:
+    """The scene's primitives as kernel arrays (type code, world rotation, position, MuJoCo size triple), and the
+    ``(n_slots, O)`` mask of allowed slot / obstacle contacts (1: skipped; default none).
 
-    With ``padding`` (m) > 0 every primitive is grown by it (a box's half extents, a cylinder's radius and
-    half length, a sphere's radius), so the grown shape contains the set of points within ``padding`` of
-    the original: a sphere's distance to it is a lower bound of its distance to the original less ``padding``.
+    Shapes without a kernel distance get a shape that contains them, so a bound on the distance to it
+    is a bound on the distance to them: a capsule its bounding cylinder (radius r, half length
+    l/2 + r), a mesh the box of its vertices' extents in its own frame (which contains their convex
+    hull, the geometry MuJoCo collides), grown by :data:`MESH_BOX_PAD_M` because MuJoCo stores mesh
+    vertices in single precision (they move by up to ~1e-8 m).
+
+    With ``padding`` (m) > 0 every kernel shape is then grown by it (a box's half extents, a cylinder's
+    radius and half length, a sphere's radius), so the grown shape contains the set of points within
+    ``padding`` of the original: a sphere's distance to it is a lower bound of its distance to the
+    original less ``padding``.
     """
     O = len(scene.obstacles)
     code = np.empty(O, dtype=np.int64)
@@ -93,9 +106,21 @@ def pack_scene(scene: Scene, padding: float = 0.0) -> tuple:
         w, x, y, z = ob.quat_wxyz
         R[i] = pin.Quaternion(w, x, y, z).normalized().toRotationMatrix()
         p[i] = ob.pos
-        size[i] = ob.mujoco_size()
+        if ob.type == "capsule":
+            size[i] = (ob.radius, 0.5 * ob.length + ob.radius, 0.0)
+        elif ob.type == "mesh":
+            centre, half = ob.local_bounds()
+            p[i] = np.asarray(ob.pos) + R[i] @ centre
+            size[i] = half + MESH_BOX_PAD_M
+        else:
+            size[i] = ob.mujoco_size()
     _grow(code, size, padding)
-    return (code, R, p, size)
+    skip = np.zeros((n_slots, O), dtype=np.int64)
+    if allowed is not None:
+        if allowed.shape != (n_slots, O):
+            raise StateDimensionError(f"allowed-contact mask has shape {allowed.shape}, expected {(n_slots, O)}")
+        skip[:] = allowed
+    return (code, R, p, size, skip)
 
 
 def _grow(code: np.ndarray, size: np.ndarray, padding: float) -> None:
@@ -109,8 +134,10 @@ class SphereBroadPhase:
     """Lower bounds of a robot's clearance among a scene's primitives, from covering spheres.
 
     Args:
-        robot, scene: what to check.
+        robot, scene: what to check; ``scene.held`` objects become extra slots (after the robot's links),
+            covered by :func:`~manip_planner.worlds.contacts.cover_primitive`'s spheres and carried by their link.
         spheres: the robot's covering spheres (default: :func:`robot_spheres`, fitted once and cached).
+        allowed: ``(L + H, O)`` mask of allowed slot / obstacle contacts, skipped by every bound (default: none).
         padding: obstacle padding, m: every robot-obstacle bound is a lower bound of the distance less
             ``padding`` (the obstacles are grown by it, see :func:`pack_scene`); self bounds are unchanged.
 
@@ -120,7 +147,10 @@ class SphereBroadPhase:
         calls, states: kernel calls and states bounded so far.
     """
 
-    def __init__(self, robot: Robot, scene: Scene, spheres: RobotSpheres | None = None, padding: float = 0.0) -> None:
+    def __init__(
+        self, robot: Robot, scene: Scene, spheres: RobotSpheres | None = None, allowed: np.ndarray | None = None,
+        padding: float = 0.0,
+    ) -> None:
         self.robot, self.scene = robot, scene
         self.padding = float(padding)
         self.spheres = robot_spheres(robot) if spheres is None else spheres
@@ -133,9 +163,23 @@ class SphereBroadPhase:
         li = sp.link_index[order]
         centers_link = sp.centers[order]
         radii = sp.radii[order]
+        geom_ids = sp.geom[order]
+        # held objects: slot L + h, carried by their link's joint, a geom id after the robot's
+        L0 = len(robot.links)
+        held = [held_geometry(robot, h) for h in getattr(scene, "held", ())]
+        self.n_held = len(held)
+        next_geom = int(sp.geom.max()) + 1 if len(sp.geom) else 0
+        for h, hg in enumerate(held):
+            li = np.concatenate([li, np.full(len(hg.radii), L0 + h, dtype=li.dtype)])
+            centers_link = np.concatenate([centers_link, hg.centers])
+            radii = np.concatenate([radii, hg.radii])
+            geom_ids = np.concatenate([geom_ids, np.full(len(hg.radii), next_geom + h, dtype=geom_ids.dtype)])
+            joint = np.concatenate([joint, joint[hg.link_index : hg.link_index + 1]])
+            fR = np.concatenate([fR, fR[hg.link_index : hg.link_index + 1]])
+            fp = np.concatenate([fp, fp[hg.link_index : hg.link_index + 1]])
         s_joint = joint[li]
         s_c = np.einsum("sij,sj->si", fR[li], centers_link) + fp[li]
-        L = len(robot.links)
+        L = L0 + len(held)
         starts = np.searchsorted(li, np.arange(L), side="left").astype(np.int64)
         ends = np.searchsorted(li, np.arange(L), side="right").astype(np.int64)
         l_c = np.zeros((L, 3))
@@ -146,16 +190,18 @@ class SphereBroadPhase:
                 centre = 0.5 * (c.min(axis=0) + c.max(axis=0))
                 l_c[l] = centre
                 l_r[l] = float((np.linalg.norm(c - centre, axis=1) + r).max())
-        moving = np.array([l not in robot.static_links for l in robot.links], dtype=np.bool_)
+        moving = np.array([l not in robot.static_links for l in robot.links] + [True] * len(held), dtype=np.bool_)
         self.spheres_packed = (s_joint, s_c, radii)
         self.links_packed = (starts, ends, joint.copy(), l_c, l_r, moving)
         index = {l: i for i, l in enumerate(robot.links)}
         pairs = [(index[a], index[b]) for a, b in robot.self_pairs if a in index and b in index]
+        for h, hg in enumerate(held):
+            pairs += [(L0 + h, l) for l in hg.checked_links if ends[l] > starts[l]]
         self.pairs = np.array(pairs, dtype=np.int64).reshape(-1, 2)
-        self.scene_packed = pack_scene(scene, self.padding)
+        self.scene_packed = pack_scene(scene, allowed, L, self.padding)
         S = len(radii)
         self.n_spheres = S
-        self.sphere_geom = sp.geom[order]
+        self.sphere_geom = geom_ids
         self._geoms = np.unique(self.sphere_geom)
         self._geom_slot = {int(g): i for i, g in enumerate(self._geoms)}
         self._s_slot = np.array([self._geom_slot[int(g)] for g in self.sphere_geom], dtype=np.int64)
@@ -190,7 +236,8 @@ class SphereBroadPhase:
 
     @property
     def geoms(self) -> np.ndarray:
-        """Robot geom ids (of the robot-alone MuJoCo model) with spheres; the rows of :meth:`geom_bounds`."""
+        """Robot geom ids (of the robot-alone MuJoCo model) with spheres, then one id per held object (after the
+        robot's ids, in ``scene.held`` order); the rows of :meth:`geom_bounds`."""
         return self._geoms
 
     def clearance(self, q: np.ndarray, stop_at: float = -math.inf) -> tuple[float, float]:

@@ -10,13 +10,18 @@ Examples::
 
 Prints a short summary and, with ``--json``, writes ``status``, ``path`` (the
 final joint-space waypoints, rad), ``timings`` (s per stage), ``trajectory``
-and ``playback`` (``max_tracking_error`` in rad, ``contacts``) among others.
+and ``playback`` (``max_tracking_error`` in rad, ``contacts``) among others, and
+``trajectory_samples``: time, positions, velocities and accelerations per joint at
+``--rate`` Hz (default 100) and at the final instant. ``--csv FILE`` writes the same
+samples as CSV (:mod:`manip_planner.trajectory_export`).
 Exit codes are those of :mod:`manip_planner.commands`.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import warnings
 import json
 import math
 import re
@@ -25,11 +30,12 @@ from pathlib import Path
 from manip_planner.atomic import write_text
 from manip_planner.commands import EXIT_OK, cancel_on_sigint, check_outputs, check_seed, check_time_limit, exit_code_for
 from manip_planner.errors import InvalidParameterError
+from manip_planner.trajectory_export import DEFAULT_RATE_HZ, check_rate
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register the ``plan`` sub-command."""
-    from manip_planner.planners import PLANNERS
+    from manip_planner.planner_spec import OURS
 
     p = sub.add_parser(
         "plan",
@@ -57,13 +63,21 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--orientation-tolerance", type=float, default=None, help="pose goal tolerance, rad (default 0.01)")
     p.add_argument("--mbm", type=Path, help="a MotionBenchMaker problem file (JSON); plans its problem --problem")
     p.add_argument("--problem", type=int, help="problem id within --mbm")
-    p.add_argument("--planner", default="apf-rrt-connect", choices=sorted(PLANNERS), help="planner (default apf-rrt-connect)")
+    p.add_argument("--allow-goal-contact", type=float, default=None, metavar="RAD",
+                   help="with --mbm: the gripper may touch the grasp target (cage: Cube1) within RAD of the goal")
+    p.add_argument("--planner", default="apf-rrt-connect",
+                   help=f"planner: {' or '.join(OURS)}, with settings in parentheses as for bench --planners, e.g. "
+                        "'apf-rrt-connect(step=0.3,K=0.5)' (default apf-rrt-connect)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--time-limit", type=float, default=1.0, help="seconds for planning and post-processing (default 1)")
     p.add_argument("--padding", type=float, default=None,
                    help="distance (m) the path keeps from obstacles (default: the robot's [planning] padding)")
     p.add_argument("--playback", choices=("pd", "kinematic", "none"), default="pd", help="MuJoCo playback mode (default pd)")
-    p.add_argument("--json", type=Path, help="write the result as JSON here")
+    p.add_argument("--json", type=Path, help="write the result as JSON here (with the sampled trajectory, see --rate)")
+    p.add_argument("--rate", type=float, default=DEFAULT_RATE_HZ, metavar="HZ",
+                   help=f"sampling rate of the trajectory in --json and --csv, Hz (default {DEFAULT_RATE_HZ:g})")
+    p.add_argument("--csv", type=Path, metavar="FILE",
+                   help="write the trajectory as CSV here: time_s, then each joint's position, velocity, acceleration")
     p.add_argument("--rrd", type=Path, help="write a rerun recording (scene, robot, trees, paths, executed motion) here")
     p.add_argument("--spawn", action="store_true", help="open the rerun viewer with the recording (no display: writes a file)")
     p.set_defaults(run=run)
@@ -179,7 +193,7 @@ def goal_from_args(args: argparse.Namespace):
 
 def _summary_lines(plan) -> list[str]:
     res = plan.result
-    lines = [f"{res.planner} on {plan.robot.name}/{plan.scene.name}: {res.status.value}"]
+    lines = [f"{res.planner} on {plan.robot.name}/{plan.scene.name}: {plan.status.value}"]
     msg = plan.message or res.message
     if msg:
         lines.append(f"  {msg}")
@@ -217,14 +231,40 @@ def _json_ready(value):
     return value
 
 
+@contextlib.contextmanager
+def cell_warnings():
+    """Collect the cell's warnings (:class:`~manip_planner.cell.StaticContactWarning`) raised inside, once each,
+    for the command's output (a list of messages, filled on exit)."""
+    from manip_planner.cell import StaticContactWarning
+
+    out: list[str] = []
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", StaticContactWarning)
+        try:
+            yield out
+        finally:
+            for w in caught:
+                text = str(w.message)
+                if issubclass(w.category, StaticContactWarning):
+                    if text not in out:
+                        out.append(text)
+                else:  # everything else goes out as it would have
+                    warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+
+
 def run(args: argparse.Namespace) -> int:
     """Run ``plan``; returns the exit code."""
-    from manip_planner.api import plan, plan_mbm
+    from manip_planner.api import build_space, plan, plan_mbm
     from manip_planner.budget import Budget
+    from manip_planner.planner_spec import parse_our_planner
     from manip_planner.playback import KinematicPlayback, PDPlayback
+    from manip_planner.robots import load_robot
+    from manip_planner.scenes import allow_goal_contact, load_mbm_problem, load_scene
+    from manip_planner.worlds.arm_checker import check_padding
 
-    check_outputs({"--json": args.json, "--rrd": args.rrd},
-                  {"--mbm": args.mbm, "--scene": Path(args.scene) if args.scene and args.scene.endswith(".toml") else None})
+    check_rate(args.rate, "--rate")
+    check_outputs({"--json": args.json, "--rrd": args.rrd, "--csv": args.csv},
+                  {"--mbm": args.mbm, "--scene": Path(args.scene) if args.scene and args.scene.endswith((".toml", ".xml")) else None})
     if args.rrd is not None:
         from manip_planner.commands.recording import check_recording_args
 
@@ -232,12 +272,12 @@ def run(args: argparse.Namespace) -> int:
     check_time_limit(args.time_limit)
     check_seed(args.seed)
     if args.padding is not None:
-        from manip_planner.worlds.arm_checker import check_padding
-
         check_padding(args.padding)
     pad = {} if args.padding is None else {"padding": args.padding}
+    spec = parse_our_planner(args.planner)
+    custom_gains = any(spec.get(k) is not None for k in ("C", "K", "R"))  # the gains not given are the world's
     playback = {"pd": PDPlayback(), "kinematic": KinematicPlayback(), "none": None}[args.playback]
-    with cancel_on_sigint() as token:
+    with cell_warnings() as seen, cancel_on_sigint() as token:
         budget = Budget(time_limit=args.time_limit, cancel=token)
         if args.mbm is not None:
             if args.problem is None:
@@ -251,21 +291,47 @@ def run(args: argparse.Namespace) -> int:
             if args.start is not None or args.goal is not None or args.goal_pose is not None or args.goal_position is not None:
                 raise InvalidParameterError("--start/--goal/--goal-pose/--goal-position cannot be combined with --mbm "
                                             "(the problem gives them)")
-            result = plan_mbm(args.mbm, args.problem, args.planner, seed=args.seed, budget=budget, playback=playback,
-                              **pad)
+            space = None
+            if custom_gains:
+                prob = load_mbm_problem(args.mbm, args.problem)
+                if args.allow_goal_contact is not None:
+                    prob = allow_goal_contact(prob, args.allow_goal_contact)
+                space = build_space(load_robot(prob.robot), prob.scene)
+            result = plan_mbm(args.mbm, args.problem, spec.build(space), seed=args.seed, budget=budget,
+                              playback=playback, postprocess=spec.pipeline(), space=space,
+                              goal_contact=args.allow_goal_contact, **pad)
         else:
+            if args.allow_goal_contact is not None:
+                raise InvalidParameterError("--allow-goal-contact needs --mbm (a scene file declares [[allow]] instead)")
             if args.problem is not None:
                 raise InvalidParameterError("--problem needs --mbm FILE")
             goal = goal_from_args(args)
             start = parse_configuration(args.start or "home")
             scene = args.scene or "empty"
-            result = plan(args.robot or "panda", scene, start, goal, args.planner, seed=args.seed, budget=budget,
-                          playback=playback, **pad)
+            robot, space = args.robot or "panda", None
+            if custom_gains:
+                robot, scene = load_robot(robot), load_scene(scene)
+                space = build_space(robot, scene)
+            result = plan(robot, scene, start, goal, spec.build(space), seed=args.seed, budget=budget,
+                          playback=playback, postprocess=spec.pipeline(), space=space, **pad)
+    for text in seen:
+        print(f"warning: {text}")
     for line in _summary_lines(result):
         print(line)
+    samples = result.trajectory_samples(args.rate) if (args.json or args.csv) else None
     if args.json is not None:
-        write_text(args.json, json.dumps(_json_ready(result.summary()), indent=2) + "\n")
+        out = result.summary()
+        out["trajectory_samples"] = None if samples is None else samples.to_dict()
+        write_text(args.json, json.dumps(_json_ready(out), indent=2) + "\n")
         print(f"wrote {args.json}")
+    if args.csv is not None:
+        if samples is None:
+            print(f"no trajectory (status {result.status.value}): {args.csv} not written")
+        else:
+            from manip_planner.trajectory_export import write_csv
+
+            write_csv(samples, args.csv)
+            print(f"wrote {args.csv} ({len(samples.times)} samples at {samples.rate_hz:g} Hz)")
     if args.rrd is not None or args.spawn:
         from manip_planner.commands.recording import write_arm_recording
 

@@ -1,57 +1,36 @@
-"""Engines that run batch jobs: ``local`` (processes on this machine) and ``ray`` (a Ray cluster).
+"""Engines that run batch jobs and benchmark runs: ``local`` (processes on this machine) and ``ray`` (a Ray cluster).
 
-Both have the same contract (:class:`Engine`): ``run(jobs, emit)`` calls
-``emit(row)`` once per job, in any order, with the job's result row or a
-failure row (``error``: the query raised; ``worker_died``: its worker process
-died; ``hung``: it ran past ``time_limit x timeout_factor + timeout_grace`` s and
-its worker was killed). A failure never stops the batch.
+The contract they share (:class:`Task`, :class:`Engine`, deadlines, errors) is :mod:`.contract`;
+:func:`make_engine` picks one by name.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable
-from typing import Protocol
+from collections.abc import Callable
 
-from manip_planner.batch.execute import Job
-from manip_planner.errors import InvalidParameterError, ManipPlannerError, UnknownNameError, check_positive
-
-#: Engine names.
-ENGINES = ("local", "ray")
-#: Default factor on a query's budget after which its worker is killed.
-TIMEOUT_FACTOR = 3.0
-#: Default seconds added to that deadline (world building, scheduling).
-TIMEOUT_GRACE_S = 10.0
-#: Seconds a new worker may take to start and import.
-WORKER_START_TIMEOUT_S = 180.0
-
-
-class EngineError(ManipPlannerError, RuntimeError):
-    """An engine cannot run: workers do not start, or Ray is missing or unreachable."""
-
-
-class RayUnavailableError(EngineError):
-    """Ray is not installed, or the cluster address cannot be reached."""
-
-
-class Engine(Protocol):
-    workers: int
-
-    def run(self, jobs: Iterable[Job], emit: Callable[[dict], None]) -> None: ...
-
-    def close(self) -> None: ...
-
-
-def deadline_s(job: Job, factor: float, grace: float) -> float:
-    """Seconds after which ``job`` counts as hung."""
-    return job.query.time_limit * factor + grace
+from manip_planner.batch.engines.contract import (
+    ENGINES,
+    TIMEOUT_FACTOR,
+    TIMEOUT_GRACE_S,
+    WORKER_START_TIMEOUT_S,
+    Engine,
+    EngineError,
+    RayUnavailableError,
+    Task,
+    deadline_s,
+)
+from manip_planner.batch.engines.local import LocalEngine
+from manip_planner.batch.engines.ray_engine import RayEngine
+from manip_planner.errors import InvalidParameterError, UnknownNameError, check_positive
 
 
 def make_engine(name: str, *, workers: int | None = None, address: str | None = None,
                 timeout_factor: float = TIMEOUT_FACTOR, timeout_grace: float = TIMEOUT_GRACE_S,
-                execute: Callable[[Job], dict] | None = None) -> Engine:
+                execute: Callable[[Task], object] | None = None) -> Engine:
     """An engine by name; every setting is checked (and a Ray address reached) before any work.
 
-    ``execute`` replaces the job function (:func:`manip_planner.batch.execute.execute_job`), for fault injection.
+    ``execute`` is the task function (default :func:`manip_planner.batch.execute.execute_job`, for batch
+    jobs); it must be importable by name in a worker (a module-level function).
 
     Raises:
         UnknownNameError: an unknown engine.
@@ -70,12 +49,11 @@ def make_engine(name: str, *, workers: int | None = None, address: str | None = 
     if name == "local":
         if address is not None:
             raise InvalidParameterError("--address is for the ray engine; the local engine runs on this machine")
-        from manip_planner.batch.engines.local import LocalEngine
-
         return LocalEngine(workers or 2, **kwargs)
-    from manip_planner.batch.engines.ray_engine import RayEngine
 
     return RayEngine(workers, address, **kwargs)
 
 
-__all__ = ["ENGINES", "Engine", "EngineError", "RayUnavailableError", "TIMEOUT_FACTOR", "TIMEOUT_GRACE_S", "deadline_s", "make_engine"]
+__all__ = ["ENGINES", "Engine", "EngineError", "LocalEngine", "RayUnavailableError", "TIMEOUT_FACTOR", "TIMEOUT_GRACE_S", "Task",
+           "WORKER_START_TIMEOUT_S", "deadline_s",
+           "make_engine"]
