@@ -57,18 +57,19 @@ from manip_planner.collision import CollisionChecker
 from manip_planner.errors import InvalidParameterError, check_positive
 from manip_planner.robots import Robot
 from manip_planner.scenes import Scene
+from manip_planner.worlds.arm_certify import (
+    COLLIDES,
+    EXACT_DISTMAX,
+    PROVEN,
+    UNPROVEN,
+    certify,
+    exact_reach,
+)
 from manip_planner.worlds.contacts import ContactRules
 
 
-#: Outcomes of :meth:`ArmValidityChecker.certify`.
-PROVEN, COLLIDES, UNPROVEN = 0, 1, 2
-
-#: ``distmax`` of the exact distance queries, m (a pair farther than this counts as this far).
-_EXACT_DISTMAX = 0.5
-#: Largest padding accepted, m (exact distances are taken up to ``_EXACT_DISTMAX``).
+#: Largest padding accepted, m (exact distances are taken up to ``EXACT_DISTMAX``).
 MAX_PADDING = 0.2
-#: A ``near`` scope counts on a piece of a certified motion only this far (rad) inside its ball.
-SCOPE_SHRINK = 1e-9
 
 
 def static_contact_message(contacts) -> str:
@@ -217,7 +218,7 @@ class ArmValidityChecker:
         limit = self.padding + self.distance_tolerance
         pg, og = self._pair_geoms, self._obstacle_geoms
         for i, j in zip(*np.nonzero(obs <= 0.0)):
-            if mujoco.mj_geomDistance(m, d, int(pg[i]), int(og[j]), _EXACT_DISTMAX, ft) < limit:
+            if mujoco.mj_geomDistance(m, d, int(pg[i]), int(og[j]), EXACT_DISTMAX, ft) < limit:
                 return False
         return True
 
@@ -237,7 +238,7 @@ class ArmValidityChecker:
         label = self.narrow.index.label
         for i, j in zip(*np.nonzero(obs <= 0.0)):
             g, o = int(self._pair_geoms[i]), int(self._obstacle_geoms[j])
-            dist = mujoco.mj_geomDistance(m, d, g, o, _EXACT_DISTMAX, ft)
+            dist = mujoco.mj_geomDistance(m, d, g, o, EXACT_DISTMAX, ft)
             if dist < self.padding + self.distance_tolerance:
                 out.append((label(g), label(o), float(dist)))
         return sorted(out, key=lambda t: t[2])
@@ -325,7 +326,7 @@ class ArmValidityChecker:
         m, d = self.narrow.model, self.narrow.data
         obs, slf = broad.geom_bounds(q)
         thr, tol, ft = self.exact_below, self.distance_tolerance, self._fromto
-        far = _EXACT_DISTMAX
+        far = EXACT_DISTMAX
         pg, og = self._pair_geoms, self._obstacle_geoms
         gd = mujoco.mj_geomDistance
         a = math.inf
@@ -398,121 +399,16 @@ class ArmValidityChecker:
         self, q: np.ndarray, v_link: np.ndarray, broad: SphereBroadPhase | None = None,
         mask: np.ndarray | None = None,
     ) -> float:
-        """Provable free motion (rad) from a state whose spheres come near something; ``-1`` when ``q`` collides.
-
-        The pairs whose spheres are within ``exact_below`` get their exact distance
-        from ``mj_geomDistance``; when every such distance is positive the state is
-        free (MuJoCo at zero margin would report nothing) and no ``mj_collision``
-        is needed. Otherwise ``mj_collision`` decides. Counted.
-        """
-        self.state_checks += 1
-        if broad is None:  # the active set of ``q``
-            broad, mask = self._active(q)
-        best, rows = broad.near_pairs(q, v_link, self.exact_below)
-        if not len(rows):
-            return max(best, 0.0)
-        self.narrow_checks += 1
-        m, d = self.narrow.model, self.narrow.data
-        d.qpos[:] = q
-        mujoco.mj_kinematics(m, d)
-        tol, ft, far = self.distance_tolerance, self._fromto, _EXACT_DISTMAX
-        pad = self.padding
-        pg, og, link_of = self._pair_geoms_list, self._obstacle_geoms_list, self._link_of_slot_list
-        v = v_link.tolist()
-        gd, sqrt = mujoco.mj_geomDistance, math.sqrt
-        touching = False
-        for kind, i, j, bound, A, B in rows.tolist():
-            i, j = int(i), int(j)
-            if kind == 0.0:
-                exact = gd(m, d, pg[i], og[j], far, ft)
-                speed = v[link_of[i]]
-                if pad > 0.0:  # padded: a pair nearer than the padding makes the state invalid, outright
-                    exact -= pad
-                    if exact < tol:
-                        return -1.0
-            else:
-                exact = gd(m, d, pg[i], pg[j], far, ft)
-                speed = v[link_of[i]] + v[link_of[j]]
-            if exact <= tol:
-                touching = True
-                continue
-            c = exact - tol if exact - tol > bound else bound
-            # reach_from(c, A, B, speed), inlined: the larger of the quadratic and the linear root
-            r = 2.0 * c / (A + sqrt(A * A + 4.0 * B * c)) if (A > 0.0 or B > 0.0) else math.inf
-            if speed > 0.0 and c / speed > r:
-                r = c / speed
-            if r < best:
-                best = r
-        if touching:
-            mujoco.mj_collision(m, d)
-            if d.ncon and (mask is None or not self.narrow.index.allowed_contacts(
-                    d.contact.geom1, d.contact.geom2, mask).all()):
-                return -1.0
-            return 0.0
-        return max(best, 0.0)
+        """Provable free motion (rad) from ``q`` (see :func:`~manip_planner.worlds.arm_certify.exact_reach`)."""
+        return exact_reach(self, q, v_link, broad, mask)
 
     def certify(
         self, q0: np.ndarray, q1: np.ndarray, v_link: np.ndarray, min_reach: float, max_states: int,
         max_exact: int = 160,
     ) -> int:
-        """Prove ``q0 -> q1`` free by bisection on reaches (counted).
-
-        Returns :data:`PROVEN`, :data:`COLLIDES` or :data:`UNPROVEN`. States whose
-        spheres come within ``sphere_floor`` of touching get their exact reach
-        (:meth:`_exact_reach`), and the bisection resumes with it; a motion that
-        needs more than ``max_exact`` of them is :data:`UNPROVEN` (a cost bound:
-        such a motion hugs an obstacle along its length). With ``near`` scopes the
-        motion is cut at their boundaries and every piece is proven with the pairs
-        allowed on all of it (:meth:`ContactRules.pieces`).
-        """
-        if not self._scoped:
-            status, _ = self._certify_piece(q0, q1, v_link, min_reach, max_states, max_exact, self.broad,
-                                            self._mask0)
-            return status
-        d = q1 - q0
-        used = 0
-        for t0, t1, key in self.rules.pieces(q0, q1, SCOPE_SHRINK):
-            a = q0 if t0 == 0.0 else q0 + t0 * d
-            b = q1 if t1 == 1.0 else q0 + t1 * d
-            status, states = self._certify_piece(a, b, v_link, min_reach, max_states - used, max_exact,
-                                                 self._broad_for(key), self.rules.mask(key))
-            used += states
-            if status != PROVEN:
-                return status
-        return PROVEN
-
-    def _certify_piece(
-        self, q0: np.ndarray, q1: np.ndarray, v_link: np.ndarray, min_reach: float, max_states: int,
-        max_exact: int, broad: SphereBroadPhase, mask: np.ndarray | None,
-    ) -> tuple[int, int]:
-        """:meth:`certify` of one piece with one active set: ``(status, states used)``."""
-        if max_states <= 0:
-            return UNPROVEN, 0
-        known_s, known_r, stack = self._known_s, self._known_r, self._stack
-        n_known = 0
-        used = 0
-        top = 0
-        while True:
-            status, s, states, top = broad.certify(
-                q0, q1, v_link, self.sphere_floor, min_reach, max_states - used, known_s, known_r, n_known, stack, top
-            )
-            used += states
-            self.state_checks += states
-            if status == 0:
-                return PROVEN, used
-            if status == 2:
-                return UNPROVEN, used
-            if status == 3:
-                return COLLIDES, used
-            if n_known >= min(max_exact, len(known_s)):
-                return UNPROVEN, used
-            length = math.sqrt(float((q1 - q0) @ (q1 - q0)))
-            q = q1 if s == length else q0 + (s / length) * (q1 - q0)
-            r = self._exact_reach(q, v_link, broad, mask)
-            if r < 0.0:
-                return COLLIDES, used
-            known_s[n_known], known_r[n_known] = s, r
-            n_known += 1
+        """Prove ``q0 -> q1`` free: :data:`PROVEN`, :data:`COLLIDES` or :data:`UNPROVEN` (see
+        :func:`~manip_planner.worlds.arm_certify.certify`; counted)."""
+        return certify(self, q0, q1, v_link, min_reach, max_states, max_exact)
 
     def allowed_mask(self, q: np.ndarray) -> np.ndarray | None:
         """The ``(slots, obstacles)`` allowed-contact mask at ``q`` (``None``: nothing is allowed anywhere)."""
