@@ -30,7 +30,9 @@ def _rows(out: Path) -> list[dict]:
     return table.select([c for c in table.column_names if c not in TIMING_COLUMNS]).to_pylist()
 
 
-def test_one_and_two_workers_give_the_same_rows(tmp_path, shelf_queries):
+def test_one_and_two_workers_give_the_same_rows(tmp_path):
+    # the same 24 queries with 10 s budgets: a loaded machine must not turn one run's 0.1 s query into a timeout
+    shelf_queries = random_queries("shelf", 24, seed=11, time_limit=10.0)
     one = plan_many(shelf_queries, out=tmp_path / "one", workers=1, progress=False)
     two = plan_many(shelf_queries, out=tmp_path / "two", workers=2, progress=False)
     assert (one.ran, two.ran, one.failed, two.failed) == (24, 24, 0, 0)
@@ -54,12 +56,13 @@ def test_a_killed_worker_records_one_failure_and_the_rest_completes(tmp_path, sh
 def test_a_hung_query_is_killed_after_its_deadline(tmp_path, shelf_queries):
     qs = shelf_queries[:8]
     t0 = time.monotonic()
+    # deadline 2 s x 1 + 5 s: room for a fresh worker's start-up on a loaded machine, none for a hang
     s = plan_many(qs, out=tmp_path, workers=2, progress=False, execute=batch_faults.hanging,
-                  timeout_factor=1.0, timeout_grace=1.0)
+                  timeout_factor=1.0, timeout_grace=5.0)
     rows = {r["id"]: r for r in _rows(tmp_path)}
     assert time.monotonic() - t0 < 60
     assert len(rows) == 8 and s.failed == 1
-    assert rows["shelf-5"]["status"] == "hung" and "deadline 3 s" in rows["shelf-5"]["message"]
+    assert rows["shelf-5"]["status"] == "hung" and "deadline 7 s" in rows["shelf-5"]["message"]
 
 
 def test_a_query_that_raises_is_an_error_row(tmp_path, shelf_queries):

@@ -49,8 +49,9 @@ def test_a_killed_ray_worker_records_one_failure_and_the_rest_completes(tmp_path
 def test_a_hung_ray_task_is_cancelled_after_its_deadline(tmp_path):
     qs = random_queries("shelf", 6, seed=11, time_limit=1.0)
     t0 = time.monotonic()
+    # deadline 1 s x 1 + 5 s: room for a fresh worker's start-up on a loaded machine, none for a hang
     s = plan_many(qs, out=tmp_path, engine="ray", workers=2, progress=False, execute=batch_faults.hanging,
-                  timeout_factor=1.0, timeout_grace=1.0)
+                  timeout_factor=1.0, timeout_grace=5.0)
     rows = {row["id"]: row for row in _rows(tmp_path)}
     assert time.monotonic() - t0 < 40
     assert len(rows) == 6 and s.failed == 1 and rows["shelf-5"]["status"] == "hung"
