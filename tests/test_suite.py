@@ -454,3 +454,24 @@ def test_testing_is_the_layer_below_suite():
                 imported.update(a.name for a in node.names)
     assert "manip_planner.testing.violations" in imported  # the walk sees the package's own imports
     assert not [m for m in imported if m == "manip_planner.suite" or m.startswith("manip_planner.suite.")]
+
+
+def test_padding_is_a_query_setting_the_plan_keeps(tmp_path):
+    """``padding`` (m) in [defaults] or a query sets the plan's padding; out of [0, 0.2] it is a located error."""
+    from manip_planner.testing import path_clearance
+
+    path = tmp_path / "pad.toml"
+    path.write_text(BASE.replace("budget = 1.0", "budget = 1.0\npadding = 0.002").replace(
+        'goal = "low_left"', 'goal = "low_left"\npadding = 0.006\n\n[[queries]]\nname = "q1"\nstart = "home"\n'
+        'goal = "mid_right"'))
+    suite = load_suite(path)
+    assert [q.expect.padding for q in suite.queries] == [0.006, 0.002]
+    for q in suite.queries:
+        out = run_query(suite, q)
+        assert out.plan.space.padding == q.expect.padding
+        assert out.status == "solved"
+        # by exact distances, states 0.005 rad apart: the path keeps the query's padding (its ends are free of it)
+        assert path_clearance(out.plan.space, out.plan.path, 0.05, 0.005).distance >= q.expect.padding
+    for bad in ("-0.001", "0.5", '"wide"'):
+        err = _error(tmp_path, BASE.replace("budget = 1.0", f"budget = 1.0\npadding = {bad}"))
+        assert err.field == "defaults.padding" and err.line == 7, str(err)

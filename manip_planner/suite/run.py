@@ -124,7 +124,7 @@ def run_query(suite: Suite, query: QuerySpec, *, cancel: CancelToken | None = No
     timings: dict[str, float] = {}
     length: float | None = None
     try:
-        space = ArmSpace(suite.robot, suite.scene)
+        space = ArmSpace(suite.robot, suite.scene, padding=query.expect.padding)
         plan = plan_query(
             suite.robot, suite.scene, _configuration_arg(query.start), _configuration_arg(query.goal),
             suite.planner.build(space), seed=query.seed, budget=Budget(time_limit=query.expect.budget, cancel=cancel),

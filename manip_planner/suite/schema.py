@@ -41,6 +41,7 @@ SETTING_RANGES: dict[str, tuple[float, float]] = {
     "min_clearance": (0.0, 1.0),
     "limit_tolerance": (0.0, 1.0),
     "goal_weight": (0.0, 1e3),
+    "padding": (0.0, 0.2),
 }
 
 #: Keys of ``[planner]``: ``name`` and the settings of :mod:`manip_planner.planner_spec` (which apply to which
@@ -55,7 +56,7 @@ PLAYBACK_MODES = ("pd", "kinematic", "none")
 #: What a query must satisfy (per query, or for every query in ``[defaults]`` except ``golden_length``).
 EXPECTATION_KEYS = (
     "budget", "resolution", "min_clearance", "limit_tolerance", "max_tracking_error", "allow_contacts",
-    "golden_length", "golden_tolerance",
+    "golden_length", "golden_tolerance", "padding",
 )
 #: The unit (or meaning) of each numeric expectation, as error messages give it, in the order they are checked.
 EXPECTATION_UNITS: dict[str, str] = {
@@ -66,11 +67,12 @@ EXPECTATION_UNITS: dict[str, str] = {
     "golden_tolerance": "a fraction of golden_length, e.g. 0.05 = 5 %",
     "min_clearance": "m",
     "limit_tolerance": "a fraction of the limit, e.g. 0.01 = 1 %",
+    "padding": "m",
 }
 #: The true-or-false expectations.
 EXPECTATION_FLAGS = ("allow_contacts",)
 #: Numeric settings that may be 0 (for the others a lower bound of 0 in :data:`SETTING_RANGES` is exclusive).
-ZERO_ALLOWED = ("min_clearance", "limit_tolerance", "goal_weight")
+ZERO_ALLOWED = ("min_clearance", "limit_tolerance", "goal_weight", "padding")
 #: Keys of ``[defaults]``.
 DEFAULT_KEYS = tuple(k for k in EXPECTATION_KEYS if k != "golden_length")
 #: Keys of a ``[[queries]]`` table.
@@ -117,6 +119,8 @@ class Expectations:
         allow_contacts: accept contacts (robot-obstacle or self) during the playback.
         golden_length: recorded length of the final path, rad (joint space); ``None``: not checked.
         golden_tolerance: allowed relative deviation from ``golden_length`` (0.05 = 5 %).
+        padding: the distance the planned path keeps from the obstacles, m (a planning setting, not a
+            check; ``None``: the robot's ``[planning] padding``); see :meth:`ArmSpace.with_padding`.
     """
 
     budget: float = 2.0
@@ -127,6 +131,7 @@ class Expectations:
     allow_contacts: bool = False
     golden_length: float | None = None
     golden_tolerance: float | None = None
+    padding: float | None = None
 
 
 @dataclass(frozen=True)
