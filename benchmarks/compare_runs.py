@@ -1,6 +1,7 @@
 """Ratios between two planners of one benchmark run, both ways the selection can go.
 
-Usage: ``python benchmarks/compare_runs.py RUNS_JSONL PLANNER_A PLANNER_B``
+Usage: ``python benchmarks/compare_runs.py RUNS PLANNER_A PLANNER_B`` (RUNS: a results folder, its
+``runs.jsonl`` or its gzipped ``runs.jsonl.gz``)
 
 Time: ratio of medians over all runs on valid problems (failures count with their time) and the paired
 median ratio. Length: over the runs *both* solved validly, and over *all* runs each solved (invalid
@@ -9,16 +10,15 @@ paths included), so that selection effects are visible.
 
 from __future__ import annotations
 
-import json
 import sys
 
 import numpy as np
 
-from manip_planner.bench.records import run_time, success
+from manip_planner.bench.records import load_runs, run_time, success
 
 
 def main(path: str, a: str, b: str) -> int:
-    rows = [json.loads(line) for line in open(path)]
+    rows = load_runs(path)
     by = {}
     for r in rows:
         if r.get("problem_valid"):

@@ -17,7 +17,6 @@ Writes ``choice.md`` beside the run and says, per setting, whether the rule pick
 from __future__ import annotations
 
 import argparse
-import json
 import subprocess
 import sys
 from pathlib import Path
@@ -25,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from manip_planner.atomic import write_text
-from manip_planner.bench.records import run_time, success
+from manip_planner.bench.records import load_runs, run_time, success
 
 #: setting -> (planner kind, the default's label, {value: label})
 SWEEPS = {
@@ -67,7 +66,7 @@ def main() -> int:
                "--seeds", str(args.seeds), "--time-limit", "1", "--out", str(out), "--planners", ",".join(labels)]
         print(" ".join(cmd), flush=True)
         subprocess.run(cmd, check=True)
-    rows = [json.loads(line) for line in open(out / "runs.jsonl")]
+    rows = load_runs(out)
     by: dict[str, dict] = {}
     for r in rows:
         if r.get("problem_valid"):

@@ -29,7 +29,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import planning_support as ps  # noqa: E402
-from manip_planner import Budget, Circle, Maze2D, Rectangle, Status, solve  # noqa: E402
+from manip_planner import Budget, Circle, Maze2D, Rectangle, solve  # noqa: E402
 
 #: Seconds a query may exceed its time limit before it counts as an overrun.
 SLACK = {"maze": 0.05, "arm": 0.1}

@@ -300,6 +300,13 @@ def test_cli_runs_a_small_benchmark(tmp_path, capsys):
     recs = records.load_runs(out)
     assert {r["planner"] for r in recs} == {"apf-rrt-connect", "rrt-connect(step=2.0)"}
     assert "wrote" in text and "Targets" not in text
+    # a gzipped copy (how large committed runs are kept) reads back the same, as a folder or as a file
+    import gzip
+
+    kept = tmp_path / "kept"
+    kept.mkdir()
+    (kept / "runs.jsonl.gz").write_bytes(gzip.compress((out / "runs.jsonl").read_bytes()))
+    assert records.load_runs(kept) == recs == records.load_runs(kept / "runs.jsonl.gz")
 
 
 def test_missing_ompl_is_a_clear_error_naming_the_extra(monkeypatch):

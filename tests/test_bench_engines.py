@@ -12,7 +12,7 @@ import pytest
 import ray  # the test extra installs it: these tests run in CI, they are never skipped
 
 from manip_planner.bench import runner
-from manip_planner.bench.problems import EVERY_SPLIT, Problem, maze_world, select_problems
+from manip_planner.bench.problems import EVERY_SPLIT, Problem, select_problems
 
 PLANNERS = "apf-rrt-connect,rrt-connect(step=2)"
 

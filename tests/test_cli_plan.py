@@ -8,20 +8,11 @@ import json
 import pytest
 
 from arm_support import MBM
+from manip_planner.cli import main as _main  # the command line as users run it
 from manip_planner.commands import plan as plan_command
-from manip_planner.errors import InvalidParameterError, ManipPlannerError, OutputError, UnknownNameError
+from manip_planner.errors import OutputError, UnknownNameError
 
 
-def _main(argv):
-    """The sub-command as manip-planner runs it (cli.main maps typed errors to exit code 2)."""
-    parser = argparse.ArgumentParser(prog="manip-planner")
-    sub = parser.add_subparsers(dest="command", required=True)
-    plan_command.add_parser(sub)
-    args = parser.parse_args(argv)
-    try:
-        return args.run(args)
-    except ManipPlannerError:
-        return 2
 
 
 def test_plan_a_scene_query_and_write_json(tmp_path, capsys):

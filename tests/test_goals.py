@@ -4,7 +4,6 @@ typed errors for bad input."""
 
 from __future__ import annotations
 
-import argparse
 import json
 
 import numpy as np
@@ -12,8 +11,8 @@ import pytest
 
 from manip_planner.api import plan
 from manip_planner.budget import Budget
-from manip_planner.commands import plan as plan_command
-from manip_planner.errors import InvalidParameterError, ManipPlannerError, SceneFileError, UnknownNameError
+from manip_planner.cli import main as _main  # the command line as users run it
+from manip_planner.errors import InvalidParameterError, SceneFileError, UnknownNameError
 from manip_planner.goals import GoalSet, JointGoal, PoseGoal, PositionGoal, matrix_quaternion, quaternion_matrix, rotation_angle
 from manip_planner.planners import Tree
 from manip_planner.query import solve
@@ -219,15 +218,6 @@ def test_named_pose_fields(tmp_path):
 
 
 # ----------------------------------------------------------------------------- CLI
-def _main(argv):
-    parser = argparse.ArgumentParser(prog="manip-planner")
-    sub = parser.add_subparsers(dest="command", required=True)
-    plan_command.add_parser(sub)
-    args = parser.parse_args(argv)
-    try:
-        return args.run(args)
-    except ManipPlannerError:
-        return 2
 
 
 def test_cli_goal_pose_writes_the_goal_report(tmp_path, capsys):

@@ -3,7 +3,6 @@ MBM dev split's playback at the default padding."""
 
 from __future__ import annotations
 
-import argparse
 
 import numpy as np
 import pytest
@@ -11,11 +10,10 @@ import pytest
 from arm_support import MBM
 from padding_support import CoalDistance
 from manip_planner import plan, solve
-from manip_planner.api import plan_mbm
 from manip_planner.bench.problems import problem_seed, select_problems
-from manip_planner.commands import plan as plan_command
+from manip_planner.cli import main as _main  # the command line as users run it
 from manip_planner.departure import DEPARTURE_SLACK, MAX_DEPARTURE
-from manip_planner.errors import InvalidParameterError, InvalidStateError, ManipPlannerError, SceneFileError
+from manip_planner.errors import InvalidParameterError, InvalidStateError, SceneFileError
 from manip_planner.result import Status
 from manip_planner.robots import load_description, load_robot
 from manip_planner.scenes import load_mbm_problem
@@ -179,15 +177,6 @@ def test_a_start_in_collision_is_still_refused_with_the_contacts_named(table):
     assert "start is in collision" in out.message and "obstacle" in out.message and "mm deep" in out.message
 
 
-def _main(argv):
-    parser = argparse.ArgumentParser(prog="manip-planner")
-    sub = parser.add_subparsers(dest="command", required=True)
-    plan_command.add_parser(sub)
-    args = parser.parse_args(argv)
-    try:
-        return args.run(args)
-    except ManipPlannerError:
-        return 2
 
 
 @pytest.mark.parametrize("bad", [-0.001, -1e-12, float("nan"), float("inf"), 0.5, "5 mm"])

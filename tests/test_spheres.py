@@ -7,7 +7,6 @@ and a plain "distance to some centre <= radius" test.
 
 from __future__ import annotations
 
-import shutil
 
 import mujoco
 import numpy as np

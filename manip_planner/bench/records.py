@@ -12,6 +12,7 @@ Conventions (stated again in every report):
 
 from __future__ import annotations
 
+import gzip
 import json
 import math
 from collections.abc import Sequence
@@ -22,13 +23,14 @@ OMPL_RAW, OMPL_SIMPLIFIED, OMPL_OURS = "ompl-rrtconnect", "ompl-rrtconnect-simpl
 ALL = "all scenes"
 
 def load_runs(path: str | Path) -> list[dict]:
-    """Records of ``runs.jsonl`` (or of a folder holding one, else the ``runs.jsonl.partial`` of a
-    killed run, whose last line may be cut short and is then skipped)."""
+    """Records of ``runs.jsonl`` or ``runs.jsonl.gz`` (gzipped, as large committed runs are kept), or of a
+    folder holding one, else the ``runs.jsonl.partial`` of a killed run, whose last line may be cut short and
+    is then skipped."""
     p = Path(path)
     if p.is_dir():
-        p = p / "runs.jsonl" if (p / "runs.jsonl").is_file() or not (p / "runs.jsonl.partial").is_file() \
-            else p / "runs.jsonl.partial"
-    with p.open() as fh:
+        p = next((p / name for name in ("runs.jsonl", "runs.jsonl.gz", "runs.jsonl.partial") if (p / name).is_file()),
+                 p / "runs.jsonl")
+    with (gzip.open(p, "rt") if p.suffix == ".gz" else p.open()) as fh:
         lines = [line for line in fh if line.strip()]
     out = []
     for i, line in enumerate(lines):

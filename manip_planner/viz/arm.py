@@ -8,6 +8,7 @@ layout is documented at :func:`record_arm_result`.
 
 from __future__ import annotations
 
+import inspect
 import time
 from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING
@@ -186,7 +187,46 @@ def log_arm_result(
     attached: Sequence[tuple[str, Pose, Obstacle]] = (),
     stage_status: Mapping[str, Status | None] | None = None,
 ) -> list[str]:
-    """Log an arm result under ``root``; see :func:`record_arm_result` for the arguments and layout."""
+    """Log an arm result under ``root``; returns the entities logged.
+
+    Args:
+        result: the query's :class:`PlanResult` (joint-space trees and paths, rad).
+        robot: its :class:`manip_planner.robots.Robot`; scene: its :class:`manip_planner.scenes.Scene`.
+        times, positions: the executed motion, ``(T,)`` s and ``(T, dof)`` rad; without it
+            (and without ``playback``) the robot is drawn at the start configuration.
+        playback: a :class:`manip_planner.playback.PlaybackReport` (MuJoCo execution): its
+            ``times`` and ``positions`` are the motion, and ``reference`` gives the tracking error.
+        space: the :class:`~manip_planner.worlds.arm.ArmSpace`, needed only for ``force_nodes``.
+        force_nodes: APF force arrows at these ``(tree, node)`` indices, or at this many nodes
+            spread over both trees.
+        root: entity root.
+        trace_step: joint-space step (rad, Euclidean, :func:`manip_planner.paths.densify`) of the
+            dense end-effector traces of the paths.
+        attached: shapes carried by links, ``(link, pose in the link frame, obstacle)``; see
+            :func:`log_attached_shape`.
+        stage_status: statuses of the stages after planning (``trajectory``, ``playback``; ``None``: not
+            run), shown in the summary, whose headline is the first failure (:func:`record_arm` passes them).
+
+    Entity layout under ``root``::
+
+        root/world/{boxes,cylinders,capsules,spheres,meshes}   the scene's obstacles (m, world frame)
+        root/robot/<link>                       Transform3D per motion step (time) + one at iteration 0
+        root/robot/<link>/geom<i>               collision mesh (Asset3D, STL) or primitive, static
+        root/robot/<link>/attached/<name>       a shape carried by the link (``held<i>``: the scene's held
+                                                objects; ``shape<i>``: ``attached``), static
+        root/start, root/goal                   end-effector positions
+        root/goal_pose[/axes]                   a pose / position goal's target (and its axes, 8 cm)
+        root/tree/{start,goal}                  one row per node: EE position and edge to the parent's
+        root/path/<stage>                       dense EE trace (LineStrips3D) + EE at the waypoints (Points3D)
+        root/motion/ee                          EE position per motion step
+        root/joints                             joint angles per motion step (Scalars, rad)
+        root/playback/tracking_error            max |q - q_ref| per step (rad), with a playback report
+        root/apf/force                          APF arrows at chosen nodes (optional)
+        root/summary                            TextDocument
+
+    Raises:
+        RecordingError: a mesh is missing.
+    """
     check_positive("trace_step", trace_step)
     if playback is not None and positions is None:
         times, positions = np.asarray(playback.times), np.asarray(playback.positions)
@@ -279,67 +319,32 @@ def arm_blueprint(root: str = "arm") -> rrb.Blueprint:
     )
 
 
+#: The keyword options of :func:`log_arm_result` that :func:`record_arm_result` passes on.
+_LOG_OPTIONS = frozenset(inspect.signature(log_arm_result).parameters) - {"rec", "result", "robot", "scene", "root"}
+
+
 def record_arm_result(
     result: PlanResult,
     robot: Robot,
     scene: Scene,
     *,
     target: RecordingTarget,
-    times: np.ndarray | None = None,
-    positions: np.ndarray | None = None,
-    playback: "PlaybackReport | None" = None,
-    space: "ArmSpace | None" = None,
-    force_nodes: int | Sequence[tuple[int, int]] | None = None,
     root: str = "arm",
-    trace_step: float = 0.02,
-    attached: Sequence[tuple[str, Pose, Obstacle]] = (),
-    stage_status: Mapping[str, Status | None] | None = None,
+    **options: object,
 ) -> RecordingInfo:
-    """Write an arm result to ``target``.
-
-    Args:
-        result: the query's :class:`PlanResult` (joint-space trees and paths, rad).
-        robot: its :class:`manip_planner.robots.Robot`; scene: its :class:`manip_planner.scenes.Scene`.
-        times, positions: the executed motion, ``(T,)`` s and ``(T, dof)`` rad; without it
-            (and without ``playback``) the robot is drawn at the start configuration.
-        playback: a :class:`manip_planner.playback.PlaybackReport` (MuJoCo execution): its
-            ``times`` and ``positions`` are the motion, and ``reference`` gives the tracking error.
-        space: the :class:`~manip_planner.worlds.arm.ArmSpace`, needed only for ``force_nodes``.
-        force_nodes: APF force arrows at these ``(tree, node)`` indices, or at this many nodes
-            spread over both trees.
-        root: entity root.
-        trace_step: joint-space step (rad, Euclidean, :func:`manip_planner.paths.densify`) of the
-            dense end-effector traces of the paths.
-        attached: shapes carried by links, ``(link, pose in the link frame, obstacle)``; see
-            :func:`log_attached_shape`.
-        stage_status: statuses of the stages after planning (``trajectory``, ``playback``; ``None``: not
-            run), shown in the summary, whose headline is the first failure (:func:`record_arm` passes them).
-
-    Entity layout under ``root``::
-
-        root/world/{boxes,cylinders,capsules,spheres,meshes}   the scene's obstacles (m, world frame)
-        root/robot/<link>                       Transform3D per motion step (time) + one at iteration 0
-        root/robot/<link>/geom<i>               collision mesh (Asset3D, STL) or primitive, static
-        root/robot/<link>/attached/<name>       a shape carried by the link (``held<i>``: the scene's held
-                                                objects; ``shape<i>``: ``attached``), static
-        root/start, root/goal                   end-effector positions
-        root/goal_pose[/axes]                   a pose / position goal's target (and its axes, 8 cm)
-        root/tree/{start,goal}                  one row per node: EE position and edge to the parent's
-        root/path/<stage>                       dense EE trace (LineStrips3D) + EE at the waypoints (Points3D)
-        root/motion/ee                          EE position per motion step
-        root/joints                             joint angles per motion step (Scalars, rad)
-        root/playback/tracking_error            max |q - q_ref| per step (rad), with a playback report
-        root/apf/force                          APF arrows at chosen nodes (optional)
-        root/summary                            TextDocument
+    """Write an arm result to ``target``: :func:`log_arm_result` (its arguments, its layout) in a recording of
+    its own, with the arm's blueprint.
 
     Raises:
+        UnknownNameError: an option :func:`log_arm_result` does not take (before anything is written).
         RecordingError: the file cannot be written, the viewer cannot be reached, a mesh is missing.
     """
+    for name in options:
+        if name not in _LOG_OPTIONS:
+            raise UnknownNameError("option of record_arm_result", name, sorted(_LOG_OPTIONS))
     t0 = time.perf_counter()
     with open_recording(target, arm_blueprint(root), name=f"{robot.name}/{scene.name}") as rec:
-        entities = log_arm_result(rec, result, robot, scene, times=times, positions=positions, playback=playback,
-                                  space=space, force_nodes=force_nodes, root=root, trace_step=trace_step,
-                                  attached=attached, stage_status=stage_status)
+        entities = log_arm_result(rec, result, robot, scene, root=root, **options)
     return recording_info(target, entities, t0)
 
 
