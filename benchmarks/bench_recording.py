@@ -20,13 +20,13 @@ from pathlib import Path
 
 import numpy as np
 
-from manip_planner.result import PlanResult, Status, TreeData
-from manip_planner.robots import load_robot
-from manip_planner.scenes import Obstacle, Scene
+from manip_planner.query.result import PlanResult, Status, TreeData
+from manip_planner.robot.loader import load_robot
+from manip_planner.scene.scene import Obstacle, Scene
 from manip_planner.viz.arm import record_arm_result
 from manip_planner.viz.maze import record_maze
 from manip_planner.viz.targets import RecordingTarget
-from manip_planner.worlds.maze2d import load_maze
+from manip_planner.spaces.maze2d import load_maze
 
 
 def random_tree(rng: np.random.Generator, root: np.ndarray, n: int, lower: np.ndarray, upper: np.ndarray) -> TreeData:

@@ -32,8 +32,8 @@ RUN = r'''
 import json, sys
 import numpy as np
 import manip_planner as mp
-from manip_planner.scenes import load_mbm_problems
-from manip_planner.worlds.arm import ArmSpace
+from manip_planner.scene.scene import load_mbm_problems
+from manip_planner.spaces.arm import ArmSpace
 mbm, per_scene = sys.argv[1], int(sys.argv[2])
 for fam in sys.argv[3].split(","):
     n = 0

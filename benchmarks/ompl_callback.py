@@ -16,8 +16,8 @@ import numpy as np
 
 from manip_planner.atomic import write_text
 from manip_planner.bench.ompl_adapter import ompl_motion_validator, require_ompl
-from manip_planner.scenes import load_mbm_problem
-from manip_planner.worlds.arm import ArmSpace
+from manip_planner.scene.scene import load_mbm_problem
+from manip_planner.spaces.arm import ArmSpace
 from state_checks import best_time as best  # the same timing rule (this folder is on sys.path)
 
 MBM = Path(__file__).resolve().parents[2] / "shared" / "mbm" / "panda"

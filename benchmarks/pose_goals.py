@@ -39,12 +39,12 @@ from pathlib import Path
 import numpy as np
 
 from manip_planner.bench.problems import default_mbm_dir, mbm_problems, problem_seed
-from manip_planner.budget import Budget
+from manip_planner.query.budget import Budget
 from manip_planner.errors import InvalidStateError
-from manip_planner.goals import PoseGoal, rotation_angle
-from manip_planner.ik import GoalRegion, IKSettings
-from manip_planner.query import solve
-from manip_planner.result import path_length
+from manip_planner.query.goals import PoseGoal, rotation_angle
+from manip_planner.query.ik import GoalRegion, IKSettings
+from manip_planner.query.solve import solve
+from manip_planner.query.result import path_length
 
 VARIANTS = ("joint", "pose", "ompl")
 

@@ -59,8 +59,8 @@ def best_time(fn, rounds=5):
 
 BASELINE = r'''
 import sys, json, time, numpy as np
-from manip_planner.worlds.arm import ArmSpace
-from manip_planner.scenes import load_mbm_problem
+from manip_planner.spaces.arm import ArmSpace
+from manip_planner.scene.scene import load_mbm_problem
 fam, pid, path = sys.argv[1], int(sys.argv[2]), sys.argv[3]
 Q = np.load(path)
 p = load_mbm_problem(sys.argv[4], pid)
@@ -81,9 +81,9 @@ def main() -> int:
     ap.add_argument("--states", type=int, default=4000)
     ap.add_argument("--baseline-src", default=None, help="a checkout of the commit whose ArmSpace.is_valid to time")
     args = ap.parse_args()
-    from manip_planner.collision import CollisionChecker
-    from manip_planner.scenes import load_mbm_problem
-    from manip_planner.worlds.arm_checker import ArmValidityChecker
+    from manip_planner.collision.mujoco import CollisionChecker
+    from manip_planner.scene.scene import load_mbm_problem
+    from manip_planner.collision.arm_checker import ArmValidityChecker
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -92,7 +92,7 @@ def main() -> int:
     for fam in FAMILIES:
         for pid in (11, 12, 13):
             p = load_mbm_problem(MBM / f"{fam}.json", pid)
-            from manip_planner.robots import load_robot
+            from manip_planner.robot.loader import load_robot
 
             robot = load_robot(p.robot)
             checker = ArmValidityChecker(robot, p.scene)

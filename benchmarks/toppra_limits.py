@@ -1,5 +1,5 @@
 """How far TOPP-RA's own output exceeds the limits between its grid points, and how far the
-trajectories of :func:`manip_planner.trajectory.time_parameterize` (TOPP-RA, then slowed down
+trajectories of :func:`manip_planner.execution.trajectory.time_parameterize` (TOPP-RA, then slowed down
 uniformly until the limits hold at ``check_rate``) exceed them between the check instants.
 
 Paths: random walks in the Panda's joint space (3-60 waypoints) and planned shelf paths.
@@ -20,7 +20,7 @@ import toppra.algorithm as algo
 import toppra.constraint as constraint
 
 import manip_planner as mp
-from manip_planner.trajectory import TimeParameterization, time_parameterize
+from manip_planner.execution.trajectory import TimeParameterization, time_parameterize
 
 DENSE_HZ = 10_000.0
 

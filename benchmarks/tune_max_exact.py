@@ -13,9 +13,9 @@ from pathlib import Path
 import numpy as np
 
 import manip_planner as mp
-from manip_planner.scenes import load_mbm_problems
-from manip_planner.worlds import arm_checker
-from manip_planner.worlds.arm import ArmSpace
+from manip_planner.scene.scene import load_mbm_problems
+from manip_planner.spaces import arm_checker
+from manip_planner.spaces.arm import ArmSpace
 
 MBM = Path(__file__).resolve().parents[2] / "shared" / "mbm" / "panda"
 

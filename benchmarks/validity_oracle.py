@@ -34,9 +34,9 @@ sys.path.insert(0, str(ROOT / "tests"))
 from arm_support import MBM, CoalCheck, dense  # noqa: E402
 from fuzz_report import random_arm_scene  # noqa: E402
 from manip_planner import Budget, solve  # noqa: E402
-from manip_planner.collision import CollisionChecker  # noqa: E402
-from manip_planner.scenes import load_mbm_problems  # noqa: E402
-from manip_planner.worlds.arm import ArmSpace  # noqa: E402
+from manip_planner.collision.mujoco import CollisionChecker  # noqa: E402
+from manip_planner.scene.scene import load_mbm_problems  # noqa: E402
+from manip_planner.spaces.arm import ArmSpace  # noqa: E402
 
 SPACING = 0.005
 FAMILIES = ("bookshelf_small", "bookshelf_tall", "bookshelf_thin", "box", "cage", "table_pick", "table_under_pick")

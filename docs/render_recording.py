@@ -78,9 +78,9 @@ def maze(out: Path) -> None:
     import matplotlib.pyplot as plt
 
     from manip_planner.bench.maze_study import CASES, planners_for
-    from manip_planner.query import solve
+    from manip_planner.query.solve import solve
     from manip_planner.viz import RecordingTarget, read_recording, record_maze
-    from manip_planner.worlds.maze2d import load_maze
+    from manip_planner.spaces.maze2d import load_maze
 
     m = load_maze()
     case = CASES[0]

@@ -2,7 +2,7 @@
 
 import importlib
 
-from manip_planner.budget import Budget, CancelToken
+from manip_planner.query.budget import Budget, CancelToken
 from manip_planner.errors import (
     InvalidParameterError,
     InvalidStateError,
@@ -16,13 +16,13 @@ from manip_planner.errors import (
     StateDimensionError,
     UnknownNameError,
 )
-from manip_planner.goals import GoalSet, JointGoal, PoseGoal, PositionGoal
+from manip_planner.query.goals import GoalSet, JointGoal, PoseGoal, PositionGoal
 from manip_planner.planners import APFSteering, Attraction, RRTConnect, StraightSteering, make_planner
 from manip_planner.postprocess import BSplineSmoothing, DijkstraShortcut, Pipeline
-from manip_planner.query import solve
-from manip_planner.result import CheckCounts, PlanResult, Status, TreeData, path_length
-from manip_planner.space import APFParams, PlanningSpace, SpaceBase
-from manip_planner.worlds.maze2d import Circle, Maze2D, Rectangle, load_maze
+from manip_planner.query.solve import solve
+from manip_planner.query.result import CheckCounts, PlanResult, Status, TreeData, path_length
+from manip_planner.spaces.base import APFParams, PlanningSpace, SpaceBase
+from manip_planner.spaces.maze2d import Circle, Maze2D, Rectangle, load_maze
 
 __all__ = [
     "APFParams",
@@ -77,13 +77,13 @@ __version__ = "0.1.0"
 
 _LAZY = {
     "manip_planner.api": ("ArmPlan", "plan", "plan_mbm"),
-    "manip_planner.collision": ("CollisionChecker", "ProximityModel"),
-    "manip_planner.ik": ("GoalRegion", "IKSettings", "IKSolver"),
-    "manip_planner.playback": ("KinematicPlayback", "PDPlayback", "PlaybackReport", "Player", "play"),
-    "manip_planner.robots": ("Robot", "available_robots", "load_robot"),
-    "manip_planner.scenes": ("MBMProblem", "Obstacle", "Scene", "available_scenes", "load_mbm_problem", "load_mbm_problems", "load_scene"),
-    "manip_planner.trajectory": ("TimeParameterization", "Trajectory", "stop_and_go", "time_parameterize"),
-    "manip_planner.worlds.arm": ("ArmAPF", "ArmSpace"),
+    "manip_planner.collision.mujoco": ("CollisionChecker", "ProximityModel"),
+    "manip_planner.query.ik": ("GoalRegion", "IKSettings", "IKSolver"),
+    "manip_planner.execution.playback": ("KinematicPlayback", "PDPlayback", "PlaybackReport", "Player", "play"),
+    "manip_planner.robot.loader": ("Robot", "available_robots", "load_robot"),
+    "manip_planner.scene.scene": ("MBMProblem", "Obstacle", "Scene", "available_scenes", "load_mbm_problem", "load_mbm_problems", "load_scene"),
+    "manip_planner.execution.trajectory": ("TimeParameterization", "Trajectory", "stop_and_go", "time_parameterize"),
+    "manip_planner.spaces.arm": ("ArmAPF", "ArmSpace"),
 }
 
 

@@ -2,12 +2,12 @@
 
 ``plan`` composes objects a user can also build by hand::
 
-    robot = load_robot("panda")                       # robots.py
-    scene = load_scene("shelf")                       # scenes.py
-    space = ArmSpace(robot, scene)                    # worlds/arm.py
+    robot = load_robot("panda")                       # robot/loader.py
+    scene = load_scene("shelf")                       # scene/scene.py
+    space = ArmSpace(robot, scene)                    # spaces/arm.py
     result = solve(space, start, goal, make_planner("apf-rrt-connect"), Pipeline(), seed=0)
     trajectory = time_parameterize(result.path, robot.velocity_limits, robot.acceleration_limits)
-    report = Player(robot, scene).play(trajectory)    # playback.py
+    report = Player(robot, scene).play(trajectory)    # execution/playback.py
 
 and returns all of it in an :class:`ArmPlan`.
 """
@@ -22,8 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
-from manip_planner.budget import Budget, CancelToken
-from manip_planner.departure import departure_floor
+from manip_planner.query.budget import Budget, CancelToken
+from manip_planner.query.departure import departure_floor
 from manip_planner.errors import (
     InvalidParameterError,
     InvalidStateError,
@@ -32,19 +32,19 @@ from manip_planner.errors import (
     UnknownNameError,
     check_real_coordinates,
 )
-from manip_planner.goals import Goal, GoalSet, JointGoal, PoseGoal, PositionGoal
-from manip_planner.ik import IKSettings
+from manip_planner.query.goals import Goal, GoalSet, JointGoal, PoseGoal, PositionGoal
+from manip_planner.query.ik import IKSettings
 from manip_planner.paths import densify, path_length
 from manip_planner.planners import RRTConnect, make_planner
-from manip_planner.playback import KinematicPlayback, PDPlayback, PlaybackReport, Player
+from manip_planner.execution.playback import KinematicPlayback, PDPlayback, PlaybackReport, Player
 from manip_planner.postprocess import Pipeline
-from manip_planner.query import VERIFY_RESOLUTION_FACTOR, solve
-from manip_planner.result import FrozenDict, PlanResult, Status
-from manip_planner.robots import Robot, load_robot
-from manip_planner.scenes import MBMProblem, Scene, allow_goal_contact, load_mbm_problem, load_scene
-from manip_planner.trajectory import TimeParameterization, Trajectory, stop_and_go, time_parameterize
-from manip_planner.trajectory_export import check_rate, joint_units, sample_trajectory
-from manip_planner.worlds.arm import ArmSpace
+from manip_planner.query.solve import VERIFY_RESOLUTION_FACTOR, solve
+from manip_planner.query.result import FrozenDict, PlanResult, Status
+from manip_planner.robot.loader import Robot, load_robot
+from manip_planner.scene.scene import MBMProblem, Scene, allow_goal_contact, load_mbm_problem, load_scene
+from manip_planner.execution.trajectory import TimeParameterization, Trajectory, stop_and_go, time_parameterize
+from manip_planner.execution.export import check_rate, joint_units, sample_trajectory
+from manip_planner.spaces.arm import ArmSpace
 
 #: Share of the time limit kept back from planning for time parameterisation and its check.
 TRAJECTORY_RESERVE = 0.1
@@ -125,7 +125,7 @@ class ArmPlan:
 
     def trajectory_samples(self, rate: float = 100.0):
         """The trajectory for a controller: time, positions, velocities and accelerations per joint at
-        ``rate`` Hz plus the final instant (:class:`manip_planner.trajectory_export.TrajectorySamples`),
+        ``rate`` Hz plus the final instant (:class:`manip_planner.execution.export.TrajectorySamples`),
         or ``None`` when there is no trajectory (unsolved)."""
         check_rate(rate)
         if self.trajectory is None:
@@ -235,7 +235,7 @@ def plan(
         robot: a robot name (``"panda"``, ``"ur5"``), a description path, or a :class:`Robot`.
         scene: a scene name (``"shelf"`` ...), a scene file path, or a :class:`Scene`.
         start: a named configuration (the scene's, then the robot's) or joint values, rad.
-        goal: the same, or a scene's named pose, or a goal object (:mod:`manip_planner.goals`:
+        goal: the same, or a scene's named pose, or a goal object (:mod:`manip_planner.query.goals`:
             ``PoseGoal``, ``PositionGoal``, ``GoalSet``, ``JointGoal``). Task-space goals are reached
             through inverse kinematics (stage ``"ik"``; settings ``ik``).
         planner: ``"apf-rrt-connect"``, ``"rrt-connect"`` or a planner object.
@@ -247,10 +247,10 @@ def plan(
         space: a prebuilt :class:`ArmSpace` of this robot and scene (to reuse its models across queries).
         time_parameterization: trajectory settings; ``None`` skips the trajectory (and playback).
         playback: playback settings; ``None`` skips playback.
-        ik: IK settings for task-space goals (default :class:`~manip_planner.ik.IKSettings`).
+        ik: IK settings for task-space goals (default :class:`~manip_planner.query.ik.IKSettings`).
         padding: the distance (m) the path and its trajectory keep from the obstacles (default: the
             robot's ``[planning] padding``, or the given space's); a start or goal nearer than it leaves it
-            along a short certified departure (:mod:`manip_planner.departure`).
+            along a short certified departure (:mod:`manip_planner.query.departure`).
 
     Returns:
         An :class:`ArmPlan`. A start or goal in collision gives status
@@ -428,7 +428,7 @@ def plan_mbm(
     """Plan one MotionBenchMaker problem (by its ``id``) the same way as :func:`plan`.
 
     ``goal_contact`` (rad): the gripper may touch the family's grasp target within that distance of the goal
-    (:func:`manip_planner.scenes.allow_goal_contact`; MBM's ``cage`` goals touch their cube).
+    (:func:`manip_planner.scene.scene.allow_goal_contact`; MBM's ``cage`` goals touch their cube).
 
     A start or goal outside the robot's joint limits is reported as status
     ``INVALID_START`` / ``INVALID_GOAL`` with the reason (not raised), like one in collision.

@@ -1,6 +1,6 @@
 """Shared fixtures of the planner test suite (helpers live in ``planning_support.py``).
 
-Arm cases are skipped only while ``manip_planner.worlds.arm`` does not exist
+Arm cases are skipped only while ``manip_planner.spaces.arm`` does not exist
 (``pytest.importorskip``); once it exists they run like the maze cases.
 """
 
@@ -32,7 +32,7 @@ NONTRIVIAL_CASE_IDS = [cid for cid, c in MAZE_CASES.items() if c.nontrivial] + l
 
 def require_arm():
     """Skip while the arm world is not written yet; the module otherwise."""
-    return pytest.importorskip("manip_planner.worlds.arm")
+    return pytest.importorskip("manip_planner.spaces.arm")
 
 
 def get_case(cid: str) -> ps.Case:

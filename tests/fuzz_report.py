@@ -115,7 +115,7 @@ ARM_KINDS = ("random", "thin-plate", "tight")
 
 
 def random_arm_scene(kind: str, rng: np.random.Generator):
-    from manip_planner.scenes import Obstacle, Scene
+    from manip_planner.scene.scene import Obstacle, Scene
 
     obstacles = []
 
@@ -160,8 +160,8 @@ class Fuzz:
         return "maze", "random-maze", m, s, g, (lambda p, m=m: maze_exact_bad_segment(m, p)), limit
 
     def arm_query(self, i: int):
-        from manip_planner.robots import load_robot
-        from manip_planner.worlds.arm import ArmSpace
+        from manip_planner.robot.loader import load_robot
+        from manip_planner.spaces.arm import ArmSpace
 
         rng = self.rng
         if i % REDRAW == 0 or self.arm_space is None:

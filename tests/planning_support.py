@@ -58,7 +58,7 @@ ARM_PROBLEMS = (("box", 1), ("bookshelf_small", 1))
 def arm_available() -> bool:
     """True when the arm world module exists (it is being written concurrently)."""
     try:
-        return importlib.util.find_spec("manip_planner.worlds.arm") is not None
+        return importlib.util.find_spec("manip_planner.spaces.arm") is not None
     except (ImportError, ValueError):
         return False
 
@@ -165,7 +165,7 @@ class ArmIndependentCheck:
     """Dense, margin-free re-check of arm paths with a separate MuJoCo model."""
 
     def __init__(self, space) -> None:
-        from manip_planner.collision import CollisionChecker
+        from manip_planner.collision.mujoco import CollisionChecker
 
         self.space = space
         self.checker = CollisionChecker(space.robot, space.scene, margin=0.0)
@@ -206,7 +206,7 @@ def slab_arm_space(space, joint: int = 0, lo: float = -0.25, hi: float = 0.25):
     a query from ``q[joint] < lo`` to ``q[joint] > hi`` is impossible, while every
     check still costs what an arm check costs.
     """
-    from manip_planner.worlds.arm import ArmSpace
+    from manip_planner.spaces.arm import ArmSpace
 
     class SlabChecker:
         """The arm's checker, plus the slab (states in it are invalid; discrete motion checks only)."""
@@ -253,8 +253,8 @@ def build_world(recipe: tuple) -> object:
     if kind == "maze":
         return load_maze(recipe[1])
     if kind == "mbm":
-        from manip_planner.scenes import load_mbm_problem
-        from manip_planner.worlds.arm import ArmSpace
+        from manip_planner.scene.scene import load_mbm_problem
+        from manip_planner.spaces.arm import ArmSpace
 
         _, family, pid = recipe
         p = load_mbm_problem(SHARED / "mbm" / "panda" / f"{family}.json", pid)
@@ -264,7 +264,7 @@ def build_world(recipe: tuple) -> object:
 
 @functools.lru_cache(maxsize=None)
 def mbm_endpoints(family: str, pid: int) -> tuple[np.ndarray, np.ndarray]:
-    from manip_planner.scenes import load_mbm_problem
+    from manip_planner.scene.scene import load_mbm_problem
 
     p = load_mbm_problem(SHARED / "mbm" / "panda" / f"{family}.json", pid)
     return np.array(p.start, dtype=float), np.array(p.goal, dtype=float)

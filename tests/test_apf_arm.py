@@ -7,10 +7,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from manip_planner.collision import ProximityModel
-from manip_planner.scenes import Obstacle, Scene
-from manip_planner.space import APFParams, unit
-from manip_planner.worlds.arm import ArmAPF, ArmSpace
+from manip_planner.collision.mujoco import ProximityModel
+from manip_planner.scene.scene import Obstacle, Scene
+from manip_planner.spaces.base import APFParams, unit
+from manip_planner.spaces.arm import ArmAPF, ArmSpace
 
 R = 0.08
 
@@ -33,7 +33,7 @@ def _box_beside_elbow(robot, q, gap):
 
 @pytest.fixture(scope="module")
 def elbow_case():
-    from manip_planner.robots import load_robot
+    from manip_planner.robot.loader import load_robot
 
     robot = load_robot("panda")
     q = robot.configurations["home"].copy()

@@ -1,4 +1,4 @@
-"""APF defaults: the fallback values exist once (manip_planner.apf_defaults); robot files override them."""
+"""APF defaults: the fallback values exist once (manip_planner.robot.apf_defaults); robot files override them."""
 
 from __future__ import annotations
 
@@ -8,10 +8,10 @@ from pathlib import Path
 
 import pytest
 
-from manip_planner.apf_defaults import FALLBACK, APFDefaults
-from manip_planner.robots import load_description, load_robot
-from manip_planner.worlds.arm import ArmSpace
-from manip_planner.worlds.arm_field import ArmAPF
+from manip_planner.robot.apf_defaults import FALLBACK, APFDefaults
+from manip_planner.robot.loader import load_description, load_robot
+from manip_planner.spaces.arm import ArmSpace
+from manip_planner.spaces.arm_field import ArmAPF
 
 REPO = Path(__file__).resolve().parents[1]
 NUMBERS = ("influence_radius", "attraction_gain", "repulsion_gain", "task_weight", "orientation_scale")
@@ -52,7 +52,7 @@ def test_the_arm_apf_settings_default_to_the_fallback_and_a_space_to_its_robot()
 def test_the_fallback_numbers_are_written_nowhere_else():
     """The literal fallback values appear in no other APF definition of the package."""
     fields = {f.name for f in dataclasses.fields(APFDefaults)} - {"links"}
-    for rel in ("manip_planner/robots.py", "manip_planner/worlds/arm_field.py", "manip_planner/worlds/arm.py"):
+    for rel in ("manip_planner/robot/loader.py", "manip_planner/spaces/arm_field.py", "manip_planner/spaces/arm.py"):
         src = (REPO / rel).read_text()
         for key in fields:
             for literal in (f"{key}: float = {getattr(FALLBACK, key)}", f'"{key}", {getattr(FALLBACK, key)}'):
@@ -60,6 +60,6 @@ def test_the_fallback_numbers_are_written_nowhere_else():
 
 
 def _empty():
-    from manip_planner.scenes import Scene
+    from manip_planner.scene.scene import Scene
 
     return Scene("empty")

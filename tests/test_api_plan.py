@@ -10,10 +10,10 @@ import pytest
 from arm_support import MBM, CoalCheck, dense
 from manip_planner.api import ArmPlan, plan, plan_mbm
 from manip_planner.errors import NonFiniteStateError, OutOfBoundsError, StateDimensionError, UnknownNameError
-from manip_planner.playback import KinematicPlayback
-from manip_planner.result import Status
-from manip_planner.scenes import Obstacle, Scene
-from manip_planner.worlds.arm import ArmSpace
+from manip_planner.execution.playback import KinematicPlayback
+from manip_planner.query.result import Status
+from manip_planner.scene.scene import Obstacle, Scene
+from manip_planner.spaces.arm import ArmSpace
 
 FINE = 0.05 / 10  # rad: the independent check samples 10x finer than the planning resolution
 

@@ -8,10 +8,10 @@ import pytest
 
 from arm_support import MBM, CoalCheck
 from manip_planner.errors import OutOfBoundsError, StateDimensionError, UnknownNameError
-from manip_planner.query import VERIFY_RESOLUTION_FACTOR
-from manip_planner.scenes import Obstacle, Scene, load_mbm_problem, load_scene
-from manip_planner.space import PlanningSpace
-from manip_planner.worlds.arm import ArmSpace
+from manip_planner.query.solve import VERIFY_RESOLUTION_FACTOR
+from manip_planner.scene.scene import Obstacle, Scene, load_mbm_problem, load_scene
+from manip_planner.spaces.base import PlanningSpace
+from manip_planner.spaces.arm import ArmSpace
 
 
 @pytest.fixture(scope="module")
@@ -82,7 +82,7 @@ def test_a_colliding_motion_stops_early(shelf):
 
 
 def _clearance_along(robot, scene, q0, q1, n=60):
-    from manip_planner.collision import ProximityModel
+    from manip_planner.collision.mujoco import ProximityModel
 
     pm = ProximityModel(robot, scene, radius=1.0)
     return min(float(pm.query(q0 + t * (q1 - q0)).dist.min()) for t in np.linspace(0, 1, n))

@@ -134,7 +134,7 @@ def test_query_seed_is_a_sha256_of_batch_seed_and_id():
 
 
 def test_random_queries_are_free_and_depend_only_on_the_seed():
-    from manip_planner.worlds.arm import ArmSpace
+    from manip_planner.spaces.arm import ArmSpace
 
     a, b = random_queries("shelf", 6, seed=4), random_queries("shelf", 6, seed=4)
     assert a == b and a != random_queries("shelf", 6, seed=5)

@@ -18,7 +18,7 @@ from manip_planner.bench.ompl_adapter import Outcome, ompl_available
 from manip_planner.bench.problems import EVERY_SPLIT, Problem, maze_world, problem_seed, select_problems
 from manip_planner.cli import main
 from manip_planner.errors import InvalidParameterError, UnknownNameError
-from manip_planner.result import CheckCounts
+from manip_planner.query.result import CheckCounts
 
 needs_ompl = pytest.mark.skipif(not ompl_available(), reason="OMPL (the bench extra) is not installed")
 
@@ -28,7 +28,7 @@ ALL_PLANNERS = OURS + ["ompl-rrtconnect", "ompl-rrtconnect-simplified", "ompl-rr
 
 def _arm_ready() -> bool:
     try:
-        import manip_planner.worlds.arm  # noqa: F401
+        import manip_planner.spaces.arm  # noqa: F401
     except ImportError:
         return False
     from manip_planner.bench.problems import default_mbm_dir
@@ -322,8 +322,8 @@ def test_ompl_with_our_validator_receives_our_validator_object():
     """OMPL's motion checks go to the very motion-validator instance our planners use."""
     pytest.importorskip("ompl")  # the bench extra is installed in CI; .ci/run fails if this skips
     from manip_planner.bench.ompl_adapter import RAW, run_ompl
-    from manip_planner.scenes import load_mbm_problem
-    from manip_planner.worlds.arm import ArmSpace
+    from manip_planner.scene.scene import load_mbm_problem
+    from manip_planner.spaces.arm import ArmSpace
 
     from arm_support import MBM
 
@@ -352,8 +352,8 @@ def test_ompl_set_up_is_reported_apart_from_its_planning_time():
     state space and the planner is set-up, recorded as ``setup_s``, and not in the plan time."""
     pytest.importorskip("ompl")
     from manip_planner.bench.ompl_adapter import RAW, run_ompl
-    from manip_planner.scenes import Scene
-    from manip_planner.worlds.arm import ArmSpace
+    from manip_planner.scene.scene import Scene
+    from manip_planner.spaces.arm import ArmSpace
 
     space = ArmSpace("panda", Scene("empty"))
     home = space.configuration("home")

@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 from arm_support import MBM
-from manip_planner.broadphase.model import SphereBroadPhase
-from manip_planner.collision import CollisionChecker
-from manip_planner.robots import load_robot
-from manip_planner.scenes import Scene, load_mbm_problem, load_scene
+from manip_planner.collision.broadphase.model import SphereBroadPhase
+from manip_planner.collision.mujoco import CollisionChecker
+from manip_planner.robot.loader import load_robot
+from manip_planner.scene.scene import Scene, load_mbm_problem, load_scene
 
 SCENES = [("mbm", fam, pid) for fam, pid in (
     ("bookshelf_small", 1), ("bookshelf_tall", 2), ("bookshelf_thin", 3), ("box", 4), ("cage", 5),
@@ -172,7 +172,7 @@ def test_link_speed_bounds_hold_for_every_vertex(panda):
 def test_reach_is_a_true_bound_along_the_ray(panda):
     """From a free state, the reach along a direction is never past the first contact on that ray (MuJoCo at
     zero margin, exact-sphere and exact-distance reaches alike), and not absurdly short of it."""
-    from manip_planner.worlds.arm_checker import ArmValidityChecker
+    from manip_planner.collision.arm_checker import ArmValidityChecker
 
     scene = load_mbm_problem(MBM / "box.json", 4).scene
     checker = ArmValidityChecker(panda, scene)

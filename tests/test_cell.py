@@ -19,15 +19,15 @@ import pytest
 from arm_support import MBM
 from planning_support import ArmIndependentCheck
 from manip_planner import solve
-from manip_planner.budget import Budget
-from manip_planner.cell import AllowedContact, HeldObject, StaticContactWarning
-from manip_planner.collision import CollisionChecker
+from manip_planner.query.budget import Budget
+from manip_planner.scene.cell import AllowedContact, HeldObject, StaticContactWarning
+from manip_planner.collision.mujoco import CollisionChecker
 from manip_planner.errors import HeldObjectCollisionError, InvalidParameterError, SceneFileError, UnknownNameError
-from manip_planner.robots import load_robot
-from manip_planner.scenes import Obstacle, Scene, allow_goal_contact, load_mbm_problem, load_scene
-from manip_planner.worlds.arm import ArmSpace
-from manip_planner.worlds.arm_checker import PROVEN
-from manip_planner.worlds.contacts import cover_primitive, held_world_pose, link_group
+from manip_planner.robot.loader import load_robot
+from manip_planner.scene.scene import Obstacle, Scene, allow_goal_contact, load_mbm_problem, load_scene
+from manip_planner.spaces.arm import ArmSpace
+from manip_planner.collision.arm_checker import PROVEN
+from manip_planner.collision.contacts import cover_primitive, held_world_pose, link_group
 
 GRIPPER = {"panda_hand", "panda_leftfinger", "panda_rightfinger"}  # written out: the oracle does not use link_group
 
@@ -377,7 +377,7 @@ def test_attach_by_name_moves_the_obstacle_into_the_hand_and_detach_puts_it_back
 
 
 def test_playback_and_the_recording_include_the_held_object(panda, tmp_path):
-    from manip_planner.playback import Player, KinematicPlayback
+    from manip_planner.execution.playback import Player, KinematicPlayback
 
     held = ArmSpace(panda, "empty").attach(PARCEL, "panda_hand", at="home")
     player = Player(panda, held.scene, KinematicPlayback())
@@ -543,7 +543,7 @@ def test_playback_counts_allowed_contacts_apart_from_collisions():
     import dataclasses
 
     from manip_planner.api import plan_mbm
-    from manip_planner.playback import KinematicPlayback, Player
+    from manip_planner.execution.playback import KinematicPlayback, Player
 
     out = plan_mbm(MBM / "cage.json", 2, seed=0, time_limit=10.0, playback=KinematicPlayback(), goal_contact=0.5)
     assert out.result.solved and out.playback is not None

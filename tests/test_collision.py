@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 from arm_support import MBM
-from manip_planner.collision import COLLIDING, FREE, NEAR, CollisionChecker, ProximityModel
+from manip_planner.collision.mujoco import COLLIDING, FREE, NEAR, CollisionChecker, ProximityModel
 from manip_planner.errors import OutOfBoundsError
-from manip_planner.robots import load_robot
-from manip_planner.scenes import Obstacle, Scene, load_mbm_problems
+from manip_planner.robot.loader import load_robot
+from manip_planner.scene.scene import Obstacle, Scene, load_mbm_problems
 
 
 @pytest.fixture(scope="module", params=["panda", "ur5", "xarm7"])

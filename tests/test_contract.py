@@ -25,7 +25,7 @@ import pytest
 import planning_support as ps
 from conftest import ARM_CASE_PARAMS, get_case
 from manip_planner import Budget, CancelToken, Status, solve
-from manip_planner.result import path_length
+from manip_planner.query.result import path_length
 
 STAGES = ("raw", "shortened", "smoothed")
 LENGTH_TOL = 1e-9
@@ -339,7 +339,7 @@ def test_as_written_attraction_grows_with_the_distance(maze):
     """C (target - q): with no repulsion, the step points straight at the target whatever its distance,
     while the force itself scales with the distance (it is not normalised before K's term is added)."""
     from manip_planner.planners import APFSteering, Attraction
-    from manip_planner.space import APFParams
+    from manip_planner.spaces.base import APFParams
 
     steer = APFSteering(params=APFParams(1.0, 0.0, 1.0), attraction=Attraction.AS_WRITTEN)
     q = np.array([25.0, 28.0])

@@ -263,8 +263,8 @@ def test_start_on_an_obstacle_boundary_is_in_collision(maze):
 
 def test_arm_goal_in_collision_is_a_status():
     get_case("arm/box-1")  # skips while the arm world is missing
-    from manip_planner.scenes import load_mbm_problem
-    from manip_planner.worlds.arm import ArmSpace
+    from manip_planner.scene.scene import load_mbm_problem
+    from manip_planner.spaces.arm import ArmSpace
 
     for pid in range(1, 11):  # the first dev cage problem with an invalid goal (the README reports 70 such goals)
         p = load_mbm_problem(ps.SHARED / "mbm" / "panda" / "cage.json", pid)

@@ -10,16 +10,16 @@ import numpy as np
 import pytest
 
 from manip_planner.api import plan
-from manip_planner.budget import Budget
+from manip_planner.query.budget import Budget
 from manip_planner.cli import main as _main  # the command line as users run it
 from manip_planner.errors import InvalidParameterError, SceneFileError, UnknownNameError
-from manip_planner.goals import GoalSet, JointGoal, PoseGoal, PositionGoal, matrix_quaternion, quaternion_matrix, rotation_angle
+from manip_planner.query.goals import GoalSet, JointGoal, PoseGoal, PositionGoal, matrix_quaternion, quaternion_matrix, rotation_angle
 from manip_planner.planners import Tree
-from manip_planner.query import solve
-from manip_planner.result import Status
-from manip_planner.scenes import load_scene
-from manip_planner.worlds.arm import ArmSpace
-from manip_planner.worlds.maze2d import load_maze
+from manip_planner.query.solve import solve
+from manip_planner.query.result import Status
+from manip_planner.scene.scene import load_scene
+from manip_planner.spaces.arm import ArmSpace
+from manip_planner.spaces.maze2d import load_maze
 
 from test_ik import MujocoFK
 
@@ -293,7 +293,7 @@ def test_suite_bad_pose_goals_name_the_line_and_field(tmp_path, goal, field):
 # ----------------------------------------------------------------------------- the goal region in the planner
 def _boxed_maze():
     """A 50 x 30 map with a closed box around (40, 15): a goal inside it is valid but unreachable from (5, 15)."""
-    from manip_planner.worlds.maze2d import Maze2D, Rectangle
+    from manip_planner.spaces.maze2d import Maze2D, Rectangle
 
     walls = [Rectangle(35, 10, 45, 11), Rectangle(35, 19, 45, 20), Rectangle(35, 10, 36, 20), Rectangle(44, 10, 45, 20),
              Rectangle(20, 0, 21, 22)]

@@ -64,13 +64,13 @@ def expect_clear_error(fn, path, *words, kind=SceneFileError):
 
 
 def _load_scene(path):
-    from manip_planner.scenes import load_scene
+    from manip_planner.scene.scene import load_scene
 
     return load_scene(path)
 
 
 def _load_mbm(path):
-    from manip_planner.scenes import load_mbm_problems
+    from manip_planner.scene.scene import load_mbm_problems
 
     return load_mbm_problems(path)
 
@@ -150,7 +150,7 @@ def test_too_many_obstacles_is_a_clear_error(tmp_path, what):
 
 def test_thousands_of_arm_obstacles_load_and_check(tmp_path):
     """2,000 small boxes around the Panda: the scene loads and an arm query returns a status, in a subprocess with a timeout."""
-    pytest.importorskip("manip_planner.worlds.arm")
+    pytest.importorskip("manip_planner.spaces.arm")
     rng = np.random.default_rng(0)
     pts = rng.uniform([-1.5, -1.5, 1.2], [1.5, 1.5, 1.6], size=(2000, 3))  # a cloud above the robot's reach
     path = tmp_path / "cloud.toml"
@@ -158,8 +158,8 @@ def test_thousands_of_arm_obstacles_load_and_check(tmp_path):
     script = textwrap.dedent(f"""
         import time
         from manip_planner import Budget, solve
-        from manip_planner.scenes import load_scene
-        from manip_planner.worlds.arm import ArmSpace
+        from manip_planner.scene.scene import load_scene
+        from manip_planner.spaces.arm import ArmSpace
         scene = load_scene({str(path)!r})
         space = ArmSpace("panda", scene)
         home = space.robot.configurations["home"]

@@ -1,4 +1,4 @@
-"""Inverse kinematics (manip_planner.ik): typed errors, tolerances checked by an independent FK, the
+"""Inverse kinematics (manip_planner.query.ik): typed errors, tolerances checked by an independent FK, the
 collision filter, deduplication and determinism."""
 
 from __future__ import annotations
@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from manip_planner.errors import InvalidParameterError, UnknownNameError
-from manip_planner.goals import PoseGoal, PositionGoal, quaternion_matrix, rotation_angle
-from manip_planner.ik import GoalRegion, IKSettings, IKSolver
-from manip_planner.robots import load_robot
-from manip_planner.worlds.arm import ArmSpace
+from manip_planner.query.goals import PoseGoal, PositionGoal, quaternion_matrix, rotation_angle
+from manip_planner.query.ik import GoalRegion, IKSettings, IKSolver
+from manip_planner.robot.loader import load_robot
+from manip_planner.spaces.arm import ArmSpace
 
 
 class MujocoFK:

@@ -87,9 +87,9 @@ def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
 
 def test_graph_is_read_from_every_module():
     graph = import_graph()
-    assert "manip_planner.query" in graph
+    assert "manip_planner.query.solve" in graph
     # a known edge, so the scanner cannot pass by seeing nothing
-    assert "manip_planner.result" in graph["manip_planner.query"]
+    assert "manip_planner.query.result" in graph["manip_planner.query.solve"]
 
 
 def test_cycle_finder_finds_a_planted_cycle():

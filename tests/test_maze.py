@@ -28,7 +28,7 @@ from manip_planner import (
 )
 from manip_planner.bench.maze_study import CASES
 from manip_planner.data import data_dir
-from manip_planner.space import unit
+from manip_planner.spaces.base import unit
 
 SCENE_FILE = data_dir("scenes") / "maze_2d.toml"
 
@@ -499,14 +499,14 @@ def test_steering_inputs_are_checked():
 @pytest.mark.parametrize("circles", [[(5, 5, -1)], [(5, 5)], ["abc"], [(5, 5, 1j)], [object()], [(5, float("nan"), 1)]])
 def test_bad_circles_are_typed_errors(circles):
     from manip_planner.errors import InvalidParameterError
-    from manip_planner.worlds.maze2d import Maze2D
+    from manip_planner.spaces.maze2d import Maze2D
 
     with pytest.raises(InvalidParameterError):
         Maze2D(circles=circles)
 
 
 def test_circles_and_rectangles_may_be_tuples():
-    from manip_planner.worlds.maze2d import Circle, Maze2D, Rectangle
+    from manip_planner.spaces.maze2d import Circle, Maze2D, Rectangle
 
     m = Maze2D(circles=[(5, 5, 1)], rectangles=[(10, 10, 12, 12)])
     assert m.circles == (Circle(5, 5, 1),) and m.rectangles == (Rectangle(10, 10, 12, 12),)

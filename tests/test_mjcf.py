@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 
 from manip_planner.api import build_space
-from manip_planner.broadphase.model import SphereBroadPhase
-from manip_planner.collision import CollisionChecker, add_obstacles
+from manip_planner.collision.broadphase.model import SphereBroadPhase
+from manip_planner.collision.mujoco import CollisionChecker, add_obstacles
 from manip_planner.errors import SceneFileError, UnknownNameError
-from manip_planner.robots import load_robot
-from manip_planner.scenes import Obstacle, Scene, load_scene
+from manip_planner.robot.loader import load_robot
+from manip_planner.scene.scene import Obstacle, Scene, load_scene
 
 SRDF = "package://example-robot-data/robots/panda_description/srdf/panda.srdf"
 JOINTS = [f"panda_joint{i}" for i in range(1, 8)]

@@ -12,13 +12,13 @@ from padding_support import CoalDistance
 from manip_planner import plan, solve
 from manip_planner.bench.problems import problem_seed, select_problems
 from manip_planner.cli import main as _main  # the command line as users run it
-from manip_planner.departure import DEPARTURE_SLACK, MAX_DEPARTURE
+from manip_planner.query.departure import DEPARTURE_SLACK, MAX_DEPARTURE
 from manip_planner.errors import InvalidParameterError, InvalidStateError, SceneFileError
-from manip_planner.result import Status
-from manip_planner.robots import load_description, load_robot
-from manip_planner.scenes import load_mbm_problem
-from manip_planner.worlds.arm import ArmSpace
-from manip_planner.worlds.arm_checker import COLLIDES, PROVEN, UNPROVEN, ArmValidityChecker
+from manip_planner.query.result import Status
+from manip_planner.robot.loader import load_description, load_robot
+from manip_planner.scene.scene import load_mbm_problem
+from manip_planner.spaces.arm import ArmSpace
+from manip_planner.collision.arm_checker import COLLIDES, PROVEN, UNPROVEN, ArmValidityChecker
 
 PANDA = load_robot("panda")
 DEFAULT_PADDING = load_description("panda").padding
@@ -315,7 +315,7 @@ def test_the_benchmark_measures_exact_and_playback_clearance(table):
 
 def test_self_pairs_keep_zero_padding():
     """Without obstacles a padding changes nothing, also where two of the arm's links are nearer than it."""
-    from manip_planner.scenes import Scene
+    from manip_planner.scene.scene import Scene
 
     zero = ArmValidityChecker(PANDA, Scene("empty"))
     padded = zero.with_padding(0.01)

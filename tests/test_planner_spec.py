@@ -1,13 +1,13 @@
-"""The one planner-config parser (manip_planner.planner_spec): keys, old spellings, errors, labels, building."""
+"""The one planner-config parser (manip_planner.planners.spec): keys, old spellings, errors, labels, building."""
 
 from __future__ import annotations
 
 import pytest
 
 from manip_planner.errors import InvalidParameterError, UnknownNameError
-from manip_planner.planner_spec import OURS, PLANNERS, PlannerSpec, parse_our_planner, parse_planner, parse_planners
+from manip_planner.planners.spec import OURS, PLANNERS, PlannerSpec, parse_our_planner, parse_planner, parse_planners
 from manip_planner.planners import APFSteering, Attraction, StraightSteering
-from manip_planner.space import APFParams
+from manip_planner.spaces.base import APFParams
 
 
 def test_text_and_table_give_the_same_spec():

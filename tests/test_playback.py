@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from manip_planner import solve
-from manip_planner.playback import KinematicPlayback, PDPlayback, Player
-from manip_planner.scenes import load_scene
-from manip_planner.trajectory import time_parameterize
-from manip_planner.worlds.arm import ArmSpace
+from manip_planner.execution.playback import KinematicPlayback, PDPlayback, Player
+from manip_planner.scene.scene import load_scene
+from manip_planner.execution.trajectory import time_parameterize
+from manip_planner.spaces.arm import ArmSpace
 
 
 @pytest.fixture(scope="module")
@@ -64,9 +64,9 @@ def test_effort_limits_bound_the_servo_command_but_not_gravity_compensation(monk
 
     import mujoco
 
-    import manip_planner.playback as playback_mod
-    from manip_planner.robots import load_robot
-    from manip_planner.trajectory import stop_and_go
+    import manip_planner.execution.playback as playback_mod
+    from manip_planner.robot.loader import load_robot
+    from manip_planner.execution.trajectory import stop_and_go
 
     robot = load_robot("panda")
     joints = {j.get("name"): j for j in ET.fromstring(robot.urdf_xml).iter("joint")}

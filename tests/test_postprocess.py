@@ -28,8 +28,8 @@ from manip_planner import (
 )
 from manip_planner.paths import densify
 from manip_planner.postprocess import NO_POSTPROCESSING
-from manip_planner.result import path_length
-from manip_planner.space import unit
+from manip_planner.query.result import path_length
+from manip_planner.spaces.base import unit
 
 TOL = 1e-9
 

@@ -34,7 +34,7 @@ from manip_planner import (
     StraightSteering,
     solve,
 )
-from manip_planner.result import path_length
+from manip_planner.query.result import path_length
 
 FAILURES = {Status.TIMEOUT, Status.ITERATION_LIMIT, Status.CHECK_LIMIT, Status.INVALID_START, Status.INVALID_GOAL,
             Status.VERIFICATION_FAILED}
@@ -206,13 +206,13 @@ def test_post_processing_never_lengthens_or_invalidates(mp, p, budget):
 
 # --------------------------------------------------------------------------- the arm
 def _arm_module():
-    return pytest.importorskip("manip_planner.worlds.arm")
+    return pytest.importorskip("manip_planner.spaces.arm")
 
 
 @st.composite
 def panda_box_scenes(draw):
     """1-4 random boxes in a shell around the Panda (kept off its base)."""
-    from manip_planner.scenes import Obstacle, Scene
+    from manip_planner.scene.scene import Obstacle, Scene
 
     boxes = []
     for _ in range(draw(st.integers(1, 4))):

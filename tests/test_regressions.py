@@ -14,11 +14,11 @@ import numpy as np
 import pytest
 
 from arm_support import SHARED, CoalCheck
-from manip_planner.collision import CollisionChecker
-from manip_planner.query import solve
-from manip_planner.budget import Budget
-from manip_planner.scenes import Obstacle, Scene
-from manip_planner.worlds.arm import ArmSpace
+from manip_planner.collision.mujoco import CollisionChecker
+from manip_planner.query.solve import solve
+from manip_planner.query.budget import Budget
+from manip_planner.scene.scene import Obstacle, Scene
+from manip_planner.spaces.arm import ArmSpace
 
 REGRESSIONS = SHARED / "regressions"
 STATES = ["state_flip_1mm.json", "state_flip_worst.json"]
@@ -88,7 +88,7 @@ def test_mbm_box_41_no_longer_grazes_the_can():
     0.043 mm into Can1 (accepted by the old near-obstacle certification). Every path that comes back now is
     free under zero-margin MuJoCo at 0.002 rad and under coal on the exact meshes at 0.005 rad."""
     from arm_support import MBM
-    from manip_planner.scenes import load_mbm_problem
+    from manip_planner.scene.scene import load_mbm_problem
 
     p = load_mbm_problem(MBM / "box.json", 41)
     space = ArmSpace(p.robot, p.scene)

@@ -21,7 +21,7 @@ import pytest
 
 import manip_planner as mp
 from manip_planner import Budget, Status
-from manip_planner.budget import MAX_TIME_LIMIT_S, CancelToken
+from manip_planner.query.budget import MAX_TIME_LIMIT_S, CancelToken
 from manip_planner.cli import main
 from manip_planner.errors import (
     InvalidParameterError,
@@ -31,7 +31,7 @@ from manip_planner.errors import (
     SceneFileError,
 )
 from manip_planner.postprocess import BSplineSmoothing, DijkstraShortcut
-from manip_planner.worlds.maze2d import Maze2D, Rectangle
+from manip_planner.spaces.maze2d import Maze2D, Rectangle
 
 REPO = Path(__file__).resolve().parents[1]
 SLACK_S = 0.05

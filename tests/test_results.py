@@ -12,9 +12,9 @@ import pytest
 
 import manip_planner as mp
 import manip_planner.api as api
-from manip_planner.budget import Budget, CancelToken
+from manip_planner.query.budget import Budget, CancelToken
 from manip_planner.errors import InvalidParameterError
-from manip_planner.result import FrozenDict, PlanResult, Status
+from manip_planner.query.result import FrozenDict, PlanResult, Status
 
 
 @pytest.fixture(scope="module")

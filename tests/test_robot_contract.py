@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 import manip_planner as mp
-from manip_planner.broadphase.model import SphereBroadPhase
-from manip_planner.collision import CollisionChecker
-from manip_planner.robots import available_robots, load_robot
-from manip_planner.scenes import Obstacle, Scene
+from manip_planner.collision.broadphase.model import SphereBroadPhase
+from manip_planner.collision.mujoco import CollisionChecker
+from manip_planner.robot.loader import available_robots, load_robot
+from manip_planner.scene.scene import Obstacle, Scene
 
 ROBOTS = ["panda", "ur5", "xarm7"]
 

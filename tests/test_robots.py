@@ -16,7 +16,7 @@ from manip_planner.errors import (
     StateDimensionError,
     UnknownNameError,
 )
-from manip_planner.robots import available_robots, load_robot, robots_folder
+from manip_planner.robot.loader import available_robots, load_robot, robots_folder
 
 
 #: The shipped robots; every contract test below runs on each.
@@ -111,8 +111,8 @@ def test_self_collision_filtering_is_srdf_plus_adjacency(robot):
 def test_panda_srdf_pairs_overlap_without_the_filter_but_are_ignored():
     """At the zero pose several Panda hulls overlap. The plain MuJoCo model reports SRDF-disabled pairs
     among them; the checker reports exactly the others."""
-    from manip_planner.collision import CollisionChecker
-    from manip_planner.scenes import Scene
+    from manip_planner.collision.mujoco import CollisionChecker
+    from manip_planner.scene.scene import Scene
 
     robot = load_robot("panda")
     m = _plain_model(robot)

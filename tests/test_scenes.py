@@ -9,7 +9,7 @@ import pytest
 
 from arm_support import MBM
 from manip_planner.errors import InvalidParameterError, SceneFileError, UnknownNameError
-from manip_planner.scenes import (
+from manip_planner.scene.scene import (
     Obstacle,
     Scene,
     available_scenes,
@@ -17,7 +17,7 @@ from manip_planner.scenes import (
     load_mbm_problems,
     load_scene,
 )
-from manip_planner.worlds.arm import ArmSpace
+from manip_planner.spaces.arm import ArmSpace
 
 SCENES = ["empty", "table", "shelf", "cage"]
 

@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 from scipy.spatial import ConvexHull
 
-from manip_planner.broadphase import sphere_fit as fit
-from manip_planner.broadphase import spheres as sp
-from manip_planner.broadphase.spheres import (
+from manip_planner.collision.broadphase import sphere_fit as fit
+from manip_planner.collision.broadphase import spheres as sp
+from manip_planner.collision.broadphase.spheres import (
     RobotSpheres,
     SphereCacheWarning,
     SphereFitError,
@@ -23,7 +23,7 @@ from manip_planner.broadphase.spheres import (
     robot_spheres,
 )
 from manip_planner.errors import InvalidParameterError, ManipPlannerError, UnknownNameError
-from manip_planner.robots import load_robot
+from manip_planner.robot.loader import load_robot
 
 GEOM_COUNTS = {"panda": 17, "ur5": 8, "xarm7": 8}
 SURFACE_POINTS = 20_000

@@ -11,10 +11,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from manip_planner.budget import CancelToken
+from manip_planner.query.budget import CancelToken
 from manip_planner.data import data_dir
 from manip_planner.errors import ManipPlannerError, SceneFileError, UnknownNameError
-from manip_planner.robots import load_robot
+from manip_planner.robot.loader import load_robot
 from manip_planner.suite import (
     Expectations,
     FieldLines,

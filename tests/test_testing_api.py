@@ -10,7 +10,7 @@ import pytest
 
 from manip_planner import load_maze
 from manip_planner.errors import InvalidParameterError, ManipPlannerError
-from manip_planner.playback import ContactEvent
+from manip_planner.execution.playback import ContactEvent
 from manip_planner.suite import assert_query_passes, load_suite
 from manip_planner.testing import (
     Cell,
@@ -24,7 +24,7 @@ from manip_planner.testing import (
     path_clearance,
     segment_states,
 )
-from manip_planner.trajectory import stop_and_go
+from manip_planner.execution.trajectory import stop_and_go
 from test_suite import EXAMPLES
 
 panda_table = make_cell_fixture("panda", "table")  # the fixture under test: named after this attribute

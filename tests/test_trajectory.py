@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from manip_planner.errors import InvalidParameterError
-from manip_planner.trajectory import TimeParameterization, stop_and_go, time_parameterize
+from manip_planner.execution.trajectory import TimeParameterization, stop_and_go, time_parameterize
 
 VMAX = np.array([2.0, 1.0, 1.5])
 AMAX = np.array([4.0, 2.0, 3.0])

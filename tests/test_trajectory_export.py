@@ -10,7 +10,7 @@ import pytest
 import manip_planner as mp
 from manip_planner.cli import main
 from manip_planner.errors import InvalidParameterError
-from manip_planner.trajectory_export import TrajectorySamples, read_csv, sample_trajectory, write_csv
+from manip_planner.execution.export import TrajectorySamples, read_csv, sample_trajectory, write_csv
 
 GOAL = [0.5, -0.3, 0.4, -1.9, 0.2, 1.9, 0.3]
 

@@ -5,16 +5,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from manip_planner.budget import Budget
-from manip_planner.query import solve
-from manip_planner.scenes import Obstacle, Scene
+from manip_planner.query.budget import Budget
+from manip_planner.query.solve import solve
+from manip_planner.scene.scene import Obstacle, Scene
 from manip_planner.paths import densify
 from manip_planner.viz.arm import record_arm_result
 from manip_planner.viz.common import GOAL_TREE_COLOR, START_TREE_COLOR
 from manip_planner.viz.reading import read_recording
 from manip_planner.viz.robot import robot_geometry
 from manip_planner.viz.targets import RecordingTarget
-from manip_planner.worlds.arm import ArmSpace
+from manip_planner.spaces.arm import ArmSpace
 
 F32 = dict(rtol=0, atol=2e-5)  # m, float32 storage
 
@@ -49,8 +49,8 @@ def result(space):
 @pytest.fixture(scope="module")
 def playback(space, result):
     """The final path, time-parameterised (TOPP-RA) and executed in MuJoCo with PD servos at 500 Hz."""
-    from manip_planner.playback import play
-    from manip_planner.trajectory import time_parameterize
+    from manip_planner.execution.playback import play
+    from manip_planner.execution.trajectory import time_parameterize
 
     traj = time_parameterize(result.path, space.robot.velocity_limits, space.robot.acceleration_limits)
     return play(space.robot, space.scene, traj)
@@ -219,7 +219,7 @@ def test_link_poses_match_pinocchio_fk_at_random_states(tmp_path, robot_name) ->
     """Every link's recorded transform at random states is Robot.link_poses (Pinocchio FK), rotation included."""
     import pinocchio as pin
 
-    from manip_planner.robots import load_robot
+    from manip_planner.robot.loader import load_robot
 
     robot = load_robot(robot_name)
     qs = np.random.default_rng(11).uniform(robot.lower, robot.upper, size=(4, robot.dof))
@@ -383,7 +383,7 @@ def test_cli_plan_rrd_and_spawn(tmp_path, monkeypatch, capsys) -> None:
 
 def test_summary_headline_is_the_first_failed_stage(result) -> None:
     """A plan whose trajectory stage failed is not summarised as solved, though its planning result is."""
-    from manip_planner.result import Status
+    from manip_planner.query.result import Status
     from manip_planner.viz.common import summary_markdown
 
     assert result.status is Status.SOLVED

@@ -15,8 +15,8 @@ import pytest
 from manip_planner.bench.maze_study import CASES, planners_for, run_study
 from manip_planner.cli import main
 from manip_planner.errors import ManipPlannerError, RecordingError
-from manip_planner.query import solve
-from manip_planner.worlds.maze2d import load_maze
+from manip_planner.query.solve import solve
+from manip_planner.spaces.maze2d import load_maze
 
 import manip_planner.viz.targets as rr_viz
 from manip_planner.viz.common import GOAL_TREE_COLOR, PATH_COLORS, START_TREE_COLOR
@@ -292,7 +292,7 @@ def test_cli_maze_study_rrd_and_spawn(tmp_path, monkeypatch, capsys) -> None:
 
 def test_planning_code_never_imports_rerun() -> None:
     code = (
-        "import sys, manip_planner, manip_planner.query, manip_planner.bench.maze_study, manip_planner.cli, "
+        "import sys, manip_planner, manip_planner.query.solve, manip_planner.bench.maze_study, manip_planner.cli, "
         "manip_planner.commands.maze_study, manip_planner.commands.recording\n"
         "bad = [m for m in sys.modules if m == 'rerun' or m.startswith('rerun.') or m == 'manip_planner.viz']\n"
         "assert not bad, bad\n"

@@ -7,7 +7,7 @@ exception in ``message``. Rows are plain dicts of the columns of
 
 World reuse
     A process keeps the last :data:`WORLD_CACHE_SIZE` worlds
-    (:class:`~manip_planner.worlds.arm.ArmSpace`, one per robot and scene) and
+    (:class:`~manip_planner.spaces.arm.ArmSpace`, one per robot and scene) and
     reuses one for every query of the same robot and scene. Planning results do
     not depend on reuse; ``time_world_s`` says what building the world cost
     (0 when reused).
@@ -29,10 +29,10 @@ import numpy as np
 from manip_planner.api import plan
 from manip_planner.batch.queries import Query
 from manip_planner.errors import InvalidStateError
-from manip_planner.planner_spec import parse_planner
-from manip_planner.result import path_length
-from manip_planner.scenes import Scene, load_scene
-from manip_planner.worlds.arm import ArmSpace
+from manip_planner.planners.spec import parse_planner
+from manip_planner.query.result import path_length
+from manip_planner.scene.scene import Scene, load_scene
+from manip_planner.spaces.arm import ArmSpace
 
 #: Worlds a worker process keeps.
 WORLD_CACHE_SIZE = 4
@@ -97,7 +97,7 @@ class WorldCache:
 
 
 def build_world(query: Query):
-    """A new :class:`~manip_planner.worlds.arm.ArmSpace` of the query's robot and scene."""
+    """A new :class:`~manip_planner.spaces.arm.ArmSpace` of the query's robot and scene."""
     spec = query.scene
     if "obstacles" in spec:
         scene = Scene.from_primitives(spec["obstacles"], name=str(spec.get("name", "inline")),  # type: ignore[arg-type]
@@ -155,7 +155,7 @@ def run_job(job: Job, cache: WorldCache | None = None) -> dict[str, object]:
     row = base_row(job)
     space, t_world = cache.get(q)
     row["time_world_s"] = t_world
-    spec = parse_planner(q.planner)  # the query's planner configuration (manip_planner.planner_spec)
+    spec = parse_planner(q.planner)  # the query's planner configuration (manip_planner.planners.spec)
     planner = spec.build(space)
     row["planner_settings"] = json.dumps(_settings(planner, space), sort_keys=True)
     try:
@@ -236,7 +236,7 @@ def worker_pid() -> int:
     import toppra  # noqa: F401
 
     import manip_planner.api  # noqa: F401  (the heavy imports, before the first timed query)
-    import manip_planner.worlds.arm  # noqa: F401
+    import manip_planner.spaces.arm  # noqa: F401
 
     return os.getpid()
 

@@ -13,8 +13,8 @@ import numpy as np
 
 from manip_planner.batch.queries import DEFAULT_PLANNER, DEFAULT_TIME_LIMIT, Query, check_queries
 from manip_planner.errors import InvalidParameterError
-from manip_planner.scenes import load_mbm_problems
-from manip_planner.worlds.arm import ArmSpace
+from manip_planner.scene.scene import load_mbm_problems
+from manip_planner.spaces.arm import ArmSpace
 
 #: Draws per wanted pair before :func:`random_queries` gives up.
 MAX_DRAWS_PER_PAIR = 1000

@@ -14,7 +14,7 @@ One query is one JSON object (one line of a ``.jsonl`` file, or one row of a
      "time_limit": 1.0,                      # optional; s, all stages of the query
      "padding": 0.005}                       # optional; m kept from obstacles (default: the robot's)
 
-The planner spec is parsed by :func:`manip_planner.planner_spec.parse_planners`
+The planner spec is parsed by :func:`manip_planner.planners.spec.parse_planners`
 (the syntax of ``manip-planner bench --planners``), restricted to one of our
 planners. Every check that does not need a built world runs here, before any
 planning: names, files, primitives, joint counts, finiteness, duplicate ids.
@@ -34,9 +34,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from manip_planner.errors import InvalidParameterError, ManipPlannerError, SceneFileError, UnknownNameError
-from manip_planner.planner_spec import OURS, parse_planners
-from manip_planner.robots import available_robots
-from manip_planner.scenes import Scene, available_scenes, load_scene
+from manip_planner.planners.spec import OURS, parse_planners
+from manip_planner.robot.loader import available_robots
+from manip_planner.scene.scene import Scene, available_scenes, load_scene
 
 #: Keys a query may have.
 QUERY_KEYS = ("id", "robot", "scene", "start", "goal", "planner", "time_limit", "padding")
@@ -72,7 +72,7 @@ class Query:
         robot: robot name.
         scene: ``{"name": str}``, ``{"file": absolute path}`` or ``{"name", "obstacles", "configurations"}``.
         start, goal: a configuration name or joint values (rad) as a tuple.
-        planner: the planner spec text, as :func:`~manip_planner.planner_spec.parse_planners` reads it.
+        planner: the planner spec text, as :func:`~manip_planner.planners.spec.parse_planners` reads it.
         time_limit: s, for all stages together.
         padding: m kept from the obstacles, or ``None`` for the robot's ``[planning] padding``.
     """
@@ -138,7 +138,7 @@ class _Checker:
     def robot(self, name: str):
         robot = self._robot_cache.get(name)
         if robot is None:
-            from manip_planner.robots import load_robot
+            from manip_planner.robot.loader import load_robot
 
             robot = self._robot_cache[name] = load_robot(name)
         return robot
@@ -169,7 +169,7 @@ class _Checker:
             raise self.error(line, "time_limit", f"must be a finite number of seconds > 0, got {tl!r}")
         pad = raw.get("padding")
         if pad is not None:
-            from manip_planner.worlds.arm_checker import check_padding
+            from manip_planner.collision.arm_checker import check_padding
 
             if isinstance(pad, bool):
                 raise self.error(line, "padding", f"must be a number of metres, got {pad!r}")

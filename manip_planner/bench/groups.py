@@ -11,10 +11,10 @@ from collections.abc import Sequence
 from manip_planner.bench import ompl_adapter
 from manip_planner.bench.ompl_adapter import Outcome
 from manip_planner.bench.problems import Problem
-from manip_planner.budget import Budget
-from manip_planner.planner_spec import PlannerSpec
-from manip_planner.query import solve
-from manip_planner.space import PlanningSpace
+from manip_planner.query.budget import Budget
+from manip_planner.planners.spec import PlannerSpec
+from manip_planner.query.solve import solve
+from manip_planner.spaces.base import PlanningSpace
 
 
 def planner_groups(specs: Sequence[PlannerSpec]) -> list[tuple[PlannerSpec, ...]]:

@@ -11,13 +11,13 @@ import statistics
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
-from manip_planner.budget import Budget, CancelToken
+from manip_planner.query.budget import Budget, CancelToken
 from manip_planner.errors import check_positive
 from manip_planner.planners import APFSteering, Attraction, RRTConnect, StraightSteering
-from manip_planner.query import solve
-from manip_planner.result import PlanResult, Status
-from manip_planner.space import APFParams
-from manip_planner.worlds.maze2d import Maze2D, load_maze
+from manip_planner.query.solve import solve
+from manip_planner.query.result import PlanResult, Status
+from manip_planner.spaces.base import APFParams
+from manip_planner.spaces.maze2d import Maze2D, load_maze
 
 
 @dataclass(frozen=True)

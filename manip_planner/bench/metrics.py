@@ -21,8 +21,8 @@ from collections.abc import Callable
 import numpy as np
 
 from manip_planner.paths import densify, path_length, segment_lengths, turning_angles
-from manip_planner.result import CheckCounts
-from manip_planner.space import PlanningSpace
+from manip_planner.query.result import CheckCounts
+from manip_planner.spaces.base import PlanningSpace
 
 #: The independent check tests states this fraction of the space's resolution apart.
 INDEPENDENT_RESOLUTION_FACTOR = 0.1
@@ -101,7 +101,7 @@ def _clearance_fn(space: PlanningSpace) -> Callable[[np.ndarray], float] | None:
         return None
     model = _PROXIMITY.get(space)
     if model is None:
-        from manip_planner.collision import ProximityModel
+        from manip_planner.collision.mujoco import ProximityModel
 
         model = _PROXIMITY[space] = ProximityModel(robot, scene, ARM_CLEARANCE_CAP_M)
 
@@ -140,10 +140,10 @@ def path_and_playback_clearance(space: PlanningSpace, path: np.ndarray | None) -
     if path is None or len(path) == 0 or robot is None or scene is None or not hasattr(robot, "velocity_limits"):
         return {}
     from manip_planner.api import trajectory_free
-    from manip_planner.playback import PDPlayback, Player
-    from manip_planner.query import VERIFY_RESOLUTION_FACTOR
+    from manip_planner.execution.playback import PDPlayback, Player
+    from manip_planner.query.solve import VERIFY_RESOLUTION_FACTOR
     from manip_planner.testing import path_clearance
-    from manip_planner.trajectory import TimeParameterization, stop_and_go, time_parameterize
+    from manip_planner.execution.trajectory import TimeParameterization, stop_and_go, time_parameterize
 
     cap = ARM_CLEARANCE_CAP_M
     out: dict[str, object] = {"clearance_exact_final": min(path_clearance(space, path, cap).distance, cap)}
@@ -165,10 +165,10 @@ def path_and_playback_clearance(space: PlanningSpace, path: np.ndarray | None) -
 
 def _departure_space(space: PlanningSpace, path: np.ndarray | None) -> PlanningSpace:
     """``space`` at the padding ``path`` keeps everywhere, its departures from a start or goal within the
-    padding included (:func:`manip_planner.departure.departure_floor`); ``space`` itself without padding."""
+    padding included (:func:`manip_planner.query.departure.departure_floor`); ``space`` itself without padding."""
     if path is None or len(path) == 0 or getattr(space, "padding", 0.0) <= 0.0:
         return space
-    from manip_planner.departure import departure_floor
+    from manip_planner.query.departure import departure_floor
 
     return space.with_padding(departure_floor(space, np.asarray(path, dtype=float)))
 

@@ -46,12 +46,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from manip_planner.budget import Budget
+from manip_planner.query.budget import Budget
 from manip_planner.errors import ManipPlannerError
 from manip_planner.postprocess import Pipeline
-from manip_planner.result import CheckCounts, Status
-from manip_planner.motion import MotionValidator
-from manip_planner.space import PlanningSpace
+from manip_planner.query.result import CheckCounts, Status
+from manip_planner.collision.motion import MotionValidator
+from manip_planner.spaces.base import PlanningSpace
 
 RAW, SIMPLIFIED, OURS = "ompl-rrtconnect", "ompl-rrtconnect-simplified", "ompl-rrtconnect+ours"
 #: The measured OMPL variants, in report order.

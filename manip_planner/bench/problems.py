@@ -38,11 +38,11 @@ import numpy as np
 
 from manip_planner.bench.maze_study import CASES
 from manip_planner.errors import InvalidParameterError, UnknownNameError
-from manip_planner.robots import available_robots, load_robot
-from manip_planner.scenes import available_scenes, load_mbm_problems, load_scene
-from manip_planner.space import APFParams, PlanningSpace
-from manip_planner.worlds.arm import ArmSpace
-from manip_planner.worlds.maze2d import load_maze
+from manip_planner.robot.loader import available_robots, load_robot
+from manip_planner.scene.scene import available_scenes, load_mbm_problems, load_scene
+from manip_planner.spaces.base import APFParams, PlanningSpace
+from manip_planner.spaces.arm import ArmSpace
+from manip_planner.spaces.maze2d import load_maze
 
 #: Splits a benchmark can select. ``all`` takes every problem.
 SPLITS = ("dev", "eval", "all")
@@ -120,7 +120,7 @@ def scene_world(robot: str, scene: str) -> PlanningSpace:
 
 
 def _arm_space(robot: str, scene) -> PlanningSpace:
-    """An :class:`~manip_planner.worlds.arm.ArmSpace` with the robot's defaults."""
+    """An :class:`~manip_planner.spaces.arm.ArmSpace` with the robot's defaults."""
     return ArmSpace(robot, scene)
 
 

@@ -57,9 +57,9 @@ from manip_planner.bench.output import OutputLock, remove_previous_run
 from manip_planner.bench.problems import Problem, problem_seed
 from manip_planner.bench.run_meta import git_state, json_default, load_average, machine_info, versions, write_meta
 from manip_planner.bench.tasks import BenchTask
-from manip_planner.budget import MAX_TIME_LIMIT_S
+from manip_planner.query.budget import MAX_TIME_LIMIT_S
 from manip_planner.errors import InvalidParameterError, OutputError, UnknownNameError, check_positive
-from manip_planner.planner_spec import PlannerSpec, parse_planners
+from manip_planner.planners.spec import PlannerSpec, parse_planners
 
 #: The default comparison.
 DEFAULT_PLANNERS = ("apf-rrt-connect", "rrt-connect", "ompl-rrtconnect", "ompl-rrtconnect-simplified")
@@ -116,7 +116,7 @@ def run_benchmark(
 
     Args:
         problems: from :func:`~manip_planner.bench.problems.select_problems`.
-        planners: specs or a ``--planners`` string (:func:`~manip_planner.planner_spec.parse_planners`).
+        planners: specs or a ``--planners`` string (:func:`~manip_planner.planners.spec.parse_planners`).
         seeds: runs per problem and planner.
         time_limit: seconds per run (planning plus post-processing).
         workers: worker processes (local) or tasks in flight (ray; ``None``: the cluster's CPUs);

@@ -36,8 +36,8 @@ from manip_planner.bench.metrics import REQUIRED_KEYS, evaluate
 from manip_planner.bench.ompl_adapter import Outcome
 from manip_planner.bench.problems import Problem
 from manip_planner.errors import InvalidStateError
-from manip_planner.planner_spec import PlannerSpec
-from manip_planner.space import PlanningSpace
+from manip_planner.planners.spec import PlannerSpec
+from manip_planner.spaces.base import PlanningSpace
 
 #: Worlds a process keeps.
 WORLD_CACHE_SIZE = 2
@@ -98,13 +98,13 @@ def failure_record(identity: dict, spec: PlannerSpec, status: str, message: str,
 
 def time_parameterizer(space: PlanningSpace) -> Callable | None:
     """The time-parameterisation stage for ``space``'s final paths: TOPP-RA within the robot's
-    velocity and acceleration limits (:func:`manip_planner.trajectory.time_parameterize`); ``None``
+    velocity and acceleration limits (:func:`manip_planner.execution.trajectory.time_parameterize`); ``None``
     for spaces without such limits (the maze)."""
     robot = getattr(space, "robot", None)
     if robot is None or getattr(robot, "velocity_limits", None) is None:
         return None
     try:
-        from manip_planner.trajectory import time_parameterize
+        from manip_planner.execution.trajectory import time_parameterize
     except ImportError:
         return None
 

@@ -16,7 +16,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     from manip_planner.bench.output import RUNS_FOLDER
     from manip_planner.bench.problems import SOURCES, SPLITS
     from manip_planner.bench.runner import DEFAULT_PLANNERS
-    from manip_planner.planner_spec import PLANNERS
+    from manip_planner.planners.spec import PLANNERS
 
     p = sub.add_parser(
         "bench",
@@ -68,7 +68,7 @@ def run(args: argparse.Namespace) -> int:
     from manip_planner.bench.stats import roles_in, summarize, targets
     from manip_planner.bench.runner import run_benchmark
     from manip_planner.errors import InvalidParameterError
-    from manip_planner.planner_spec import parse_planners
+    from manip_planner.planners.spec import parse_planners
 
     check_seed(args.seed)
     check_time_limit(args.time_limit)

@@ -13,7 +13,7 @@ final joint-space waypoints, rad), ``timings`` (s per stage), ``trajectory``
 and ``playback`` (``max_tracking_error`` in rad, ``contacts``) among others, and
 ``trajectory_samples``: time, positions, velocities and accelerations per joint at
 ``--rate`` Hz (default 100) and at the final instant. ``--csv FILE`` writes the same
-samples as CSV (:mod:`manip_planner.trajectory_export`).
+samples as CSV (:mod:`manip_planner.execution.export`).
 Exit codes are those of :mod:`manip_planner.commands`.
 """
 
@@ -30,12 +30,12 @@ from pathlib import Path
 from manip_planner.atomic import write_text
 from manip_planner.commands import EXIT_OK, cancel_on_sigint, check_outputs, check_seed, check_time_limit, exit_code_for
 from manip_planner.errors import InvalidParameterError
-from manip_planner.trajectory_export import DEFAULT_RATE_HZ, check_rate
+from manip_planner.execution.export import DEFAULT_RATE_HZ, check_rate
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register the ``plan`` sub-command."""
-    from manip_planner.planner_spec import OURS
+    from manip_planner.planners.spec import OURS
 
     p = sub.add_parser(
         "plan",
@@ -164,7 +164,7 @@ def parse_numbers(text: str, n: int, option: str) -> list[float]:
 
 def goal_from_args(args: argparse.Namespace):
     """The goal of ``plan``'s arguments: a configuration (name or values), a named pose, or a pose/position goal."""
-    from manip_planner.goals import PoseGoal, PositionGoal
+    from manip_planner.query.goals import PoseGoal, PositionGoal
 
     given = [o for o, v in (("--goal", args.goal), ("--goal-pose", args.goal_pose), ("--goal-position", args.goal_position))
              if v is not None]
@@ -233,9 +233,9 @@ def _json_ready(value):
 
 @contextlib.contextmanager
 def cell_warnings():
-    """Collect the cell's warnings (:class:`~manip_planner.cell.StaticContactWarning`) raised inside, once each,
+    """Collect the cell's warnings (:class:`~manip_planner.scene.cell.StaticContactWarning`) raised inside, once each,
     for the command's output (a list of messages, filled on exit)."""
-    from manip_planner.cell import StaticContactWarning
+    from manip_planner.scene.cell import StaticContactWarning
 
     out: list[str] = []
     with warnings.catch_warnings(record=True) as caught:
@@ -255,12 +255,12 @@ def cell_warnings():
 def run(args: argparse.Namespace) -> int:
     """Run ``plan``; returns the exit code."""
     from manip_planner.api import build_space, plan, plan_mbm
-    from manip_planner.budget import Budget
-    from manip_planner.planner_spec import parse_our_planner
-    from manip_planner.playback import KinematicPlayback, PDPlayback
-    from manip_planner.robots import load_robot
-    from manip_planner.scenes import allow_goal_contact, load_mbm_problem, load_scene
-    from manip_planner.worlds.arm_checker import check_padding
+    from manip_planner.query.budget import Budget
+    from manip_planner.planners.spec import parse_our_planner
+    from manip_planner.execution.playback import KinematicPlayback, PDPlayback
+    from manip_planner.robot.loader import load_robot
+    from manip_planner.scene.scene import allow_goal_contact, load_mbm_problem, load_scene
+    from manip_planner.collision.arm_checker import check_padding
 
     check_rate(args.rate, "--rate")
     check_outputs({"--json": args.json, "--rrd": args.rrd, "--csv": args.csv},
@@ -328,7 +328,7 @@ def run(args: argparse.Namespace) -> int:
         if samples is None:
             print(f"no trajectory (status {result.status.value}): {args.csv} not written")
         else:
-            from manip_planner.trajectory_export import write_csv
+            from manip_planner.execution.export import write_csv
 
             write_csv(samples, args.csv)
             print(f"wrote {args.csv} ({len(samples.times)} samples at {samples.rate_hz:g} Hz)")

@@ -16,9 +16,9 @@ from manip_planner.errors import RecordingError
 
 if TYPE_CHECKING:  # pragma: no cover
     from manip_planner.bench.maze_study import CaseStats
-    from manip_planner.result import PlanResult
+    from manip_planner.query.result import PlanResult
     from manip_planner.viz.targets import RecordingInfo, RecordingTarget
-    from manip_planner.worlds.maze2d import Maze2D
+    from manip_planner.spaces.maze2d import Maze2D
 
 #: File written by ``--spawn`` without ``--rrd`` when there is no display.
 DEFAULT_MAZE_RRD = Path("maze_study.rrd")
@@ -111,7 +111,7 @@ def write_maze_recording(
         RecordingError: the file cannot be written, or the viewer cannot be started.
     """
     from manip_planner.viz.maze import record_maze_runs
-    from manip_planner.worlds.maze2d import load_maze
+    from manip_planner.spaces.maze2d import load_maze
 
     out = sys.stdout if out is None else out
     runs = representative_runs(stats)

@@ -17,7 +17,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def rows() -> list[dict[str, object]]:
     """One row per description: ``name``, ``dof``, ``source``, ``end_effector`` (or ``error`` if it does not load)."""
-    from manip_planner.robots import available_robots, load_robot
+    from manip_planner.robot.loader import available_robots, load_robot
 
     out: list[dict[str, object]] = []
     for name in available_robots():

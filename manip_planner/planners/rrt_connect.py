@@ -14,12 +14,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from manip_planner.budget import BudgetClock
+from manip_planner.query.budget import BudgetClock
 from manip_planner.errors import check_positive
 from manip_planner.planners.steering import APFSteering, Steering, StraightSteering
 from manip_planner.planners.tree import Tree
-from manip_planner.result import Status, TreeData
-from manip_planner.space import PlanningSpace
+from manip_planner.query.result import Status, TreeData
+from manip_planner.spaces.base import PlanningSpace
 
 
 #: Samples are drawn from the generator this many at a time (cheaper than one by one).

@@ -13,7 +13,7 @@ from typing import Protocol
 import numpy as np
 
 from manip_planner.errors import InvalidParameterError, check_positive
-from manip_planner.space import APFParams, PlanningSpace, unit
+from manip_planner.spaces.base import APFParams, PlanningSpace, unit
 
 
 class Steering(Protocol):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from manip_planner.planners.nearest import KDTreeNeighbors, NearestNeighbors
-from manip_planner.result import TreeData
+from manip_planner.query.result import TreeData
 
 
 class Tree:

@@ -17,10 +17,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import BSpline
 
-from manip_planner.budget import BudgetClock
+from manip_planner.query.budget import BudgetClock
 from manip_planner.errors import InvalidParameterError, check_positive
 from manip_planner.paths import densify, path_length
-from manip_planner.space import PlanningSpace
+from manip_planner.spaces.base import PlanningSpace
 
 
 @dataclass(frozen=True)

@@ -7,10 +7,10 @@ from typing import Protocol
 
 import numpy as np
 
-from manip_planner.budget import BudgetClock
+from manip_planner.query.budget import BudgetClock
 from manip_planner.postprocess.bspline import BSplineSmoothing
 from manip_planner.postprocess.shortcut import DijkstraShortcut
-from manip_planner.space import PlanningSpace
+from manip_planner.spaces.base import PlanningSpace
 
 
 class PathPass(Protocol):

@@ -29,10 +29,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from manip_planner.budget import BudgetClock
+from manip_planner.query.budget import BudgetClock
 from manip_planner.errors import check_positive
 from manip_planner.paths import densify
-from manip_planner.space import PlanningSpace
+from manip_planner.spaces.base import PlanningSpace
 
 
 @dataclass(frozen=True)

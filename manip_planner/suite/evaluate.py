@@ -8,7 +8,7 @@ golden length.
 from __future__ import annotations
 
 from manip_planner.api import ArmPlan
-from manip_planner.query import VERIFY_RESOLUTION_FACTOR
+from manip_planner.query.solve import VERIFY_RESOLUTION_FACTOR
 from manip_planner.suite.schema import Expectations
 from manip_planner.testing import (
     find_clearance_violations,

@@ -16,12 +16,12 @@ from pathlib import Path
 
 from manip_planner.data import Fields, _is_finite_number, _short, read_toml
 from manip_planner.errors import InvalidParameterError, InvalidStateError, SceneFileError, UnknownNameError
-from manip_planner.goals import PoseGoal, PositionGoal
-from manip_planner.planner_spec import OLD_SPELLINGS, OURS, SETTINGS, PlannerSpec
-from manip_planner.planner_spec import ZERO_ALLOWED as PLANNER_ZERO_ALLOWED
-from manip_planner.playback import KinematicPlayback, PDPlayback
-from manip_planner.robots import Robot, available_robots, load_robot
-from manip_planner.scenes import Scene, available_scenes, load_scene, parse_cell_sections, parse_pose
+from manip_planner.query.goals import PoseGoal, PositionGoal
+from manip_planner.planners.spec import OLD_SPELLINGS, OURS, SETTINGS, PlannerSpec
+from manip_planner.planners.spec import ZERO_ALLOWED as PLANNER_ZERO_ALLOWED
+from manip_planner.execution.playback import KinematicPlayback, PDPlayback
+from manip_planner.robot.loader import Robot, available_robots, load_robot
+from manip_planner.scene.scene import Scene, available_scenes, load_scene, parse_cell_sections, parse_pose
 from manip_planner.suite.field_lines import FieldLines
 from manip_planner.suite.schema import (
     DEFAULT_KEYS,
@@ -41,8 +41,8 @@ from manip_planner.suite.schema import (
     Suite,
     SuiteFileError,
 )
-from manip_planner.trajectory import TimeParameterization
-from manip_planner.worlds.contacts import ContactRules, held_geometry
+from manip_planner.execution.trajectory import TimeParameterization
+from manip_planner.collision.contacts import ContactRules, held_geometry
 
 
 class _Parser:
@@ -150,7 +150,7 @@ class _Parser:
         return int(value)
 
     def _planner(self, f: Fields) -> PlannerSpec:
-        """``[planner]``, parsed by :class:`~manip_planner.planner_spec.PlannerSpec` (each value's error names
+        """``[planner]``, parsed by :class:`~manip_planner.planners.spec.PlannerSpec` (each value's error names
         its field)."""
         self.check_keys(f, PLANNER_KEYS, "[planner]")
         name = f.text("name", "apf-rrt-connect")

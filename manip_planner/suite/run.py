@@ -16,12 +16,12 @@ from datetime import datetime, timezone
 
 from manip_planner.api import ArmPlan
 from manip_planner.api import plan as plan_query
-from manip_planner.budget import Budget, CancelToken
+from manip_planner.query.budget import Budget, CancelToken
 from manip_planner.errors import InvalidParameterError, ManipPlannerError
 from manip_planner.suite.evaluate import evaluate_plan
 from manip_planner.suite.schema import QuerySpec, Suite
 from manip_planner.testing import CheckFailedError, Violation
-from manip_planner.worlds.arm import ArmSpace
+from manip_planner.spaces.arm import ArmSpace
 
 
 @dataclass(frozen=True)
@@ -111,7 +111,7 @@ def run_query(suite: Suite, query: QuerySpec, *, cancel: CancelToken | None = No
               keep_plan: bool = True) -> QueryOutcome:
     """Plan, check and play back one query of ``suite``, headless.
 
-    Each query plans in a fresh :class:`~manip_planner.worlds.arm.ArmSpace` with its fixed seed, so
+    Each query plans in a fresh :class:`~manip_planner.spaces.arm.ArmSpace` with its fixed seed, so
     its outcome does not depend on which queries ran before it.
 
     Args:

@@ -14,14 +14,14 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from manip_planner.errors import SceneFileError, UnknownNameError
-from manip_planner.planner_spec import OLD_SPELLINGS, OURS, SETTINGS, PlannerSpec
+from manip_planner.planners.spec import OLD_SPELLINGS, OURS, SETTINGS, PlannerSpec
 
 if TYPE_CHECKING:  # pragma: no cover
-    from manip_planner.goals import PoseGoal, PositionGoal
-    from manip_planner.playback import KinematicPlayback, PDPlayback
-    from manip_planner.robots import Robot
-    from manip_planner.scenes import Scene
-    from manip_planner.trajectory import TimeParameterization
+    from manip_planner.query.goals import PoseGoal, PositionGoal
+    from manip_planner.execution.playback import KinematicPlayback, PDPlayback
+    from manip_planner.robot.loader import Robot
+    from manip_planner.scene.scene import Scene
+    from manip_planner.execution.trajectory import TimeParameterization
 
 #: Top-level keys of a suite file.
 SUITE_KEYS = ("name", "description", "robot", "scene", "seed", "planner", "trajectory", "playback", "defaults", "queries",
@@ -44,7 +44,7 @@ SETTING_RANGES: dict[str, tuple[float, float]] = {
     "padding": (0.0, 0.2),
 }
 
-#: Keys of ``[planner]``: ``name`` and the settings of :mod:`manip_planner.planner_spec` (which apply to which
+#: Keys of ``[planner]``: ``name`` and the settings of :mod:`manip_planner.planners.spec` (which apply to which
 #: planner is its business), and the old spelling ``step_size`` of ``step``.
 PLANNER_KEYS = ("name", *dict.fromkeys(k for name in OURS for k in SETTINGS[name]), *OLD_SPELLINGS)
 #: Keys of ``[trajectory]``.
@@ -142,8 +142,8 @@ class QuerySpec:
         index: position in the file's ``queries`` (0-based).
         name: unique name (the JUnit test case name).
         start: a configuration name, or joint values (rad).
-        goal: the same, a named pose of the scene, or a :class:`~manip_planner.goals.PoseGoal` /
-            :class:`~manip_planner.goals.PositionGoal` given inline.
+        goal: the same, a named pose of the scene, or a :class:`~manip_planner.query.goals.PoseGoal` /
+            :class:`~manip_planner.query.goals.PositionGoal` given inline.
         seed: seed of the query's randomness.
         expect: what must hold.
         line: 1-based line of the query's ``[[queries]]`` header (``None`` if unknown).

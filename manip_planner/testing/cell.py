@@ -11,17 +11,17 @@ import numpy as np
 
 from manip_planner.api import ArmPlan
 from manip_planner.api import plan as plan_query
-from manip_planner.robots import Robot, load_robot
-from manip_planner.scenes import Scene, load_scene
-from manip_planner.worlds.arm import ArmSpace
+from manip_planner.robot.loader import Robot, load_robot
+from manip_planner.scene.scene import Scene, load_scene
+from manip_planner.spaces.arm import ArmSpace
 
 
 class Cell:
     """A robot in a scene, loaded once: for tests that plan many motions in the same cell.
 
     Attributes:
-        robot: the :class:`~manip_planner.robots.Robot`.
-        scene: the :class:`~manip_planner.scenes.Scene`.
+        robot: the :class:`~manip_planner.robot.loader.Robot`.
+        scene: the :class:`~manip_planner.scene.scene.Scene`.
     """
 
     def __init__(self, robot: Robot, scene: Scene) -> None:
@@ -29,12 +29,12 @@ class Cell:
 
     @functools.cached_property
     def space(self) -> ArmSpace:
-        """A shared :class:`~manip_planner.worlds.arm.ArmSpace` of the cell, for checks and configurations
+        """A shared :class:`~manip_planner.spaces.arm.ArmSpace` of the cell, for checks and configurations
         (:meth:`plan` plans in a fresh one, so checks never change what a plan finds)."""
         return self.new_space()
 
     def new_space(self) -> ArmSpace:
-        """A fresh :class:`~manip_planner.worlds.arm.ArmSpace` (about 10-50 ms to build)."""
+        """A fresh :class:`~manip_planner.spaces.arm.ArmSpace` (about 10-50 ms to build)."""
         return ArmSpace(self.robot, self.scene)
 
     def configuration(self, value: object) -> np.ndarray:

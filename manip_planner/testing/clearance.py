@@ -10,11 +10,11 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from manip_planner.collision import CollisionChecker
+from manip_planner.collision.mujoco import CollisionChecker
 from manip_planner.errors import InvalidParameterError
 from manip_planner.testing.path_checks import as_path, check_resolution, segment_label, segment_states, waypoint_label
 from manip_planner.testing.violations import Violation, raise_if
-from manip_planner.worlds.arm import ArmSpace
+from manip_planner.spaces.arm import ArmSpace
 
 
 #: Zero-margin MuJoCo models per space for exact distances (each compiled on first use).

@@ -13,9 +13,9 @@ from typing import Any
 import numpy as np
 
 from manip_planner.errors import InvalidParameterError
-from manip_planner.playback import PlaybackReport
+from manip_planner.execution.playback import PlaybackReport
 from manip_planner.testing.violations import Violation, raise_if
-from manip_planner.trajectory import Trajectory
+from manip_planner.execution.trajectory import Trajectory
 
 #: Relative slack (on top of any tolerance) for floating-point noise in limit comparisons.
 _LIMIT_EPS = 1e-9
@@ -49,9 +49,9 @@ def find_limit_violations(robot: Any, trajectory: Trajectory, tolerance: float =
     """Check a trajectory against the robot's joint position, velocity and acceleration limits.
 
     Args:
-        robot: a :class:`~manip_planner.robots.Robot`, or any object with ``velocity_limits`` (rad/s) and
+        robot: a :class:`~manip_planner.robot.loader.Robot`, or any object with ``velocity_limits`` (rad/s) and
             ``acceleration_limits`` (rad/s^2), optionally ``lower`` / ``upper`` (rad) and ``joint_names``.
-        trajectory: a :class:`~manip_planner.trajectory.Trajectory`.
+        trajectory: a :class:`~manip_planner.execution.trajectory.Trajectory`.
         tolerance: allowed relative excess over a velocity or acceleration limit (0.01 = 1 %).
         rate: re-sample the trajectory at this rate (Hz) before checking; default: its own samples.
 

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from manip_planner.errors import InvalidParameterError
-from manip_planner.query import VERIFY_RESOLUTION_FACTOR
+from manip_planner.query.solve import VERIFY_RESOLUTION_FACTOR
 from manip_planner.testing.violations import Violation, raise_if
 
 
@@ -92,7 +92,7 @@ def find_path_violations(space: Any, path: object, resolution: float | None = No
     ``VERIFY_RESOLUTION_FACTOR``, the planner's own verification grid).
 
     States are checked in path order with ``space.is_valid``, so the violation returned is the first
-    one along the path; for an :class:`~manip_planner.worlds.arm.ArmSpace` it names the colliding pair.
+    one along the path; for an :class:`~manip_planner.spaces.arm.ArmSpace` it names the colliding pair.
 
     Returns:
         ``[]`` when the path is valid, else one :class:`Violation` (the first failure).

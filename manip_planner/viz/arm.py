@@ -20,9 +20,9 @@ import rerun.blueprint as rrb
 
 from manip_planner.errors import InvalidParameterError, UnknownNameError, check_positive
 from manip_planner.paths import densify
-from manip_planner.result import PlanResult, Status
-from manip_planner.robots import Robot
-from manip_planner.scenes import Obstacle, Scene
+from manip_planner.query.result import PlanResult, Status
+from manip_planner.robot.loader import Robot
+from manip_planner.scene.scene import Obstacle, Scene
 from manip_planner.viz.common import (
     GOAL_COLOR,
     GOAL_TREE_COLOR,
@@ -46,8 +46,8 @@ from manip_planner.viz.targets import RecordingInfo, RecordingTarget, open_recor
 
 if TYPE_CHECKING:  # pragma: no cover
     from manip_planner.api import ArmPlan
-    from manip_planner.playback import PlaybackReport
-    from manip_planner.worlds.arm import ArmSpace
+    from manip_planner.execution.playback import PlaybackReport
+    from manip_planner.spaces.arm import ArmSpace
 
 #: A pose relative to a link: a ``(4, 4)`` homogeneous matrix, or ``(position (3,) m, quaternion (w, x, y, z))``.
 Pose = np.ndarray | tuple[Sequence[float], Sequence[float]]
@@ -90,7 +90,7 @@ def log_attached_shape(
             moves with one of them (e.g. the end-effector frame).
         pose: where the obstacle's frame sits in the frame of ``link`` (m); the obstacle itself
             stays at its own ``pos`` / ``quat_wxyz`` in that frame.
-        obstacle: a box, cylinder or sphere (:class:`manip_planner.scenes.Obstacle`).
+        obstacle: a box, cylinder or sphere (:class:`manip_planner.scene.scene.Obstacle`).
         name: the entity's last part (unique per link).
 
     Returns the entity ``root/robot/<link with geometry>/attached/<name>`` (a static Transform3D and the shape).
@@ -191,12 +191,12 @@ def log_arm_result(
 
     Args:
         result: the query's :class:`PlanResult` (joint-space trees and paths, rad).
-        robot: its :class:`manip_planner.robots.Robot`; scene: its :class:`manip_planner.scenes.Scene`.
+        robot: its :class:`manip_planner.robot.loader.Robot`; scene: its :class:`manip_planner.scene.scene.Scene`.
         times, positions: the executed motion, ``(T,)`` s and ``(T, dof)`` rad; without it
             (and without ``playback``) the robot is drawn at the start configuration.
-        playback: a :class:`manip_planner.playback.PlaybackReport` (MuJoCo execution): its
+        playback: a :class:`manip_planner.execution.playback.PlaybackReport` (MuJoCo execution): its
             ``times`` and ``positions`` are the motion, and ``reference`` gives the tracking error.
-        space: the :class:`~manip_planner.worlds.arm.ArmSpace`, needed only for ``force_nodes``.
+        space: the :class:`~manip_planner.spaces.arm.ArmSpace`, needed only for ``force_nodes``.
         force_nodes: APF force arrows at these ``(tree, node)`` indices, or at this many nodes
             spread over both trees.
         root: entity root.

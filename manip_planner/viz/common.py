@@ -19,7 +19,7 @@ import rerun.blueprint as rrb
 
 from manip_planner.errors import InvalidParameterError
 from manip_planner.paths import path_length
-from manip_planner.result import PlanResult, Status, TreeData
+from manip_planner.query.result import PlanResult, Status, TreeData
 
 #: Sequence timeline of tree growth (planner iterations).
 ITERATION_TIMELINE = "iteration"

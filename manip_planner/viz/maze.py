@@ -24,7 +24,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from manip_planner.errors import InvalidParameterError
-from manip_planner.result import PlanResult
+from manip_planner.query.result import PlanResult
 from manip_planner.viz.common import (
     GOAL_COLOR,
     OBSTACLE_COLOR,
@@ -41,7 +41,7 @@ from manip_planner.viz.common import (
 from manip_planner.viz.targets import RecordingInfo, RecordingTarget, open_recording, recording_info
 
 if TYPE_CHECKING:  # pragma: no cover
-    from manip_planner.worlds.maze2d import Maze2D
+    from manip_planner.spaces.maze2d import Maze2D
 
 
 def log_maze_world(rec: rr.RecordingStream, maze: "Maze2D", root: str = "maze") -> list[str]:

@@ -1,4 +1,4 @@
-"""Obstacle primitives (:class:`manip_planner.scenes.Obstacle`) as rerun shapes: the scene's, and shapes held by a link.
+"""Obstacle primitives (:class:`manip_planner.scene.scene.Obstacle`) as rerun shapes: the scene's, and shapes held by a link.
 
 Entities under ``root``::
 
@@ -15,7 +15,7 @@ from scipy.spatial import ConvexHull
 from scipy.spatial.transform import Rotation
 
 from manip_planner.errors import InvalidParameterError
-from manip_planner.scenes import Obstacle, Scene
+from manip_planner.scene.scene import Obstacle, Scene
 from manip_planner.viz.common import entity_path
 
 #: Colour of scene obstacles (RGBA).

@@ -23,7 +23,7 @@ import rerun as rr
 from scipy.spatial.transform import Rotation
 
 from manip_planner.errors import InvalidParameterError, RecordingError
-from manip_planner.robots import Robot
+from manip_planner.robot.loader import Robot
 from manip_planner.viz.common import TIME_TIMELINE, entity_path, iteration_column, packed_colors
 
 #: Colour of the robot's links (RGBA).

@@ -1,0 +1,438 @@
+"""Validity of arm states: a sphere broad phase in front of MuJoCo's exact check at zero margin.
+
+What "valid" means is MuJoCo's: no contact between the robot's collision
+geometry (mesh convex hulls and URDF primitives) and an obstacle, or within
+an allowed self pair, with every margin at zero. The broad phase only saves
+work: a state whose covering spheres are all clear is free (the spheres
+contain the geometry), and every other state goes to ``mj_kinematics`` +
+``mj_collision``.
+
+Clearance is a true lower bound (m): the sphere bound, raised where the
+spheres of a pair come within ``exact_below`` of touching by the pair's
+distance from ``mj_geomDistance`` (GJK on the same convex shapes) less
+``distance_tolerance``.
+
+The cell's rules (:mod:`manip_planner.scene.cell`) hold everywhere here:
+
+* a static link touching an obstacle is no constraint (neither can move): it is
+  reported once, as a :class:`~manip_planner.scene.cell.StaticContactWarning`, when the
+  checker is built; the broad phase never tests static links against obstacles,
+  and MuJoCo never collides two world-welded bodies;
+* allowed contacts (:class:`~manip_planner.collision.contacts.ContactRules`): the
+  state's *active set* (which ``near`` scopes it lies in) picks the allowed mask;
+  MuJoCo's contacts on allowed pairs are dropped, and the sphere broad phase of that
+  active set skips those pairs (one broad phase per active set, built on first use);
+  a motion is cut where it crosses a scope's boundary and each piece is certified
+  with the pairs allowed on all of it (a scope counts on a piece only if the whole
+  piece lies ``scope_shrink`` rad inside it);
+* held objects are extra slots of the broad phase (their spheres move with their
+  link, so reaches include them) and extra bodies of the MuJoCo model.
+
+**Padding** ``p`` (m): with ``p > 0`` a state is valid when it is valid at zero
+padding and no moving-link (or held-object) / obstacle pair is nearer than ``p``
+(its ``mj_geomDistance`` less ``distance_tolerance`` is at least ``p``). Self pairs,
+the static links and allowed contacts keep zero padding (the arm's own links are
+modelled exactly and the SRDF already allows their contacts; the static base cannot
+move away from anything; an allowed pair may touch). The one threshold enters in
+one place: the broad phase's obstacles are grown by ``p``
+(:func:`~manip_planner.collision.broadphase.model.pack_scene`), so every sphere bound, reach
+and certification works on distance less ``p``, and every exact obstacle distance
+here is taken less ``p``. The obstacle clearance reported is then the distance less
+``p`` (negative: the state is invalid).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import warnings
+
+import mujoco
+import numpy as np
+
+from manip_planner.collision.broadphase.model import SphereBroadPhase
+from manip_planner.collision.broadphase.spheres import RobotSpheres
+from manip_planner.scene.cell import StaticContactWarning
+from manip_planner.collision.mujoco import CollisionChecker
+from manip_planner.errors import InvalidParameterError, check_positive
+from manip_planner.robot.loader import Robot
+from manip_planner.scene.scene import Scene
+from manip_planner.collision.certify import (
+    COLLIDES,
+    EXACT_DISTMAX,
+    PROVEN,
+    UNPROVEN,
+    certify,
+    exact_reach,
+)
+from manip_planner.collision.contacts import ContactRules
+
+
+#: Largest padding accepted, m (exact distances are taken up to ``EXACT_DISTMAX``).
+MAX_PADDING = 0.2
+
+
+def static_contact_message(contacts) -> str:
+    """The warning text for static pairs in contact (both sides named)."""
+    pairs = "; ".join(f"{c.geom1} - {c.geom2} ({-1000 * c.dist:.3f} mm deep)" for c in contacts)
+    return (f"static pairs in contact (neither side can move, so they are ignored): {pairs}")
+
+
+class ArmValidityChecker:
+    """Collision-free test and clearance lower bound of in-bounds arm states.
+
+    Args:
+        robot, scene: what to check.
+        broad_phase: put the sphere broad phase in front of MuJoCo (``False``: MuJoCo for every state).
+        spheres: the covering spheres (default: fitted from the collision meshes, cached on disk).
+        exact_below: sphere bounds below this (m) are refined by ``mj_geomDistance``.
+        sphere_floor: in certification, a state whose sphere bound is at or below this (m) gets exact distances
+            (crawling on loose sphere bounds would cost more steps than one exact query).
+        distance_tolerance: subtracted from every ``mj_geomDistance`` result (m), for GJK's tolerance.
+        padding: the distance (m) states keep from the obstacles (see the module's docstring);
+            ``0 <= padding <= MAX_PADDING``.
+
+    Attributes:
+        narrow: the zero-margin MuJoCo checker (its ``model`` and ``data`` are reused by every check).
+        broad: the sphere broad phase, or ``None``.
+        state_checks: states checked; ``narrow_checks``: of those, states that reached MuJoCo.
+        static_contacts: static-link / obstacle pairs in contact (ignored; warned about once, here).
+        rules: the allowed contacts (:class:`ContactRules`).
+
+    One checker owns MuJoCo data: use one per thread.
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        scene: Scene,
+        *,
+        broad_phase: bool = True,
+        spheres: RobotSpheres | None = None,
+        exact_below: float = 0.01,
+        distance_tolerance: float = 1e-6,
+        sphere_floor: float = 0.002,
+        padding: float = 0.0,
+    ) -> None:
+        self.robot, self.scene = robot, scene
+        self.padding = check_padding(padding)
+        if self.padding > 0.0 and not broad_phase:
+            raise InvalidParameterError("a padding needs the sphere broad phase (broad_phase=True)")
+        self.exact_below = check_positive("exact_below", exact_below, allow_zero=True)
+        self.distance_tolerance = check_positive("distance_tolerance", distance_tolerance, allow_zero=True)
+        self.sphere_floor = check_positive("sphere_floor", sphere_floor, allow_zero=True)
+        self.rules = ContactRules(robot, scene)
+        self.narrow = CollisionChecker(robot, scene, margin=0.0)
+        self._scoped = bool(self.rules.scope_centres)
+        self._key0 = tuple(False for _ in self.rules.scope_centres)
+        self._mask0 = self.rules.mask(self._key0) if self.rules.any else None
+        self.broad = (
+            SphereBroadPhase(robot, scene, spheres, allowed=self._mask0, padding=self.padding)
+            if broad_phase else None
+        )
+        self._broads = {self._key0: self.broad}
+        self.static_contacts = self.narrow.static_contacts
+        if self.static_contacts:
+            warnings.warn(static_contact_message(self.static_contacts), StaticContactWarning, stacklevel=2)
+        self.state_checks = 0
+        self.narrow_checks = 0
+        m = self.narrow.model
+        idx = self.narrow.index
+        self._robot_geoms = np.flatnonzero(idx.link_index >= 0)  # checker-model ids, in robot-model order
+        self._obstacle_geoms = np.full(len(scene.obstacles), -1, dtype=np.int64)
+        for g in np.flatnonzero(idx.obstacle_index >= 0):
+            self._obstacle_geoms[idx.obstacle_index[g]] = g
+        if self.broad is not None:
+            alone = robot.mj_spec().compile()
+            bodies = [alone.body(int(alone.geom_bodyid[g])).name for g in range(alone.ngeom)]
+            mine = [m.body(int(m.geom_bodyid[g])).name for g in self._robot_geoms]
+            if bodies != mine:  # pragma: no cover - both come from the same URDF
+                raise RuntimeError("robot geoms differ between the robot model and the checker model")
+            held_geoms = [int(np.flatnonzero(idx.held_index == h)[0]) for h in range(self.broad.n_held)]
+            n_robot = len(self.broad.geoms) - self.broad.n_held
+            self._pair_geoms = np.concatenate([self._robot_geoms[self.broad.geoms[:n_robot]],
+                                               np.asarray(held_geoms, dtype=np.int64)]).astype(np.int64)
+            probe = self.broad.geom_bounds(np.clip(np.zeros(robot.dof), robot.lower, robot.upper))[1]
+            rows, cols = np.nonzero(np.triu(np.isfinite(probe) | (probe < 0), 1))  # geom pairs on allowed self pairs
+            self._self_rows, self._self_cols = rows.astype(np.int64), cols.astype(np.int64)
+            self._link_of_slot = np.array([self.broad.link_of_geom[int(g)] for g in self.broad.geoms], dtype=np.int64)
+            self._pair_geoms_list = [int(g) for g in self._pair_geoms]
+            self._obstacle_geoms_list = [int(g) for g in self._obstacle_geoms]
+            self._link_of_slot_list = [int(l) for l in self._link_of_slot]
+        self._fromto = np.zeros(6)
+        self._new_scratch()
+
+    def _new_scratch(self) -> None:
+        # scratch of certify, refilled by every call (no state passes between calls)
+        self._known_s, self._known_r = np.empty(256), np.empty(256)
+        self._stack = np.empty((8192, 4))
+
+    def with_padding(self, padding: float) -> "ArmValidityChecker":
+        """A checker of the same robot and scene at another padding (m); it shares this one's MuJoCo
+        models and data (so: the same thread), and has its own broad phases and counters."""
+        p = check_padding(padding)
+        if p == self.padding:
+            return self
+        if self.broad is None:
+            raise InvalidParameterError("a padding needs the sphere broad phase (broad_phase=True)")
+        out = copy.copy(self)
+        out.padding = p
+        out.broad = SphereBroadPhase(self.robot, self.scene, self.broad.spheres, allowed=self._mask0, padding=p)
+        out._broads = {self._key0: out.broad}
+        out.state_checks = out.narrow_checks = 0
+        out._fromto = np.zeros(6)
+        out._new_scratch()
+        return out
+
+    # ------------------------------------------------------------------ active sets
+    def _broad_for(self, key: tuple[bool, ...]) -> SphereBroadPhase | None:
+        """The broad phase of an active set (built on first use)."""
+        b = self._broads.get(key)
+        if b is None and self.broad is not None:
+            b = self._broads[key] = SphereBroadPhase(self.robot, self.scene, self.broad.spheres,
+                                                     allowed=self.rules.mask(key), padding=self.padding)
+        return b
+
+    def _active(self, q: np.ndarray) -> tuple[SphereBroadPhase | None, np.ndarray | None]:
+        """The broad phase and the allowed mask at ``q``."""
+        if not self._scoped:
+            return self.broad, self._mask0
+        key = self.rules.key(q)
+        return self._broad_for(key), self.rules.mask(key)
+
+    # ------------------------------------------------------------------ validity
+    def _narrow_free(self, q: np.ndarray, mask: np.ndarray | None, broad: SphereBroadPhase | None) -> bool:
+        self.narrow_checks += 1
+        if not self.narrow.is_free(q, mask):
+            return False
+        return self.padding == 0.0 or self._padding_kept(q, broad)
+
+    def _padding_kept(self, q: np.ndarray, broad: SphereBroadPhase) -> bool:
+        """Every moving-link (held-object) / obstacle pair, allowed pairs aside, at least ``padding`` apart, at a
+        state MuJoCo found free (its kinematics are current): exact distances of the pairs whose spheres come
+        within it (``broad``: the state's active set, whose grown obstacles skip the allowed pairs)."""
+        obs, _ = broad.geom_bounds(q)
+        if not obs.size:
+            return True
+        m, d, ft = self.narrow.model, self.narrow.data, self._fromto
+        limit = self.padding + self.distance_tolerance
+        pg, og = self._pair_geoms, self._obstacle_geoms
+        for i, j in zip(*np.nonzero(obs <= 0.0)):
+            if mujoco.mj_geomDistance(m, d, int(pg[i]), int(og[j]), EXACT_DISTMAX, ft) < limit:
+                return False
+        return True
+
+    def padding_violations(self, q: np.ndarray) -> list[tuple[str, str, float]]:
+        """Moving-link / obstacle pairs nearer than the padding at ``q`` (allowed pairs aside):
+        ``(link, obstacle, distance m)``, nearest first; exact distances (``mj_geomDistance``), not counted.
+        Empty at zero padding."""
+        if self.padding == 0.0 or self.broad is None:
+            return []
+        q = np.asarray(q, dtype=float)
+        broad = self._active(q)[0]
+        m, d, ft = self.narrow.model, self.narrow.data, self._fromto
+        d.qpos[:] = q
+        mujoco.mj_kinematics(m, d)
+        obs, _ = broad.geom_bounds(q)
+        out = []
+        label = self.narrow.index.label
+        for i, j in zip(*np.nonzero(obs <= 0.0)):
+            g, o = int(self._pair_geoms[i]), int(self._obstacle_geoms[j])
+            dist = mujoco.mj_geomDistance(m, d, g, o, EXACT_DISTMAX, ft)
+            if dist < self.padding + self.distance_tolerance:
+                out.append((label(g), label(o), float(dist)))
+        return sorted(out, key=lambda t: t[2])
+
+    def _valid(self, q: np.ndarray) -> bool:
+        broad, mask = self._active(q)
+        if broad is not None:
+            a, b = broad.clearance(q, 0.0)
+            if a > 0.0 and b > 0.0:
+                return True
+        return self._narrow_free(q, mask, broad)
+
+    def is_valid(self, q: np.ndarray) -> bool:
+        """True when ``q`` is collision-free (counted)."""
+        self.state_checks += 1
+        if self._scoped:
+            return self._valid(q)
+        broad = self.broad  # the hot path, inlined: one active set
+        if broad is not None:
+            a, b = broad.clearance(q, 0.0)
+            if a > 0.0 and b > 0.0:
+                return True
+        self.narrow_checks += 1
+        if not self.narrow.is_free(q, self._mask0):
+            return False
+        return self.padding == 0.0 or self._padding_kept(q, broad)
+
+    def _undecided(self, qs: np.ndarray) -> np.ndarray:
+        if self.broad is None:
+            return np.ones(len(qs), dtype=bool)
+        a, b = self.broad.clearances(qs, 0.0)
+        return ~((a > 0.0) & (b > 0.0))
+
+    def _undecided_scoped(self, qs: np.ndarray) -> list[tuple[int, np.ndarray | None, SphereBroadPhase | None]]:
+        """Rows the broad phase of their own active set leaves undecided, in row order, with their allowed masks
+        and broad phases."""
+        groups: dict[tuple[bool, ...], list[int]] = {}
+        for i, q in enumerate(qs):  # the very test of the single-state path
+            groups.setdefault(self.rules.key(q), []).append(i)
+        out = []
+        for key, members in groups.items():
+            rows = np.asarray(members, dtype=np.int64)
+            broad, mask = self._broad_for(key), self.rules.mask(key)
+            if broad is None:
+                und = rows
+            else:
+                a, b = broad.clearances(qs[rows], 0.0)
+                und = rows[~((a > 0.0) & (b > 0.0))]
+            out += [(int(i), mask, broad) for i in und]
+        out.sort(key=lambda x: x[0])
+        return out
+
+    def are_valid(self, qs: np.ndarray) -> np.ndarray:
+        """Validity of every row of ``qs`` ``(N, dof)`` (counted)."""
+        qs = np.asarray(qs, dtype=float)
+        self.state_checks += len(qs)
+        if self._scoped:
+            out = np.ones(len(qs), dtype=bool)
+            for i, mask, broad in self._undecided_scoped(qs):
+                out[i] = self._narrow_free(qs[i], mask, broad)
+            return out
+        out = np.ones(len(qs), dtype=bool)
+        for i in np.flatnonzero(self._undecided(qs)):
+            out[i] = self._narrow_free(qs[i], self._mask0, self.broad)
+        return out
+
+    def all_valid(self, qs: np.ndarray) -> bool:
+        """True when every row is valid; the exact checks run in row order and stop at the first collision."""
+        qs = np.asarray(qs, dtype=float)
+        if not len(qs):
+            return True
+        self.state_checks += len(qs)
+        if self._scoped:
+            return all(self._narrow_free(qs[i], mask, broad) for i, mask, broad in self._undecided_scoped(qs))
+        for i in np.flatnonzero(self._undecided(qs)):
+            if not self._narrow_free(qs[i], self._mask0, self.broad):
+                return False
+        return True
+
+    # ------------------------------------------------------------------ clearance
+    def _exact(self, q: np.ndarray, broad: SphereBroadPhase | None) -> tuple[float, float]:
+        """Lower bounds at a state MuJoCo found free (its kinematics are current in ``narrow.data``)."""
+        if broad is None:
+            return 0.0, 0.0
+        m, d = self.narrow.model, self.narrow.data
+        obs, slf = broad.geom_bounds(q)
+        thr, tol, ft = self.exact_below, self.distance_tolerance, self._fromto
+        far = EXACT_DISTMAX
+        pg, og = self._pair_geoms, self._obstacle_geoms
+        gd = mujoco.mj_geomDistance
+        a = math.inf
+        if obs.size:
+            ii, jj = np.nonzero(obs < thr)
+            tol_p = tol + self.padding
+            for i, j in zip(ii.tolist(), jj.tolist()):
+                exact = gd(m, d, int(pg[i]), int(og[j]), far, ft) - tol_p
+                if exact > obs[i, j]:
+                    obs[i, j] = exact
+            a = float(obs.min())
+            if a < 0.0 and self.padding > 0.0:  # pragma: no cover - callers ask at states found valid
+                return -1.0, -1.0
+        pairs = slf[self._self_rows, self._self_cols]
+        b = math.inf
+        if pairs.size:
+            for k in np.flatnonzero(pairs < thr).tolist():
+                i, j = self._self_rows[k], self._self_cols[k]
+                exact = gd(m, d, int(pg[i]), int(pg[j]), far, ft) - tol
+                if exact > pairs[k]:
+                    pairs[k] = exact
+            b = float(pairs.min())
+        return max(a, 0.0), max(b, 0.0)
+
+    def clearances(self, qs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(obstacle (N,), self (N,))`` lower bounds (m) for the rows of ``qs``; ``-1`` on invalid rows (counted).
+
+        The obstacle bound is of the distance less the padding."""
+        qs = np.asarray(qs, dtype=float)
+        n = len(qs)
+        if self._scoped:
+            pairs = [self.clearance_pair(q) for q in qs]
+            return np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs])
+        self.state_checks += n
+        if self.broad is None:
+            a, b = np.zeros(n), np.zeros(n)
+        else:
+            a, b = self.broad.clearances(qs)
+        for i in np.flatnonzero((a <= 0.0) | (b <= 0.0)):
+            if not self._narrow_free(qs[i], self._mask0, self.broad):
+                a[i] = b[i] = -1.0
+            else:
+                a[i], b[i] = self._exact(qs[i], self.broad)
+        return a, b
+
+    def clearance_pair(self, q: np.ndarray) -> tuple[float, float]:
+        """``(obstacle, self)`` lower bounds (m) at ``q`` (obstacle: distance less the padding);
+        ``(-1, -1)`` when ``q`` is invalid (counted)."""
+        self.state_checks += 1
+        broad, mask = self._active(q)
+        if broad is None:
+            return (0.0, 0.0) if self._narrow_free(q, mask, broad) else (-1.0, -1.0)
+        a, b = broad.clearance(q)
+        if a > 0.0 and b > 0.0 and min(a, b) >= self.exact_below:
+            return a, b
+        if not self._narrow_free(q, mask, broad):
+            return -1.0, -1.0
+        return self._exact(q, broad)
+
+    def clearance(self, q: np.ndarray) -> float:
+        """``min(obstacle, self)`` lower bound (m) at ``q``; negative when ``q`` is invalid (counted)."""
+        return min(self.clearance_pair(q))
+
+    # ------------------------------------------------------------------ reach (for certification)
+    def speed_profile(self, direction: np.ndarray) -> np.ndarray:
+        """Per-link speed bounds (m per rad) along ``direction`` (see :meth:`SphereBroadPhase.speed_profile`)."""
+        return self.broad.speed_profile(direction)
+
+    def _exact_reach(
+        self, q: np.ndarray, v_link: np.ndarray, broad: SphereBroadPhase | None = None,
+        mask: np.ndarray | None = None,
+    ) -> float:
+        """Provable free motion (rad) from ``q`` (see :func:`~manip_planner.collision.certify.exact_reach`)."""
+        return exact_reach(self, q, v_link, broad, mask)
+
+    def certify(
+        self, q0: np.ndarray, q1: np.ndarray, v_link: np.ndarray, min_reach: float, max_states: int,
+        max_exact: int = 160,
+    ) -> int:
+        """Prove ``q0 -> q1`` free: :data:`PROVEN`, :data:`COLLIDES` or :data:`UNPROVEN` (see
+        :func:`~manip_planner.collision.certify.certify`; counted)."""
+        return certify(self, q0, q1, v_link, min_reach, max_states, max_exact)
+
+    def allowed_mask(self, q: np.ndarray) -> np.ndarray | None:
+        """The ``(slots, obstacles)`` allowed-contact mask at ``q`` (``None``: nothing is allowed anywhere)."""
+        return self._active(np.asarray(q, dtype=float))[1]
+
+    def explain(self, q: np.ndarray) -> str:
+        """Names of the pairs in collision at ``q``, or else of the pairs nearer than the padding
+        ("" when valid); for messages."""
+        q = np.asarray(q, dtype=float)
+        text = self.narrow.explain(q, allowed=self._active(q)[1])
+        if text:
+            return text
+        near = self.padding_violations(q)
+        parts = [f"{a} - {b} ({1000 * x:.2f} mm apart)" for a, b, x in near[:4]]
+        more = f" and {len(near) - 4} more" if len(near) > 4 else ""
+        return ("; ".join(parts) + more + f", within the padding of {1000 * self.padding:g} mm") if near else ""
+
+
+def check_padding(padding: float) -> float:
+    """``padding`` as a float (m), or :class:`InvalidParameterError` unless ``0 <= padding <= MAX_PADDING``."""
+    p = check_positive("padding", padding, allow_zero=True)
+    if p > MAX_PADDING:
+        raise InvalidParameterError(f"padding must be at most {MAX_PADDING} m, got {padding!r}")
+    return p
+
+
+__all__ = ["ArmValidityChecker", "COLLIDES", "MAX_PADDING", "PROVEN", "UNPROVEN", "check_padding"]

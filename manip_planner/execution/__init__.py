@@ -1,0 +1,1 @@
+"""After planning: time parameterisation, trajectory export and MuJoCo playback."""

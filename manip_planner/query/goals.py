@@ -1,0 +1,259 @@
+"""Goal types: where a query must end.
+
+* :class:`JointGoal`: one configuration (a name or joint values, rad), as a plain array or name is;
+* :class:`PoseGoal`: a pose of a named frame (the end effector by default), with tolerances;
+* :class:`PositionGoal`: a position of a frame, any orientation;
+* :class:`GoalSet`: several configurations, any one of which will do.
+
+Task-space goals (pose, position) are turned into configurations by inverse kinematics
+(:mod:`manip_planner.query.ik`); the planner's goal tree is rooted at those configurations.
+
+Errors of a task-space goal: the position error is the Euclidean distance between the frame's
+position and the target (m); the orientation error is the angle of the rotation between the
+frame's orientation and the target one (rad, in [0, pi]).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from manip_planner.errors import InvalidParameterError, finite_vector
+
+#: Default position tolerance of a task-space goal, m.
+DEFAULT_POSITION_TOLERANCE = 1e-3
+#: Default orientation tolerance of a pose goal, rad.
+DEFAULT_ORIENTATION_TOLERANCE = 0.01
+
+
+def _tolerance(name: str, value: object, unit: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise InvalidParameterError(f"{name} must be a number ({unit}), got {value!r}")
+    v = float(value)
+    if not (math.isfinite(v) and v > 0):
+        raise InvalidParameterError(f"{name} must be finite and > 0 ({unit}), got {value!r}")
+    return v
+
+
+def _frame(value: object) -> str | None:
+    if value is None:
+        return None
+    if not isinstance(value, str) or not value:
+        raise InvalidParameterError(f"frame must be a frame name (or None for the end effector), got {value!r}")
+    return value
+
+
+def quaternion_matrix(wxyz: Sequence[float]) -> np.ndarray:
+    """Rotation matrix of a unit quaternion ``(w, x, y, z)``."""
+    w, x, y, z = wxyz
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def matrix_quaternion(R: np.ndarray) -> tuple[float, float, float, float]:
+    """Unit quaternion ``(w, x, y, z)`` (w >= 0) of a rotation matrix."""
+    R = np.asarray(R, dtype=float)
+    t = np.trace(R)
+    if t > 0:
+        s = 2.0 * math.sqrt(1.0 + t)
+        q = (0.25 * s, (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s)
+    else:
+        i = int(np.argmax(np.diag(R)))
+        j, k = (i + 1) % 3, (i + 2) % 3
+        s = 2.0 * math.sqrt(max(1.0 + R[i, i] - R[j, j] - R[k, k], 1e-300))
+        v = [0.0, 0.0, 0.0]
+        v[i] = 0.25 * s
+        v[j] = (R[j, i] + R[i, j]) / s
+        v[k] = (R[k, i] + R[i, k]) / s
+        q = ((R[k, j] - R[j, k]) / s, *v)
+    q = np.asarray(q) / np.linalg.norm(q)
+    if q[0] < 0:
+        q = -q
+    return tuple(float(v) for v in q)
+
+
+def rotation_angle(R_a: np.ndarray, R_b: np.ndarray) -> float:
+    """Angle of the rotation from ``R_b`` to ``R_a``, rad in [0, pi]."""
+    c = (float(np.trace(np.asarray(R_b).T @ np.asarray(R_a))) - 1.0) / 2.0
+    return float(math.acos(min(1.0, max(-1.0, c))))
+
+
+@dataclass(frozen=True)
+class JointGoal:
+    """One goal configuration: a configuration name, or joint values (rad)."""
+
+    configuration: object
+
+
+@dataclass(frozen=True)
+class PoseGoal:
+    """A pose of a frame: position (m) and orientation (unit quaternion w, x, y, z) in the world frame.
+
+    Attributes:
+        position: target position, m.
+        quaternion: target orientation ``(w, x, y, z)``; normalised here.
+        frame: the robot frame that must reach the pose (``None``: the robot's end effector).
+        position_tolerance: largest accepted position error, m (> 0).
+        orientation_tolerance: largest accepted orientation error, rad (> 0).
+
+    Raises:
+        InvalidParameterError: a non-finite value, a zero quaternion, a tolerance <= 0.
+    """
+
+    position: tuple[float, float, float]
+    quaternion: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
+    frame: str | None = None
+    position_tolerance: float = DEFAULT_POSITION_TOLERANCE
+    orientation_tolerance: float = DEFAULT_ORIENTATION_TOLERANCE
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "position", finite_vector("position", self.position, 3))
+        q = np.asarray(finite_vector("quaternion (w, x, y, z)", self.quaternion, 4))
+        n = float(np.linalg.norm(q))
+        if n < 1e-9:
+            raise InvalidParameterError(f"quaternion (w, x, y, z) must not be zero, got {list(self.quaternion)}")
+        object.__setattr__(self, "quaternion", tuple(float(v) for v in q / n))
+        object.__setattr__(self, "frame", _frame(self.frame))
+        object.__setattr__(self, "position_tolerance", _tolerance("position_tolerance", self.position_tolerance, "m"))
+        object.__setattr__(
+            self, "orientation_tolerance", _tolerance("orientation_tolerance", self.orientation_tolerance, "rad")
+        )
+
+    @property
+    def rotation(self) -> np.ndarray:
+        """Target rotation matrix ``(3, 3)``."""
+        return quaternion_matrix(self.quaternion)
+
+    def errors(self, position: np.ndarray, rotation: np.ndarray) -> tuple[float, float]:
+        """Position error (m) and orientation error (rad) of a frame pose."""
+        return float(np.linalg.norm(np.asarray(position) - self.position)), rotation_angle(rotation, self.rotation)
+
+    def satisfied(self, position: np.ndarray, rotation: np.ndarray) -> bool:
+        p, o = self.errors(position, rotation)
+        return p <= self.position_tolerance and o <= self.orientation_tolerance
+
+    @classmethod
+    def from_pose(cls, position: Sequence[float], rotation: np.ndarray, **kwargs: object) -> "PoseGoal":
+        """A pose goal from a position and a rotation matrix (for example from forward kinematics)."""
+        return cls(tuple(position), matrix_quaternion(rotation), **kwargs)
+
+
+@dataclass(frozen=True)
+class PositionGoal:
+    """A position of a frame (m, world frame); any orientation will do.
+
+    Raises:
+        InvalidParameterError: a non-finite position, a tolerance <= 0.
+    """
+
+    position: tuple[float, float, float]
+    frame: str | None = None
+    position_tolerance: float = DEFAULT_POSITION_TOLERANCE
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "position", finite_vector("position", self.position, 3))
+        object.__setattr__(self, "frame", _frame(self.frame))
+        object.__setattr__(self, "position_tolerance", _tolerance("position_tolerance", self.position_tolerance, "m"))
+
+    def errors(self, position: np.ndarray, rotation: np.ndarray | None = None) -> tuple[float, float | None]:
+        """Position error (m); the orientation error is ``None`` (not constrained)."""
+        return float(np.linalg.norm(np.asarray(position) - self.position)), None
+
+    def satisfied(self, position: np.ndarray, rotation: np.ndarray | None = None) -> bool:
+        return self.errors(position)[0] <= self.position_tolerance
+
+
+@dataclass(frozen=True)
+class GoalSet:
+    """Several goal configurations (names or joint values, rad); reaching any one of them solves the query."""
+
+    configurations: tuple[object, ...]
+
+    def __post_init__(self) -> None:
+        confs = tuple(self.configurations) if not isinstance(self.configurations, str) else (self.configurations,)
+        if not confs:
+            raise InvalidParameterError("a GoalSet needs at least one configuration")
+        object.__setattr__(self, "configurations", confs)
+
+
+#: A goal in task space, reached through inverse kinematics.
+TaskGoal = PoseGoal | PositionGoal
+#: Every goal type.
+Goal = JointGoal | PoseGoal | PositionGoal | GoalSet
+
+
+def as_goal(value: object) -> Goal:
+    """``value`` as a goal object: goal objects as they are, anything else (a name, joint values) a :class:`JointGoal`."""
+    if isinstance(value, (JointGoal, PoseGoal, PositionGoal, GoalSet)):
+        return value
+    return JointGoal(value)
+
+
+def is_task_goal(value: object) -> bool:
+    return isinstance(value, (PoseGoal, PositionGoal))
+
+
+@dataclass(frozen=True)
+class GoalReport:
+    """How a query's goal was met (built once when the query ends, like the :class:`PlanResult` holding it).
+
+    Attributes:
+        kind: ``"pose"``, ``"position"`` or ``"set"``.
+        candidates: goal configurations the goal tree was rooted at (IK solutions tried, or the set's valid members).
+        reached: index (in the order they were added) of the candidate the final path ends at; ``None`` unsolved.
+        position_error, orientation_error: of the final path's last state (m, rad); ``None`` when not applicable.
+        within_tolerance: whether those errors are within the goal's tolerances.
+        in_collision: candidates dropped because they collide.
+        ik: the IK stage's :class:`~manip_planner.query.ik.IKResult` (task-space goals only).
+        goal: the goal object itself.
+    """
+
+    kind: str
+    candidates: int = 0
+    reached: int | None = None
+    position_error: float | None = None
+    orientation_error: float | None = None
+    within_tolerance: bool | None = None
+    in_collision: int = 0
+    ik: object | None = field(default=None, repr=False)
+    goal: object | None = field(default=None, repr=False)
+
+    def summary(self) -> dict[str, object]:
+        out: dict[str, object] = {
+            "kind": self.kind,
+            "candidates": self.candidates,
+            "reached": self.reached,
+            "position_error_m": self.position_error,
+            "orientation_error_rad": self.orientation_error,
+            "within_tolerance": self.within_tolerance,
+            "in_collision": self.in_collision,
+        }
+        if self.ik is not None:
+            out["ik"] = self.ik.summary()
+        return out
+
+
+__all__ = [
+    "DEFAULT_ORIENTATION_TOLERANCE",
+    "DEFAULT_POSITION_TOLERANCE",
+    "Goal",
+    "GoalReport",
+    "GoalSet",
+    "JointGoal",
+    "PoseGoal",
+    "PositionGoal",
+    "TaskGoal",
+    "as_goal",
+    "is_task_goal",
+    "matrix_quaternion",
+    "quaternion_matrix",
+    "rotation_angle",
+]

@@ -1,0 +1,1 @@
+"""Robots: descriptions (``robots/*.toml``), URDF and MJCF models, the ``Robot`` record and its loader."""

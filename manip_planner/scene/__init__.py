@@ -1,0 +1,1 @@
+"""Scenes: obstacle primitives, scene files (TOML, MJCF, MotionBenchMaker) and the rules of a robot cell."""

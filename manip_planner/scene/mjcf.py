@@ -1,0 +1,121 @@
+"""Scenes from MJCF files: a MuJoCo user's cell plans without conversion (``load_scene("cell.xml")``).
+
+MuJoCo compiles the file (defaults, frames, ``<include>``, mesh files: all MuJoCo's own rules) and
+every *static collision geom* becomes an :class:`~manip_planner.scene.scene.Obstacle` at its world pose
+(MuJoCo's forward kinematics at ``qpos0``):
+
+* static: its body is welded to the world (no joint between them) and carries no moving bodies,
+  so a robot in the same file (its base and everything above it) is not read as an obstacle;
+* collision: ``contype`` or ``conaffinity`` is not zero (visual-only geoms are skipped).
+
+Shapes: ``box``, ``sphere``, ``cylinder``, ``capsule`` as they are; ``mesh`` as its convex hull
+(MuJoCo collides meshes through their hulls); ``ellipsoid`` as its bounding box (it contains the
+ellipsoid, so the planner is at worst conservative there); ``plane`` as a slab
+(:data:`PLANE_HALF_THICKNESS_M` thick, below the plane, :data:`PLANE_HALF_SIZE_M` wide if the plane
+is infinite). Height fields and SDFs are refused, naming the geom.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from manip_planner.data import check_input_file
+from manip_planner.errors import InvalidParameterError, SceneFileError
+from manip_planner.scene.obstacle import MAX_EXTENT_M, MAX_OBSTACLES, Obstacle
+
+#: Largest MJCF file read, bytes.
+MAX_MJCF_BYTES = 16 * 1024 * 1024
+#: Half thickness of the slab that stands for a plane, m (10 m: deeper than any arm reaches below it).
+PLANE_HALF_THICKNESS_M = 5.0
+#: Half width of the slab of an infinite plane (size 0), m.
+PLANE_HALF_SIZE_M = 50.0
+
+
+def compile_mjcf(path: str | Path, field: str = "(mjcf)"):
+    """``mujoco.MjModel`` of an MJCF file, or :class:`SceneFileError` naming the file and MuJoCo's complaint."""
+    path = check_input_file(path)
+    size = path.stat().st_size
+    if size > MAX_MJCF_BYTES:
+        raise SceneFileError(path, field, f"is {size} bytes; the limit is {MAX_MJCF_BYTES}")
+    try:
+        return mujoco.MjModel.from_xml_path(str(path))
+    except ValueError as exc:  # MuJoCo's parse and compile errors
+        raise SceneFileError(path, field, f"MuJoCo cannot load it: {str(exc).strip()[:400]}") from None
+
+
+def static_bodies(model) -> np.ndarray:
+    """``(nbody,)`` bool: bodies welded to the world that carry no moving body (the world body included)."""
+    moving_below = np.zeros(model.nbody, dtype=bool)
+    for b in range(model.nbody - 1, 0, -1):  # children come after their parents
+        if model.body_jntnum[b] > 0 or moving_below[b]:
+            moving_below[model.body_parentid[b]] = True
+    static = (model.body_weldid == 0) & ~moving_below
+    static[0] = True  # the world body's own geoms are scenery, whatever hangs below it
+    return static
+
+
+def mjcf_obstacles(path: str | Path) -> tuple[tuple[Obstacle, ...], str]:
+    """The static collision geoms of an MJCF file as obstacles, and a description of them (see the module's
+    docstring; :func:`manip_planner.scene.scene.load_scene` makes the :class:`~manip_planner.scene.scene.Scene`).
+
+    Raises:
+        SceneFileError: the file is missing, not MJCF, malformed, or holds a geom that cannot be an obstacle
+            (the message names the file and the geom).
+    """
+    path = Path(path)
+    model = compile_mjcf(path)
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    static = static_bodies(model)
+    obstacles: list[Obstacle] = []
+    skipped_moving = 0
+    G = mujoco.mjtGeom
+    for g in range(model.ngeom):
+        if model.geom_contype[g] == 0 and model.geom_conaffinity[g] == 0:
+            continue
+        if not static[model.geom_bodyid[g]]:
+            skipped_moving += 1
+            continue
+        name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g) or f"geom{g}"
+        field = f"geom {name!r}"
+        pos = data.geom_xpos[g].copy()
+        rot = data.geom_xmat[g].reshape(3, 3).copy()
+        quat = np.zeros(4)
+        mujoco.mju_mat2Quat(quat, rot.ravel())
+        size = model.geom_size[g]
+        kind = int(model.geom_type[g])
+        try:
+            if kind == G.mjGEOM_BOX or kind == G.mjGEOM_ELLIPSOID:
+                ob = Obstacle.box(pos, size, quat, name=name)
+            elif kind == G.mjGEOM_SPHERE:
+                ob = Obstacle.sphere(pos, size[0], name=name)
+            elif kind == G.mjGEOM_CYLINDER:
+                ob = Obstacle.cylinder(pos, size[0], 2 * size[1], quat, name=name)
+            elif kind == G.mjGEOM_CAPSULE:
+                ob = Obstacle.capsule(pos, size[0], 2 * size[1], quat, name=name)
+            elif kind == G.mjGEOM_MESH:
+                m = model.geom_dataid[g]
+                a, n = model.mesh_vertadr[m], model.mesh_vertnum[m]
+                ob = Obstacle.mesh(pos, np.asarray(model.mesh_vert[a : a + n], dtype=float), quat, name=name)
+            elif kind == G.mjGEOM_PLANE:
+                half = [s if s > 0 else PLANE_HALF_SIZE_M for s in size[:2]]
+                centre = pos - rot[:, 2] * PLANE_HALF_THICKNESS_M
+                ob = Obstacle.box(centre, (min(half[0], MAX_EXTENT_M), min(half[1], MAX_EXTENT_M),
+                                           PLANE_HALF_THICKNESS_M), quat, name=name)
+            else:
+                kinds = {int(v): k for k, v in G.__members__.items()}
+                raise SceneFileError(path, field, f"is a {kinds.get(kind, kind)}; obstacles can be boxes, spheres, "
+                                                  "cylinders, capsules, ellipsoids, meshes and planes")
+        except InvalidParameterError as exc:
+            raise SceneFileError(path, field, str(exc)) from None
+        obstacles.append(ob)
+        if len(obstacles) > MAX_OBSTACLES:
+            raise SceneFileError(path, "(mjcf)", f"has more than {MAX_OBSTACLES} static geoms")
+    note = f"; {skipped_moving} geoms of moving bodies (or of the bodies that carry them) not read" if skipped_moving else ""
+    return tuple(obstacles), f"static geoms of {path.name}{note}"
+
+
+__all__ = ["PLANE_HALF_SIZE_M", "PLANE_HALF_THICKNESS_M", "compile_mjcf", "mjcf_obstacles", "static_bodies"]

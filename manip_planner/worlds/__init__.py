@@ -1,1 +1,0 @@
-"""Worlds: concrete planning spaces (the 2D maze, robot arms)."""
