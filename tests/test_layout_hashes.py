@@ -1,0 +1,34 @@
+"""The round-four layout moves changed no behaviour: 35 seeded MotionBenchMaker dev queries (5 per scene),
+iteration-capped so that the clock cannot change them, give the final paths whose SHA-256 was recorded on the
+code before the moves (``tests/data/layout_path_hashes.json``, made by the same loop at commit 4006fd0)."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import manip_planner as mp
+
+MBM = Path(__file__).resolve().parents[1].parent / "shared" / "mbm" / "panda"
+RECORDED = json.loads((Path(__file__).parent / "data" / "layout_path_hashes.json").read_text())
+
+
+def _path_hash(path: np.ndarray | None) -> str | None:
+    if path is None:
+        return None
+    return hashlib.sha256(np.ascontiguousarray(path, dtype=np.float64).tobytes()).hexdigest()
+
+
+@pytest.mark.parametrize("scene", sorted({key.split("#")[0] for key in RECORDED}))
+def test_seeded_paths_are_the_recorded_ones(scene):
+    for pid in range(1, 6):
+        key = f"{scene}#{pid}"
+        plan = mp.plan_mbm(MBM / f"{scene}.json", pid, "apf-rrt-connect", seed=pid,
+                           budget=mp.Budget(time_limit=None, max_iterations=5000),
+                           time_parameterization=None, playback=None)
+        assert plan.status.name == RECORDED[key]["status"], key
+        assert _path_hash(plan.result.path) == RECORDED[key]["sha256"], key
