@@ -13,7 +13,9 @@ import pytest
 
 import manip_planner as mp
 
-MBM = Path(__file__).resolve().parents[1].parent / "shared" / "mbm" / "panda"
+from planning_support import SHARED
+
+MBM = SHARED / "mbm" / "panda"
 RECORDED = json.loads((Path(__file__).parent / "data" / "layout_path_hashes.json").read_text())
 
 

@@ -57,4 +57,23 @@ class ClearanceChecker(StateValidityChecker, Protocol):
         ...
 
 
-__all__ = ["ClearanceChecker", "StateValidityChecker"]
+@runtime_checkable
+class PaddedChecker(ClearanceChecker, Protocol):
+    """A clearance checker whose valid states keep a padding from the obstacles, decided by MuJoCo.
+
+    Attributes:
+        padding: the distance (m) every valid state keeps from the obstacles.
+        narrow: the zero-margin MuJoCo checker behind it (:class:`~manip_planner.collision.mujoco.CollisionChecker`).
+        narrow_checks: states that reached MuJoCo so far.
+    """
+
+    padding: float
+    narrow: object
+    narrow_checks: int
+
+    def with_padding(self, padding: float) -> "PaddedChecker":
+        """This checker at another padding (m)."""
+        ...
+
+
+__all__ = ["ClearanceChecker", "PaddedChecker", "StateValidityChecker"]

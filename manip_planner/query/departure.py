@@ -34,6 +34,7 @@ from manip_planner.query.budget import Budget
 from manip_planner.errors import check_real_coordinates
 from manip_planner.query.goals import GoalSet, JointGoal, PoseGoal, PositionGoal
 from manip_planner.query.result import PlanResult, Status
+from manip_planner.spaces.base import NamedConfigurations
 
 #: Longest departure, rad (joint-space distance).
 MAX_DEPARTURE = 0.3
@@ -124,7 +125,7 @@ def _state_of(space, value: object, what: str) -> np.ndarray | None:
     if isinstance(value, JointGoal):
         value = value.configuration
     if isinstance(value, str):
-        return space.configuration(value, what) if hasattr(space, "configuration") else None
+        return space.configuration(value, what) if isinstance(space, NamedConfigurations) else None
     if isinstance(value, (GoalSet, PoseGoal, PositionGoal)):
         return None  # GoalSet, PoseGoal, PositionGoal: their candidates are checked at the padding
     check_real_coordinates(value, what)

@@ -12,9 +12,10 @@ from manip_planner.query.departure import solve_departing
 from manip_planner.errors import InvalidParameterError, check_real_coordinates
 from manip_planner.query.goals import GoalReport, GoalSet, JointGoal, PoseGoal, PositionGoal
 from manip_planner.planners import RRTConnect, make_planner
+from manip_planner.planners.base import Planner
 from manip_planner.postprocess import Pipeline
 from manip_planner.query.result import CheckCounts, PlanResult, Status
-from manip_planner.spaces.base import PlanningSpace
+from manip_planner.spaces.base import NamedConfigurations, PaddedSpace, PlanningSpace, RobotSpace
 
 if TYPE_CHECKING:  # pragma: no cover
     from manip_planner.query.ik import GoalRegion, IKSettings
@@ -60,10 +61,10 @@ def solve(
         InvalidParameterError: a negative padding (or above ``MAX_PADDING``), or one in a space without padding.
     """
     if padding is not None:
-        if not hasattr(space, "with_padding"):
+        if not isinstance(space, PaddedSpace):
             raise InvalidParameterError(f"padding needs an arm space (ArmSpace), not {type(space).__name__}")
         space = space.with_padding(padding)
-    if getattr(space, "padding", 0.0) > 0.0:
+    if isinstance(space, PaddedSpace) and space.padding > 0.0:
         return solve_departing(_solve, space, start, goal, planner, postprocess, seed=seed, budget=budget,
                                verify=verify, ik=ik, verify_factor=VERIFY_RESOLUTION_FACTOR)
     return _solve(space, start, goal, planner, postprocess, seed=seed, budget=budget, verify=verify, ik=ik)
@@ -110,7 +111,7 @@ def _solve(
     """
     if isinstance(planner, str):
         planner = make_planner(planner)
-    elif not callable(getattr(planner, "solve", None)):
+    elif not isinstance(planner, Planner):
         raise InvalidParameterError(f"planner must be a planner name or a planner object, got {planner!r}")
     postprocess = Pipeline() if postprocess is None else postprocess
     budget = Budget() if budget is None else budget
@@ -122,7 +123,7 @@ def _solve(
     task = goal if isinstance(goal, (PoseGoal, PositionGoal)) else None
     members = None
     if task is not None:
-        if not hasattr(space, "robot"):
+        if not isinstance(space, RobotSpace):
             raise InvalidParameterError(f"a {type(task).__name__} needs an arm space (ArmSpace), not {type(space).__name__}")
         q_goal = np.full(space.dof, np.nan)
     elif isinstance(goal, GoalSet):
@@ -259,7 +260,7 @@ def _task_goal_errors(region: "GoalRegion", q_end: np.ndarray) -> dict[str, obje
 
 def _configuration(space: PlanningSpace, value: object, what: str) -> np.ndarray:
     """A named configuration (arm spaces) or a checked state."""
-    if isinstance(value, str) and hasattr(space, "configuration"):
+    if isinstance(value, str) and isinstance(space, NamedConfigurations):
         return space.configuration(value, what)
     return space.validate_state(value, what)
 

@@ -37,7 +37,7 @@ from manip_planner.query.result import CheckCounts
 from manip_planner.robot.loader import Robot, load_robot
 from manip_planner.scene.scene import Obstacle, Scene, load_scene
 from manip_planner.spaces.base import APFParams, SpaceBase
-from manip_planner.collision.validity import ClearanceChecker
+from manip_planner.collision.validity import ClearanceChecker, PaddedChecker
 from manip_planner.collision.arm_checker import ArmValidityChecker, check_padding
 from manip_planner.spaces.arm_field import ArmAPF, ArmPotentialField
 from manip_planner.collision.contacts import default_touch, welded_links
@@ -101,7 +101,7 @@ class ArmSpace(SpaceBase):
         self._lo, self._hi = (self.lower - 1e-9).tolist(), (self.upper + 1e-9).tolist()
         self._use_checker(checker, bool(certified))
         self._padded: dict[float, ArmSpace] = {}
-        if hasattr(self.checker, "narrow"):
+        if isinstance(self.checker, PaddedChecker):
             for i in range(len(scene.held)):
                 self._check_welded(i)
 
@@ -118,7 +118,7 @@ class ArmSpace(SpaceBase):
     @property
     def padding(self) -> float:
         """The distance (m) valid states keep from the obstacles (0 for a checker without padding)."""
-        return float(getattr(self.checker, "padding", 0.0))
+        return float(self.checker.padding) if isinstance(self.checker, PaddedChecker) else 0.0
 
     def with_padding(self, padding: float) -> "ArmSpace":
         """This space at another padding (m): the same robot, scene, field and MuJoCo models, its own
@@ -133,7 +133,7 @@ class ArmSpace(SpaceBase):
             return self
         out = self._padded.get(p)
         if out is None:
-            if not hasattr(self.checker, "with_padding"):
+            if not isinstance(self.checker, PaddedChecker):
                 raise InvalidParameterError(f"{type(self.checker).__name__} has no padding")
             out = copy.copy(self)
             out._padded = {}
@@ -350,7 +350,7 @@ class ArmSpace(SpaceBase):
     def counts(self) -> CheckCounts:
         """Checks done so far by this space's checker and validators (monotonic)."""
         motions = self.motion_validator.motion_checks + sum(v.motion_checks for v in self._fine.values())
-        return CheckCounts(self.checker.state_checks, motions, 0, getattr(self.checker, "narrow_checks", 0))
+        return CheckCounts(self.checker.state_checks, motions, 0, self.checker.narrow_checks if isinstance(self.checker, PaddedChecker) else 0)
 
     def state_check_count(self) -> int:
         return self.checker.state_checks

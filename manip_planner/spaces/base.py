@@ -88,6 +88,29 @@ class PlanningSpace(Protocol):
     def counts(self) -> CheckCounts: ...
 
 
+@runtime_checkable
+class PaddedSpace(Protocol):
+    """A space whose valid states keep a padding (m) from the obstacles, and that can be re-made at another."""
+
+    padding: float
+
+    def with_padding(self, padding: float) -> "PaddedSpace": ...
+
+
+@runtime_checkable
+class RobotSpace(Protocol):
+    """A space of a robot arm: task-space goals (poses, positions) need its ``robot``."""
+
+    robot: object
+
+
+@runtime_checkable
+class NamedConfigurations(Protocol):
+    """A space that knows named configurations (``"home"`` ...)."""
+
+    def configuration(self, name: str, what: str = "configuration") -> np.ndarray: ...
+
+
 def unit(v: np.ndarray) -> np.ndarray:
     """``v / |v|``, or zeros for a zero vector."""
     n = math.sqrt(float(v @ v))
