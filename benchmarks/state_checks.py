@@ -81,7 +81,9 @@ def main() -> int:
     ap.add_argument("--states", type=int, default=4000)
     ap.add_argument("--baseline-src", default=None, help="a checkout of the commit whose ArmSpace.is_valid to time")
     args = ap.parse_args()
-    from manip_planner.collision.mujoco import CollisionChecker
+    from types import SimpleNamespace
+
+    from manip_planner.collision.mujoco import build_spec
     from manip_planner.scene.scene import load_mbm_problem
     from manip_planner.collision.arm_checker import ArmValidityChecker
 
@@ -98,7 +100,8 @@ def main() -> int:
             checker = ArmValidityChecker(robot, p.scene)
             Q = states_for(p, robot, rng, args.states)
             zero = checker.narrow
-            margin = CollisionChecker(robot, p.scene, margin=0.02)
+            margin_model = build_spec(robot, p.scene, obstacle_margin=0.02).compile()
+            margin = SimpleNamespace(model=margin_model, data=mujoco.MjData(margin_model))
 
             def single():
                 for q in Q:

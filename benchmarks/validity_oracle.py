@@ -44,7 +44,7 @@ FAMILIES = ("bookshelf_small", "bookshelf_tall", "bookshelf_thin", "box", "cage"
 
 def check(space: ArmSpace, path: np.ndarray) -> dict:
     coal = CoalCheck(space.robot, space.scene)
-    mj = CollisionChecker(space.robot, space.scene, margin=0.0)
+    mj = CollisionChecker(space.robot, space.scene)
     qs = dense(np.asarray(path, dtype=float), SPACING)
     coal_bad = sum(not coal.state_free(q) for q in qs)
     mj_bad = sum(not mj.is_free(q) for q in qs)

@@ -3,7 +3,7 @@
 The planner checks collisions with MuJoCo on the convex hulls of the URDF's
 meshes. This check uses another library (coal, through Pinocchio's geometry
 model) on the exact triangle meshes, with the same pair filtering (robot vs
-obstacles for moving links, and the robot's allowed self pairs). Hulls contain
+obstacles for moving links, and the robot's checked self pairs). Hulls contain
 the meshes, so anything MuJoCo calls free must be free here too.
 """
 
@@ -91,3 +91,24 @@ def dense(path: np.ndarray, spacing: float) -> np.ndarray:
         n = max(1, int(np.ceil(np.linalg.norm(b - a) / spacing)))
         out.append(a + (np.arange(1, n + 1) / n)[:, None] * (b - a))
     return np.concatenate(out)
+
+
+class NearContacts:
+    """A test oracle of "almost touching": MuJoCo with obstacle margin ``within`` (m) reports every
+    robot-obstacle pair nearer than that, and every penetrating self pair, with its signed distance (m)."""
+
+    def __init__(self, robot, scene, within: float) -> None:
+        import mujoco
+
+        from manip_planner.collision.mujoco import build_spec
+
+        self._mujoco = mujoco
+        self.model = build_spec(robot, scene, obstacle_margin=within).compile()
+        self.data = mujoco.MjData(self.model)
+
+    def distances(self, q: np.ndarray) -> list[float]:
+        """Signed distances (m) of the pairs MuJoCo reports at ``q``."""
+        self.data.qpos[:] = q
+        self._mujoco.mj_kinematics(self.model, self.data)
+        self._mujoco.mj_collision(self.model, self.data)
+        return [float(d) for d in self.data.contact.dist[: self.data.ncon]]

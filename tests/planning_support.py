@@ -168,7 +168,7 @@ class ArmIndependentCheck:
         from manip_planner.collision.mujoco import CollisionChecker
 
         self.space = space
-        self.checker = CollisionChecker(space.robot, space.scene, margin=0.0)
+        self.checker = CollisionChecker(space.robot, space.scene)
         self.lower = np.asarray(space.robot.lower, dtype=float)
         self.upper = np.asarray(space.robot.upper, dtype=float)
         self.spacing = space.resolution * ARM_REFINE

@@ -52,7 +52,7 @@ def test_broad_phase_never_calls_a_colliding_state_free(panda, case):
     """>= 10^5 states over the scenes (random and next to the boundary): broad-valid implies MuJoCo-valid."""
     scene = _scene(*case)
     bp = SphereBroadPhase(panda, scene)
-    mj = CollisionChecker(panda, scene, margin=0.0)
+    mj = CollisionChecker(panda, scene)
     rng = np.random.default_rng(abs(hash(case[1])) % 2**32)
     random = rng.uniform(panda.lower, panda.upper, (11_000, panda.dof))
     boundary = _boundary_states(mj, rng, panda.lower, panda.upper, 60)
@@ -81,7 +81,7 @@ def test_sphere_bounds_are_lower_bounds_of_the_hull_distances(panda):
     """Against coal on the convex hulls MuJoCo collides: obstacle and self bounds never exceed the true distance."""
     scene = load_mbm_problem(MBM / "bookshelf_thin.json", 3).scene
     bp = SphereBroadPhase(panda, scene)
-    mj = CollisionChecker(panda, scene, margin=0.0)
+    mj = CollisionChecker(panda, scene)
     m, d = mj.model, mj.data
     shapes = [_coal_shape(m, g) for g in range(m.ngeom)]
     link = mj.index.link_index
@@ -176,7 +176,7 @@ def test_reach_is_a_true_bound_along_the_ray(panda):
 
     scene = load_mbm_problem(MBM / "box.json", 4).scene
     checker = ArmValidityChecker(panda, scene)
-    mj = CollisionChecker(panda, scene, margin=0.0)
+    mj = CollisionChecker(panda, scene)
     rng = np.random.default_rng(8)
     ratios = []
     while len(ratios) < 80:

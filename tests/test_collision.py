@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from arm_support import MBM
-from manip_planner.collision.mujoco import COLLIDING, FREE, NEAR, CollisionChecker, ProximityModel
+from manip_planner.collision.mujoco import CollisionChecker, ProximityModel
 from manip_planner.errors import OutOfBoundsError
 from manip_planner.robot.loader import load_robot
 from manip_planner.scene.scene import Obstacle, Scene, load_mbm_problems
@@ -33,37 +33,6 @@ def test_known_free_and_colliding_configurations(robot):
     assert free.is_free(home)
     assert not blocked.is_free(home)
     assert any("obstacle 0" in (c.geom1, c.geom2) for c in blocked.contacts(home))
-
-
-def test_near_is_free_and_penetrating_is_not(robot):
-    """With a 2 cm margin, an obstacle 1 cm from the arm makes the state NEAR (still free)."""
-    home = robot.configurations["home"]
-    m_plain = CollisionChecker(robot, Scene("empty"))
-    # place a sphere beside the end effector, then move it until its distance to the robot is 1 cm
-    p = _ee(robot, home)
-    direction = np.array([0.0, 1.0, 0.0])
-    r = 0.03
-
-    def dist(offset):
-        ch = CollisionChecker(robot, Scene.from_primitives([Obstacle.sphere(tuple(p + offset * direction), r)]), margin=0.5)
-        ch._qpos[:] = home
-        mujoco.mj_kinematics(ch.model, ch.data)
-        mujoco.mj_collision(ch.model, ch.data)
-        return float(ch.data.contact.dist.min())
-
-    def offset_for(clearance):
-        lo, hi = 0.0, 0.5
-        for _ in range(40):  # bisection on the offset
-            mid = 0.5 * (lo + hi)
-            lo, hi = (mid, hi) if dist(mid) < clearance else (lo, mid)
-        return hi
-
-    scene = Scene.from_primitives([Obstacle.sphere(tuple(p + offset_for(0.01) * direction), r)])
-    assert CollisionChecker(robot, scene, margin=0.02).classify(home) == NEAR
-    assert CollisionChecker(robot, scene, margin=0.005).classify(home) == FREE
-    inside = Scene.from_primitives([Obstacle.sphere(tuple(p + offset_for(-0.003) * direction), r)])
-    assert CollisionChecker(robot, inside, margin=0.02).classify(home) == COLLIDING
-    assert m_plain.classify(home) == FREE
 
 
 def test_self_collision_of_an_allowed_pair_is_found(robot):
@@ -188,7 +157,7 @@ def _mujoco_tests_pair(m, g1, g2):
     return signature not in set(m.exclude_signature)
 
 
-def test_mujoco_tests_exactly_the_allowed_self_pairs(robot):
+def test_mujoco_tests_exactly_the_checked_self_pairs(robot):
     m = CollisionChecker(robot, Scene("empty")).model
     tested = set()
     for g1 in range(m.ngeom):

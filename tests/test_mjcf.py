@@ -10,6 +10,7 @@ import pytest
 from manip_planner.api import build_space
 from manip_planner.collision.broadphase.model import SphereBroadPhase
 from manip_planner.collision.mujoco import CollisionChecker, add_obstacles
+from arm_support import NearContacts
 from manip_planner.errors import SceneFileError, UnknownNameError
 from manip_planner.robot.loader import load_robot
 from manip_planner.scene.scene import Obstacle, Scene, load_scene
@@ -154,7 +155,7 @@ def test_scene_verdicts_match_mujoco_loading_the_same_file(files, which):
     MuJoCo's single-precision vertices)."""
     robot = load_robot("panda")
     scene = load_scene(files / which)
-    ours, near = CollisionChecker(robot, scene), CollisionChecker(robot, scene, margin=1e-5)
+    ours, near = CollisionChecker(robot, scene), NearContacts(robot, scene, within=1e-5)
     oracle = Oracle(files / which, robot)
     rng = np.random.default_rng(3)
     touched, boxed, mismatched = 0, 0, 0
@@ -166,7 +167,7 @@ def test_scene_verdicts_match_mujoco_loading_the_same_file(files, which):
             boxed += 1
             extra.discard("egg")
         if extra:
-            close = [c for c in near.contacts(q, include_near=True) if abs(c.dist) < 1e-5]
+            close = [d for d in near.distances(q) if abs(d) < 1e-5]
             assert close, (q, extra)
             mismatched += 1
         touched += bool(b)
@@ -252,13 +253,13 @@ def test_round_trip_same_verdicts_from_urdf_and_toml_and_from_mjcf(files):
     10 um of touching (MuJoCo writes 6 significant digits)."""
     a = build_space(load_robot("panda"), load_scene(files / "scene.toml"))
     b = build_space(load_robot(_description(files, "saved.xml")), load_scene(files / "saved.xml"))
-    near = CollisionChecker(a.robot, a.scene, margin=1e-5)
+    near = NearContacts(a.robot, a.scene, within=1e-5)
     rng = np.random.default_rng(8)
     Q = rng.uniform(a.robot.lower, a.robot.upper, (3000, 7))
     va, vb = np.array([a.is_valid(q) for q in Q]), np.array([b.is_valid(q) for q in Q])
     differ = np.flatnonzero(va != vb)
     for i in differ:
-        assert any(abs(c.dist) < 1e-5 for c in near.contacts(Q[i], include_near=True)), Q[i]
+        assert any(abs(d) < 1e-5 for d in near.distances(Q[i])), Q[i]
     assert len(differ) <= 2 and 0.2 < va.mean() < 0.9, (len(differ), va.mean())
 
 

@@ -54,7 +54,7 @@ def test_penetrating_states_are_invalid(name):
     q = np.array(case["q"])
     assert not space.is_valid(q)
     assert space.checker.clearance(q) < 0.0
-    assert not CollisionChecker(space.robot, space.scene, margin=0.0).is_free(q)
+    assert not CollisionChecker(space.robot, space.scene).is_free(q)
 
 
 def _free_at(checker: CollisionChecker, path: np.ndarray, spacing: float) -> bool:
@@ -71,7 +71,7 @@ def test_the_colliding_path_is_rejected_and_a_new_plan_is_free(name):
     case = _load(name)
     space = ArmSpace("panda", _scene(case))
     old = np.array(case["path"], dtype=float)
-    plain = CollisionChecker(space.robot, space.scene, margin=0.0)
+    plain = CollisionChecker(space.robot, space.scene)
     assert not _free_at(plain, old, 0.002)  # the case is real: the old path does touch
     assert not space.is_path_valid(old)  # and the certified validator says so
     result = solve(space, case["start"], case["goal"], case["planner"], seed=int(case["seed"]) % 2**32,
@@ -92,7 +92,7 @@ def test_mbm_box_41_no_longer_grazes_the_can():
 
     p = load_mbm_problem(MBM / "box.json", 41)
     space = ArmSpace(p.robot, p.scene)
-    plain = CollisionChecker(space.robot, space.scene, margin=0.0)
+    plain = CollisionChecker(space.robot, space.scene)
     coal = CoalCheck(space.robot, space.scene)
     solved = 0
     for planner in ("apf-rrt-connect", "rrt-connect"):

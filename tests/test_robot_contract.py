@@ -51,7 +51,7 @@ def test_broad_phase_never_calls_a_colliding_state_free(robot):
     """3,000 random states: every state the spheres call clear is free by MuJoCo at zero margin, and no state
     whose obstacle bound is positive has a robot-obstacle contact; the obstacle bound clears a fair share of
     the states without one (the check is not vacuous). (The UR5's self bound is never positive: two of its
-    allowed self pairs' spheres always overlap, so its states all go to MuJoCo.)"""
+    checked self pairs' spheres always overlap, so its states all go to MuJoCo.)"""
     scene = _cell(robot)
     bp, mj = SphereBroadPhase(robot, scene), CollisionChecker(robot, scene)
     Q = np.random.default_rng(5).uniform(robot.lower, robot.upper, (3000, robot.dof))

@@ -20,7 +20,6 @@ import os
 import tempfile
 import time
 import uuid
-from collections.abc import Iterable
 from pathlib import Path
 
 import pyarrow as pa
@@ -182,10 +181,6 @@ class ResultStore:
         self._buffer.append(row)
         if len(self._buffer) >= self.rows_per_part or time.monotonic() - self._since >= self.seconds_per_part:
             self.flush()
-
-    def add_many(self, rows: Iterable[dict[str, object]]) -> None:
-        for r in rows:
-            self.add(r)
 
     def flush(self) -> Path | None:
         """Write the buffered rows as one part (atomically); ``None`` when there was nothing."""

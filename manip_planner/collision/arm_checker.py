@@ -2,7 +2,7 @@
 
 What "valid" means is MuJoCo's: no contact between the robot's collision
 geometry (mesh convex hulls and URDF primitives) and an obstacle, or within
-an allowed self pair, with every margin at zero. The broad phase only saves
+an checked self pair, with every margin at zero. The broad phase only saves
 work: a state whose covering spheres are all clear is free (the spheres
 contain the geometry), and every other state goes to ``mj_kinematics`` +
 ``mj_collision``.
@@ -122,7 +122,7 @@ class ArmValidityChecker:
         self.distance_tolerance = check_positive("distance_tolerance", distance_tolerance, allow_zero=True)
         self.sphere_floor = check_positive("sphere_floor", sphere_floor, allow_zero=True)
         self.rules = ContactRules(robot, scene)
-        self.narrow = CollisionChecker(robot, scene, margin=0.0)
+        self.narrow = CollisionChecker(robot, scene)
         self._scoped = bool(self.rules.scope_centres)
         self._key0 = tuple(False for _ in self.rules.scope_centres)
         self._mask0 = self.rules.mask(self._key0) if self.rules.any else None
@@ -153,7 +153,7 @@ class ArmValidityChecker:
             self._pair_geoms = np.concatenate([self._robot_geoms[self.broad.geoms[:n_robot]],
                                                np.asarray(held_geoms, dtype=np.int64)]).astype(np.int64)
             probe = self.broad.geom_bounds(np.clip(np.zeros(robot.dof), robot.lower, robot.upper))[1]
-            rows, cols = np.nonzero(np.triu(np.isfinite(probe) | (probe < 0), 1))  # geom pairs on allowed self pairs
+            rows, cols = np.nonzero(np.triu(np.isfinite(probe) | (probe < 0), 1))  # geom pairs on checked self pairs
             self._self_rows, self._self_cols = rows.astype(np.int64), cols.astype(np.int64)
             self._link_of_slot = np.array([self.broad.link_of_geom[int(g)] for g in self.broad.geoms], dtype=np.int64)
             self._pair_geoms_list = [int(g) for g in self._pair_geoms]

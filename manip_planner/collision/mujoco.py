@@ -28,8 +28,7 @@ preallocated data; the number of checks is counted.
 
 Obstacle geoms may carry a margin ``m``: MuJoCo then also reports robot-obstacle
 pairs nearer than ``m``, with their signed distance. :class:`CollisionChecker`
-uses a small margin to tell "in collision" (distance < 0) from "near"
-(0 <= distance < margin); :class:`ProximityModel` uses margin = R, so that a
+decides validity at zero margin; :class:`ProximityModel` uses margin = R, so that a
 single call returns every pair within the APF's radius of influence with its
 distance, normal and position.
 """
@@ -55,7 +54,6 @@ _GEOM_TYPES = {
 }
 
 #: Result codes of :meth:`CollisionChecker.classify`.
-FREE, NEAR, COLLIDING = 0, 1, 2
 
 
 def obstacle_geom_name(i: int) -> str:
@@ -102,7 +100,7 @@ def build_spec(
 
     Args:
         obstacle_margin: margin of the obstacle geoms, m (robot-obstacle pairs nearer than this are reported).
-        self_collision: test the allowed self pairs (``robot.self_pairs``).
+        self_collision: test the checked self pairs (``robot.self_pairs``).
         robot_links: only these links' geoms take part (default: all links with geometry).
     """
     spec = robot.mj_spec()
@@ -232,9 +230,10 @@ class CollisionChecker:
 
     Args:
         robot, scene: what to check.
-        margin: obstacle margin, m. Robot-obstacle pairs with ``0 <= dist < margin``
-            make a state :data:`NEAR` (still free); ``dist < 0`` makes it :data:`COLLIDING`.
-        self_collision: test the allowed self pairs.
+        self_collision: test the checked self pairs.
+
+    Validity is decided at zero margin (MuJoCo can misreport a penetrating pair as separated on a model
+    whose geoms carry a margin); the margin-R model of the APF is :class:`ProximityModel`.
 
     Attributes:
         model, data: the MuJoCo model and its (reused) data.
@@ -242,13 +241,12 @@ class CollisionChecker:
         static_contacts: static-link / obstacle pairs in contact (no constraint: nothing can move them apart).
 
     ``allowed`` (``(slots, obstacles)`` bool, see :class:`~manip_planner.collision.contacts.ContactRules`) given
-    to :meth:`classify`, :meth:`is_free` and :meth:`contacts` drops the contacts it allows.
+    to :meth:`is_free` and :meth:`contacts` drops the contacts it allows.
     """
 
-    def __init__(self, robot: Robot, scene: Scene, margin: float = 0.0, self_collision: bool = True) -> None:
-        check_positive("margin", margin, allow_zero=True)
-        self.robot, self.scene, self.margin = robot, scene, float(margin)
-        self.spec = build_spec(robot, scene, obstacle_margin=margin, self_collision=self_collision)
+    def __init__(self, robot: Robot, scene: Scene, self_collision: bool = True) -> None:
+        self.robot, self.scene = robot, scene
+        self.spec = build_spec(robot, scene, obstacle_margin=0.0, self_collision=self_collision)
         self.model = self.spec.compile()
         self.data = mujoco.MjData(self.model)
         self.index = GeomIndex(robot, scene, self.model)
@@ -275,31 +273,27 @@ class CollisionChecker:
         return tuple(out)
 
     # ------------------------------------------------------------------ hot path
-    def classify(self, q: np.ndarray, allowed: np.ndarray | None = None) -> int:
-        """:data:`FREE`, :data:`NEAR` or :data:`COLLIDING` for one configuration (counted)."""
+    def is_free(self, q: np.ndarray, allowed: np.ndarray | None = None) -> bool:
+        """True when ``q`` is collision-free (counted); contacts set in ``allowed`` do not count."""
         self.checks += 1
         self._qpos[:] = q
         m, d = self.model, self.data
         mujoco.mj_kinematics(m, d)
         mujoco.mj_collision(m, d)
         if d.ncon == 0:
-            return FREE
+            return True
         dist = d.contact.dist
         if allowed is not None:
             keep = ~self.index.allowed_contacts(d.contact.geom1, d.contact.geom2, allowed)
             if not keep.any():
-                return FREE
+                return True
             dist = dist[keep]
-        return COLLIDING if dist.min() < 0.0 else NEAR
-
-    def is_free(self, q: np.ndarray, allowed: np.ndarray | None = None) -> bool:
-        """True when ``q`` is collision-free (counted); contacts set in ``allowed`` do not count."""
-        return self.classify(q, allowed) != COLLIDING
+        return bool(dist.min() >= 0.0)
 
     # ------------------------------------------------------------------ reports
-    def contacts(self, q: np.ndarray, include_near: bool = False, allowed: np.ndarray | None = None) -> list[Contact]:
-        """Pairs in collision at ``q`` (and near pairs if asked), with names; not counted. Static contacts are
-        not collisions (see :attr:`static_contacts`), nor are the pairs ``allowed`` sets."""
+    def contacts(self, q: np.ndarray, allowed: np.ndarray | None = None) -> list[Contact]:
+        """Pairs in collision at ``q``, with names; not counted. Static contacts are not collisions (see
+        :attr:`static_contacts`), nor are the pairs ``allowed`` sets."""
         self._qpos[:] = q
         m, d = self.model, self.data
         mujoco.mj_kinematics(m, d)
@@ -309,7 +303,7 @@ class CollisionChecker:
                 if allowed is not None and d.ncon else np.zeros(d.ncon, dtype=bool))
         for i in range(d.ncon):
             c = d.contact[i]
-            if (c.dist >= 0 and not include_near) or skip[i]:
+            if c.dist >= 0 or skip[i]:
                 continue
             key = (int(c.geom1), int(c.geom2))
             if key not in seen or c.dist < seen[key].dist:
@@ -431,12 +425,9 @@ _EMPTY = Proximity(
 
 
 __all__ = [
-    "COLLIDING",
     "CollisionChecker",
     "Contact",
-    "FREE",
     "GeomIndex",
-    "NEAR",
     "Proximity",
     "ProximityModel",
     "add_held",

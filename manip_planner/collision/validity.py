@@ -43,7 +43,7 @@ class ClearanceChecker(StateValidityChecker, Protocol):
     """A checker that also bounds the distance to collision from below.
 
     ``clearances`` gives, per state, a true lower bound (m) of the distance from
-    the robot to the obstacles and of the distance within its allowed self pairs;
+    the robot to the obstacles and of the distance within its checked self pairs;
     a negative value means the state is invalid. A bound of 0 for a valid state is
     allowed (nothing is proven), never one above the true distance.
     """

@@ -196,11 +196,6 @@ class PlanResult:
         return self.paths.get("shortened")
 
     @property
-    def smoothed_path(self) -> np.ndarray | None:
-        """The path after B-spline smoothing, if that pass ran."""
-        return self.paths.get("smoothed")
-
-    @property
     def total_time(self) -> float:
         """Seconds spent over all stages."""
         return float(sum(self.stage_times.values()))

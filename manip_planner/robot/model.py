@@ -8,7 +8,10 @@ geometry), and by nothing else.
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
+from collections.abc import Mapping
+from types import MappingProxyType
 from dataclasses import dataclass, field
 
 import mujoco
@@ -69,8 +72,8 @@ class Robot:
     disabled_pairs: frozenset[tuple[str, str]]
     adjacent_pairs: frozenset[tuple[str, str]]
     self_pairs: tuple[tuple[str, str], ...]
-    configurations: dict[str, np.ndarray]
-    link_joint: dict[str, int] = field(repr=False)
+    configurations: Mapping[str, np.ndarray]
+    link_joint: Mapping[str, int] = field(repr=False)
 
     @property
     def name(self) -> str:
@@ -221,11 +224,22 @@ def assemble_robot(
     if not (np.all(np.isfinite(robot.lower)) and np.all(np.isfinite(robot.upper)) and np.all(robot.lower < robot.upper)):
         raise SceneFileError(desc.source, model_field,
                              f"every arm joint needs finite limits lower < upper, got {robot.lower} and {robot.upper}")
+    checked: dict[str, np.ndarray] = {}
     for k, v in desc.configurations.items():
         try:
-            robot.configurations[k] = robot.check_configuration(v, f"configuration {k!r}")
+            checked[k] = _read_only(robot.check_configuration(v, f"configuration {k!r}"))
         except (OutOfBoundsError, NonFiniteStateError, StateDimensionError) as exc:
             raise SceneFileError(desc.source, f"configurations.{k}", str(exc)) from None
-    return robot
+    # the record is built once, complete: limits and named configurations are read-only from here on
+    return dataclasses.replace(
+        robot, configurations=MappingProxyType(checked), link_joint=MappingProxyType(link_joint),
+        lower=_read_only(robot.lower), upper=_read_only(robot.upper),
+        velocity_limits=_read_only(robot.velocity_limits), acceleration_limits=_read_only(robot.acceleration_limits))
+
+
+def _read_only(a: np.ndarray) -> np.ndarray:
+    """``a`` (a fresh array owned by the record) with its write flag cleared."""
+    a.setflags(write=False)
+    return a
 
 

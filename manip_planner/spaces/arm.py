@@ -15,7 +15,7 @@ Held objects: :meth:`ArmSpace.attach` and :meth:`ArmSpace.detach` return a *new*
 space (the old one, and every planner holding it, is unchanged): data flows one
 way, from robot + scene to space.
 
-Obstacle pairs and the robot's allowed self pairs are both certified. The
+Obstacle pairs and the robot's checked self pairs are both certified. The
 explicit-resolution check (``is_motion_valid(q0, q1, resolution)`` with a
 resolution finer than the space's) is a plain discrete check at that
 resolution: the independent check of verification.
@@ -266,10 +266,6 @@ class ArmSpace(SpaceBase):
 
     def default_apf_params(self) -> APFParams:
         return self._apf_params
-
-    @property
-    def dof_names(self) -> tuple[str, ...]:
-        return self.robot.joint_names
 
     def configuration(self, value: object, what: str = "configuration") -> np.ndarray:
         """A named configuration (scene's for this robot, then the robot's) or checked joint values.

@@ -29,7 +29,7 @@ def _clearance_model(space: Any):
         raise InvalidParameterError("clearance checks need an ArmSpace (a space with .robot and .scene)")
     cached = _CLEARANCE_MODELS.get(space)
     if cached is None:
-        checker = CollisionChecker(robot, scene, margin=0.0, self_collision=False)
+        checker = CollisionChecker(robot, scene, self_collision=False)
         index = checker.index
         moving = [g for g in range(checker.model.ngeom) if index.link_index[g] >= 0
                   and robot.links[int(index.link_index[g])] not in robot.static_links]

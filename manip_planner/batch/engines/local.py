@@ -82,10 +82,6 @@ class LocalEngine:
                 pass
         slot.pool.shutdown(wait=False, cancel_futures=True)
 
-    def worker_pids(self) -> list[int]:
-        """The pids of the running workers (for memory measurements)."""
-        return [s.pid for s in self._slots if s.pid is not None]
-
     def close(self) -> None:
         """Stop every worker (running jobs are abandoned)."""
         for s in self._slots:

@@ -134,7 +134,7 @@ def state_clearance(q, chain, spheres, links, pairs, scene, scratch, stop_at, pr
 
     Returns:
         ``(obstacle, self)``: the smallest sphere-to-obstacle and sphere-to-sphere
-        (allowed self pairs) distances; ``inf`` when there is nothing to test.
+        (checked self pairs) distances; ``inf`` when there is nothing to test.
     """
     j_parent, j_q, j_type, j_R, j_p, j_axis, base_R, base_p = chain
     s_joint, s_c, s_r = spheres
@@ -213,7 +213,7 @@ def batch_clearance(Q, chain, spheres, links, pairs, scene, scratch, stop_at, ou
 
 @njit(cache=True)
 def geom_pair_bounds(q, chain, spheres, s_geom, links, pairs, scene, scratch, out_obstacle, out_self):
-    """Per robot geom and obstacle, and per pair of robot geoms on an allowed self pair, the smallest sphere
+    """Per robot geom and obstacle, and per pair of robot geoms on an checked self pair, the smallest sphere
     distance (m) at ``q``: ``out_obstacle (G, O)`` and ``out_self (G, G)`` (``inf`` where not tested)."""
     j_parent, j_q, j_type, j_R, j_p, j_axis, base_R, base_p = chain
     s_joint, s_c, s_r = spheres

@@ -2,7 +2,7 @@
 
 :class:`SphereBroadPhase` answers, for one state or a batch, a lower bound of
 the distance between the robot's moving links and the obstacles and of the
-distance within each allowed self pair (m). A positive bound proves the state
+distance within each checked self pair (m). A positive bound proves the state
 free; a bound at or below zero leaves it to the exact (narrow-phase) check.
 
 Forward kinematics follows Pinocchio's model of the robot (joint placements and

@@ -177,7 +177,7 @@ def near_pairs(q, v_link, ints, floats, scratch, threshold, geom_link, out_pairs
     """Reach from ``q`` over the pairs whose sphere distance is at least ``threshold``, and the pairs below it.
 
     ``out_pairs`` ``(K_max, 6)`` receives one row per robot geom / obstacle pair
-    (``kind 0``) or robot geom / robot geom pair on an allowed self pair
+    (``kind 0``) or robot geom / robot geom pair on an checked self pair
     (``kind 1``) whose smallest sphere distance is below ``threshold``:
     ``(kind, geom slot, obstacle index or geom slot, sphere distance, A, B)``,
     where ``A s + B s^2`` bounds how far the pair's points close in after a
