@@ -41,7 +41,8 @@ import numpy as np
 from manip_planner.bench.problems import default_mbm_dir, mbm_problems, problem_seed
 from manip_planner.query.budget import Budget
 from manip_planner.errors import InvalidStateError
-from manip_planner.query.goals import PoseGoal, rotation_angle
+from manip_planner.query.goals import PoseGoal
+from manip_planner.rotations import rotation_angle
 from manip_planner.query.ik import GoalRegion, IKSettings
 from manip_planner.query.solve import solve
 from manip_planner.query.result import path_length

@@ -13,7 +13,8 @@ from manip_planner.api import plan
 from manip_planner.query.budget import Budget
 from manip_planner.cli import main as _main  # the command line as users run it
 from manip_planner.errors import InvalidParameterError, SceneFileError, UnknownNameError
-from manip_planner.query.goals import GoalSet, JointGoal, PoseGoal, PositionGoal, matrix_quaternion, quaternion_matrix, rotation_angle
+from manip_planner.query.goals import GoalSet, JointGoal, PoseGoal, PositionGoal
+from manip_planner.rotations import matrix_to_quat as matrix_quaternion, quat_to_matrix as quaternion_matrix, rotation_angle
 from manip_planner.planners import Tree
 from manip_planner.query.solve import solve
 from manip_planner.query.result import Status

@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from manip_planner.rotations import matrix_to_quat, quat_to_matrix, rotation_angle
 from manip_planner.errors import InvalidParameterError, finite_vector
 
 #: Default position tolerance of a task-space goal, m.
@@ -44,46 +45,6 @@ def _frame(value: object) -> str | None:
     if not isinstance(value, str) or not value:
         raise InvalidParameterError(f"frame must be a frame name (or None for the end effector), got {value!r}")
     return value
-
-
-def quaternion_matrix(wxyz: Sequence[float]) -> np.ndarray:
-    """Rotation matrix of a unit quaternion ``(w, x, y, z)``."""
-    w, x, y, z = wxyz
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
-
-
-def matrix_quaternion(R: np.ndarray) -> tuple[float, float, float, float]:
-    """Unit quaternion ``(w, x, y, z)`` (w >= 0) of a rotation matrix."""
-    R = np.asarray(R, dtype=float)
-    t = np.trace(R)
-    if t > 0:
-        s = 2.0 * math.sqrt(1.0 + t)
-        q = (0.25 * s, (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s)
-    else:
-        i = int(np.argmax(np.diag(R)))
-        j, k = (i + 1) % 3, (i + 2) % 3
-        s = 2.0 * math.sqrt(max(1.0 + R[i, i] - R[j, j] - R[k, k], 1e-300))
-        v = [0.0, 0.0, 0.0]
-        v[i] = 0.25 * s
-        v[j] = (R[j, i] + R[i, j]) / s
-        v[k] = (R[k, i] + R[i, k]) / s
-        q = ((R[k, j] - R[j, k]) / s, *v)
-    q = np.asarray(q) / np.linalg.norm(q)
-    if q[0] < 0:
-        q = -q
-    return tuple(float(v) for v in q)
-
-
-def rotation_angle(R_a: np.ndarray, R_b: np.ndarray) -> float:
-    """Angle of the rotation from ``R_b`` to ``R_a``, rad in [0, pi]."""
-    c = (float(np.trace(np.asarray(R_b).T @ np.asarray(R_a))) - 1.0) / 2.0
-    return float(math.acos(min(1.0, max(-1.0, c))))
 
 
 @dataclass(frozen=True)
@@ -130,7 +91,7 @@ class PoseGoal:
     @property
     def rotation(self) -> np.ndarray:
         """Target rotation matrix ``(3, 3)``."""
-        return quaternion_matrix(self.quaternion)
+        return quat_to_matrix(self.quaternion)
 
     def errors(self, position: np.ndarray, rotation: np.ndarray) -> tuple[float, float]:
         """Position error (m) and orientation error (rad) of a frame pose."""
@@ -143,7 +104,7 @@ class PoseGoal:
     @classmethod
     def from_pose(cls, position: Sequence[float], rotation: np.ndarray, **kwargs: object) -> "PoseGoal":
         """A pose goal from a position and a rotation matrix (for example from forward kinematics)."""
-        return cls(tuple(position), matrix_quaternion(rotation), **kwargs)
+        return cls(tuple(position), matrix_to_quat(rotation), **kwargs)
 
 
 @dataclass(frozen=True)
@@ -253,7 +214,4 @@ __all__ = [
     "TaskGoal",
     "as_goal",
     "is_task_goal",
-    "matrix_quaternion",
-    "quaternion_matrix",
-    "rotation_angle",
 ]

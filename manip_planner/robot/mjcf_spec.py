@@ -7,6 +7,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from manip_planner.rotations import axis_angle_matrix, matrix_to_quat, quat_multiply, quat_to_matrix
 from manip_planner.errors import SceneFileError, UnknownNameError
 from manip_planner.robot.description import RobotDescription
 from manip_planner.scene.mjcf import compile_mjcf, static_bodies
@@ -42,12 +43,6 @@ def _check_joints(desc: RobotDescription, model) -> None:
         raise _error(desc, f"arm_joints must be listed in the file's order: {arm_order}", "arm_joints")
 
 
-def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    out = np.zeros(4)
-    mujoco.mju_mulQuat(out, a, b)
-    return out
-
-
 def _bake_fixed_joints(desc: RobotDescription, spec, model) -> None:
     """Remove each fixed joint and move its body to the joint's value (MuJoCo's joint transform)."""
     for name, value in desc.fixed_joints.items():
@@ -67,17 +62,13 @@ def _bake_fixed_joints(desc: RobotDescription, spec, model) -> None:
         anchor, axis = model.jnt_pos[jid].copy(), model.jnt_axis[jid].copy()
         delta = value - float(model.qpos0[model.jnt_qposadr[jid]])
         if int(model.jnt_type[jid]) == int(mujoco.mjtJoint.mjJNT_HINGE):
-            rq = np.zeros(4)
-            mujoco.mju_axisAngle2Quat(rq, axis, delta)
-            R = np.zeros(9)
-            mujoco.mju_quat2Mat(R, rq)
-            local = anchor - R.reshape(3, 3) @ anchor  # rotation about the anchor: x -> anchor + R (x - anchor)
+            R = axis_angle_matrix(axis, delta)
+            rq = np.array(matrix_to_quat(R))
+            local = anchor - R @ anchor  # rotation about the anchor: x -> anchor + R (x - anchor)
         else:
             rq, local = np.array([1.0, 0.0, 0.0, 0.0]), axis * delta
-        Rb = np.zeros(9)
-        mujoco.mju_quat2Mat(Rb, q0)
-        body.pos = (p0 + Rb.reshape(3, 3) @ local).tolist()
-        body.quat = _quat_mul(q0, rq).tolist()
+        body.pos = (p0 + quat_to_matrix(q0) @ local).tolist()
+        body.quat = quat_multiply(q0, rq).tolist()
         body.alt.type = mujoco.mjtOrientation.mjORIENTATION_QUAT
         spec.delete(spec.joint(name))
 

@@ -14,7 +14,6 @@ meshes, used through their convex hulls, and URDF primitives). There is no hand-
 
 from __future__ import annotations
 
-import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,6 +21,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from manip_planner.rotations import axis_angle_matrix, matrix_to_rpy, rpy_to_matrix
 from manip_planner.errors import SceneFileError, UnknownNameError
 from manip_planner.robot.description import ERD_PREFIX, RobotDescription, robots_folder
 from manip_planner.robot.model import Robot, _pair, assemble_robot
@@ -52,33 +52,6 @@ def _floats(text: str | None, n: int, default: float = 0.0) -> np.ndarray:
     return np.array([float(v) for v in text.split()], dtype=float)
 
 
-def _rpy_matrix(rpy: np.ndarray) -> np.ndarray:
-    """URDF roll-pitch-yaw (fixed axes x, y, z) as a rotation matrix."""
-    r, p, y = rpy
-    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
-    return np.array(
-        [
-            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-            [-sp, cp * sr, cp * cr],
-        ]
-    )
-
-
-def _matrix_rpy(R: np.ndarray) -> np.ndarray:
-    """Inverse of :func:`_rpy_matrix`."""
-    p = math.atan2(-R[2, 0], math.hypot(R[0, 0], R[1, 0]))
-    if abs(math.cos(p)) < 1e-9:  # gimbal lock: put everything in yaw
-        return np.array([0.0, p, math.atan2(-R[0, 1], R[1, 1])])
-    return np.array([math.atan2(R[2, 1], R[2, 2]), p, math.atan2(R[1, 0], R[0, 0])])
-
-
-def _axis_angle(axis: np.ndarray, angle: float) -> np.ndarray:
-    a = axis / np.linalg.norm(axis)
-    K = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
-    return np.eye(3) + math.sin(angle) * K + (1 - math.cos(angle)) * K @ K
-
-
 def _fmt(v: np.ndarray) -> str:
     return " ".join(repr(float(x)) for x in v)
 
@@ -99,7 +72,7 @@ def _bake_fixed_joint(joint: ET.Element, value: float, source: str) -> None:
     if origin is None:
         origin = ET.SubElement(joint, "origin")
     xyz = _floats(origin.get("xyz"), 3)
-    R = _rpy_matrix(_floats(origin.get("rpy"), 3))
+    R = rpy_to_matrix(_floats(origin.get("rpy"), 3))
     axis_el = joint.find("axis")
     axis = _floats(axis_el.get("xyz") if axis_el is not None else None, 3, 0.0)
     if axis_el is None:
@@ -107,9 +80,9 @@ def _bake_fixed_joint(joint: ET.Element, value: float, source: str) -> None:
     if kind == "prismatic":
         xyz = xyz + R @ (axis / np.linalg.norm(axis) * value)
     else:
-        R = R @ _axis_angle(axis, value)
+        R = R @ axis_angle_matrix(axis, value)
     origin.set("xyz", _fmt(xyz))
-    origin.set("rpy", _fmt(_matrix_rpy(R)))
+    origin.set("rpy", _fmt(matrix_to_rpy(R)))
     joint.set("type", "fixed")
     for tag in ("axis", "limit", "mimic", "dynamics", "safety_controller", "calibration"):
         for el in joint.findall(tag):

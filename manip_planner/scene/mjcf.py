@@ -22,6 +22,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from manip_planner.rotations import matrix_to_quat
 from manip_planner.data import check_input_file
 from manip_planner.errors import InvalidParameterError, SceneFileError
 from manip_planner.scene.obstacle import MAX_EXTENT_M, MAX_OBSTACLES, Obstacle
@@ -83,8 +84,7 @@ def mjcf_obstacles(path: str | Path) -> tuple[tuple[Obstacle, ...], str]:
         field = f"geom {name!r}"
         pos = data.geom_xpos[g].copy()
         rot = data.geom_xmat[g].reshape(3, 3).copy()
-        quat = np.zeros(4)
-        mujoco.mju_mat2Quat(quat, rot.ravel())
+        quat = np.array(matrix_to_quat(rot))
         size = model.geom_size[g]
         kind = int(model.geom_type[g])
         try:

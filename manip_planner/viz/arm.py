@@ -41,7 +41,8 @@ from manip_planner.viz.common import (
     summary_markdown,
 )
 from manip_planner.viz.obstacles import log_scene, obstacle_shapes
-from manip_planner.viz.robot import ArmKinematics, log_robot_geometry, log_robot_motion, quaternions_xyzw
+from manip_planner.rotations import matrices_to_quats_xyzw
+from manip_planner.viz.robot import ArmKinematics, log_robot_geometry, log_robot_motion
 from manip_planner.viz.targets import RecordingInfo, RecordingTarget, open_recording, recording_info
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -113,7 +114,7 @@ def log_attached_shape(
         host_frame = model.frames[model.getFrameId(host, pin.BODY)]
         M = (host_frame.placement.inverse() * frame.placement).homogeneous @ M
     e = entity_path(root, "robot", host, "attached", name)
-    rec.log(e, rr.Transform3D(translation=M[:3, 3], quaternion=quaternions_xyzw(M[:3, :3])),
+    rec.log(e, rr.Transform3D(translation=M[:3, 3], quaternion=matrices_to_quats_xyzw(M[:3, :3])),
             obstacle_shapes([obstacle], ATTACHED_COLOR), static=True)
     return e
 

@@ -12,8 +12,8 @@ from collections.abc import Sequence
 import numpy as np
 import rerun as rr
 from scipy.spatial import ConvexHull
-from scipy.spatial.transform import Rotation
 
+from manip_planner.rotations import quat_to_matrix, wxyz_to_xyzw
 from manip_planner.errors import InvalidParameterError
 from manip_planner.scene.scene import Obstacle, Scene
 from manip_planner.viz.common import entity_path
@@ -23,11 +23,6 @@ SCENE_COLOR = (150, 150, 160, 255)
 #: Entity name of each obstacle type under ``root/world``.
 WORLD_ENTITIES = {"box": "boxes", "cylinder": "cylinders", "capsule": "capsules", "sphere": "spheres",
                   "mesh": "meshes"}
-
-
-def _xyzw(quat_wxyz: Sequence[float]) -> list[float]:
-    """A (w, x, y, z) quaternion in rerun's (x, y, z, w) order."""
-    return [float(quat_wxyz[1]), float(quat_wxyz[2]), float(quat_wxyz[3]), float(quat_wxyz[0])]
 
 
 def obstacle_shapes(obstacles: Sequence[Obstacle], color: Sequence[int] = SCENE_COLOR) -> rr.AsComponents:
@@ -48,14 +43,14 @@ def obstacle_shapes(obstacles: Sequence[Obstacle], color: Sequence[int] = SCENE_
                   labels=[o.name for o in obstacles], show_labels=False)
     if kind == "box":
         return rr.Boxes3D(half_sizes=[o.half_extents for o in obstacles],
-                          quaternions=[_xyzw(o.quat_wxyz) for o in obstacles], **common)
+                          quaternions=[wxyz_to_xyzw(o.quat_wxyz).tolist() for o in obstacles], **common)
     if kind == "cylinder":
         return rr.Cylinders3D(radii=[o.radius for o in obstacles], lengths=[o.length for o in obstacles],
-                              quaternions=[_xyzw(o.quat_wxyz) for o in obstacles], **common)
+                              quaternions=[wxyz_to_xyzw(o.quat_wxyz).tolist() for o in obstacles], **common)
     if kind == "capsule":
         return rr.Capsules3D(radii=[o.radius for o in obstacles], lengths=[o.length for o in obstacles],
                              translations=[o.pos for o in obstacles],
-                             quaternions=[_xyzw(o.quat_wxyz) for o in obstacles],
+                             quaternions=[wxyz_to_xyzw(o.quat_wxyz).tolist() for o in obstacles],
                              **{k: v for k, v in common.items() if k != "centers"})
     if kind == "mesh":
         return _hull_meshes(obstacles, color)
@@ -68,7 +63,7 @@ def _hull_meshes(obstacles: Sequence[Obstacle], color: Sequence[int]) -> rr.Mesh
     for o in obstacles:
         local = np.asarray(o.vertices, dtype=float)
         hull = ConvexHull(local)
-        rot = Rotation.from_quat(_xyzw(o.quat_wxyz)).as_matrix()
+        rot = quat_to_matrix(o.quat_wxyz)
         verts.append(local @ rot.T + np.asarray(o.pos))
         faces.append(hull.simplices + offset)
         offset += len(local)

@@ -20,8 +20,8 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import rerun as rr
-from scipy.spatial.transform import Rotation
 
+from manip_planner.rotations import matrices_to_quats_xyzw, quat_to_matrix
 from manip_planner.errors import InvalidParameterError, RecordingError
 from manip_planner.robot.loader import Robot
 from manip_planner.viz.common import TIME_TIMELINE, entity_path, iteration_column, packed_colors
@@ -128,10 +128,9 @@ def _mujoco_geometry(robot: Robot) -> list[LinkGeometry]:
         if kind is None:
             raise RecordingError(f"link {link!r} of {robot.name} has a geom of MuJoCo type {int(m.geom_type[g])}; "
                                  "recordings draw meshes, boxes, cylinders, capsules and spheres")
-        rot = np.empty(9)
-        mujoco.mju_quat2Mat(rot, m.geom_quat[g])
+        rot = quat_to_matrix(m.geom_quat[g])
         size = np.array(m.geom_size[g])
-        pose = dict(link=link, position=np.array(m.geom_pos[g]), rotation=rot.reshape(3, 3))
+        pose = dict(link=link, position=np.array(m.geom_pos[g]), rotation=rot)
         if kind == "trimesh":
             k = int(m.geom_dataid[g])
             v0, nv = int(m.mesh_vertadr[k]), int(m.mesh_vertnum[k])
@@ -145,12 +144,6 @@ def _mujoco_geometry(robot: Robot) -> list[LinkGeometry]:
         else:  # cylinder, capsule: radius and half-length (of the cylindrical part) along z
             out.append(LinkGeometry(kind=kind, radius=float(size[0]), length=2.0 * float(size[1]), **pose))
     return out
-
-
-def quaternions_xyzw(rotations: np.ndarray) -> np.ndarray:
-    """``(..., 4)`` unit quaternions (x, y, z, w), rerun's order, of ``(..., 3, 3)`` rotation matrices."""
-    R = np.asarray(rotations, dtype=float)
-    return Rotation.from_matrix(R.reshape(-1, 3, 3)).as_quat().reshape(*R.shape[:-2], 4)
 
 
 class ArmKinematics:
@@ -205,7 +198,7 @@ def log_robot_geometry(rec: rr.RecordingStream, robot: Robot, root: str = "arm")
         i = counter.get(g.link, 0)
         counter[g.link] = i + 1
         e = entity_path(root, "robot", g.link, f"geom{i}")
-        placement = rr.Transform3D(translation=g.position, quaternion=quaternions_xyzw(g.rotation),
+        placement = rr.Transform3D(translation=g.position, quaternion=matrices_to_quats_xyzw(g.rotation),
                                    scale=g.scale if g.kind == "mesh" else None)
         if g.kind == "mesh":
             if g.mesh is None or not g.mesh.is_file():
@@ -258,7 +251,7 @@ def log_robot_motion(
         return []
     kin = kin or ArmKinematics(robot)
     p, R, ee = kin.link_poses(qs)
-    quats = quaternions_xyzw(R)
+    quats = matrices_to_quats_xyzw(R)
     out = []
     t_col = rr.TimeColumn(TIME_TIMELINE, duration=np.concatenate([[times[0]], times]))
     it_col = iteration_column(np.concatenate([[0], np.full(len(times), iteration)]))
@@ -291,6 +284,5 @@ __all__ = [
     "LinkGeometry",
     "log_robot_geometry",
     "log_robot_motion",
-    "quaternions_xyzw",
     "robot_geometry",
 ]

@@ -29,6 +29,7 @@ import mujoco
 import numpy as np
 from scipy.spatial import HalfspaceIntersection
 
+from manip_planner.rotations import quat_to_matrix
 from manip_planner.collision.broadphase import sphere_fit as fit
 from manip_planner.collision.broadphase.sphere_fit import SphereFitError
 from manip_planner.errors import InvalidParameterError, UnknownNameError
@@ -79,17 +80,6 @@ class RobotSpheres:
 
 
 # ----------------------------------------------------------------------------- geometry
-def _quat_matrix(q: np.ndarray) -> np.ndarray:
-    w, x, y, z = np.asarray(q, dtype=float) / np.linalg.norm(q)
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-        ]
-    )
-
-
 def _unit_sphere_polytope(n: int = 32) -> np.ndarray:
     """Vertices of a polytope that contains the unit ball: the intersection of ``n`` tangent halfspaces."""
     u = fit.fibonacci_directions(n)
@@ -139,7 +129,7 @@ def geom_hull_vertices(model: mujoco.MjModel, geom_id: int) -> np.ndarray:
     if not 0 <= int(geom_id) < model.ngeom:
         raise InvalidParameterError(f"geom_id must be in [0, {model.ngeom}), got {geom_id}")
     local = _geom_local_vertices(model, int(geom_id))
-    R = _quat_matrix(model.geom_quat[geom_id])
+    R = quat_to_matrix(model.geom_quat[geom_id])
     return local @ R.T + np.asarray(model.geom_pos[geom_id], dtype=float)
 
 
