@@ -166,8 +166,8 @@ def atomic_open(path: str | os.PathLike[str], mode: str = "w", *, encoding: str 
     if mode not in ("w", "wb"):
         raise ValueError(f"mode must be 'w' or 'wb', got {mode!r}")
     with atomic_path(path) as tmp:
-        kwargs = {} if mode == "wb" else {"encoding": encoding, "newline": newline}
-        with open(tmp, mode, **kwargs) as fh:
+        opened: IO = open(tmp, "wb") if mode == "wb" else open(tmp, "w", encoding=encoding, newline=newline)
+        with opened as fh:
             yield fh
             fh.flush()
             os.fsync(fh.fileno())

@@ -13,6 +13,7 @@ import stat
 import tomllib
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TypeGuard
 
 from manip_planner.errors import MissingFileError, SceneFileError, UnknownNameError
 
@@ -194,7 +195,7 @@ class Fields:
         return Fields(self.get(key, {}), self.path, self._name(key))
 
 
-def _is_finite_number(value: object) -> bool:
+def _is_finite_number(value: object) -> TypeGuard[int | float]:
     """True for an int or float (not a bool) that is finite as a float (huge TOML integers are not)."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         return False

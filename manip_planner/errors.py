@@ -7,7 +7,7 @@ call without reading the source.
 from __future__ import annotations
 
 import numbers
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 
 import numpy as np
 
@@ -94,6 +94,18 @@ def finite_vector(name: str, value: object, n: int) -> tuple[float, ...]:
     if not np.all(np.isfinite(arr)):
         raise InvalidParameterError(f"{name} must be finite, got {arr.tolist()}")
     return tuple(float(v) for v in arr)
+
+
+def as_vec3(values: Sequence[float]) -> tuple[float, float, float]:
+    """Three values already checked to be three (by :func:`finite_vector` or a file reader) as a fixed tuple."""
+    x, y, z = values
+    return float(x), float(y), float(z)
+
+
+def as_vec4(values: Sequence[float]) -> tuple[float, float, float, float]:
+    """Four values already checked to be four (a quaternion ``w, x, y, z``) as a fixed tuple."""
+    w, x, y, z = values
+    return float(w), float(x), float(y), float(z)
 
 
 def check_positive(name: str, value: float, *, allow_zero: bool = False) -> float:

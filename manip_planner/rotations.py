@@ -9,19 +9,18 @@ Angles are rad. The numba kernels keep their own small Rodrigues routine (they c
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
-
 import numpy as np
+import numpy.typing as npt
 from scipy.spatial.transform import Rotation
 
 
-def wxyz_to_xyzw(q: Sequence[float]) -> np.ndarray:
+def wxyz_to_xyzw(q: npt.ArrayLike) -> np.ndarray:
     """``(w, x, y, z)`` -> ``(x, y, z, w)`` (the last axis of an array of quaternions)."""
-    q = np.asarray(q, dtype=float)
-    return np.concatenate([q[..., 1:], q[..., :1]], axis=-1)
+    a = np.asarray(q, dtype=float)
+    return np.concatenate([a[..., 1:], a[..., :1]], axis=-1)
 
 
-def quat_to_matrix(wxyz: Sequence[float]) -> np.ndarray:
+def quat_to_matrix(wxyz: npt.ArrayLike) -> np.ndarray:
     """Rotation matrix of a quaternion ``(w, x, y, z)`` (normalised first)."""
     return Rotation.from_quat(wxyz_to_xyzw(wxyz)).as_matrix()
 
@@ -38,13 +37,13 @@ def matrices_to_quats_xyzw(rotations: np.ndarray) -> np.ndarray:
     return Rotation.from_matrix(R.reshape(-1, 3, 3)).as_quat().reshape(*R.shape[:-2], 4)
 
 
-def quat_multiply(a: Sequence[float], b: Sequence[float]) -> np.ndarray:
+def quat_multiply(a: npt.ArrayLike, b: npt.ArrayLike) -> np.ndarray:
     """The product ``a * b`` of two ``(w, x, y, z)`` quaternions (``b`` applied first), as ``(w, x, y, z)``."""
     xyzw = (Rotation.from_quat(wxyz_to_xyzw(a)) * Rotation.from_quat(wxyz_to_xyzw(b))).as_quat()
     return np.array([xyzw[3], xyzw[0], xyzw[1], xyzw[2]])
 
 
-def rpy_to_matrix(rpy: Sequence[float]) -> np.ndarray:
+def rpy_to_matrix(rpy: npt.ArrayLike) -> np.ndarray:
     """URDF roll-pitch-yaw (rad, fixed axes x, y, z) as a rotation matrix."""
     return Rotation.from_euler("xyz", np.asarray(rpy, dtype=float)).as_matrix()
 
@@ -59,7 +58,7 @@ def matrix_to_rpy(R: np.ndarray) -> np.ndarray:
     return np.array([math.atan2(R[2, 1], R[2, 2]), pitch, math.atan2(R[1, 0], R[0, 0])])
 
 
-def axis_angle_matrix(axis: Sequence[float], angle: float) -> np.ndarray:
+def axis_angle_matrix(axis: npt.ArrayLike, angle: float) -> np.ndarray:
     """Rotation of ``angle`` rad about ``axis`` (normalised first)."""
     a = np.asarray(axis, dtype=float)
     return Rotation.from_rotvec(a / np.linalg.norm(a) * float(angle)).as_matrix()

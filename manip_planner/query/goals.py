@@ -18,11 +18,12 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 
 from manip_planner.rotations import matrix_to_quat, quat_to_matrix, rotation_angle
-from manip_planner.errors import InvalidParameterError, finite_vector
+from manip_planner.errors import InvalidParameterError, as_vec3, finite_vector
 
 #: Default position tolerance of a task-space goal, m.
 DEFAULT_POSITION_TOLERANCE = 1e-3
@@ -102,9 +103,12 @@ class PoseGoal:
         return p <= self.position_tolerance and o <= self.orientation_tolerance
 
     @classmethod
-    def from_pose(cls, position: Sequence[float], rotation: np.ndarray, **kwargs: object) -> "PoseGoal":
+    def from_pose(cls, position: Sequence[float], rotation: np.ndarray, *, frame: str | None = None,
+                  position_tolerance: float = DEFAULT_POSITION_TOLERANCE,
+                  orientation_tolerance: float = DEFAULT_ORIENTATION_TOLERANCE) -> "PoseGoal":
         """A pose goal from a position and a rotation matrix (for example from forward kinematics)."""
-        return cls(tuple(position), matrix_to_quat(rotation), **kwargs)
+        return cls(as_vec3(finite_vector("position", position, 3)), matrix_to_quat(rotation), frame=frame,
+                   position_tolerance=position_tolerance, orientation_tolerance=orientation_tolerance)
 
 
 @dataclass(frozen=True)
@@ -162,6 +166,12 @@ def is_task_goal(value: object) -> bool:
     return isinstance(value, (PoseGoal, PositionGoal))
 
 
+class Summarised(Protocol):
+    """A stage's report that reads as a JSON-ready dict (the IK stage's :class:`~manip_planner.query.ik.IKResult`)."""
+
+    def summary(self) -> dict[str, object]: ...
+
+
 @dataclass(frozen=True)
 class GoalReport:
     """How a query's goal was met (built once when the query ends, like the :class:`PlanResult` holding it).
@@ -184,7 +194,7 @@ class GoalReport:
     orientation_error: float | None = None
     within_tolerance: bool | None = None
     in_collision: int = 0
-    ik: object | None = field(default=None, repr=False)
+    ik: Summarised | None = field(default=None, repr=False)
     goal: object | None = field(default=None, repr=False)
 
     def summary(self) -> dict[str, object]:

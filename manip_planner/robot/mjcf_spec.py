@@ -4,6 +4,8 @@ joints baked in and everything else the planner must not inherit removed (see :m
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import mujoco
 import numpy as np
 
@@ -15,6 +17,13 @@ from manip_planner.scene.mjcf import compile_mjcf, static_bodies
 
 def _error(desc: RobotDescription, problem: str, field: str = "mjcf") -> SceneFileError:
     return SceneFileError(desc.source, field, f"{desc.mjcf_path}: {problem}")
+
+
+def _mjcf_path(desc: RobotDescription) -> Path:
+    """The description's MJCF file (a URDF description has none: a typed error)."""
+    if desc.mjcf_path is None:
+        raise SceneFileError(desc.source, "mjcf", "is not set: only an MJCF robot has a spec of its file")
+    return desc.mjcf_path
 
 
 def _robot_bodies(model) -> np.ndarray:
@@ -34,7 +43,7 @@ def _check_joints(desc: RobotDescription, model) -> None:
             raise _error(desc, f"joint {n!r} is a free or ball joint; only hinge and slide joints are supported")
     for n in list(desc.arm_joints) + list(desc.fixed_joints):
         if n not in names:
-            raise UnknownNameError(f"joint of {desc.mjcf_path.name}", n, names)
+            raise UnknownNameError(f"joint of {_mjcf_path(desc).name}", n, names)
     extra = [n for n in names if n not in desc.arm_joints and n not in desc.fixed_joints]
     if extra:
         raise _error(desc, f"joints {extra} are neither arm joints nor fixed", "fixed_joints")
@@ -73,13 +82,14 @@ def _bake_fixed_joints(desc: RobotDescription, spec, model) -> None:
         spec.delete(spec.joint(name))
 
 
-def robot_spec(desc: RobotDescription):
+def robot_spec(desc: RobotDescription) -> mujoco.MjSpec:
     """A new :class:`mujoco.MjSpec` of the robot alone: the mechanism's collision geoms, fixed joints baked,
     the file's actuators, tendons, equalities, sensors, keyframes, pairs and excludes removed, flags reset."""
-    model = compile_mjcf(desc.mjcf_path, "mjcf")
+    path = _mjcf_path(desc)
+    model = compile_mjcf(path, "mjcf")
     _check_joints(desc, model)
     try:
-        spec = mujoco.MjSpec.from_file(str(desc.mjcf_path))
+        spec = mujoco.MjSpec.from_file(str(path))
     except ValueError as exc:  # pragma: no cover - the file compiled above
         raise _error(desc, f"MuJoCo cannot load it: {exc}") from None
     for group in (spec.actuators, spec.sensors, spec.tendons, spec.equalities, spec.keys, spec.pairs, spec.excludes):

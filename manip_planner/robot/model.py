@@ -59,7 +59,7 @@ class Robot:
 
     description: RobotDescription
     urdf_xml: str
-    model: object
+    model: pin.Model
     joint_names: tuple[str, ...]
     lower: np.ndarray
     upper: np.ndarray
@@ -125,7 +125,7 @@ class Robot:
         head, sep, tail = self.urdf_xml.partition(">")
         return head + sep + tag + tail
 
-    def mj_spec(self):
+    def mj_spec(self) -> mujoco.MjSpec:
         """A new :class:`mujoco.MjSpec` of the robot alone (bodies named like the URDF links / MJCF bodies)."""
         if self.description.mjcf_path is not None:
             return robot_spec(self.description)
@@ -152,7 +152,7 @@ class Robot:
 
 def assemble_robot(
     desc: RobotDescription,
-    model: object,
+    model: pin.Model,
     urdf_xml: str,
     links: tuple[str, ...],
     parent_link: dict[str, str],

@@ -97,8 +97,18 @@ class _UrdfInfo:
     static_links: frozenset[str]  # links welded to the root
 
 
+def _attr(el: ET.Element | None, key: str, src: str, field: str, what: str) -> str:
+    """Attribute ``key`` of ``el`` (a child element ``what``); a missing element or attribute is a typed error."""
+    value = None if el is None else el.get(key)
+    if value is None:
+        raise SceneFileError(src, field, f"an element <{what}> lacks its {key!r} attribute")
+    return value
+
+
 def _prepare_urdf(desc: RobotDescription) -> _UrdfInfo:
     src = desc.source
+    if desc.urdf_path is None:
+        raise SceneFileError(src, "urdf", "is not set: a URDF robot needs its URDF file")
     root = _read_xml(desc.urdf_path, src, "urdf")
     if root.tag != "robot":
         raise SceneFileError(src, "urdf", f"{desc.urdf} is not a URDF (top element <{root.tag}>)")
@@ -107,7 +117,7 @@ def _prepare_urdf(desc: RobotDescription) -> _UrdfInfo:
             link.remove(el)
     for el in root.findall("mujoco"):
         root.remove(el)
-    joints = {j.get("name"): j for j in root.findall("joint")}
+    joints = {_attr(j, "name", src, "urdf", "joint"): j for j in root.findall("joint")}
     for name, value in desc.fixed_joints.items():
         if name not in joints:
             raise UnknownNameError("joint", name, joints)
@@ -131,16 +141,18 @@ def _prepare_urdf(desc: RobotDescription) -> _UrdfInfo:
             )
     if movable != list(desc.arm_joints):
         raise SceneFileError(src, "arm_joints", f"must list the joints in the URDF's order: {movable}")
-    parent_link = {j.find("child").get("link"): j.find("parent").get("link") for j in joints.values()}
-    fixed_child = {j.find("child").get("link") for j in joints.values() if j.get("type") == "fixed"}
-    geometry = tuple(l.get("name") for l in root.findall("link") if l.find("collision") is not None)
+    parent_link = {_attr(j.find("child"), "link", src, "urdf", "child"): _attr(j.find("parent"), "link", src, "urdf", "parent")
+                   for j in joints.values()}
+    fixed_child = {_attr(j.find("child"), "link", src, "urdf", "child") for j in joints.values() if j.get("type") == "fixed"}
+    link_names = [_attr(l, "name", src, "urdf", "link") for l in root.findall("link")]
+    geometry = tuple(n for n, l in zip(link_names, root.findall("link")) if l.find("collision") is not None)
     static = set()
-    for link in (l.get("name") for l in root.findall("link")):
-        cur = link
+    for link_name in link_names:
+        cur = link_name
         while cur in fixed_child:
             cur = parent_link[cur]
         if cur not in parent_link:  # reached the root through fixed joints only
-            static.add(link)
+            static.add(link_name)
     text = ET.tostring(root, encoding="unicode")
     text = text.replace(desc.package_prefix, str(desc.package_dir) + "/")
     if desc.package_prefix != ERD_PREFIX:  # a user's URDF may still use example-robot-data's meshes
@@ -159,7 +171,7 @@ def _srdf_disabled_pairs(desc: RobotDescription, links: set[str]) -> frozenset[t
     root = _read_xml(desc.srdf_path, desc.source, "srdf")
     pairs = set()
     for el in root.findall("disable_collisions"):
-        a, b = el.get("link1"), el.get("link2")
+        a, b = (_attr(el, k, desc.source, "srdf", "disable_collisions") for k in ("link1", "link2"))
         for n in (a, b):
             if n not in links:
                 raise SceneFileError(desc.source, "srdf", f"{desc.srdf} disables link {n!r}, which is not in the URDF")

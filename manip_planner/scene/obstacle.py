@@ -6,13 +6,14 @@ their limits, in m and rad (world frame unless a holder says otherwise). Scenes
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TypeVar
 
 import numpy as np
+import numpy.typing as npt
 from scipy.spatial import ConvexHull, QhullError
 
-from manip_planner.errors import InvalidParameterError, finite_vector
+from manip_planner.errors import InvalidParameterError, as_vec3, as_vec4, finite_vector
 
 #: Obstacle shapes and the size fields each one needs.
 SHAPES: dict[str, tuple[str, ...]] = {
@@ -93,34 +94,38 @@ class Obstacle:
                 object.__setattr__(self, key, v)
 
     @classmethod
-    def box(cls, pos: Sequence[float], half_extents: Sequence[float], quat_wxyz=(1.0, 0.0, 0.0, 0.0), name: str = "") -> "Obstacle":
-        return cls("box", tuple(pos), tuple(quat_wxyz), half_extents=tuple(half_extents), name=name)
+    def box(cls, pos: npt.ArrayLike, half_extents: npt.ArrayLike, quat_wxyz: npt.ArrayLike = (1.0, 0.0, 0.0, 0.0),
+            name: str = "") -> "Obstacle":
+        return cls("box", _vec3("pos", pos), _quat(quat_wxyz), half_extents=_vec3("half_extents", half_extents), name=name)
 
     @classmethod
-    def cylinder(cls, pos: Sequence[float], radius: float, length: float, quat_wxyz=(1.0, 0.0, 0.0, 0.0), name: str = "") -> "Obstacle":
-        return cls("cylinder", tuple(pos), tuple(quat_wxyz), radius=radius, length=length, name=name)
+    def cylinder(cls, pos: npt.ArrayLike, radius: float, length: float,
+                 quat_wxyz: npt.ArrayLike = (1.0, 0.0, 0.0, 0.0), name: str = "") -> "Obstacle":
+        return cls("cylinder", _vec3("pos", pos), _quat(quat_wxyz), radius=radius, length=length, name=name)
 
     @classmethod
-    def sphere(cls, pos: Sequence[float], radius: float, name: str = "") -> "Obstacle":
-        return cls("sphere", tuple(pos), radius=radius, name=name)
+    def sphere(cls, pos: npt.ArrayLike, radius: float, name: str = "") -> "Obstacle":
+        return cls("sphere", _vec3("pos", pos), radius=radius, name=name)
 
     @classmethod
-    def capsule(cls, pos: Sequence[float], radius: float, length: float, quat_wxyz=(1.0, 0.0, 0.0, 0.0), name: str = "") -> "Obstacle":
-        return cls("capsule", tuple(pos), tuple(quat_wxyz), radius=radius, length=length, name=name)
+    def capsule(cls, pos: npt.ArrayLike, radius: float, length: float,
+                quat_wxyz: npt.ArrayLike = (1.0, 0.0, 0.0, 0.0), name: str = "") -> "Obstacle":
+        return cls("capsule", _vec3("pos", pos), _quat(quat_wxyz), radius=radius, length=length, name=name)
 
     @classmethod
-    def mesh(cls, pos: Sequence[float], vertices: object, quat_wxyz=(1.0, 0.0, 0.0, 0.0), name: str = "") -> "Obstacle":
-        return cls("mesh", tuple(pos), tuple(quat_wxyz), vertices=vertices, name=name)
+    def mesh(cls, pos: npt.ArrayLike, vertices: object, quat_wxyz: npt.ArrayLike = (1.0, 0.0, 0.0, 0.0),
+             name: str = "") -> "Obstacle":
+        return cls("mesh", _vec3("pos", pos), _quat(quat_wxyz), vertices=hull_vertices(vertices), name=name)
 
     def mujoco_size(self) -> list[float]:
         """MuJoCo's ``size`` triple for this shape (half sizes; a cylinder's or capsule's half length; none for a mesh)."""
         if self.type == "box":
-            return list(self.half_extents)
+            return list(_size(self.half_extents))
         if self.type in ("cylinder", "capsule"):
-            return [self.radius, 0.5 * self.length, 0.0]
+            return [_size(self.radius), 0.5 * _size(self.length), 0.0]
         if self.type == "mesh":
             return [0.0, 0.0, 0.0]
-        return [self.radius, 0.0, 0.0]
+        return [_size(self.radius), 0.0, 0.0]
 
     def local_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """Centre ``(3,)`` and half sizes ``(3,)`` of a box in the obstacle's frame that contains the shape, m."""
@@ -130,10 +135,11 @@ class Obstacle:
             return 0.5 * (lo + hi), 0.5 * (hi - lo)
         if self.type == "box":
             return np.zeros(3), np.asarray(self.half_extents, dtype=float)
+        radius = _size(self.radius)
         if self.type == "sphere":
-            return np.zeros(3), np.full(3, self.radius)
-        cap = self.radius if self.type == "capsule" else 0.0
-        return np.zeros(3), np.array([self.radius, self.radius, 0.5 * self.length + cap])
+            return np.zeros(3), np.full(3, radius)
+        cap = radius if self.type == "capsule" else 0.0
+        return np.zeros(3), np.array([radius, radius, 0.5 * _size(self.length) + cap])
 
     def to_dict(self) -> dict[str, object]:
         """The obstacle in the file format's fields."""
@@ -163,12 +169,29 @@ def hull_vertices(value: object) -> tuple[tuple[float, float, float], ...]:
         raise InvalidParameterError("vertices are flat or degenerate: their convex hull has no volume") from None
     if hull.volume <= 1e-15:
         raise InvalidParameterError("vertices are flat or degenerate: their convex hull has no volume")
-    return tuple(tuple(float(c) for c in pts[i]) for i in sorted(hull.vertices))
+    return tuple((float(pts[i, 0]), float(pts[i, 1]), float(pts[i, 2])) for i in sorted(hull.vertices))
 
 
 def _short_repr(value: object, limit: int = 80) -> str:
     text = repr(value)
     return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def _vec3(name: str, value: npt.ArrayLike) -> tuple[float, float, float]:
+    return as_vec3(finite_vector(name, value, 3))
+
+
+def _quat(value: npt.ArrayLike) -> tuple[float, float, float, float]:
+    return as_vec4(finite_vector("quat_wxyz", value, 4))
+
+
+_T = TypeVar("_T")
+
+
+def _size(value: _T | None) -> _T:
+    """A size field of the obstacle's shape (set for every shape that needs it: ``__post_init__`` checks)."""
+    assert value is not None, "a size field the shape needs is unset"
+    return value
 
 
 def _finite_scalar(name: str, value: object) -> float:

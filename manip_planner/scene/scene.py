@@ -65,8 +65,13 @@ from pathlib import Path
 
 from manip_planner.scene.cell import HELD_TYPES, AllowedContact, HeldObject
 from manip_planner.data import MAX_FILE_BYTES, Fields, check_input_file, data_dir, read_toml, resolve
-from manip_planner.errors import InvalidParameterError, SceneFileError, UnknownNameError
-from manip_planner.query.goals import PoseGoal, PositionGoal
+from manip_planner.errors import InvalidParameterError, SceneFileError, UnknownNameError, as_vec3, as_vec4
+from manip_planner.query.goals import (
+    DEFAULT_ORIENTATION_TOLERANCE,
+    DEFAULT_POSITION_TOLERANCE,
+    PoseGoal,
+    PositionGoal,
+)
 from manip_planner.scene.obstacle import (
     MAX_EXTENT_M,
     MAX_OBSTACLES,
@@ -163,7 +168,9 @@ def _obstacle(f: Fields) -> Obstacle:
     quat = f.vector("quat_wxyz", 4, [1.0, 0.0, 0.0, 0.0])
     if sum(v * v for v in quat) < 1e-18:
         raise f.error("quat_wxyz", "must not be zero")
-    sizes: dict[str, object] = {}
+    vertices: tuple[tuple[float, float, float], ...] | None = None
+    half_extents: tuple[float, float, float] | None = None
+    scalars: dict[str, float] = {}
     for key in SIZE_FIELDS:
         if key not in SHAPES[kind]:
             if f.has(key):
@@ -171,20 +178,21 @@ def _obstacle(f: Fields) -> Obstacle:
             continue
         if key == "vertices":
             try:
-                sizes[key] = hull_vertices(f.get(key))
+                vertices = hull_vertices(f.get(key))
             except InvalidParameterError as exc:
                 raise f.error(key, str(exc)) from None
         elif key == "half_extents":
             he = f.vector(key, 3)
             if min(he) <= 0 or max(he) > MAX_EXTENT_M:
                 raise f.error(key, f"must all be in (0, {MAX_EXTENT_M:g}] m, got {he}")
-            sizes[key] = tuple(he)
+            half_extents = as_vec3(he)
         else:
             v = f.number(key)
             if not 0 < v <= MAX_EXTENT_M:
                 raise f.error(key, f"must be in (0, {MAX_EXTENT_M:g}] m, got {v}")
-            sizes[key] = v
-    return Obstacle(kind, tuple(pos), tuple(quat), name=name, **sizes)
+            scalars[key] = v
+    return Obstacle(kind, as_vec3(pos), as_vec4(quat), half_extents=half_extents, radius=scalars.get("radius"),
+                    length=scalars.get("length"), name=name, vertices=vertices)
 
 
 # ----------------------------------------------------------------------------- TOML scenes
@@ -292,23 +300,25 @@ POSE_KEYS = ("position", "quat_wxyz", "frame", "position_tolerance", "orientatio
 def parse_pose(f: Fields) -> PoseGoal | PositionGoal:
     """Parse one pose table (``position``, optional ``quat_wxyz``, ``frame``, tolerances); errors name the file and field."""
     f.only(*POSE_KEYS)
-    kwargs: dict[str, object] = {"position": tuple(f.vector("position", 3))}
-    if f.has("frame"):
-        kwargs["frame"] = f.text("frame")
+    position = as_vec3(f.vector("position", 3))
+    frame = f.text("frame") if f.has("frame") else None
+    tolerances: dict[str, float] = {}
     for key in ("position_tolerance", "orientation_tolerance"):
         if f.has(key):
             v = f.number(key)
             if not v > 0:
                 raise f.error(key, f"must be > 0, got {v}")
-            kwargs[key] = v
+            tolerances[key] = v
+    position_tolerance = tolerances.get("position_tolerance", DEFAULT_POSITION_TOLERANCE)
     if f.has("quat_wxyz"):
         quat = f.vector("quat_wxyz", 4)
         if sum(v * v for v in quat) < 1e-18:
             raise f.error("quat_wxyz", "must not be zero")
-        return PoseGoal(quaternion=tuple(quat), **kwargs)
-    if "orientation_tolerance" in kwargs:
+        return PoseGoal(position, as_vec4(quat), frame=frame, position_tolerance=position_tolerance,
+                        orientation_tolerance=tolerances.get("orientation_tolerance", DEFAULT_ORIENTATION_TOLERANCE))
+    if "orientation_tolerance" in tolerances:
         raise f.error("orientation_tolerance", "needs quat_wxyz (a position goal has no orientation)")
-    return PositionGoal(**kwargs)
+    return PositionGoal(position, frame=frame, position_tolerance=position_tolerance)
 
 
 # ----------------------------------------------------------------------------- MBM problems
