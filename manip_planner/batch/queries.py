@@ -129,7 +129,7 @@ class _Checker:
         self.robots = available_robots()
         self.scenes = available_scenes()
         self._robot_cache: dict[str, object] = {}
-        self._scene_cache: dict[str, object] = {}
+        self._scene_cache: dict[str, tuple[dict[str, object], Scene]] = {}
         self._planner_cache: dict[str, str] = {}
 
     def error(self, line: int | None, field: str, problem: str) -> QueryFileError:
@@ -179,9 +179,10 @@ class _Checker:
                 raise self.error(line, "padding", f"{exc} (m)") from None
         return Query(str(qid), robot_name, scene, start, goal, planner, float(tl), pad)
 
-    def _scene(self, value: object, line: int | None) -> tuple[dict[str, object], object]:
+    def _scene(self, value: object, line: int | None) -> tuple[dict[str, object], Scene]:
         if isinstance(value, dict) and len(value) == 1 and isinstance(value.get("file", value.get("name")), str):
             value = str(value.get("file", value.get("name")))  # {"file": path} or {"name": scene}
+        inline: tuple[list[Mapping[str, object]], str, dict[str, dict[str, Sequence[float]]]] | None = None
         if isinstance(value, str):
             if value.endswith(".toml"):
                 path = Path(value)
@@ -205,17 +206,19 @@ class _Checker:
             if not isinstance(confs, dict) or not all(isinstance(c, dict) for c in confs.values()):
                 raise self.error(line, "scene.configurations", "must map robot names to {name: joint values}")
             spec = {"name": name, "obstacles": value["obstacles"], "configurations": confs}
+            # JSON values, checked by Scene.from_primitives (a bad one is a typed error below)
+            inline = (value["obstacles"], name, confs)
         else:
             raise self.error(line, "scene", f"must be a scene name, a .toml path or an object, got {value!r}")
         key = scene_key(spec)
         if key in self._scene_cache:  # the first spec object of this scene is shared (memory)
             return self._scene_cache[key]
         try:
-            if "obstacles" in spec:
-                obj = Scene.from_primitives(spec["obstacles"], name=str(spec["name"]),
-                                            configurations=spec["configurations"])  # type: ignore[arg-type]
+            if inline is not None:
+                obstacles, scene_name, configurations = inline
+                obj = Scene.from_primitives(obstacles, name=scene_name, configurations=configurations)
             else:
-                obj = load_scene(spec.get("file", spec.get("name")))  # type: ignore[arg-type]
+                obj = load_scene(str(spec.get("file", spec.get("name"))))
         except SceneFileError as exc:
             raise self.error(line, f"scene.{exc.field}" if "obstacles" in spec else "scene", str(exc)) from None
         except (InvalidParameterError, TypeError, ValueError) as exc:

@@ -70,7 +70,7 @@ def run_group(group: Sequence[PlannerSpec], problem: Problem, space: PlanningSpa
     if group[0].is_ompl:
         ours = group[0].get("validator", "ompl") == "ours"
         outs = ompl_adapter.run_ompl(space, start, goal, seed, time_limit, tuple(s.kind for s in group),
-                                     planner_range=group[0].get("range"),
+                                     planner_range=group[0].number("range"),
                                      motion_validator=space.motion_validator if ours else None)
         by_kind = {o.planner: o for o in outs}
         result = []

@@ -17,12 +17,15 @@ from __future__ import annotations
 
 import weakref
 from collections.abc import Callable
+from typing import TypeVar
 
 import numpy as np
 
 from manip_planner.paths import densify, path_length, segment_lengths, turning_angles
 from manip_planner.query.result import CheckCounts
-from manip_planner.spaces.base import PlanningSpace
+from manip_planner.spaces.base import PaddedSpace, PlanningSpace
+
+_Space = TypeVar("_Space", bound=PlanningSpace)
 
 #: The independent check tests states this fraction of the space's resolution apart.
 INDEPENDENT_RESOLUTION_FACTOR = 0.1
@@ -136,9 +139,11 @@ def path_and_playback_clearance(space: PlanningSpace, path: np.ndarray | None) -
     ``space.resolution`` apart).
     Keys: ``clearance_exact_final``, ``playback_contact_steps``, ``playback_clearance``.
     """
-    robot, scene = getattr(space, "robot", None), getattr(space, "scene", None)
-    if path is None or len(path) == 0 or robot is None or scene is None or not hasattr(robot, "velocity_limits"):
+    from manip_planner.spaces.arm import ArmSpace
+
+    if path is None or len(path) == 0 or not isinstance(space, ArmSpace):
         return {}
+    robot, scene = space.robot, space.scene
     from manip_planner.api import trajectory_free
     from manip_planner.execution.playback import PDPlayback, Player
     from manip_planner.query.solve import VERIFY_RESOLUTION_FACTOR
@@ -163,10 +168,10 @@ def path_and_playback_clearance(space: PlanningSpace, path: np.ndarray | None) -
     return out
 
 
-def _departure_space(space: PlanningSpace, path: np.ndarray | None) -> PlanningSpace:
+def _departure_space(space: _Space, path: np.ndarray | None) -> _Space:
     """``space`` at the padding ``path`` keeps everywhere, its departures from a start or goal within the
     padding included (:func:`manip_planner.query.departure.departure_floor`); ``space`` itself without padding."""
-    if path is None or len(path) == 0 or getattr(space, "padding", 0.0) <= 0.0:
+    if path is None or len(path) == 0 or not isinstance(space, PaddedSpace) or space.padding <= 0.0:
         return space
     from manip_planner.query.departure import departure_floor
 

@@ -277,11 +277,7 @@ def run_ompl(
         setup_time = time.perf_counter() - t0 - plan_time
         plan_counts = space.counts() - c0 + CheckCounts(motion_checks=int(si.getCheckedMotionCount()))
 
-        base = dict(
-            status=status.value,
-            message=message,
-            tree_sizes=(tree_nodes,) if tree_nodes else (),
-        )
+        tree_sizes = (tree_nodes,) if tree_nodes else ()
         settings = {"range": used_range, "resolution": float(space.resolution),
                     "longest_valid_segment_fraction": float(space.resolution) / sp.getMaximumExtent(),
                     "motion_validator": type(motion_validator).__name__ if motion_validator is not None else "ompl",
@@ -290,7 +286,7 @@ def run_ompl(
         if goal_states is not None and raw is not None:
             settings["goal_index"] = int(np.argmin([np.linalg.norm(raw[-1] - g) for g in goals]))
         if RAW in variants:
-            o = Outcome(RAW, **base, extra={"settings": settings})
+            o = Outcome(RAW, status=status.value, message=message, tree_sizes=tree_sizes, extra={"settings": settings})
             o.stage_times["plan"], o.stage_counts["plan"] = plan_time, plan_counts
             if raw is not None:
                 o.paths["raw"] = raw
@@ -301,7 +297,8 @@ def run_ompl(
         if seed % 2:
             order.reverse()
         for variant in order:
-            o = Outcome(variant, **base, extra={"settings": dict(settings)})
+            o = Outcome(variant, status=status.value, message=message, tree_sizes=tree_sizes,
+                        extra={"settings": dict(settings)})
             o.stage_times["plan"], o.stage_counts["plan"] = plan_time, plan_counts
             out[variant] = o
             if raw is None:

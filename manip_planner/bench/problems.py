@@ -39,10 +39,10 @@ import numpy as np
 from manip_planner.bench.maze_study import CASES
 from manip_planner.errors import InvalidParameterError, UnknownNameError
 from manip_planner.robot.loader import available_robots, load_robot
-from manip_planner.scene.scene import available_scenes, load_mbm_problems, load_scene
+from manip_planner.scene.scene import Scene, available_scenes, load_mbm_problems, load_scene
 from manip_planner.spaces.base import APFParams, PlanningSpace
 from manip_planner.spaces.arm import ArmSpace
-from manip_planner.spaces.maze2d import load_maze
+from manip_planner.spaces.maze2d import Maze2D, load_maze
 
 #: Splits a benchmark can select. ``all`` takes every problem.
 SPLITS = ("dev", "eval", "all")
@@ -93,11 +93,11 @@ class Problem:
 
 # ----------------------------------------------------------------------------- world factories
 @functools.lru_cache(maxsize=4)
-def _maze(name: str = "maze_2d") -> PlanningSpace:
+def _maze(name: str = "maze_2d") -> Maze2D:
     return load_maze(name)
 
 
-def maze_world(name: str = "maze_2d") -> PlanningSpace:
+def maze_world(name: str = "maze_2d") -> Maze2D:
     """The maze scene ``name`` (cached per process: the maze is immutable in use)."""
     return _maze(name)
 
@@ -108,18 +108,18 @@ def _mbm_file(path: str) -> dict:
     return {p.id: p for p in load_mbm_problems(path)}
 
 
-def mbm_world(path: str, problem_id: int) -> PlanningSpace:
+def mbm_world(path: str, problem_id: int) -> ArmSpace:
     """The arm space of MotionBenchMaker problem ``problem_id`` of the file ``path``."""
     p = _mbm_file(path)[problem_id]
     return _arm_space(p.robot, p.scene)
 
 
-def scene_world(robot: str, scene: str) -> PlanningSpace:
+def scene_world(robot: str, scene: str) -> ArmSpace:
     """The arm space of ``robot`` in the project scene ``scene``."""
     return _arm_space(robot, load_scene(scene))
 
 
-def _arm_space(robot: str, scene) -> PlanningSpace:
+def _arm_space(robot: str, scene: Scene) -> ArmSpace:
     """An :class:`~manip_planner.spaces.arm.ArmSpace` with the robot's defaults."""
     return ArmSpace(robot, scene)
 

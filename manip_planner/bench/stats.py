@@ -92,8 +92,8 @@ def summarize(records: Sequence[dict]) -> dict[tuple[str, str], dict[str, object
 def _post_time(r: dict) -> float | None:
     """Seconds of post-processing (shortening + smoothing, or OMPL's simplifier); ``None`` if none ran."""
     parts = [num(r.get(k)) for k in ("time_shorten_s", "time_smooth_s", "time_simplify_s")]
-    parts = [p for p in parts if p is not None]
-    return sum(parts) if parts else None
+    ran = [p for p in parts if p is not None]
+    return sum(ran) if ran else None
 
 
 def _pairs(records: Sequence[dict], a: str, b: str, scene: str = ALL) -> list[tuple[dict, dict]]:

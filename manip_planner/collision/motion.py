@@ -36,7 +36,8 @@ class MotionValidator(Protocol):
         motion_checks: motions checked so far.
     """
 
-    motion_checks: int
+    @property
+    def motion_checks(self) -> int: ...
 
     def is_valid(self, q0: np.ndarray, q1: np.ndarray) -> bool:
         """True when ``q0 -> q1`` is free (``q0`` is assumed valid)."""

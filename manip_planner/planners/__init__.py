@@ -8,7 +8,6 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-import dataclasses
 import inspect
 
 from manip_planner.errors import InvalidParameterError, UnknownNameError
@@ -29,9 +28,7 @@ def make_planner(name: str, **settings: object) -> RRTConnect:
         factory = PLANNERS[name]
     except KeyError:
         raise UnknownNameError("planner", name, PLANNERS) from None
-    valid = [k for k in inspect.signature(factory).parameters if k not in ("args", "kwargs", "apf")]
-    if factory is apf_rrt_connect:
-        valid += [f.name for f in dataclasses.fields(APFSteering) if f.name != "step_size"]
+    valid = list(inspect.signature(factory).parameters)
     unknown = sorted(set(settings) - set(valid))
     if unknown:
         raise InvalidParameterError(

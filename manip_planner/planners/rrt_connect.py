@@ -16,10 +16,10 @@ import numpy as np
 
 from manip_planner.query.budget import BudgetClock
 from manip_planner.errors import check_positive
-from manip_planner.planners.steering import APFSteering, Steering, StraightSteering
+from manip_planner.planners.steering import APFSteering, Attraction, Steering, StraightSteering
 from manip_planner.planners.tree import Tree
 from manip_planner.query.result import Status, TreeData
-from manip_planner.spaces.base import PlanningSpace
+from manip_planner.spaces.base import APFParams, PlanningSpace
 
 
 #: Samples are drawn from the generator this many at a time (cheaper than one by one).
@@ -226,6 +226,8 @@ def baseline(step_size: float | None = None) -> RRTConnect:
     return RRTConnect(steering=StraightSteering(step_size))
 
 
-def apf_rrt_connect(step_size: float | None = None, **apf: object) -> RRTConnect:
-    """APF-RRT-Connect; keyword arguments go to :class:`APFSteering`."""
-    return RRTConnect(steering=APFSteering(step_size=step_size, **apf))
+def apf_rrt_connect(step_size: float | None = None, params: APFParams | None = None,
+                    attraction: Attraction = Attraction.SAMPLE, goal_weight: float = 0.5) -> RRTConnect:
+    """APF-RRT-Connect; the arguments are those of :class:`APFSteering`."""
+    return RRTConnect(steering=APFSteering(step_size=step_size, params=params, attraction=attraction,
+                                           goal_weight=goal_weight))

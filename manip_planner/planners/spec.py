@@ -32,6 +32,7 @@ Nothing is built while parsing; :meth:`PlannerSpec.build` builds our planner obj
 
 from __future__ import annotations
 
+import dataclasses
 import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -116,6 +117,15 @@ class PlannerSpec:
     def get(self, key: str, default: object = None) -> object:
         return dict(self.settings).get(key, default)
 
+    def number(self, key: str) -> float | None:
+        """A numeric setting (checked by :meth:`from_settings`) as a float; ``None`` when it is not set."""
+        value = self.get(key)
+        if value is None:
+            return None
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise InvalidParameterError(f"planner {self.label}: {key} must be a number, got {value!r}")
+        return float(value)
+
     @property
     def postprocess(self) -> bool:
         """Whether our planner's path is shortened and smoothed (OMPL variants say it by their name)."""
@@ -137,10 +147,10 @@ class PlannerSpec:
 
         if self.is_ompl:
             raise InvalidParameterError(f"{self.kind} is an OMPL planner; only {', '.join(OURS)} build a planner object")
-        step = self.get("step")
+        step = self.number("step")
         if self.kind == "rrt-connect":
             return RRTConnect(StraightSteering(step), name=self.label)
-        gains = {k: float(self.get(k)) for k in ("C", "K", "R") if self.get(k) is not None}
+        gains = {k: v for k in ("C", "K", "R") if (v := self.number(k)) is not None}
         base = apf if apf is not None else (space.default_apf_params() if space is not None else None)
         params = None  # None: the space's gains, looked up when steering
         if base is not None:
@@ -152,9 +162,12 @@ class PlannerSpec:
         elif gains:
             raise InvalidParameterError(f"planner {self.label}: the gains it does not set are the space's; "
                                         "build it with the planning space")
-        kwargs = {"goal_weight": float(self.get("goal_weight"))} if self.get("goal_weight") is not None else {}
+        goal_weight = self.number("goal_weight")
         attraction = Attraction(self.get("attraction", Attraction.SAMPLE.value))
-        return RRTConnect(APFSteering(step_size=step, params=params, attraction=attraction, **kwargs), name=self.label)
+        steering = APFSteering(step_size=step, params=params, attraction=attraction)
+        if goal_weight is not None:
+            steering = dataclasses.replace(steering, goal_weight=goal_weight)
+        return RRTConnect(steering, name=self.label)
 
     def pipeline(self):
         """The post-processing passes of our planner: the default pipeline, or none (``postprocess=false``)."""

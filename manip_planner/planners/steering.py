@@ -19,7 +19,8 @@ from manip_planner.spaces.base import APFParams, PlanningSpace, unit
 class Steering(Protocol):
     """Steering rule. ``step_size`` is in space units (rad for arms); ``None`` means the space's default."""
 
-    step_size: float | None
+    @property
+    def step_size(self) -> float | None: ...
 
     def steer(
         self, space: PlanningSpace, q_near: np.ndarray, target: np.ndarray, tree_goal: np.ndarray, step: float

@@ -22,7 +22,8 @@ class PathPass(Protocol):
     best valid path it has (at worst its input).
     """
 
-    stage: str
+    @property
+    def stage(self) -> str: ...
 
     def apply(self, space: PlanningSpace, path: np.ndarray, clock: BudgetClock) -> np.ndarray: ...
 

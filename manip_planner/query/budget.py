@@ -11,6 +11,7 @@ import enum
 import numbers
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from manip_planner.errors import InvalidParameterError, check_positive
@@ -87,7 +88,7 @@ class Budget:
         if self.cancel is not None and not isinstance(self.cancel, CancelToken):
             raise InvalidParameterError(f"cancel must be a CancelToken, got {type(self.cancel).__name__}")
 
-    def start(self, check_counter: "callable[[], int] | None" = None) -> "BudgetClock":
+    def start(self, check_counter: Callable[[], int] | None = None) -> "BudgetClock":
         """Start the clock now. ``check_counter`` returns the space's current state-check count."""
         return BudgetClock(self, check_counter)
 

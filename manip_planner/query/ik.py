@@ -160,9 +160,9 @@ class IKSolver:
         m, d, fid = self.model, self._data, self.frame_id
         pose = isinstance(goal, PoseGoal)
         tp = np.asarray(goal.position)
-        tR = goal.rotation if pose else None
+        tR = goal.rotation if isinstance(goal, PoseGoal) else None
         p_tol = s.tolerance_factor * goal.position_tolerance
-        o_tol = s.tolerance_factor * goal.orientation_tolerance if pose else math.inf
+        o_tol = s.tolerance_factor * goal.orientation_tolerance if isinstance(goal, PoseGoal) else math.inf
         lo, hi, eye, max_step = self._lo, self._hi, self._eye, s.max_step
         damping, error_damping = s.damping, s.error_damping
         q = np.clip(np.asarray(q0, dtype=float), lo, hi)

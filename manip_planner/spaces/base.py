@@ -12,7 +12,7 @@ from __future__ import annotations
 import abc
 import math
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import Protocol, Self, runtime_checkable
 
 import numpy as np
 
@@ -22,6 +22,7 @@ from manip_planner.errors import (
     StateDimensionError,
     check_positive,
 )
+from manip_planner.collision.motion import MotionValidator
 from manip_planner.collision.motion import bisection_order  # noqa: F401  (re-exported: it lived here)
 from manip_planner.query.result import CheckCounts
 
@@ -70,10 +71,13 @@ class PlanningSpace(Protocol):
     upper: np.ndarray
     resolution: float
     name: str
-    motion_validator: object
+
+    @property
+    def motion_validator(self) -> MotionValidator: ...
 
     def validate_state(self, q: object, what: str = "state") -> np.ndarray: ...
     def sample(self, rng: np.random.Generator) -> np.ndarray: ...
+    def sample_many(self, rng: np.random.Generator, n: int) -> np.ndarray: ...
     def is_valid(self, q: np.ndarray) -> bool: ...
     def is_motion_valid(self, q0: np.ndarray, q1: np.ndarray, resolution: float | None = None) -> bool: ...
     def motions_valid(self, q0s: np.ndarray, q1s: np.ndarray) -> np.ndarray: ...
@@ -86,6 +90,7 @@ class PlanningSpace(Protocol):
     ) -> np.ndarray: ...
     def default_apf_params(self) -> APFParams: ...
     def counts(self) -> CheckCounts: ...
+    def state_check_count(self) -> int: ...
 
 
 @runtime_checkable
@@ -94,7 +99,7 @@ class PaddedSpace(Protocol):
 
     padding: float
 
-    def with_padding(self, padding: float) -> "PaddedSpace": ...
+    def with_padding(self, padding: float) -> Self: ...
 
 
 @runtime_checkable

@@ -54,7 +54,7 @@ def _index(text: str) -> dict[str, int]:
         token += "_"
     newlines: dict[int, int] = {}  # marker number -> line breaks in the value it replaced
     names: dict[int, str | None] = {}  # marker number -> its field (None: a key added to an empty table)
-    tables: list[tuple[str, MutableMapping]] = []
+    tables: list[tuple[str, Table]] = []
 
     def walk(mark: MutableMapping, prefix: str) -> None:
         plain = False
@@ -93,16 +93,17 @@ def _index(text: str) -> dict[str, int]:
         line += rendered.count("\n", pos, m.start())
         pos = m.start()
         at[number] = line + shift
-        if names[number] is not None:
-            lines[names[number]] = line + shift
+        field = names[number]
+        if field is not None:
+            lines[field] = line + shift
         shift += newlines[number]
     for name, table in tables:
         body = table.as_string()
-        m = pattern.search(body)
-        if m is None:
+        first = pattern.search(body)
+        if first is None:
             continue
         # the header is the line just above the body; the body's lines before its first marker are unchanged
-        lines[name] = at[int(m.group(1))] - body.count("\n", 0, m.start()) - 1
+        lines[name] = at[int(first.group(1))] - body.count("\n", 0, first.start()) - 1
     return lines
 
 

@@ -70,7 +70,7 @@ def rewrite_golden(text: str, lengths: Mapping[int, float], *, path: str | Path 
     where = FieldLines(text)
     queries = data.get("queries")
     tables = tomlkit.parse(text).get("queries")
-    if not isinstance(tables, AoT):
+    if not isinstance(tables, AoT) or not isinstance(queries, list):
         raise SuiteFileError(path, "queries", "cannot add golden values: write the query as a [[queries]] table "
                              "(not an inline table)", where.line_of("queries"))
     has_default_tol = "golden_tolerance" in (data.get("defaults") or {})
@@ -110,8 +110,8 @@ def rewrite_golden(text: str, lengths: Mapping[int, float], *, path: str | Path 
     for i, new_text in edited.items():
         doc["queries"][i]["golden_length"] = _number(new_text, line_end)  # tomlkit keeps the spacing and comment
     for i, keys in added.items():  # a goal that is not a plain key (a sub-table): tomlkit places the keys
-        for key, value in keys:
-            doc["queries"][i].add(key, _number(value, line_end))
+        for key, key_text in keys:
+            doc["queries"][i].add(key, _number(key_text, line_end))
     out = doc.as_string()
     try:
         reparsed = tomllib.loads(out)

@@ -10,9 +10,10 @@ errors with their line), loads the robot and the scene, and builds a
 from __future__ import annotations
 
 import re
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import replace
 from pathlib import Path
+from typing import Any, TypeVar
 
 from manip_planner.data import Fields, _is_finite_number, _short, read_toml
 from manip_planner.errors import InvalidParameterError, InvalidStateError, SceneFileError, UnknownNameError
@@ -43,6 +44,8 @@ from manip_planner.suite.schema import (
 )
 from manip_planner.execution.trajectory import TimeParameterization
 from manip_planner.collision.contacts import ContactRules, held_geometry
+
+_T = TypeVar("_T")
 
 
 class _Parser:
@@ -127,7 +130,8 @@ class _Parser:
                 raise self.error(key, str(exc)) from None
         return scene
 
-    def _world_part(self, top: Fields, key: str, load, available) -> tuple[object, str]:
+    def _world_part(self, top: Fields, key: str, load: Callable[[str | Path], _T],
+                    available: Callable[[], list[str]]) -> tuple[_T, str]:
         """Load the suite's ``robot`` or ``scene``: a packaged name or a .toml path relative to the suite."""
         if not top.has(key):
             valid = available()
@@ -183,21 +187,26 @@ class _Parser:
 
     def _trajectory(self, f: Fields) -> TimeParameterization:
         self.check_keys(f, TRAJECTORY_KEYS, "[trajectory]")
-        kwargs = {}
+        scales: dict[str, float] = {}
         for key in TRAJECTORY_KEYS:
             if f.has(key):
                 v = self._number(f, key, "a fraction of the robot's limit", lower=0.0, strict=True)
                 if v > 1.0:
                     raise self.error(f._name(key), f"must be in (0, 1] (a fraction of the robot's limit), got {v}")
-                kwargs[key] = v
-        return TimeParameterization(**kwargs)
+                scales[key] = v
+        return TimeParameterization(
+            velocity_scale=scales.get("velocity_scale", TimeParameterization.velocity_scale),
+            acceleration_scale=scales.get("acceleration_scale", TimeParameterization.acceleration_scale),
+        )
 
     def _playback(self, f: Fields) -> PDPlayback | KinematicPlayback | None:
         self.check_keys(f, PLAYBACK_KEYS, "[playback]")
         mode = f.text("mode", "pd")
         if mode not in PLAYBACK_MODES:
             raise self.error(f._name("mode"), f"must be one of {', '.join(PLAYBACK_MODES)}, got {mode!r}", PLAYBACK_MODES)
-        return {"pd": PDPlayback(), "kinematic": KinematicPlayback(), "none": None}[mode]
+        modes: dict[str, PDPlayback | KinematicPlayback | None] = {"pd": PDPlayback(), "kinematic": KinematicPlayback(),
+                                                                   "none": None}
+        return modes[mode]
 
     def _number(self, f: Fields, key: str, unit: str, *, lower: float | None = None, strict: bool = False,
                 upper: float | None = None) -> float:
@@ -282,7 +291,7 @@ class _Parser:
             return qf if qf.has(key) else defaults if defaults.has(key) else None
 
         base = Expectations()
-        values: dict[str, object] = {}
+        values: dict[str, Any] = {}  # a float or a bool per field of Expectations, checked here
         for key, unit in EXPECTATION_UNITS.items():
             src = pick(key)
             if src is not None:

@@ -9,7 +9,9 @@ A malformed suite is a collection error naming the file, the line and the field.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Iterator
+from typing import TYPE_CHECKING
 
 import pytest
 
@@ -19,6 +21,9 @@ from manip_planner.suite.parse import load_suite
 from manip_planner.suite.run import QueryOutcome, query_failure, run_query
 from manip_planner.suite.schema import QuerySpec, Suite
 from manip_planner.testing import CheckFailedError
+
+if TYPE_CHECKING:  # pytest's own names for these types (it exports no public alias)
+    from _pytest._code.code import TerminalRepr, TracebackStyle
 
 
 class SuiteFile(pytest.File):
@@ -55,7 +60,9 @@ class SuiteQuery(pytest.Item):
 
     @property
     def suite(self) -> Suite:
-        return self.parent.suite
+        parent = self.parent
+        assert isinstance(parent, SuiteFile), "a SuiteQuery is collected by its SuiteFile"
+        return parent.suite
 
     def runtest(self) -> None:
         self.outcome = outcome = run_query(self.suite, self.query, keep_plan=False)
@@ -67,7 +74,8 @@ class SuiteQuery(pytest.Item):
         if not outcome.passed:
             raise query_failure(self.suite, outcome)
 
-    def repr_failure(self, excinfo: pytest.ExceptionInfo[BaseException], style=None) -> str:
+    def repr_failure(self, excinfo: pytest.ExceptionInfo[BaseException],
+                     style: TracebackStyle | None = None) -> str | TerminalRepr:
         if isinstance(excinfo.value, CheckFailedError) and self.outcome is not None:
             lines = [v.message for v in excinfo.value.violations]
             if self.outcome.details:  # an unexpected exception inside the query: its traceback
@@ -75,7 +83,7 @@ class SuiteQuery(pytest.Item):
             return "\n".join(lines)
         return super().repr_failure(excinfo, style=style)
 
-    def reportinfo(self) -> tuple[object, int | None, str]:
+    def reportinfo(self) -> tuple[os.PathLike[str] | str, int | None, str]:
         line = None if self.query.line is None else self.query.line - 1
         return self.path, line, f"suite {self.suite.name}, query {self.query.name}"
 

@@ -54,7 +54,7 @@ class ClearanceReport:
     distance: float
     radius: float
     where: str = ""
-    pair: tuple[str, str] = ()
+    pair: tuple[str, str] | tuple[()] = ()
     index: int | None = None
 
 
@@ -134,6 +134,7 @@ def find_clearance_violations(space: ArmSpace, path: object, min_clearance: floa
     rep = path_clearance(space, path, c, resolution, stop_below=c)
     if rep.distance >= c:
         return []
+    assert rep.pair, "a distance below the search radius comes with its pair"
     return [Violation(
         "clearance",
         f"clearance {1000 * rep.distance:.1f} mm < {1000 * c:.1f} mm between {rep.pair[0]} and {rep.pair[1]} "

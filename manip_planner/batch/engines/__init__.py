@@ -6,8 +6,6 @@ The contract they share (:class:`Task`, :class:`Engine`, deadlines, errors) is :
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
 from manip_planner.batch.engines.contract import (
     ENGINES,
     TIMEOUT_FACTOR,
@@ -17,8 +15,10 @@ from manip_planner.batch.engines.contract import (
     EngineError,
     RayUnavailableError,
     Task,
+    TaskFunction,
     deadline_s,
 )
+from manip_planner.batch.execute import execute_job
 from manip_planner.batch.engines.local import LocalEngine
 from manip_planner.batch.engines.ray_engine import RayEngine
 from manip_planner.errors import InvalidParameterError, UnknownNameError, check_positive
@@ -26,7 +26,7 @@ from manip_planner.errors import InvalidParameterError, UnknownNameError, check_
 
 def make_engine(name: str, *, workers: int | None = None, address: str | None = None,
                 timeout_factor: float = TIMEOUT_FACTOR, timeout_grace: float = TIMEOUT_GRACE_S,
-                execute: Callable[[Task], object] | None = None) -> Engine:
+                execute: TaskFunction | None = None) -> Engine:
     """An engine by name; every setting is checked (and a Ray address reached) before any work.
 
     ``execute`` is the task function (default :func:`manip_planner.batch.execute.execute_job`, for batch
@@ -43,15 +43,13 @@ def make_engine(name: str, *, workers: int | None = None, address: str | None = 
         raise InvalidParameterError(f"workers must be a positive integer, got {workers!r}")
     check_positive("timeout_factor", timeout_factor)
     check_positive("timeout_grace", timeout_grace, allow_zero=True)
-    kwargs = dict(timeout_factor=timeout_factor, timeout_grace=timeout_grace)
-    if execute is not None:
-        kwargs["execute"] = execute
+    run = execute if execute is not None else execute_job
     if name == "local":
         if address is not None:
             raise InvalidParameterError("--address is for the ray engine; the local engine runs on this machine")
-        return LocalEngine(workers or 2, **kwargs)
+        return LocalEngine(workers or 2, timeout_factor=timeout_factor, timeout_grace=timeout_grace, execute=run)
 
-    return RayEngine(workers, address, **kwargs)
+    return RayEngine(workers, address, timeout_factor=timeout_factor, timeout_grace=timeout_grace, execute=run)
 
 
 __all__ = ["ENGINES", "Engine", "EngineError", "LocalEngine", "RayUnavailableError", "TIMEOUT_FACTOR", "TIMEOUT_GRACE_S", "Task",

@@ -17,7 +17,7 @@ another.
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable
-from typing import Protocol
+from typing import Any, Protocol
 
 from manip_planner.errors import ManipPlannerError
 
@@ -29,6 +29,11 @@ TIMEOUT_FACTOR = 3.0
 TIMEOUT_GRACE_S = 10.0
 #: Seconds a new worker may take to start and import.
 WORKER_START_TIMEOUT_S = 180.0
+#: An engine's task function: called with each task given to ``run`` (the caller's task type, a
+#: :class:`Task`), it returns the task's result.
+TaskFunction = Callable[[Any], object]
+#: Where ``run`` sends each result (what the task function returned, or the task's ``failure``).
+ResultSink = Callable[[Any], None]
 
 
 class EngineError(ManipPlannerError, RuntimeError):
@@ -53,9 +58,10 @@ class Task(Protocol):
 
 
 class Engine(Protocol):
+    name: str
     workers: int
 
-    def run(self, tasks: Iterable[Task], emit: Callable[[object], None]) -> None: ...
+    def run(self, tasks: Iterable[Task], emit: ResultSink) -> None: ...
 
     def close(self) -> None: ...
 
@@ -65,5 +71,5 @@ def deadline_s(task: Task, factor: float, grace: float) -> float:
     return task.budget_s * factor + grace
 
 
-__all__ = ["ENGINES", "Engine", "EngineError", "RayUnavailableError", "TIMEOUT_FACTOR", "TIMEOUT_GRACE_S", "Task",
-           "WORKER_START_TIMEOUT_S", "deadline_s"]
+__all__ = ["ENGINES", "Engine", "EngineError", "RayUnavailableError", "ResultSink", "TIMEOUT_FACTOR", "TIMEOUT_GRACE_S",
+           "Task", "TaskFunction", "WORKER_START_TIMEOUT_S", "deadline_s"]

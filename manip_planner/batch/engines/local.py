@@ -14,12 +14,21 @@ import multiprocessing as mp
 import os
 import signal
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Iterable
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 
-from manip_planner.batch.engines.contract import TIMEOUT_FACTOR, TIMEOUT_GRACE_S, WORKER_START_TIMEOUT_S, EngineError, Task, deadline_s
+from manip_planner.batch.engines.contract import (
+    TIMEOUT_FACTOR,
+    TIMEOUT_GRACE_S,
+    WORKER_START_TIMEOUT_S,
+    EngineError,
+    ResultSink,
+    Task,
+    TaskFunction,
+    deadline_s,
+)
 from manip_planner.batch.execute import (
     STATUS_ERROR,
     STATUS_HUNG,
@@ -60,7 +69,7 @@ class LocalEngine:
     name = "local"
 
     def __init__(self, workers: int = 2, *, timeout_factor: float = TIMEOUT_FACTOR,
-                 timeout_grace: float = TIMEOUT_GRACE_S, execute: Callable[[Task], object] = execute_job) -> None:
+                 timeout_grace: float = TIMEOUT_GRACE_S, execute: TaskFunction = execute_job) -> None:
         self.workers = int(workers)
         self.timeout_factor, self.timeout_grace = float(timeout_factor), float(timeout_grace)
         self.execute = execute
@@ -92,7 +101,7 @@ class LocalEngine:
         self._slots = []
 
     # --------------------------------------------------------------- running
-    def run(self, jobs: Iterable[Task], emit: Callable[[object], None]) -> None:
+    def run(self, jobs: Iterable[Task], emit: ResultSink) -> None:
         """Run ``jobs`` (tasks) and ``emit`` one result per task; see :mod:`manip_planner.batch.engines`."""
         it = iter(jobs)
         exhausted = False

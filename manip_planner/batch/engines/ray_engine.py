@@ -16,9 +16,17 @@ from __future__ import annotations
 
 import socket
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Iterable
 
-from manip_planner.batch.engines.contract import TIMEOUT_FACTOR, TIMEOUT_GRACE_S, RayUnavailableError, Task, deadline_s
+from manip_planner.batch.engines.contract import (
+    TIMEOUT_FACTOR,
+    TIMEOUT_GRACE_S,
+    RayUnavailableError,
+    ResultSink,
+    Task,
+    TaskFunction,
+    deadline_s,
+)
 from manip_planner.errors import InvalidParameterError
 from manip_planner.batch.execute import STATUS_ERROR, STATUS_HUNG, STATUS_WORKER_DIED, execute_job
 
@@ -64,7 +72,7 @@ class RayEngine:
 
     def __init__(self, workers: int | None = None, address: str | None = None, *,
                  timeout_factor: float = TIMEOUT_FACTOR, timeout_grace: float = TIMEOUT_GRACE_S,
-                 execute: Callable[[Task], object] = execute_job) -> None:
+                 execute: TaskFunction = execute_job) -> None:
         try:
             import ray
         except ImportError:
@@ -75,11 +83,9 @@ class RayEngine:
         if address is not None:
             check_address(address)
         if not ray.is_initialized():
-            kwargs: dict[str, object] = dict(include_dashboard=False, log_to_driver=False)
-            if address is None:
-                kwargs["num_cpus"] = workers or 2
             try:
-                ray.init(address=address, **kwargs)
+                ray.init(address=address, include_dashboard=False, log_to_driver=False,
+                         num_cpus=(workers or 2) if address is None else None)
             except (ConnectionError, RuntimeError, ValueError) as exc:
                 raise RayUnavailableError(f"cannot start or join Ray (address {address!r}): {exc}") from None
             self._started = True
@@ -99,7 +105,7 @@ class RayEngine:
             self._ray.shutdown()
         self._started = False
 
-    def run(self, jobs: Iterable[Task], emit: Callable[[object], None]) -> None:
+    def run(self, jobs: Iterable[Task], emit: ResultSink) -> None:
         """Run ``jobs`` (tasks) and ``emit`` one result per task; see :mod:`manip_planner.batch.engines`."""
         ray = self._ray
         from ray.exceptions import RayError, TaskCancelledError, WorkerCrashedError
