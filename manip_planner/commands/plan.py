@@ -29,7 +29,7 @@ from pathlib import Path
 
 from manip_planner.atomic import write_text
 from manip_planner.commands import EXIT_OK, cancel_on_sigint, check_outputs, check_seed, check_time_limit, exit_code_for
-from manip_planner.errors import InvalidParameterError
+from manip_planner.errors import InvalidParameterError, as_vec3, as_vec4
 from manip_planner.execution.export import DEFAULT_RATE_HZ, check_rate
 
 
@@ -164,7 +164,12 @@ def parse_numbers(text: str, n: int, option: str) -> list[float]:
 
 def goal_from_args(args: argparse.Namespace):
     """The goal of ``plan``'s arguments: a configuration (name or values), a named pose, or a pose/position goal."""
-    from manip_planner.query.goals import PoseGoal, PositionGoal
+    from manip_planner.query.goals import (
+        DEFAULT_ORIENTATION_TOLERANCE,
+        DEFAULT_POSITION_TOLERANCE,
+        PoseGoal,
+        PositionGoal,
+    )
 
     given = [o for o, v in (("--goal", args.goal), ("--goal-pose", args.goal_pose), ("--goal-position", args.goal_position))
              if v is not None]
@@ -180,15 +185,16 @@ def goal_from_args(args: argparse.Namespace):
             if v is not None:
                 raise InvalidParameterError(f"{option} applies to --goal-pose or --goal-position only")
         return parse_configuration(args.goal)
-    tol = {} if args.position_tolerance is None else {"position_tolerance": args.position_tolerance}
+    p_tol = DEFAULT_POSITION_TOLERANCE if args.position_tolerance is None else args.position_tolerance
     if args.goal_pose is not None:
         v = parse_numbers(args.goal_pose, 7, "--goal-pose (x,y,z,qw,qx,qy,qz)")
-        if args.orientation_tolerance is not None:
-            tol["orientation_tolerance"] = args.orientation_tolerance
-        return PoseGoal(tuple(v[:3]), tuple(v[3:]), frame=args.frame, **tol)
+        o_tol = DEFAULT_ORIENTATION_TOLERANCE if args.orientation_tolerance is None else args.orientation_tolerance
+        return PoseGoal(as_vec3(v[:3]), as_vec4(v[3:]), frame=args.frame, position_tolerance=p_tol,
+                        orientation_tolerance=o_tol)
     if args.orientation_tolerance is not None:
         raise InvalidParameterError("--orientation-tolerance applies to --goal-pose only")
-    return PositionGoal(tuple(parse_numbers(args.goal_position, 3, "--goal-position (x,y,z)")), frame=args.frame, **tol)
+    return PositionGoal(as_vec3(parse_numbers(args.goal_position, 3, "--goal-position (x,y,z)")), frame=args.frame,
+                        position_tolerance=p_tol)
 
 
 def _summary_lines(plan) -> list[str]:
@@ -276,7 +282,9 @@ def run(args: argparse.Namespace) -> int:
     pad = {} if args.padding is None else {"padding": args.padding}
     spec = parse_our_planner(args.planner)
     custom_gains = any(spec.get(k) is not None for k in ("C", "K", "R"))  # the gains not given are the world's
-    playback = {"pd": PDPlayback(), "kinematic": KinematicPlayback(), "none": None}[args.playback]
+    playbacks: dict[str, PDPlayback | KinematicPlayback | None] = {"pd": PDPlayback(), "kinematic": KinematicPlayback(),
+                                                                   "none": None}
+    playback = playbacks[args.playback]
     with cell_warnings() as seen, cancel_on_sigint() as token:
         budget = Budget(time_limit=args.time_limit, cancel=token)
         if args.mbm is not None:

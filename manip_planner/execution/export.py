@@ -24,6 +24,7 @@ import numpy as np
 from manip_planner.atomic import atomic_open
 from manip_planner.errors import InvalidParameterError
 from manip_planner.execution.trajectory import Trajectory
+from manip_planner.robot.model import Robot
 
 #: Sampling rate of the exported trajectory unless one is given, Hz.
 DEFAULT_RATE_HZ = 100.0
@@ -89,7 +90,7 @@ class TrajectorySamples:
         return ["time_s", *pos, *vel, *acc]
 
 
-def joint_units(robot: object) -> tuple[str, ...]:
+def joint_units(robot: Robot) -> tuple[str, ...]:
     """``"m"`` for each prismatic arm joint of ``robot`` (a :class:`~manip_planner.robot.loader.Robot`), else ``"rad"``."""
     model = robot.model
     out = []

@@ -180,10 +180,9 @@ class Player:
         self._adr = qpos_addresses(robot, self.model)
         self._dof_adr = np.array([self.model.jnt_dofadr[self.model.joint(n).id] for n in robot.joint_names])
 
-    def _set_gains(self, q0: np.ndarray) -> np.ndarray:
-        """Servo gains for the inertia at ``q0``; returns the per-joint inertia (kg m^2)."""
+    def _set_gains(self, q0: np.ndarray, s: PDPlayback) -> np.ndarray:
+        """Servo gains of ``s`` for the inertia at ``q0``; returns the per-joint inertia (kg m^2)."""
         m, d = self.model, self.data
-        s = self.settings
         d.qpos[self._adr] = q0
         d.qvel[:] = 0
         mujoco.mj_forward(m, d)
@@ -209,8 +208,9 @@ class Player:
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
         dt = self.settings.timestep
-        pd = isinstance(self.settings, PDPlayback)
-        settle = self.settings.settle_time if pd else 0.0
+        settings = self.settings
+        pd = isinstance(settings, PDPlayback)
+        settle = settings.settle_time if isinstance(settings, PDPlayback) else 0.0
         n = int(np.ceil((trajectory.duration + settle) / dt - 1e-9)) + 1
         times = np.arange(n) * dt
         ref = trajectory.sample(1.0 / dt) if trajectory.duration > 0 else trajectory
@@ -219,8 +219,8 @@ class Player:
             return arr[min(k, len(arr) - 1)] if order == 0 or k < len(arr) else np.zeros(self.robot.dof)
 
         q0 = trajectory.positions[0]
-        if pd:
-            self._set_gains(q0)
+        if isinstance(settings, PDPlayback):
+            self._set_gains(q0, settings)
         d.qpos[self._adr] = q0
         d.qvel[:] = 0.0
         positions = np.empty((n, self.robot.dof))

@@ -120,12 +120,12 @@ class Obstacle:
     def mujoco_size(self) -> list[float]:
         """MuJoCo's ``size`` triple for this shape (half sizes; a cylinder's or capsule's half length; none for a mesh)."""
         if self.type == "box":
-            return list(_size(self.half_extents))
+            return list(shape_size(self.half_extents))
         if self.type in ("cylinder", "capsule"):
-            return [_size(self.radius), 0.5 * _size(self.length), 0.0]
+            return [shape_size(self.radius), 0.5 * shape_size(self.length), 0.0]
         if self.type == "mesh":
             return [0.0, 0.0, 0.0]
-        return [_size(self.radius), 0.0, 0.0]
+        return [shape_size(self.radius), 0.0, 0.0]
 
     def local_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """Centre ``(3,)`` and half sizes ``(3,)`` of a box in the obstacle's frame that contains the shape, m."""
@@ -135,11 +135,11 @@ class Obstacle:
             return 0.5 * (lo + hi), 0.5 * (hi - lo)
         if self.type == "box":
             return np.zeros(3), np.asarray(self.half_extents, dtype=float)
-        radius = _size(self.radius)
+        radius = shape_size(self.radius)
         if self.type == "sphere":
             return np.zeros(3), np.full(3, radius)
         cap = radius if self.type == "capsule" else 0.0
-        return np.zeros(3), np.array([radius, radius, 0.5 * _size(self.length) + cap])
+        return np.zeros(3), np.array([radius, radius, 0.5 * shape_size(self.length) + cap])
 
     def to_dict(self) -> dict[str, object]:
         """The obstacle in the file format's fields."""
@@ -188,8 +188,9 @@ def _quat(value: npt.ArrayLike) -> tuple[float, float, float, float]:
 _T = TypeVar("_T")
 
 
-def _size(value: _T | None) -> _T:
-    """A size field of the obstacle's shape (set for every shape that needs it: ``__post_init__`` checks)."""
+def shape_size(value: _T | None) -> _T:
+    """A size field (``radius``, ``half_extents`` ...) of a shape that has it (an :class:`Obstacle`'s
+    ``__post_init__`` checks that its shape's fields are set)."""
     assert value is not None, "a size field the shape needs is unset"
     return value
 

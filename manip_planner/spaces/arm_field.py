@@ -82,9 +82,9 @@ class ArmPotentialField:
         self._ee_data = robot.model.createData()
         self._target_data = robot.model.createData()
         self._jac_key: bytes | None = None
-        self._jac: np.ndarray | None = None
+        self._jac = np.zeros((6, 0))  # placeholder until the first q (no key matches None)
         self._ee_key: bytes | None = None
-        self._ee: tuple | None = None
+        self._ee: tuple[np.ndarray, list[float], list[list[float]]] = (np.zeros((6, 0)), [], [])  # likewise
         self._target_cache: dict[bytes, tuple[list[float], list[list[float]]]] = {}
         self._rep_cache: dict[tuple[bytes, float], np.ndarray] = {}
         self._link_mask = self._support_masks()

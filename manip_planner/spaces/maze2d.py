@@ -8,8 +8,10 @@ Single checks (a state, an exact segment test, the APF repulsion) run in compile
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+import dataclasses
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
+from typing import TypeVar
 
 import numpy as np
 
@@ -50,15 +52,17 @@ class Rectangle:
             )
 
 
-def _as_shape(kind: type, value: object, what: str, fields: str):
+_Shape = TypeVar("_Shape", Circle, Rectangle)
+
+
+def _as_shape(kind: type[_Shape], value: object, what: str, fields: str) -> _Shape:
     """``value`` as a ``kind`` (a :class:`Circle` or :class:`Rectangle`, or a tuple of its fields), or a typed error."""
     if isinstance(value, kind):
         return value
-    try:
-        items = tuple(value)  # type: ignore[arg-type]
-    except TypeError:
-        raise InvalidParameterError(f"each {what} must be a {kind.__name__} or {fields}, got {value!r}") from None
-    n = len(kind.__dataclass_fields__)
+    if not isinstance(value, Iterable):
+        raise InvalidParameterError(f"each {what} must be a {kind.__name__} or {fields}, got {value!r}")
+    items = tuple(value)
+    n = len(dataclasses.fields(kind))
     if len(items) != n:
         raise InvalidParameterError(f"a {what} needs {n} numbers {fields}, got {value!r}")
     if not all(isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool) for v in items):
@@ -114,7 +118,7 @@ class Maze2D(SpaceBase):
         rectangles: Sequence[Rectangle] = (),
         resolution: float = 0.1,
         step_size: float = 1.0,
-        configurations: dict[str, Sequence[float]] | None = None,
+        configurations: Mapping[str, Sequence[float]] | None = None,
     ) -> None:
         check_positive("width", width)
         check_positive("height", height)

@@ -11,7 +11,7 @@ from __future__ import annotations
 import inspect
 import time
 from collections.abc import Mapping, Sequence
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, TypedDict, Unpack
 
 import numpy as np
 import pinocchio as pin
@@ -20,6 +20,7 @@ import rerun.blueprint as rrb
 
 from manip_planner.errors import InvalidParameterError, UnknownNameError, check_positive
 from manip_planner.paths import densify
+from manip_planner.query.goals import PoseGoal, PositionGoal
 from manip_planner.query.result import PlanResult, Status
 from manip_planner.robot.loader import Robot
 from manip_planner.scene.scene import Obstacle, Scene
@@ -114,7 +115,7 @@ def log_attached_shape(
         host_frame = model.frames[model.getFrameId(host, pin.BODY)]
         M = (host_frame.placement.inverse() * frame.placement).homogeneous @ M
     e = entity_path(root, "robot", host, "attached", name)
-    rec.log(e, rr.Transform3D(translation=M[:3, 3], quaternion=matrices_to_quats_xyzw(M[:3, :3])),
+    rec.log(e, rr.Transform3D(translation=M[:3, 3], quaternion=rr.Quaternion(xyzw=matrices_to_quats_xyzw(M[:3, :3]))),
             obstacle_shapes([obstacle], ATTACHED_COLOR), static=True)
     return e
 
@@ -248,14 +249,13 @@ def log_arm_result(
         pos = kin.ee_positions(np.asarray(q, dtype=float)[None])
         rec.log(e, rr.Points3D(pos, colors=[color], radii=0.015, labels=[name]), static=True)
         out.append(e)
-    target = getattr(result.goal_report, "goal", None)
-    if getattr(target, "position", None) is not None:  # a pose or position goal: its target, with axes for a pose
+    target = None if result.goal_report is None else result.goal_report.goal
+    if isinstance(target, (PoseGoal, PositionGoal)):  # a pose or position goal: its target, with axes for a pose
         e = entity_path(root, "goal_pose")
         p = np.asarray(target.position, dtype=float)
         rec.log(e, rr.Points3D([p], colors=[GOAL_COLOR], radii=0.01, labels=["target"]), static=True)
-        rotation = getattr(target, "rotation", None)
-        if rotation is not None:
-            axes = rr.Arrows3D(origins=[p] * 3, vectors=0.08 * np.asarray(rotation).T,
+        if isinstance(target, PoseGoal):
+            axes = rr.Arrows3D(origins=[p] * 3, vectors=0.08 * np.asarray(target.rotation).T,
                                colors=[(230, 60, 60), (60, 200, 60), (60, 90, 230)])
             rec.log(entity_path(root, "goal_pose", "axes"), axes, static=True)
         out.append(e)
@@ -286,9 +286,9 @@ def log_arm_result(
         out.append(e)
     if force_nodes is not None and space is not None and result.trees:
         nodes = _pick_force_nodes(result, force_nodes) if isinstance(force_nodes, int) else list(force_nodes)
-        e = log_apf_forces(rec, space, result, nodes, root=root, kin=kin)
-        if e:
-            out.append(e)
+        forces = log_apf_forces(rec, space, result, nodes, root=root, kin=kin)
+        if forces:
+            out.append(forces)
     e = entity_path(root, "summary")
     rec.log(e, rr.TextDocument(summary_markdown(result, f"{robot.name} in {scene.name}", stage_status), media_type="text/markdown"),
             static=True)
@@ -321,6 +321,19 @@ def arm_blueprint(root: str = "arm") -> rrb.Blueprint:
 
 
 #: The keyword options of :func:`log_arm_result` that :func:`record_arm_result` passes on.
+class ArmLogOptions(TypedDict, total=False):
+    """The keyword options of :func:`log_arm_result` that :func:`record_arm_result` passes on."""
+
+    times: np.ndarray | None
+    positions: np.ndarray | None
+    playback: PlaybackReport | None
+    space: ArmSpace | None
+    force_nodes: int | Sequence[tuple[int, int]] | None
+    trace_step: float
+    attached: Sequence[tuple[str, Pose, Obstacle]]
+    stage_status: Mapping[str, Status | None] | None
+
+
 _LOG_OPTIONS = frozenset(inspect.signature(log_arm_result).parameters) - {"rec", "result", "robot", "scene", "root"}
 
 
@@ -331,7 +344,7 @@ def record_arm_result(
     *,
     target: RecordingTarget,
     root: str = "arm",
-    **options: object,
+    **options: Unpack[ArmLogOptions],
 ) -> RecordingInfo:
     """Write an arm result to ``target``: :func:`log_arm_result` (its arguments, its layout) in a recording of
     its own, with the arm's blueprint.

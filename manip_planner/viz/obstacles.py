@@ -15,6 +15,7 @@ from scipy.spatial import ConvexHull
 
 from manip_planner.rotations import quat_to_matrix, wxyz_to_xyzw
 from manip_planner.errors import InvalidParameterError
+from manip_planner.scene.obstacle import shape_size
 from manip_planner.scene.scene import Obstacle, Scene
 from manip_planner.viz.common import entity_path
 
@@ -39,22 +40,26 @@ def obstacle_shapes(obstacles: Sequence[Obstacle], color: Sequence[int] = SCENE_
     if len(kinds) != 1:
         raise InvalidParameterError(f"obstacle_shapes needs obstacles of one type, got {sorted(kinds) or 'none'}")
     kind = kinds.pop()
-    common = dict(centers=[o.pos for o in obstacles], colors=[tuple(color)], fill_mode="solid",
-                  labels=[o.name for o in obstacles], show_labels=False)
+    centers = [o.pos for o in obstacles]
+    colors = [tuple(color)]
+    labels = [o.name for o in obstacles]
+    quaternions = [wxyz_to_xyzw(o.quat_wxyz).tolist() for o in obstacles]
     if kind == "box":
-        return rr.Boxes3D(half_sizes=[o.half_extents for o in obstacles],
-                          quaternions=[wxyz_to_xyzw(o.quat_wxyz).tolist() for o in obstacles], **common)
+        return rr.Boxes3D(half_sizes=[shape_size(o.half_extents) for o in obstacles], quaternions=quaternions,
+                          centers=centers, colors=colors, fill_mode="solid", labels=labels, show_labels=False)
     if kind == "cylinder":
-        return rr.Cylinders3D(radii=[o.radius for o in obstacles], lengths=[o.length for o in obstacles],
-                              quaternions=[wxyz_to_xyzw(o.quat_wxyz).tolist() for o in obstacles], **common)
+        return rr.Cylinders3D(radii=[shape_size(o.radius) for o in obstacles],
+                              lengths=[shape_size(o.length) for o in obstacles], quaternions=quaternions,
+                              centers=centers, colors=colors, fill_mode="solid", labels=labels, show_labels=False)
     if kind == "capsule":
-        return rr.Capsules3D(radii=[o.radius for o in obstacles], lengths=[o.length for o in obstacles],
-                             translations=[o.pos for o in obstacles],
-                             quaternions=[wxyz_to_xyzw(o.quat_wxyz).tolist() for o in obstacles],
-                             **{k: v for k, v in common.items() if k != "centers"})
+        return rr.Capsules3D(radii=[shape_size(o.radius) for o in obstacles],
+                             lengths=[shape_size(o.length) for o in obstacles], translations=centers,
+                             quaternions=quaternions, colors=colors, fill_mode="solid", labels=labels,
+                             show_labels=False)
     if kind == "mesh":
         return _hull_meshes(obstacles, color)
-    return rr.Ellipsoids3D(half_sizes=[[o.radius] * 3 for o in obstacles], **common)
+    return rr.Ellipsoids3D(half_sizes=[[shape_size(o.radius)] * 3 for o in obstacles], centers=centers, colors=colors,
+                           fill_mode="solid", labels=labels, show_labels=False)
 
 
 def _hull_meshes(obstacles: Sequence[Obstacle], color: Sequence[int]) -> rr.Mesh3D:
