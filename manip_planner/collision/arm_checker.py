@@ -207,10 +207,11 @@ class ArmValidityChecker:
             return False
         return self.padding == 0.0 or self._padding_kept(q, broad)
 
-    def _padding_kept(self, q: np.ndarray, broad: SphereBroadPhase) -> bool:
+    def _padding_kept(self, q: np.ndarray, broad: SphereBroadPhase | None) -> bool:
         """Every moving-link (held-object) / obstacle pair, allowed pairs aside, at least ``padding`` apart, at a
         state MuJoCo found free (its kinematics are current): exact distances of the pairs whose spheres come
         within it (``broad``: the state's active set, whose grown obstacles skip the allowed pairs)."""
+        assert broad is not None, "a padding comes with the sphere broad phase (checked when built)"
         obs, _ = broad.geom_bounds(q)
         if not obs.size:
             return True
@@ -230,6 +231,7 @@ class ArmValidityChecker:
             return []
         q = np.asarray(q, dtype=float)
         broad = self._active(q)[0]
+        assert broad is not None, "every active set has a broad phase when the checker has one"
         m, d, ft = self.narrow.model, self.narrow.data, self._fromto
         d.qpos[:] = q
         mujoco.mj_kinematics(m, d)
@@ -278,7 +280,7 @@ class ArmValidityChecker:
         groups: dict[tuple[bool, ...], list[int]] = {}
         for i, q in enumerate(qs):  # the very test of the single-state path
             groups.setdefault(self.rules.key(q), []).append(i)
-        out = []
+        out: list[tuple[int, np.ndarray | None, SphereBroadPhase | None]] = []
         for key, members in groups.items():
             rows = np.asarray(members, dtype=np.int64)
             broad, mask = self._broad_for(key), self.rules.mask(key)
@@ -301,8 +303,8 @@ class ArmValidityChecker:
                 out[i] = self._narrow_free(qs[i], mask, broad)
             return out
         out = np.ones(len(qs), dtype=bool)
-        for i in np.flatnonzero(self._undecided(qs)):
-            out[i] = self._narrow_free(qs[i], self._mask0, self.broad)
+        for row in np.flatnonzero(self._undecided(qs)):
+            out[row] = self._narrow_free(qs[row], self._mask0, self.broad)
         return out
 
     def all_valid(self, qs: np.ndarray) -> bool:
@@ -313,8 +315,8 @@ class ArmValidityChecker:
         self.state_checks += len(qs)
         if self._scoped:
             return all(self._narrow_free(qs[i], mask, broad) for i, mask, broad in self._undecided_scoped(qs))
-        for i in np.flatnonzero(self._undecided(qs)):
-            if not self._narrow_free(qs[i], self._mask0, self.broad):
+        for row in np.flatnonzero(self._undecided(qs)):
+            if not self._narrow_free(qs[row], self._mask0, self.broad):
                 return False
         return True
 
@@ -393,6 +395,8 @@ class ArmValidityChecker:
     # ------------------------------------------------------------------ reach (for certification)
     def speed_profile(self, direction: np.ndarray) -> np.ndarray:
         """Per-link speed bounds (m per rad) along ``direction`` (see :meth:`SphereBroadPhase.speed_profile`)."""
+        if self.broad is None:
+            raise InvalidParameterError("speed bounds need the sphere broad phase (broad_phase=True)")
         return self.broad.speed_profile(direction)
 
     def _exact_reach(

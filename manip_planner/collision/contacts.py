@@ -16,6 +16,7 @@ at a configuration (the pose computation drawing code uses).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -23,8 +24,9 @@ import numpy as np
 import pinocchio as pin
 
 from manip_planner.scene.cell import GROUPS, HeldObject
-from manip_planner.errors import InvalidParameterError, UnknownNameError
+from manip_planner.errors import InvalidParameterError, UnknownNameError, as_vec3
 from manip_planner.robot.loader import Robot
+from manip_planner.scene.obstacle import shape_size
 from manip_planner.scene.scene import Obstacle, Scene
 
 #: Largest radius of a held object's covering spheres, m (finer grids for larger objects).
@@ -106,12 +108,12 @@ def cover_primitive(shape: Obstacle, max_radius: float = COVER_RADIUS) -> tuple[
     if shape.type not in ("box", "cylinder", "sphere"):
         raise InvalidParameterError(f"no covering spheres for a held {shape.type}")
     if shape.type == "sphere":
-        centers, radii = np.zeros((1, 3)), np.array([shape.radius])
+        centers, radii = np.zeros((1, 3)), np.array([shape_size(shape.radius)])
     else:
         if shape.type == "box":
             half = np.asarray(shape.half_extents, dtype=float)
         else:
-            half = np.array([shape.radius, shape.radius, 0.5 * shape.length])
+            half = np.array([shape_size(shape.radius), shape_size(shape.radius), 0.5 * shape_size(shape.length)])
         step = max_radius / math.sqrt(3.0)  # cell half size
         while True:
             n = np.maximum(1, np.ceil(half / step)).astype(int)
@@ -159,11 +161,7 @@ def relative_shape(robot: Robot, q: np.ndarray, obstacle: Obstacle, link: str) -
     pos = R_link.T @ (np.asarray(obstacle.pos) - p_link)
     R = R_link.T @ _rotation(obstacle.quat_wxyz)
     qt = pin.Quaternion(R)
-    d = obstacle.to_dict()
-    d.update(pos=tuple(pos.tolist()), quat_wxyz=(qt.w, qt.x, qt.y, qt.z))
-    sizes = {k: (tuple(d[k]) if isinstance(d[k], list) else d[k]) for k in ("half_extents", "radius", "length")
-             if k in d}
-    return Obstacle(obstacle.type, d["pos"], d["quat_wxyz"], name=obstacle.name, **sizes)
+    return dataclasses.replace(obstacle, pos=as_vec3(pos.tolist()), quat_wxyz=(qt.w, qt.x, qt.y, qt.z))
 
 
 class ContactRules:

@@ -10,9 +10,12 @@ space's bounds; bounds are the state space's business.
 
 from __future__ import annotations
 
-from typing import Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 import numpy as np
+
+if TYPE_CHECKING:  # pragma: no cover
+    from manip_planner.collision.mujoco import CollisionChecker
 
 
 @runtime_checkable
@@ -68,7 +71,7 @@ class PaddedChecker(ClearanceChecker, Protocol):
     """
 
     padding: float
-    narrow: object
+    narrow: CollisionChecker
     narrow_checks: int
 
     def with_padding(self, padding: float) -> "PaddedChecker":
@@ -76,4 +79,13 @@ class PaddedChecker(ClearanceChecker, Protocol):
         ...
 
 
-__all__ = ["ClearanceChecker", "PaddedChecker", "StateValidityChecker"]
+@runtime_checkable
+class ExplainingChecker(Protocol):
+    """A checker that names the pairs in collision at a state (for messages)."""
+
+    def explain(self, q: np.ndarray) -> str:
+        """Names of the pairs in collision at ``q`` ("" when free)."""
+        ...
+
+
+__all__ = ["ClearanceChecker", "ExplainingChecker", "PaddedChecker", "StateValidityChecker"]

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+from typing import TypedDict
 
 import mujoco
 import numpy as np
@@ -32,18 +33,34 @@ import numpy as np
 from manip_planner.scene.cell import HeldObject
 from manip_planner.collision.mujoco import held_geom_name
 from manip_planner.errors import HeldObjectCollisionError, InvalidParameterError, StateDimensionError, UnknownNameError
-from manip_planner.collision.motion import CertifiedMotionValidator, DiscreteMotionValidator, MotionValidator
+from manip_planner.collision.motion import (
+    CertifiedMotionValidator,
+    DiscreteMotionValidator,
+    MotionValidator,
+    ReachChecker,
+)
 from manip_planner.query.result import CheckCounts
 from manip_planner.robot.loader import Robot, load_robot
 from manip_planner.scene.scene import Obstacle, Scene, load_scene
 from manip_planner.spaces.base import APFParams, SpaceBase
-from manip_planner.collision.validity import ClearanceChecker, PaddedChecker
+from manip_planner.collision.validity import ClearanceChecker, ExplainingChecker, PaddedChecker
 from manip_planner.collision.arm_checker import ArmValidityChecker, check_padding
 from manip_planner.spaces.arm_field import ArmAPF, ArmPotentialField
 from manip_planner.collision.contacts import default_touch, welded_links
 
 #: Spaces at other paddings an :class:`ArmSpace` keeps built (see :meth:`ArmSpace.with_padding`).
 _PADDED_KEPT = 8
+
+
+class _ArmSettings(TypedDict):
+    """The keyword settings an :class:`ArmSpace` was built with (its derived spaces are built with the same)."""
+
+    resolution: float | None
+    step_size: float | None
+    apf_params: APFParams | None
+    apf: ArmAPF | None
+    certified: bool
+    padding: float | None
 
 
 class ArmSpace(SpaceBase):
@@ -80,8 +97,8 @@ class ArmSpace(SpaceBase):
     ) -> None:
         robot = load_robot(robot) if isinstance(robot, str) else robot
         scene = load_scene(scene) if isinstance(scene, str) else scene
-        self._settings = dict(resolution=resolution, step_size=step_size, apf_params=apf_params, apf=apf,
-                              certified=certified, padding=padding)
+        self._settings = _ArmSettings(resolution=resolution, step_size=step_size, apf_params=apf_params, apf=apf,
+                                      certified=certified, padding=padding)
         desc = robot.description
         super().__init__(
             robot.lower,
@@ -108,10 +125,13 @@ class ArmSpace(SpaceBase):
     def _use_checker(self, checker: ClearanceChecker, certified: bool) -> None:
         self.checker = checker
         self.certified = certified
+        if certified and not isinstance(checker, ReachChecker):
+            raise InvalidParameterError(f"certified motions need a checker that proves motions free (speed_profile, "
+                                        f"certify); {type(checker).__name__} does not: give certified=False")
         self.motion_validator: MotionValidator = (
-            CertifiedMotionValidator(self.checker)
-            if self.certified
-            else DiscreteMotionValidator(self.checker, self.resolution)
+            CertifiedMotionValidator(checker)
+            if isinstance(checker, ReachChecker) and certified
+            else DiscreteMotionValidator(checker, self.resolution)
         )
         self._fine: dict[float, DiscreteMotionValidator] = {}
 
@@ -206,7 +226,9 @@ class ArmSpace(SpaceBase):
         never changes, so this is checked once, here)."""
         h = self.scene.held[i]
         touch = default_touch(self.robot, h.link) if h.touch is None else h.touch
-        m, d = self.checker.narrow.model, self.checker.narrow.data
+        checker = self.checker
+        assert isinstance(checker, PaddedChecker), "called for a MuJoCo-backed checker only (see __init__)"
+        m, d = checker.narrow.model, checker.narrow.data
         mujoco.mj_kinematics(m, d)
         g = m.geom(held_geom_name(i)).id
         fromto = np.zeros(6)
@@ -223,6 +245,8 @@ class ArmSpace(SpaceBase):
 
     def check_held(self, q: np.ndarray) -> None:
         """Raise :class:`HeldObjectCollisionError` if at ``q`` a held object touches a link it may not touch."""
+        if not isinstance(self.checker, PaddedChecker):
+            raise InvalidParameterError(f"{type(self.checker).__name__} has no MuJoCo checker to find held-object contacts")
         narrow = self.checker.narrow
         bad = [c for c in narrow.contacts(np.asarray(q, dtype=float))
                if (c.geom1.startswith("held object") or c.geom2.startswith("held object"))
@@ -353,6 +377,8 @@ class ArmSpace(SpaceBase):
 
     def explain(self, q: np.ndarray) -> str:
         """Names of the pairs in collision at ``q`` ("" when free); for messages."""
+        if not isinstance(self.checker, ExplainingChecker):
+            return ""
         return self.checker.explain(np.asarray(q, dtype=float))
 
     # --------------------------------------------------------------------- APF

@@ -18,8 +18,9 @@ import pinocchio as pin
 
 from manip_planner.collision.broadphase import kernel, packed
 from manip_planner.collision.broadphase.spheres import RobotSpheres, robot_spheres
-from manip_planner.errors import StateDimensionError
+from manip_planner.errors import StateDimensionError, as_vec3
 from manip_planner.robot.loader import Robot
+from manip_planner.scene.obstacle import shape_size
 from manip_planner.scene.scene import Scene
 from manip_planner.collision.contacts import held_geometry
 
@@ -31,7 +32,7 @@ MESH_BOX_PAD_M = 1e-6
 _AXES = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
 
 
-def _joint_axis(joint: object) -> tuple[int, tuple[float, float, float]]:
+def _joint_axis(joint: pin.JointModel) -> tuple[int, tuple[float, float, float]]:
     """Kernel joint type and unit axis (joint frame) of a Pinocchio joint model."""
     short = joint.shortname()
     for prefix, code in (("JointModelR", kernel.REVOLUTE), ("JointModelP", kernel.PRISMATIC)):
@@ -41,7 +42,7 @@ def _joint_axis(joint: object) -> tuple[int, tuple[float, float, float]]:
                 return code, _AXES[rest]
             if rest in ("evoluteUnaligned", "rismaticUnaligned"):
                 a = np.asarray(joint.axis, dtype=float)
-                return code, tuple((a / np.linalg.norm(a)).tolist())
+                return code, as_vec3((a / np.linalg.norm(a)).tolist())
     raise StateDimensionError(f"joint type {short} is not supported by the sphere broad phase")
 
 
@@ -107,7 +108,7 @@ def pack_scene(scene: Scene, allowed: np.ndarray | None = None, n_slots: int = 0
         R[i] = pin.Quaternion(w, x, y, z).normalized().toRotationMatrix()
         p[i] = ob.pos
         if ob.type == "capsule":
-            size[i] = (ob.radius, 0.5 * ob.length + ob.radius, 0.0)
+            size[i] = (shape_size(ob.radius), 0.5 * shape_size(ob.length) + shape_size(ob.radius), 0.0)
         elif ob.type == "mesh":
             centre, half = ob.local_bounds()
             p[i] = np.asarray(ob.pos) + R[i] @ centre

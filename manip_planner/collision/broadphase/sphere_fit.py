@@ -36,7 +36,7 @@ import numpy as np
 from scipy.optimize import linprog
 from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError
 
-from manip_planner.errors import ManipPlannerError
+from manip_planner.errors import InvalidParameterError, ManipPlannerError
 
 #: Added to every radius, m; covers the rounding of the cell-vertex computation.
 RADIUS_EPSILON = 1e-7
@@ -267,7 +267,7 @@ def refine(
     Every round is a valid cover by the radius rule, whatever the centres and weights.
     Returns ``(mean overshoot m, centres (k, 3), radii (k,))``.
     """
-    best = None
+    best: tuple[float, np.ndarray, np.ndarray] | None = None
     for _ in range(REFINE_ROUNDS):
         centres, weights, cells = power_cells(hull, centres, weights, samples)
         radii = cell_radii(centres, cells)
@@ -278,6 +278,7 @@ def refine(
         keep = cell_radii(moved, cells) < radii
         centres = np.where(keep[:, None], moved, centres)
         weights = np.where(keep, cell_radii(centres, cells), radii) ** 2
+    assert best is not None, "REFINE_ROUNDS >= 1: the first round sets best"
     return best
 
 
@@ -289,9 +290,11 @@ def fit_hull(hull: Hull, max_spheres: int, rng: np.random.Generator) -> tuple[np
     fail to lower the best score by :data:`MIN_RELATIVE_GAIN`. Each count starts
     from slab centres along the principal axis and from k-means centres.
     """
+    if max_spheres < 1:
+        raise InvalidParameterError(f"max_spheres must be >= 1, got {max_spheres}")
     samples = sample_volume(hull, VOLUME_SAMPLES, rng)
     directions = fibonacci_directions(SCORE_DIRECTIONS)
-    best = None
+    best: tuple[float, np.ndarray, np.ndarray] | None = None
     misses = 0
     for k in range(1, max_spheres + 1):
         starts = [slabs(samples, k)] + [kmeans(samples, k, rng) for _ in range(KMEANS_RESTARTS if k > 1 else 0)]
@@ -301,9 +304,11 @@ def fit_hull(hull: Hull, max_spheres: int, rng: np.random.Generator) -> tuple[np
                 best, misses = cand, -1
             elif cand[0] < best[0] and len(cand[2]) <= len(best[2]):
                 best = cand
+        assert best is not None, "every sphere count has a start (the slab centres)"
         misses += 1
         if best[0] <= TARGET_MEAN_OVERSHOOT or misses >= PATIENCE:
             break
+    assert best is not None, "max_spheres >= 1: the loop ran"
     return best[1], best[2]
 
 

@@ -136,7 +136,7 @@ def geom_hull_vertices(model: mujoco.MjModel, geom_id: int) -> np.ndarray:
 # ----------------------------------------------------------------------------- the robot's spheres
 def _robot_geoms(robot, model) -> list[tuple[int, int]]:
     """``(geom id, link index)`` of every geom of the robot's links; each link must have one."""
-    index = {}
+    index: dict[str, list[int]] = {}
     for g in range(model.ngeom):
         body = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, int(model.geom_bodyid[g]))
         if body not in robot.links:
@@ -149,7 +149,7 @@ def _robot_geoms(robot, model) -> list[tuple[int, int]]:
                 " (supported: mesh, box, sphere, ellipsoid, capsule, cylinder)"
             )
         index.setdefault(body, []).append(g)
-    out = []
+    out: list[tuple[int, int]] = []
     for li, link in enumerate(robot.links):
         if link not in index:
             raise SphereFitError(f"link {link!r} has no collision geom in the MuJoCo model; nothing to cover")
