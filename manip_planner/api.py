@@ -17,6 +17,7 @@ from __future__ import annotations
 import dataclasses
 import time
 from collections.abc import Mapping
+from typing import TypedDict, Unpack
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -416,6 +417,19 @@ def trajectory_free(
     return True
 
 
+class PlanOptions(TypedDict, total=False):
+    """The keyword options of :func:`plan` that :func:`plan_mbm` passes on (all but ``space``)."""
+
+    seed: int | np.random.Generator
+    time_limit: float | None
+    budget: Budget | None
+    postprocess: Pipeline | None
+    time_parameterization: TimeParameterization | None
+    playback: PDPlayback | KinematicPlayback | None
+    ik: IKSettings | None
+    padding: float | None
+
+
 def plan_mbm(
     path: str | Path,
     problem: int,
@@ -423,7 +437,8 @@ def plan_mbm(
     *,
     robot: Robot | str | None = None,
     goal_contact: float | None = None,
-    **kwargs: object,
+    space: ArmSpace | None = None,
+    **kwargs: Unpack[PlanOptions],
 ) -> ArmPlan:
     """Plan one MotionBenchMaker problem (by its ``id``) the same way as :func:`plan`.
 
@@ -442,7 +457,7 @@ def plan_mbm(
         prob = allow_goal_contact(prob, goal_contact)
     robot_obj = load_robot(robot or prob.robot) if not isinstance(robot, Robot) else robot
     _check_joint_names(prob, robot_obj)
-    space = kwargs.pop("space", None) or build_space(robot_obj, prob.scene)
+    space = space or build_space(robot_obj, prob.scene)
     for which, q in (("start", prob.start), ("goal", prob.goal)):
         try:
             space.validate_state(q, which)

@@ -19,6 +19,8 @@ from manip_planner.errors import InvalidParameterError, check_positive
 #: Largest ``time_limit`` a :class:`Budget` accepts, s (one hour). A query that may run longer
 #: states ``time_limit=None`` and bounds itself with ``max_iterations`` or ``max_checks``.
 MAX_TIME_LIMIT_S = 3600.0
+#: ``time_limit`` of a default :class:`Budget`, s.
+DEFAULT_TIME_LIMIT_S = 1.0
 
 
 def _real(name: str, value: object) -> None:
@@ -67,7 +69,7 @@ class Budget:
         cancel: optional token to stop the query from another thread.
     """
 
-    time_limit: float | None = 1.0
+    time_limit: float | None = DEFAULT_TIME_LIMIT_S
     max_iterations: int | None = None
     max_checks: int | None = None
     cancel: CancelToken | None = field(default=None, compare=False)

@@ -30,7 +30,7 @@ from typing import Callable
 import mujoco
 import numpy as np
 
-from manip_planner.query.budget import Budget
+from manip_planner.query.budget import DEFAULT_TIME_LIMIT_S, Budget
 from manip_planner.errors import check_real_coordinates
 from manip_planner.query.goals import GoalSet, JointGoal, PoseGoal, PositionGoal
 from manip_planner.query.result import PlanResult, Status
@@ -132,7 +132,7 @@ def _state_of(space, value: object, what: str) -> np.ndarray | None:
     return space.validate_state(value, what)
 
 
-def _departure_rng(seed: object) -> np.random.Generator:
+def _departure_rng(seed: int | np.random.Generator) -> np.random.Generator:
     if isinstance(seed, np.random.Generator):
         return np.random.default_rng(int(seed.integers(2**63)))
     return np.random.default_rng((int(seed), 0xDE9A))
@@ -157,12 +157,14 @@ def solve_departing(
     for k, (q, what) in enumerate(((q_start, "start"), (q_goal, "goal"))):
         if not within[k]:
             continue
+        assert q is not None, "a state within the padding is a state"
         dep = find_departure(space, q, rng)
         if dep is None:
             status = Status.INVALID_START if k == 0 else Status.INVALID_GOAL
             name = planner if isinstance(planner, str) else getattr(planner, "name", str(planner))
             return PlanResult(
-                status, name, q_start, q_goal if q_goal is not None else np.full(space.dof, np.nan),
+                status, name, q_start if q_start is not None else np.full(space.dof, np.nan),
+                q_goal if q_goal is not None else np.full(space.dof, np.nan),
                 message=f"{what} is within the padding ({space.explain(q)}) and no state keeping it was found "
                 f"within {MAX_DEPARTURE} rad along a motion certified at {1000 * max(0.0, obstacle_distance(space, q) - DEPARTURE_SLACK):.2f} mm",
             )
@@ -171,7 +173,7 @@ def solve_departing(
     if budget is not None and budget.time_limit is not None:
         kwargs["budget"] = dataclasses.replace(budget, time_limit=max(budget.time_limit - spent, 1e-6))
     elif budget is None:
-        kwargs["budget"] = Budget(time_limit=max(Budget().time_limit - spent, 1e-6))
+        kwargs["budget"] = Budget(time_limit=max(DEFAULT_TIME_LIMIT_S - spent, 1e-6))
     s_exit = departures[0].exit if departures[0] is not None else start
     g_exit = departures[1].exit if departures[1] is not None else goal
     inner = solve(space, s_exit, g_exit, planner, postprocess, **kwargs)
@@ -183,9 +185,7 @@ def _joined(space, inner: PlanResult, departures, q_start, q_goal, spent: float,
     """``inner`` with the departures added to each stage's path and to the final one."""
     ds, dg = departures
 
-    def join(path: np.ndarray | None) -> np.ndarray | None:
-        if path is None:
-            return None
+    def join(path: np.ndarray) -> np.ndarray:
         parts = ([ds.state[None, :]] if ds is not None else []) + [path] + ([dg.state[None, :]] if dg is not None else [])
         return np.concatenate(parts)
 
@@ -211,7 +211,7 @@ def _joined(space, inner: PlanResult, departures, q_start, q_goal, spent: float,
         start=q_start if q_start is not None else inner.start,
         goal=q_goal if (q_goal is not None and dg is not None) else inner.goal,
         paths={k: join(v) for k, v in inner.paths.items()},
-        path=join(inner.path),
+        path=None if inner.path is None else join(inner.path),
         stage_times=times,
         verified=verified,
         message=message,

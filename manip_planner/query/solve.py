@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from typing import TYPE_CHECKING
 
@@ -14,7 +15,7 @@ from manip_planner.query.goals import GoalReport, GoalSet, JointGoal, PoseGoal, 
 from manip_planner.planners import RRTConnect, make_planner
 from manip_planner.planners.base import Planner
 from manip_planner.postprocess import Pipeline
-from manip_planner.query.result import CheckCounts, PlanResult, Status
+from manip_planner.query.result import CheckCounts, PlanResult, Status, TreeData
 from manip_planner.spaces.base import NamedConfigurations, PaddedSpace, PlanningSpace, RobotSpace
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -150,8 +151,9 @@ def _solve(
     times: dict[str, float] = {}
     counts: dict[str, CheckCounts] = {}
     paths: dict[str, np.ndarray] = {}
-    report: dict[str, object] | None = None  # GoalReport fields, for goal objects
-    iterations, trees = 0, ()
+    report: GoalReport | None = None  # for goal objects
+    iterations = 0
+    trees: tuple[TreeData, ...] = ()
 
     def stage(name: str, t0: float, c0: CheckCounts) -> None:
         times[name] = time.perf_counter() - t0
@@ -161,11 +163,13 @@ def _solve(
         return PlanResult(
             status, planner.name, q_start, q_goal, paths=paths, path=path, stage_times=times, stage_counts=counts,
             iterations=iterations, trees=trees, seed=seed_int, message=message, verified=verified,
-            goal_report=None if report is None else GoalReport(**report),
+            goal_report=report,
         )
 
     t0, c0 = time.perf_counter(), space.counts()
-    goal_args: dict[str, object] = {}
+    goal_roots: list[np.ndarray] = []  # the other goal candidates (goal objects only)
+    goal_sampler: GoalRegion | None = None
+    many_goals = False
     status, message = Status.SOLVED, ""
     if not space.is_valid(q_start):
         status, message = Status.INVALID_START, "start is in collision"
@@ -175,7 +179,7 @@ def _solve(
         found = region.stage(work_clock)
         stage("ik", t1, c1)
         t0, c0 = time.perf_counter() - pre_t, space.counts() - pre_c
-        report = {"kind": type(task).__name__.removesuffix("Goal").lower(), "ik": found, "goal": task}
+        report = GoalReport(kind=type(task).__name__.removesuffix("Goal").lower(), ik=found, goal=task)
         if len(found.solutions) == 0:
             status, message = Status.INVALID_GOAL, found.reason()
             reason = work_clock.stop_reason()
@@ -184,31 +188,32 @@ def _solve(
                 message = f"the budget ran out in the IK stage; {found.reason()}"
         else:
             q_goal = found.solutions[0]
-            goal_args = {"goal_roots": list(found.solutions[1:]), "goal_sampler": region}
+            goal_roots, goal_sampler, many_goals = list(found.solutions[1:]), region, True
     elif members is not None:
         valid = [q for q in members if space.is_valid(q)]
-        report = {"kind": "set", "in_collision": len(members) - len(valid), "goal": goal}
+        report = GoalReport(kind="set", in_collision=len(members) - len(valid), goal=goal)
         if not valid:
             status, message = Status.INVALID_GOAL, f"all {len(members)} goal configurations are in collision"
         else:
             q_goal = valid[0]
-            goal_args = {"goal_roots": valid[1:]}
+            goal_roots, many_goals = valid[1:], True
     elif not space.is_valid(q_goal):
         status, message = Status.INVALID_GOAL, "goal is in collision"
     if not status.solved:
         stage("plan", t0, c0)
         return finish(status, message)
 
-    out = planner.solve(space, q_start, q_goal, rng, work_clock, **goal_args)
+    out = planner.solve(space, q_start, q_goal, rng, work_clock, goal_roots=goal_roots, goal_sampler=goal_sampler)
     stage("plan", t0, c0)
     counts["plan"] = counts["plan"] + CheckCounts(nearest_queries=out.nearest_queries)
     iterations, trees = out.iterations, out.trees
     status, message = out.status, out.message
     if report is not None:
-        report.update(candidates=out.goal_roots, reached=out.goal_index)
+        report = dataclasses.replace(report, candidates=out.goal_roots, reached=out.goal_index)
     if not out.status.solved:
         return finish(status, message)
-    if goal_args:
+    assert out.path is not None, "a solved planner output has its path"
+    if many_goals:
         q_goal = out.path[-1].copy()
     path = paths["raw"] = out.path
     for p in postprocess:
@@ -241,21 +246,22 @@ def _solve(
             status = Status.VERIFICATION_FAILED
             message = "no stage's path passed the fine independent check"
         stage("verify", t0, c0)
-    if region is not None and final is not None:
-        errors = _task_goal_errors(region, final[-1])
-        report.update(errors)
-        if not errors["within_tolerance"]:
+    if region is not None and report is not None and final is not None:
+        p_err, o_err, within = _task_goal_errors(region, final[-1])
+        report = dataclasses.replace(report, position_error=p_err, orientation_error=o_err, within_tolerance=within)
+        if not within:
             status, final, verified = Status.VERIFICATION_FAILED, None, False
-            message = (f"the final pose error ({errors['position_error']:.2e} m, {errors['orientation_error']} rad) "
+            message = (f"the final pose error ({p_err:.2e} m, {o_err} rad) "
                        "exceeds the goal's tolerance")
     return finish(status, message, final, verified)
 
 
-def _task_goal_errors(region: "GoalRegion", q_end: np.ndarray) -> dict[str, object]:
-    """The final state's pose error (forward kinematics): the :class:`GoalReport` fields it fills."""
+def _task_goal_errors(region: GoalRegion, q_end: np.ndarray) -> tuple[float, float | None, bool]:
+    """The final state's pose error (forward kinematics): position error (m), orientation error (rad; ``None``
+    for a position goal) and whether they are within the goal's tolerances (the :class:`GoalReport` fields)."""
     p_err, o_err = region.solver.errors(region.goal, q_end)
     within = region.goal.satisfied(*region.solver.frame_pose(q_end))
-    return {"position_error": p_err, "orientation_error": o_err, "within_tolerance": bool(within)}
+    return p_err, o_err, bool(within)
 
 
 def _configuration(space: PlanningSpace, value: object, what: str) -> np.ndarray:
