@@ -311,6 +311,7 @@ def _after_planning(
     settings: TimeParameterization, playback: PDPlayback | KinematicPlayback | None,
 ) -> dict[str, object]:
     """The trajectory and playback stages of a solved ``result``: the :class:`ArmPlan` fields they fill."""
+    assert result.path is not None, "called for a solved result, which has its path"
     robot_obj = space.robot
     timings: dict[str, float] = {}
     out: dict[str, object] = {"trajectory": None, "playback": None, "timings": timings}
