@@ -138,3 +138,10 @@ def check_real_coordinates(value: object, what: str) -> None:
     for x in items:
         if isinstance(x, (bool, np.bool_)) or not isinstance(x, (numbers.Real, np.floating, np.integer)):
             raise InvalidStateError(f"{what} must hold real numbers, got {x!r} ({type(x).__name__})")
+
+
+class MissingExtraError(ManipPlannerError, ImportError):
+    """A feature needs an optional dependency group (an *extra*) that is not installed.
+
+    The message names the feature, the missing packages and the command that installs them,
+    e.g. ``pip install 'manip_planner[batch]'`` (:mod:`manip_planner.extras`)."""

@@ -12,33 +12,32 @@ module                 what
 ``run``                :func:`plan_many`
 =====================  ==================================================================
 
-Ray is optional (``pip install 'manip_planner[batch]'``); it is imported only by the ray engine.
+The package's names load on first use (PEP 562), so that the engines (which the benchmark runner
+uses) import without the ``batch`` extra; the modules that need pyarrow (``store``, and ``queries``
+for Parquet query files) raise :class:`~manip_planner.errors.MissingExtraError` naming
+``pip install 'manip_planner[batch]'`` when it is missing, and the ray engine does the same for Ray.
 """
 
-from manip_planner.batch.engines import ENGINES, EngineError, RayUnavailableError
-from manip_planner.batch.generate import mbm_queries, random_queries
-from manip_planner.batch.queries import DuplicateQueryIdError, Query, QueryFileError, check_queries, read_queries, write_queries
-from manip_planner.batch.run import BatchSummary, plan_many
-from manip_planner.batch.seeds import query_seed
-from manip_planner.batch.store import SCHEMA, TIMING_COLUMNS, DatasetMismatchError, load_results
+import importlib
 
-__all__ = [
-    "BatchSummary",
-    "DatasetMismatchError",
-    "DuplicateQueryIdError",
-    "ENGINES",
-    "EngineError",
-    "Query",
-    "QueryFileError",
-    "RayUnavailableError",
-    "SCHEMA",
-    "TIMING_COLUMNS",
-    "check_queries",
-    "load_results",
-    "mbm_queries",
-    "plan_many",
-    "query_seed",
-    "random_queries",
-    "read_queries",
-    "write_queries",
-]
+_LAZY = {
+    "manip_planner.batch.engines": ("ENGINES", "EngineError", "RayUnavailableError"),
+    "manip_planner.batch.generate": ("mbm_queries", "random_queries"),
+    "manip_planner.batch.queries": ("DuplicateQueryIdError", "Query", "QueryFileError", "check_queries", "read_queries",
+                                    "write_queries"),
+    "manip_planner.batch.run": ("BatchSummary", "plan_many"),
+    "manip_planner.batch.seeds": ("query_seed",),
+    "manip_planner.batch.store": ("SCHEMA", "TIMING_COLUMNS", "DatasetMismatchError", "load_results"),
+}
+
+__all__ = sorted(name for names in _LAZY.values() for name in names)
+
+
+def __getattr__(name: str) -> object:
+    """Import a public name's module on first use (PEP 562)."""
+    for module, names in _LAZY.items():
+        if name in names:
+            value = getattr(importlib.import_module(module), name)
+            globals()[name] = value
+            return value
+    raise AttributeError(f"module 'manip_planner.batch' has no attribute {name!r}")

@@ -307,6 +307,9 @@ def read_queries(path: str | Path, **kwargs: object) -> list[Query]:
     raws: list[object] = []
     lines: list[int] = []
     if path.suffix == ".parquet":
+        from manip_planner.extras import require_extra
+
+        require_extra("batch", "reading a Parquet query file", ("pyarrow",))
         import pyarrow.parquet as pq
 
         try:

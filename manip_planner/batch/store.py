@@ -23,9 +23,13 @@ import uuid
 from collections.abc import Iterable
 from pathlib import Path
 
-import pyarrow as pa
-import pyarrow.compute as pc
-import pyarrow.parquet as pq
+from manip_planner.extras import require_extra
+
+require_extra("batch", "manip_planner.batch.store (Parquet results)", ("pyarrow",))
+
+import pyarrow as pa  # noqa: E402
+import pyarrow.compute as pc  # noqa: E402
+import pyarrow.parquet as pq  # noqa: E402
 
 from manip_planner.errors import InvalidParameterError
 

@@ -39,7 +39,6 @@ whatever ran before in the same process.
 
 from __future__ import annotations
 
-import importlib.util
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -47,7 +46,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from manip_planner.budget import Budget
-from manip_planner.errors import ManipPlannerError
+from manip_planner.errors import MissingExtraError
+from manip_planner.extras import install_hint, is_importable
 from manip_planner.postprocess import Pipeline
 from manip_planner.result import CheckCounts, Status
 from manip_planner.motion import MotionValidator
@@ -58,16 +58,16 @@ RAW, SIMPLIFIED, OURS = "ompl-rrtconnect", "ompl-rrtconnect-simplified", "ompl-r
 VARIANTS = (RAW, SIMPLIFIED, OURS)
 
 
-class OMPLUnavailableError(ManipPlannerError, ImportError):
+class OMPLUnavailableError(MissingExtraError):
     """OMPL's Python bindings are not installed (they come with the ``bench`` extra)."""
 
 
-INSTALL_HINT = "install the bench extra: pip install 'manip_planner[bench]' (PyPI package ompl>=2.0)"
+INSTALL_HINT = f"install the bench extra: {install_hint('bench')} (PyPI package ompl>=2.0)"
 
 
 def ompl_available() -> bool:
     """True when ``import ompl`` would find the bindings (nothing is imported)."""
-    return importlib.util.find_spec("ompl") is not None
+    return is_importable("ompl")
 
 
 def require_ompl():

@@ -29,6 +29,10 @@ The package, one concept a module (each depends only on those above it):
 * :mod:`~manip_planner.suite.pytest_items`: suite files as pytest items (plugin ``manip_planner_pytest``).
 """
 
+from manip_planner.extras import require_extra
+
+require_extra("suite", "manip_planner.suite")
+
 from manip_planner.suite.evaluate import evaluate_plan
 from manip_planner.suite.field_lines import FieldLines
 from manip_planner.suite.golden import GoldenChange, record_golden, rewrite_golden

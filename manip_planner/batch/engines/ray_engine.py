@@ -20,6 +20,7 @@ from collections.abc import Callable, Iterable
 
 from manip_planner.batch.engines.contract import TIMEOUT_FACTOR, TIMEOUT_GRACE_S, RayUnavailableError, Task, deadline_s
 from manip_planner.errors import InvalidParameterError
+from manip_planner.extras import install_hint
 from manip_planner.batch.execute import STATUS_ERROR, STATUS_HUNG, STATUS_WORKER_DIED, execute_job
 
 #: Seconds to wait for a cluster address to accept a TCP connection.
@@ -68,7 +69,7 @@ class RayEngine:
         try:
             import ray
         except ImportError:
-            raise RayUnavailableError("the ray engine needs Ray: pip install 'manip_planner[batch]'") from None
+            raise RayUnavailableError(f"the ray engine needs Ray: {install_hint('batch')}") from None
         self._ray = ray
         self.timeout_factor, self.timeout_grace = float(timeout_factor), float(timeout_grace)
         self._started = False
