@@ -9,7 +9,6 @@ from pathlib import Path
 from manip_planner.atomic import atomic_path
 from manip_planner.bench.records import planners_in, run_time, scenes_in
 
-
 #: Run properties written to the Planner Arena database: column, type, record key.
 ARENA_COLUMNS = (
     ("time", "REAL", "time_total_s"),

@@ -11,8 +11,8 @@ from collections.abc import Sequence
 from manip_planner.bench import ompl_adapter
 from manip_planner.bench.ompl_adapter import Outcome
 from manip_planner.bench.problems import Problem
-from manip_planner.query.budget import Budget
 from manip_planner.planners.spec import PlannerSpec
+from manip_planner.query.budget import Budget
 from manip_planner.query.solve import solve
 from manip_planner.spaces.base import PlanningSpace
 

@@ -79,7 +79,8 @@ def glance_table(summary: dict, scenes: Sequence[str], planners: Sequence[str]) 
         cells = []
         for p in planners:
             s = summary.get((scene, p))
-            cells.append("-" if s is None or not s["runs_valid"] else f"{pct(s['success'])}, {_ms(s['time_median'])} ms")
+            cells.append("-" if s is None or not s["runs_valid"]
+                         else f"{pct(s['success'])}, {_ms(s['time_median'])} ms")
         rows.append(f"| {scene} | " + " | ".join(cells) + " |")
     return "\n".join(rows)
 
@@ -112,8 +113,9 @@ def markdown(records: Sequence[dict], meta: dict | None = None, plots: Sequence[
             f"{meta.get('seeds')} seeds; budget {meta.get('time_limit_s')} s per run; {meta.get('workers')} workers"
             + (f" ({meta['engine']} engine)" if meta.get("engine") else ""),
             f"- machine: {m.get('cpu')}, {m.get('cores')} cores, Python {m.get('python')}, {m.get('platform')}",
-            f"- versions: " + ", ".join(f"{k} {v}" for k, v in (meta.get("versions") or {}).items() if v),
-            f"- git: {(meta.get('git') or {}).get('commit')}{' (dirty)' if (meta.get('git') or {}).get('dirty') else ''}; "
+            "- versions: " + ", ".join(f"{k} {v}" for k, v in (meta.get("versions") or {}).items() if v),
+            f"- git: {(meta.get('git') or {}).get('commit')}"
+            f"{' (dirty)' if (meta.get('git') or {}).get('dirty') else ''}; "
             f"started {meta.get('started')}; wall time {meta.get('wall_time_s')} s; load average (1, 5, 15 min) "
             f"{meta.get('load_average_start')} at the start, {meta.get('load_average_end')} at the end",
             "",

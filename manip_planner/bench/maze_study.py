@@ -11,11 +11,11 @@ import statistics
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
-from manip_planner.query.budget import Budget, CancelToken
 from manip_planner.errors import check_positive
 from manip_planner.planners import APFSteering, Attraction, RRTConnect, StraightSteering
-from manip_planner.query.solve import solve
+from manip_planner.query.budget import Budget, CancelToken
 from manip_planner.query.result import PlanResult, Status
+from manip_planner.query.solve import solve
 from manip_planner.spaces.base import APFParams
 from manip_planner.spaces.maze2d import Maze2D, load_maze
 
@@ -207,5 +207,5 @@ def study_json(stats: Sequence[CaseStats], planned: int | None = None) -> dict[s
     return doc
 
 
-__all__ = ["BASELINE", "CASES", "CaseStats", "IMPROVED", "MazeCase", "REPORTED", "format_table", "partial_note", "run_study",
-           "study_json", "planners_for"]
+__all__ = ["BASELINE", "CASES", "CaseStats", "IMPROVED", "MazeCase", "REPORTED", "format_table", "partial_note",
+           "planners_for", "run_study", "study_json"]

@@ -45,12 +45,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from manip_planner.query.budget import Budget
+from manip_planner.collision.motion import MotionValidator
 from manip_planner.errors import MissingExtraError
 from manip_planner.extras import install_hint, is_importable
 from manip_planner.postprocess import Pipeline
+from manip_planner.query.budget import Budget
 from manip_planner.query.result import CheckCounts, Status
-from manip_planner.collision.motion import MotionValidator
 from manip_planner.spaces.base import PlanningSpace
 
 RAW, SIMPLIFIED, OURS = "ompl-rrtconnect", "ompl-rrtconnect-simplified", "ompl-rrtconnect+ours"
@@ -141,8 +141,8 @@ def ompl_motion_validator(ob, si, space: PlanningSpace, validator: MotionValidat
 
         def checkMotion(self, s1, s2, *last) -> bool:
             b = [s2[i] for i in idx]
-            for x, l, h in zip(b, lo, hi):
-                if not l <= x <= h:
+            for x, low, high in zip(b, lo, hi, strict=True):
+                if not low <= x <= high:
                     return False
             return bool(check(np.array([s1[i] for i in idx]), np.array(b)))
 
@@ -159,7 +159,7 @@ def run_ompl(
     planner_range: float | None = None,
     postprocess: Pipeline | None = None,
     motion_validator: MotionValidator | None = None,
-    goal_states: "Sequence[np.ndarray] | None" = None,
+    goal_states: Sequence[np.ndarray] | None = None,
 ) -> list[Outcome]:
     """Plan once with OMPL's RRTConnect and return one :class:`Outcome` per requested variant.
 

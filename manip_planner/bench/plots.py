@@ -33,7 +33,7 @@ def plots(records: Sequence[dict], folder: str | Path) -> list[Path]:
         ncol = min(4, max(1, len(scenes)))
         nrow = math.ceil(len(scenes) / ncol)
         fig, axes = plt.subplots(nrow, ncol, figsize=(3.2 * ncol + 1, 3.0 * nrow + 0.6), squeeze=False)
-        for ax, scene in zip(axes.flat, scenes):
+        for ax, scene in zip(axes.flat, scenes, strict=False):  # the grid may have spare axes
             data = []
             for p in planners:
                 rs = [r for r in valid if r["scene"] == scene and r["planner"] == p]
@@ -50,7 +50,7 @@ def plots(records: Sequence[dict], folder: str | Path) -> list[Path]:
             if log:
                 data = [[max(x, 1e-6) for x in d] for d in data]
             bp = ax.boxplot(data, patch_artist=True, showfliers=True, flierprops={"markersize": 2})
-            for patch, c in zip(bp["boxes"], colors * 4):
+            for patch, c in zip(bp["boxes"], colors * 4, strict=False):  # colours to spare
                 patch.set_facecolor(c)
                 patch.set_alpha(0.6)
             ax.set_title(scene, fontsize=9)
@@ -75,7 +75,7 @@ def plots(records: Sequence[dict], folder: str | Path) -> list[Path]:
     limit = max((float(r.get("time_limit_s") or 0) for r in records), default=1.0) or 1.0
     lo = max(1e-4, min((run_time(r) for r in valid if success(r)), default=limit / 100) / 2)
     grid = np.geomspace(lo, limit, 200)
-    for p, c in zip(planners, colors * 4):
+    for p, c in zip(planners, colors * 4, strict=False):  # colours to spare
         rs = [r for r in valid if r["planner"] == p]
         if not rs:
             continue

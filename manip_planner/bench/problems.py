@@ -40,8 +40,8 @@ from manip_planner.bench.maze_study import CASES
 from manip_planner.errors import InvalidParameterError, UnknownNameError
 from manip_planner.robot.loader import available_robots, load_robot
 from manip_planner.scene.scene import available_scenes, load_mbm_problems, load_scene
-from manip_planner.spaces.base import APFParams, PlanningSpace
 from manip_planner.spaces.arm import ArmSpace
+from manip_planner.spaces.base import APFParams, PlanningSpace
 from manip_planner.spaces.maze2d import load_maze
 
 #: Splits a benchmark can select. ``all`` takes every problem.
@@ -241,7 +241,8 @@ def scene_problems(scenes: Iterable[str] | None = None) -> list[Problem]:
             for i, (a, b) in enumerate(queries, start=1):
                 for what, conf in (("start", a), ("goal", b)):
                     if conf not in named:
-                        raise UnknownNameError(f"{robot_name} configuration in scene {scene_name} ({what})", conf, named)
+                        raise UnknownNameError(f"{robot_name} configuration in scene {scene_name} ({what})",
+                                               conf, named)
                 label = f"{robot_name}-{scene_name}"
                 out.append(
                     Problem(

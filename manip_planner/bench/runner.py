@@ -57,9 +57,9 @@ from manip_planner.bench.output import OutputLock, remove_previous_run
 from manip_planner.bench.problems import Problem, problem_seed
 from manip_planner.bench.run_meta import git_state, json_default, load_average, machine_info, versions, write_meta
 from manip_planner.bench.tasks import BenchTask
-from manip_planner.query.budget import MAX_TIME_LIMIT_S
 from manip_planner.errors import InvalidParameterError, OutputError, UnknownNameError, check_positive
 from manip_planner.planners.spec import PlannerSpec, parse_planners
+from manip_planner.query.budget import MAX_TIME_LIMIT_S
 
 #: The default comparison.
 DEFAULT_PLANNERS = ("apf-rrt-connect", "rrt-connect", "ompl-rrtconnect", "ompl-rrtconnect-simplified")
@@ -151,7 +151,8 @@ def run_benchmark(
     if workers == 0 and (engine != "local" or address is not None):
         raise InvalidParameterError("workers=0 runs in this process; it takes neither the ray engine nor an address")
     if any(s.is_ompl for s in specs) and not ompl_adapter.ompl_available():
-        raise ompl_adapter.OMPLUnavailableError(f"the OMPL planners need OMPL's Python bindings; {ompl_adapter.INSTALL_HINT}")
+        raise ompl_adapter.OMPLUnavailableError(
+            f"the OMPL planners need OMPL's Python bindings; {ompl_adapter.INSTALL_HINT}")
     names = [p.name for p in problems]
     if len(set(names)) != len(names):
         raise InvalidParameterError("problem names must be unique")
@@ -159,7 +160,8 @@ def run_benchmark(
         raise InvalidParameterError(f"base_seed must be an integer in [0, 2**63), got {base_seed!r}")
     if time_limit > MAX_TIME_LIMIT_S:
         raise InvalidParameterError(f"time_limit must be at most {MAX_TIME_LIMIT_S:g} s, got {time_limit!r}")
-    task_list = schedule(problems, specs, int(seeds), base_seed, float(time_limit), float(independent_factor), time_param)
+    task_list = schedule(problems, specs, int(seeds), base_seed, float(time_limit), float(independent_factor),
+                         time_param)
     eng = None
     if workers != 0:  # every engine setting checked, a Ray address reached, before the output is touched
         eng = make_engine(engine, workers=None if workers is None else min(int(workers), len(task_list)),

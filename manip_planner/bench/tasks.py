@@ -52,7 +52,8 @@ class BenchTask:
     Attributes:
         problem: the problem.
         group: the planners that run together (:func:`~manip_planner.bench.groups.planner_groups`).
-        seed: the run index ``k`` of the problem; run_seed: its seed (:func:`~manip_planner.bench.problems.problem_seed`).
+        seed: the run index ``k`` of the problem; run_seed: its seed
+            (:func:`~manip_planner.bench.problems.problem_seed`).
         order: the index of the (problem, seed) in the schedule.
         time_limit: s per run, planning plus post-processing.
         independent_factor: the independent check's resolution, as a fraction of the space's.
@@ -84,7 +85,8 @@ class BenchTask:
     def failure(self, status: str, message: str) -> list[dict]:
         """The records of a task that gave none (its engine status mapped by :data:`ENGINE_FAILURES`)."""
         ident = self.identity(None)
-        return [failure_record(ident, s, ENGINE_FAILURES.get(status, status), message, self.time_limit) for s in self.group]
+        return [failure_record(ident, s, ENGINE_FAILURES.get(status, status), message, self.time_limit)
+                for s in self.group]
 
 
 def failure_record(identity: dict, spec: PlannerSpec, status: str, message: str, time_limit: float) -> dict:
@@ -166,7 +168,7 @@ def run_task(task: BenchTask) -> list[dict]:
         tb = traceback.format_exception_only(type(exc), exc)[-1].strip()
         outcomes = [Outcome(s.label, "crash", message=tb) for s in task.group]
     records = []
-    for s, o in zip(task.group, outcomes):
+    for s, o in zip(task.group, outcomes, strict=True):
         rec_ident = {**ident, "planner": s.label, "planner_kind": s.kind, "started_at": time.time()}
         try:
             rec = evaluate(o, space, start, goal, task.time_limit, rec_ident, valid, tp, task.independent_factor)
@@ -176,4 +178,5 @@ def run_task(task: BenchTask) -> list[dict]:
     return records
 
 
-__all__ = ["BenchTask", "ENGINE_FAILURES", "WORLD_CACHE_SIZE", "failure_record", "run_task", "time_parameterizer", "world"]
+__all__ = ["BenchTask", "ENGINE_FAILURES", "WORLD_CACHE_SIZE", "failure_record", "run_task", "time_parameterizer",
+           "world"]

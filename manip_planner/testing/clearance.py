@@ -12,13 +12,12 @@ import numpy as np
 
 from manip_planner.collision.mujoco import CollisionChecker
 from manip_planner.errors import InvalidParameterError
+from manip_planner.spaces.arm import ArmSpace
 from manip_planner.testing.path_checks import as_path, check_resolution, segment_label, segment_states, waypoint_label
 from manip_planner.testing.violations import Violation, raise_if
-from manip_planner.spaces.arm import ArmSpace
-
 
 #: Zero-margin MuJoCo models per space for exact distances (each compiled on first use).
-_CLEARANCE_MODELS: "weakref.WeakKeyDictionary[Any, Any]" = weakref.WeakKeyDictionary()
+_CLEARANCE_MODELS: weakref.WeakKeyDictionary[Any, Any] = weakref.WeakKeyDictionary()
 
 
 def _clearance_model(space: Any):
@@ -110,7 +109,7 @@ def path_clearance(space: ArmSpace, path: object, radius: float, resolution: flo
         return best
     for i in range(n - 1):
         states, fractions = segment_states(arr[i], arr[i + 1], res)
-        for q, t in zip(states, fractions):
+        for q, t in zip(states, fractions, strict=True):
             where = waypoint_label(i + 1, n) if t >= 1.0 else segment_label(i, float(t))
             if visit(q, where, i + 1 if t >= 1.0 else i):
                 return best

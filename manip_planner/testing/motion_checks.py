@@ -14,8 +14,8 @@ import numpy as np
 
 from manip_planner.errors import InvalidParameterError
 from manip_planner.execution.playback import PlaybackReport
-from manip_planner.testing.violations import Violation, raise_if
 from manip_planner.execution.trajectory import Trajectory
+from manip_planner.testing.violations import Violation, raise_if
 
 #: Relative slack (on top of any tolerance) for floating-point noise in limit comparisons.
 _LIMIT_EPS = 1e-9
@@ -123,7 +123,8 @@ def find_playback_violations(report: PlaybackReport, max_tracking_error: float |
             counts.append(f"{report.self_contacts} steps with self contact")
         out.append(Violation(
             "contacts",
-            f"playback ({report.mode}): {kind} contact between {first.geom1} and {first.geom2} at t = {first.time:.3f} s "
+            f"playback ({report.mode}): {kind} contact between {first.geom1} and {first.geom2} "
+            f"at t = {first.time:.3f} s "
             f"({max(0.0, -1000 * first.dist):.1f} mm deep); {', '.join(counts) or 'contacts seen'}",
             None, first.time,
         ))
@@ -133,7 +134,8 @@ def find_playback_violations(report: PlaybackReport, max_tracking_error: float |
         names = list(joint_names) if joint_names is not None else [f"joint {i}" for i in range(err.shape[1])]
         out.append(Violation(
             "tracking_error",
-            f"playback ({report.mode}): tracking error {report.max_tracking_error:.4g} rad > {float(max_tracking_error):.4g} rad "
+            f"playback ({report.mode}): tracking error {report.max_tracking_error:.4g} rad "
+            f"> {float(max_tracking_error):.4g} rad "
             f"({names[int(j)]} at t = {float(report.times[k]):.3f} s)",
             int(k), float(report.times[k]),
         ))

@@ -118,7 +118,7 @@ def find_path_violations(space: Any, path: object, resolution: float | None = No
         return [Violation("path", f"{waypoint_label(0, n)} is in collision" + (f": {why}" if why else ""), 0)]
     for i in range(n - 1):
         states, fractions = segment_states(arr[i], arr[i + 1], res)
-        for q, t in zip(states, fractions):
+        for q, t in zip(states, fractions, strict=True):
             if space.is_valid(q):
                 continue
             why = explain(space, q)

@@ -106,7 +106,7 @@ def log_attached_shape(
         if not model.existFrame(link):
             raise UnknownNameError("link or frame", link, robot.links)
         frame = model.frames[model.getFrameId(link)]
-        hosts = [l for l in robot.links if robot.link_joint[l] == int(frame.parentJoint)]
+        hosts = [name for name in robot.links if robot.link_joint[name] == int(frame.parentJoint)]
         if not hosts:
             raise UnknownNameError(f"link with geometry moving with frame {link!r}", link, robot.links)
         host = hosts[0]
@@ -132,7 +132,7 @@ def _pick_force_nodes(result: PlanResult, count: int) -> list[tuple[int, int]]:
 
 def log_apf_forces(
     rec: rr.RecordingStream,
-    space: "ArmSpace",
+    space: ArmSpace,
     result: PlanResult,
     nodes: Sequence[tuple[int, int]],
     *,
@@ -179,8 +179,8 @@ def log_arm_result(
     *,
     times: np.ndarray | None = None,
     positions: np.ndarray | None = None,
-    playback: "PlaybackReport | None" = None,
-    space: "ArmSpace | None" = None,
+    playback: PlaybackReport | None = None,
+    space: ArmSpace | None = None,
     force_nodes: int | Sequence[tuple[int, int]] | None = None,
     root: str = "arm",
     trace_step: float = 0.02,
@@ -274,7 +274,8 @@ def log_arm_result(
         out.append(e)
     if positions is None:
         times, positions = np.zeros(1), np.asarray(result.start, dtype=float)[None]
-    out += log_robot_motion(rec, robot, np.asarray(times), np.asarray(positions), root=root, iteration=last + 1, kin=kin)
+    out += log_robot_motion(rec, robot, np.asarray(times), np.asarray(positions), root=root, iteration=last + 1,
+                            kin=kin)
     reference = getattr(playback, "reference", None)
     if reference is not None and len(reference) == len(positions):
         e = entity_path(root, "playback/tracking_error")
@@ -289,7 +290,8 @@ def log_arm_result(
         if e:
             out.append(e)
     e = entity_path(root, "summary")
-    rec.log(e, rr.TextDocument(summary_markdown(result, f"{robot.name} in {scene.name}", stage_status), media_type="text/markdown"),
+    rec.log(e, rr.TextDocument(summary_markdown(result, f"{robot.name} in {scene.name}", stage_status),
+                               media_type="text/markdown"),
             static=True)
     out.append(e)
     return out
@@ -349,7 +351,7 @@ def record_arm_result(
 
 
 def record_arm(
-    plan: "ArmPlan",
+    plan: ArmPlan,
     *,
     target: RecordingTarget,
     force_nodes: int | Sequence[tuple[int, int]] | None = None,

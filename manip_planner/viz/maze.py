@@ -44,7 +44,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from manip_planner.spaces.maze2d import Maze2D
 
 
-def log_maze_world(rec: rr.RecordingStream, maze: "Maze2D", root: str = "maze") -> list[str]:
+def log_maze_world(rec: rr.RecordingStream, maze: Maze2D, root: str = "maze") -> list[str]:
     """Log the map and its obstacles (static) under ``root``. Returns the entity paths logged."""
     out = []
     rec.log(
@@ -73,7 +73,7 @@ def log_maze_world(rec: rr.RecordingStream, maze: "Maze2D", root: str = "maze") 
     return out
 
 
-def log_maze_result(rec: rr.RecordingStream, result: PlanResult, maze: "Maze2D", root: str = "maze") -> list[str]:
+def log_maze_result(rec: rr.RecordingStream, result: PlanResult, maze: Maze2D, root: str = "maze") -> list[str]:
     """Log the world, endpoints, both trees, every path stage and a summary of one maze result under ``root``.
 
     Returns the entity paths logged.
@@ -107,13 +107,13 @@ def _maze_view(root: str, name: str) -> rrb.Spatial2DView:
 def maze_blueprint(roots: Sequence[str], names: Sequence[str] | None = None) -> rrb.Blueprint:
     """One 2D view per maze result root, in a grid, each showing the trees grown up to the cursor."""
     names = list(names) if names is not None else list(roots)
-    views = [_maze_view(r, n) for r, n in zip(roots, names)]
+    views = [_maze_view(r, n) for r, n in zip(roots, names, strict=True)]
     return rrb.Blueprint(rrb.Grid(*views), collapse_panels=False)
 
 
 def record_maze(
     result: PlanResult,
-    maze: "Maze2D",
+    maze: Maze2D,
     *,
     target: RecordingTarget,
     root: str = "maze",
@@ -128,7 +128,7 @@ def record_maze(
 
 def record_maze_runs(
     runs: Sequence[tuple[str, PlanResult]] | Mapping[str, PlanResult],
-    maze: "Maze2D",
+    maze: Maze2D,
     *,
     target: RecordingTarget,
 ) -> RecordingInfo:
@@ -148,7 +148,7 @@ def record_maze_runs(
     t0 = time.perf_counter()
     entities: list[str] = []
     with open_recording(target, maze_blueprint(roots), name="maze") as rec:
-        for root, (_, result) in zip(roots, items):
+        for root, (_, result) in zip(roots, items, strict=True):
             entities += log_maze_result(rec, result, maze, root)
     return recording_info(target, entities, t0)
 

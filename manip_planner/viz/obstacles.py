@@ -1,8 +1,10 @@
-"""Obstacle primitives (:class:`manip_planner.scene.scene.Obstacle`) as rerun shapes: the scene's, and shapes held by a link.
+"""Obstacle primitives (:class:`manip_planner.scene.scene.Obstacle`) as rerun shapes: the scene's, and shapes held
+by a link.
 
 Entities under ``root``::
 
-    root/world/{boxes,cylinders,capsules,spheres,meshes}   the scene's obstacles (static, world frame, m), one entity per type
+    root/world/{boxes,cylinders,capsules,spheres,meshes}   the scene's obstacles (static, world frame, m), one entity
+                                                           per type
 """
 
 from __future__ import annotations

@@ -59,7 +59,7 @@ class LinkGeometry:
     faces: np.ndarray | None = None
 
 
-_GEOMETRY: "weakref.WeakKeyDictionary[Robot, list[LinkGeometry]]" = weakref.WeakKeyDictionary()
+_GEOMETRY: weakref.WeakKeyDictionary[Robot, list[LinkGeometry]] = weakref.WeakKeyDictionary()
 
 
 def robot_geometry(robot: Robot) -> list[LinkGeometry]:
@@ -179,7 +179,8 @@ class ArmKinematics:
         return self.frame_poses(qs, [self.ee])[:, 0, :3, 3].copy()
 
     def link_poses(self, qs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Translations ``(N, L, 3)`` m and rotations ``(N, L, 3, 3)`` of ``robot.links``, and EE positions ``(N, 3)``."""
+        """Translations ``(N, L, 3)`` m and rotations ``(N, L, 3, 3)`` of ``robot.links``, and EE positions
+        ``(N, 3)``."""
         M = self.frame_poses(qs, [*self.link_frames, self.ee])
         return M[:, :-1, :3, 3].copy(), M[:, :-1, :3, :3].copy(), M[:, -1, :3, 3].copy()
 

@@ -64,21 +64,22 @@ class RecordingTarget:
             raise InvalidParameterError("give either spawn=True or a url of a running viewer, not both")
         if self.url is not None and not self.url.startswith(_URL_SCHEMES):
             raise InvalidParameterError(
-                f"viewer url must start with one of {', '.join(_URL_SCHEMES)} (e.g. {DEFAULT_VIEWER_URL}), got {self.url!r}"
+                f"viewer url must start with one of {', '.join(_URL_SCHEMES)} (e.g. {DEFAULT_VIEWER_URL}), "
+                f"got {self.url!r}"
             )
 
     @classmethod
-    def file(cls, path: str | os.PathLike[str], **kw: Any) -> "RecordingTarget":
+    def file(cls, path: str | os.PathLike[str], **kw: Any) -> RecordingTarget:
         """Save to an ``.rrd`` file."""
         return cls(path=Path(path), **kw)
 
     @classmethod
-    def viewer(cls, *, path: str | os.PathLike[str] | None = None, **kw: Any) -> "RecordingTarget":
+    def viewer(cls, *, path: str | os.PathLike[str] | None = None, **kw: Any) -> RecordingTarget:
         """Spawn a viewer (and also save to ``path`` if given)."""
         return cls(path=None if path is None else Path(path), spawn=True, **kw)
 
     @classmethod
-    def connect(cls, url: str = DEFAULT_VIEWER_URL, **kw: Any) -> "RecordingTarget":
+    def connect(cls, url: str = DEFAULT_VIEWER_URL, **kw: Any) -> RecordingTarget:
         """Stream to a viewer that is already running at ``url``."""
         return cls(url=url, **kw)
 
@@ -139,7 +140,9 @@ def display_available() -> bool:
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY") or os.environ.get("WAYLAND_SOCKET"))
 
 
-def headless_fallback(target: RecordingTarget, default_path: str | os.PathLike[str]) -> tuple[RecordingTarget, str | None]:
+def headless_fallback(
+    target: RecordingTarget, default_path: str | os.PathLike[str]
+) -> tuple[RecordingTarget, str | None]:
     """Turn a spawn target into a file target when no display is available.
 
     Returns the target to use and a message for the user (``None`` when nothing changed).
@@ -250,7 +253,8 @@ def _open_stream(target: RecordingTarget, blueprint: rrb.Blueprint | None, name:
 
 
 def recording_info(target: RecordingTarget, entities: Sequence[str], t0: float) -> RecordingInfo:
-    """What a ``record_*`` call wrote to ``target``: its entities and the time since ``t0`` (``time.perf_counter()``)."""
+    """What a ``record_*`` call wrote to ``target``: its entities and the time since ``t0``
+    (``time.perf_counter()``)."""
     url = target.url
     if target.spawn:
         url = f"rerun+http://127.0.0.1:{target.port}/proxy"
