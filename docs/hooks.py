@@ -52,7 +52,8 @@ def _page_name(rel: str) -> str:
 def api_page(rel: str, modules: list[str]) -> str:
     """The markdown of one package's page: the package's docstring, then each module."""
     dotted = "manip_planner" + (f".{rel}" if rel else "")
-    lines = [f"# {dotted}", "", f"::: {dotted}", "    options:", "      show_root_heading: false", "      members: false", ""]
+    lines = [f"# {dotted}", "", f"::: {dotted}", "    options:", "      show_root_heading: false",
+             "      members: false", ""]
     for module in modules:
         lines += [f"::: {module}", ""]
     return "\n".join(lines)
