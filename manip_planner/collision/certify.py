@@ -6,6 +6,29 @@ sphere kernels bisect on the uncovered part of each interval (:meth:`SphereBroad
 whose spheres come within ``sphere_floor`` of touching gets its exact reach here (:func:`exact_reach`,
 ``mj_geomDistance`` on the same convex shapes), and the bisection resumes with it. Each function takes
 the checker whose MuJoCo data, broad phases, padding and allowed contacts it uses (``checker``).
+
+Method: adaptive dynamic collision checking, after F. Schwarzer, M. Saha and J.-C. Latombe, "Adaptive
+dynamic collision checking for single and multiple articulated robots in complex environments", IEEE
+Transactions on Robotics 21(3), 2005: a segment is free when bounds on how far the objects' points travel
+along it are smaller than the distance lower bounds at its two ends; otherwise it is split. Differences:
+
+* reaches: from a state with clearance ``c`` the motion is free for an arc length the pairs cannot close;
+  ``[a, b]`` is covered when ``reach(a) + reach(b) >= b - a``, with the state's reach (the minimum over its
+  pairs) at each end, where the paper tests each pair of objects on its own;
+* closing speeds per covering sphere and state: displacement after ``s`` at most ``A s + B s^2`` (``A`` from
+  the sphere centre's distances to the moving joint axes now, ``B`` how fast they can grow), and never more
+  than the link's chain bound ``v s`` (the paper's kind of bound); a self pair closes at both links' sum;
+* distance lower bounds from the covering spheres, and near contact (spheres within ``sphere_floor``) from
+  ``mj_geomDistance`` on the exact convex shapes less ``distance_tolerance``, not from bounding-volume
+  hierarchies;
+* bisection at the middle of an interval's uncovered part ``[a + reach(a), b - reach(b)]``, end state first,
+  depth first;
+* padding: the test runs on ``distance - padding`` (grown obstacles in the broad phase, exact obstacle
+  distances less the padding); self pairs keep zero padding;
+* allowed contacts are masked out of the pairs; ``near`` scopes cut the motion into pieces, each proven with
+  the pairs allowed on all of it;
+* a motion not proven within ``min_reach``, ``max_states`` and ``max_exact`` is rejected (:data:`UNPROVEN`),
+  never assumed free.
 """
 
 from __future__ import annotations
