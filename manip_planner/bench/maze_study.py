@@ -182,7 +182,8 @@ def format_table(stats: Sequence[CaseStats], planned: int | None = None) -> str:
             if name == IMPROVED and BASELINE in entries:
                 ratio = f"{s.mean_time_s / entries[BASELINE].mean_time_s:.2f} (mean), " \
                         f"{s.median_time_s / entries[BASELINE].median_time_s:.2f} (median)"
-            ref_t = ref_l = ""
+            ref_t: str | float = ""
+            ref_l: str | float = ""
             if rep is not None:
                 ref_t, ref_l = (rep[0], rep[1]) if name == BASELINE else (rep[2], rep[3])
             rows.append(

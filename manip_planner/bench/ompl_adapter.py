@@ -42,6 +42,7 @@ from __future__ import annotations
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -277,7 +278,7 @@ def run_ompl(
         setup_time = time.perf_counter() - t0 - plan_time
         plan_counts = space.counts() - c0 + CheckCounts(motion_checks=int(si.getCheckedMotionCount()))
 
-        base = dict(
+        base: dict[str, Any] = dict(
             status=status.value,
             message=message,
             tree_sizes=(tree_nodes,) if tree_nodes else (),

@@ -56,7 +56,7 @@ class OutputLock:
     def __init__(self, folder: Path) -> None:
         self.path = folder / self.NAME
         try:
-            self._fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+            self._fd: int | None = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
         except OSError as exc:
             raise OutputError(f"--out: cannot create the lock file {self.path}: {exc.strerror or exc}") from None
         try:

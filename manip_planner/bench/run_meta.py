@@ -72,7 +72,7 @@ def json_default(o):
         return float(o)
     if isinstance(o, np.ndarray):
         return o.tolist()
-    if dataclasses.is_dataclass(o):
+    if dataclasses.is_dataclass(o) and not isinstance(o, type):
         return dataclasses.asdict(o)
     return str(o)
 

@@ -27,6 +27,7 @@ import traceback
 from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -91,7 +92,7 @@ class BenchTask:
 
 def failure_record(identity: dict, spec: PlannerSpec, status: str, message: str, time_limit: float) -> dict:
     """A record for a run that produced nothing (crash, overrun, broken problem): every metric empty."""
-    rec = {k: None for k in REQUIRED_KEYS}
+    rec: dict[str, Any] = {k: None for k in REQUIRED_KEYS}
     rec.update(identity)
     rec.update(planner=spec.label, planner_kind=spec.kind, solved=False, status=status, message=message,
                time_limit_s=time_limit, time_total_s=None, state_checks=None, valid_independent=None)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import functools
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -63,7 +63,11 @@ def load_cell(robot: Robot | str | Path, scene: Scene | str | Path) -> Cell:
     return Cell(robot_obj, scene_obj)
 
 
-def make_cell_fixture(robot: Robot | str | Path, scene: Scene | str | Path, *, scope: str = "session",
+#: pytest's fixture scopes.
+FixtureScope = Literal["session", "package", "module", "class", "function"]
+
+
+def make_cell_fixture(robot: Robot | str | Path, scene: Scene | str | Path, *, scope: FixtureScope = "session",
                       name: str | None = None) -> Callable[[], Cell]:
     """A pytest fixture that loads ``robot`` in ``scene`` once per ``scope`` (default: the test session).
 

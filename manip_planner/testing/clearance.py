@@ -53,7 +53,7 @@ class ClearanceReport:
     distance: float
     radius: float
     where: str = ""
-    pair: tuple[str, str] = ()
+    pair: tuple[str, ...] = ()
     index: int | None = None
 
 

@@ -30,7 +30,7 @@ def _limit_violation(kind: str, values: np.ndarray, limits: np.ndarray, times: n
     rows = np.flatnonzero(over.any(axis=1))
     k = int(rows[0])
     j = int(np.argmax(np.where(over[k], ratio[k], -np.inf)))
-    wk, wj = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
+    wk, wj = (int(i) for i in np.unravel_index(int(np.argmax(ratio)), ratio.shape))
     worst = ""
     if (int(wk), int(wj)) != (k, j):
         worst = f"; worst {100 * (ratio[wk, wj] - 1):.2f} % over ({names[wj]} at t = {times[wk]:.3f} s)"

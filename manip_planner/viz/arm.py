@@ -11,7 +11,7 @@ from __future__ import annotations
 import inspect
 import time
 from collections.abc import Mapping, Sequence
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
@@ -113,7 +113,7 @@ def log_attached_shape(
         host_frame = model.frames[model.getFrameId(host, pin.BODY)]
         M = (host_frame.placement.inverse() * frame.placement).homogeneous @ M
     e = entity_path(root, "robot", host, "attached", name)
-    rec.log(e, rr.Transform3D(translation=M[:3, 3], quaternion=quaternions_xyzw(M[:3, :3])),
+    rec.log(e, rr.Transform3D(translation=M[:3, 3], quaternion=rr.Quaternion(xyzw=quaternions_xyzw(M[:3, :3]))),
             obstacle_shapes([obstacle], ATTACHED_COLOR), static=True)
     return e
 
@@ -248,9 +248,10 @@ def log_arm_result(
         rec.log(e, rr.Points3D(pos, colors=[color], radii=0.015, labels=[name]), static=True)
         out.append(e)
     target = getattr(result.goal_report, "goal", None)
-    if getattr(target, "position", None) is not None:  # a pose or position goal: its target, with axes for a pose
+    position = getattr(target, "position", None)
+    if position is not None:  # a pose or position goal: its target, with axes for a pose
         e = entity_path(root, "goal_pose")
-        p = np.asarray(target.position, dtype=float)
+        p = np.asarray(position, dtype=float)
         rec.log(e, rr.Points3D([p], colors=[GOAL_COLOR], radii=0.01, labels=["target"]), static=True)
         rotation = getattr(target, "rotation", None)
         if rotation is not None:
@@ -286,9 +287,9 @@ def log_arm_result(
         out.append(e)
     if force_nodes is not None and space is not None and result.trees:
         nodes = _pick_force_nodes(result, force_nodes) if isinstance(force_nodes, int) else list(force_nodes)
-        e = log_apf_forces(rec, space, result, nodes, root=root, kin=kin)
-        if e:
-            out.append(e)
+        forces = log_apf_forces(rec, space, result, nodes, root=root, kin=kin)
+        if forces:
+            out.append(forces)
     e = entity_path(root, "summary")
     rec.log(e, rr.TextDocument(summary_markdown(result, f"{robot.name} in {scene.name}", stage_status),
                                media_type="text/markdown"),
@@ -332,7 +333,7 @@ def record_arm_result(
     *,
     target: RecordingTarget,
     root: str = "arm",
-    **options: object,
+    **options: Any,
 ) -> RecordingInfo:
     """Write an arm result to ``target``: :func:`log_arm_result` (its arguments, its layout) in a recording of
     its own, with the arm's blueprint.

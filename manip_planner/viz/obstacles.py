@@ -10,6 +10,7 @@ Entities under ``root``::
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 import rerun as rr
@@ -32,6 +33,11 @@ def _xyzw(quat_wxyz: Sequence[float]) -> list[float]:
     return [float(quat_wxyz[1]), float(quat_wxyz[2]), float(quat_wxyz[3]), float(quat_wxyz[0])]
 
 
+def _floats(values: Sequence[object]) -> np.ndarray:
+    """The fields of obstacles of one type as a float array (each is set for its type: :class:`Obstacle` checks)."""
+    return np.asarray(values, dtype=float)
+
+
 def obstacle_shapes(obstacles: Sequence[Obstacle], color: Sequence[int] = SCENE_COLOR) -> rr.AsComponents:
     """One rerun archetype holding ``obstacles``, all of one type, each at its ``pos`` / ``quat_wxyz`` (m).
 
@@ -46,22 +52,24 @@ def obstacle_shapes(obstacles: Sequence[Obstacle], color: Sequence[int] = SCENE_
     if len(kinds) != 1:
         raise InvalidParameterError(f"obstacle_shapes needs obstacles of one type, got {sorted(kinds) or 'none'}")
     kind = kinds.pop()
-    common = dict(centers=[o.pos for o in obstacles], colors=[tuple(color)], fill_mode="solid",
+    common: dict[str, Any] = dict(centers=[o.pos for o in obstacles], colors=[tuple(color)], fill_mode="solid",
                   labels=[o.name for o in obstacles], show_labels=False)
     if kind == "box":
-        return rr.Boxes3D(half_sizes=[o.half_extents for o in obstacles],
+        return rr.Boxes3D(half_sizes=_floats([o.half_extents for o in obstacles]),
                           quaternions=[_xyzw(o.quat_wxyz) for o in obstacles], **common)
     if kind == "cylinder":
-        return rr.Cylinders3D(radii=[o.radius for o in obstacles], lengths=[o.length for o in obstacles],
+        return rr.Cylinders3D(radii=_floats([o.radius for o in obstacles]),
+                              lengths=_floats([o.length for o in obstacles]),
                               quaternions=[_xyzw(o.quat_wxyz) for o in obstacles], **common)
     if kind == "capsule":
-        return rr.Capsules3D(radii=[o.radius for o in obstacles], lengths=[o.length for o in obstacles],
+        return rr.Capsules3D(radii=_floats([o.radius for o in obstacles]),
+                             lengths=_floats([o.length for o in obstacles]),
                              translations=[o.pos for o in obstacles],
                              quaternions=[_xyzw(o.quat_wxyz) for o in obstacles],
                              **{k: v for k, v in common.items() if k != "centers"})
     if kind == "mesh":
         return _hull_meshes(obstacles, color)
-    return rr.Ellipsoids3D(half_sizes=[[o.radius] * 3 for o in obstacles], **common)
+    return rr.Ellipsoids3D(half_sizes=_floats([[o.radius] * 3 for o in obstacles]), **common)
 
 
 def _hull_meshes(obstacles: Sequence[Obstacle], color: Sequence[int]) -> rr.Mesh3D:

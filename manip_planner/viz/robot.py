@@ -72,9 +72,9 @@ def robot_geometry(robot: Robot) -> list[LinkGeometry]:
     if cached is not None:
         return cached
     if not robot.urdf_xml:  # a robot read from MJCF: its geometry as MuJoCo compiled it
-        out = _mujoco_geometry(robot)
-        _GEOMETRY[robot] = out
-        return out
+        compiled = _mujoco_geometry(robot)
+        _GEOMETRY[robot] = compiled
+        return compiled
     model = robot.model
     try:
         geom_model = pin.buildGeomFromUrdfString(model, robot.urdf_xml, pin.GeometryType.COLLISION)
@@ -206,15 +206,15 @@ def log_robot_geometry(rec: rr.RecordingStream, robot: Robot, root: str = "arm")
         i = counter.get(g.link, 0)
         counter[g.link] = i + 1
         e = entity_path(root, "robot", g.link, f"geom{i}")
-        placement = rr.Transform3D(translation=g.position, quaternion=quaternions_xyzw(g.rotation),
+        placement = rr.Transform3D(translation=g.position, quaternion=rr.Quaternion(xyzw=quaternions_xyzw(g.rotation)),
                                    scale=g.scale if g.kind == "mesh" else None)
         if g.kind == "mesh":
             if g.mesh is None or not g.mesh.is_file():
                 raise RecordingError(f"robot mesh {g.mesh} of link {g.link!r} not found")
-            shape: object = rr.Asset3D(path=g.mesh, albedo_factor=LINK_COLOR)
-        elif g.kind == "box":
+            shape: rr.AsComponents = rr.Asset3D(path=g.mesh, albedo_factor=LINK_COLOR)
+        elif g.kind == "box" and g.half_extents is not None:
             shape = rr.Boxes3D(half_sizes=[g.half_extents], colors=[LINK_COLOR], fill_mode="solid")
-        elif g.kind == "trimesh":
+        elif g.kind == "trimesh" and g.vertices is not None:
             shape = rr.Mesh3D(vertex_positions=g.vertices, triangle_indices=g.faces, albedo_factor=LINK_COLOR)
         elif g.kind == "cylinder":
             shape = rr.Cylinders3D(lengths=[g.length], radii=[g.radius], colors=[LINK_COLOR], fill_mode="solid")
