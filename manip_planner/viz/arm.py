@@ -22,6 +22,7 @@ from manip_planner.errors import InvalidParameterError, UnknownNameError, check_
 from manip_planner.paths import densify
 from manip_planner.query.result import PlanResult, Status
 from manip_planner.robot.loader import Robot
+from manip_planner.rotations import matrices_to_quats_xyzw
 from manip_planner.scene.scene import Obstacle, Scene
 from manip_planner.viz.common import (
     GOAL_COLOR,
@@ -41,7 +42,6 @@ from manip_planner.viz.common import (
     summary_markdown,
 )
 from manip_planner.viz.obstacles import log_scene, obstacle_shapes
-from manip_planner.rotations import matrices_to_quats_xyzw
 from manip_planner.viz.robot import ArmKinematics, log_robot_geometry, log_robot_motion
 from manip_planner.viz.targets import RecordingInfo, RecordingTarget, open_recording, recording_info
 

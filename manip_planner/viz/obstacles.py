@@ -16,8 +16,8 @@ import numpy as np
 import rerun as rr
 from scipy.spatial import ConvexHull
 
-from manip_planner.rotations import quat_to_matrix, wxyz_to_xyzw
 from manip_planner.errors import InvalidParameterError
+from manip_planner.rotations import quat_to_matrix, wxyz_to_xyzw
 from manip_planner.scene.scene import Obstacle, Scene
 from manip_planner.viz.common import entity_path
 

@@ -21,9 +21,9 @@ import numpy as np
 import pinocchio as pin
 import rerun as rr
 
-from manip_planner.rotations import matrices_to_quats_xyzw, quat_to_matrix
 from manip_planner.errors import InvalidParameterError, RecordingError
 from manip_planner.robot.loader import Robot
+from manip_planner.rotations import matrices_to_quats_xyzw, quat_to_matrix
 from manip_planner.viz.common import TIME_TIMELINE, entity_path, iteration_column, packed_colors
 
 #: Colour of the robot's links (RGBA).
