@@ -37,10 +37,10 @@ def _draw_maze(ax, data: dict, root: str, upto: int | None, title: str) -> None:
     (cx, cy), (hx, hy) = b.column("Boxes2D:centers")[0][0], b.column("Boxes2D:half_sizes")[0][0]
     ax.add_patch(Rectangle((cx - hx, cy - hy), 2 * hx, 2 * hy, fill=False, lw=1.5, ec="0.35"))
     e = data[f"{root}/world/circles"]
-    for (x, y), (r, _) in zip(e.column("Ellipses2D:centers")[0], e.column("Ellipses2D:half_sizes")[0]):
+    for (x, y), (r, _) in zip(e.column("Ellipses2D:centers")[0], e.column("Ellipses2D:half_sizes")[0], strict=True):
         ax.add_patch(Circle((x, y), r, fc="0.8", ec="0.35", lw=1.2))
     e = data[f"{root}/world/rectangles"]
-    for (x, y), (w, h) in zip(e.column("Boxes2D:centers")[0], e.column("Boxes2D:half_sizes")[0]):
+    for (x, y), (w, h) in zip(e.column("Boxes2D:centers")[0], e.column("Boxes2D:half_sizes")[0], strict=True):
         ax.add_patch(Rectangle((x - w, y - h), 2 * w, 2 * h, fc="0.8", ec="0.35", lw=1.2))
     for name in ("tree/start", "tree/goal"):
         ent = data[f"{root}/{name}"]
@@ -79,8 +79,8 @@ def maze(out: Path) -> None:
 
     from manip_planner.bench.maze_study import CASES, planners_for
     from manip_planner.query.solve import solve
-    from manip_planner.viz import RecordingTarget, read_recording, record_maze
     from manip_planner.spaces.maze2d import load_maze
+    from manip_planner.viz import RecordingTarget, read_recording, record_maze
 
     m = load_maze()
     case = CASES[0]
@@ -120,7 +120,7 @@ def arm(out: Path) -> None:
     boxes = data.get("arm/world/boxes")
     if boxes is not None:
         for c, h, q in zip(boxes.column("Boxes3D:centers")[0], boxes.column("Boxes3D:half_sizes")[0],
-                           boxes.column("Boxes3D:quaternions")[0]):
+                           boxes.column("Boxes3D:quaternions")[0], strict=True):
             _box_faces(ax, np.array(c), np.array(h), np.array(q), color=(0.6, 0.6, 0.65, 0.18))
     n_steps = data["arm/joints"].rows_with("Scalars:scalars")
     for row, alpha in ((1, 0.25), (n_steps, 0.9)):  # the robot at the start and at the end of the motion
@@ -143,10 +143,14 @@ def arm(out: Path) -> None:
     ax.plot([], [], "-", color="tab:red", label="start tree (EE)")
     ax.plot([], [], "-", color="tab:blue", label="goal tree (EE)")
     ax.legend(fontsize=7, loc="upper left")
-    ax.set_xlim(-0.3, 0.9); ax.set_ylim(-0.6, 0.6); ax.set_zlim(0.0, 1.2)
+    ax.set_xlim(-0.3, 0.9)
+    ax.set_ylim(-0.6, 0.6)
+    ax.set_zlim(0.0, 1.2)
     ax.set_box_aspect((1, 1, 1))
     ax.view_init(elev=22, azim=-128)
-    ax.set_xlabel("x (m)"); ax.set_ylabel("y (m)"); ax.set_zlabel("z (m)")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_zlabel("z (m)")
     ax.set_title("scene, robot meshes (start faint, end solid), task-space trees, EE traces", fontsize=9)
     ax2 = fig.add_subplot(1, 2, 2)
     joints = data["arm/joints"]

@@ -22,15 +22,14 @@ import time
 import uuid
 from pathlib import Path
 
+from manip_planner.errors import InvalidParameterError
 from manip_planner.extras import require_extra
 
 require_extra("batch", "manip_planner.batch.store (Parquet results)", ("pyarrow",))
 
-import pyarrow as pa  # noqa: E402
+import pyarrow as pa  # noqa: E402  (after the check, so that a missing pyarrow is named with its extra)
 import pyarrow.compute as pc  # noqa: E402
 import pyarrow.parquet as pq  # noqa: E402
-
-from manip_planner.errors import InvalidParameterError
 
 MANIFEST = "manifest.json"
 #: Version of the folder layout.
