@@ -10,6 +10,7 @@ theme:
   navigation_depth: 3
 exclude_docs: |
   hooks.py
+  griffe_rst.py
   render_recording.py
   layout_round4.tsv
 hooks:
@@ -38,6 +39,8 @@ plugins:
         python:
           paths: [.]
           options:
+            extensions:
+              - docs/griffe_rst.py:SphinxRolesAsCode   # Sphinx roles in the docstrings shown as code
             docstring_style: google
             docstring_options:
               # the docstrings document related parameters together ("robot, scene: ..."), which griffe
