@@ -1,5 +1,6 @@
 # pre-commit hooks: the same checks as .ci/lint, with the same settings (pyproject.toml) and the tools of the
-# project's environment (pip install -e '.[lint]'), so a commit and CI judge alike.
+# project's environment (pip install -e '.[lint]'), so a commit and CI judge alike: `python` must be the
+# project's (commit with .venv activated).
 #   pip install pre-commit && pre-commit install      # then every `git commit` runs them
 #   pre-commit run --all-files                         # or by hand
 repos:
