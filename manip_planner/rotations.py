@@ -9,6 +9,7 @@ Angles are rad. The numba kernels keep their own small Rodrigues routine (they c
 from __future__ import annotations
 
 import math
+
 import numpy as np
 import numpy.typing as npt
 from scipy.spatial.transform import Rotation

@@ -22,11 +22,14 @@ import time
 import uuid
 from pathlib import Path
 
-import pyarrow as pa
-import pyarrow.compute as pc
-import pyarrow.parquet as pq
-
 from manip_planner.errors import InvalidParameterError
+from manip_planner.extras import require_extra
+
+require_extra("batch", "manip_planner.batch.store (Parquet results)", ("pyarrow",))
+
+import pyarrow as pa  # noqa: E402  (after the check, so that a missing pyarrow is named with its extra)
+import pyarrow.compute as pc  # noqa: E402
+import pyarrow.parquet as pq  # noqa: E402
 
 MANIFEST = "manifest.json"
 #: Version of the folder layout.

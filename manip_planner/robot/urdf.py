@@ -141,11 +141,14 @@ def _prepare_urdf(desc: RobotDescription) -> _UrdfInfo:
             )
     if movable != list(desc.arm_joints):
         raise SceneFileError(src, "arm_joints", f"must list the joints in the URDF's order: {movable}")
-    parent_link = {_attr(j.find("child"), "link", src, "urdf", "child"): _attr(j.find("parent"), "link", src, "urdf", "parent")
-                   for j in joints.values()}
-    fixed_child = {_attr(j.find("child"), "link", src, "urdf", "child") for j in joints.values() if j.get("type") == "fixed"}
-    link_names = [_attr(l, "name", src, "urdf", "link") for l in root.findall("link")]
-    geometry = tuple(n for n, l in zip(link_names, root.findall("link")) if l.find("collision") is not None)
+    def child(j: ET.Element) -> str:
+        return _attr(j.find("child"), "link", src, "urdf", "child")
+
+    parent_link = {child(j): _attr(j.find("parent"), "link", src, "urdf", "parent") for j in joints.values()}
+    fixed_child = {child(j) for j in joints.values() if j.get("type") == "fixed"}
+    link_els = root.findall("link")
+    link_names = [_attr(l, "name", src, "urdf", "link") for l in link_els]
+    geometry = tuple(n for n, l in zip(link_names, link_els, strict=True) if l.find("collision") is not None)
     static = set()
     for link_name in link_names:
         cur = link_name

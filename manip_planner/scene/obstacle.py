@@ -96,7 +96,8 @@ class Obstacle:
     @classmethod
     def box(cls, pos: npt.ArrayLike, half_extents: npt.ArrayLike, quat_wxyz: npt.ArrayLike = (1.0, 0.0, 0.0, 0.0),
             name: str = "") -> "Obstacle":
-        return cls("box", _vec3("pos", pos), _quat(quat_wxyz), half_extents=_vec3("half_extents", half_extents), name=name)
+        return cls("box", _vec3("pos", pos), _quat(quat_wxyz), half_extents=_vec3("half_extents", half_extents),
+                   name=name)
 
     @classmethod
     def cylinder(cls, pos: npt.ArrayLike, radius: float, length: float,

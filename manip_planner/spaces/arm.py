@@ -246,7 +246,8 @@ class ArmSpace(SpaceBase):
     def check_held(self, q: np.ndarray) -> None:
         """Raise :class:`HeldObjectCollisionError` if at ``q`` a held object touches a link it may not touch."""
         if not isinstance(self.checker, PaddedChecker):
-            raise InvalidParameterError(f"{type(self.checker).__name__} has no MuJoCo checker to find held-object contacts")
+            raise InvalidParameterError(
+                f"{type(self.checker).__name__} has no MuJoCo checker to find held-object contacts")
         narrow = self.checker.narrow
         bad = [c for c in narrow.contacts(np.asarray(q, dtype=float))
                if (c.geom1.startswith("held object") or c.geom2.startswith("held object"))

@@ -63,7 +63,7 @@ def load_cell(robot: Robot | str | Path, scene: Scene | str | Path) -> Cell:
     return Cell(robot_obj, scene_obj)
 
 
-#: A pytest fixture scope.
+#: pytest's fixture scopes.
 FixtureScope = Literal["session", "package", "module", "class", "function"]
 
 

@@ -23,6 +23,7 @@ from manip_planner.paths import densify
 from manip_planner.query.goals import PoseGoal, PositionGoal
 from manip_planner.query.result import PlanResult, Status
 from manip_planner.robot.loader import Robot
+from manip_planner.rotations import matrices_to_quats_xyzw
 from manip_planner.scene.scene import Obstacle, Scene
 from manip_planner.viz.common import (
     GOAL_COLOR,
@@ -42,7 +43,6 @@ from manip_planner.viz.common import (
     summary_markdown,
 )
 from manip_planner.viz.obstacles import log_scene, obstacle_shapes
-from manip_planner.rotations import matrices_to_quats_xyzw
 from manip_planner.viz.robot import ArmKinematics, log_robot_geometry, log_robot_motion
 from manip_planner.viz.targets import RecordingInfo, RecordingTarget, open_recording, recording_info
 
@@ -108,14 +108,15 @@ def log_attached_shape(
         if not model.existFrame(link):
             raise UnknownNameError("link or frame", link, robot.links)
         frame = model.frames[model.getFrameId(link)]
-        hosts = [l for l in robot.links if robot.link_joint[l] == int(frame.parentJoint)]
+        hosts = [name for name in robot.links if robot.link_joint[name] == int(frame.parentJoint)]
         if not hosts:
             raise UnknownNameError(f"link with geometry moving with frame {link!r}", link, robot.links)
         host = hosts[0]
         host_frame = model.frames[model.getFrameId(host, pin.BODY)]
         M = (host_frame.placement.inverse() * frame.placement).homogeneous @ M
     e = entity_path(root, "robot", host, "attached", name)
-    rec.log(e, rr.Transform3D(translation=M[:3, 3], quaternion=rr.Quaternion(xyzw=matrices_to_quats_xyzw(M[:3, :3]))),
+    placement = rr.Transform3D(translation=M[:3, 3], quaternion=rr.Quaternion(xyzw=matrices_to_quats_xyzw(M[:3, :3])))
+    rec.log(e, placement,
             obstacle_shapes([obstacle], ATTACHED_COLOR), static=True)
     return e
 
@@ -134,7 +135,7 @@ def _pick_force_nodes(result: PlanResult, count: int) -> list[tuple[int, int]]:
 
 def log_apf_forces(
     rec: rr.RecordingStream,
-    space: "ArmSpace",
+    space: ArmSpace,
     result: PlanResult,
     nodes: Sequence[tuple[int, int]],
     *,
@@ -181,8 +182,8 @@ def log_arm_result(
     *,
     times: np.ndarray | None = None,
     positions: np.ndarray | None = None,
-    playback: "PlaybackReport | None" = None,
-    space: "ArmSpace | None" = None,
+    playback: PlaybackReport | None = None,
+    space: ArmSpace | None = None,
     force_nodes: int | Sequence[tuple[int, int]] | None = None,
     root: str = "arm",
     trace_step: float = 0.02,
@@ -275,7 +276,8 @@ def log_arm_result(
         out.append(e)
     if positions is None:
         times, positions = np.zeros(1), np.asarray(result.start, dtype=float)[None]
-    out += log_robot_motion(rec, robot, np.asarray(times), np.asarray(positions), root=root, iteration=last + 1, kin=kin)
+    out += log_robot_motion(rec, robot, np.asarray(times), np.asarray(positions), root=root, iteration=last + 1,
+                            kin=kin)
     reference = getattr(playback, "reference", None)
     if reference is not None and len(reference) == len(positions):
         e = entity_path(root, "playback/tracking_error")
@@ -290,7 +292,8 @@ def log_arm_result(
         if forces:
             out.append(forces)
     e = entity_path(root, "summary")
-    rec.log(e, rr.TextDocument(summary_markdown(result, f"{robot.name} in {scene.name}", stage_status), media_type="text/markdown"),
+    rec.log(e, rr.TextDocument(summary_markdown(result, f"{robot.name} in {scene.name}", stage_status),
+                               media_type="text/markdown"),
             static=True)
     out.append(e)
     return out
@@ -320,7 +323,6 @@ def arm_blueprint(root: str = "arm") -> rrb.Blueprint:
     )
 
 
-#: The keyword options of :func:`log_arm_result` that :func:`record_arm_result` passes on.
 class ArmLogOptions(TypedDict, total=False):
     """The keyword options of :func:`log_arm_result` that :func:`record_arm_result` passes on."""
 
@@ -334,6 +336,7 @@ class ArmLogOptions(TypedDict, total=False):
     stage_status: Mapping[str, Status | None] | None
 
 
+#: The keyword options of :func:`log_arm_result` that :func:`record_arm_result` passes on.
 _LOG_OPTIONS = frozenset(inspect.signature(log_arm_result).parameters) - {"rec", "result", "robot", "scene", "root"}
 
 
@@ -363,7 +366,7 @@ def record_arm_result(
 
 
 def record_arm(
-    plan: "ArmPlan",
+    plan: ArmPlan,
     *,
     target: RecordingTarget,
     force_nodes: int | Sequence[tuple[int, int]] | None = None,

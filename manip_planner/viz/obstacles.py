@@ -1,8 +1,10 @@
-"""Obstacle primitives (:class:`manip_planner.scene.scene.Obstacle`) as rerun shapes: the scene's, and shapes held by a link.
+"""Obstacle primitives (:class:`manip_planner.scene.scene.Obstacle`) as rerun shapes: the scene's, and shapes held
+by a link.
 
 Entities under ``root``::
 
-    root/world/{boxes,cylinders,capsules,spheres,meshes}   the scene's obstacles (static, world frame, m), one entity per type
+    root/world/{boxes,cylinders,capsules,spheres,meshes}   the scene's obstacles (static, world frame, m), one entity
+                                                           per type
 """
 
 from __future__ import annotations
@@ -13,8 +15,8 @@ import numpy as np
 import rerun as rr
 from scipy.spatial import ConvexHull
 
-from manip_planner.rotations import quat_to_matrix, wxyz_to_xyzw
 from manip_planner.errors import InvalidParameterError
+from manip_planner.rotations import quat_to_matrix, wxyz_to_xyzw
 from manip_planner.scene.obstacle import shape_size
 from manip_planner.scene.scene import Obstacle, Scene
 from manip_planner.viz.common import entity_path

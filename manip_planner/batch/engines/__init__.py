@@ -18,9 +18,9 @@ from manip_planner.batch.engines.contract import (
     TaskFunction,
     deadline_s,
 )
-from manip_planner.batch.execute import execute_job
 from manip_planner.batch.engines.local import LocalEngine
 from manip_planner.batch.engines.ray_engine import RayEngine
+from manip_planner.batch.execute import execute_job
 from manip_planner.errors import InvalidParameterError, UnknownNameError, check_positive
 
 
