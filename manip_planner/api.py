@@ -302,22 +302,27 @@ def plan(
             message = f"goal: {result.message}"
     if not result.solved or time_parameterization is None:
         return ArmPlan(result, None, None, space, timings=dict(result.stage_times), message=message)
-    stages = _after_planning(space, result, budget, t_query, time_parameterization, playback)
-    return ArmPlan(result, space=space, timings={**result.stage_times, **stages.pop("timings")}, **stages)
+    return _after_planning(space, result, budget, t_query, time_parameterization, playback)
 
 
 def _after_planning(
     space: ArmSpace, result: PlanResult, budget: Budget, t_query: float,
     settings: TimeParameterization, playback: PDPlayback | KinematicPlayback | None,
-) -> dict[str, object]:
-    """The trajectory and playback stages of a solved ``result``: the :class:`ArmPlan` fields they fill."""
+) -> ArmPlan:
+    """The trajectory and playback stages of a solved ``result``, and the query's :class:`ArmPlan`."""
     assert result.path is not None, "called for a solved result, which has its path"
     robot_obj = space.robot
-    timings: dict[str, float] = {}
-    out: dict[str, object] = {"trajectory": None, "playback": None, "timings": timings}
+    timings: dict[str, float] = dict(result.stage_times)
+    traj: Trajectory | None = None
+
+    def done(trajectory_status: Status, message: str, valid: bool | None = None, report: PlaybackReport | None = None,
+             playback_status: Status | None = None) -> ArmPlan:
+        return ArmPlan(result, traj, report, space, timings=timings, trajectory_valid=valid, message=message,
+                       trajectory_status=trajectory_status, playback_status=playback_status)
+
     deadline = None if budget.time_limit is None else t_query + budget.time_limit
     if budget.cancel is not None and budget.cancel.cancelled:
-        return {**out, "trajectory_status": Status.CANCELLED, "message": "cancelled before the trajectory stage"}
+        return done(Status.CANCELLED, "cancelled before the trajectory stage")
     message = ""
     t0 = time.perf_counter()
     remaining = float("inf") if deadline is None else deadline - t0
@@ -338,31 +343,26 @@ def _after_planning(
         valid = trajectory_free(check_space, traj, fine, deadline)
         message = "the spline trajectory failed the collision check; using the exact polyline (stop-and-go)"
     timings["trajectory_check"] = time.perf_counter() - t0
-    out["trajectory"] = traj
     if valid is None:
         cancelled = budget.cancel is not None and budget.cancel.cancelled
-        return {**out, "trajectory_status": Status.CANCELLED if cancelled else Status.TIMEOUT,
-                "message": ("cancelled" if cancelled else "the budget ran out") + " while checking the trajectory for collisions"}
+        why = "cancelled" if cancelled else "the budget ran out"
+        return done(Status.CANCELLED if cancelled else Status.TIMEOUT, f"{why} while checking the trajectory for collisions")
     elapsed = time.perf_counter() - t_query
     if budget.time_limit is not None and elapsed > budget.time_limit:
         over = f"the query took {elapsed:.3f} s of its {budget.time_limit:.3f} s budget (the trajectory stage overran)"
         message = f"{message}; {over}" if message else over
-    out["trajectory_valid"] = valid
     if not valid:
-        return {**out, "trajectory_status": Status.VERIFICATION_FAILED,
-                "message": "no collision-free trajectory along the verified path"}
-    out.update(trajectory_status=Status.SOLVED, message=message)
+        return done(Status.VERIFICATION_FAILED, "no collision-free trajectory along the verified path", valid)
     if playback is None:
-        return out
+        return done(Status.SOLVED, message, valid)
     if budget.cancel is not None and budget.cancel.cancelled:
-        return {**out, "playback_status": Status.CANCELLED, "message": "cancelled before the playback"}
+        return done(Status.SOLVED, "cancelled before the playback", valid, None, Status.CANCELLED)
     t0 = time.perf_counter()
     report = Player(robot_obj, space.scene, playback).play(traj, cancel=budget.cancel)
     timings["playback"] = time.perf_counter() - t0
-    out.update(playback=report, playback_status=Status.SOLVED)
     if report.cancelled:
-        out.update(playback_status=Status.CANCELLED, message="cancelled during the playback")
-    return out
+        return done(Status.SOLVED, "cancelled during the playback", valid, report, Status.CANCELLED)
+    return done(Status.SOLVED, message, valid, report, Status.SOLVED)
 
 
 def resolve_goal(space: ArmSpace, goal: object) -> np.ndarray | Goal:
