@@ -11,9 +11,10 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
+from manip_planner.data import Fields, available, read_toml, resolve
 from manip_planner.robot.apf_defaults import FALLBACK as APF_FALLBACK
 from manip_planner.robot.apf_defaults import APFDefaults
-from manip_planner.data import Fields, available, read_toml, resolve
+
 
 def available_robots() -> list[str]:
     """Names of the robot description files in ``robots/``."""
@@ -126,7 +127,9 @@ def load_description(name_or_path: str | Path) -> RobotDescription:
         if any(v <= 0 for v in vel):
             raise top.error("velocity_limits", f"must all be > 0, got {list(vel)}")
     elif mjcf_path is not None:
-        raise top.error("velocity_limits", "is missing; an MJCF file states no joint velocity limits, so give them (rad/s)")
+        raise top.error(
+            "velocity_limits", "is missing; an MJCF file states no joint velocity limits, so give them (rad/s)"
+        )
     return RobotDescription(
         name=name,
         urdf=top.text("urdf", ""),

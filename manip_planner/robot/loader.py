@@ -12,8 +12,8 @@ from __future__ import annotations
 import functools
 from pathlib import Path
 
-from manip_planner.robot.apf_defaults import APFDefaults
 from manip_planner.data import resolve
+from manip_planner.robot.apf_defaults import APFDefaults
 from manip_planner.robot.description import (
     ERD_PREFIX,
     RobotDescription,
@@ -21,9 +21,9 @@ from manip_planner.robot.description import (
     load_description,
     robots_folder,
 )
+from manip_planner.robot.mjcf import load_mjcf_robot
 from manip_planner.robot.model import Robot, assemble_robot
 from manip_planner.robot.urdf import load_urdf_robot
-from manip_planner.robot.mjcf import load_mjcf_robot
 
 
 def load_robot(name_or_path: str | Path = "panda") -> Robot:

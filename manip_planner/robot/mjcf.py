@@ -106,14 +106,18 @@ def _check_agreement(desc: RobotDescription, robot: Robot, model) -> None:
     """Pinocchio's and MuJoCo's link placements agree at a few states, or :class:`SceneFileError`."""
     data = mujoco.MjData(model)
     rng = np.random.default_rng(0)
-    for q in (np.clip(np.zeros(robot.dof), robot.lower, robot.upper), *rng.uniform(robot.lower, robot.upper, (3, robot.dof))):
+    for q in (
+        np.clip(np.zeros(robot.dof), robot.lower, robot.upper),
+        *rng.uniform(robot.lower, robot.upper, (3, robot.dof)),
+    ):
         data.qpos[:] = q
         mujoco.mj_kinematics(model, data)
         for link, (p, R) in robot.link_poses(q).items():
             b = model.body(link).id
             err = max(float(np.abs(data.xpos[b] - p).max()), float(np.abs(data.xmat[b].reshape(3, 3) - R).max()))
             if err > FK_AGREEMENT_M:
-                raise _error(desc, f"Pinocchio and MuJoCo place link {link!r} {err:.3g} apart at q = {np.round(q, 4).tolist()}; "
+                raise _error(desc, f"Pinocchio and MuJoCo place link {link!r} {err:.3g} apart "
+                                   f"at q = {np.round(q, 4).tolist()}; "
                                    "the file uses something one of them reads differently (joint ref, frames ...)")
 
 

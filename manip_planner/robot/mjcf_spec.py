@@ -9,9 +9,9 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from manip_planner.rotations import axis_angle_matrix, matrix_to_quat, quat_multiply, quat_to_matrix
 from manip_planner.errors import SceneFileError, UnknownNameError
 from manip_planner.robot.description import RobotDescription
+from manip_planner.rotations import axis_angle_matrix, matrix_to_quat, quat_multiply, quat_to_matrix
 from manip_planner.scene.mjcf import compile_mjcf, static_bodies
 
 

@@ -11,14 +11,13 @@ from __future__ import annotations
 import dataclasses
 import itertools
 from collections.abc import Mapping
-from types import MappingProxyType
 from dataclasses import dataclass, field
+from types import MappingProxyType
 
 import mujoco
 import numpy as np
 import pinocchio as pin
 
-from manip_planner.robot.apf_defaults import APFDefaults
 from manip_planner.errors import (
     NonFiniteStateError,
     OutOfBoundsError,
@@ -26,6 +25,7 @@ from manip_planner.errors import (
     StateDimensionError,
     UnknownNameError,
 )
+from manip_planner.robot.apf_defaults import APFDefaults
 from manip_planner.robot.description import RobotDescription
 from manip_planner.robot.mjcf_spec import robot_spec
 
@@ -86,7 +86,7 @@ class Robot:
     @property
     def moving_links(self) -> tuple[str, ...]:
         """Links with collision geometry that move with the arm joints."""
-        return tuple(l for l in self.links if l not in self.static_links)
+        return tuple(link for link in self.links if link not in self.static_links)
 
     def configuration(self, value: object, what: str = "configuration") -> np.ndarray:
         """A named configuration, or ``value`` checked as ``dof`` finite numbers within the joint limits.
@@ -189,11 +189,13 @@ def assemble_robot(
         for p in (_pair(a, b) for a, b in itertools.combinations(links, 2))
         if p not in disabled and p not in adjacent and not (p[0] in static and p[1] in static)
     )
-    link_joint = {l: int(model.frames[model.getFrameId(l, pin.BODY)].parentJoint) for l in links}
-    apf_links = desc.apf.links or tuple(l for l in links if l not in static)
-    for l in apf_links:
-        if l not in link_set:
-            raise SceneFileError(desc.source, "apf.links", f"link {l!r} has no collision geometry; links with geometry: {list(links)}")
+    link_joint = {link: int(model.frames[model.getFrameId(link, pin.BODY)].parentJoint) for link in links}
+    apf_links = desc.apf.links or tuple(link for link in links if link not in static)
+    for link in apf_links:
+        if link not in link_set:
+            raise SceneFileError(
+                desc.source, "apf.links", f"link {link!r} has no collision geometry; links with geometry: {list(links)}"
+            )
     if apf_links != desc.apf.links:
         desc = RobotDescription(**{**desc.__dict__, "apf": APFDefaults(**{**desc.apf.__dict__, "links": apf_links})})
     velocity = np.array(model.velocityLimit, dtype=float)
@@ -211,7 +213,7 @@ def assemble_robot(
         ee_frame=desc.end_effector,
         ee_frame_id=int(ee_id),
         links=links,
-        static_links=frozenset(l for l in links if l in static),
+        static_links=frozenset(link for link in links if link in static),
         disabled_pairs=disabled,
         adjacent_pairs=frozenset(adjacent),
         self_pairs=self_pairs,
@@ -221,7 +223,9 @@ def assemble_robot(
     if not np.all(robot.velocity_limits > 0):
         raise SceneFileError(desc.source, model_field,
                              f"every arm joint needs a velocity limit > 0, got {robot.velocity_limits}")
-    if not (np.all(np.isfinite(robot.lower)) and np.all(np.isfinite(robot.upper)) and np.all(robot.lower < robot.upper)):
+    if not (
+        np.all(np.isfinite(robot.lower)) and np.all(np.isfinite(robot.upper)) and np.all(robot.lower < robot.upper)
+    ):
         raise SceneFileError(desc.source, model_field,
                              f"every arm joint needs finite limits lower < upper, got {robot.lower} and {robot.upper}")
     checked: dict[str, np.ndarray] = {}

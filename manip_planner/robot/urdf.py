@@ -21,10 +21,10 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from manip_planner.rotations import axis_angle_matrix, matrix_to_rpy, rpy_to_matrix
 from manip_planner.errors import SceneFileError, UnknownNameError
 from manip_planner.robot.description import ERD_PREFIX, RobotDescription, robots_folder
 from manip_planner.robot.model import Robot, _pair, assemble_robot
+from manip_planner.rotations import axis_angle_matrix, matrix_to_rpy, rpy_to_matrix
 
 #: Joint types that move (URDF names).
 _MOVABLE = ("revolute", "continuous", "prismatic", "planar", "floating")
@@ -137,7 +137,9 @@ def _prepare_urdf(desc: RobotDescription) -> _UrdfInfo:
             raise UnknownNameError("joint", n, joints)
         if joints[n].get("type") not in ("revolute", "prismatic"):
             raise SceneFileError(
-                src, "arm_joints", f"joint {n!r} is {joints[n].get('type')!r}; only revolute and prismatic are supported"
+                src,
+                "arm_joints",
+                f"joint {n!r} is {joints[n].get('type')!r}; only revolute and prismatic are supported",
             )
     if movable != list(desc.arm_joints):
         raise SceneFileError(src, "arm_joints", f"must list the joints in the URDF's order: {movable}")
@@ -147,8 +149,8 @@ def _prepare_urdf(desc: RobotDescription) -> _UrdfInfo:
     parent_link = {child(j): _attr(j.find("parent"), "link", src, "urdf", "parent") for j in joints.values()}
     fixed_child = {child(j) for j in joints.values() if j.get("type") == "fixed"}
     link_els = root.findall("link")
-    link_names = [_attr(l, "name", src, "urdf", "link") for l in link_els]
-    geometry = tuple(n for n, l in zip(link_names, link_els, strict=True) if l.find("collision") is not None)
+    link_names = [_attr(el, "name", src, "urdf", "link") for el in link_els]
+    geometry = tuple(n for n, el in zip(link_names, link_els, strict=True) if el.find("collision") is not None)
     static = set()
     for link_name in link_names:
         cur = link_name
@@ -163,8 +165,12 @@ def _prepare_urdf(desc: RobotDescription) -> _UrdfInfo:
     if "package://" in text:
         at = text.index("package://")
         example = text[at : text.find('"', at)]
-        raise SceneFileError(src, "package_prefix", f"{desc.urdf_path} refers to {example}, which package_prefix "
-                                                    f"{desc.package_prefix!r} (package_dir {desc.package_dir}) does not cover")
+        raise SceneFileError(
+            src,
+            "package_prefix",
+            f"{desc.urdf_path} refers to {example}, which package_prefix "
+            f"{desc.package_prefix!r} (package_dir {desc.package_dir}) does not cover",
+        )
     return _UrdfInfo(text, geometry, parent_link, frozenset(static))
 
 
@@ -202,5 +208,7 @@ def load_urdf_robot(desc: RobotDescription) -> Robot:
     try:  # MuJoCo's import of the same text (meshes found and readable)
         robot.mj_spec().compile()
     except ValueError as exc:
-        raise SceneFileError(desc.source, "urdf", f"MuJoCo cannot import {desc.urdf_path}: {str(exc).strip()[:300]}") from None
+        raise SceneFileError(
+            desc.source, "urdf", f"MuJoCo cannot import {desc.urdf_path}: {str(exc).strip()[:300]}"
+        ) from None
     return robot
