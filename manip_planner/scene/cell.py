@@ -99,7 +99,7 @@ class HeldObject:
         name: label (default: the shape's name).
     """
 
-    shape: "Obstacle"
+    shape: Obstacle
     link: str
     touch: tuple[str, ...] | None = None
     name: str = ""

@@ -22,9 +22,9 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from manip_planner.rotations import matrix_to_quat
 from manip_planner.data import check_input_file
 from manip_planner.errors import InvalidParameterError, SceneFileError
+from manip_planner.rotations import matrix_to_quat
 from manip_planner.scene.obstacle import MAX_EXTENT_M, MAX_OBSTACLES, Obstacle
 
 #: Largest MJCF file read, bytes.
@@ -114,7 +114,11 @@ def mjcf_obstacles(path: str | Path) -> tuple[tuple[Obstacle, ...], str]:
         obstacles.append(ob)
         if len(obstacles) > MAX_OBSTACLES:
             raise SceneFileError(path, "(mjcf)", f"has more than {MAX_OBSTACLES} static geoms")
-    note = f"; {skipped_moving} geoms of moving bodies (or of the bodies that carry them) not read" if skipped_moving else ""
+    note = (
+        f"; {skipped_moving} geoms of moving bodies (or of the bodies that carry them) not read"
+        if skipped_moving
+        else ""
+    )
     return tuple(obstacles), f"static geoms of {path.name}{note}"
 
 

@@ -68,7 +68,9 @@ class Obstacle:
         if n < 1e-9:
             raise InvalidParameterError(f"quat_wxyz must not be zero, got {self.quat_wxyz}")
         if max(abs(v) for v in pos) > MAX_EXTENT_M:
-            raise InvalidParameterError(f"pos must lie within {MAX_EXTENT_M:g} m of the origin on every axis, got {list(pos)}")
+            raise InvalidParameterError(
+                f"pos must lie within {MAX_EXTENT_M:g} m of the origin on every axis, got {list(pos)}"
+            )
         object.__setattr__(self, "pos", pos)
         object.__setattr__(self, "quat_wxyz", tuple(float(v) for v in quat / n))
         needed = SHAPES[self.type]
@@ -95,31 +97,32 @@ class Obstacle:
 
     @classmethod
     def box(cls, pos: npt.ArrayLike, half_extents: npt.ArrayLike, quat_wxyz: npt.ArrayLike = (1.0, 0.0, 0.0, 0.0),
-            name: str = "") -> "Obstacle":
+            name: str = "") -> Obstacle:
         return cls("box", _vec3("pos", pos), _quat(quat_wxyz), half_extents=_vec3("half_extents", half_extents),
                    name=name)
 
     @classmethod
     def cylinder(cls, pos: npt.ArrayLike, radius: float, length: float,
-                 quat_wxyz: npt.ArrayLike = (1.0, 0.0, 0.0, 0.0), name: str = "") -> "Obstacle":
+                 quat_wxyz: npt.ArrayLike = (1.0, 0.0, 0.0, 0.0), name: str = "") -> Obstacle:
         return cls("cylinder", _vec3("pos", pos), _quat(quat_wxyz), radius=radius, length=length, name=name)
 
     @classmethod
-    def sphere(cls, pos: npt.ArrayLike, radius: float, name: str = "") -> "Obstacle":
+    def sphere(cls, pos: npt.ArrayLike, radius: float, name: str = "") -> Obstacle:
         return cls("sphere", _vec3("pos", pos), radius=radius, name=name)
 
     @classmethod
     def capsule(cls, pos: npt.ArrayLike, radius: float, length: float,
-                quat_wxyz: npt.ArrayLike = (1.0, 0.0, 0.0, 0.0), name: str = "") -> "Obstacle":
+                quat_wxyz: npt.ArrayLike = (1.0, 0.0, 0.0, 0.0), name: str = "") -> Obstacle:
         return cls("capsule", _vec3("pos", pos), _quat(quat_wxyz), radius=radius, length=length, name=name)
 
     @classmethod
     def mesh(cls, pos: npt.ArrayLike, vertices: object, quat_wxyz: npt.ArrayLike = (1.0, 0.0, 0.0, 0.0),
-             name: str = "") -> "Obstacle":
+             name: str = "") -> Obstacle:
         return cls("mesh", _vec3("pos", pos), _quat(quat_wxyz), vertices=hull_vertices(vertices), name=name)
 
     def mujoco_size(self) -> list[float]:
-        """MuJoCo's ``size`` triple for this shape (half sizes; a cylinder's or capsule's half length; none for a mesh)."""
+        """MuJoCo's ``size`` triple for this shape (half sizes; a cylinder's or capsule's half length;
+        none for a mesh)."""
         if self.type == "box":
             return list(shape_size(self.half_extents))
         if self.type in ("cylinder", "capsule"):
@@ -144,7 +147,12 @@ class Obstacle:
 
     def to_dict(self) -> dict[str, object]:
         """The obstacle in the file format's fields."""
-        out: dict[str, object] = {"name": self.name, "type": self.type, "pos": list(self.pos), "quat_wxyz": list(self.quat_wxyz)}
+        out: dict[str, object] = {
+            "name": self.name,
+            "type": self.type,
+            "pos": list(self.pos),
+            "quat_wxyz": list(self.quat_wxyz),
+        }
         for key in SHAPES[self.type]:
             v = getattr(self, key)
             if key == "vertices":
@@ -161,7 +169,9 @@ def hull_vertices(value: object) -> tuple[tuple[float, float, float], ...]:
     except (TypeError, ValueError):
         raise InvalidParameterError(f"vertices must be a list of [x, y, z] points, got {_short_repr(value)}") from None
     if pts.ndim != 2 or pts.shape[1] != 3 or not 4 <= len(pts) <= MAX_MESH_VERTICES:
-        raise InvalidParameterError(f"vertices must be 4 to {MAX_MESH_VERTICES} [x, y, z] points, got shape {pts.shape}")
+        raise InvalidParameterError(
+            f"vertices must be 4 to {MAX_MESH_VERTICES} [x, y, z] points, got shape {pts.shape}"
+        )
     if not np.all(np.isfinite(pts)) or np.abs(pts).max() > MAX_EXTENT_M:
         raise InvalidParameterError(f"vertices must be finite and within {MAX_EXTENT_M:g} m of the obstacle's origin")
     try:

@@ -63,7 +63,6 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from manip_planner.scene.cell import HELD_TYPES, AllowedContact, HeldObject
 from manip_planner.data import MAX_FILE_BYTES, Fields, check_input_file, data_dir, read_toml, resolve
 from manip_planner.errors import InvalidParameterError, SceneFileError, UnknownNameError, as_vec3, as_vec4
 from manip_planner.query.goals import (
@@ -72,6 +71,8 @@ from manip_planner.query.goals import (
     PoseGoal,
     PositionGoal,
 )
+from manip_planner.scene.cell import HELD_TYPES, AllowedContact, HeldObject
+from manip_planner.scene.mjcf import mjcf_obstacles
 from manip_planner.scene.obstacle import (
     MAX_EXTENT_M,
     MAX_OBSTACLES,
@@ -80,7 +81,6 @@ from manip_planner.scene.obstacle import (
     Obstacle,
     hull_vertices,
 )
-from manip_planner.scene.mjcf import mjcf_obstacles
 
 
 @dataclass(frozen=True)
@@ -117,7 +117,7 @@ class Scene:
         """This scene's named poses for ``robot`` (may be empty)."""
         return dict(self.poses.get(robot, {}))
 
-    def allow(self, link: str, obstacle: str, *, near: str | None = None, within: float | None = None) -> "Scene":
+    def allow(self, link: str, obstacle: str, *, near: str | None = None, within: float | None = None) -> Scene:
         """A copy of this scene in which ``link`` (a link, ``"gripper"``, ``"arm"`` or a held object's name) may touch
         the obstacles named ``obstacle``; with ``near`` / ``within`` only within ``within`` rad of that named
         configuration (see :mod:`manip_planner.scene.cell`). Names are checked against the robot when a space is built.
@@ -139,7 +139,7 @@ class Scene:
         configurations: Mapping[str, Mapping[str, Sequence[float]]] | None = None,
         queries: Mapping[str, Sequence[tuple[str, str]]] | None = None,
         description: str = "",
-    ) -> "Scene":
+    ) -> Scene:
         """A scene from :class:`Obstacle` objects or dicts with the file format's fields.
 
         Raises:
@@ -298,7 +298,10 @@ POSE_KEYS = ("position", "quat_wxyz", "frame", "position_tolerance", "orientatio
 
 
 def parse_pose(f: Fields) -> PoseGoal | PositionGoal:
-    """Parse one pose table (``position``, optional ``quat_wxyz``, ``frame``, tolerances); errors name the file and field."""
+    """Parse one pose table (``position``, optional ``quat_wxyz``, ``frame``, tolerances).
+
+    Errors name the file and field.
+    """
     f.only(*POSE_KEYS)
     position = as_vec3(f.vector("position", 3))
     frame = f.text("frame") if f.has("frame") else None
@@ -411,7 +414,7 @@ def load_mbm_problem(path: str | Path, problem: int) -> MBMProblem:
 MBM_GRASP_TARGETS = {"cage": "Cube1"}
 
 
-def allow_goal_contact(problem: "MBMProblem", within: float, target: str | None = None) -> "MBMProblem":
+def allow_goal_contact(problem: MBMProblem, within: float, target: str | None = None) -> MBMProblem:
     """``problem`` with its gripper allowed to touch the grasp target within ``within`` rad of its goal.
 
     Args:
