@@ -6,9 +6,8 @@ the two planners by name; both are :class:`RRTConnect` with different steering.
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
 import inspect
+from collections.abc import Callable
 
 from manip_planner.errors import InvalidParameterError, UnknownNameError
 from manip_planner.planners.nearest import BruteForceNeighbors, KDTreeNeighbors, NearestNeighbors

@@ -14,13 +14,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from manip_planner.query.budget import BudgetClock
 from manip_planner.errors import check_positive
 from manip_planner.planners.steering import APFSteering, Attraction, Steering, StraightSteering
 from manip_planner.planners.tree import Tree
+from manip_planner.query.budget import BudgetClock
 from manip_planner.query.result import Status, TreeData
 from manip_planner.spaces.base import APFParams, PlanningSpace
-
 
 #: Samples are drawn from the generator this many at a time (cheaper than one by one).
 _SAMPLE_BATCH = 256
@@ -133,7 +132,7 @@ class RRTConnect:
         """
         steer = self.connect_steering
         result, i, d = self._extend(space, tree, target, tree_goal, step, it, steering=steer)
-        for k in range(self.max_connect_steps):
+        for _ in range(self.max_connect_steps):
             if result is not ExtendResult.ADVANCED:
                 return result, i
             if clock.exhausted():

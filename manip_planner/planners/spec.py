@@ -146,7 +146,9 @@ class PlannerSpec:
         from manip_planner.spaces.base import APFParams
 
         if self.is_ompl:
-            raise InvalidParameterError(f"{self.kind} is an OMPL planner; only {', '.join(OURS)} build a planner object")
+            raise InvalidParameterError(
+                f"{self.kind} is an OMPL planner; only {', '.join(OURS)} build a planner object"
+            )
         step = self.number("step")
         if self.kind == "rrt-connect":
             return RRTConnect(StraightSteering(step), name=self.label)
