@@ -17,9 +17,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import BSpline
 
-from manip_planner.query.budget import BudgetClock
 from manip_planner.errors import InvalidParameterError, check_positive
 from manip_planner.paths import densify, path_length
+from manip_planner.query.budget import BudgetClock
 from manip_planner.spaces.base import PlanningSpace
 
 
@@ -100,7 +100,9 @@ def _invalid_segments(space: PlanningSpace, curve: np.ndarray, clock: BudgetCloc
     return np.asarray(bad, dtype=int)
 
 
-def _evaluate(ctrl: np.ndarray, mult: np.ndarray, k: int, sample_step: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _evaluate(
+    ctrl: np.ndarray, mult: np.ndarray, k: int, sample_step: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Sample the clamped B-spline whose control points are ``ctrl`` repeated ``mult`` times.
 
     Returns the samples ``(S, dof)`` and, per sample, the first and last index

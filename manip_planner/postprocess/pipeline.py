@@ -7,9 +7,9 @@ from typing import Protocol
 
 import numpy as np
 
-from manip_planner.query.budget import BudgetClock
 from manip_planner.postprocess.bspline import BSplineSmoothing
 from manip_planner.postprocess.shortcut import DijkstraShortcut
+from manip_planner.query.budget import BudgetClock
 from manip_planner.spaces.base import PlanningSpace
 
 

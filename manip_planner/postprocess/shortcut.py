@@ -29,9 +29,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from manip_planner.query.budget import BudgetClock
 from manip_planner.errors import check_positive
 from manip_planner.paths import densify
+from manip_planner.query.budget import BudgetClock
 from manip_planner.spaces.base import PlanningSpace
 
 
@@ -79,7 +79,7 @@ def _windowed(space: PlanningSpace, path: np.ndarray, width: int, offset: int, c
     cuts = [0] + list(range(offset if offset > 0 else width - 1, n - 1, width - 1)) + [n - 1]
     cuts = sorted(set(cuts))
     pieces = [path[:1]]
-    for a, b in zip(cuts[:-1], cuts[1:]):
+    for a, b in zip(cuts[:-1], cuts[1:], strict=True):
         window = path[a : b + 1]
         if len(window) > 2 and not clock.exhausted():
             window = window[_lazy_route(space, window, clock)]
@@ -117,7 +117,7 @@ def _lazy_route(space: PlanningSpace, pts: np.ndarray, clock: BudgetClock) -> li
             break
         open_ = np.flatnonzero(~settled)
         costs = cost + length[v, open_]
-        for w, c, f in zip(open_.tolist(), costs.tolist(), (costs + h[open_]).tolist()):
+        for w, c, f in zip(open_.tolist(), costs.tolist(), (costs + h[open_]).tolist(), strict=True):
             heapq.heappush(heap, (f, c, w, v))
     if out_of_time:
         return list(range(n))  # the budget is gone: keep the input
