@@ -2,7 +2,6 @@
 
 import importlib
 
-from manip_planner.query.budget import Budget, CancelToken
 from manip_planner.errors import (
     InvalidParameterError,
     InvalidStateError,
@@ -16,11 +15,12 @@ from manip_planner.errors import (
     StateDimensionError,
     UnknownNameError,
 )
-from manip_planner.query.goals import GoalSet, JointGoal, PoseGoal, PositionGoal
 from manip_planner.planners import APFSteering, Attraction, RRTConnect, StraightSteering, make_planner
 from manip_planner.postprocess import BSplineSmoothing, DijkstraShortcut, Pipeline
-from manip_planner.query.solve import solve
+from manip_planner.query.budget import Budget, CancelToken
+from manip_planner.query.goals import GoalSet, JointGoal, PoseGoal, PositionGoal
 from manip_planner.query.result import CheckCounts, PlanResult, Status, TreeData, path_length
+from manip_planner.query.solve import solve
 from manip_planner.spaces.base import APFParams, PlanningSpace, SpaceBase
 from manip_planner.spaces.maze2d import Circle, Maze2D, Rectangle, load_maze
 
@@ -66,7 +66,8 @@ __all__ = [
     # arms (imported on first use: they load MuJoCo, Pinocchio and toppra)
     *sorted(
         [
-            "ArmAPF", "ArmPlan", "ArmSpace", "CollisionChecker", "GoalRegion", "IKSettings", "IKSolver", "KinematicPlayback", "MBMProblem", "Obstacle",
+            "ArmAPF", "ArmPlan", "ArmSpace", "CollisionChecker", "GoalRegion", "IKSettings", "IKSolver",
+            "KinematicPlayback", "MBMProblem", "Obstacle",
             "PDPlayback", "PlaybackReport", "Player", "ProximityModel", "Robot", "Scene", "TimeParameterization",
             "Trajectory", "available_robots", "available_scenes", "load_mbm_problem", "load_mbm_problems",
             "load_robot", "load_scene", "plan", "plan_mbm", "play", "stop_and_go", "time_parameterize",
@@ -81,7 +82,15 @@ _LAZY = {
     "manip_planner.query.ik": ("GoalRegion", "IKSettings", "IKSolver"),
     "manip_planner.execution.playback": ("KinematicPlayback", "PDPlayback", "PlaybackReport", "Player", "play"),
     "manip_planner.robot.loader": ("Robot", "available_robots", "load_robot"),
-    "manip_planner.scene.scene": ("MBMProblem", "Obstacle", "Scene", "available_scenes", "load_mbm_problem", "load_mbm_problems", "load_scene"),
+    "manip_planner.scene.scene": (
+        "MBMProblem",
+        "Obstacle",
+        "Scene",
+        "available_scenes",
+        "load_mbm_problem",
+        "load_mbm_problems",
+        "load_scene",
+    ),
     "manip_planner.execution.trajectory": ("TimeParameterization", "Trajectory", "stop_and_go", "time_parameterize"),
     "manip_planner.spaces.arm": ("ArmAPF", "ArmSpace"),
 }

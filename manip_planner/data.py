@@ -148,7 +148,7 @@ class Fields:
     def error(self, key: str, problem: str) -> SceneFileError:
         return SceneFileError(self.path, self._name(key), problem)
 
-    def only(self, *allowed: str) -> "Fields":
+    def only(self, *allowed: str) -> Fields:
         """Raise :class:`SceneFileError` for a key not in ``allowed`` (a misspelt key is an error, not ignored)."""
         for key in self.table:
             if key not in allowed:
@@ -183,7 +183,7 @@ class Fields:
         value = self.get(key, default)
         return check_vector(value, self.path, self._name(key), length)
 
-    def tables(self, key: str, max_items: int = 10_000) -> list["Fields"]:
+    def tables(self, key: str, max_items: int = 10_000) -> list[Fields]:
         value = self.get(key, [])
         if not isinstance(value, list):
             raise self.error(key, "must be an array of tables")
@@ -191,7 +191,7 @@ class Fields:
             raise self.error(key, f"has {len(value)} entries; the limit is {max_items}")
         return [Fields(v, self.path, f"{self._name(key)}[{i}]") for i, v in enumerate(value)]
 
-    def sub(self, key: str) -> "Fields":
+    def sub(self, key: str) -> Fields:
         return Fields(self.get(key, {}), self.path, self._name(key))
 
 

@@ -90,7 +90,7 @@ class Budget:
         if self.cancel is not None and not isinstance(self.cancel, CancelToken):
             raise InvalidParameterError(f"cancel must be a CancelToken, got {type(self.cancel).__name__}")
 
-    def start(self, check_counter: Callable[[], int] | None = None) -> "BudgetClock":
+    def start(self, check_counter: Callable[[], int] | None = None) -> BudgetClock:
         """Start the clock now. ``check_counter`` returns the space's current state-check count."""
         return BudgetClock(self, check_counter)
 
@@ -106,7 +106,7 @@ class BudgetClock:
         self._check_counter = check_counter
         self.iterations = 0
 
-    def with_reserve(self, seconds: float) -> "BudgetClock":
+    def with_reserve(self, seconds: float) -> BudgetClock:
         """A clock with the same limits whose deadline is ``seconds`` earlier.
 
         The query gives this to the planner and the post-processing passes, so

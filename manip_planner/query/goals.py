@@ -22,8 +22,8 @@ from typing import Protocol
 
 import numpy as np
 
-from manip_planner.rotations import matrix_to_quat, quat_to_matrix, rotation_angle
 from manip_planner.errors import InvalidParameterError, as_vec3, finite_vector
+from manip_planner.rotations import matrix_to_quat, quat_to_matrix, rotation_angle
 
 #: Default position tolerance of a task-space goal, m.
 DEFAULT_POSITION_TOLERANCE = 1e-3
@@ -105,7 +105,7 @@ class PoseGoal:
     @classmethod
     def from_pose(cls, position: Sequence[float], rotation: np.ndarray, *, frame: str | None = None,
                   position_tolerance: float = DEFAULT_POSITION_TOLERANCE,
-                  orientation_tolerance: float = DEFAULT_ORIENTATION_TOLERANCE) -> "PoseGoal":
+                  orientation_tolerance: float = DEFAULT_ORIENTATION_TOLERANCE) -> PoseGoal:
         """A pose goal from a position and a rotation matrix (for example from forward kinematics)."""
         return cls(as_vec3(finite_vector("position", position, 3)), matrix_to_quat(rotation), frame=frame,
                    position_tolerance=position_tolerance, orientation_tolerance=orientation_tolerance)
@@ -156,7 +156,8 @@ Goal = JointGoal | PoseGoal | PositionGoal | GoalSet
 
 
 def as_goal(value: object) -> Goal:
-    """``value`` as a goal object: goal objects as they are, anything else (a name, joint values) a :class:`JointGoal`."""
+    """``value`` as a goal object: goal objects as they are, anything else (a name, joint values) a
+    :class:`JointGoal`."""
     if isinstance(value, (JointGoal, PoseGoal, PositionGoal, GoalSet)):
         return value
     return JointGoal(value)

@@ -28,8 +28,8 @@ import numpy as np
 import pinocchio as pin
 from scipy.linalg.lapack import dposv as _posv  # Cholesky solve of the (SPD) LM system: 4x cheaper than np.linalg.solve
 
-from manip_planner.query.budget import BudgetClock
 from manip_planner.errors import InvalidParameterError, UnknownNameError, check_positive
+from manip_planner.query.budget import BudgetClock
 from manip_planner.query.goals import PoseGoal, PositionGoal, TaskGoal
 from manip_planner.robot.loader import Robot
 
@@ -72,7 +72,15 @@ class IKSettings:
     seed_from_tree: bool = True
 
     def __post_init__(self) -> None:
-        for name in ("max_iterations", "stall_iterations", "stage_solutions", "stage_seeds", "lazy_seeds", "max_solutions", "max_seeds"):
+        for name in (
+            "max_iterations",
+            "stall_iterations",
+            "stage_solutions",
+            "stage_seeds",
+            "lazy_seeds",
+            "max_solutions",
+            "max_seeds",
+        ):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
                 raise InvalidParameterError(f"{name} must be an integer >= 1, got {v!r}")
@@ -132,10 +140,12 @@ class IKSolver:
         while j > 0:
             chain.append(j)
             j = int(self.model.parents[j])
-        points = [np.array(d.oMi[j].translation) for j in reversed(chain)] + [np.array(d.oMf[self.frame_id].translation)]
+        points = [np.array(d.oMi[j].translation) for j in reversed(chain)] + [
+            np.array(d.oMf[self.frame_id].translation)
+        ]
         if len(points) == 1:  # a frame on the fixed base
             return points[0], 0.0
-        length = float(sum(np.linalg.norm(b - a) for a, b in zip(points[:-1], points[1:])))
+        length = float(sum(np.linalg.norm(b - a) for a, b in zip(points[:-1], points[1:], strict=True)))
         for j in chain:  # a prismatic joint lengthens its link by up to its travel
             kind = self.model.joints[j].shortname()
             if kind.startswith("JointModelP") or "Prismatic" in kind:
@@ -242,10 +252,13 @@ class IKResult:
         """Why there is no collision-free solution (for ``INVALID_GOAL``)."""
         if self.found == 0:
             ori = "" if self.best_orientation_error is None else f" and {self.best_orientation_error:.4f} rad"
-            beyond = (f"the target is at least {self.reach_excess:.4f} m outside the workspace (beyond the "
-                      f"{self.reach:.4f} m reach of {self.frame} from the first joint); " if self.reach_excess > 0 else "")
+            beyond = ""
+            if self.reach_excess > 0:
+                beyond = (f"the target is at least {self.reach_excess:.4f} m outside the workspace (beyond the "
+                          f"{self.reach:.4f} m reach of {self.frame} from the first joint); ")
             return (
-                f"the pose is out of reach: {beyond}no IK solution in {self.seeds} seeds; the closest configuration found "
+                f"the pose is out of reach: {beyond}no IK solution in {self.seeds} seeds; "
+                "the closest configuration found "
                 f"leaves {self.frame} {self.best_position_error:.4f} m{ori} from the target (an upper bound on the "
                 "distance to the workspace)"
             )
