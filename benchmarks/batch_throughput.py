@@ -128,7 +128,13 @@ def memory(args) -> dict:
     s = plan_many(qs, out=out, engine=args.engine, workers=2, progress=False, rows_per_part=args.part_rows)
     stop.set()
     th.join()
-    return {"engine": args.engine, "queries": s.ran, "wall_s": round(s.wall_s, 1), "rows_per_part": args.part_rows, "samples": samples}
+    return {
+        "engine": args.engine,
+        "queries": s.ran,
+        "wall_s": round(s.wall_s, 1),
+        "rows_per_part": args.part_rows,
+        "samples": samples,
+    }
 
 
 def main() -> None:

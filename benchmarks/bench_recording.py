@@ -23,10 +23,10 @@ import numpy as np
 from manip_planner.query.result import PlanResult, Status, TreeData
 from manip_planner.robot.loader import load_robot
 from manip_planner.scene.scene import Obstacle, Scene
+from manip_planner.spaces.maze2d import load_maze
 from manip_planner.viz.arm import record_arm_result
 from manip_planner.viz.maze import record_maze
 from manip_planner.viz.targets import RecordingTarget
-from manip_planner.spaces.maze2d import load_maze
 
 
 def random_tree(rng: np.random.Generator, root: np.ndarray, n: int, lower: np.ndarray, upper: np.ndarray) -> TreeData:
@@ -39,7 +39,9 @@ def random_tree(rng: np.random.Generator, root: np.ndarray, n: int, lower: np.nd
     return TreeData(nodes, parents, iterations)
 
 
-def synthetic_result(rng: np.random.Generator, start: np.ndarray, goal: np.ndarray, lower, upper, nodes: int) -> PlanResult:
+def synthetic_result(
+    rng: np.random.Generator, start: np.ndarray, goal: np.ndarray, lower, upper, nodes: int
+) -> PlanResult:
     half = nodes // 2
     trees = (random_tree(rng, start, half, lower, upper), random_tree(rng, goal, nodes - half, lower, upper))
     raw = np.linspace(start, goal, 40)

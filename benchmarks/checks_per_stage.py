@@ -71,18 +71,21 @@ def main() -> int:
     old = collect(args.baseline_src, args.per_scene)
     stages = ("plan", "shortened", "smoothed", "verify")
     lines = ["# State checks per query and stage (apf-rrt-connect, MBM eval)", "",
-             f"`python benchmarks/checks_per_stage.py --out {args.out} --baseline-src DIR --per-scene {args.per_scene}`; "
+             f"`python benchmarks/checks_per_stage.py --out {args.out} --baseline-src DIR "
+             f"--per-scene {args.per_scene}`; "
              f"{len(new)} queries, the same here and in the earlier code. Medians per query.", "",
-             "| stage | earlier: MuJoCo checks | now: all state checks | now: checks reaching MuJoCo | now / earlier (MuJoCo) |",
+             "| stage | earlier: MuJoCo checks | now: all state checks | now: checks reaching MuJoCo "
+             "| now / earlier (MuJoCo) |",
              "|---|---|---|---|---|"]
+    def per(rows, key, st):
+        vals = []
+        for r in rows:
+            c = r["counts"]
+            vals.append(sum(v[key] for v in c.values()) if st == "total" else c.get(st, {}).get(key, 0))
+        return float(np.median(vals))
+
     for st in stages + ("total",):
-        def per(rows, key):
-            vals = []
-            for r in rows:
-                c = r["counts"]
-                vals.append(sum(v[key] for v in c.values()) if st == "total" else c.get(st, {}).get(key, 0))
-            return float(np.median(vals))
-        o, ns, ne = per(old, "exact"), per(new, "states"), per(new, "exact")
+        o, ns, ne = per(old, "exact", st), per(new, "states", st), per(new, "exact", st)
         lines.append(f"| {st} | {o:.0f} | {ns:.0f} | {ne:.0f} | {ne / o if o else float('nan'):.2f} |")
     lo = [r["length"] for r in old if r["length"] is not None]
     ln = [r["length"] for r in new if r["length"] is not None]

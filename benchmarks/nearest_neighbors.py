@@ -47,8 +47,11 @@ def main(argv: list[str] | None = None) -> dict[str, object]:
             names = ["brute", *(f"kd{f:g}" for f in args.tail_fractions)]
             times: dict[str, list[float]] = {name: [] for name in names}
             for r in range(args.repeats):
-                methods = [BruteForceNeighbors(), *(KDTreeNeighbors(min_size=1, tail_fraction=f) for f in args.tail_fractions)]
-                order = list(zip(names, methods))
+                methods = [
+                    BruteForceNeighbors(),
+                    *(KDTreeNeighbors(min_size=1, tail_fraction=f) for f in args.tail_fractions),
+                ]
+                order = list(zip(names, methods, strict=True))
                 for name, m in order[r % len(order):] + order[: r % len(order)]:
                     times[name].append(_band(m, nodes, queries, n, 2 * n))
             med = {name: float(np.median(v)) for name, v in times.items()}
@@ -56,7 +59,8 @@ def main(argv: list[str] | None = None) -> dict[str, object]:
                    **{f"brute_over_{k}": med["brute"] / v for k, v in med.items() if k != "brute"}}
             rows.append(row)
             print(f"dof {dof}  nodes {n:>6}-{2 * n - 1:<6}  brute {1e6 * med['brute']:7.1f} µs  "
-                  + "  ".join(f"{k} {1e6 * v:7.1f} µs ({med['brute'] / v:4.2f}x)" for k, v in med.items() if k != "brute"),
+                  + "  ".join(f"{k} {1e6 * v:7.1f} µs ({med['brute'] / v:4.2f}x)"
+                              for k, v in med.items() if k != "brute"),
                   flush=True)
     if args.json:
         with open(args.json, "w") as fh:

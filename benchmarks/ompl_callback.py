@@ -13,12 +13,12 @@ import argparse
 from pathlib import Path
 
 import numpy as np
+from state_checks import best_time as best  # the same timing rule (this folder is on sys.path)
 
 from manip_planner.atomic import write_text
 from manip_planner.bench.ompl_adapter import ompl_motion_validator, require_ompl
 from manip_planner.scene.scene import load_mbm_problem
 from manip_planner.spaces.arm import ArmSpace
-from state_checks import best_time as best  # the same timing rule (this folder is on sys.path)
 
 MBM = Path(__file__).resolve().parents[2] / "shared" / "mbm" / "panda"
 
@@ -53,19 +53,33 @@ def main() -> int:
 
     wrapped = ompl_motion_validator(ob, si, space, space.motion_validator)
     pairs = [(states[k], states[k + 1], qs[k], qs[k + 1]) for k in range(0, 400, 2)]
-    direct = lambda: [is_valid(q) for q in qs]
-    through = lambda: [callback(s) for s in states]
-    m_direct = lambda: [space.motion_validator.is_valid(a, b) for _, _, a, b in pairs]
-    m_through = lambda: [wrapped.checkMotion(s1, s2) for s1, s2, _, _ in pairs]
-    t = {k: best(f) for k, f in (("direct", direct), ("through", through), ("m_direct", m_direct), ("m_through", m_through))}
+    def direct() -> list:
+        return [is_valid(q) for q in qs]
+
+    def through() -> list:
+        return [callback(s) for s in states]
+
+    def m_direct() -> list:
+        return [space.motion_validator.is_valid(a, b) for _, _, a, b in pairs]
+
+    def m_through() -> list:
+        return [wrapped.checkMotion(s1, s2) for s1, s2, _, _ in pairs]
+
+    timed = (("direct", direct), ("through", through), ("m_direct", m_direct), ("m_through", m_through))
+    t = {k: best(f) for k, f in timed}
     n, m = len(qs), len(pairs)
-    lines = ["# Crossing OMPL's callbacks (Panda, MBM bookshelf_small 12)", "",
-             f"`python benchmarks/ompl_callback.py --out {args.out}`; CPU time, best of 5 rounds.", "",
-             "| check | direct | through the OMPL callback | overhead per call |", "|---|---|---|---|",
-             f"| state validity ({n} random states) | {t['direct'] / n * 1e6:.2f} µs | {t['through'] / n * 1e6:.2f} µs | "
-             f"{(t['through'] - t['direct']) / n * 1e6:.2f} µs |",
-             f"| motion ({m} random motions, our certified validator) | {t['m_direct'] / m * 1e6:.1f} µs | "
-             f"{t['m_through'] / m * 1e6:.1f} µs | {(t['m_through'] - t['m_direct']) / m * 1e6:.1f} µs |"]
+    lines = [
+        "# Crossing OMPL's callbacks (Panda, MBM bookshelf_small 12)",
+        "",
+        f"`python benchmarks/ompl_callback.py --out {args.out}`; CPU time, best of 5 rounds.",
+        "",
+        "| check | direct | through the OMPL callback | overhead per call |",
+        "|---|---|---|---|",
+        f"| state validity ({n} random states) | {t['direct'] / n * 1e6:.2f} µs | {t['through'] / n * 1e6:.2f} µs | "
+        f"{(t['through'] - t['direct']) / n * 1e6:.2f} µs |",
+        f"| motion ({m} random motions, our certified validator) | {t['m_direct'] / m * 1e6:.1f} µs | "
+        f"{t['m_through'] / m * 1e6:.1f} µs | {(t['m_through'] - t['m_direct']) / m * 1e6:.1f} µs |",
+    ]
     write_text(args.out, "\n".join(lines) + "\n")
     print("\n".join(lines))
     return 0

@@ -33,8 +33,8 @@ import numpy as np
 
 from manip_planner.api import plan
 from manip_planner.atomic import write_text
-from manip_planner.errors import InvalidStateError
 from manip_planner.bench.problems import problem_seed, select_problems
+from manip_planner.errors import InvalidStateError
 from manip_planner.testing import path_clearance
 
 RADIUS = 0.05  #: clearance search radius, m (farther counts as this far)
@@ -66,7 +66,9 @@ def run(paddings: list[float], time_limit: float, count: int | None) -> list[dic
                 c = path_clearance(base, r.path, RADIUS, 0.01)
                 row["path_clearance"] = min(c.distance, RADIUS)
                 lo = 1 if "start " in r.message and "leaves the padding" in r.message.split("start ", 1)[1] else 0
-                hi = len(r.path) - (1 if "goal " in r.message and "leaves the padding" in r.message.split("goal ", 1)[1] else 0)
+                hi = len(r.path) - (
+                    1 if "goal " in r.message and "leaves the padding" in r.message.split("goal ", 1)[1] else 0
+                )
                 c = path_clearance(base, r.path[lo:hi], RADIUS, 0.01)
                 row["inner_clearance"] = min(c.distance, RADIUS)  # without the departures
             if out.playback is not None:
@@ -88,7 +90,8 @@ def table(rows: list[dict], paddings: list[float]) -> str:
     problems = sorted({r["problem"] for r in rows})
     lines = [
         "| padding | problems | success | median time | p95 time | departures | median path clearance | "
-        "paths below the padding outside departures | playback runs touching | contact steps | median playback clearance | "
+        "paths below the padding outside departures | playback runs touching | contact steps "
+        "| median playback clearance | "
         "min playback clearance | playback < 1 mm | largest playback approach | median tracking error |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
@@ -120,7 +123,9 @@ def table(rows: list[dict], paddings: list[float]) -> str:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", required=True)
-    ap.add_argument("--paddings", default="0,0.001,0.002,0.003,0.005,0.01", help="candidate paddings, m, comma-separated")
+    ap.add_argument(
+        "--paddings", default="0,0.001,0.002,0.003,0.005,0.01", help="candidate paddings, m, comma-separated"
+    )
     ap.add_argument("--time-limit", type=float, default=1.0)
     ap.add_argument("--count", type=int, default=None, help="at most this many dev problems per scene")
     ap.add_argument("--table-only", action="store_true", help="rebuild the table from OUT/padding_choice.json")

@@ -39,13 +39,13 @@ from pathlib import Path
 import numpy as np
 
 from manip_planner.bench.problems import default_mbm_dir, mbm_problems, problem_seed
-from manip_planner.query.budget import Budget
 from manip_planner.errors import InvalidStateError
+from manip_planner.query.budget import Budget
 from manip_planner.query.goals import PoseGoal
-from manip_planner.rotations import rotation_angle
 from manip_planner.query.ik import GoalRegion, IKSettings
-from manip_planner.query.solve import solve
 from manip_planner.query.result import path_length
+from manip_planner.query.solve import solve
+from manip_planner.rotations import rotation_angle
 
 VARIANTS = ("joint", "pose", "ompl")
 
@@ -101,9 +101,16 @@ def run_problem(problem, time_limit: float, settings: IKSettings, fk: dict) -> l
         if variant == "pose":
             rep = r.goal_report
             ik = rep.ik
-            rec.update(ik_time=ik.stage_time, ik_cpu_time=ik.stage_cpu_time, ik_lazy_time=ik.lazy_time, ik_seeds=ik.seeds,
-                       ik_solutions=int(len(ik.solutions)), ik_in_collision=ik.in_collision,
-                       goal_roots=rep.candidates, reached=rep.reached)
+            rec.update(
+                ik_time=ik.stage_time,
+                ik_cpu_time=ik.stage_cpu_time,
+                ik_lazy_time=ik.lazy_time,
+                ik_seeds=ik.seeds,
+                ik_solutions=int(len(ik.solutions)),
+                ik_in_collision=ik.in_collision,
+                goal_roots=rep.candidates,
+                reached=rep.reached,
+            )
             if r.solved:
                 q_end = r.path[-1]
                 p_mj, R_mj = fk[robot.name].pose(q_end)
@@ -180,11 +187,16 @@ def report(records: list[dict], meta: dict) -> str:
         f"Split `{meta['split']}`, {len(problems)} valid problems"
         + (f" (the first {meta['per_scene']} of each scene)" if meta.get("per_scene") else "")
         + f", {meta['time_limit']} s per query, seeded; one process, `nice -n 10`, {meta['cpu']}"
-        + (f", load average {meta['load_average_at_end'][1]:.1f} (5 min) at the end" if meta.get("load_average_at_end") else "")
+        + (
+            f", load average {meta['load_average_at_end'][1]:.1f} (5 min) at the end"
+            if meta.get("load_average_at_end")
+            else ""
+        )
         + ". Times are wall-clock; the IK stage's CPU time is given too.",
         f"Pose goals: FK of each problem's `q_goal`, tolerance 1 mm and 0.01 rad. IK settings: `{meta['ik']}`.",
         "",
-        "| variant | success | median time, all stages (ms) | median final length (rad) | median length, commonly solved (rad) "
+        "| variant | success | median time, all stages (ms) | median final length (rad) "
+        "| median length, commonly solved (rad) "
         "| median IK stage (ms) | median IK stage CPU (ms) | max position error (m) | max orientation error (rad) |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
@@ -199,12 +211,15 @@ def report(records: list[dict], meta: dict) -> str:
         common = _median([r["length_final"] for r in ok if r["problem"] in solved_all])
         ik = _median([1e3 * r["ik_time"] for r in rs if "ik_time" in r]) if v != "joint" else float("nan")
         ik_cpu = _median([1e3 * r["ik_cpu_time"] for r in rs if "ik_cpu_time" in r])
-        pe = max((max(r["position_error"], r["position_error_mujoco"]) for r in ok if "position_error" in r), default=None)
+        pe = max(
+            (max(r["position_error"], r["position_error_mujoco"]) for r in ok if "position_error" in r), default=None
+        )
         oe = max((max(r["orientation_error"], r["orientation_error_mujoco"]) for r in ok if "orientation_error" in r),
                  default=None)
         fmt = lambda x, f: "-" if x is None or x != x else format(x, f)  # noqa: E731
         lines.append(f"| {names[v]} | {succ:.1f}% ({len(ok)}/{len(rs)}) | {fmt(t, '.1f')} | {fmt(length, '.2f')} | "
-                     f"{fmt(common, '.2f')} | {fmt(ik, '.2f')} | {fmt(ik_cpu, '.2f')} | {fmt(pe, '.2e')} | {fmt(oe, '.2e')} |")
+                     f"{fmt(common, '.2f')} | {fmt(ik, '.2f')} | {fmt(ik_cpu, '.2f')} | {fmt(pe, '.2e')} | "
+                     f"{fmt(oe, '.2e')} |")
     lines += ["", "Failures by status:", ""]
     for v in VARIANTS:
         counts = defaultdict(int)

@@ -23,6 +23,7 @@ Writes ``state_checks.json`` and ``state_checks.md`` (atomically).
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import os
 import subprocess
@@ -46,6 +47,31 @@ def states_for(problem, robot, rng, n):
     t = rng.uniform(0, 1, (n - n // 2, 1))
     line = np.array(problem.start) + t * (np.array(problem.goal) - np.array(problem.start))
     return np.concatenate([uniform, line])
+
+
+def single(checker, Q) -> None:
+    """``is_valid`` one state at a time."""
+    for q in Q:
+        checker.is_valid(q)
+
+
+def batched(checker, Q) -> None:
+    """``are_valid`` on 64 states per call."""
+    for i in range(0, len(Q), 64):
+        checker.are_valid(Q[i : i + 64])
+
+
+def bare(cc, Q) -> None:
+    """``mj_kinematics`` + ``mj_collision`` on ``cc``'s model, no Python around it."""
+    m, d = cc.model, cc.data
+    for q in Q:
+        d.qpos[:] = q
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_collision(m, d)
+
+
+def median_of(rows, key: str) -> float:
+    return float(np.median([r[key] for r in rows if key in r]))
 
 
 def best_time(fn, rounds=5):
@@ -83,9 +109,9 @@ def main() -> int:
     args = ap.parse_args()
     from types import SimpleNamespace
 
+    from manip_planner.collision.arm_checker import ArmValidityChecker
     from manip_planner.collision.mujoco import build_spec
     from manip_planner.scene.scene import load_mbm_problem
-    from manip_planner.collision.arm_checker import ArmValidityChecker
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -103,28 +129,15 @@ def main() -> int:
             margin_model = build_spec(robot, p.scene, obstacle_margin=0.02).compile()
             margin = SimpleNamespace(model=margin_model, data=mujoco.MjData(margin_model))
 
-            def single():
-                for q in Q:
-                    checker.is_valid(q)
-
-            def batched():
-                for i in range(0, len(Q), 64):
-                    checker.are_valid(Q[i : i + 64])
-
-            def bare(cc):
-                m, d = cc.model, cc.data
-                for q in Q:
-                    d.qpos[:] = q
-                    mujoco.mj_kinematics(m, d)
-                    mujoco.mj_collision(m, d)
-
             n0 = checker.narrow_checks
             checker.are_valid(Q)
             narrow_share = (checker.narrow_checks - n0) / len(Q)
             free = float(np.mean(checker.are_valid(Q)))
             row = {"family": fam, "problem": pid, "states": len(Q), "free_share": free, "narrow_share": narrow_share}
-            for name, fn in (("single", single), ("batched", batched), ("bare", lambda: bare(zero)),
-                             ("bare_margin", lambda: bare(margin))):
+            for name, fn in (("single", functools.partial(single, checker, Q)),
+                             ("batched", functools.partial(batched, checker, Q)),
+                             ("bare", functools.partial(bare, zero, Q)),
+                             ("bare_margin", functools.partial(bare, margin, Q))):
                 row[f"{name}_us"] = best_time(fn) / len(Q) * 1e6
             if args.baseline_src:
                 with tempfile.NamedTemporaryFile(suffix=".npy", delete=False) as f:
@@ -136,16 +149,22 @@ def main() -> int:
                 os.unlink(f.name)
             rows.append(row)
             print(json.dumps({k: (round(v, 3) if isinstance(v, float) else v) for k, v in row.items()}), flush=True)
-    med = lambda key: float(np.median([r[key] for r in rows if key in r]))
-    lines = ["# State-check cost (Panda, MBM eval problems 11-13 of each scene)", "",
-             f"`python benchmarks/state_checks.py --out {args.out}" + (" --baseline-src ..." if args.baseline_src else "") + "`; "
-             "CPU time per state, best of 5 rounds, interleaved in one process.", "",
-             "| scene | free | reach MuJoCo | single µs | batched µs | bare MuJoCo µs | bare, 2 cm margin µs |"
-             + (" previous is_valid µs |" if args.baseline_src else ""),
-             "|---|---|---|---|---|---|---|" + ("---|" if args.baseline_src else "")]
+    med = functools.partial(median_of, rows)
+    lines = [
+        "# State-check cost (Panda, MBM eval problems 11-13 of each scene)",
+        "",
+        f"`python benchmarks/state_checks.py --out {args.out}"
+        + (" --baseline-src ..." if args.baseline_src else "")
+        + "`; "
+        "CPU time per state, best of 5 rounds, interleaved in one process.",
+        "",
+        "| scene | free | reach MuJoCo | single µs | batched µs | bare MuJoCo µs | bare, 2 cm margin µs |"
+        + (" previous is_valid µs |" if args.baseline_src else ""),
+        "|---|---|---|---|---|---|---|" + ("---|" if args.baseline_src else ""),
+    ]
     for fam in FAMILIES:
         rs = [r for r in rows if r["family"] == fam]
-        m = lambda key: float(np.median([r[key] for r in rs]))
+        m = functools.partial(median_of, rs)
         line = (f"| {fam} | {100 * m('free_share'):.0f}% | {100 * m('narrow_share'):.1f}% | {m('single_us'):.2f} | "
                 f"{m('batched_us'):.2f} | {m('bare_us'):.2f} | {m('bare_margin_us'):.2f} |")
         if args.baseline_src:

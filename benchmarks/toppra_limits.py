@@ -72,11 +72,14 @@ def main(argv: list[str] | None = None) -> dict[str, object]:
     out = {"paths": len(rows), "max": {c: max(r[c] for r in rows) for c in cols},
            "median_cpu_ms": 1e3 * float(np.median([r["cpu_s"] for r in rows])), "rows": rows}
     print(f"{len(rows)} paths; largest ratio to the limits (1.0 = at the limit), sampled at {DENSE_HZ:g} Hz:")
-    print(f"  TOPP-RA alone:            velocity {out['max']['toppra_v']:.6f}, acceleration {out['max']['toppra_a']:.6f}")
+    print(
+        f"  TOPP-RA alone:            velocity {out['max']['toppra_v']:.6f}, acceleration {out['max']['toppra_a']:.6f}"
+    )
     print(f"  time_parameterize, at the {settings.check_rate:g} Hz check: velocity {out['max']['check_v']:.6f}, "
           f"acceleration {out['max']['check_a']:.6f}")
     print(f"  time_parameterize, dense: velocity {out['max']['dense_v']:.6f}, acceleration {out['max']['dense_a']:.6f}")
-    print(f"  largest uniform slow-down {out['max']['slowdown']:.6f}; median CPU per call {out['median_cpu_ms']:.1f} ms")
+    print(f"  largest uniform slow-down {out['max']['slowdown']:.6f}; "
+          f"median CPU per call {out['median_cpu_ms']:.1f} ms")
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(out, fh, indent=1)

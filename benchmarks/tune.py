@@ -34,8 +34,8 @@ SWEEPS = {
                                                     1.0: "apf-rrt-connect(K=1.0)"}),
     "apf R (m)": ("apf-rrt-connect", "apf-rrt-connect", {0.03: "apf-rrt-connect(R=0.03)", 0.06: None,
                                                         0.1: "apf-rrt-connect(R=0.1)"}),
-    "apf attraction": ("apf-rrt-connect", "apf-rrt-connect", {"sample": None,
-                                                             "sample_and_goal": "apf-rrt-connect(attraction=sample_and_goal)"}),
+    "apf attraction": ("apf-rrt-connect", "apf-rrt-connect",
+                       {"sample": None, "sample_and_goal": "apf-rrt-connect(attraction=sample_and_goal)"}),
     "rrt-connect step (rad)": ("rrt-connect", "rrt-connect", {0.3: "rrt-connect(step=0.3)", 0.4: None,
                                                              0.5: "rrt-connect(step=0.5)"}),
     "OMPL range (rad)": ("ompl", "ompl-rrtconnect(range=0.6,validator=ours)",
@@ -71,8 +71,14 @@ def main() -> int:
     for r in rows:
         if r.get("problem_valid"):
             by.setdefault(r["planner"], {})[(r["problem"], r["seed"])] = r
-    lines = ["# Defaults from the dev split", "", f"`python benchmarks/tune.py --out {args.out} --seeds {args.seeds}`", "",
-             "| setting | value | success | paired time / default | median final length | chosen |", "|---|---|---|---|---|---|"]
+    lines = [
+        "# Defaults from the dev split",
+        "",
+        f"`python benchmarks/tune.py --out {args.out} --seeds {args.seeds}`",
+        "",
+        "| setting | value | success | paired time / default | median final length | chosen |",
+        "|---|---|---|---|---|---|",
+    ]
     for setting, (_, default, values) in SWEEPS.items():
         base = by[default]
         scored = []
@@ -91,7 +97,9 @@ def main() -> int:
         for value, ok, n, ratio, length in scored:
             mark = "**chosen**" if value == chosen else ""
             lines.append(f"| {setting} | {value} | {ok}/{n} | {ratio:.2f} | {length:.3f} | {mark} |")
-        verdict = "the default in force" if chosen == DEFAULTS[setting] else f"differs from the default {DEFAULTS[setting]}"
+        verdict = (
+            "the default in force" if chosen == DEFAULTS[setting] else f"differs from the default {DEFAULTS[setting]}"
+        )
         lines.append(f"| | | | | | {verdict} |")
     write_text(out / "choice.md", "\n".join(lines) + "\n")
     print("\n".join(lines))

@@ -33,6 +33,7 @@ sys.path.insert(0, str(ROOT / "tests"))
 
 from arm_support import MBM, CoalCheck, dense  # noqa: E402
 from fuzz_report import random_arm_scene  # noqa: E402
+
 from manip_planner import Budget, solve  # noqa: E402
 from manip_planner.collision.mujoco import CollisionChecker  # noqa: E402
 from manip_planner.scene.scene import load_mbm_problems  # noqa: E402
@@ -64,7 +65,9 @@ def main() -> int:
     ap.add_argument("--out", default="results/validity")
     ap.add_argument("--fuzz", type=int, default=10000, help="fuzzed queries (part 2)")
     ap.add_argument("--planners", default="apf-rrt-connect,rrt-connect")
-    ap.add_argument("--max-seconds", type=float, default=None, help="stop part 2 after this long (the count is reported)")
+    ap.add_argument(
+        "--max-seconds", type=float, default=None, help="stop part 2 after this long (the count is reported)"
+    )
     ap.add_argument("--seed", type=int, default=20261215)
     ap.add_argument("--skip-eval", action="store_true", help="run part 2 only (e.g. more fuzzed queries, another seed)")
     args = ap.parse_args()
@@ -119,10 +122,12 @@ def main() -> int:
              f"`python benchmarks/validity_oracle.py --out {args.out} --fuzz {args.fuzz} --seed {args.seed}"
              + (f" --max-seconds {args.max_seconds:g}" if args.max_seconds else "")
              + (" --skip-eval" if args.skip_eval else "") + "`", "",
-             "| part / planner | queries | solved | samples checked | invalid (coal, exact meshes) | invalid (MuJoCo, zero margin) |",
+             "| part / planner | queries | solved | samples checked | invalid (coal, exact meshes) "
+             "| invalid (MuJoCo, zero margin) |",
              "|---|---|---|---|---|---|"]
     for k, v in summary.items():
-        lines.append(f"| {k} | {v['queries']} | {v['solved']} | {v['samples']} | {v['invalid_coal']} | {v['invalid_mujoco']} |")
+        lines.append(f"| {k} | {v['queries']} | {v['solved']} | {v['samples']} | {v['invalid_coal']} "
+                     f"| {v['invalid_mujoco']} |")
     lines.append("")
     lines.append(f"Fuzzed queries run: {done} of {args.fuzz} asked.")
     for name, text in (("validity.json", json.dumps({"summary": summary, "rows": rows}, indent=1)),
