@@ -49,9 +49,9 @@ class CoalCheck:
         self.geom_data = pin.GeometryData(gm)
         self.data = robot.model.createData()
         self.static_collision = False
-        if any(l in robot.static_links for l in link_of):
+        if any(link in robot.static_links for link in link_of):
             # the base never moves: test it against the obstacles once
-            base = [i for i, l in enumerate(link_of) if l in robot.static_links]
+            base = [i for i, link in enumerate(link_of) if link in robot.static_links]
             q0 = np.clip(np.zeros(robot.dof), robot.lower, robot.upper)
             pin.updateGeometryPlacements(robot.model, self.data, gm, self.geom_data, q0)
             for a in base:
@@ -76,7 +76,7 @@ class CoalCheck:
         path = np.asarray(path, dtype=float)
         if not self.state_free(path[0]):
             return -1
-        for i, (a, b) in enumerate(zip(path[:-1], path[1:])):
+        for i, (a, b) in enumerate(zip(path[:-1], path[1:], strict=True)):
             n = max(1, int(np.ceil(np.linalg.norm(b - a) / spacing)))
             for t in np.arange(1, n + 1) / n:
                 if not self.state_free(a + t * (b - a)):
@@ -87,7 +87,7 @@ class CoalCheck:
 def dense(path: np.ndarray, spacing: float) -> np.ndarray:
     """``path`` resampled so that no segment is longer than ``spacing``."""
     out = [path[:1]]
-    for a, b in zip(path[:-1], path[1:]):
+    for a, b in zip(path[:-1], path[1:], strict=True):
         n = max(1, int(np.ceil(np.linalg.norm(b - a) / spacing)))
         out.append(a + (np.arange(1, n + 1) / n)[:, None] * (b - a))
     return np.concatenate(out)

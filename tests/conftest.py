@@ -7,22 +7,20 @@ Arm cases are skipped only while ``manip_planner.spaces.arm`` does not exist
 from __future__ import annotations
 
 import os
+from dataclasses import dataclass
 
+import numpy as np
+import planning_support as ps
+import pytest
 from hypothesis import settings as _hypothesis_settings
+
+from manip_planner import Maze2D, load_maze
 
 # CI runs the property tests on a fixed example sequence, so a red build always reproduces;
 # local runs keep drawing new examples (and replay failures from .hypothesis/).
 _hypothesis_settings.register_profile("ci", derandomize=True, database=None)
 if os.environ.get("CI"):
     _hypothesis_settings.load_profile("ci")
-
-from dataclasses import dataclass
-
-import numpy as np
-import pytest
-
-import planning_support as ps
-from manip_planner import Maze2D, load_maze
 
 MAZE_CASES = {c.id: c for c in ps.maze_cases()}
 ARM_CASE_PARAMS = {cid: (family, pid) for cid, family, pid in ps.arm_case_params()}

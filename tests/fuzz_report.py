@@ -45,6 +45,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import planning_support as ps  # noqa: E402
 from soak_report import peak_rss_mb, rss_mb  # noqa: E402
+
 from manip_planner import Budget, Circle, Maze2D, Rectangle, solve  # noqa: E402
 
 #: Seconds a query may exceed its time limit before it counts as an overrun.
@@ -92,7 +93,7 @@ def maze_exact_bad_segment(maze: Maze2D, path: np.ndarray) -> int | None:
         return -1
     if np.any(path < 0.0) or np.any(path[:, 0] > maze.width) or np.any(path[:, 1] > maze.height):
         return -1
-    for i, (a, b) in enumerate(zip(path[:-1], path[1:])):
+    for i, (a, b) in enumerate(zip(path[:-1], path[1:], strict=True)):
         if any(_segment_hits_circle(a, b, c) for c in maze.circles):
             return i
         if any(_segment_hits_rectangle(a, b, r) for r in maze.rectangles):
@@ -217,7 +218,9 @@ def run_fuzz(arm_queries: int, maze_queries: int, seed: int = 0, max_seconds: fl
                                         or done["maze"] >= maze_queries)
         kind = "arm" if want_arm and done["arm"] < arm_queries else "maze"
         try:
-            kind, label, space, start, goal, check, limit = (fuzz.arm_query if kind == "arm" else fuzz.maze_query)(done[kind])
+            kind, label, space, start, goal, check, limit = (fuzz.arm_query if kind == "arm" else fuzz.maze_query)(
+                done[kind]
+            )
         except Exception as exc:  # noqa: BLE001 - building a world must not crash either
             crashes.append(f"{i} building a {kind} world: {type(exc).__name__}: {exc}")
             done[kind] += 1

@@ -16,7 +16,7 @@ class CoalDistance:
         gm = pin.buildGeomFromUrdfString(robot.model, robot.urdf_xml, pin.COLLISION)
         self.geom_model = gm
         self.links = [robot.model.frames[g.parentFrame].name for g in gm.geometryObjects]
-        self.moving = [i for i, l in enumerate(self.links) if l not in robot.static_links]
+        self.moving = [i for i, link in enumerate(self.links) if link not in robot.static_links]
         self.shapes = []
         for g in gm.geometryObjects:
             shape = g.geometry
@@ -27,7 +27,9 @@ class CoalDistance:
         self.obstacles = []
         for ob in scene.obstacles:
             w, x, y, z = ob.quat_wxyz
-            tf = coal.Transform3s(pin.Quaternion(w, x, y, z).normalized().toRotationMatrix(), np.array(ob.pos, dtype=float))
+            tf = coal.Transform3s(
+                pin.Quaternion(w, x, y, z).normalized().toRotationMatrix(), np.array(ob.pos, dtype=float)
+            )
             if ob.type == "box":
                 shape = coal.Box(*(2.0 * np.array(ob.half_extents)))
             elif ob.type == "cylinder":
@@ -55,7 +57,7 @@ class CoalDistance:
         """Smallest distance over ``path`` sampled every ``spacing`` rad (waypoints included)."""
         path = np.asarray(path, dtype=float)
         best = self.distance(path[0])
-        for a, b in zip(path[:-1], path[1:]):
+        for a, b in zip(path[:-1], path[1:], strict=True):
             n = max(1, int(np.ceil(np.linalg.norm(b - a) / spacing)))
             for t in np.arange(1, n + 1) / n:
                 best = min(best, self.distance(a + t * (b - a)))

@@ -30,7 +30,6 @@ from pathlib import Path
 import numpy as np
 
 from manip_planner import (
-    APFSteering,
     Attraction,
     Budget,
     Circle,
@@ -90,7 +89,7 @@ def path_hash(path: np.ndarray | None) -> str:
 
 def polyline_length(path: np.ndarray) -> float:
     path = np.asarray(path, dtype=float)
-    return float(sum(math.dist(a, b) for a, b in zip(path[:-1], path[1:])))
+    return float(sum(math.dist(a, b) for a, b in zip(path[:-1], path[1:], strict=True)))
 
 
 # --------------------------------------------------------------------------- maze: independent check
@@ -128,7 +127,7 @@ def maze_first_bad_segment(maze: Maze2D, path: np.ndarray, spacing: float = MAZE
     if len(path) == 1:
         return -1 if maze_blocked(maze, path).any() else None
     pieces, owner = [], []
-    for i, (a, b) in enumerate(zip(path[:-1], path[1:])):
+    for i, (a, b) in enumerate(zip(path[:-1], path[1:], strict=True)):
         p = dense_segment_points(a, b, spacing)
         pieces.append(p)
         owner.append(np.full(len(p), i))
@@ -192,7 +191,7 @@ class ArmIndependentCheck:
             return -1
         if not self.state_ok(path[0]):
             return -1
-        for i, (a, b) in enumerate(zip(path[:-1], path[1:])):
+        for i, (a, b) in enumerate(zip(path[:-1], path[1:], strict=True)):
             for q in dense_segment_points(a, b, self.spacing)[1:]:
                 if not self.state_ok(q):
                     return i
@@ -246,7 +245,7 @@ def slab_arm_space(space, joint: int = 0, lo: float = -0.25, hi: float = 0.25):
 
 
 # --------------------------------------------------------------------------- worlds and cases
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def build_world(recipe: tuple) -> object:
     """The planning space named by ``recipe`` (cached per process)."""
     kind = recipe[0]
@@ -262,7 +261,7 @@ def build_world(recipe: tuple) -> object:
     raise ValueError(recipe)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def mbm_endpoints(family: str, pid: int) -> tuple[np.ndarray, np.ndarray]:
     from manip_planner.scene.scene import load_mbm_problem
 
@@ -270,7 +269,7 @@ def mbm_endpoints(family: str, pid: int) -> tuple[np.ndarray, np.ndarray]:
     return np.array(p.start, dtype=float), np.array(p.goal, dtype=float)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def independent_checker(recipe: tuple):
     """``path -> first bad segment index or None`` for the world of ``recipe``."""
     space = build_world(recipe)
@@ -310,7 +309,14 @@ def maze_cases() -> list[Case]:
     confs = maze.configurations
     for n in (1, 3):
         cases.append(
-            Case(f"maze/case{n}", "maze", MAZE_RECIPE, tuple(confs[f"case{n}_start"]), tuple(confs[f"case{n}_goal"]), True)
+            Case(
+                f"maze/case{n}",
+                "maze",
+                MAZE_RECIPE,
+                tuple(confs[f"case{n}_start"]),
+                tuple(confs[f"case{n}_goal"]),
+                True,
+            )
         )
     rng = np.random.default_rng(MAZE_RANDOM_SEED)
     for i in range(MAZE_RANDOM_QUERIES):

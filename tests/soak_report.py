@@ -29,6 +29,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import planning_support as ps  # noqa: E402
+
 from manip_planner import Budget, Circle, Maze2D, Rectangle, solve  # noqa: E402
 
 #: Seconds a query may exceed its time limit before it counts as an overrun.
@@ -144,8 +145,13 @@ def run_soak(n: int = 2000, seed: int = 0, arm: bool = True, progress: bool = Fa
         per_world[label][r.status.value] += 1
         worst_over[kind] = max(worst_over[kind], elapsed - limit)
         if elapsed > limit + SLACK[kind]:
-            overruns.append((f"{i} {label} {pid} {r.status.value} {dict((k, round(v, 3)) for k, v in r.stage_times.items())}",
-                             limit, round(elapsed, 4)))
+            overruns.append(
+                (
+                    f"{i} {label} {pid} {r.status.value} {dict((k, round(v, 3)) for k, v in r.stage_times.items())}",
+                    limit,
+                    round(elapsed, 4),
+                )
+            )
         if r.solved:
             if r.path is None or check(r.path) is not None or not (
                 np.array_equal(r.path[0], r.start) and np.array_equal(r.path[-1], r.goal)

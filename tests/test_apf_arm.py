@@ -9,8 +9,8 @@ import pytest
 
 from manip_planner.collision.mujoco import ProximityModel
 from manip_planner.scene.scene import Obstacle, Scene
-from manip_planner.spaces.base import APFParams, unit
 from manip_planner.spaces.arm import ArmAPF, ArmSpace
+from manip_planner.spaces.base import APFParams, unit
 
 R = 0.08
 

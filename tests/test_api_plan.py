@@ -6,8 +6,8 @@ import json
 
 import numpy as np
 import pytest
-
 from arm_support import MBM, CoalCheck, dense
+
 from manip_planner.api import ArmPlan, plan, plan_mbm
 from manip_planner.errors import NonFiniteStateError, OutOfBoundsError, StateDimensionError, UnknownNameError
 from manip_planner.execution.playback import KinematicPlayback
@@ -48,7 +48,10 @@ def test_mbm_dev_problems_with_the_panda(family, pid, planner):
     assert out.result.planner == planner
 
 
-@pytest.mark.parametrize("scene, start, goal", [("table", "home", "front_low"), ("shelf", "home", "mid_right"), ("cage", "home", "outside_left")])
+@pytest.mark.parametrize(
+    "scene, start, goal",
+    [("table", "home", "front_low"), ("shelf", "home", "mid_right"), ("cage", "home", "outside_left")],
+)
 def test_scene_problems_with_the_ur5(scene, start, goal):
     out = plan("ur5", scene, start, goal, seed=1, time_limit=2.0)
     assert out.status is Status.SOLVED, out.message
@@ -56,7 +59,9 @@ def test_scene_problems_with_the_ur5(scene, start, goal):
 
 
 def test_plan_returns_everything_and_a_json_summary():
-    out = plan(robot="panda", scene="shelf", start="home", goal="low_left", planner="apf-rrt-connect", seed=0, time_limit=2.0)
+    out = plan(
+        robot="panda", scene="shelf", start="home", goal="low_left", planner="apf-rrt-connect", seed=0, time_limit=2.0
+    )
     assert isinstance(out.space, ArmSpace) and out.robot.name == "panda" and out.scene.name == "shelf"
     assert {"plan", "time_parameterize", "trajectory_check", "playback"} <= set(out.timings)
     assert out.trajectory.duration > 0

@@ -5,13 +5,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from arm_support import MBM, CoalCheck
+
 from manip_planner.errors import OutOfBoundsError, StateDimensionError, UnknownNameError
 from manip_planner.query.solve import VERIFY_RESOLUTION_FACTOR
 from manip_planner.scene.scene import Obstacle, Scene, load_mbm_problem, load_scene
-from manip_planner.spaces.base import PlanningSpace
 from manip_planner.spaces.arm import ArmSpace
+from manip_planner.spaces.base import PlanningSpace
 
 
 @pytest.fixture(scope="module")

@@ -10,9 +10,9 @@ import sys
 import time
 from pathlib import Path
 
+import batch_faults
 import pytest
 
-import batch_faults
 from manip_planner.batch import TIMING_COLUMNS, load_results, plan_many, random_queries, write_queries
 from manip_planner.batch.store import part_files
 

@@ -45,7 +45,10 @@ def test_a_good_query_is_read_with_defaults(tmp_path):
 
 def test_scene_forms_file_and_inline(tmp_path):
     scene_file = Path(__file__).resolve().parents[1] / "scenes" / "cage.toml"
-    inline = {"name": "one-box", "obstacles": [{"type": "box", "pos": [0.5, 0, 0.3], "half_extents": [0.05, 0.05, 0.05]}]}
+    inline = {
+        "name": "one-box",
+        "obstacles": [{"type": "box", "pos": [0.5, 0, 0.3], "half_extents": [0.05, 0.05, 0.05]}],
+    }
     qs = read_queries(_jsonl(tmp_path / "q.jsonl", [
         {**GOOD, "id": 1, "scene": str(scene_file)},
         {**GOOD, "id": 2, "scene": inline, "planner": "rrt-connect(step=0.3)", "time_limit": 0.25},

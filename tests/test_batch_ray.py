@@ -5,11 +5,10 @@ from __future__ import annotations
 
 import time
 
+import batch_faults
 import pytest
-
 import ray  # the test extra installs it: these tests run in CI, they are never skipped
 
-import batch_faults
 from manip_planner.batch import TIMING_COLUMNS, load_results, plan_many, random_queries
 
 

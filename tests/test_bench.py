@@ -254,7 +254,7 @@ def test_ompl_runs_are_deterministic(maze):
     first = run_ompl(maze, start, goal, 7, 1.0)
     run_ompl(maze, np.array([24.0, 5.0]), np.array([4.0, 24.0]), 8, 1.0)  # something else in between
     again = run_ompl(maze, start, goal, 7, 1.0)
-    for x, y in zip(first, again):
+    for x, y in zip(first, again, strict=True):
         assert x.planner == y.planner and x.status == y.status == "solved"
         assert np.array_equal(x.path, y.path)
 
@@ -321,11 +321,11 @@ def test_missing_ompl_is_a_clear_error_naming_the_extra(monkeypatch):
 def test_ompl_with_our_validator_receives_our_validator_object():
     """OMPL's motion checks go to the very motion-validator instance our planners use."""
     pytest.importorskip("ompl")  # the bench extra is installed in CI; .ci/run fails if this skips
+    from arm_support import MBM
+
     from manip_planner.bench.ompl_adapter import RAW, run_ompl
     from manip_planner.scene.scene import load_mbm_problem
     from manip_planner.spaces.arm import ArmSpace
-
-    from arm_support import MBM
 
     p = load_mbm_problem(MBM / "bookshelf_small.json", 2)
     space = ArmSpace(p.robot, p.scene)

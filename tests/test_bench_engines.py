@@ -8,7 +8,6 @@ import os
 import time
 
 import pytest
-
 import ray  # the test extra installs it: these tests run in CI, they are never skipped
 
 from manip_planner.bench import runner

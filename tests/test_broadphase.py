@@ -7,8 +7,8 @@ import coal
 import mujoco
 import numpy as np
 import pytest
-
 from arm_support import MBM
+
 from manip_planner.collision.broadphase.model import SphereBroadPhase
 from manip_planner.collision.mujoco import CollisionChecker
 from manip_planner.robot.loader import load_robot
@@ -127,8 +127,10 @@ def test_kernel_places_links_as_mujoco_does(panda):
         q = rng.uniform(panda.lower, panda.upper)
         d.qpos[:] = q
         mujoco.mj_kinematics(m, d)
-        bodies = [m.body(panda.links[l]).id for l in sp.link_index[order]]
-        expect = np.array([d.xpos[b] + d.xmat[b].reshape(3, 3) @ c for b, c in zip(bodies, sp.centers[order])])
+        bodies = [m.body(panda.links[k]).id for k in sp.link_index[order]]
+        expect = np.array(
+            [d.xpos[b] + d.xmat[b].reshape(3, 3) @ c for b, c in zip(bodies, sp.centers[order], strict=True)]
+        )
         np.testing.assert_allclose(bp.sphere_centres(q), expect, atol=1e-12)
 
 
@@ -137,7 +139,7 @@ def test_link_speed_bounds_hold_for_every_vertex(panda):
     bp = SphereBroadPhase(panda, Scene("empty"))
     m = panda.mj_spec().compile()
     d = mujoco.MjData(m)
-    link_of = {m.body(l).id: i for i, l in enumerate(panda.links)}
+    link_of = {m.body(name).id: i for i, name in enumerate(panda.links)}
     rng = np.random.default_rng(2)
     eps = 1e-6
     worst = 0.0
@@ -157,15 +159,17 @@ def test_link_speed_bounds_hold_for_every_vertex(panda):
                     k = m.geom_dataid[g]
                     local = m.mesh_vert[m.mesh_vertadr[k] : m.mesh_vertadr[k] + m.mesh_vertnum[k]].astype(float)
                 else:  # a box: its corners
-                    local = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * m.geom_size[g]
+                    local = (
+                        np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * m.geom_size[g]
+                    )
                 per.append(local @ R.T + p)
             pts.append(per)
         for g in range(m.ngeom):
-            l = link_of[int(m.geom_bodyid[g])]
+            li = link_of[int(m.geom_bodyid[g])]
             speed = np.linalg.norm(pts[1][g] - pts[0][g], axis=1).max() / eps
-            assert speed <= v[l] * (1 + 1e-6) + 1e-6, (panda.links[l], speed, v[l])
-            if v[l] > 0:
-                worst = max(worst, speed / v[l])
+            assert speed <= v[li] * (1 + 1e-6) + 1e-6, (panda.links[li], speed, v[li])
+            if v[li] > 0:
+                worst = max(worst, speed / v[li])
     assert worst > 0.3  # bounds that are not absurdly loose
 
 

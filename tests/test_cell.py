@@ -15,19 +15,19 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 import pytest
-
 from arm_support import MBM
 from planning_support import ArmIndependentCheck
+
 from manip_planner import solve
-from manip_planner.query.budget import Budget
-from manip_planner.scene.cell import AllowedContact, HeldObject, StaticContactWarning
-from manip_planner.collision.mujoco import CollisionChecker
-from manip_planner.errors import HeldObjectCollisionError, InvalidParameterError, SceneFileError, UnknownNameError
-from manip_planner.robot.loader import load_robot
-from manip_planner.scene.scene import Obstacle, Scene, allow_goal_contact, load_mbm_problem, load_scene
-from manip_planner.spaces.arm import ArmSpace
 from manip_planner.collision.arm_checker import PROVEN
 from manip_planner.collision.contacts import cover_primitive, held_world_pose, link_group
+from manip_planner.collision.mujoco import CollisionChecker
+from manip_planner.errors import HeldObjectCollisionError, InvalidParameterError, SceneFileError, UnknownNameError
+from manip_planner.query.budget import Budget
+from manip_planner.robot.loader import load_robot
+from manip_planner.scene.cell import AllowedContact, HeldObject, StaticContactWarning
+from manip_planner.scene.scene import Obstacle, Scene, allow_goal_contact, load_mbm_problem, load_scene
+from manip_planner.spaces.arm import ArmSpace
 
 GRIPPER = {"panda_hand", "panda_leftfinger", "panda_rightfinger"}  # written out: the oracle does not use link_group
 
@@ -172,7 +172,7 @@ def test_certified_motions_honour_the_near_goal_scope(panda):
         outcome = ch.certify(a, b, ch.speed_profile(b - a), 1e-7, 4096)
         grid = a + _grid_with_crossings(a, b, goal, 0.1, 1e-3)[:, None] * (b - a)
         inside = np.linalg.norm(grid - goal, axis=1) <= 0.1
-        ok = all(_oracle(mj, prob.scene, q, h) for q, h in zip(grid, inside))
+        ok = all(_oracle(mj, prob.scene, q, h) for q, h in zip(grid, inside, strict=True))
         if outcome == PROVEN:
             proven += 1
             crossing += bool(inside.any() and not inside.all())
@@ -188,9 +188,9 @@ def test_the_apf_ignores_allowed_pairs(panda):
     ruled = ArmSpace(panda, dataclasses.replace(prob.scene, allowed=(AllowedContact("gripper", "Cube1"),)))
     plain = ArmSpace(panda, prob.scene)
     cube = [i for i, o in enumerate(prob.scene.obstacles) if o.name == "Cube1"]
-    gripper = [panda.links.index(l) for l in GRIPPER]
+    gripper = [panda.links.index(name) for name in GRIPPER]
     p = ruled.field.proximity_model(0.1).query(goal, ruled.checker.allowed_mask(goal))
-    assert not any(l in gripper and o in cube for l, o in zip(p.links, p.obstacles))
+    assert not any(link in gripper and o in cube for link, o in zip(p.links, p.obstacles, strict=True))
     assert ruled.clearance_pairs(goal, 0.1) < plain.clearance_pairs(goal, 0.1)
 
 
@@ -209,7 +209,7 @@ def test_cage_goals_refused_today_plan_as_grasp_goals(panda):
         goal = np.array(prob.goal)
         path = grasp.path
         assert np.allclose(path[-1], goal)
-        for a, b in zip(path[:-1], path[1:]):
+        for a, b in zip(path[:-1], path[1:], strict=True):
             n = max(1, int(np.ceil(np.linalg.norm(b - a) / 0.005)))
             for q in a + np.linspace(0, 1, n + 1)[:, None] * (b - a):
                 assert _oracle(mj, prob.scene, q, np.linalg.norm(q - goal) <= 0.5)
@@ -221,8 +221,12 @@ PARCEL = Obstacle.box((0.0, 0.0, 0.15), (0.03, 0.03, 0.05), name="parcel")  # be
 
 def test_cover_spheres_contain_the_primitive():
     rng = np.random.default_rng(0)
-    for shape in (PARCEL, Obstacle.box((0.1, 0, 0), (0.2, 0.01, 0.05), quat_wxyz=(0.9, 0.1, 0.3, 0.0)),
-                  Obstacle.cylinder((0, 0.1, 0), 0.04, 0.3, quat_wxyz=(0.7, 0.7, 0, 0)), Obstacle.sphere((0, 0, 1), 0.05)):
+    for shape in (
+        PARCEL,
+        Obstacle.box((0.1, 0, 0), (0.2, 0.01, 0.05), quat_wxyz=(0.9, 0.1, 0.3, 0.0)),
+        Obstacle.cylinder((0, 0.1, 0), 0.04, 0.3, quat_wxyz=(0.7, 0.7, 0, 0)),
+        Obstacle.sphere((0, 0, 1), 0.05),
+    ):
         c, r = cover_primitive(shape)
         # points of the primitive (its surface and inside), sampled in its own frame
         w, x, y, z = shape.quat_wxyz
@@ -292,7 +296,7 @@ class _HeldOracle:
         return True
 
     def path_free(self, path, spacing=0.005) -> bool:
-        for a, b in zip(path[:-1], path[1:]):
+        for a, b in zip(path[:-1], path[1:], strict=True):
             n = max(1, int(np.ceil(np.linalg.norm(b - a) / spacing)))
             for q in a + np.linspace(0, 1, n + 1)[:, None] * (b - a):
                 if not self.state_free(q):
@@ -377,7 +381,7 @@ def test_attach_by_name_moves_the_obstacle_into_the_hand_and_detach_puts_it_back
 
 
 def test_playback_and_the_recording_include_the_held_object(panda, tmp_path):
-    from manip_planner.execution.playback import Player, KinematicPlayback
+    from manip_planner.execution.playback import KinematicPlayback, Player
 
     held = ArmSpace(panda, "empty").attach(PARCEL, "panda_hand", at="home")
     player = Player(panda, held.scene, KinematicPlayback())
@@ -424,7 +428,9 @@ length = 0.06
 ''')
     scene = load_scene(f)
     assert scene.allowed == (AllowedContact("gripper", "cube", "grasp", 0.2),)
-    assert scene.held[0].link == "panda_hand" and scene.held[0].shape.type == "cylinder" and scene.held[0].name == "tool"
+    assert (
+        scene.held[0].link == "panda_hand" and scene.held[0].shape.type == "cylinder" and scene.held[0].name == "tool"
+    )
     space = ArmSpace(panda, scene)
     assert space.checker.broad.n_held == 1 and space.checker.rules.scope_radii == (0.2,)
 

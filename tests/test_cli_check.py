@@ -9,11 +9,11 @@ import sys
 import xml.etree.ElementTree as ET
 
 import pytest
+from test_suite import BASE, EXAMPLES, write_box_suite
 
 from manip_planner.cli import main
 from manip_planner.commands import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK
 from manip_planner.suite import load_suite
-from test_suite import BASE, EXAMPLES, write_box_suite
 
 
 def _check(capsys, *args: str) -> tuple[int, str, str]:
@@ -84,7 +84,7 @@ def test_update_golden_round_trips(capsys, tmp_path):
     assert len(after) == len(lines)
     assert [a for i, a in enumerate(after) if i not in goldens] == [b for i, b in enumerate(lines) if i not in goldens]
     new = [float(after[i].split("=")[1]) for i in goldens]
-    for value, q in zip(new, load_suite(EXAMPLES["ur5_table"]).queries):
+    for value, q in zip(new, load_suite(EXAMPLES["ur5_table"]).queries, strict=True):
         assert after[goldens[q.index]] == f"golden_length = {value:.4f}"
         e = q.expect
         assert abs(value - e.golden_length) <= e.golden_tolerance * e.golden_length  # the same planner's lengths

@@ -56,7 +56,7 @@ def test_maze_study_subset_and_seed_are_reproducible_in_lengths(tmp_path):
         assert main(["maze-study", "--runs", "2", "--cases", "3", "--seed", "5", "--json", str(p)]) == EXIT_OK
     da, db = json.loads(a.read_text()), json.loads(b.read_text())
     check_doc(da, runs=2, cases=[3])
-    for ea, eb in zip(da["cases"], db["cases"]):
+    for ea, eb in zip(da["cases"], db["cases"], strict=True):
         assert ea["success_rate"] == eb["success_rate"]
         if ea["success_rate"] == 1.0:  # same seeds, all solved: the same paths
             assert ea["mean_length"] == eb["mean_length"]

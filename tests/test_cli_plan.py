@@ -6,18 +6,17 @@ import argparse
 import json
 
 import pytest
-
 from arm_support import MBM
+
 from manip_planner.cli import main as _main  # the command line as users run it
 from manip_planner.commands import plan as plan_command
 from manip_planner.errors import OutputError, UnknownNameError
 
 
-
-
 def test_plan_a_scene_query_and_write_json(tmp_path, capsys):
     out = tmp_path / "out.json"
-    code = _main(["plan", "--robot", "panda", "--scene", "shelf", "--start", "home", "--goal", "low_left", "--seed", "0", "--json", str(out)])
+    code = _main(["plan", "--robot", "panda", "--scene", "shelf", "--start", "home", "--goal", "low_left",
+                  "--seed", "0", "--json", str(out)])
     assert code == 0
     text = capsys.readouterr().out
     assert "solved" in text and "playback" in text
@@ -30,7 +29,10 @@ def test_plan_a_scene_query_and_write_json(tmp_path, capsys):
 
 def test_plan_an_mbm_problem(tmp_path):
     out = tmp_path / "mbm.json"
-    assert _main(["plan", "--mbm", str(MBM / "box.json"), "--problem", "3", "--json", str(out), "--playback", "kinematic"]) == 0
+    assert (
+        _main(["plan", "--mbm", str(MBM / "box.json"), "--problem", "3", "--json", str(out), "--playback", "kinematic"])
+        == 0
+    )
     data = json.loads(out.read_text())
     assert data["status"] == "solved" and data["scene"] == "box#3"
 

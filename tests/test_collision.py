@@ -8,8 +8,8 @@ from collections import Counter
 import mujoco
 import numpy as np
 import pytest
-
 from arm_support import MBM
+
 from manip_planner.collision.mujoco import CollisionChecker, ProximityModel
 from manip_planner.errors import OutOfBoundsError
 from manip_planner.robot.loader import load_robot

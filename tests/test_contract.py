@@ -20,10 +20,10 @@ import time
 from pathlib import Path
 
 import numpy as np
-import pytest
-
 import planning_support as ps
+import pytest
 from conftest import ARM_CASE_PARAMS, get_case
+
 from manip_planner import Budget, CancelToken, Status, solve
 from manip_planner.query.result import path_length
 
@@ -80,7 +80,7 @@ def _check_trees(r, space, check=None):
     assert len(r.trees) == 2
     roots = (r.start, r.goal)
     step = space.default_step_size
-    for tree, root in zip(r.trees, roots):
+    for tree, root in zip(r.trees, roots, strict=True):
         n = tree.size
         assert n >= 1
         assert tree.nodes.shape == (n, space.dof)
@@ -116,7 +116,7 @@ def test_same_seed_is_bit_identical_in_process(case, planner_id):
     assert np.array_equal(a.path, b.path)
     assert a.iterations == b.iterations
     assert a.tree_sizes == b.tree_sizes
-    for ta, tb in zip(a.trees, b.trees):
+    for ta, tb in zip(a.trees, b.trees, strict=True):
         assert np.array_equal(ta.nodes, tb.nodes) and np.array_equal(ta.parents, tb.parents)
 
 
@@ -166,7 +166,7 @@ def test_same_seed_is_bit_identical_across_processes(kind):
     )
     assert proc.returncode == 0, proc.stderr[-3000:]
     there = json.loads(proc.stdout.strip().splitlines()[-1])
-    for job, h1, h2 in zip(jobs, here, there):
+    for job, h1, h2 in zip(jobs, here, there, strict=True):
         assert h1 == h2, f"{job}: path hashes differ between processes"
     assert all(h["status"] == "solved" for h in here)
 

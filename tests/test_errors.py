@@ -6,12 +6,12 @@ from __future__ import annotations
 import inspect
 
 import numpy as np
+import planning_support as ps
 import pytest
+from conftest import get_case
 
 import manip_planner
 import manip_planner.errors as errors_module
-import planning_support as ps
-from conftest import get_case
 from manip_planner import (
     APFParams,
     APFSteering,

@@ -11,7 +11,6 @@ import json
 import os
 
 import pytest
-
 from fuzz_report import run_fuzz
 
 #: Largest RSS growth (MB) allowed between the end of the warm-up and the end of the run.
@@ -39,7 +38,6 @@ def test_the_exact_maze_oracle_agrees_with_dense_sampling():
     """The fuzz run's maze oracle flags every segment that a dense sampling finds blocked, and
     passes every segment whose samples (1e-3 apart) are all free, except within 1e-3 of a tangent."""
     import numpy as np
-
     import planning_support as ps
     from fuzz_report import maze_exact_bad_segment, random_maze
 

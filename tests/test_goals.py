@@ -8,21 +8,22 @@ import json
 
 import numpy as np
 import pytest
+from test_ik import MujocoFK
 
 from manip_planner.api import plan
-from manip_planner.query.budget import Budget
 from manip_planner.cli import main as _main  # the command line as users run it
 from manip_planner.errors import InvalidParameterError, SceneFileError, UnknownNameError
-from manip_planner.query.goals import GoalSet, JointGoal, PoseGoal, PositionGoal
-from manip_planner.rotations import matrix_to_quat as matrix_quaternion, quat_to_matrix as quaternion_matrix, rotation_angle
 from manip_planner.planners import Tree
-from manip_planner.query.solve import solve
+from manip_planner.query.budget import Budget
+from manip_planner.query.goals import GoalSet, JointGoal, PoseGoal, PositionGoal
 from manip_planner.query.result import Status
+from manip_planner.query.solve import solve
+from manip_planner.rotations import matrix_to_quat as matrix_quaternion
+from manip_planner.rotations import quat_to_matrix as quaternion_matrix
+from manip_planner.rotations import rotation_angle
 from manip_planner.scene.scene import load_scene
 from manip_planner.spaces.arm import ArmSpace
 from manip_planner.spaces.maze2d import load_maze
-
-from test_ik import MujocoFK
 
 
 @pytest.fixture(scope="module")
@@ -46,8 +47,16 @@ def test_tolerances_must_be_positive_numbers(tol):
         PositionGoal((0.5, 0, 0.5), position_tolerance=tol)
 
 
-@pytest.mark.parametrize("kwargs", [{"position": (0, 0)}, {"position": (0, np.nan, 0)}, {"position": (0, 0, 0), "quaternion": (0, 0, 0, 0)},
-                                    {"position": (0, 0, 0), "frame": ""}, {"position": "abc"}])
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"position": (0, 0)},
+        {"position": (0, np.nan, 0)},
+        {"position": (0, 0, 0), "quaternion": (0, 0, 0, 0)},
+        {"position": (0, 0, 0), "frame": ""},
+        {"position": "abc"},
+    ],
+)
 def test_malformed_pose_goals_are_typed_errors(kwargs):
     with pytest.raises(InvalidParameterError):
         PoseGoal(**kwargs)
@@ -137,7 +146,9 @@ def test_pose_inside_an_obstacle_is_invalid_goal_with_the_collision_count(table)
     assert res.status is Status.INVALID_GOAL
     ik = res.goal_report.ik
     assert ik.found > 0 and ik.in_collision == ik.found and len(ik.solutions) == 0
-    assert f"{ik.found} distinct IK solutions" in res.message and f"{ik.in_collision} of them in collision" in res.message
+    assert (
+        f"{ik.found} distinct IK solutions" in res.message and f"{ik.in_collision} of them in collision" in res.message
+    )
 
 
 def test_same_seed_same_ik_solutions_and_path(table):
@@ -195,12 +206,15 @@ def _scene(tmp_path, body: str):
 @pytest.mark.parametrize(
     "body, field",
     [
-        ('[poses.panda]\nx = { position = [0.5, 0, 0.5], position_tolerance = 0 }\n', "poses.panda.x.position_tolerance"),
+        ('[poses.panda]\nx = { position = [0.5, 0, 0.5], position_tolerance = 0 }\n',
+         "poses.panda.x.position_tolerance"),
         ('[poses.panda]\nx = { position = [0.5, 0, 0.5], quat = [1, 0, 0, 0] }\n', "poses.panda.x.quat"),
         ('[poses.panda]\nx = { position = [0.5, 0] }\n', "poses.panda.x.position"),
-        ('[poses.panda]\nx = { position = [0.5, 0, 0.5], orientation_tolerance = 0.1 }\n', "poses.panda.x.orientation_tolerance"),
+        ('[poses.panda]\nx = { position = [0.5, 0, 0.5], orientation_tolerance = 0.1 }\n',
+         "poses.panda.x.orientation_tolerance"),
         ('[poses.panda]\nx = { position = [0.5, 0, 0.5], quat_wxyz = [0, 0, 0, 0] }\n', "poses.panda.x.quat_wxyz"),
-        ('[configurations.panda]\nx = [0, 0, 0, -1, 0, 1, 0]\n[poses.panda]\nx = { position = [0.5, 0, 0.5] }\n', "poses.panda"),
+        ('[configurations.panda]\nx = [0, 0, 0, -1, 0, 1, 0]\n[poses.panda]\nx = { position = [0.5, 0, 0.5] }\n',
+         "poses.panda"),
     ],
 )
 def test_malformed_named_poses_name_the_file_and_field(tmp_path, body, field):
@@ -211,8 +225,11 @@ def test_malformed_named_poses_name_the_file_and_field(tmp_path, body, field):
 
 
 def test_named_pose_fields(tmp_path):
-    path = _scene(tmp_path, '[poses.panda]\na = { position = [0.5, 0, 0.5], quat_wxyz = [0, 2, 0, 0], frame = "panda_link7", '
-                            'position_tolerance = 0.002, orientation_tolerance = 0.05 }\nb = { position = [0.4, 0, 0.4] }\n')
+    path = _scene(
+        tmp_path,
+        '[poses.panda]\na = { position = [0.5, 0, 0.5], quat_wxyz = [0, 2, 0, 0], frame = "panda_link7", '
+        "position_tolerance = 0.002, orientation_tolerance = 0.05 }\nb = { position = [0.4, 0, 0.4] }\n",
+    )
     poses = load_scene(path).named_poses("panda")
     assert poses["a"] == PoseGoal((0.5, 0, 0.5), (0, 1, 0, 0), "panda_link7", 0.002, 0.05)
     assert poses["b"] == PositionGoal((0.4, 0, 0.4))
@@ -223,7 +240,9 @@ def test_named_pose_fields(tmp_path):
 
 def test_cli_goal_pose_writes_the_goal_report(tmp_path, capsys):
     out = tmp_path / "p.json"
-    code = _main(["plan", "--scene", "table", "--goal-pose", "0.45,-0.2,0.5,0,1,0,0", "--playback", "none", "--json", str(out)])
+    code = _main(
+        ["plan", "--scene", "table", "--goal-pose", "0.45,-0.2,0.5,0,1,0,0", "--playback", "none", "--json", str(out)]
+    )
     assert code == 0
     assert "IK solutions tried" in capsys.readouterr().out
     rep = json.loads(out.read_text())["goal_report"]
@@ -231,7 +250,8 @@ def test_cli_goal_pose_writes_the_goal_report(tmp_path, capsys):
 
 
 def test_cli_goal_position_and_frame():
-    assert _main(["plan", "--scene", "table", "--goal-position", "0.6 0 0.7", "--frame", "panda_link7", "--playback", "none"]) == 0
+    argv = ["plan", "--scene", "table", "--goal-position", "0.6 0 0.7", "--frame", "panda_link7", "--playback", "none"]
+    assert _main(argv) == 0
 
 
 @pytest.mark.parametrize(
@@ -267,7 +287,8 @@ def test_suite_queries_may_give_pose_goals(tmp_path):
     path.write_text(
         'robot = "panda"\nscene = "table"\n[playback]\nmode = "none"\n'
         '[[queries]]\nstart = "home"\ngoal = "above_table"\n'
-        '[[queries]]\nname = "inline"\nstart = "home"\ngoal = { position = [0.6, 0.0, 0.64], position_tolerance = 0.002 }\n'
+        '[[queries]]\nname = "inline"\nstart = "home"\n'
+        'goal = { position = [0.6, 0.0, 0.64], position_tolerance = 0.002 }\n'
     )
     suite = load_suite(path)
     assert suite.queries[0].goal == "above_table" and suite.queries[0].name == "home->above_table"
@@ -326,4 +347,8 @@ def test_goal_roots_and_lazy_samples_let_the_planner_reach_another_goal():
     assert not alone.status.solved
     via_roots = planner.solve(maze, start, sealed, np.random.default_rng(0), Budget(max_iterations=5000).start(),
                               goal_roots=[reachable])
-    assert via_roots.status is Status.SOLVED and via_roots.goal_index == 1 and np.array_equal(via_roots.path[-1], reachable)
+    assert (
+        via_roots.status is Status.SOLVED
+        and via_roots.goal_index == 1
+        and np.array_equal(via_roots.path[-1], reachable)
+    )

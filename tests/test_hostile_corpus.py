@@ -67,7 +67,8 @@ def case(cid: str, argv: list[str], **files: str | bytes) -> None:
 for cid, goal in [
     ("empty", ""), ("comma", ","), ("empty-field", "0,0,,0,0,0,0"), ("trailing-comma", GOOD_GOAL + ","),
     ("nan", "nan,0,0,-2,0,1.6,0.8"), ("inf", "inf,0,0,-2,0,1.6,0.8"), ("overflow", "1e400,0,0,-2,0,1.6,0.8"),
-    ("six-values", "0,0,0,-2,0,1.6"), ("hundred-values", ",".join(["0"] * 100)), ("out-of-limits", "9,0,0,-2,0,1.6,0.8"),
+    ("six-values", "0,0,0,-2,0,1.6"), ("hundred-values", ",".join(["0"] * 100)),
+    ("out-of-limits", "9,0,0,-2,0,1.6,0.8"),
     ("unknown-name", "no_such_pose"), ("nul", "a\x00b"), ("long-name", "x" * 100_000), ("hex", "0x10,0,0,-2,0,1.6,0.8"),
     ("brackets-only", "[]"), ("space-name", "home home"), ("complex", "1+2j,0,0,-2,0,1.6,0.8"),
     ("mixed", "home,0,0"), ("negative-out-of-limits", "-9,-9,-9,-9,-9,-9,-9"),
@@ -103,16 +104,25 @@ for cid, text in [
          **{"bad.toml": text})
 # plan: settings
 for cid, extra in [
-    ("seed-negative", ["--seed", "-1"]), ("seed-huge", ["--seed", str(2**64)]), ("seed-text", ["--seed", "one"]),
-    ("time-zero", ["--time-limit", "0"]), ("time-negative", ["--time-limit", "-1"]), ("time-nan", ["--time-limit", "nan"]),
-    ("time-inf", ["--time-limit", "inf"]), ("time-1e30", ["--time-limit", "1e30"]), ("time-text", ["--time-limit", "soon"]),
-    ("planner-unknown", ["--planner", "prm"]), ("playback-unknown", ["--playback", "real"]), ("unknown-flag", ["--fast"]),
+    ("seed-negative", ["--seed", "-1"]),
+    ("seed-huge", ["--seed", str(2**64)]),
+    ("seed-text", ["--seed", "one"]),
+    ("time-zero", ["--time-limit", "0"]),
+    ("time-negative", ["--time-limit", "-1"]),
+    ("time-nan", ["--time-limit", "nan"]),
+    ("time-inf", ["--time-limit", "inf"]),
+    ("time-1e30", ["--time-limit", "1e30"]),
+    ("time-text", ["--time-limit", "soon"]),
+    ("planner-unknown", ["--planner", "prm"]),
+    ("playback-unknown", ["--playback", "real"]),
+    ("unknown-flag", ["--fast"]),
 ]:
     case(f"plan-{cid}", ["plan", "--goal", "home", *extra, "--json", "{tmp}/out.json"])
 # plan: MotionBenchMaker files
 case("mbm-no-problem", ["plan", "--mbm", "{tmp}/p.json"], **{"p.json": _mbm()})
 case("problem-without-mbm", ["plan", "--problem", "1", "--goal", "home"])
-case("mbm-unknown-id", ["plan", "--mbm", "{tmp}/p.json", "--problem", "99", "--json", "{tmp}/out.json"], **{"p.json": _mbm()})
+case("mbm-unknown-id", ["plan", "--mbm", "{tmp}/p.json", "--problem", "99", "--json", "{tmp}/out.json"],
+     **{"p.json": _mbm()})
 case("mbm-with-robot", ["plan", "--mbm", "{tmp}/p.json", "--problem", "1", "--robot", "ur5"], **{"p.json": _mbm()})
 case("mbm-with-scene", ["plan", "--mbm", "{tmp}/p.json", "--problem", "1", "--scene", "shelf"], **{"p.json": _mbm()})
 case("mbm-with-goal", ["plan", "--mbm", "{tmp}/p.json", "--problem", "1", "--goal", "home"], **{"p.json": _mbm()})
@@ -134,11 +144,16 @@ for cid, text in [
 case("mbm-goal-out-of-limits", ["plan", "--mbm", "{tmp}/p.json", "--problem", "1"], **{"p.json": _mbm(p_goal=[9] * 7)})
 # plan: output paths
 for cid, extra in [
-    ("json-proc", ["--json", "/proc/out.json"]), ("json-dev-full", ["--json", "/dev/full"]),
-    ("json-folder", ["--json", "{tmp}"]), ("json-missing-folder", ["--json", "{tmp}/no/out.json"]),
-    ("json-under-a-file", ["--json", "{tmp}/file.txt/out.json"]), ("json-equals-rrd", ["--json", "{tmp}/x.rrd", "--rrd", "{tmp}/x.rrd"]),
-    ("rrd-not-rrd", ["--rrd", "{tmp}/out.txt"]), ("rrd-proc", ["--rrd", "/proc/out.rrd"]),
-    ("rrd-folder", ["--rrd", "{tmp}/sub.rrd"]), ("json-empty-name", ["--json", ""]),
+    ("json-proc", ["--json", "/proc/out.json"]),
+    ("json-dev-full", ["--json", "/dev/full"]),
+    ("json-folder", ["--json", "{tmp}"]),
+    ("json-missing-folder", ["--json", "{tmp}/no/out.json"]),
+    ("json-under-a-file", ["--json", "{tmp}/file.txt/out.json"]),
+    ("json-equals-rrd", ["--json", "{tmp}/x.rrd", "--rrd", "{tmp}/x.rrd"]),
+    ("rrd-not-rrd", ["--rrd", "{tmp}/out.txt"]),
+    ("rrd-proc", ["--rrd", "/proc/out.rrd"]),
+    ("rrd-folder", ["--rrd", "{tmp}/sub.rrd"]),
+    ("json-empty-name", ["--json", ""]),
     ("json-onto-scene", ["--scene", "{tmp}/s.toml", "--json", "{tmp}/s.toml"]),
 ]:
     files = {"file.txt": "x", "sub.rrd/": "", "s.toml": SCENE}
@@ -153,15 +168,20 @@ for cid, extra in [
     ("json-proc", ["--json", "/proc/s.json"]), ("json-folder", ["--json", "{tmp}"]),
     ("json-dev-full", ["--json", "/dev/full"]), ("json-equals-rrd", ["--json", "{tmp}/a.rrd", "--rrd", "{tmp}/a.rrd"]),
 ]:
-    case(f"maze-{cid}", ["maze-study", "--runs", "1", *extra] if cid.startswith("runs") is False else ["maze-study", *extra])
+    case(
+        f"maze-{cid}",
+        ["maze-study", "--runs", "1", *extra] if cid.startswith("runs") is False else ["maze-study", *extra],
+    )
 
 # bench
 for cid, extra in [
     ("seed-negative", ["--seed", "-1"]), ("seeds-zero", ["--seeds", "0"]), ("workers-negative", ["--workers", "-1"]),
-    ("time-zero", ["--time-limit", "0"]), ("time-nan", ["--time-limit", "nan"]), ("time-1e30", ["--time-limit", "1e30"]),
+    ("time-zero", ["--time-limit", "0"]), ("time-nan", ["--time-limit", "nan"]),
+    ("time-1e30", ["--time-limit", "1e30"]),
     ("planner-unknown", ["--planners", "foo"]), ("planner-setting-nan", ["--planners", "rrt-connect(step=nan)"]),
     ("planner-unclosed", ["--planners", "rrt-connect(step=1"]), ("source-unknown", ["--problems", "nothing"]),
-    ("split-unknown", ["--split", "test"]), ("count-zero", ["--count", "0"]), ("factor-zero", ["--independent-factor", "0"]),
+    ("split-unknown", ["--split", "test"]), ("count-zero", ["--count", "0"]),
+    ("factor-zero", ["--independent-factor", "0"]),
     ("out-proc", ["--out", "/proc/results"]), ("out-dev-full", ["--out", "/dev/full"]),
     ("out-a-file", ["--out", "{tmp}/file.txt"]), ("out-under-a-file", ["--out", "{tmp}/file.txt/res"]),
     ("mbm-dir-missing", ["--problems", "mbm", "--mbm-dir", "{tmp}/none"]),
@@ -182,12 +202,16 @@ for cid, old, new in [
     ("resolution-1e-9", "budget = 2.0 ", "resolution = 1e-9\nbudget = 2.0 "),
     ("resolution-1e-6", "budget = 2.0 ", "resolution = 1e-6\nbudget = 2.0 "),
     ("budget-zero", "budget = 2.0 ", "budget = 0.0 "), ("budget-1e30", "budget = 2.0 ", "budget = 1e30 "),
-    ("budget-nan", "budget = 2.0 ", "budget = nan "), ("step-tiny", '[planner]\nname = "apf-rrt-connect"', '[planner]\nname = "apf-rrt-connect"\nstep_size = 1e-9'),
-    ("planner-unknown", '[planner]\nname = "apf-rrt-connect"', '[planner]\nname = "prm"'), ("unknown-key", "budget = 2.0 ", "speed = 2.0\nbudget = 2.0 "),
-    ("clearance-huge", "min_clearance = 0.002", "min_clearance = 1e6"), ("tolerance-negative", "golden_tolerance = 0.10", "golden_tolerance = -1.0"),
+    ("budget-nan", "budget = 2.0 ", "budget = nan "),
+    ("step-tiny", '[planner]\nname = "apf-rrt-connect"', '[planner]\nname = "apf-rrt-connect"\nstep_size = 1e-9'),
+    ("planner-unknown", '[planner]\nname = "apf-rrt-connect"', '[planner]\nname = "prm"'),
+    ("unknown-key", "budget = 2.0 ", "speed = 2.0\nbudget = 2.0 "),
+    ("clearance-huge", "min_clearance = 0.002", "min_clearance = 1e6"),
+    ("tolerance-negative", "golden_tolerance = 0.10", "golden_tolerance = -1.0"),
     ("start-unknown", 'start = "home"', 'start = "nowhere"'), ("start-short", 'start = "home"', "start = [0.0, 1.0]"),
     ("start-nan", 'start = "home"', "start = [nan, 0, 0, 0, 0, 0]"), ("syntax", 'robot = "ur5"', 'robot = "ur5'),
-    ("seed-negative", 'robot = "ur5"', 'robot = "ur5"\nseed = -1'), ("golden-zero", "golden_length = 4.6513", "golden_length = 0.0"),
+    ("seed-negative", 'robot = "ur5"', 'robot = "ur5"\nseed = -1'),
+    ("golden-zero", "golden_length = 4.6513", "golden_length = 0.0"),
 ]:
     case(f"suite-{cid}", ["check", "{tmp}/s.toml", "--junit", "{tmp}/report.xml"], **{"s.toml": _suite(old, new)})
 for cid, extra in [

@@ -128,7 +128,9 @@ def test_largest_allowed_maze_honours_the_time_budget(tmp_path):
             t0 = time.perf_counter()
             r = solve(maze, (1, 1), (49, 1), "rrt-connect", seed=seed, budget=Budget(time_limit=limit))
             elapsed = time.perf_counter() - t0
-            report.append((limit, r.status.value, round(elapsed, 3), {k: round(v, 3) for k, v in r.stage_times.items()}))
+            report.append(
+                (limit, r.status.value, round(elapsed, 3), {k: round(v, 3) for k, v in r.stage_times.items()})
+            )
     over = [x for x in report if x[2] > x[0] + slack]
     assert not over, f"queries over their time limit + {slack} s: {over}"
 
@@ -149,7 +151,8 @@ def test_too_many_obstacles_is_a_clear_error(tmp_path, what):
 
 
 def test_thousands_of_arm_obstacles_load_and_check(tmp_path):
-    """2,000 small boxes around the Panda: the scene loads and an arm query returns a status, in a subprocess with a timeout."""
+    """2,000 small boxes around the Panda: the scene loads and an arm query returns a status, in a subprocess
+    with a timeout."""
     pytest.importorskip("manip_planner.spaces.arm")
     rng = np.random.default_rng(0)
     pts = rng.uniform([-1.5, -1.5, 1.2], [1.5, 1.5, 1.6], size=(2000, 3))  # a cloud above the robot's reach
@@ -339,13 +342,19 @@ def test_an_unreadable_special_file(tmp_path, loader):
 
 # --------------------------------------------------------------------------- MotionBenchMaker JSON
 def _mbm(problems, **top):
-    doc = {"robot": "panda", "scene": "box", "joint_names": [f"panda_joint{i}" for i in range(1, 8)], "problems": problems}
+    doc = {
+        "robot": "panda",
+        "scene": "box",
+        "joint_names": [f"panda_joint{i}" for i in range(1, 8)],
+        "problems": problems,
+    }
     doc.update(top)
     return doc
 
 
 GOOD_PROBLEM = {"id": 1, "split": "dev", "start": [0.0] * 7, "goal": [0.1] * 7,
-                "obstacles": [{"type": "box", "pos": [0.5, 0, 0.2], "quat_wxyz": [1, 0, 0, 0], "half_extents": [0.1, 0.1, 0.1]}]}
+                "obstacles": [{"type": "box", "pos": [0.5, 0, 0.2], "quat_wxyz": [1, 0, 0, 0],
+                               "half_extents": [0.1, 0.1, 0.1]}]}
 
 
 @pytest.mark.parametrize("make,words", [

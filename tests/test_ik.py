@@ -9,9 +9,10 @@ import pytest
 
 from manip_planner.errors import InvalidParameterError, UnknownNameError
 from manip_planner.query.goals import PoseGoal, PositionGoal
-from manip_planner.rotations import quat_to_matrix as quaternion_matrix, rotation_angle
 from manip_planner.query.ik import GoalRegion, IKSettings, IKSolver
 from manip_planner.robot.loader import load_robot
+from manip_planner.rotations import quat_to_matrix as quaternion_matrix
+from manip_planner.rotations import rotation_angle
 from manip_planner.spaces.arm import ArmSpace
 
 

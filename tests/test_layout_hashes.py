@@ -10,10 +10,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from planning_support import SHARED
 
 import manip_planner as mp
-
-from planning_support import SHARED
 
 MBM = SHARED / "mbm" / "panda"
 RECORDED = json.loads((Path(__file__).parent / "data" / "layout_path_hashes.json").read_text())

@@ -8,9 +8,9 @@ import tomllib
 from pathlib import Path
 
 import numpy as np
+import planning_support as ps
 import pytest
 
-import planning_support as ps
 from manip_planner import (
     APFParams,
     APFSteering,
@@ -122,7 +122,7 @@ def test_map_without_obstacles_is_free_everywhere_on_the_map():
     rng = np.random.default_rng(2)
     pts = rng.uniform([0, 0], [7, 3], size=(500, 2))
     assert all(m.is_valid(q) for q in pts)
-    assert all(m.is_motion_valid(a, b) for a, b in zip(pts[:-1], pts[1:]))
+    assert all(m.is_motion_valid(a, b) for a, b in zip(pts[:-1], pts[1:], strict=True))
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
@@ -141,14 +141,16 @@ def test_segment_check_is_exact_on_random_segments(maze, which):
     m = maze if which == "study" else random_maze(rng)
     for max_len in (None, 3.0):
         a, b = random_segments(m, rng, 300, max_len)
-        scalar = np.array([m.is_motion_valid(p, q) for p, q in zip(a, b)])
-        exact = np.array([exact_segment_free(m, p, q) for p, q in zip(a, b)])
+        scalar = np.array([m.is_motion_valid(p, q) for p, q in zip(a, b, strict=True)])
+        exact = np.array([exact_segment_free(m, p, q) for p, q in zip(a, b, strict=True)])
         batch = m.motions_valid(a, b)
-        assert np.array_equal(scalar, exact), f"scalar check disagrees with the exact test at {np.flatnonzero(scalar != exact)}"
+        assert np.array_equal(scalar, exact), (
+            f"scalar check disagrees with the exact test at {np.flatnonzero(scalar != exact)}"
+        )
         assert np.array_equal(batch, scalar), f"batch disagrees with scalar at {np.flatnonzero(batch != scalar)}"
         assert scalar.any() and not scalar.all()
         # soundness against dense sampling: a sampled collision is always reported
-        for p, q, ok in zip(a, b, scalar):
+        for p, q, ok in zip(a, b, scalar, strict=True):
             if ok:
                 assert not ps.maze_blocked(m, ps.dense_segment_points(p, q, 0.005)).any()
 
@@ -202,7 +204,7 @@ def test_near_tangent_segments_agree_between_batch_and_scalar():
         a_list.append(touch - rng.uniform(0.5, 5) * tangent)
         b_list.append(touch + rng.uniform(0.5, 5) * tangent)
     a, b = np.clip(np.array(a_list), 0, [40, 20]), np.clip(np.array(b_list), 0, [40, 20])
-    scalar = np.array([m.is_motion_valid(p, q) for p, q in zip(a, b)])
+    scalar = np.array([m.is_motion_valid(p, q) for p, q in zip(a, b, strict=True)])
     assert np.array_equal(m.motions_valid(a, b), scalar)
 
 
@@ -288,7 +290,7 @@ def test_no_repulsion_beyond_the_influence_radius():
 
 def test_repulsion_weakens_with_distance():
     mags = [np.linalg.norm(ONE_CIRCLE.repulsion(np.array([12.0 + d, 10.0]), 10.0)) for d in (0.1, 0.5, 1.0, 3.0, 9.0)]
-    assert all(x > y for x, y in zip(mags, mags[1:])), mags
+    assert all(x > y for x, y in zip(mags, mags[1:], strict=False)), mags  # consecutive pairs
 
 
 def test_repulsion_is_normalised_whatever_its_magnitude():

@@ -6,11 +6,11 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 import pytest
+from arm_support import NearContacts
 
 from manip_planner.api import build_space
 from manip_planner.collision.broadphase.model import SphereBroadPhase
 from manip_planner.collision.mujoco import CollisionChecker, add_obstacles
-from arm_support import NearContacts
 from manip_planner.errors import SceneFileError, UnknownNameError
 from manip_planner.robot.loader import load_robot
 from manip_planner.scene.scene import Obstacle, Scene, load_scene
@@ -121,7 +121,11 @@ class Oracle:
         mujoco.mj_kinematics(self.model, self.data)
         mujoco.mj_collision(self.model, self.data)
         c = self.data.contact[: self.data.ncon]
-        return {self.names.get(int(g1), self.names.get(int(g2))) for g1, g2, d in zip(c.geom1, c.geom2, c.dist) if d < 0}
+        return {
+            self.names.get(int(g1), self.names.get(int(g2)))
+            for g1, g2, d in zip(c.geom1, c.geom2, c.dist, strict=True)
+            if d < 0
+        }
 
 
 def _our_hits(checker, q):
@@ -225,7 +229,7 @@ def test_mjcf_robot_is_the_urdf_robot(files):
     assert mj.mj_spec().compile().ngeom == urdf.mj_spec().compile().ngeom  # the obstacles are not links
     rng = np.random.default_rng(0)
     for q in rng.uniform(urdf.lower, urdf.upper, (20, 7)):
-        for link, (p, R) in urdf.link_poses(q).items():
+        for link, (p, _) in urdf.link_poses(q).items():
             np.testing.assert_allclose(mj.link_poses(q)[link][0], p, atol=1e-5)
 
 
@@ -241,7 +245,7 @@ def test_mjcf_robot_with_fixed_joints(tmp_path):
     mj = load_robot(_description(tmp_path, "raw.xml", "rawpanda", fixed))
     assert mj.dof == 7 and mj.mj_spec().compile().nq == 7
     q = panda.configurations["home"]
-    for link, (p, R) in panda.link_poses(q).items():
+    for link, (p, _) in panda.link_poses(q).items():
         np.testing.assert_allclose(mj.link_poses(q)[link][0], p, atol=1e-5)
     with pytest.raises(SceneFileError, match="neither arm joints nor fixed"):
         load_robot(_description(tmp_path, "raw.xml", "rawpanda2", "panda_finger_joint1 = 0.04"))
@@ -318,7 +322,7 @@ def test_planning_with_an_mjcf_robot_in_an_mjcf_scene(files, capsys):
                 if checker.is_free(q) and np.linalg.norm(q - home) > 2.5).round(4).tolist()
     out = mp.plan(robot, str(files / "hand.xml"), "home", goal, seed=0, time_limit=3.0, playback=None)
     assert out.result.status is mp.Status.SOLVED, out.result.message
-    dense = [a + t * (b - a) for a, b in zip(out.path[:-1], out.path[1:]) for t in np.linspace(0, 1, 30)]
+    dense = [a + t * (b - a) for a, b in zip(out.path[:-1], out.path[1:], strict=True) for t in np.linspace(0, 1, 30)]
     assert all(checker.is_free(q) for q in dense)
     code = main(["plan", "--robot", str(files / "pandamj.toml"), "--scene", str(files / "hand.xml"),
                  "--goal", ",".join(map(str, goal)), "--playback", "none", "--time-limit", "3"])
@@ -426,7 +430,7 @@ def test_recording_an_mjcf_robot_in_a_scene_with_capsules_and_meshes(tmp_path):
     T[:3, 3] = tr.column("Transform3D:translation")[-1][0]
     T[:3, :3] = Rotation.from_quat(tr.column("Transform3D:quaternion")[-1][0]).as_matrix()
     k = [x.link for x in geoms].index("fore")
-    local = data[f"arm/robot/fore/geom0"]
+    local = data["arm/robot/fore/geom0"]
     L = np.eye(4)
     L[:3, 3] = local.column("Transform3D:translation")[0][0]
     L[:3, :3] = Rotation.from_quat(local.column("Transform3D:quaternion")[0][0]).as_matrix()

@@ -3,22 +3,21 @@ MBM dev split's playback at the default padding."""
 
 from __future__ import annotations
 
-
 import numpy as np
 import pytest
-
 from arm_support import MBM
 from padding_support import CoalDistance
+
 from manip_planner import plan, solve
 from manip_planner.bench.problems import problem_seed, select_problems
 from manip_planner.cli import main as _main  # the command line as users run it
-from manip_planner.query.departure import DEPARTURE_SLACK, MAX_DEPARTURE
+from manip_planner.collision.arm_checker import COLLIDES, PROVEN, UNPROVEN, ArmValidityChecker
 from manip_planner.errors import InvalidParameterError, InvalidStateError, SceneFileError
+from manip_planner.query.departure import DEPARTURE_SLACK, MAX_DEPARTURE
 from manip_planner.query.result import Status
 from manip_planner.robot.loader import load_description, load_robot
 from manip_planner.scene.scene import load_mbm_problem
 from manip_planner.spaces.arm import ArmSpace
-from manip_planner.collision.arm_checker import COLLIDES, PROVEN, UNPROVEN, ArmValidityChecker
 
 PANDA = load_robot("panda")
 DEFAULT_PADDING = load_description("panda").padding
@@ -53,7 +52,7 @@ def _segments(prob, oracle: CoalDistance, n: int, rng, far: float = 0.02):
         q = np.clip(s + rng.random() * (g - s) + rng.normal(0, 0.35, 7), PANDA.lower, PANDA.upper)
         d = oracle.distance(q)
         (free if d > far else bad if d < -1e-3 else []).append(q)
-    return list(zip(free[:n], bad[:n]))
+    return list(zip(free[:n], bad[:n], strict=True))
 
 
 @pytest.mark.parametrize("padding", [0.002, 0.005, 0.01])
@@ -280,7 +279,13 @@ def test_a_batch_query_takes_a_padding_and_refuses_a_negative_one(tmp_path):
     from manip_planner.batch import QueryFileError, plan_many, read_queries
     from manip_planner.batch.store import load_results
 
-    good = {"id": "a", "robot": "panda", "scene": "shelf", "start": "home", "goal": [0.0, -0.5, 0.0, -2.0, 0.0, 1.6, 0.8]}
+    good = {
+        "id": "a",
+        "robot": "panda",
+        "scene": "shelf",
+        "start": "home",
+        "goal": [0.0, -0.5, 0.0, -2.0, 0.0, 1.6, 0.8],
+    }
     path = tmp_path / "q.jsonl"
     path.write_text(json.dumps({**good, "padding": -0.001}) + "\n")
     with pytest.raises(QueryFileError, match="padding"):
@@ -299,8 +304,8 @@ def test_a_batch_query_takes_a_padding_and_refuses_a_negative_one(tmp_path):
 
 # ------------------------------------------------------------------ benchmark columns
 def test_the_benchmark_measures_exact_and_playback_clearance(table):
-    from manip_planner.bench.metrics import path_and_playback_clearance
     from manip_planner.bench.markdown import table_header
+    from manip_planner.bench.metrics import path_and_playback_clearance
 
     prob, oracle = table
     space = ArmSpace(PANDA, prob.scene)

@@ -5,13 +5,15 @@ from __future__ import annotations
 import pytest
 
 from manip_planner.errors import InvalidParameterError, UnknownNameError
-from manip_planner.planners.spec import OURS, PLANNERS, PlannerSpec, parse_our_planner, parse_planner, parse_planners
 from manip_planner.planners import APFSteering, Attraction, StraightSteering
+from manip_planner.planners.spec import OURS, PLANNERS, PlannerSpec, parse_our_planner, parse_planner, parse_planners
 from manip_planner.spaces.base import APFParams
 
 
 def test_text_and_table_give_the_same_spec():
-    text = parse_planner("apf-rrt-connect(step=0.5,C=2,K=0,R=0.05,attraction=sample_and_goal,goal_weight=0,postprocess=false)")
+    text = parse_planner(
+        "apf-rrt-connect(step=0.5,C=2,K=0,R=0.05,attraction=sample_and_goal,goal_weight=0,postprocess=false)"
+    )
     table = PlannerSpec.from_settings("apf-rrt-connect", {"step": 0.5, "C": 2, "K": 0.0, "R": 0.05,
                                                           "attraction": Attraction.SAMPLE_AND_GOAL, "goal_weight": 0,
                                                           "postprocess": False})

@@ -7,8 +7,8 @@ import pytest
 
 from manip_planner import solve
 from manip_planner.execution.playback import KinematicPlayback, PDPlayback, Player
-from manip_planner.scene.scene import load_scene
 from manip_planner.execution.trajectory import time_parameterize
+from manip_planner.scene.scene import load_scene
 from manip_planner.spaces.arm import ArmSpace
 
 
@@ -65,8 +65,8 @@ def test_effort_limits_bound_the_servo_command_but_not_gravity_compensation(monk
     import mujoco
 
     import manip_planner.execution.playback as playback_mod
-    from manip_planner.robot.loader import load_robot
     from manip_planner.execution.trajectory import stop_and_go
+    from manip_planner.robot.loader import load_robot
 
     robot = load_robot("panda")
     joints = {j.get("name"): j for j in ET.fromstring(robot.urdf_xml).iter("joint")}

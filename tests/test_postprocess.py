@@ -9,10 +9,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import planning_support as ps
 import pytest
 from scipy.interpolate import BSpline
 
-import planning_support as ps
 from manip_planner import (
     BSplineSmoothing,
     Budget,
@@ -59,7 +59,7 @@ class DiscWorld(SpaceBase):
 def disc_world_bad_segment(world: DiscWorld, path, spacing=0.002):
     """Independent check of a DiscWorld path: dense samples against the discs and the square."""
     path = np.asarray(path, dtype=float)
-    for i, (a, b) in enumerate(zip(path[:-1], path[1:])):
+    for i, (a, b) in enumerate(zip(path[:-1], path[1:], strict=True)):
         pts = ps.dense_segment_points(a, b, spacing)
         if np.any(pts < 0) or np.any(pts > 10):
             return i
@@ -185,7 +185,7 @@ def exact_free(space, a, b):
 def test_shortcut_waypoints_lie_on_the_input_polyline():
     out = DijkstraShortcut(densify_step=0.5).apply(OBSTACLE_MAZE, DETOUR, clock())
     for q in out:
-        d = min(_point_segment_distance(q, a, b) for a, b in zip(DETOUR[:-1], DETOUR[1:]))
+        d = min(_point_segment_distance(q, a, b) for a, b in zip(DETOUR[:-1], DETOUR[1:], strict=True))
         assert d < 1e-9, f"shortcut waypoint {q} is not on the input path"
 
 

@@ -12,11 +12,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import planning_support as ps
 import pytest
 from hypothesis import HealthCheck, assume, event, given, settings
 from hypothesis import strategies as st
 
-import planning_support as ps
 from manip_planner import (
     APFParams,
     APFSteering,
@@ -112,7 +112,7 @@ def check_result(maze, r, start, goal, budget):
         bad = ps.maze_first_bad_segment(maze, path)
         assert bad is None, f"{name} path segment {bad} collides: {path[bad:bad + 2]}"
     lengths = [path_length(p) for p in r.paths.values()]
-    assert all(b <= a + 1e-9 for a, b in zip(lengths, lengths[1:])), lengths
+    assert all(b <= a + 1e-9 for a, b in zip(lengths, lengths[1:], strict=False)), lengths  # consecutive pairs
 
 
 # --------------------------------------------------------------------------- solve
@@ -257,7 +257,7 @@ def test_arm_random_box_scenes():
                 bad = check.first_bad_segment(path)
                 assert bad is None, f"{name} path segment {bad} fails the independent arm check"
             lengths = [path_length(p) for p in r.paths.values()]
-            assert all(b <= a + 1e-9 for a, b in zip(lengths, lengths[1:])), lengths
+            assert all(b <= a + 1e-9 for a, b in zip(lengths, lengths[1:], strict=False)), lengths  # consecutive pairs
         else:
             assert r.path is None
 

@@ -27,7 +27,7 @@ def _architecture_rows() -> list[str]:
 def test_every_module_has_its_row_and_every_row_is_a_module():
     rows = _architecture_rows()
     named = [re.match(r"\| `([A-Za-z0-9_/]+\.py)` \|", row) for row in rows]
-    assert all(named), [r for r, m in zip(rows, named) if not m]  # one module per row, first cell
+    assert all(named), [r for r, m in zip(rows, named, strict=True) if not m]  # one module per row, first cell
     named = [m.group(1) for m in named]
     assert len(named) == len(set(named))
     modules = {str(p.relative_to(PACKAGE)) for p in PACKAGE.rglob("*.py")

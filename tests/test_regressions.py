@@ -12,11 +12,11 @@ import json
 
 import numpy as np
 import pytest
-
 from arm_support import SHARED, CoalCheck
+
 from manip_planner.collision.mujoco import CollisionChecker
-from manip_planner.query.solve import solve
 from manip_planner.query.budget import Budget
+from manip_planner.query.solve import solve
 from manip_planner.scene.scene import Obstacle, Scene
 from manip_planner.spaces.arm import ArmSpace
 
@@ -58,7 +58,7 @@ def test_penetrating_states_are_invalid(name):
 
 
 def _free_at(checker: CollisionChecker, path: np.ndarray, spacing: float) -> bool:
-    for a, b in zip(path[:-1], path[1:]):
+    for a, b in zip(path[:-1], path[1:], strict=True):
         n = max(1, int(np.ceil(np.linalg.norm(b - a) / spacing)))
         for t in np.arange(n + 1) / n:
             if not checker.is_free(a + t * (b - a)):
@@ -88,6 +88,7 @@ def test_mbm_box_41_no_longer_grazes_the_can():
     0.043 mm into Can1 (accepted by the old near-obstacle certification). Every path that comes back now is
     free under zero-margin MuJoCo at 0.002 rad and under coal on the exact meshes at 0.005 rad."""
     from arm_support import MBM
+
     from manip_planner.scene.scene import load_mbm_problem
 
     p = load_mbm_problem(MBM / "box.json", 41)

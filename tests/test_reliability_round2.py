@@ -21,7 +21,6 @@ import pytest
 
 import manip_planner as mp
 from manip_planner import Budget, Status
-from manip_planner.query.budget import MAX_TIME_LIMIT_S, CancelToken
 from manip_planner.cli import main
 from manip_planner.errors import (
     InvalidParameterError,
@@ -31,6 +30,7 @@ from manip_planner.errors import (
     SceneFileError,
 )
 from manip_planner.postprocess import BSplineSmoothing, DijkstraShortcut
+from manip_planner.query.budget import MAX_TIME_LIMIT_S, CancelToken
 from manip_planner.spaces.maze2d import Maze2D, Rectangle
 
 REPO = Path(__file__).resolve().parents[1]
@@ -436,8 +436,14 @@ def test_ctrl_c_during_check_stops_within_a_second(tmp_path):
                      'acceleration_scale = 0.001\n' + queries)
     env = {**os.environ, "PYTHONPATH": str(REPO), "PYTHONUNBUFFERED": "1"}
     for delay in (1.0,):
-        proc = subprocess.Popen([sys.executable, "-m", "manip_planner.cli", "check", str(suite)], stdout=subprocess.PIPE,
-                                stderr=subprocess.PIPE, text=True, env=env, cwd=tmp_path)
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "manip_planner.cli", "check", str(suite)],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            env=env,
+            cwd=tmp_path,
+        )
         try:
             assert proc.stdout.readline().startswith("suite slow")
             time.sleep(delay)

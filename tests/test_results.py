@@ -12,8 +12,8 @@ import pytest
 
 import manip_planner as mp
 import manip_planner.api as api
-from manip_planner.query.budget import Budget, CancelToken
 from manip_planner.errors import InvalidParameterError
+from manip_planner.query.budget import Budget, CancelToken
 from manip_planner.query.result import FrozenDict, PlanResult, Status
 
 
@@ -96,7 +96,11 @@ def test_a_trajectory_check_that_runs_out_leaves_the_planning_result_alone(monke
     assert out.result.status is Status.SOLVED and out.result.verified and out.path is not None
     assert out.trajectory_valid is None and "budget ran out while checking the trajectory" in out.message
     s = out.summary()
-    assert s["status"] == "timeout" and s["stage_status"] == {"plan": "solved", "trajectory": "timeout", "playback": None}
+    assert s["status"] == "timeout" and s["stage_status"] == {
+        "plan": "solved",
+        "trajectory": "timeout",
+        "playback": None,
+    }
     with pytest.raises(dataclasses.FrozenInstanceError):
         out.message = ""
 
@@ -111,7 +115,9 @@ def test_a_colliding_trajectory_is_its_stage_s_failure(monkeypatch):
 def test_a_cancel_during_playback_is_the_playback_s_status(monkeypatch):
     token = CancelToken()
     real_play = api.Player.play
-    monkeypatch.setattr(api.Player, "play", lambda self, traj, cancel=None: (token.cancel(), real_play(self, traj, cancel))[1])
+    monkeypatch.setattr(
+        api.Player, "play", lambda self, traj, cancel=None: (token.cancel(), real_play(self, traj, cancel))[1]
+    )
     out = _plan(budget=Budget(time_limit=5.0, cancel=token))
     assert out.status is Status.CANCELLED and out.playback_status is Status.CANCELLED
     assert out.trajectory_status is Status.SOLVED and out.result.status is Status.SOLVED

@@ -82,6 +82,8 @@ def test_planning_works(robot):
     path = out.path
     np.testing.assert_allclose(path[0], home)
     np.testing.assert_allclose(path[-1], goal)
-    dense = np.vstack([a + t * (b - a) for a, b in zip(path[:-1], path[1:]) for t in np.linspace(0, 1, 40)])
+    dense = np.vstack(
+        [a + t * (b - a) for a, b in zip(path[:-1], path[1:], strict=True) for t in np.linspace(0, 1, 40)]
+    )
     assert all(checker.is_free(q) for q in dense)
     assert out.trajectory is not None and out.trajectory.duration > 0

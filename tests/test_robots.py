@@ -18,7 +18,6 @@ from manip_planner.errors import (
 )
 from manip_planner.robot.loader import available_robots, load_robot, robots_folder
 
-
 #: The shipped robots; every contract test below runs on each.
 ROBOTS = ["panda", "ur5", "xarm7"]
 
@@ -82,7 +81,9 @@ def test_pinocchio_and_mujoco_link_poses_agree(robot):
                 continue
             M = data.oMf[robot.model.getFrameId(name)]
             b = m.body(name).id
-            worst = max(worst, np.abs(d.xpos[b] - M.translation).max(), np.abs(d.xmat[b].reshape(3, 3) - M.rotation).max())
+            worst = max(
+                worst, np.abs(d.xpos[b] - M.translation).max(), np.abs(d.xmat[b].reshape(3, 3) - M.rotation).max()
+            )
     assert worst < 1e-9
 
 
@@ -122,7 +123,9 @@ def test_panda_srdf_pairs_overlap_without_the_filter_but_are_ignored():
     mujoco.mj_kinematics(m, d)
     mujoco.mj_collision(m, d)
     plain = {
-        tuple(sorted((mujoco.mj_id2name(m, 1, m.geom_bodyid[c.geom1]), mujoco.mj_id2name(m, 1, m.geom_bodyid[c.geom2]))))
+        tuple(
+            sorted((mujoco.mj_id2name(m, 1, m.geom_bodyid[c.geom1]), mujoco.mj_id2name(m, 1, m.geom_bodyid[c.geom2])))
+        )
         for c in d.contact[: d.ncon]
     }
     assert plain & robot.disabled_pairs, "expected overlapping hulls of SRDF-disabled pairs at the zero pose"
@@ -152,7 +155,8 @@ _GOOD = """
 name = "{name}"
 urdf = "package://example-robot-data/robots/panda_description/urdf/panda.urdf"
 srdf = "package://example-robot-data/robots/panda_description/srdf/panda.srdf"
-arm_joints = ["panda_joint1", "panda_joint2", "panda_joint3", "panda_joint4", "panda_joint5", "panda_joint6", "panda_joint7"]
+arm_joints = ["panda_joint1", "panda_joint2", "panda_joint3", "panda_joint4",
+              "panda_joint5", "panda_joint6", "panda_joint7"]
 end_effector = "panda_hand_tcp"
 acceleration_limits = [1, 1, 1, 1, 1, 1, 1]
 [fixed_joints]
@@ -181,8 +185,10 @@ def test_a_custom_description_loads(tmp_path):
     [
         (lambda s: s.replace('urdf = "package://example-robot-data/robots/panda_description/urdf/panda.urdf"\n', ""),
          SceneFileError, "urdf"),
-        (lambda s: s.replace("panda.urdf", "nothing.urdf"), SceneFileError, r"field 'urdf'.*nothing\.urdf.* does not exist"),
-        (lambda s: s.replace("srdf/panda.srdf", "srdf/no.srdf"), SceneFileError, r"field 'srdf'.*no\.srdf.* does not exist"),
+        (lambda s: s.replace("panda.urdf", "nothing.urdf"), SceneFileError,
+         r"field 'urdf'.*nothing\.urdf.* does not exist"),
+        (lambda s: s.replace("srdf/panda.srdf", "srdf/no.srdf"), SceneFileError,
+         r"field 'srdf'.*no\.srdf.* does not exist"),
         (lambda s: s.replace("package://example-robot-data/robots/panda_description/urdf", "panda_description/urdf"),
          SceneFileError, "package://example-robot-data/robots/panda_description/urdf/panda.urdf"),
         (lambda s: s.replace("[fixed_joints]", 'package_prefix = "package://mine/"\n[fixed_joints]'), SceneFileError,
@@ -191,11 +197,14 @@ def test_a_custom_description_loads(tmp_path):
          "package_dir.*does not exist"),
         (lambda s: s.replace("panda_finger_joint2 = 0.02", ""), SceneFileError, "panda_finger_joint2"),
         (lambda s: s.replace("panda_finger_joint1 = 0.02", "panda_finger_joint1 = 0.5"), SceneFileError, "limits"),
-        (lambda s: s.replace("panda_finger_joint2 = 0.02", "panda_finger_joint9 = 0.02"), UnknownNameError, "panda_finger_joint9"),
+        (lambda s: s.replace("panda_finger_joint2 = 0.02", "panda_finger_joint9 = 0.02"), UnknownNameError,
+         "panda_finger_joint9"),
         (lambda s: s.replace("home = [0.0, -0.785,", "home = [-0.785,"), SceneFileError, "configurations.home"),
-        (lambda s: s.replace("home = [0.0, -0.785, 0.0, -2.356", "home = [0.0, -0.785, 0.0, 2.356"), SceneFileError, "panda_joint4"),
+        (lambda s: s.replace("home = [0.0, -0.785, 0.0, -2.356", "home = [0.0, -0.785, 0.0, 2.356"), SceneFileError,
+         "panda_joint4"),
         (lambda s: s.replace('end_effector = "panda_hand_tcp"', 'end_effector = "tip"'), UnknownNameError, "tip"),
-        (lambda s: s.replace("acceleration_limits = [1, 1, 1, 1, 1, 1, 1]", "acceleration_limits = [1, 1]"), SceneFileError, "acceleration_limits"),
+        (lambda s: s.replace("acceleration_limits = [1, 1, 1, 1, 1, 1, 1]", "acceleration_limits = [1, 1]"),
+         SceneFileError, "acceleration_limits"),
     ],
 )
 def test_malformed_descriptions_are_typed_errors(tmp_path, edit, error, text):
@@ -212,11 +221,14 @@ def test_a_urdf_anywhere_on_disk_with_its_own_package_prefix(tmp_path):
     assert "package://mine/panda_description/meshes" in urdf
     (tmp_path / "model" / "urdf" / "arm.urdf").write_text(urdf)
     (tmp_path / "model" / "arm.srdf").write_text(stock.description.srdf_path.read_text())
-    text = (_GOOD.replace("package://example-robot-data/robots/panda_description/urdf/panda.urdf", "model/urdf/arm.urdf")
-            .replace("package://example-robot-data/robots/panda_description/srdf/panda.srdf", "model/arm.srdf")
-            .replace("[fixed_joints]", f'package_prefix = "package://mine/"\npackage_dir = "{robots_folder()}"\n'
-                     "[fixed_joints]")
-            .replace("0.02", "0.04"))
+    text = (
+        _GOOD.replace("package://example-robot-data/robots/panda_description/urdf/panda.urdf", "model/urdf/arm.urdf")
+        .replace("package://example-robot-data/robots/panda_description/srdf/panda.srdf", "model/arm.srdf")
+        .replace(
+            "[fixed_joints]", f'package_prefix = "package://mine/"\npackage_dir = "{robots_folder()}"\n[fixed_joints]'
+        )
+        .replace("0.02", "0.04")
+    )
     mine = load_robot(_write(tmp_path, text))
     assert mine.description.model_source == str(tmp_path / "model" / "urdf" / "arm.urdf")
     assert stock.description.model_source == "example-robot-data"
@@ -224,7 +236,7 @@ def test_a_urdf_anywhere_on_disk_with_its_own_package_prefix(tmp_path):
     m1, m2 = _plain_model(mine), _plain_model(stock)
     assert m1.ngeom == m2.ngeom and m1.nmeshvert == m2.nmeshvert > 0
     q = stock.configurations["home"]
-    for link, (p, R) in stock.link_poses(q).items():
+    for link, (p, _) in stock.link_poses(q).items():
         np.testing.assert_allclose(mine.link_poses(q)[link][0], p, atol=1e-12)
 
 
@@ -234,7 +246,7 @@ def test_robots_command_lists_every_description(capsys):
     assert main(["robots"]) == 0
     lines = capsys.readouterr().out.strip().splitlines()
     assert lines[0].split() == ["name", "dof", "source", "end_effector"]
-    rows = {l.split()[0]: l.split() for l in lines[1:]}
+    rows = {line.split()[0]: line.split() for line in lines[1:]}
     assert set(rows) == set(available_robots())
     assert rows["xarm7"][1:] == ["7", "example-robot-data", "(urdf)", "link_eef"]
     assert rows["ur5"][1] == "6" and rows["panda"][-1] == "panda_hand_tcp"

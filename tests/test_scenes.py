@@ -6,8 +6,8 @@ import json
 
 import numpy as np
 import pytest
-
 from arm_support import MBM
+
 from manip_planner.errors import InvalidParameterError, SceneFileError, UnknownNameError
 from manip_planner.scene.scene import (
     Obstacle,
@@ -165,7 +165,7 @@ def test_every_mbm_problem_loads():
 def test_mbm_fields_map_to_obstacles():
     raw = json.loads((MBM / "box.json").read_text())["problems"][0]
     p = load_mbm_problem(MBM / "box.json", raw["id"])
-    for src, ob in zip(raw["obstacles"], p.scene.obstacles):
+    for src, ob in zip(raw["obstacles"], p.scene.obstacles, strict=True):
         assert ob.type == src["type"] and ob.name == src["name"]
         np.testing.assert_allclose(ob.pos, src["pos"])
         q = np.asarray(src["quat_wxyz"]) / np.linalg.norm(src["quat_wxyz"])

@@ -10,7 +10,6 @@ from __future__ import annotations
 import json
 
 import pytest
-
 from soak_report import run_soak
 
 #: Largest RSS growth (MB) allowed between the end of the warm-up and the end of the run.

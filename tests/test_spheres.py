@@ -7,7 +7,6 @@ and a plain "distance to some centre <= radius" test.
 
 from __future__ import annotations
 
-
 import mujoco
 import numpy as np
 import pytest
@@ -65,7 +64,9 @@ def _local_shape(model, g: int) -> np.ndarray:
     """Vertices in the geom frame, straight from MuJoCo's arrays (mesh) or its size (box)."""
     if model.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH:
         m = model.geom_dataid[g]
-        return np.array(model.mesh_vert[model.mesh_vertadr[m] : model.mesh_vertadr[m] + model.mesh_vertnum[m]], dtype=float)
+        return np.array(
+            model.mesh_vert[model.mesh_vertadr[m] : model.mesh_vertadr[m] + model.mesh_vertnum[m]], dtype=float
+        )
     assert model.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX
     s = model.geom_size[g]
     return np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=float) * s
@@ -94,7 +95,8 @@ def test_layout_and_for_link(fitted):
 
 
 def test_hull_vertices_are_mujocos_geometry_in_the_body_frame(fitted):
-    """geom_hull_vertices == geom_pos + R(geom_quat) @ (MuJoCo's vertices), checked against MuJoCo's own geom_xpos/xmat."""
+    """geom_hull_vertices == geom_pos + R(geom_quat) @ (MuJoCo's vertices), checked against MuJoCo's own
+    geom_xpos/xmat."""
     robot, _, model = fitted
     data = mujoco.MjData(model)
     rng = np.random.default_rng(3)

@@ -11,9 +11,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from manip_planner.query.budget import CancelToken
 from manip_planner.data import data_dir
 from manip_planner.errors import ManipPlannerError, SceneFileError, UnknownNameError
+from manip_planner.query.budget import CancelToken
 from manip_planner.robot.loader import load_robot
 from manip_planner.suite import (
     Expectations,
@@ -237,7 +237,8 @@ def _error(tmp_path: Path, text: str) -> SuiteFileError:
         ('goal = "low_left"', 'goal = "low_left"\ngolden_length = 3.2', 12, "queries[0].golden_length",
          ["has no tolerance", "golden_tolerance"]),
         ("budget = 1.0", "budget = 0", 6, "defaults.budget", ["must be > 0 (s), got 0"]),
-        ('goal = "low_left"', 'goal = "low_left"\nbudget = -1.5', 12, "queries[0].budget", ["must be > 0 (s), got -1.5"]),
+        ('goal = "low_left"', 'goal = "low_left"\nbudget = -1.5', 12, "queries[0].budget",
+         ["must be > 0 (s), got -1.5"]),
         ('goal = "low_left"', 'goal = [0.0, 0.1]', 11, "queries[0].goal", ["must have 7 joint values", "panda_joint1"]),
         ('goal = "low_left"', 'goal = "low_left"\n[planner]\nname = "prm"', 13, "planner.name",
          ["unknown planner 'prm'", "apf-rrt-connect, rrt-connect"]),
@@ -335,7 +336,9 @@ def test_rewrite_golden_changes_only_the_golden_values():
 def test_rewrite_golden_keeps_crlf_and_adds_a_missing_tolerance():
     text = BASE.replace("\n", "\r\n")
     out, changes = rewrite_golden(text, {0: 3.25})
-    assert out == text.replace('goal = "low_left"\r\n', 'goal = "low_left"\r\ngolden_length = 3.2500\r\ngolden_tolerance = 0.05\r\n')
+    assert out == text.replace(
+        'goal = "low_left"\r\n', 'goal = "low_left"\r\ngolden_length = 3.2500\r\ngolden_tolerance = 0.05\r\n'
+    )
     assert changes[0].added_tolerance
     again, _ = rewrite_golden(out, {0: 3.25})
     assert again == out
@@ -371,13 +374,15 @@ def test_rewrite_golden_of_the_examples_changes_only_the_golden_numbers():
         out, changes = rewrite_golden(text, {i: 1.0 + i / 7 for i in range(n)})
         before, after = text.split("\n"), out.split("\n")
         assert len(before) == len(after) and [c.new for c in changes] == [round(1.0 + i / 7, 4) for i in range(n)]
-        changed = [i for i, (a, b) in enumerate(zip(before, after)) if a != b]
+        changed = [i for i, (a, b) in enumerate(zip(before, after, strict=True)) if a != b]
         assert len(changed) == n
         for k, i in enumerate(changed):
             key, _, rest = before[i].partition("=")
             assert key.strip() == "golden_length"
-            assert after[i] == f"{key}= {1.0 + k / 7:.4f}{rest.strip().partition(' ')[1]}{rest.strip().partition(' ')[2]}"
-        assert [q.get("golden_length") for q in tomllib.loads(out)["queries"]] == [round(1.0 + i / 7, 4) for i in range(n)]
+            _, sep, comment = rest.strip().partition(" ")
+            assert after[i] == f"{key}= {1.0 + k / 7:.4f}{sep}{comment}"
+        written = [q.get("golden_length") for q in tomllib.loads(out)["queries"]]
+        assert written == [round(1.0 + i / 7, 4) for i in range(n)]
 
 
 def test_rewrite_golden_keeps_comments_around_edited_and_added_values():
@@ -389,11 +394,12 @@ def test_rewrite_golden_keeps_comments_around_edited_and_added_values():
     out, changes = rewrite_golden(text, {0: 2.5, 1: 3.25})
     assert out == text.replace("golden_length = 2.0     # old", "golden_length = 2.5000     # old").replace(
         "  0.2]\n", "  0.2]\ngolden_length = 3.2500\n")  # right after the (multi-line) goal, as before
-    assert [(c.query, c.old, c.new, c.added_tolerance) for c in changes] == [("a", 2.0, 2.5, False), ("b", None, 3.25, False)]
+    assert [(c.query, c.old, c.new, c.added_tolerance) for c in changes] == [
+        ("a", 2.0, 2.5, False), ("b", None, 3.25, False)]
     sub = "[[queries]]\nname = 'c'\nstart = 'home'\n[queries.goal]\nposition = [0.5, 0.0, 0.5]\n"
     out, changes = rewrite_golden(sub, {0: 1.5})  # a goal written as a sub-table: tomlkit puts the keys before it
-    assert tomllib.loads(out)["queries"][0] == {"name": "c", "start": "home", "golden_length": 1.5, "golden_tolerance": 0.05,
-                                                "goal": {"position": [0.5, 0.0, 0.5]}}
+    assert tomllib.loads(out)["queries"][0] == {"name": "c", "start": "home", "golden_length": 1.5,
+                                                "golden_tolerance": 0.05, "goal": {"position": [0.5, 0.0, 0.5]}}
     assert out.startswith("[[queries]]\nname = 'c'\nstart = 'home'\ngolden_length = 1.5000\ngolden_tolerance = 0.05\n")
 
 

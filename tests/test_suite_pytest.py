@@ -13,9 +13,9 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import pytest
+from test_suite import BASE, write_box_suite
 
 import manip_planner_pytest
-from test_suite import BASE, write_box_suite
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -124,7 +124,10 @@ def test_this_repository_does_not_collect_its_suites():
                           timeout=300)
     assert proc.returncode == 5, proc.stdout + proc.stderr  # no tests collected
     assert ".toml::" not in proc.stdout
-    assert manip_planner_pytest.SUITES_INI not in tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["pytest"]["ini_options"]
+    assert (
+        manip_planner_pytest.SUITES_INI
+        not in tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["pytest"]["ini_options"]
+    )
 
 
 def test_the_plugin_module_does_not_import_manip_planner():

@@ -7,10 +7,12 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from test_suite import EXAMPLES
 
 from manip_planner import load_maze
 from manip_planner.errors import InvalidParameterError, ManipPlannerError
 from manip_planner.execution.playback import ContactEvent
+from manip_planner.execution.trajectory import stop_and_go
 from manip_planner.suite import assert_query_passes, load_suite
 from manip_planner.testing import (
     Cell,
@@ -24,8 +26,6 @@ from manip_planner.testing import (
     path_clearance,
     segment_states,
 )
-from manip_planner.execution.trajectory import stop_and_go
-from test_suite import EXAMPLES
 
 panda_table = make_cell_fixture("panda", "table")  # the fixture under test: named after this attribute
 

@@ -20,7 +20,7 @@ def _path():
 def _segment_distance(points, path):
     """Distance of each point to the polyline ``path``."""
     out = np.full(len(points), np.inf)
-    for a, b in zip(path[:-1], path[1:]):
+    for a, b in zip(path[:-1], path[1:], strict=True):
         ab = b - a
         t = np.clip(((points - a) @ ab) / max(ab @ ab, 1e-18), 0, 1)
         out = np.minimum(out, np.linalg.norm(points - (a + t[:, None] * ab), axis=1))
@@ -88,7 +88,10 @@ def test_degenerate_and_bad_inputs():
         TimeParameterization(velocity_scale=1.5)
 
 
-def _toppra_own(path, vlim, alim, settings=TimeParameterization()):
+DEFAULT_TIMING = TimeParameterization()  # the settings time_parameterize uses unless told
+
+
+def _toppra_own(path, vlim, alim, settings=DEFAULT_TIMING):
     """TOPP-RA's own trajectory through its public API, on the spline and grid time_parameterize uses."""
     import toppra as ta
     import toppra.algorithm as algo

@@ -5,16 +5,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from manip_planner.paths import densify
 from manip_planner.query.budget import Budget
 from manip_planner.query.solve import solve
 from manip_planner.scene.scene import Obstacle, Scene
-from manip_planner.paths import densify
+from manip_planner.spaces.arm import ArmSpace
 from manip_planner.viz.arm import record_arm_result
 from manip_planner.viz.common import GOAL_TREE_COLOR, START_TREE_COLOR
 from manip_planner.viz.reading import read_recording
 from manip_planner.viz.robot import robot_geometry
 from manip_planner.viz.targets import RecordingTarget
-from manip_planner.spaces.arm import ArmSpace
 
 F32 = dict(rtol=0, atol=2e-5)  # m, float32 storage
 
@@ -79,8 +79,8 @@ def test_entities(recorded, space) -> None:
     expected = {"arm", "arm/world/boxes", "arm/world/cylinders", "arm/world/spheres", "arm/start", "arm/goal",
                 "arm/tree/start", "arm/tree/goal", "arm/path/raw", "arm/path/shortened", "arm/path/smoothed",
                 "arm/motion/ee", "arm/joints", "arm/apf/force", "arm/summary", "arm/playback/tracking_error"}
-    expected |= {f"arm/robot/{l}" for l in robot.links}
-    expected |= {f"arm/robot/{l}/geom0" for l in robot.links}
+    expected |= {f"arm/robot/{link}" for link in robot.links}
+    expected |= {f"arm/robot/{link}/geom0" for link in robot.links}
     assert expected <= set(data)
     assert set(info.entities) <= set(data)
 
@@ -114,7 +114,7 @@ def test_robot_meshes_from_model_files(recorded, space) -> None:
 
 def test_trees_in_task_space(recorded, space, result) -> None:
     _, data = recorded
-    for name, tree, color in zip(("start", "goal"), result.trees, (START_TREE_COLOR, GOAL_TREE_COLOR)):
+    for name, tree, color in zip(("start", "goal"), result.trees, (START_TREE_COLOR, GOAL_TREE_COLOR), strict=True):
         ent = data[f"arm/tree/{name}"]
         assert ent.num_rows == tree.size
         assert ent.column("iteration") == tree.iterations.tolist()
@@ -149,7 +149,7 @@ def test_executed_motion(recorded, space, motion) -> None:
     assert names == list(space.robot.joint_names)
     assert data["arm/motion/ee"].num_rows == len(times)
     assert np.allclose([p[0] for p in data["arm/motion/ee"].column("Points3D:positions")], _ee(space, qs), **F32)
-    moving = [l for l in space.robot.links if l not in space.robot.static_links]
+    moving = [link for link in space.robot.links if link not in space.robot.static_links]
     poses = space.robot.link_poses(qs[-1])
     for link in moving:
         ent = data[f"arm/robot/{link}"]
@@ -240,7 +240,7 @@ def test_link_poses_match_pinocchio_fk_at_random_states(tmp_path, robot_name) ->
     geom_data = geom_model.createData()
     pin.updateGeometryPlacements(robot.model, robot.model.createData(), geom_model, geom_data, qs[-1])
     seen: dict[str, int] = {}
-    for obj, oMg in zip(geom_model.geometryObjects, geom_data.oMg):
+    for obj, oMg in zip(geom_model.geometryObjects, geom_data.oMg, strict=True):
         link = robot.model.frames[obj.parentFrame].name
         i = seen.get(link, 0)
         seen[link] = i + 1

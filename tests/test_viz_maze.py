@@ -12,13 +12,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import manip_planner.viz.targets as rr_viz
 from manip_planner.bench.maze_study import CASES, planners_for, run_study
 from manip_planner.cli import main
 from manip_planner.errors import ManipPlannerError, RecordingError
 from manip_planner.query.solve import solve
 from manip_planner.spaces.maze2d import load_maze
-
-import manip_planner.viz.targets as rr_viz
 from manip_planner.viz.common import GOAL_TREE_COLOR, PATH_COLORS, START_TREE_COLOR
 from manip_planner.viz.maze import record_maze
 from manip_planner.viz.reading import read_recording
@@ -64,7 +63,9 @@ def test_file_written_and_entities(recorded, maze) -> None:
     assert expected == set(info.entities)
     circles = data["maze/world/circles"]
     assert np.allclose(circles.column("Ellipses2D:centers")[0], [[c.x, c.y] for c in maze.circles], **F32)
-    assert np.allclose(np.asarray(circles.column("Ellipses2D:half_sizes")[0])[:, 0], [c.radius for c in maze.circles], **F32)
+    assert np.allclose(
+        np.asarray(circles.column("Ellipses2D:half_sizes")[0])[:, 0], [c.radius for c in maze.circles], **F32
+    )
     boxes = data["maze/world/rectangles"]
     centers = np.asarray(boxes.column("Boxes2D:centers")[0])
     assert np.allclose(centers, [[(r.x_min + r.x_max) / 2, (r.y_min + r.y_max) / 2] for r in maze.rectangles], **F32)
@@ -74,7 +75,7 @@ def test_file_written_and_entities(recorded, maze) -> None:
 
 def test_trees_one_row_per_node_on_iteration_timeline(recorded, result) -> None:
     _, data = recorded
-    for name, tree, color in zip(("start", "goal"), result.trees, (START_TREE_COLOR, GOAL_TREE_COLOR)):
+    for name, tree, color in zip(("start", "goal"), result.trees, (START_TREE_COLOR, GOAL_TREE_COLOR), strict=True):
         ent = data[f"maze/tree/{name}"]
         assert ent.num_rows == tree.size  # as many nodes as the result reports
         assert "iteration" in ent.columns
@@ -256,8 +257,9 @@ class _quiet:
 
 
 def test_maze_study_recording_one_run_per_case_and_planner(tmp_path, maze) -> None:
-    from manip_planner.commands.recording import write_maze_recording
     import io
+
+    from manip_planner.commands.recording import write_maze_recording
 
     stats = run_study(runs=2, cases=[1, 3], time_limit=1.0, seed=0, maze=maze)
     buf = io.StringIO()
@@ -269,7 +271,9 @@ def test_maze_study_recording_one_run_per_case_and_planner(tmp_path, maze) -> No
         chosen = next(r for r in s.results if r.solved)
         assert data[f"{root}/tree/start"].num_rows == chosen.trees[0].size
         assert data[f"{root}/tree/goal"].num_rows == chosen.trees[1].size
-        assert np.allclose(data[f"{root}/path/smoothed"].column("Points2D:positions")[0], chosen.paths["smoothed"], **F32)
+        assert np.allclose(
+            data[f"{root}/path/smoothed"].column("Points2D:positions")[0], chosen.paths["smoothed"], **F32
+        )
 
 
 def test_cli_maze_study_rrd_and_spawn(tmp_path, monkeypatch, capsys) -> None:
