@@ -60,6 +60,8 @@ class ArmSpace(SpaceBase):
         checker: the state validity checker (default: :class:`ArmValidityChecker`).
         padding: the distance (m) every state keeps from the obstacles (default: the robot's
             ``[planning] padding``; ignored when ``checker`` is given, which has its own).
+        field: the potential field's implementation, ``"compiled"`` (numba, on the sphere model) or
+            ``"python"`` (the MuJoCo reference); see :class:`ArmPotentialField`.
 
     A space owns MuJoCo and Pinocchio data that every check reuses: use one
     space per thread (or process).
@@ -77,11 +79,12 @@ class ArmSpace(SpaceBase):
         certified: bool = True,
         checker: ClearanceChecker | None = None,
         padding: float | None = None,
+        field: str = "compiled",
     ) -> None:
         robot = load_robot(robot) if isinstance(robot, str) else robot
         scene = load_scene(scene) if isinstance(scene, str) else scene
         self._settings = dict(resolution=resolution, step_size=step_size, apf_params=apf_params, apf=apf,
-                              certified=certified, padding=padding)
+                              certified=certified, padding=padding, field=field)
         desc = robot.description
         super().__init__(
             robot.lower,
@@ -97,7 +100,7 @@ class ArmSpace(SpaceBase):
         if checker is None:
             pad = check_padding(desc.padding if padding is None else padding)
             checker = ArmValidityChecker(robot, scene, padding=pad)
-        self.field = ArmPotentialField(robot, scene, self._apf_params, self.apf)
+        self.field = ArmPotentialField(robot, scene, self._apf_params, self.apf, field)
         self._lo, self._hi = (self.lower - 1e-9).tolist(), (self.upper + 1e-9).tolist()
         self._use_checker(checker, bool(certified))
         self._padded: dict[float, ArmSpace] = {}

@@ -10,6 +10,12 @@ position and orientation), blended with the joint-space direction to the
 target so that the tree still reaches the exact configuration. Both are unit
 vectors; :meth:`ArmPotentialField.force` combines them with the gains C and K.
 
+Two implementations of the same field (``kind``): ``"compiled"`` (the default) evaluates it in one numba
+call on the broad phase's sphere model (:mod:`manip_planner.spaces.arm_field_kernel`: FK, Jacobians,
+attraction and repulsion from sphere / primitive distances); ``"python"`` is the reference described above
+(Pinocchio and a margin-R MuJoCo model). Their attractions agree to rounding; their repulsions differ by
+the spheres' overshoot of the hulls (tests/test_arm_field_kernel.py).
+
 The margin-R model only steers; validity is decided elsewhere
 (:mod:`manip_planner.worlds.arm_checker`). Held objects are repelled like the
 link holding them; allowed contacts (:class:`~manip_planner.worlds.contacts.ContactRules`,
@@ -26,11 +32,15 @@ import pinocchio as pin
 
 from manip_planner.apf_defaults import FALLBACK as APF_FALLBACK
 from manip_planner.collision import ProximityModel
-from manip_planner.errors import check_positive
+from manip_planner.errors import InvalidParameterError, StateDimensionError, check_positive
 from manip_planner.robots import Robot
 from manip_planner.scenes import Scene
 from manip_planner.space import APFParams
-from manip_planner.worlds.contacts import ContactRules
+from manip_planner.spaces import arm_field_kernel as fk
+from manip_planner.worlds.contacts import ContactRules, held_geometry
+
+#: The field implementations (:class:`ArmPotentialField`'s ``kind``).
+FIELD_KINDS = ("compiled", "python")
 
 #: Entries kept in the per-state APF caches before they are cleared.
 _CACHE_LIMIT = 50_000
@@ -69,11 +79,19 @@ class ArmPotentialField:
         params: default gains C, K and radius R (m).
         apf: arm-specific settings.
 
+        kind: ``"compiled"`` (sphere model, numba) or ``"python"`` (the MuJoCo reference); a robot whose
+            chain or scene the sphere model cannot pack falls back to ``"python"`` (:attr:`kind` says which runs).
+
     Holds Pinocchio data and small caches keyed by the exact state (pure caches:
     the same input always gives the same output). Use one field per thread.
+
+    Raises:
+        InvalidParameterError: an unknown ``kind`` (the message lists the valid ones).
     """
 
-    def __init__(self, robot: Robot, scene: Scene, params: APFParams, apf: ArmAPF) -> None:
+    def __init__(self, robot: Robot, scene: Scene, params: APFParams, apf: ArmAPF, kind: str = "compiled") -> None:
+        if kind not in FIELD_KINDS:
+            raise InvalidParameterError(f"field must be one of {', '.join(FIELD_KINDS)}; got {kind!r}")
         self.robot, self.scene = robot, scene
         self.params, self.apf = params, apf
         self.dof = robot.dof
@@ -92,7 +110,52 @@ class ArmPotentialField:
         self._rules_any = self.rules.any
         self._rho2 = self.apf.orientation_scale**2
         self.apf_calls = 0
-        self.proximity_model(params.influence_radius)  # built now, not inside the first query
+        self._pack: fk.FieldPack | None = None
+        if kind == "compiled":
+            try:
+                self._pack = field_pack(robot, scene, self._apf_links())
+            except StateDimensionError:  # a joint or obstacle type the sphere model does not pack
+                kind = "python"
+        self.kind = kind
+        if self._pack is not None:
+            self._out = np.empty(self.dof)
+            self._params = np.zeros(fk.N_PARAMS)
+            self._no_contacts = np.zeros((self._pack.slots, self._pack.obstacles), dtype=np.int8)
+            self._allowed_i8: dict[tuple[bool, ...], np.ndarray] = {}
+            q0 = np.clip(np.zeros(self.dof), robot.lower, robot.upper)
+            self._compiled(fk.MODE_FORCE, q0, q0, None, params, 1.0)  # compiled (or loaded) now, not in a query
+        else:
+            self.proximity_model(params.influence_radius)  # built now, not inside the first query
+
+    def _apf_links(self) -> tuple[str, ...]:
+        """The repelled links: the settings', else the robot's APF links, else every moving link."""
+        return tuple(self.apf.links or self.robot.description.apf.links or self.robot.moving_links)
+
+    def _allowed(self, q: np.ndarray) -> np.ndarray:
+        """The int8 allowed-contact mask at ``q`` for the kernel."""
+        if not self._rules_any:
+            return self._no_contacts
+        key = self.rules.key(q)
+        m = self._allowed_i8.get(key)
+        if m is None:
+            m = self._allowed_i8[key] = np.ascontiguousarray(self.rules.mask(key), dtype=np.int8)
+        return m
+
+    def _compiled(self, mode: int, q: np.ndarray, target: np.ndarray, goal: np.ndarray | None, params: APFParams,
+                  goal_weight: float) -> np.ndarray:
+        """One :func:`~manip_planner.spaces.arm_field_kernel.field_eval` call; a new array."""
+        pk = self._pack
+        assert pk is not None
+        pr = self._params
+        pr[0], pr[1], pr[2] = params.attraction_gain, params.repulsion_gain, params.influence_radius
+        pr[3], pr[4], pr[5] = self.apf.task_weight, self._rho2, self.apf.min_distance
+        pr[6], pr[7] = goal_weight, 0.0 if goal is None else 1.0
+        q = np.ascontiguousarray(q, dtype=float)
+        target = np.ascontiguousarray(target, dtype=float)
+        g = target if goal is None else np.ascontiguousarray(goal, dtype=float)
+        out = self._out
+        fk.field_eval(mode, q, target, g, pr, pk.ints, pk.floats, self._allowed(q), out)
+        return out.copy()
 
     def _support_masks(self) -> np.ndarray:
         """``(n_links, dof)``: which joints move each link."""
@@ -146,6 +209,8 @@ class ArmPotentialField:
         orientation error ``vee(skew(Rt R^T))`` (``sin(angle) * axis``, world
         axes; it points like the rotation vector for angles below pi).
         """
+        if self._pack is not None:
+            return self._compiled(fk.MODE_EE_ATTRACTION, q, target, None, self.params, 1.0)
         q = np.asarray(q, dtype=float)
         J, p, R = self._ee_state(q)
         pt, Rt = self._target_pose(np.asarray(target, dtype=float))
@@ -166,6 +231,8 @@ class ArmPotentialField:
 
     def attraction(self, q: np.ndarray, target: np.ndarray) -> np.ndarray:
         """Unit blend of the joint-space direction to ``target`` and the EE attraction (weight ``task_weight``)."""
+        if self._pack is not None:
+            return self._compiled(fk.MODE_ATTRACTION, q, target, None, self.params, 1.0)
         q = np.asarray(q, dtype=float)
         target = np.asarray(target, dtype=float)
         joint = target - q
@@ -189,6 +256,10 @@ class ArmPotentialField:
         goal_weight: float = 1.0,
     ) -> np.ndarray:
         """Net force ``C * att(target) [+ C * w * att(goal)] + K * unit(rep)``; the caller normalises it."""
+        if self._pack is not None:
+            if params.repulsion_gain > 0.0:
+                self.apf_calls += 1
+            return self._compiled(fk.MODE_FORCE, q, target, goal, params, goal_weight)
         f = params.attraction_gain * self.attraction(q, target)
         if goal is not None:
             f = f + (params.attraction_gain * goal_weight) * self.attraction(q, goal)
@@ -210,6 +281,10 @@ class ArmPotentialField:
 
     def repulsion(self, q: np.ndarray, influence_radius: float) -> np.ndarray:
         """``sum_i J_i(q)^T F_i``: Khatib forces on the robot points within R of an obstacle, in joint space (raw)."""
+        if self._pack is not None:
+            self.apf_calls += 1
+            r = APFParams(self.params.attraction_gain, self.params.repulsion_gain, float(influence_radius))
+            return self._compiled(fk.MODE_REPULSION, q, q, None, r, 1.0)
         q = np.asarray(q, dtype=float)
         key = (q.tobytes(), float(influence_radius))
         cached = self._rep_cache.get(key)
@@ -242,6 +317,56 @@ class ArmPotentialField:
         return self.proximity_model(radius).query(q, allowed).size
 
 
+def _joint_frame(robot: Robot, frame_id: int) -> tuple[int, np.ndarray, np.ndarray]:
+    """Kernel joint index (``-1``: the world), rotation and translation of a Pinocchio frame in that joint's frame."""
+    f = robot.model.frames[frame_id]
+    return int(f.parentJoint) - 1, np.array(f.placement.rotation), np.array(f.placement.translation)
+
+
+def field_pack(robot: Robot, scene: Scene, links: tuple[str, ...]) -> fk.FieldPack:
+    """The compiled field's model of ``robot`` among ``scene``'s obstacles (see
+    :mod:`manip_planner.spaces.arm_field_kernel`): the spheres of ``links``' geoms and of the held objects.
+
+    Raises:
+        StateDimensionError: a joint or obstacle type the sphere model does not cover.
+    """
+    from manip_planner.broadphase.model import pack_chain
+    from manip_planner.broadphase.spheres import robot_spheres
+
+    chain = pack_chain(robot)
+    sp = robot_spheres(robot)
+    geoms: list[tuple] = []
+    for li, link in enumerate(sp.links):
+        if link not in links:
+            continue
+        joint, R, p = _joint_frame(robot, robot.model.getFrameId(link, pin.BODY))
+        on = sp.link_index == li
+        for g in np.unique(sp.geom[on]):
+            sel = on & (sp.geom == g)
+            geoms.append((joint, li, sp.centers[sel] @ R.T + p, sp.radii[sel]))
+    L = len(robot.links)
+    for h, held in enumerate(getattr(scene, "held", ())):
+        hg = held_geometry(robot, held)
+        joint, R, p = _joint_frame(robot, robot.model.getFrameId(robot.links[hg.link_index], pin.BODY))
+        geoms.append((joint, L + h, np.asarray(hg.centers) @ R.T + p, hg.radii))
+    obstacles = []
+    codes = {"box": fk.BOX, "cylinder": fk.CYLINDER, "sphere": fk.SPHERE, "capsule": fk.CAPSULE, "mesh": fk.BOX}
+    for ob in scene.obstacles:
+        if ob.type not in codes:
+            raise StateDimensionError(f"obstacle type {ob.type!r} has no compiled field distance")
+        w, x, y, z = ob.quat_wxyz
+        R = pin.Quaternion(w, x, y, z).normalized().toRotationMatrix()
+        p = np.asarray(ob.pos, dtype=float)
+        if ob.type == "mesh":  # the box of its vertices, in its frame
+            centre, half = ob.local_bounds()
+            p, size = p + R @ centre, np.asarray(half, dtype=float)
+        else:
+            size = np.asarray(ob.mujoco_size(), dtype=float)
+        obstacles.append((codes[ob.type], R, p, size))
+    ee_joint, ee_R, ee_p = _joint_frame(robot, robot.ee_frame_id)
+    return fk.pack_field(chain, ee_joint, ee_R, ee_p, geoms, obstacles, L + len(getattr(scene, "held", ())),
+                         robot.dof)
+
 
 def _cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Row-wise cross products of two ``(N, 3)`` arrays (cheaper than ``np.cross`` for small N)."""
@@ -252,4 +377,4 @@ def _cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return out
 
 
-__all__ = ["ArmAPF", "ArmPotentialField"]
+__all__ = ["FIELD_KINDS", "ArmAPF", "ArmPotentialField", "field_pack"]
