@@ -11,7 +11,9 @@ variant: the median RRT iteration cost (plan-stage time over planner iterations,
 the full query (plan, shorten, smooth, verify; ms), the success rate, the median path length (rad) and the
 median plan-stage time. ``--fields``: the space's APF implementations to compare (``ArmSpace(field=...)``);
 ``default`` uses whatever the space does by default (for code without the option). Writes
-``query_costs.json`` (one row per query and variant) and ``query_costs.md`` atomically.
+``query_costs.json`` (one row per query and variant) and ``query_costs.md`` atomically. With
+``--max-iterations N`` the budget is N planner iterations and no time limit, so that the variants' outcomes
+(success, length) can be compared without the clock deciding them.
 """
 
 from __future__ import annotations
@@ -43,7 +45,7 @@ def _length(path: np.ndarray | None) -> float | None:
     return float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
 
 
-def run(fields: list[str], seeds: int, limit: int | None) -> list[dict]:
+def run(fields: list[str], seeds: int, limit: int | None, max_iterations: int | None = None) -> list[dict]:
     """One row per (problem, seed, field)."""
     import manip_planner as mp
     from manip_planner.budget import Budget
@@ -52,6 +54,7 @@ def run(fields: list[str], seeds: int, limit: int | None) -> list[dict]:
     rows: list[dict] = []
     problems = [p for f in sorted(MBM.glob("*.json")) for p in load_mbm_problems(f) if p.split == "dev"]
     n_valid = 0
+    budget = Budget(time_limit=1.0) if max_iterations is None else Budget(time_limit=None, max_iterations=max_iterations)
     for p in problems:
         spaces = {f: _space(p, f) for f in fields}
         first = spaces[fields[0]]
@@ -64,7 +67,7 @@ def run(fields: list[str], seeds: int, limit: int | None) -> list[dict]:
             for f in fields:
                 t0 = time.perf_counter()
                 r = mp.solve(spaces[f], p.start, p.goal, "apf-rrt-connect", seed=p.id + 1000 * rep,
-                             budget=Budget(time_limit=1.0))
+                             budget=budget)
                 wall = time.perf_counter() - t0
                 plan = float(r.stage_times.get("plan", 0.0))
                 rows.append({
@@ -102,18 +105,23 @@ def main() -> int:
     ap.add_argument("--fields", default="compiled,python", help="comma-separated ArmSpace field= values, or default")
     ap.add_argument("--seeds", type=int, default=1, help="repetitions per problem (seed = id + 1000 * rep)")
     ap.add_argument("--limit", type=int, default=None, help="at most this many valid problems (for a quick look)")
+    ap.add_argument("--max-iterations", type=int, default=None,
+                    help="an iteration cap and no time limit instead of the 1 s budget (outcomes then do not "
+                         "depend on the machine's load)")
     args = ap.parse_args()
     fields = [f.strip() for f in args.fields.split(",") if f.strip()]
     t0 = time.perf_counter()
-    rows = run(fields, args.seeds, args.limit)
+    rows = run(fields, args.seeds, args.limit, args.max_iterations)
     summary = summarise(rows, fields)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     meta = {"command": f"python benchmarks/query_costs.py --out {args.out} --fields {args.fields} --seeds {args.seeds}"
-                       + (f" --limit {args.limit}" if args.limit else ""),
+                       + (f" --limit {args.limit}" if args.limit else "")
+                       + (f" --max-iterations {args.max_iterations}" if args.max_iterations else ""),
             "machine": platform.processor() or platform.machine(), "seconds": time.perf_counter() - t0}
     write_text(out / "query_costs.json", json.dumps({"meta": meta, "summary": summary, "rows": rows}, indent=1))
-    lines = ["# Query costs, apf-rrt-connect, MBM Panda dev split, 3 mm padding, 1 s budget", "",
+    what = "1 s budget" if args.max_iterations is None else f"at most {args.max_iterations} iterations, no time limit"
+    lines = [f"# Query costs, apf-rrt-connect, MBM Panda dev split, 3 mm padding, {what}", "",
              f"`{meta['command']}` ({meta['seconds']:.0f} s, one process, variants interleaved per query).", "",
              "| field | queries | solved | RRT iteration median (us) | query median (ms) | query p95 (ms) "
              "| plan median (ms) | iterations median | length median (rad) |",

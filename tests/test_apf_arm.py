@@ -1,5 +1,7 @@
 """Task-space APF on the arm: repulsion pushes links away from obstacles, attraction pulls the end
-effector toward the target's pose, both mapped through Jacobians (tau = J^T F)."""
+effector toward the target's pose, both mapped through Jacobians (tau = J^T F). Both field
+implementations (compiled, python) run the behavioural tests; the compiled one's agreement with the
+reference is in tests/test_arm_field_kernel.py."""
 
 from __future__ import annotations
 
@@ -32,15 +34,27 @@ def _box_beside_elbow(robot, q, gap):
 
 
 @pytest.fixture(scope="module")
-def elbow_case():
+def elbow_world():
     from manip_planner.robots import load_robot
 
     robot = load_robot("panda")
     q = robot.configurations["home"].copy()
     q[0] = 0.3
-    scene = _box_beside_elbow(robot, q, 0.02)
-    space = ArmSpace(robot, scene, apf_params=APFParams(1.0, 0.5, R))
+    return robot, _box_beside_elbow(robot, q, 0.02), q
+
+
+@pytest.fixture(scope="module", params=["compiled", "python"])
+def elbow_case(request, elbow_world):
+    robot, scene, q = elbow_world
+    space = ArmSpace(robot, scene, apf_params=APFParams(1.0, 0.5, R), field=request.param)
+    assert space.field.kind == request.param
     return space, q
+
+
+@pytest.fixture(scope="module")
+def elbow_python(elbow_world):
+    robot, scene, q = elbow_world
+    return ArmSpace(robot, scene, apf_params=APFParams(1.0, 0.5, R), field="python"), q
 
 
 def _nearest(space, q):
@@ -65,9 +79,10 @@ def test_a_link_next_to_a_box_is_pushed_away(elbow_case):
     assert (J[:3] @ unit(rep))[1] < 0
 
 
-def test_the_repulsion_is_the_transposed_jacobian_of_the_nearest_points(elbow_case):
-    """For each pair, tau_i . dq = F_i . dp_i: compare with finite differences of the pair distances."""
-    space, q = elbow_case
+def test_the_repulsion_is_the_transposed_jacobian_of_the_nearest_points(elbow_python):
+    """For each pair, tau_i . dq = F_i . dp_i: compare with finite differences of the pair distances (the
+    MuJoCo reference's pairs; the compiled field's sphere pairs: tests/test_arm_field_kernel.py)."""
+    space, q = elbow_python
     prox = space.proximity_model(R).query(q)
     d = np.maximum(prox.dist, space.apf.min_distance)
     mag = (1 / d - 1 / R) / d**2
@@ -87,12 +102,13 @@ def test_the_repulsion_is_the_transposed_jacobian_of_the_nearest_points(elbow_ca
 def test_no_repulsion_without_obstacles_in_range(elbow_case):
     space, q = elbow_case
     assert not space.repulsion(q, 0.005).any()
-    far = ArmSpace("panda", Scene.from_primitives([Obstacle.sphere((-2.0, 0.0, 0.5), 0.1)]))
+    far = ArmSpace("panda", Scene.from_primitives([Obstacle.sphere((-2.0, 0.0, 0.5), 0.1)]),
+                   field=space.field.kind)
     assert not far.repulsion(q, R).any()
 
 
-def test_repulsion_is_cached_per_state(elbow_case):
-    space, q = elbow_case
+def test_repulsion_is_cached_per_state(elbow_python):
+    space, q = elbow_python
     q = q + 1e-3
     before = space.apf_calls
     a = space.repulsion(q, R)
@@ -101,8 +117,9 @@ def test_repulsion_is_cached_per_state(elbow_case):
     np.testing.assert_array_equal(a, b)
 
 
-def test_ee_attraction_is_the_gradient_of_the_pose_error():
-    space = ArmSpace("panda", Scene("empty"), apf=ArmAPF(task_weight=1.0, orientation_scale=1e-6))
+@pytest.mark.parametrize("field", ["compiled", "python"])
+def test_ee_attraction_is_the_gradient_of_the_pose_error(field):
+    space = ArmSpace("panda", Scene("empty"), apf=ArmAPF(task_weight=1.0, orientation_scale=1e-6), field=field)
     robot = space.robot
     rng = np.random.default_rng(2)
     q = robot.configurations["home"] + rng.normal(scale=0.2, size=7)
@@ -116,8 +133,9 @@ def test_ee_attraction_is_the_gradient_of_the_pose_error():
     np.testing.assert_allclose(space.ee_attraction(q, target), -grad, rtol=1e-4, atol=1e-8)
 
 
-def test_attraction_is_a_unit_blend_that_approaches_the_target():
-    space = ArmSpace("panda", Scene("empty"), apf=ArmAPF(task_weight=1.0, orientation_scale=0.1))
+@pytest.mark.parametrize("field", ["compiled", "python"])
+def test_attraction_is_a_unit_blend_that_approaches_the_target(field):
+    space = ArmSpace("panda", Scene("empty"), apf=ArmAPF(task_weight=1.0, orientation_scale=0.1), field=field)
     robot = space.robot
     rng = np.random.default_rng(4)
     for _ in range(20):
@@ -131,7 +149,7 @@ def test_attraction_is_a_unit_blend_that_approaches_the_target():
             robot.ee_pose(target)[0] - robot.ee_pose(q)[0]
         ) + 1e-6
     assert not space.attraction(target, target).any()
-    joint_only = ArmSpace("panda", Scene("empty"), apf=ArmAPF(task_weight=0.0))
+    joint_only = ArmSpace("panda", Scene("empty"), apf=ArmAPF(task_weight=0.0), field=field)
     np.testing.assert_allclose(joint_only.attraction(q, target), unit(target - q))
 
 
