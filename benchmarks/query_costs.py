@@ -32,7 +32,7 @@ MBM = Path(__file__).resolve().parents[2] / "shared" / "mbm" / "panda"
 
 
 def _space(problem, field: str):
-    from manip_planner.worlds.arm import ArmSpace
+    from manip_planner.spaces.arm import ArmSpace
 
     if field == "default":
         return ArmSpace(problem.robot, problem.scene)
@@ -48,8 +48,8 @@ def _length(path: np.ndarray | None) -> float | None:
 def run(fields: list[str], seeds: int, limit: int | None, max_iterations: int | None = None) -> list[dict]:
     """One row per (problem, seed, field)."""
     import manip_planner as mp
-    from manip_planner.budget import Budget
-    from manip_planner.scenes import load_mbm_problems
+    from manip_planner.query.budget import Budget
+    from manip_planner.scene.scene import load_mbm_problems
 
     rows: list[dict] = []
     problems = [p for f in sorted(MBM.glob("*.json")) for p in load_mbm_problems(f) if p.split == "dev"]

@@ -35,7 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from manip_planner.broadphase.kernel import PRISMATIC, forward_kinematics
+from manip_planner.collision.broadphase.kernel import PRISMATIC, forward_kinematics
 
 #: Obstacle codes of the field's scene (a mesh is packed as the box of its vertices).
 BOX, CYLINDER, SPHERE, CAPSULE = 0, 1, 2, 3
