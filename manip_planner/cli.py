@@ -9,6 +9,7 @@ import sys
 from manip_planner.commands import EXIT_BAD_INPUT, EXIT_CANCELLED, EXIT_FAILED
 from manip_planner.commands.plan import join_configuration_args
 from manip_planner.errors import ManipPlannerError
+from manip_planner.startup import install_cli_handler
 
 #: Sub-command modules under manip_planner.commands, in the order ``--help`` lists them.
 COMMANDS = ("plan", "maze_study", "bench", "check", "batch", "robots")
@@ -32,6 +33,7 @@ def main(argv: list[str] | None = None) -> int:
     if argv and argv[0] == "plan":
         argv = join_configuration_args(argv)  # '--goal -1.5,...' is a value, not an option
     args = parser.parse_args(argv)
+    install_cli_handler()  # the first-use notice (compiling kernels, fitting spheres) on stderr
     try:
         return int(args.run(args))
     except ManipPlannerError as exc:

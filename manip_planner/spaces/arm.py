@@ -40,7 +40,9 @@ from manip_planner.spaces.base import APFParams, SpaceBase
 from manip_planner.collision.validity import ClearanceChecker, PaddedChecker
 from manip_planner.collision.arm_checker import ArmValidityChecker, check_padding
 from manip_planner.spaces.arm_field import ArmAPF, ArmPotentialField
+from manip_planner.collision.broadphase.spheres import robot_spheres
 from manip_planner.collision.contacts import default_touch, welded_links
+from manip_planner.startup import first_use
 
 #: Spaces at other paddings an :class:`ArmSpace` keeps built (see :meth:`ArmSpace.with_padding`).
 _PADDED_KEPT = 8
@@ -97,10 +99,15 @@ class ArmSpace(SpaceBase):
         d = desc.apf
         self._apf_params = apf_params or APFParams(d.attraction_gain, d.repulsion_gain, d.influence_radius)
         self.apf = apf or ArmAPF(d.task_weight, d.orientation_scale, d.links)
-        if checker is None:
-            pad = check_padding(desc.padding if padding is None else padding)
-            checker = ArmValidityChecker(robot, scene, padding=pad)
-        self.field = ArmPotentialField(robot, scene, self._apf_params, self.apf, field)
+        with first_use(self.name) as progress:  # a first use fits spheres and compiles kernels (then cached)
+            if checker is None:
+                pad = check_padding(desc.padding if padding is None else padding)
+                robot_spheres(robot)
+                progress.step(f"{robot.name} spheres ready")
+                checker = ArmValidityChecker(robot, scene, padding=pad)
+                progress.step("collision kernels ready")
+            self.field = ArmPotentialField(robot, scene, self._apf_params, self.apf, field)
+            progress.step("potential field ready")
         self._lo, self._hi = (self.lower - 1e-9).tolist(), (self.upper + 1e-9).tolist()
         self._use_checker(checker, bool(certified))
         self._padded: dict[float, ArmSpace] = {}
