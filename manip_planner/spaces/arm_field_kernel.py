@@ -107,7 +107,7 @@ def pack_field(chain: tuple, ee_joint: int, ee_R: np.ndarray, ee_p: np.ndarray, 
     return FieldPack(ints, floats, int(slots), O, int(dof))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _surface(x, y, z, o, o_type, o_R, o_p, o_size):
     """Signed distance (m, negative inside) from a point to obstacle ``o``'s surface, and the unit outward
     direction ``(ux, uy, uz)`` there (from the nearest surface point toward the point, world axes)."""
@@ -167,7 +167,7 @@ def _surface(x, y, z, o, o_type, o_R, o_p, o_size):
     return dist, wx, wy, wz
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _place(j, c0, c1, c2, oR, op):
     """World position of the point ``c`` of joint ``j``'s frame (``j < 0``: the world)."""
     if j < 0:
@@ -177,7 +177,7 @@ def _place(j, c0, c1, c2, oR, op):
             op[j, 2] + oR[j, 2, 0] * c0 + oR[j, 2, 1] * c1 + oR[j, 2, 2] * c2)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _add_jt(j, px, py, pz, fx, fy, fz, mx, my, mz, j_parent, j_q, j_type, wa, op, tau):
     """``tau += J(p)^T [f; m]`` for a point ``p`` carried by joint ``j``: per joint ``k`` from ``j`` up the chain,
     ``f . (a_k x (p - o_k)) + m . a_k`` (revolute) or ``f . a_k`` (prismatic), world axes ``a_k``."""
