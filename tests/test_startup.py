@@ -65,3 +65,39 @@ def test_import_manip_planner_leaves_numba_scipy_mujoco_and_pinocchio_unloaded()
     code = "import manip_planner as mp; print(mp.solve.__name__, mp.RRTConnect.__name__, 'Maze2D' in dir(mp))"
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["solve", "RRTConnect", "True"]
+
+
+def test_the_precompile_list_names_every_kernel_an_arm_space_calls():
+    """Every compiled entry point a space and a solve call, with the argument types they call it with, is in
+    precompile.ENTRIES (a kernel missing there still works; it just compiles serially on a first use)."""
+    import importlib
+
+    from numba.core.registry import CPUDispatcher
+
+    import manip_planner as mp
+    from manip_planner import precompile
+    from manip_planner.spaces.arm import ArmSpace
+
+    space = ArmSpace("panda", "shelf")
+    names = space.named_configurations()
+    mp.solve(space, names["home"], names["mid_right"], seed=0, budget=mp.Budget(time_limit=None, max_iterations=500))
+    listed = {(m, n, precompile._signature(t)) for m, n, t, _ in precompile.ENTRIES}
+    used = set()
+    for module in {m for m, _, _, _ in precompile.ENTRIES}:
+        for name, value in vars(importlib.import_module(module)).items():
+            if isinstance(value, CPUDispatcher) and value.__module__ == module:
+                used |= {(module, name, tuple(sig)) for sig in value.signatures}
+    assert used and used <= listed, sorted(used - listed)
+
+
+def test_a_cold_space_compiles_its_kernels_in_helpers_and_caches_them(tmp_path):
+    """With an empty numba cache, a first ArmSpace leaves every listed kernel in the cache (helpers and this
+    process share the work) and plans."""
+    code = ("import manip_planner as mp; from manip_planner import precompile; "
+            "from manip_planner.spaces.arm import ArmSpace; s = ArmSpace('panda', 'shelf'); "
+            "print(all(precompile.is_cached(*e[:3]) for e in precompile.ENTRIES))")
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "NUMBA_CACHE_DIR": str(tmp_path / "numba"),
+           "MANIP_PLANNER_COMPILE_JOBS": "1"}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True,
+                         timeout=1200)
+    assert out.stdout.strip() == "True"

@@ -43,6 +43,10 @@ from manip_planner.spaces.arm_field import ArmAPF, ArmPotentialField
 from manip_planner.collision.broadphase.spheres import robot_spheres
 from manip_planner.collision.contacts import default_touch, welded_links
 from manip_planner.startup import first_use
+from manip_planner import precompile
+
+#: Seconds of CPU a first sphere fit takes (the Panda: about 4 s), for sharing a cold compile.
+SPHERE_FIT_CPU_S = 4.0
 
 #: Spaces at other paddings an :class:`ArmSpace` keeps built (see :meth:`ArmSpace.with_padding`).
 _PADDED_KEPT = 8
@@ -102,8 +106,11 @@ class ArmSpace(SpaceBase):
         with first_use(self.name) as progress:  # a first use fits spheres and compiles kernels (then cached)
             if checker is None:
                 pad = check_padding(desc.padding if padding is None else padding)
+                kernels = precompile.start(head_start=SPHERE_FIT_CPU_S)  # cold kernels compile meanwhile
                 robot_spheres(robot)
                 progress.step(f"{robot.name} spheres ready")
+                kernels.finish()
+                progress.step("kernels compiled")
                 checker = ArmValidityChecker(robot, scene, padding=pad)
                 progress.step("collision kernels ready")
             self.field = ArmPotentialField(robot, scene, self._apf_params, self.apf, field)
