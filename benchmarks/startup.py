@@ -9,7 +9,7 @@ For each source tree ``--src`` (default: the one this script is in), in fresh su
 * ``import manip_planner``: wall time, and the cumulative time ``python -X importtime`` reports;
 * cold: ``manip-planner plan --robot panda --scene shelf --start home --goal mid_right --seed 0 --json F`` with
   an empty numba cache (``NUMBA_CACHE_DIR``) and an empty sphere cache (``MANIP_PLANNER_CACHE``), wall time
-  and its stderr (the first-use message);
+  its CPU time (user + system, helper processes included) and its stderr (the first-use message);
 * warm: the same command again with those caches filled;
 * the cold parts: sphere fitting alone and the first ``ArmSpace`` (numba compile) alone, cold caches.
 
@@ -23,6 +23,7 @@ import argparse
 import json
 import os
 import re
+import resource
 import subprocess
 import sys
 import tempfile
@@ -58,9 +59,16 @@ def _env(src: Path, numba_dir: str, sphere_dir: str) -> dict[str, str]:
     return env
 
 
+_CPU = [0.0]
+
+
 def _run(args: list[str], env: dict[str, str], cwd: Path) -> tuple[float, subprocess.CompletedProcess]:
+    """Run a subprocess; its wall time (returned) and its CPU time, helpers included (in ``_CPU[0]``), s."""
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    res = subprocess.run([sys.executable, *args], env=env, cwd=cwd, capture_output=True, text=True, timeout=600)
+    res = subprocess.run([sys.executable, *args], env=env, cwd=cwd, capture_output=True, text=True, timeout=1800)
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    _CPU[0] = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
     return time.perf_counter() - t0, res
 
 
@@ -69,8 +77,8 @@ def _load() -> float:
 
 
 def measure(src: Path, repeat: int) -> dict:
-    out: dict = {"src": str(src), "import_s": [], "importtime_s": [], "cold_s": [], "warm_s": [], "parts": [],
-                 "load": []}
+    out: dict = {"src": str(src), "import_s": [], "importtime_s": [], "cold_s": [], "cold_cpu_s": [], "warm_s": [],
+                 "warm_cpu_s": [], "parts": [], "load": []}
     for _ in range(repeat):
         with tempfile.TemporaryDirectory() as tmp:
             nb, sph, work = Path(tmp) / "numba", Path(tmp) / "spheres", Path(tmp) / "work"
@@ -87,10 +95,12 @@ def measure(src: Path, repeat: int) -> dict:
             # cold plan, then warm
             t, res = _run([*PLAN, "--json", str(work / "plan.json")], env, work)
             out["cold_s"].append(t)
+            out["cold_cpu_s"].append(_CPU[0])
             out["cold_rc"] = res.returncode
             out["cold_stderr"] = res.stderr[-2000:]
             t, res = _run([*PLAN, "--json", str(work / "plan2.json")], env, work)
             out["warm_s"].append(t)
+            out["warm_cpu_s"].append(_CPU[0])
             out["warm_stderr"] = res.stderr[-2000:]
         with tempfile.TemporaryDirectory() as tmp:
             env = _env(src, str(Path(tmp) / "numba"), str(Path(tmp) / "spheres"))
@@ -121,12 +131,14 @@ def main() -> int:
 
     lines = ["# Start-up costs", "", f"`{cmd}`; fresh subprocesses, empty NUMBA_CACHE_DIR and MANIP_PLANNER_CACHE for "
              "the cold runs. Seconds (median of the repeats); load = 1-minute load average at the start.", "",
-             "| source | import (wall) | import (-X importtime) | first plan, cold | plan, warm | spheres alone, cold "
-             "| first ArmSpace (numba) alone, cold | load |", "|---|---|---|---|---|---|---|---|"]
+             "| source | import (wall) | import (-X importtime) | first plan, cold | its CPU (with helpers) | plan, warm "
+             "| its CPU | spheres alone, cold | first ArmSpace (numba) alone, cold | load |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         parts = [p for p in r["parts"] if "spheres_s" in p]
         lines.append(f"| {r['src']} | {med(r['import_s']):.2f} | {med(r['importtime_s']):.2f} | {med(r['cold_s']):.1f} "
-                     f"| {med(r['warm_s']):.1f} | {med([p['spheres_s'] for p in parts]):.1f} "
+                     f"| {med(r['cold_cpu_s']):.1f} | {med(r['warm_s']):.1f} | {med(r['warm_cpu_s']):.1f} "
+                     f"| {med([p['spheres_s'] for p in parts]):.1f} "
                      f"| {med([p['space_s'] for p in parts]):.1f} | {med(r['load']):.1f} |")
     for r in rows:
         lines += ["", f"Cold run's stderr ({r['src']}, exit {r.get('cold_rc')}):", "", "```",
