@@ -45,7 +45,7 @@ ENTRIES: tuple[tuple[str, str, str, float], ...] = (
 def _signature(types: str) -> tuple:
     import numba
 
-    return tuple(eval(types, {"__builtins__": {}}, vars(numba.types)))  # noqa: S307 - constant strings above
+    return tuple(eval(types, {"__builtins__": {}}, vars(numba.types)))  # the constant strings above
 
 
 def _dispatcher(module: str, name: str):

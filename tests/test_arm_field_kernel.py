@@ -17,6 +17,7 @@ import math
 import numpy as np
 import pinocchio as pin
 import pytest
+from planning_support import SHARED
 
 from manip_planner.collision.broadphase.spheres import robot_spheres
 from manip_planner.robot.loader import load_robot
@@ -24,8 +25,6 @@ from manip_planner.scene.cell import AllowedContact
 from manip_planner.scene.scene import Obstacle, Scene, load_mbm_problems
 from manip_planner.spaces import arm_field_kernel as fk
 from manip_planner.spaces.arm import ArmSpace
-
-from planning_support import SHARED
 
 MBM = SHARED / "mbm" / "panda"
 R = 0.06

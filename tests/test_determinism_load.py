@@ -12,12 +12,11 @@ import subprocess
 import sys
 
 import numpy as np
+from planning_support import SHARED
 
 import manip_planner as mp
 from manip_planner.scene.scene import load_mbm_problems
 from manip_planner.spaces.arm import ArmSpace
-
-from planning_support import SHARED
 
 MBM = SHARED / "mbm" / "panda"
 QUERIES = (("bookshelf_small", 1), ("box", 2), ("cage", 3), ("table_pick", 3), ("table_under_pick", 1))

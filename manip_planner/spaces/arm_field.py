@@ -32,7 +32,11 @@ import pinocchio as pin
 
 from manip_planner.collision.contacts import ContactRules, held_geometry
 from manip_planner.collision.mujoco import ProximityModel
-from manip_planner.errors import InvalidParameterError, StateDimensionError, check_positive
+from manip_planner.errors import (
+    InvalidParameterError,
+    StateDimensionError,
+    check_positive,
+)
 from manip_planner.robot.apf_defaults import FALLBACK as APF_FALLBACK
 from manip_planner.robot.loader import Robot
 from manip_planner.scene.scene import Scene

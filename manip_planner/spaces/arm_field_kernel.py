@@ -197,7 +197,7 @@ def _add_jt(j, px, py, pz, fx, fy, fz, mx, my, mz, j_parent, j_q, j_type, wa, op
 @njit(cache=True)
 def _ee_attraction(q, target, ints, floats, rho2, oR, op, wa, out):
     """``out = J_ee(q)^T e`` (raw), ``e`` the end-effector pose error toward ``target``'s (see the reference)."""
-    J, G, S, O, ej = ints[0], ints[1], ints[2], ints[3], ints[4]
+    J, ej = ints[0], ints[4]
     j_parent = ints[_HEADER : _HEADER + J]
     j_q = ints[_HEADER + J : _HEADER + 2 * J]
     j_type = ints[_HEADER + 2 * J : _HEADER + 3 * J]
@@ -372,5 +372,17 @@ def field_eval(mode, q, target, goal, params, ints, floats, allowed, out):
     return count
 
 
-__all__ = ["BOX", "CAPSULE", "CYLINDER", "FieldPack", "MODE_ATTRACTION", "MODE_EE_ATTRACTION", "MODE_FORCE",
-           "MODE_REPULSION", "N_PARAMS", "SPHERE", "field_eval", "pack_field"]
+__all__ = [
+    "BOX",
+    "CAPSULE",
+    "CYLINDER",
+    "MODE_ATTRACTION",
+    "MODE_EE_ATTRACTION",
+    "MODE_FORCE",
+    "MODE_REPULSION",
+    "N_PARAMS",
+    "SPHERE",
+    "FieldPack",
+    "field_eval",
+    "pack_field",
+]
