@@ -67,27 +67,36 @@ def test_import_manip_planner_leaves_numba_scipy_mujoco_and_pinocchio_unloaded()
     assert out.stdout.split() == ["solve", "RRTConnect", "True"]
 
 
+_USED = """
+import importlib, json
+from numba.core.registry import CPUDispatcher
+import manip_planner as mp
+from manip_planner import precompile
+from manip_planner.spaces.arm import ArmSpace
+space = ArmSpace("panda", "shelf")
+names = space.named_configurations()
+mp.solve(space, names["home"], names["mid_right"], seed=0, budget=mp.Budget(time_limit=None, max_iterations=500))
+listed = {(m, n, precompile._signature(t)) for m, n, t, _ in precompile.ENTRIES}
+used = set()
+for module in {m for m, _, _, _ in precompile.ENTRIES}:
+    for name, value in vars(importlib.import_module(module)).items():
+        if isinstance(value, CPUDispatcher) and value.__module__ == module:
+            used |= {(module, name, tuple(sig)) for sig in value.signatures}
+print(json.dumps({"used": len(used), "missing": sorted(str(u) for u in used - listed)}))
+"""
+
+
 def test_the_precompile_list_names_every_kernel_an_arm_space_calls():
-    """Every compiled entry point a space and a solve call, with the argument types they call it with, is in
-    precompile.ENTRIES (a kernel missing there still works; it just compiles serially on a first use)."""
-    import importlib
+    """Every compiled entry point a space and a solve call (in a fresh process), with the argument types they
+    call it with, is in precompile.ENTRIES (a kernel missing there still works; it just compiles serially on a
+    first use)."""
+    import json
 
-    from numba.core.registry import CPUDispatcher
-
-    import manip_planner as mp
-    from manip_planner import precompile
-    from manip_planner.spaces.arm import ArmSpace
-
-    space = ArmSpace("panda", "shelf")
-    names = space.named_configurations()
-    mp.solve(space, names["home"], names["mid_right"], seed=0, budget=mp.Budget(time_limit=None, max_iterations=500))
-    listed = {(m, n, precompile._signature(t)) for m, n, t, _ in precompile.ENTRIES}
-    used = set()
-    for module in {m for m, _, _, _ in precompile.ENTRIES}:
-        for name, value in vars(importlib.import_module(module)).items():
-            if isinstance(value, CPUDispatcher) and value.__module__ == module:
-                used |= {(module, name, tuple(sig)) for sig in value.signatures}
-    assert used and used <= listed, sorted(used - listed)
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    out = subprocess.run([sys.executable, "-c", _USED], env=env, capture_output=True, text=True, check=True,
+                         timeout=1200)
+    got = json.loads(out.stdout.strip().splitlines()[-1])
+    assert got["used"] >= 8 and got["missing"] == []
 
 
 def test_a_cold_space_compiles_its_kernels_in_helpers_and_caches_them(tmp_path):
