@@ -45,14 +45,16 @@ def _length(path: np.ndarray | None) -> float | None:
     return float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
 
 
-def run(fields: list[str], seeds: int, limit: int | None, max_iterations: int | None = None) -> list[dict]:
+def run(fields: list[str], seeds: int, limit: int | None, max_iterations: int | None = None,
+        only: set[str] | None = None) -> list[dict]:
     """One row per (problem, seed, field)."""
     import manip_planner as mp
     from manip_planner.query.budget import Budget
     from manip_planner.scene.scene import load_mbm_problems
 
     rows: list[dict] = []
-    problems = [p for f in sorted(MBM.glob("*.json")) for p in load_mbm_problems(f) if p.split == "dev"]
+    problems = [p for f in sorted(MBM.glob("*.json")) for p in load_mbm_problems(f) if p.split == "dev"
+                and (only is None or f"{p.family}/{p.id}" in only)]
     n_valid = 0
     budget = Budget(time_limit=1.0) if max_iterations is None else Budget(time_limit=None, max_iterations=max_iterations)
     for p in problems:
@@ -105,19 +107,22 @@ def main() -> int:
     ap.add_argument("--fields", default="compiled,python", help="comma-separated ArmSpace field= values, or default")
     ap.add_argument("--seeds", type=int, default=1, help="repetitions per problem (seed = id + 1000 * rep)")
     ap.add_argument("--limit", type=int, default=None, help="at most this many valid problems (for a quick look)")
+    ap.add_argument("--only", default=None, help="comma-separated problems (scene/id) instead of the whole split")
     ap.add_argument("--max-iterations", type=int, default=None,
                     help="an iteration cap and no time limit instead of the 1 s budget (outcomes then do not "
                          "depend on the machine's load)")
     args = ap.parse_args()
     fields = [f.strip() for f in args.fields.split(",") if f.strip()]
     t0 = time.perf_counter()
-    rows = run(fields, args.seeds, args.limit, args.max_iterations)
+    only = set(args.only.split(",")) if args.only else None
+    rows = run(fields, args.seeds, args.limit, args.max_iterations, only)
     summary = summarise(rows, fields)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     meta = {"command": f"python benchmarks/query_costs.py --out {args.out} --fields {args.fields} --seeds {args.seeds}"
                        + (f" --limit {args.limit}" if args.limit else "")
-                       + (f" --max-iterations {args.max_iterations}" if args.max_iterations else ""),
+                       + (f" --max-iterations {args.max_iterations}" if args.max_iterations else "")
+                       + (f" --only {args.only}" if args.only else ""),
             "machine": platform.processor() or platform.machine(), "seconds": time.perf_counter() - t0}
     write_text(out / "query_costs.json", json.dumps({"meta": meta, "summary": summary, "rows": rows}, indent=1))
     what = "1 s budget" if args.max_iterations is None else f"at most {args.max_iterations} iterations, no time limit"
