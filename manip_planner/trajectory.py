@@ -1,37 +1,39 @@
-"""Time parameterisation: a joint-space path -> a time-stamped trajectory within velocity and acceleration limits.
+"""Time parameterisation: a joint-space polyline -> a time-stamped trajectory within velocity and acceleration limits.
 
-:func:`time_parameterize` fits a cubic spline through the path's waypoints
-(parameterised by joint-space arc length) and computes the time-optimal
-rest-to-rest timing along it with TOPP-RA, through toppra's public API only
-(``TOPPRA(..., parametrizer="ParametrizeConstAccel").compute_trajectory()``: the path
-velocities at TOPP-RA's grid points become times with constant path acceleration between
-grid points); the trajectory is slowed down uniformly if a dense check finds a limit
-exceeded between grid points (TOPP-RA meets the limits at its grid points only). The spline stays very
-close to a dense smoothed path, but it can cut or round the corners of a
-polyline; callers that need the exact path (for example when the spline
-trajectory fails a collision check) use :func:`stop_and_go`, which follows the
-polyline exactly and stops at every waypoint.
+The executed path is the polyline itself with a parabolic *blend* at each interior waypoint: the corner
+``P_i`` is replaced by the quadratic Bezier curve from ``P_i - l_i u_{i-1}`` to ``P_i + l_i u_i`` (control
+point ``P_i``; ``u`` the unit segment directions, ``l_i`` the blend's half-length, rad), and the rest of
+every segment is followed exactly. Every point of blend ``i`` lies within ``l_i`` of its corner (the
+Bezier stays in the triangle of its control points) and within ``l_i |u_i - u_{i-1}| / 4`` of the polyline;
+a corner with ``l_i = 0`` is passed at rest. Which ``l_i`` keep the padding is decided by certification
+(:mod:`manip_planner.execution.blend_certify`); this module only times a given blended path.
+
+Timing (:func:`time_parameterize`) is exact and time-optimal for that path with the blends traversed
+at constant parameter speed (linear segments with parabolic blends): each blend is a piece of constant joint
+acceleration ``s_i^2 (u_i - u_{i-1}) / (2 l_i)`` at speed ``s_i``, each straight part a trapezoidal (or
+triangular) speed profile between its blends' speeds, the speeds at the corners the largest that a
+forward and a backward pass over the path allow. The trajectory is piecewise quadratic in time, so
+velocities are piecewise linear and accelerations piecewise constant, and the limits hold at every
+instant by construction: on a straight part ``|u_j| s' <= vmax_j`` and ``|u_j| s'' <= amax_j``; on a
+blend the velocity is a convex combination of its two ends' and the acceleration is constant within
+its bound. Evaluation at any instants is vectorised (no Python per instant).
+
+:func:`stop_and_go` is the same timing with every blend length zero: the exact polyline, at rest at every waypoint.
 """
 
 from __future__ import annotations
 
-import logging
-import math
-import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
-import toppra as ta
-import toppra.algorithm as algo
-import toppra.constraint as constraint
 
 from manip_planner.errors import InvalidParameterError, check_positive
 
-#: Upper bound on the time to evaluate one derivative order of a TOPP-RA trajectory at one instant
-#: (toppra's ``ParametrizeConstAccel`` evaluates instant by instant in Python), s; measured at
-#: about 1.0 µs on this machine, x2 for a margin.
-SAMPLING_COST_S = 2e-6
+#: Ways of timing a path: blended corners (certified) or the exact polyline at rest at every waypoint.
+TIMINGS = ("blend", "stop-and-go")
+#: The limits used are the robot's times this (so that rounding never reaches the limit itself).
+LIMIT_SAFETY = 1.0 - 1e-9
 
 
 @dataclass(frozen=True)
@@ -42,18 +44,20 @@ class TimeParameterization:
         velocity_scale: fraction of the joint velocity limits to use (0, 1].
         acceleration_scale: fraction of the acceleration limits to use (0, 1].
         sample_rate: rate at which the trajectory is sampled, Hz.
-        grid_step: TOPP-RA grid spacing along the path, rad of joint-space arc length.
-        max_gridpoints: most TOPP-RA grid points.
-        check_rate: rate (Hz) at which the limits are checked; if a sample
-            exceeds them, the whole trajectory is slowed down uniformly.
+        timing: ``"blend"`` (certified blends at the corners) or ``"stop-and-go"`` (at rest at every waypoint).
+        max_blend: largest blend half-length, rad of joint-space distance (the deviation bound per corner).
+        blend_tries: blend lengths tried per corner, each a third of the one before, before it is passed at rest.
+        budget: the trajectory stage's own budget, s (blend certification and timing); it starts when the
+            stage starts and is not taken from the planning budget.
     """
 
     velocity_scale: float = 1.0
     acceleration_scale: float = 1.0
     sample_rate: float = 250.0
-    grid_step: float = 0.02
-    max_gridpoints: int = 500
-    check_rate: float = 1000.0
+    timing: str = "blend"
+    max_blend: float = 0.25
+    blend_tries: int = 3
+    budget: float = 0.25
 
     def __post_init__(self) -> None:
         for name in ("velocity_scale", "acceleration_scale"):
@@ -61,10 +65,12 @@ class TimeParameterization:
             if v > 1.0:
                 raise InvalidParameterError(f"{name} must be in (0, 1], got {v}")
         check_positive("sample_rate", self.sample_rate)
-        check_positive("grid_step", self.grid_step)
-        check_positive("check_rate", self.check_rate)
-        if int(self.max_gridpoints) != self.max_gridpoints or self.max_gridpoints < 10:
-            raise InvalidParameterError(f"max_gridpoints must be an integer >= 10, got {self.max_gridpoints!r}")
+        check_positive("max_blend", self.max_blend, allow_zero=True)
+        check_positive("budget", self.budget)
+        if self.timing not in TIMINGS:
+            raise InvalidParameterError(f"timing must be one of {', '.join(TIMINGS)}, got {self.timing!r}")
+        if isinstance(self.blend_tries, bool) or int(self.blend_tries) != self.blend_tries or self.blend_tries < 1:
+            raise InvalidParameterError(f"blend_tries must be an integer >= 1, got {self.blend_tries!r}")
 
 
 @dataclass(frozen=True)
@@ -74,7 +80,9 @@ class Trajectory:
     Attributes:
         times: ``(T,)`` s, from 0 to ``duration``.
         positions, velocities, accelerations: ``(T, dof)`` in rad, rad/s, rad/s^2.
-        method: ``"toppra"`` (spline through the waypoints) or ``"stop-and-go"`` (the exact polyline).
+        method: ``"blend"`` (blended corners) or ``"stop-and-go"`` (the exact polyline).
+        waypoints: ``(N, dof)`` the polyline it follows (repeated waypoints dropped), rad.
+        blends: ``(N,)`` blend half-length per waypoint, rad (0 at the ends and at corners passed at rest).
     """
 
     times: np.ndarray
@@ -83,6 +91,8 @@ class Trajectory:
     accelerations: np.ndarray
     method: str
     _evaluate: Callable[[np.ndarray, int], np.ndarray] | None = field(default=None, repr=False, compare=False)
+    waypoints: np.ndarray | None = field(default=None, repr=False, compare=False)
+    blends: np.ndarray | None = field(default=None, repr=False, compare=False)
 
     @property
     def duration(self) -> float:
@@ -93,7 +103,7 @@ class Trajectory:
     def dof(self) -> int:
         return int(self.positions.shape[1])
 
-    def sample(self, rate: float) -> "Trajectory":
+    def sample(self, rate: float) -> Trajectory:
         """The same trajectory sampled at ``rate`` Hz (exact re-evaluation, not interpolation of samples)."""
         check_positive("rate", rate)
         times = _sample_times(self.duration, rate)
@@ -103,7 +113,7 @@ class Trajectory:
             acc = np.stack([np.interp(times, self.times, self.accelerations[:, j]) for j in range(self.dof)], axis=1)
         else:
             pos, vel, acc = (self._evaluate(times, k) for k in range(3))
-        return Trajectory(times, pos, vel, acc, self.method, self._evaluate)
+        return Trajectory(times, pos, vel, acc, self.method, self._evaluate, self.waypoints, self.blends)
 
     def at(self, t: float) -> np.ndarray:
         """Position at time ``t`` (s), clamped to ``[0, duration]``."""
@@ -118,8 +128,28 @@ class Trajectory:
         a = float(np.max(np.abs(self.accelerations) / acceleration_limits)) if len(self.times) else 0.0
         return v, a
 
+    @property
+    def corners(self) -> int:
+        """Interior waypoints of the followed polyline."""
+        return 0 if self.waypoints is None else max(len(self.waypoints) - 2, 0)
+
+    @property
+    def corners_blended(self) -> int:
+        """Interior waypoints passed along a blend (the others are passed at rest)."""
+        return 0 if self.blends is None else int(np.count_nonzero(self.blends[1:-1] > 0.0))
+
+    def deviation(self) -> float:
+        """Largest joint-space distance between the executed path and the polyline, rad (an upper bound)."""
+        if self.waypoints is None or self.blends is None or len(self.waypoints) < 3:
+            return 0.0
+        u = _directions(self.waypoints)
+        turn = np.linalg.norm(u[1:] - u[:-1], axis=1)
+        return float(np.max(self.blends[1:-1] * turn / 4.0))
+
     def summary(self) -> dict[str, object]:
-        return {"method": self.method, "duration_s": self.duration, "samples": int(len(self.times))}
+        return {"method": self.method, "duration_s": self.duration, "samples": int(len(self.times)),
+                "corners": self.corners, "corners_blended": self.corners_blended,
+                "deviation_rad": self.deviation()}
 
 
 def _sample_times(duration: float, rate: float) -> np.ndarray:
@@ -140,6 +170,11 @@ def _clean(path: np.ndarray) -> np.ndarray:
     return path[keep]
 
 
+def _directions(pts: np.ndarray) -> np.ndarray:
+    d = np.diff(pts, axis=0)
+    return d / np.linalg.norm(d, axis=1)[:, None]
+
+
 def _check_inputs(path: np.ndarray, vlim: np.ndarray, alim: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     path = np.asarray(path, dtype=float)
     if path.ndim != 2 or len(path) < 1 or not np.all(np.isfinite(path)):
@@ -152,17 +187,27 @@ def _check_inputs(path: np.ndarray, vlim: np.ndarray, alim: np.ndarray) -> tuple
     return path, vlim, alim
 
 
-def _prepare(
-    path: np.ndarray, velocity_limits: np.ndarray, acceleration_limits: np.ndarray, settings: "TimeParameterization"
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Checked inputs: the path, its waypoints without repeats, and the scaled velocity and acceleration limits."""
-    path, vlim, alim = _check_inputs(path, velocity_limits, acceleration_limits)
-    return path, _clean(path), vlim * settings.velocity_scale, alim * settings.acceleration_scale
+def clean_path(path: np.ndarray) -> np.ndarray:
+    """``path`` as the polyline the trajectory follows: ``(N, dof)`` float, repeated waypoints dropped."""
+    return _clean(path)
+
+
+def max_blends(pts: np.ndarray, max_blend: float) -> np.ndarray:
+    """``(N,)`` the longest blend half-length per waypoint of the polyline ``pts`` (rad): ``max_blend``, at most
+    half of each adjacent segment (so blends never overlap), 0 at the ends and where the path does not turn."""
+    out = np.zeros(len(pts))
+    if len(pts) < 3:
+        return out
+    seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    out[1:-1] = np.minimum(max_blend, 0.5 * np.minimum(seg[:-1], seg[1:]))
+    u = _directions(pts)
+    out[1:-1][np.all(u[1:] == u[:-1], axis=1)] = 0.0
+    return out
 
 
 def _static(q: np.ndarray, method: str) -> Trajectory:
     z = np.zeros((1, len(q)))
-    return Trajectory(np.zeros(1), q[None, :].copy(), z, z.copy(), method)
+    return Trajectory(np.zeros(1), q[None, :].copy(), z, z.copy(), method, None, q[None, :].copy(), np.zeros(1))
 
 
 def time_parameterize(
@@ -170,72 +215,40 @@ def time_parameterize(
     velocity_limits: np.ndarray,
     acceleration_limits: np.ndarray,
     settings: TimeParameterization = TimeParameterization(),
-    deadline: float | None = None,
+    blends: np.ndarray | None = None,
 ) -> Trajectory:
-    """Time-optimal rest-to-rest trajectory along a cubic spline through ``path`` (TOPP-RA).
+    """Time-optimal rest-to-rest trajectory along ``path`` with parabolic blends at its corners (see the module).
 
     Args:
-        path: ``(N, dof)`` waypoints, rad.
+        path: ``(N, dof)`` waypoints, rad (repeated consecutive waypoints are dropped).
         velocity_limits: ``(dof,)`` rad/s; acceleration_limits: ``(dof,)`` rad/s^2 (both scaled by ``settings``).
+        blends: blend half-length per waypoint of the cleaned path (:func:`clean_path`), rad; clipped to
+            :func:`max_blends`. ``None``: :func:`max_blends` at ``settings.max_blend`` (uncertified: use
+            :func:`manip_planner.execution.blend_certify.certified_blends` for lengths that keep the padding).
 
     Returns:
-        The trajectory sampled at ``settings.sample_rate``. TOPP-RA meets the limits at its grid
-        points only (between them its output reached 1.20x the acceleration limit on the paths of
-        ``benchmarks/toppra_limits.py``); the trajectory is slowed down uniformly until the limits
-        hold at instants ``1 / settings.check_rate`` apart. Between those instants the acceleration
-        can still exceed the limit slightly (at most 1.2% measured at 10 kHz over those 50 paths,
-        the velocity none). Falls back to :func:`stop_and_go` if TOPP-RA
-        finds no parameterisation, or if sampling TOPP-RA's result densely would not end by
-        ``deadline`` (a ``time.perf_counter()`` value; sampling costs about
-        :data:`SAMPLING_COST_S` per sample, and a badly conditioned spline can give a trajectory
-        of minutes).
+        The trajectory, sampled at ``settings.sample_rate``; method ``"blend"``, or ``"stop-and-go"`` when no
+        corner is blended.
+
+    Raises:
+        InvalidParameterError: malformed path or limits, or ``blends`` of the wrong shape or negative.
     """
-    path, pts, vlim, alim = _prepare(path, velocity_limits, acceleration_limits, settings)
+    path, vlim, alim = _check_inputs(path, velocity_limits, acceleration_limits)
+    pts = _clean(path)
+    vlim = vlim * settings.velocity_scale * LIMIT_SAFETY
+    alim = alim * settings.acceleration_scale * LIMIT_SAFETY
     if len(pts) < 2:
-        return _static(path[0], "toppra")
-    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
-    spline = ta.SplineInterpolator(s, pts, bc_type="clamped")
-    n_grid = int(np.clip(np.ceil(s[-1] / settings.grid_step) + 1, 20, settings.max_gridpoints))
-    grid = np.linspace(0.0, s[-1], n_grid)
-    logging.getLogger("toppra").setLevel(logging.ERROR)
-    instance = algo.TOPPRA(
-        [constraint.JointVelocityConstraint(vlim), constraint.JointAccelerationConstraint(alim)],
-        spline,
-        gridpoints=grid,
-        solver_wrapper="seidel",
-        parametrizer="ParametrizeConstAccel",
-    )
-    raw = instance.compute_trajectory(0.0, 0.0)  # None when TOPP-RA finds no parameterisation
-    if raw is None:
-        return stop_and_go(path, velocity_limits, acceleration_limits, settings)
-    base_duration = float(raw.duration)
-    if deadline is not None:
-        # the dense check evaluates 2 orders at check_rate, the output 3 orders at sample_rate
-        evaluations = base_duration * (2.0 * settings.check_rate + 3.0 * settings.sample_rate)
-        if time.perf_counter() + SAMPLING_COST_S * evaluations > deadline:
-            return stop_and_go(path, velocity_limits, acceleration_limits, settings)
-
-    # TOPP-RA meets the limits at its grid points; between them the joint
-    # acceleration can exceed them slightly. Slow the whole trajectory down
-    # uniformly until the limits hold at a dense check rate.
-    check = _sample_times(base_duration, settings.check_rate)
-    rv = float(np.max(np.abs(raw(check, 1)) / vlim))
-    ra = float(np.max(np.abs(raw(check, 2)) / alim))
-    k = max(1.0, rv, math.sqrt(ra)) * (1.0 + 1e-9)
-    duration = base_duration * k
-
-    def evaluate(times: np.ndarray, order: int) -> np.ndarray:
-        times = np.asarray(times, dtype=float)
-        out = np.asarray(raw(np.clip(times / k, 0.0, base_duration), order), dtype=float) / k**order
-        if order == 0:
-            out[times <= 0.0] = pts[0]
-            out[times >= duration] = pts[-1]
-        elif order == 1:
-            out[(times <= 0.0) | (times >= duration)] = 0.0
-        return out
-
-    times = _sample_times(duration, settings.sample_rate)
-    return Trajectory(times, evaluate(times, 0), evaluate(times, 1), evaluate(times, 2), "toppra", evaluate)
+        return _static(path[0], "stop-and-go" if settings.timing == "stop-and-go" else "blend")
+    cap = max_blends(pts, settings.max_blend if blends is None else np.inf)
+    if blends is not None:
+        blends = np.asarray(blends, dtype=float)
+        if blends.shape != (len(pts),) or not np.all(np.isfinite(blends)) or np.any(blends < 0):
+            raise InvalidParameterError(f"blends must be {len(pts)} lengths >= 0 (one per waypoint of the cleaned "
+                                        f"path), got shape {blends.shape}")
+        cap = np.minimum(cap, blends)
+    if settings.timing == "stop-and-go":
+        cap = np.zeros(len(pts))
+    return _lspb(pts, cap, vlim, alim, settings.sample_rate)
 
 
 def stop_and_go(
@@ -246,55 +259,156 @@ def stop_and_go(
 ) -> Trajectory:
     """Follow the polyline ``path`` exactly, with a time-optimal trapezoidal (or triangular) profile on each segment.
 
-    Each segment starts and ends at rest, so the trajectory never leaves the
-    segments between the waypoints; limits as in :func:`time_parameterize`.
+    Each segment starts and ends at rest, so the trajectory never leaves the segments between the waypoints.
     """
-    path, pts, vlim, alim = _prepare(path, velocity_limits, acceleration_limits, settings)
-    if len(pts) < 2:
-        return _static(path[0], "stop-and-go")
-    segs = []
-    t0 = 0.0
-    for a, b in zip(pts[:-1], pts[1:]):
-        d = b - a
-        L = float(np.linalg.norm(d))
-        u = np.abs(d) / L
-        with np.errstate(divide="ignore"):
-            v = float(np.min(np.where(u > 0, vlim / u, np.inf)))  # path speed limit, rad/s along the segment
-            acc = float(np.min(np.where(u > 0, alim / u, np.inf)))
-        t_acc = v / acc
-        if acc * t_acc**2 >= L:  # triangular profile
-            t_acc = float(np.sqrt(L / acc))
-            v = acc * t_acc
-            T = 2 * t_acc
-        else:
-            T = 2 * t_acc + (L - acc * t_acc**2) / v
-        segs.append((t0, T, L, v, acc, t_acc))
-        t0 += T
-    duration = t0
-    seg = np.array(segs)  # columns: start time, duration, length, cruise speed, acceleration, ramp time
-    origins = pts[:-1]
-    directions = np.diff(pts, axis=0) / seg[:, 2:3]
+    path, _, _ = _check_inputs(path, velocity_limits, acceleration_limits)
+    return time_parameterize(path, velocity_limits, acceleration_limits, settings, np.zeros(len(_clean(path))))
+
+
+def _speeds(D: np.ndarray, A: np.ndarray, caps: np.ndarray, gain: np.ndarray, m: np.ndarray,
+            acc4l: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Largest squared speeds ``(entry, exit)`` at each waypoint's blend (``(N,)`` each; 0 at the path's ends).
+
+    A straight part of length ``D_k`` joins ``x_b <= x_a + 2 A_k D_k``; blend ``i`` joins its entry and exit
+    when ``x_hi <= min_j (acc4l_ij + m_ij x_lo) / (m_ij + gain_ij)`` (the bound of :func:`_lspb`'s blends);
+    both ends of a blend are at most ``caps_i``. A forward pass (accelerating from the start) then a backward
+    pass (braking for the goal) give the largest speeds that meet all of them."""
+    n = len(caps)
+    e = caps.tolist()
+    x = caps.tolist()
+    e[0] = x[0] = e[-1] = x[-1] = 0.0
+    reach = (2.0 * A * D).tolist()
+    rows = [list(zip((acc4l[i] / (m[i] + gain[i])).tolist(), (m[i] / (m[i] + gain[i])).tolist())) for i in range(n)]
+
+    def through(i: int, lo: float) -> float:
+        return min([a + b * lo for a, b in rows[i]], default=lo)
+
+    for k in range(n - 1):  # forward
+        lim = x[k] + reach[k]
+        if e[k + 1] > lim:
+            e[k + 1] = lim
+        if 0 < k + 1 < n - 1:
+            lim = through(k + 1, e[k + 1])
+            if x[k + 1] > lim:
+                x[k + 1] = lim
+    for k in range(n - 2, -1, -1):  # backward
+        lim = e[k + 1] + reach[k]
+        if x[k] > lim:
+            x[k] = lim
+        if 0 < k < n - 1:
+            lim = through(k, x[k])
+            if e[k] > lim:
+                e[k] = lim
+    return np.maximum(np.array(e), 0.0), np.maximum(np.array(x), 0.0)
+
+
+def _lspb(pts: np.ndarray, blends: np.ndarray, vlim: np.ndarray, alim: np.ndarray, rate: float) -> Trajectory:
+    """Straight parts and quadratic Bezier blends of half-lengths ``blends`` along ``pts``, timed (see the module).
+
+    Every piece is ``q = P + t W1 + t^2 W2`` in a parameter ``t`` with constant parameter acceleration:
+    ``t(tau) = c1 tau + c2 tau^2 / 2``. Straight part: ``t`` is the distance (rad), ``W1 = u``, ``W2 = 0``, so
+    velocity and acceleration are ``u t'`` and ``u t''``, within the limits when ``t' <= V`` and ``|t''| <= A``.
+    Blend at corner ``i`` (``t`` in [0, 1], ``W1 = 2 l u_{i-1}``, ``W2 = l (u_i - u_{i-1})``), with path speeds
+    ``s_0, s_1`` at its ends: ``|qd_j| <= m_j max(s)`` and ``|qdd_j| <= m_j |s_1^2 - s_0^2| / (4 l) +
+    |du_j| max(s)^2 / (2 l)``, ``m_j = max(|u_{i-1,j}|, |u_{i,j}|)``; the speeds are chosen within both bounds.
+    """
+    n, dof = pts.shape
+    d = np.diff(pts, axis=0)
+    L = np.linalg.norm(d, axis=1)
+    u = d / L[:, None]
+    au = np.abs(u)
+    with np.errstate(divide="ignore"):
+        V = np.min(np.where(au > 0, vlim / au, np.inf), axis=1)  # path speed limit per segment, rad/s
+        A = np.min(np.where(au > 0, alim / au, np.inf), axis=1)  # path acceleration limit per segment, rad/s^2
+    l = blends.copy()
+    caps = np.zeros(n)
+    gain = [np.zeros(0)] * n
+    mrow = [np.zeros(0)] * n
+    acc4l = [np.zeros(0)] * n
+    if n > 2:
+        du = np.abs(u[1:] - u[:-1])  # (n-2, dof)
+        m = np.maximum(au[1:], au[:-1])
+        vcap = np.minimum(V[:-1], V[1:]) ** 2
+        with np.errstate(divide="ignore", invalid="ignore"):
+            acc_cap = np.min(np.where(du > 0, 2.0 * l[1:-1, None] * alim / du, np.inf), axis=1)
+        caps[1:-1] = np.minimum(vcap, acc_cap)
+        for i in range(1, n - 1):
+            j = m[i - 1] > 0
+            gain[i], mrow[i], acc4l[i] = 2.0 * du[i - 1][j], m[i - 1][j], 4.0 * l[i] * alim[j]
+    e, x = _speeds(np.maximum(L - l[:-1] - l[1:], 0.0), A, caps, gain, mrow, acc4l)
+    l[(e <= 0.0) & (x <= 0.0)] = 0.0
+    x[l == 0.0] = e[l == 0.0] = np.minimum(e, x)[l == 0.0]
+    D = np.maximum(L - l[:-1] - l[1:], 0.0)  # straight part of each segment
+    xa, xb = x[:-1], e[1:]
+    sa, sb = np.sqrt(xa), np.sqrt(xb)
+    vp = np.minimum(V, np.sqrt(np.maximum(A * D + 0.5 * (xa + xb), 0.0)))
+    vp = np.maximum(vp, np.maximum(sa, sb))
+    t1, t3 = (vp - sa) / A, (vp - sb) / A
+    d1, d3 = (vp * vp - xa) / (2.0 * A), (vp * vp - xb) / (2.0 * A)
+    d2 = np.maximum(D - d1 - d3, 0.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t2 = np.where(vp > 0, d2 / vp, 0.0)
+    S = n - 1
+    # pieces per segment: accelerate, cruise, decelerate, then the blend at its end waypoint (none after the last)
+    dt = np.zeros((S, 4))
+    P = np.zeros((S, 4, dof))
+    W1 = np.zeros((S, 4, dof))
+    W2 = np.zeros((S, 4, dof))
+    c1 = np.zeros((S, 4))
+    c2 = np.zeros((S, 4))
+    base = pts[:-1] + l[:-1, None] * u
+    dt[:, 0], dt[:, 1], dt[:, 2] = t1, t2, t3
+    P[:, 0] = base
+    P[:, 1] = base + d1[:, None] * u
+    P[:, 2] = base + (d1 + d2)[:, None] * u
+    W1[:, :3] = u[:, None, :]
+    c1[:, 0], c1[:, 1], c1[:, 2] = sa, vp, vp
+    c2[:, 0], c2[:, 2] = A, -A
+    if n > 2:
+        lb = l[1:-1]
+        on = lb > 0
+        safe = np.where(on, lb, 1.0)
+        r0, r1 = np.sqrt(e[1:-1]) / (2.0 * safe), np.sqrt(x[1:-1]) / (2.0 * safe)  # parameter speeds at the ends
+        with np.errstate(divide="ignore", invalid="ignore"):
+            dt[:-1, 3] = np.where(on, 2.0 / np.where(r0 + r1 > 0, r0 + r1, 1.0), 0.0)
+        P[:-1, 3] = pts[1:-1] - lb[:, None] * u[:-1]
+        W1[:-1, 3] = 2.0 * lb[:, None] * u[:-1]
+        W2[:-1, 3] = lb[:, None] * (u[1:] - u[:-1])
+        c1[:-1, 3] = r0
+        c2[:-1, 3] = 0.5 * (r1 * r1 - r0 * r0)
+    flat = [a.reshape(S * 4, *a.shape[2:]) for a in (dt, P, W1, W2, c1, c2)]
+    keep = flat[0] > 0
+    dt, P, W1, W2, c1, c2 = (a[keep] for a in flat)
+    method = "blend" if np.any(l[1:-1] > 0) else "stop-and-go"
+    if not len(dt):
+        return _static(pts[0], method)
+    t0 = np.concatenate([[0.0], np.cumsum(dt)[:-1]])
+    duration = float(t0[-1] + dt[-1])
+    goal = pts[-1].copy()
 
     def evaluate(times: np.ndarray, order: int) -> np.ndarray:
-        times = np.clip(np.asarray(times, dtype=float), 0.0, duration)
-        idx = np.clip(np.searchsorted(seg[:, 0], times, side="right") - 1, 0, len(seg) - 1)
-        t_start, T, L, v, acc, t_ramp = seg[idx].T
-        tau = np.clip(times - t_start, 0.0, T)
-        rest = T - tau
-        ramp_up, ramp_down = tau < t_ramp, rest < t_ramp
+        times = np.asarray(times, dtype=float)
+        idx = np.clip(np.searchsorted(t0, times, side="right") - 1, 0, len(t0) - 1)
+        tau = np.clip(times - t0[idx], 0.0, dt[idx])
+        a1, a2 = c1[idx], c2[idx]
+        t = (a1 * tau + 0.5 * a2 * tau * tau)[:, None]
+        w1, w2 = W1[idx], W2[idx]
         if order == 0:
-            s = np.where(ramp_up, 0.5 * acc * tau**2, np.where(ramp_down, L - 0.5 * acc * rest**2, 0.5 * acc * t_ramp**2 + v * (tau - t_ramp)))
-            out = origins[idx] + s[:, None] * directions[idx]
-            out[times >= duration] = pts[-1]
+            out = P[idx] + t * w1 + t * t * w2
+            out[times >= duration] = goal
             return out
+        td = (a1 + a2 * tau)[:, None]
+        tangent = w1 + 2.0 * t * w2
         if order == 1:
-            sd = np.where(ramp_up, acc * tau, np.where(ramp_down, acc * rest, v))
-        else:
-            sd = np.where(ramp_up, acc, np.where(ramp_down, -acc, 0.0))
-        return sd[:, None] * directions[idx]
+            out = tangent * td
+            out[(times <= 0.0) | (times >= duration)] = 0.0
+            return out
+        return tangent * a2[:, None] + 2.0 * w2 * td * td
 
-    times = _sample_times(duration, settings.sample_rate)
-    return Trajectory(times, evaluate(times, 0), evaluate(times, 1), evaluate(times, 2), "stop-and-go", evaluate)
+    times = _sample_times(duration, rate)
+    return Trajectory(times, evaluate(times, 0), evaluate(times, 1), evaluate(times, 2), method, evaluate,
+                      pts.copy(), l)
 
 
-__all__ = ["TimeParameterization", "Trajectory", "stop_and_go", "time_parameterize"]
+__all__ = ["LIMIT_SAFETY", "TIMINGS", "TimeParameterization", "Trajectory", "clean_path", "max_blends",
+           "stop_and_go", "time_parameterize"]
