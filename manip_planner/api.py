@@ -6,7 +6,9 @@
     scene = load_scene("shelf")                       # scene/scene.py
     space = ArmSpace(robot, scene)                    # spaces/arm.py
     result = solve(space, start, goal, make_planner("apf-rrt-connect"), Pipeline(), seed=0)
-    trajectory = time_parameterize(result.path, robot.velocity_limits, robot.acceleration_limits)
+    proof = certify_path(space, result.path)          # execution/blend_certify.py: blends, proven free
+    trajectory = time_parameterize(result.path, robot.velocity_limits, robot.acceleration_limits,
+                                   blends=proof.blends)
     report = Player(robot, scene).play(trajectory)    # execution/playback.py
 
 and returns all of it in an :class:`ArmPlan`.
@@ -23,7 +25,6 @@ from pathlib import Path
 import numpy as np
 
 from manip_planner.query.budget import Budget, CancelToken
-from manip_planner.query.departure import departure_floor
 from manip_planner.errors import (
     InvalidParameterError,
     InvalidStateError,
@@ -34,7 +35,7 @@ from manip_planner.errors import (
 )
 from manip_planner.query.goals import Goal, GoalSet, JointGoal, PoseGoal, PositionGoal
 from manip_planner.query.ik import IKSettings
-from manip_planner.paths import densify, path_length
+from manip_planner.paths import densify
 from manip_planner.planners import RRTConnect, make_planner
 from manip_planner.execution.playback import KinematicPlayback, PDPlayback, PlaybackReport, Player
 from manip_planner.postprocess import Pipeline
@@ -42,14 +43,11 @@ from manip_planner.query.solve import VERIFY_RESOLUTION_FACTOR, solve
 from manip_planner.query.result import FrozenDict, PlanResult, Status
 from manip_planner.robot.loader import Robot, load_robot
 from manip_planner.scene.scene import MBMProblem, Scene, allow_goal_contact, load_mbm_problem, load_scene
-from manip_planner.execution.trajectory import TimeParameterization, Trajectory, stop_and_go, time_parameterize
+from manip_planner.execution.blend_certify import PathCertificate, certify_path
+from manip_planner.execution.trajectory import TimeParameterization, Trajectory, time_parameterize
 from manip_planner.execution.export import check_rate, joint_units, sample_trajectory
 from manip_planner.spaces.arm import ArmSpace
 
-#: Share of the time limit kept back from planning for time parameterisation and its check.
-TRAJECTORY_RESERVE = 0.1
-#: Largest reserve, s.
-TRAJECTORY_RESERVE_MAX = 0.15
 
 
 @dataclass(frozen=True)
@@ -68,13 +66,16 @@ class ArmPlan:
         trajectory: the time-stamped trajectory of the final path (``None`` if unsolved).
         playback: the MuJoCo execution report (``None`` if unsolved or not asked for).
         space: the planning space (robot, scene, checker) the query ran in.
-        timings: seconds per stage, the planner's stages plus ``"time_parameterize"``,
-            ``"trajectory_check"`` and ``"playback"``.
-        trajectory_valid: whether the sampled trajectory passed the fine collision check.
+        timings: seconds per stage, the planner's stages plus ``"trajectory_check"`` (choosing the corner
+            blends and proving the executed path free), ``"time_parameterize"`` and ``"playback"``.
+        trajectory_valid: whether the executed path (blends and straight parts) was proven free
+            (:mod:`manip_planner.execution.blend_certify`).
+        certificate: that proof (blends, the padding proven, departure floors), ``None`` if it did not run.
         message: why the query failed or what was changed (empty when nothing to say).
-        trajectory_status: the trajectory stage: ``SOLVED`` (a collision-free trajectory),
-            ``TIMEOUT`` / ``CANCELLED`` (its collision check did not finish, or a cancel came before
-            it), ``VERIFICATION_FAILED`` (no collision-free trajectory); ``None`` when it did not run.
+        trajectory_status: the trajectory stage: ``SOLVED`` (a trajectory whose executed path is proven to
+            keep the padding, and its departures' floors on their own segments), ``CANCELLED`` (a cancel came
+            before or during it), ``VERIFICATION_FAILED`` (part of the executed path could not be proven free;
+            the trajectory is kept, with the reason in ``message``); ``None`` when it did not run.
         playback_status: the playback stage: ``SOLVED`` (played to the end), ``CANCELLED``
             (cancelled before or during it); ``None`` when it did not run.
     """
@@ -88,6 +89,7 @@ class ArmPlan:
     message: str = ""
     trajectory_status: Status | None = None
     playback_status: Status | None = None
+    certificate: PathCertificate | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.timings, FrozenDict):
@@ -152,7 +154,8 @@ class ArmPlan:
                 "time_total_s": float(sum(self.timings.values())),
                 "trajectory": None
                 if self.trajectory is None
-                else {**self.trajectory.summary(), "collision_free": self.trajectory_valid},
+                else {**self.trajectory.summary(), "collision_free": self.trajectory_valid,
+                      "clearance_bound_m": None if self.certificate is None else self.certificate.clearance_bound},
                 "playback": None if self.playback is None else self.playback.summary(),
             }
         )
@@ -182,34 +185,12 @@ def build_space(robot: Robot, scene: Scene) -> ArmSpace:
         raise SceneFileError(scene.source, "(obstacles)", f"MuJoCo cannot build the scene: {str(exc)[:300]}") from None
 
 
-#: Seconds of TOPP-RA per call, per waypoint and per grid point (measured on the Panda at 4-30 ms for
-#: 10-300 waypoints, x1.5 for a margin); :func:`plan` falls back to stop-and-go when the remaining
-#: budget is shorter than this estimate.
-TOPPRA_COST_S = (0.003, 1e-4, 3e-5)
-TOPPRA_COST_MARGIN = 1.5
-
-
-def toppra_estimate(path: np.ndarray, settings: TimeParameterization) -> float:
-    """A conservative estimate of :func:`time_parameterize`'s time on ``path``, s."""
-    length = path_length(path) if len(path) else 0.0
-    grid = min(max(np.ceil(length / settings.grid_step) + 1, 20), settings.max_gridpoints)
-    base, per_point, per_grid = TOPPRA_COST_S
-    return TOPPRA_COST_MARGIN * (base + per_point * len(path) + per_grid * grid)
-
-
-_TOPPRA_WARM = False
-
-
 def warm_up_trajectory(robot: Robot, settings: TimeParameterization = TimeParameterization()) -> None:
-    """Run TOPP-RA once per process on a two-waypoint path, outside any query's clock: its first
-    call costs about 0.3 s of one-time set-up that would otherwise count against one query."""
-    global _TOPPRA_WARM
-    if _TOPPRA_WARM:
-        return
+    """Time a two-segment path once, outside any query's clock (kept for callers; the timing has no
+    one-time set-up of its own since it no longer uses TOPP-RA)."""
     q = np.zeros((3, robot.dof))
     q[1, 0], q[2, 0] = 0.05, 0.1
-    time_parameterize(q, robot.velocity_limits, robot.acceleration_limits, settings)
-    _TOPPRA_WARM = True
+    time_parameterize(np.clip(q, robot.lower, robot.upper), robot.velocity_limits, robot.acceleration_limits, settings)
 
 
 def plan(
@@ -240,12 +221,13 @@ def plan(
             through inverse kinematics (stage ``"ik"``; settings ``ik``).
         planner: ``"apf-rrt-connect"``, ``"rrt-connect"`` or a planner object.
         seed: seed (or generator) of the query's randomness.
-        time_limit: seconds for the whole query: planning, post-processing, verification and
-            time parameterisation together (ignored if ``budget`` is given). A share of it
-            (:data:`TRAJECTORY_RESERVE`) is kept back from planning for the trajectory stage.
+        time_limit: seconds for planning, post-processing and verification (ignored if ``budget`` is
+            given). The trajectory stage has its own budget, ``time_parameterization.budget``: its blend
+            search stops when both that (counted from the stage's start) and the query's budget are spent.
         postprocess: the post-processing passes (default: shortening then smoothing).
         space: a prebuilt :class:`ArmSpace` of this robot and scene (to reuse its models across queries).
-        time_parameterization: trajectory settings; ``None`` skips the trajectory (and playback).
+        time_parameterization: trajectory settings (``timing="stop-and-go"`` to stop at every waypoint);
+            ``None`` skips the trajectory (and playback).
         playback: playback settings; ``None`` skips playback.
         ik: IK settings for task-space goals (default :class:`~manip_planner.query.ik.IKSettings`).
         padding: the distance (m) the path and its trajectory keep from the obstacles (default: the
@@ -279,15 +261,9 @@ def plan(
     if budget is not None and not isinstance(budget, Budget):
         raise InvalidParameterError(f"budget must be a Budget, got {type(budget).__name__}")
     budget = budget if budget is not None else Budget(time_limit=time_limit)
-    plan_budget = budget
-    if time_parameterization is not None and budget.time_limit is not None:
-        reserve = min(TRAJECTORY_RESERVE * budget.time_limit, TRAJECTORY_RESERVE_MAX)
-        plan_budget = dataclasses.replace(budget, time_limit=budget.time_limit - reserve)
-    if time_parameterization is not None:
-        warm_up_trajectory(space.robot, time_parameterization)  # one-time set-up, outside the timed stages
 
     t_query = time.perf_counter()
-    result = solve(space, q_start, q_goal, planner_obj, postprocess, seed=seed, budget=plan_budget, ik=ik)
+    result = solve(space, q_start, q_goal, planner_obj, postprocess, seed=seed, budget=budget, ik=ik)
     message = ""
     if result.status is Status.INVALID_START:
         in_padding = space.padding > 0 and space.with_padding(0.0).is_valid(q_start)
@@ -316,39 +292,24 @@ def _after_planning(
     deadline = None if budget.time_limit is None else t_query + budget.time_limit
     if budget.cancel is not None and budget.cancel.cancelled:
         return {**out, "trajectory_status": Status.CANCELLED, "message": "cancelled before the trajectory stage"}
-    message = ""
     t0 = time.perf_counter()
-    remaining = float("inf") if deadline is None else deadline - t0
-    if toppra_estimate(result.path, settings) <= remaining:
-        traj = time_parameterize(result.path, robot_obj.velocity_limits, robot_obj.acceleration_limits,
-                                 settings, deadline=deadline)
-    else:  # TOPP-RA cannot be interrupted: take the cheap exact parameterisation instead of overrunning
-        traj = stop_and_go(result.path, robot_obj.velocity_limits, robot_obj.acceleration_limits, settings)
-        message = (f"{remaining * 1000:.0f} ms of budget left, too little for TOPP-RA; "
-                   "using the exact polyline (stop-and-go)")
-    timings["time_parameterize"] = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    fine = space.resolution * VERIFY_RESOLUTION_FACTOR
-    check_space = space.with_padding(departure_floor(space, result.path)) if space.padding > 0 else space
-    valid = trajectory_free(check_space, traj, fine, deadline, budget.cancel)
-    if valid is False:  # the spline left the verified path somewhere: follow the polyline exactly
-        traj = stop_and_go(result.path, robot_obj.velocity_limits, robot_obj.acceleration_limits, settings)
-        valid = trajectory_free(check_space, traj, fine, deadline)
-        message = "the spline trajectory failed the collision check; using the exact polyline (stop-and-go)"
+    stage_deadline = t0 + settings.budget if deadline is None else max(deadline, t0 + settings.budget)
+    proof = certify_path(space, result.path, settings, stage_deadline, budget.cancel)
     timings["trajectory_check"] = time.perf_counter() - t0
+    out["certificate"] = proof
+    if proof.proven is None:
+        return {**out, "trajectory_status": Status.CANCELLED, "message": "cancelled while proving the trajectory free"}
+    t0 = time.perf_counter()
+    traj = time_parameterize(result.path, robot_obj.velocity_limits, robot_obj.acceleration_limits, settings,
+                             proof.blends)
+    timings["time_parameterize"] = time.perf_counter() - t0
     out["trajectory"] = traj
-    if valid is None:
-        cancelled = budget.cancel is not None and budget.cancel.cancelled
-        return {**out, "trajectory_status": Status.CANCELLED if cancelled else Status.TIMEOUT,
-                "message": ("cancelled" if cancelled else "the budget ran out") + " while checking the trajectory for collisions"}
-    elapsed = time.perf_counter() - t_query
-    if budget.time_limit is not None and elapsed > budget.time_limit:
-        over = f"the query took {elapsed:.3f} s of its {budget.time_limit:.3f} s budget (the trajectory stage overran)"
-        message = f"{message}; {over}" if message else over
+    valid = bool(proof.proven)
+    message = proof.message
     out["trajectory_valid"] = valid
     if not valid:
         return {**out, "trajectory_status": Status.VERIFICATION_FAILED,
-                "message": "no collision-free trajectory along the verified path"}
+                "message": f"the executed trajectory could not be proven free: {message}"}
     out.update(trajectory_status=Status.SOLVED, message=message)
     if playback is None:
         return out
@@ -462,5 +423,5 @@ def _check_joint_names(prob: MBMProblem, robot: Robot) -> None:
         )
 
 
-__all__ = ["ArmPlan", "build_space", "plan", "plan_mbm", "resolve_goal", "toppra_estimate", "trajectory_free",
+__all__ = ["ArmPlan", "build_space", "plan", "plan_mbm", "resolve_goal", "trajectory_free",
            "warm_up_trajectory"]
