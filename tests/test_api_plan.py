@@ -104,22 +104,18 @@ def test_invalid_mbm_problems_are_reported_not_dropped():
         plan_mbm(MBM / "box.json", 0)
 
 
-def test_plan_keeps_a_reserve_for_the_trajectory_and_reports_an_overrun():
-    """Planning and post-processing stop early enough to leave the trajectory stage its reserve;
-    if the (uninterruptible) trajectory stage still overruns the limit, the plan says so."""
-    from manip_planner.api import TRAJECTORY_RESERVE, TRAJECTORY_RESERVE_MAX
+def test_planning_keeps_its_limit_and_the_trajectory_stage_its_own_budget():
+    """Planning and post-processing stop by the query's limit; the trajectory stage (proof of the blends and
+    the straight parts, then timing) runs on its own budget and gives a proven trajectory."""
     from manip_planner.api import plan as _plan
+    from manip_planner.execution.trajectory import TimeParameterization
 
     _plan("panda", "shelf", "home", "mid_right", seed=0, playback=None)  # warm-up: imports and model caches
     for limit in (0.05, 0.2):
         out = _plan("panda", "shelf", "home", "mid_right", seed=3, time_limit=limit, playback=None)
         planning = sum(out.timings.get(k, 0.0) for k in ("plan", "shortened", "smoothed", "verify"))
-        reserve = min(TRAJECTORY_RESERVE * limit, TRAJECTORY_RESERVE_MAX)
-        assert planning <= limit - reserve + 0.05, (limit, out.timings)
-        total = sum(v for k, v in out.timings.items() if k != "playback")
-        # the collision check of the trajectory stops at the deadline; only TOPP-RA itself is uninterruptible
-        assert total <= limit + out.timings.get("time_parameterize", 0.0) + 0.05, (limit, out.timings)
-        if total > limit:
-            assert "budget" in out.message, (limit, out.timings, out.message)
-        if out.status.value == "timeout":
-            assert not out.solved and out.playback is None
+        assert planning <= limit + 0.05, (limit, out.timings)
+        stage = out.timings.get("trajectory_check", 0.0) + out.timings.get("time_parameterize", 0.0)
+        assert stage <= TimeParameterization().budget + 0.05, (limit, out.timings)
+        if out.result.solved:
+            assert out.trajectory_status is Status.SOLVED and out.trajectory_valid is True, out.message

@@ -147,33 +147,36 @@ def test_huge_time_limits_are_refused(value, capsys):
     assert MAX_TIME_LIMIT_S == 3600.0
 
 
-def test_plan_does_not_overrun_by_toppra(monkeypatch):
-    """TOPP-RA is not interruptible: with too little budget left plan() takes stop-and-go instead."""
+def test_a_solved_path_keeps_its_trajectory_when_planning_spent_the_whole_budget(monkeypatch):
+    """The trajectory stage has its own budget: a query whose planning ends past its deadline (as on a loaded
+    machine) still gets a proven, blended trajectory, not a TIMEOUT (the old plan() gave TIMEOUT here)."""
     import manip_planner.api as api
 
-    mp.plan("panda", "shelf", "home", "mid_right", seed=0, playback=None)  # warm-up
-    calls = []
-    original = api.time_parameterize
-    monkeypatch.setattr(api, "toppra_estimate", lambda path, settings: float("inf"))
-    monkeypatch.setattr(api, "time_parameterize", lambda *a, **k: calls.append(1) or original(*a, **k))
-    out = mp.plan("panda", "shelf", "home", "mid_right", seed=0, time_limit=1.0, playback=None)
-    assert out.solved and out.trajectory.method == "stop-and-go" and not calls
-    assert "stop-and-go" in out.message
-    # a TOPP-RA result that would take longer to sample than the budget left is not sampled
-    robot = out.robot
-    t0 = time.perf_counter()
-    traj = original(out.path, robot.velocity_limits, robot.acceleration_limits, deadline=time.perf_counter())
-    assert traj.method == "stop-and-go" and time.perf_counter() - t0 < 0.05
+    real_solve = api.solve
+
+    def slow_solve(*args, **kwargs):
+        out = real_solve(*args, **kwargs)
+        time.sleep(0.3)  # the query's 0.2 s budget is spent
+        return out
+
+    monkeypatch.setattr(api, "solve", slow_solve)
+    out = mp.plan("panda", "shelf", "home", "mid_right", seed=0, time_limit=0.2, playback=None)
+    assert out.result.solved and out.trajectory_status is Status.SOLVED and out.trajectory_valid is True
+    assert out.trajectory.corners_blended == out.trajectory.corners > 0, out.message
 
 
-def test_plan_with_a_badly_conditioned_spline_keeps_its_budget():
-    """Seed 3 of shelf home -> mid_right gives a TOPP-RA trajectory of about 200 s (60 ms to sample);
-    the old plan() overran its limit by that much."""
+def test_the_trajectory_stage_keeps_its_own_budget():
+    """Planning keeps the query's limit; the trajectory stage (proof and timing) its own budget."""
+    from manip_planner.execution.trajectory import TimeParameterization
+
     mp.plan("panda", "shelf", "home", "mid_right", seed=0, playback=None)  # warm-up
+    own = TimeParameterization().budget
     for limit in (0.05, 0.2):
         out = mp.plan("panda", "shelf", "home", "mid_right", seed=3, time_limit=limit, playback=None)
-        took = sum(out.timings.values())  # the query's stages (building the world is not in the budget)
-        assert took <= limit + SLACK_S, (limit, took, out.timings)
+        stage = out.timings.get("trajectory_check", 0.0) + out.timings.get("time_parameterize", 0.0)
+        planning = sum(out.timings.values()) - stage  # the query's stages (building the world is not in the budget)
+        assert planning <= limit + SLACK_S, (limit, planning, out.timings)
+        assert stage <= own + SLACK_S, (limit, stage, out.timings)
 
 
 # --------------------------------------------------------------------------------------- suite
@@ -394,7 +397,6 @@ def test_a_cancel_after_planning_stops_plan_before_the_trajectory_and_playback(m
     token = CancelToken()
     original = api.time_parameterize
     monkeypatch.setattr(api, "time_parameterize", lambda *a, **k: (token.cancel(), original(*a, **k))[1])
-    monkeypatch.setattr(api, "toppra_estimate", lambda *a: 0.0)
     played = []
     monkeypatch.setattr(api.Player, "play", lambda *a, **k: played.append(1))
     out = mp.plan("panda", "shelf", "home", "mid_right", seed=0, budget=Budget(time_limit=5.0, cancel=token))

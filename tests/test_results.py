@@ -77,35 +77,43 @@ def _plan(**kwargs) -> api.ArmPlan:
     return mp.plan("panda", "shelf", "home", "mid_right", seed=0, **kwargs)
 
 
-def test_a_trajectory_check_that_runs_out_leaves_the_planning_result_alone(monkeypatch):
-    """The trajectory check past its deadline: the plan is TIMEOUT, its trajectory stage TIMEOUT,
-    and the core result is the solved, verified result ``solve`` returned (it used to be
-    rewritten to TIMEOUT while still holding the verified path)."""
-    real = api.trajectory_free
+def test_a_trajectory_stage_out_of_budget_keeps_a_proven_trajectory_and_says_so(monkeypatch):
+    """Past the trajectory stage's deadline the blend search stops: the remaining corners are passed at rest,
+    the executed path is still proven free, the message says what was given up, and the core result is
+    the solved, verified result ``solve`` returned."""
+    real = api.certify_path
     seen = []
 
-    def past_deadline(space, traj, spacing, deadline=None, cancel=None):
+    def past_deadline(space, path, settings, deadline=None, cancel=None):
         seen.append(deadline)
-        return real(space, traj, spacing, time.perf_counter() - 1.0, cancel)  # the real check, deadline passed
+        return real(space, path, settings, time.perf_counter() - 1.0, cancel)  # the real proof, deadline passed
 
-    monkeypatch.setattr(api, "trajectory_free", past_deadline)
+    monkeypatch.setattr(api, "certify_path", past_deadline)
     out = _plan(playback=None)
-    assert seen, "the trajectory check did not run"
-    assert out.status is Status.TIMEOUT and not out.solved
-    assert out.trajectory_status is Status.TIMEOUT and out.playback_status is None
+    assert seen, "the trajectory stage did not run"
+    assert out.status is Status.SOLVED and out.trajectory_status is Status.SOLVED and out.trajectory_valid is True
+    assert out.trajectory.corners > 0 and out.trajectory.corners_blended == 0 and out.trajectory.method == "stop-and-go"
+    assert "budget ran out" in out.message and f"{out.trajectory.corners} corners passed at rest" in out.message
     assert out.result.status is Status.SOLVED and out.result.verified and out.path is not None
-    assert out.trajectory_valid is None and "budget ran out while checking the trajectory" in out.message
     s = out.summary()
-    assert s["status"] == "timeout" and s["stage_status"] == {"plan": "solved", "trajectory": "timeout", "playback": None}
+    assert s["stage_status"] == {"plan": "solved", "trajectory": "solved", "playback": None}
+    assert s["trajectory"]["collision_free"] is True and s["trajectory"]["clearance_bound_m"] == out.space.padding
     with pytest.raises(dataclasses.FrozenInstanceError):
         out.message = ""
 
 
-def test_a_colliding_trajectory_is_its_stage_s_failure(monkeypatch):
-    monkeypatch.setattr(api, "trajectory_free", lambda *a, **k: False)
+def test_an_unproven_trajectory_is_its_stage_s_failure_not_a_silent_fallback(monkeypatch):
+    real = api.certify_path
+
+    def unproven(*args, **kwargs):
+        return dataclasses.replace(real(*args, **kwargs), proven=False, message="straight parts [2] could not be proven")
+
+    monkeypatch.setattr(api, "certify_path", unproven)
     out = _plan(playback=None)
     assert out.status is Status.VERIFICATION_FAILED and out.trajectory_status is Status.VERIFICATION_FAILED
     assert out.result.status is Status.SOLVED and out.trajectory_valid is False
+    assert out.trajectory is not None and out.trajectory.method == "blend"  # not replaced by stop-and-go
+    assert "could not be proven" in out.message and out.playback is None
 
 
 def test_a_cancel_during_playback_is_the_playback_s_status(monkeypatch):

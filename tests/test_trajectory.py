@@ -1,4 +1,4 @@
-"""Time parameterisation: TOPP-RA along a spline through the path, and the exact stop-and-go fallback."""
+"""Time parameterisation: straight parts and quadratic-Bezier blends, timed exactly within the limits."""
 
 from __future__ import annotations
 
@@ -6,7 +6,13 @@ import numpy as np
 import pytest
 
 from manip_planner.errors import InvalidParameterError
-from manip_planner.execution.trajectory import TimeParameterization, stop_and_go, time_parameterize
+from manip_planner.execution.trajectory import (
+    TimeParameterization,
+    clean_path,
+    max_blends,
+    stop_and_go,
+    time_parameterize,
+)
 
 VMAX = np.array([2.0, 1.0, 1.5])
 AMAX = np.array([4.0, 2.0, 3.0])
@@ -15,6 +21,11 @@ AMAX = np.array([4.0, 2.0, 3.0])
 def _path():
     t = np.linspace(0, 1, 40)[:, None]
     return np.hstack([np.sin(2 * t), t**2, 1.0 - t])  # a smooth curve, 3 joints
+
+
+def _random_paths(n: int, seed: int = 0):
+    rng = np.random.default_rng(seed)
+    return [np.cumsum(rng.normal(0.0, 0.3, size=(int(rng.integers(2, 12)), 3)), axis=0) for _ in range(n)]
 
 
 def _segment_distance(points, path):
@@ -33,35 +44,92 @@ def test_limits_endpoints_and_rest(fn):
     traj = fn(path, VMAX, AMAX)
     assert traj.duration > 0
     assert np.all(np.diff(traj.times) > 0) and traj.times[0] == 0.0 and traj.times[-1] == traj.duration
-    np.testing.assert_allclose(traj.positions[0], path[0], atol=1e-9)
-    np.testing.assert_allclose(traj.positions[-1], path[-1], atol=1e-9)
-    np.testing.assert_allclose(traj.velocities[[0, -1]], 0.0, atol=1e-9)
-    v, a = traj.sample(2000).limit_ratios(VMAX, AMAX)
-    assert v <= 1.0 + 1e-6 and a <= 1.01
-    assert v > 0.3  # and it uses the limits rather than crawling
-    # derivatives are consistent with the positions
-    dense = traj.sample(2000)
+    np.testing.assert_allclose(traj.positions[0], path[0], atol=1e-12)
+    np.testing.assert_allclose(traj.positions[-1], path[-1], atol=1e-12)
+    np.testing.assert_allclose(traj.velocities[[0, -1]], 0.0, atol=1e-12)
+    v, a = traj.sample(20_000).limit_ratios(VMAX, AMAX)
+    assert v <= 1.0 and a <= 1.0  # no tolerance: the limits hold by construction
+    assert v > 0.3 and a > 0.99  # and it uses the limits rather than crawling
+    dense = traj.sample(20_000)
     fd = np.gradient(dense.positions, dense.times, axis=0)
-    assert np.abs(fd - dense.velocities)[2:-2].max() < 0.01
+    assert np.abs(fd - dense.velocities)[2:-2].max() < 1e-3
 
 
-def test_toppra_stays_on_a_dense_path_and_is_faster_than_stop_and_go():
-    path = _path()
-    spline = time_parameterize(path, VMAX, AMAX)
+def test_limits_hold_between_any_samples_on_random_paths():
+    """Random polylines (sharp turns, short and long segments): at 20 kHz, and at random instants,
+    no joint exceeds its velocity or acceleration limit at all."""
+    rng = np.random.default_rng(1)
+    for path in _random_paths(15):
+        for settings in (TimeParameterization(), TimeParameterization(max_blend=0.05), TimeParameterization(
+                velocity_scale=0.3, acceleration_scale=0.7)):
+            traj = time_parameterize(path, VMAX, AMAX, settings)
+            vlim, alim = VMAX * settings.velocity_scale, AMAX * settings.acceleration_scale
+            for s in (traj.sample(20_000),):
+                v, a = s.limit_ratios(vlim, alim)
+                assert v <= 1.0 and a <= 1.0, (v, a)
+            t = rng.uniform(0.0, traj.duration, 5000)
+            assert np.all(np.abs(traj._evaluate(t, 1)) <= vlim)
+            assert np.all(np.abs(traj._evaluate(t, 2)) <= alim)
+
+
+def test_the_executed_path_is_the_polyline_with_bounded_blends():
+    """Off the blends the trajectory is on the polyline exactly; every position is within the stated
+    deviation of the polyline and within its blend's half-length of the nearest corner."""
+    for path in _random_paths(20, seed=2):
+        traj = time_parameterize(path, VMAX, AMAX, TimeParameterization(max_blend=0.2))
+        pts = clean_path(path)
+        pos = traj.sample(5000).positions
+        dist = _segment_distance(pos, pts)
+        assert dist.max() <= traj.deviation() + 1e-12
+        near_corner = np.min(np.linalg.norm(pos[:, None, :] - pts[None, 1:-1, :], axis=2), axis=1) if len(pts) > 2 \
+            else np.full(len(pos), np.inf)
+        off_blends = near_corner > traj.blends.max() + 1e-9
+        assert np.all(dist[off_blends] < 1e-12)
+        if len(pts) > 2 and traj.blends.max() > 0:
+            assert dist.max() > 1e-6  # the corners are really cut (the bound above is not vacuous)
+
+
+def test_a_blend_is_the_quadratic_bezier_of_its_corner():
+    path = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0]])
+    l = 0.3
+    traj = time_parameterize(path, VMAX, AMAX, blends=np.array([0.0, l, 0.0]))
+    a, c, b = np.array([1.0 - l, 0.0, 0.0]), path[1], np.array([1.0, l, 0.0])
+    dense = traj.sample(20_000).positions
+    mid = (a + 2 * c + b) / 4  # the Bezier's midpoint
+    assert np.min(np.linalg.norm(dense - mid, axis=1)) < 1e-4
+    inside = (dense[:, 0] > 1.0 - l) & (dense[:, 1] < l)
+    # every blend state satisfies the Bezier's implicit equation: sqrt(1 - x / l') + sqrt(y / l') = 1 here
+    x, y = 1.0 - dense[inside, 0], dense[inside, 1]
+    assert np.allclose(np.sqrt(x / l) + np.sqrt(y / l), 1.0, atol=1e-6)
+    assert traj.corners == 1 and traj.corners_blended == 1
+    assert traj.deviation() == pytest.approx(l * np.sqrt(2) / 4)
+
+
+def test_straight_and_collinear_paths_time_as_the_analytic_trapezoid():
+    q0, q1 = np.zeros(3), np.array([2.0, 0.5, 0.0])
+    u = (q1 - q0) / np.linalg.norm(q1 - q0)
+    on = u > 0
+    v, acc = np.min(VMAX[on] / u[on]), np.min(AMAX[on] / u[on])
+    length = np.linalg.norm(q1 - q0)
+    expected = length / v + v / acc if length > v * v / acc else 2 * np.sqrt(length / acc)
+    two = time_parameterize(np.stack([q0, q1]), VMAX, AMAX)
+    three = time_parameterize(np.stack([q0, 0.3 * q1, q1]), VMAX, AMAX)
+    assert two.duration == pytest.approx(expected, rel=1e-8)
+    assert three.duration == pytest.approx(expected, rel=1e-8)  # a waypoint on the line costs nothing
+
+
+def test_blends_are_faster_than_stop_and_go_which_stops_at_every_waypoint():
+    path = np.array([[0.0, 0, 0], [0.5, 0.2, 0], [0.5, 0.2, 0.4], [0.9, 0.1, 0.3]])
+    blended = time_parameterize(path, VMAX, AMAX)
     exact = stop_and_go(path, VMAX, AMAX)
-    assert _segment_distance(spline.sample(500).positions, path).max() < 1e-3
-    assert _segment_distance(exact.sample(500).positions, path).max() < 1e-9
-    assert spline.duration < exact.duration
-    assert spline.method == "toppra" and exact.method == "stop-and-go"
-
-
-def test_stop_and_go_stops_at_every_waypoint():
-    path = np.array([[0.0, 0, 0], [0.5, 0.2, 0], [0.5, 0.2, 0.4]])
-    traj = stop_and_go(path, VMAX, AMAX).sample(1000)
+    assert blended.method == "blend" and exact.method == "stop-and-go"
+    assert blended.duration < 0.9 * exact.duration
+    assert time_parameterize(path, VMAX, AMAX, TimeParameterization(timing="stop-and-go")).duration == exact.duration
+    s = exact.sample(1000)
+    assert _segment_distance(s.positions, path).max() < 1e-12
     for w in path[1:-1]:
-        k = np.argmin(np.linalg.norm(traj.positions - w, axis=1))
-        assert np.linalg.norm(traj.positions[k] - w) < 1e-3
-        assert np.linalg.norm(traj.velocities[k]) < 0.01
+        k = np.argmin(np.linalg.norm(s.positions - w, axis=1))
+        assert np.linalg.norm(s.positions[k] - w) < 1e-3 and np.linalg.norm(s.velocities[k]) < 0.01
 
 
 def test_sampling_and_evaluation_agree():
@@ -71,6 +139,15 @@ def test_sampling_and_evaluation_agree():
         np.testing.assert_allclose(traj.at(fine.times[k]), fine.positions[k], atol=1e-12)
     slower = time_parameterize(_path(), VMAX, AMAX, TimeParameterization(velocity_scale=0.5, acceleration_scale=0.25))
     assert slower.duration > 1.5 * traj.duration
+
+
+def test_max_blends_never_overlap_and_skip_straight_waypoints():
+    path = np.array([[0.0, 0, 0], [0.1, 0, 0], [0.2, 0, 0], [0.2, 1.0, 0], [0.2, 1.0, 3.0]])
+    b = max_blends(path, 0.25)
+    assert b[0] == b[-1] == 0.0 and b[1] == 0.0  # the ends, and a waypoint on a straight line
+    seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
+    assert np.all(b[:-1] + b[1:] <= seg + 1e-15)
+    assert b[3] == 0.25
 
 
 def test_degenerate_and_bad_inputs():
@@ -84,40 +161,15 @@ def test_degenerate_and_bad_inputs():
         time_parameterize(_path(), VMAX, -AMAX)
     with pytest.raises(InvalidParameterError):
         time_parameterize(np.full((3, 3), np.nan), VMAX, AMAX)
+    with pytest.raises(InvalidParameterError, match="blends"):
+        time_parameterize(_path(), VMAX, AMAX, blends=np.zeros(3))
+    with pytest.raises(InvalidParameterError, match="blends"):
+        time_parameterize(_path(), VMAX, AMAX, blends=-np.ones(40))
     with pytest.raises(InvalidParameterError):
         TimeParameterization(velocity_scale=1.5)
-
-
-def _toppra_own(path, vlim, alim, settings=TimeParameterization()):
-    """TOPP-RA's own trajectory through its public API, on the spline and grid time_parameterize uses."""
-    import toppra as ta
-    import toppra.algorithm as algo
-    import toppra.constraint as constraint
-
-    s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))]
-    n = int(np.clip(np.ceil(s[-1] / settings.grid_step) + 1, 20, settings.max_gridpoints))
-    inst = algo.TOPPRA([constraint.JointVelocityConstraint(vlim), constraint.JointAccelerationConstraint(alim)],
-                       ta.SplineInterpolator(s, path, bc_type="clamped"), gridpoints=np.linspace(0, s[-1], n),
-                       solver_wrapper="seidel", parametrizer="ParametrizeConstAccel")
-    return inst.compute_trajectory(0.0, 0.0)
-
-
-def test_the_trajectory_is_toppras_own_output_slowed_down_uniformly():
-    """time_parameterize returns toppra's compute_trajectory() result, time-scaled by k >= 1, and
-    the limits hold exactly at its check instants (1 / check_rate apart on toppra's time axis)."""
-    path = _path()
-    traj = time_parameterize(path, VMAX, AMAX)
-    own = _toppra_own(path, VMAX, AMAX)
-    k = traj.duration / own.duration
-    assert 1.0 <= k < 1.1, k
-    t = traj.sample(500).times[1:-1]
-    np.testing.assert_allclose(traj.sample(500).positions[1:-1], own(t / k, 0), rtol=0, atol=1e-12)
-    np.testing.assert_allclose(traj.sample(500).velocities[1:-1], own(t / k, 1) / k, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(traj.sample(500).accelerations[1:-1], own(t / k, 2) / k**2, rtol=0, atol=1e-12)
-    check = np.arange(0.0, own.duration, 1.0 / TimeParameterization().check_rate) * k
-    v = np.abs(traj._evaluate(check, 1)) / VMAX
-    a = np.abs(traj._evaluate(check, 2)) / AMAX
-    assert v.max() <= 1.0 and a.max() <= 1.0
-    # toppra alone exceeds the acceleration limit between its grid points: the slow-down is not idle
-    dense = np.linspace(0.0, own.duration, 20_000)
-    assert np.max(np.abs(own(dense, 2)) / AMAX) > 1.0
+    with pytest.raises(InvalidParameterError, match="blend, stop-and-go"):
+        TimeParameterization(timing="spline")
+    with pytest.raises(InvalidParameterError):
+        TimeParameterization(max_blend=-0.1)
+    with pytest.raises(InvalidParameterError):
+        TimeParameterization(budget=0.0)

@@ -52,6 +52,14 @@ COLUMNS: list[tuple[str, Callable[[dict], str]]] = [
     ("median exact clearance (mm)", lambda s: _mm(s.get("clearance_exact_median"))),
     ("playbacks touching", lambda s: str(s.get("playback_touching", "-"))),
     ("min playback clearance (mm)", lambda s: _mm(s.get("playback_clearance_min"))),
+    ("median timing (ms)", lambda s: _ms(s.get("time_param_median"))),
+    ("p95 timing (ms)", lambda s: _ms(s.get("time_param_p95"))),
+    ("median trajectory proof (ms)", lambda s: _ms(s.get("trajectory_check_median"))),
+    ("median s/rad", lambda s: _f(s.get("trajectory_s_per_rad_median"), 3)),
+    ("max s/rad", lambda s: _f(s.get("trajectory_s_per_rad_max"), 3)),
+    ("unproven trajectories", lambda s: str(s.get("trajectory_unproven", "-"))),
+    ("trajectory clearance bound (mm)", lambda s: _mm(s.get("trajectory_clearance_bound_min"))),
+    ("min trajectory clearance at 1 kHz (mm)", lambda s: _mm(s.get("trajectory_clearance_1khz_min"))),
 ]
 
 

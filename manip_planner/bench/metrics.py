@@ -124,37 +124,39 @@ def min_clearance(space: PlanningSpace, path: np.ndarray | None) -> float | None
     return float(min(float(fn(q)) for q in states))
 
 
-def path_and_playback_clearance(space: PlanningSpace, path: np.ndarray | None) -> dict[str, object]:
-    """Exact clearance of an arm's final path and of its PD playback (m, capped at :data:`ARM_CLEARANCE_CAP_M`),
-    and the playback's steps with a robot-obstacle contact; ``{}`` for other spaces or no path.
+def path_and_playback_clearance(space: PlanningSpace, path: np.ndarray | None,
+                                 trajectory: object | None = None) -> dict[str, object]:
+    """Exact clearance of an arm's final path, of its executed trajectory and of its PD playback (m, capped at
+    :data:`ARM_CLEARANCE_CAP_M`), and the playback's steps with a robot-obstacle contact; ``{}`` for other
+    spaces or no path.
 
     The path's clearance is :func:`manip_planner.testing.path_clearance` (``mj_geomDistance`` of every
-    moving-link / obstacle pair at the waypoints and at states ``space.resolution`` apart); the playback
-    executes the trajectory :func:`manip_planner.plan` would (TOPP-RA at the robot's limits, replaced by
-    the exact stop-and-go polyline when the spline fails the collision check at the path's padding) with
-    :class:`PDPlayback`, and its clearance is taken at every 4th 2 ms step (joined by states
-    ``space.resolution`` apart).
-    Keys: ``clearance_exact_final``, ``playback_contact_steps``, ``playback_clearance``.
+    moving-link / obstacle pair at the waypoints and at states ``space.resolution`` apart). ``trajectory``
+    is the one :func:`manip_planner.plan` would execute (the bench's trajectory stage,
+    :func:`manip_planner.bench.tasks.time_parameterizer`; run here when not given); its clearance is taken
+    at its 1 kHz samples (``trajectory_clearance_1khz``), and it is played with :class:`PDPlayback`, whose
+    clearance is taken at every 4th 2 ms step (joined by states ``space.resolution`` apart).
+    Keys: ``clearance_exact_final``, ``trajectory_clearance_1khz``, ``playback_contact_steps``, ``playback_clearance``.
     """
     robot, scene = getattr(space, "robot", None), getattr(space, "scene", None)
     if path is None or len(path) == 0 or robot is None or scene is None or not hasattr(robot, "velocity_limits"):
         return {}
-    from manip_planner.api import trajectory_free
+    from manip_planner.bench.trajectory_stage import time_parameterizer
     from manip_planner.execution.playback import PDPlayback, Player
-    from manip_planner.query.solve import VERIFY_RESOLUTION_FACTOR
     from manip_planner.testing import path_clearance
-    from manip_planner.execution.trajectory import TimeParameterization, stop_and_go, time_parameterize
 
     cap = ARM_CLEARANCE_CAP_M
     out: dict[str, object] = {"clearance_exact_final": min(path_clearance(space, path, cap).distance, cap)}
     path = np.asarray(path, dtype=float)
     try:
-        settings = TimeParameterization()
-        traj = time_parameterize(path, robot.velocity_limits, robot.acceleration_limits, settings)
-        if not trajectory_free(_departure_space(space, path), traj, space.resolution * VERIFY_RESOLUTION_FACTOR):
-            traj = stop_and_go(path, robot.velocity_limits, robot.acceleration_limits, settings)
-        out["trajectory_method"] = traj.method
-        report = Player(robot, scene, PDPlayback()).play(traj)
+        if trajectory is None:
+            stage = time_parameterizer(space)
+            if stage is None:
+                return out
+            trajectory = stage(space, path)[0]
+        dense = trajectory.sample(1000.0).positions
+        out["trajectory_clearance_1khz"] = min(path_clearance(space, dense, cap, 1.0).distance, cap)
+        report = Player(robot, scene, PDPlayback()).play(trajectory)
     except Exception as exc:  # a failed parameterisation is a fact of the run, not a crash
         out["playback_error"] = f"{type(exc).__name__}: {exc}"
         return out
@@ -225,7 +227,7 @@ def evaluate(
     time_limit: float,
     identity: dict[str, object],
     problem_valid: bool,
-    time_parameterize: Callable[[PlanningSpace, np.ndarray], float] | None = None,
+    time_parameterize: Callable[[PlanningSpace, np.ndarray], tuple[object, dict]] | None = None,
     independent_factor: float = INDEPENDENT_RESOLUTION_FACTOR,
 ) -> dict[str, object]:
     """One ``runs.jsonl`` record for ``outcome``.
@@ -236,9 +238,9 @@ def evaluate(
         time_limit: the run's budget, s; a total beyond it (with a small tolerance) is an overrun (a failure).
         identity: planner, problem, scene, source, split, seed, run_seed ... (copied into the record).
         problem_valid: whether start and goal are both free (computed once per problem).
-        time_parameterize: optional ``(space, path) -> trajectory duration`` timed as the
-            ``time_param`` stage; it is applied to every planner's final path alike and is
-            not part of ``time_total_s``.
+        time_parameterize: optional trajectory stage ``(space, path) -> (trajectory, record columns)``
+            (:func:`manip_planner.bench.tasks.time_parameterizer`); it is applied to every planner's final
+            path alike and is not part of ``time_total_s``.
     """
     rec: dict[str, object] = dict(identity)
     times = outcome.stage_times
@@ -288,22 +290,18 @@ def evaluate(
     rec["invalid_reason"] = reason if valid is False else ""
     rec["valid_verify_grid"] = independent_check(checked, final, start, goal, VERIFY_GRID_FACTOR)[0]
     rec["padding"] = float(getattr(space, "padding", 0.0))
-    rec.update(path_and_playback_clearance(space, final))
-    if valid is False:  # keep the evidence: the path the check rejected
-        rec["path_final"] = np.round(np.asarray(final, dtype=float), 9).tolist()
-
     rec["time_param_s"] = None
     rec["trajectory_duration_s"] = None
+    traj = None
     if final is not None and time_parameterize is not None:
-        import time as _time
-
-        t0 = _time.perf_counter()
         try:
-            duration = time_parameterize(space, final)
-            rec["trajectory_duration_s"] = _round(float(duration)) if duration is not None else None
+            traj, cols = time_parameterize(space, final)
+            rec.update({k: (_round(v) if isinstance(v, float) else v) for k, v in cols.items()})
         except Exception as exc:  # a failed parameterisation is a fact of the run, not a crash
             rec["trajectory_error"] = f"{type(exc).__name__}: {exc}"
-        rec["time_param_s"] = _round(_time.perf_counter() - t0)
+    rec.update(path_and_playback_clearance(space, final, traj))
+    if valid is False:  # keep the evidence: the path the check rejected
+        rec["path_final"] = np.round(np.asarray(final, dtype=float), 9).tolist()
     rec.update({k: v for k, v in outcome.extra.items()})
     return rec
 

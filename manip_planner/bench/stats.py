@@ -85,6 +85,16 @@ def summarize(records: Sequence[dict]) -> dict[tuple[str, str], dict[str, object
             "checks_median": median(r.get("state_checks") for r in valid if r.get("state_checks") is not None),
             "tree_nodes_median": median(r.get("tree_nodes") for r in valid if r.get("tree_nodes") is not None),
             "time_param_median": median(r.get("time_param_s") for r in ok),
+            "time_param_p95": percentile((r.get("time_param_s") for r in ok if r.get("time_param_s") is not None), 95),
+            "trajectory_check_median": median(r.get("trajectory_check_s") for r in ok),
+            "trajectory_s_per_rad_median": median(r.get("trajectory_s_per_rad") for r in ok),
+            "trajectory_s_per_rad_max": max((r["trajectory_s_per_rad"] for r in ok
+                                             if r.get("trajectory_s_per_rad") is not None), default=None),
+            "trajectory_unproven": sum(r.get("trajectory_proven") is False for r in ok),
+            "trajectory_clearance_bound_min": min((r["trajectory_clearance_bound_m"] for r in ok
+                                                   if r.get("trajectory_clearance_bound_m") is not None), default=None),
+            "trajectory_clearance_1khz_min": min((r["trajectory_clearance_1khz"] for r in ok
+                                                  if r.get("trajectory_clearance_1khz") is not None), default=None),
         }
     return out
 

@@ -35,6 +35,7 @@ from manip_planner.bench import groups, ompl_adapter
 from manip_planner.bench.metrics import REQUIRED_KEYS, evaluate
 from manip_planner.bench.ompl_adapter import Outcome
 from manip_planner.bench.problems import Problem
+from manip_planner.bench.trajectory_stage import time_parameterizer
 from manip_planner.errors import InvalidStateError
 from manip_planner.planners.spec import PlannerSpec
 from manip_planner.spaces.base import PlanningSpace
@@ -94,24 +95,6 @@ def failure_record(identity: dict, spec: PlannerSpec, status: str, message: str,
     rec.update(planner=spec.label, planner_kind=spec.kind, solved=False, status=status, message=message,
                time_limit_s=time_limit, time_total_s=None, state_checks=None, valid_independent=None)
     return rec
-
-
-def time_parameterizer(space: PlanningSpace) -> Callable | None:
-    """The time-parameterisation stage for ``space``'s final paths: TOPP-RA within the robot's
-    velocity and acceleration limits (:func:`manip_planner.execution.trajectory.time_parameterize`); ``None``
-    for spaces without such limits (the maze)."""
-    robot = getattr(space, "robot", None)
-    if robot is None or getattr(robot, "velocity_limits", None) is None:
-        return None
-    try:
-        from manip_planner.execution.trajectory import time_parameterize
-    except ImportError:
-        return None
-
-    def duration(sp: PlanningSpace, path: np.ndarray) -> float:
-        return time_parameterize(path, robot.velocity_limits, robot.acceleration_limits).duration
-
-    return duration
 
 
 _WORLDS: OrderedDict[str, PlanningSpace] = OrderedDict()

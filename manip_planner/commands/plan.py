@@ -31,6 +31,7 @@ from manip_planner.atomic import write_text
 from manip_planner.commands import EXIT_OK, cancel_on_sigint, check_outputs, check_seed, check_time_limit, exit_code_for
 from manip_planner.errors import InvalidParameterError
 from manip_planner.execution.export import DEFAULT_RATE_HZ, check_rate
+from manip_planner.execution.trajectory import TIMINGS
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -73,6 +74,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--padding", type=float, default=None,
                    help="distance (m) the path keeps from obstacles (default: the robot's [planning] padding)")
     p.add_argument("--playback", choices=("pd", "kinematic", "none"), default="pd", help="MuJoCo playback mode (default pd)")
+    p.add_argument("--timing", choices=TIMINGS, default="blend",
+                   help="blend: corners passed along blends proven to keep the padding (default); "
+                        "stop-and-go: the exact polyline, at rest at every waypoint")
     p.add_argument("--json", type=Path, help="write the result as JSON here (with the sampled trajectory, see --rate)")
     p.add_argument("--rate", type=float, default=DEFAULT_RATE_HZ, metavar="HZ",
                    help=f"sampling rate of the trajectory in --json and --csv, Hz (default {DEFAULT_RATE_HZ:g})")
@@ -212,7 +216,10 @@ def _summary_lines(plan) -> list[str]:
         reached = "" if report.reached is None else f", reached solution {report.reached}"
         lines.append(f"  goal ({report.kind} of {ik.frame}): {len(ik.solutions)} IK solutions tried{reached}{err}")
     if plan.trajectory is not None:
-        lines.append(f"  trajectory: {plan.trajectory.duration:.3f} s ({plan.trajectory.method})")
+        tr = plan.trajectory
+        proof = "" if plan.trajectory_valid is None else (", proven free" if plan.trajectory_valid else ", NOT proven free")
+        lines.append(f"  trajectory: {tr.duration:.3f} s ({tr.method}, {tr.corners_blended} of {tr.corners} corners "
+                     f"blended{proof})")
     if plan.playback is not None:
         pb = plan.playback
         contacts = "none" if pb.collision_free else f"{pb.obstacle_contacts} steps with obstacle contact"
@@ -258,6 +265,7 @@ def run(args: argparse.Namespace) -> int:
     from manip_planner.query.budget import Budget
     from manip_planner.planners.spec import parse_our_planner
     from manip_planner.execution.playback import KinematicPlayback, PDPlayback
+    from manip_planner.execution.trajectory import TimeParameterization
     from manip_planner.robot.loader import load_robot
     from manip_planner.scene.scene import allow_goal_contact, load_mbm_problem, load_scene
     from manip_planner.collision.arm_checker import check_padding
@@ -277,6 +285,7 @@ def run(args: argparse.Namespace) -> int:
     spec = parse_our_planner(args.planner)
     custom_gains = any(spec.get(k) is not None for k in ("C", "K", "R"))  # the gains not given are the world's
     playback = {"pd": PDPlayback(), "kinematic": KinematicPlayback(), "none": None}[args.playback]
+    timing = TimeParameterization(timing=args.timing)
     with cell_warnings() as seen, cancel_on_sigint() as token:
         budget = Budget(time_limit=args.time_limit, cancel=token)
         if args.mbm is not None:
@@ -299,7 +308,7 @@ def run(args: argparse.Namespace) -> int:
                 space = build_space(load_robot(prob.robot), prob.scene)
             result = plan_mbm(args.mbm, args.problem, spec.build(space), seed=args.seed, budget=budget,
                               playback=playback, postprocess=spec.pipeline(), space=space,
-                              goal_contact=args.allow_goal_contact, **pad)
+                              goal_contact=args.allow_goal_contact, time_parameterization=timing, **pad)
         else:
             if args.allow_goal_contact is not None:
                 raise InvalidParameterError("--allow-goal-contact needs --mbm (a scene file declares [[allow]] instead)")
@@ -313,7 +322,8 @@ def run(args: argparse.Namespace) -> int:
                 robot, scene = load_robot(robot), load_scene(scene)
                 space = build_space(robot, scene)
             result = plan(robot, scene, start, goal, spec.build(space), seed=args.seed, budget=budget,
-                          playback=playback, postprocess=spec.pipeline(), space=space, **pad)
+                          playback=playback, postprocess=spec.pipeline(), space=space,
+                          time_parameterization=timing, **pad)
     for text in seen:
         print(f"warning: {text}")
     for line in _summary_lines(result):

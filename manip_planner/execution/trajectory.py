@@ -8,15 +8,18 @@ Bezier stays in the triangle of its control points) and within ``l_i |u_i - u_{i
 a corner with ``l_i = 0`` is passed at rest. Which ``l_i`` keep the padding is decided by certification
 (:mod:`manip_planner.execution.blend_certify`); this module only times a given blended path.
 
-Timing (:func:`time_parameterize`) is exact and time-optimal for that path with the blends traversed
-at constant parameter speed (linear segments with parabolic blends): each blend is a piece of constant joint
-acceleration ``s_i^2 (u_i - u_{i-1}) / (2 l_i)`` at speed ``s_i``, each straight part a trapezoidal (or
-triangular) speed profile between its blends' speeds, the speeds at the corners the largest that a
-forward and a backward pass over the path allow. The trajectory is piecewise quadratic in time, so
-velocities are piecewise linear and accelerations piecewise constant, and the limits hold at every
-instant by construction: on a straight part ``|u_j| s' <= vmax_j`` and ``|u_j| s'' <= amax_j``; on a
-blend the velocity is a convex combination of its two ends' and the acceleration is constant within
-its bound. Evaluation at any instants is vectorised (no Python per instant).
+Timing (:func:`time_parameterize`) is exact and has no grid: every piece (a straight part's acceleration,
+cruise and braking, and each blend) moves along its curve with constant parameter acceleration, so the
+whole trajectory is a piecewise polynomial evaluated in closed form, vectorised over any instants (no Python
+per instant). The speeds where pieces meet are the largest that a forward pass (accelerating from the start)
+and a backward pass (braking for the goal) allow; each piece is then time-optimal between them (a
+trapezoidal or triangular profile on a straight part, one constant parameter acceleration on a blend). The
+limits hold at every instant by construction, not only at samples: on a straight part ``qd = u s'`` and
+``qdd = u s''`` with ``s' <= V`` and ``|s''| <= A``; on a blend, with path speeds ``s_0, s_1`` at its ends,
+``|qd_j| <= m_j max(s)`` and ``|qdd_j| <= m_j |s_1^2 - s_0^2| / (4 l) + |du_j| max(s)^2 / (2 l)``
+(``m_j = max(|u_{i-1,j}|, |u_{i,j}|)``), and the speeds are chosen within those bounds (see :func:`_lspb`).
+The limits used are the robot's times :data:`LIMIT_SAFETY`. Not modelled: jerk; a blend cannot switch
+from accelerating to cruising inside itself (a few % slower than a time-optimal profile on the same curve).
 
 :func:`stop_and_go` is the same timing with every blend length zero: the exact polyline, at rest at every waypoint.
 """
@@ -34,6 +37,8 @@ from manip_planner.errors import InvalidParameterError, check_positive
 TIMINGS = ("blend", "stop-and-go")
 #: The limits used are the robot's times this (so that rounding never reaches the limit itself).
 LIMIT_SAFETY = 1.0 - 1e-9
+#: Direction changes up to this (per coordinate of the unit directions) are rounding: the path goes straight on.
+STRAIGHT = 1e-12
 
 
 @dataclass(frozen=True)
@@ -130,8 +135,11 @@ class Trajectory:
 
     @property
     def corners(self) -> int:
-        """Interior waypoints of the followed polyline."""
-        return 0 if self.waypoints is None else max(len(self.waypoints) - 2, 0)
+        """Interior waypoints of the followed polyline where it turns (not straight on, to rounding)."""
+        if self.waypoints is None or len(self.waypoints) < 3:
+            return 0
+        u = _directions(self.waypoints)
+        return int(np.count_nonzero(np.any(np.abs(u[1:] - u[:-1]) > STRAIGHT, axis=1)))
 
     @property
     def corners_blended(self) -> int:
@@ -201,7 +209,7 @@ def max_blends(pts: np.ndarray, max_blend: float) -> np.ndarray:
     seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
     out[1:-1] = np.minimum(max_blend, 0.5 * np.minimum(seg[:-1], seg[1:]))
     u = _directions(pts)
-    out[1:-1][np.all(u[1:] == u[:-1], axis=1)] = 0.0
+    out[1:-1][np.all(np.abs(u[1:] - u[:-1]) <= STRAIGHT, axis=1)] = 0.0
     return out
 
 
@@ -331,6 +339,7 @@ def _lspb(pts: np.ndarray, blends: np.ndarray, vlim: np.ndarray, alim: np.ndarra
         vcap = np.minimum(V[:-1], V[1:]) ** 2
         with np.errstate(divide="ignore", invalid="ignore"):
             acc_cap = np.min(np.where(du > 0, 2.0 * l[1:-1, None] * alim / du, np.inf), axis=1)
+        acc_cap[(l[1:-1] == 0.0) & np.all(du <= STRAIGHT, axis=1)] = np.inf  # on a straight line, to rounding
         caps[1:-1] = np.minimum(vcap, acc_cap)
         for i in range(1, n - 1):
             j = m[i - 1] > 0
