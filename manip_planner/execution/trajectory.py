@@ -16,8 +16,8 @@ and a backward pass (braking for the goal) allow; each piece is then time-optima
 trapezoidal or triangular profile on a straight part, one constant parameter acceleration on a blend). The
 limits hold at every instant by construction, not only at samples: on a straight part ``qd = u s'`` and
 ``qdd = u s''`` with ``s' <= V`` and ``|s''| <= A``; on a blend, with path speeds ``s_0, s_1`` at its ends,
-``|qd_j| <= m_j max(s)`` and ``|qdd_j| <= m_j |s_1^2 - s_0^2| / (4 l) + |du_j| max(s)^2 / (2 l)``
-(``m_j = max(|u_{i-1,j}|, |u_{i,j}|)``), and the speeds are chosen within those bounds (see :func:`_lspb`).
+``|qd_j| <= m_j max(s)`` (``m_j = max(|u_{i-1,j}|, |u_{i,j}|)``) and the joint acceleration is linear in the
+curve's parameter, so it is within its limit everywhere when it is at the blend's two ends (see :func:`_lspb`).
 The limits used are the robot's times :data:`LIMIT_SAFETY`. Not modelled: jerk; a blend cannot switch
 from accelerating to cruising inside itself (a few % slower than a time-optimal profile on the same curve).
 
@@ -273,30 +273,53 @@ def stop_and_go(
     return time_parameterize(path, velocity_limits, acceleration_limits, settings, np.zeros(len(_clean(path))))
 
 
-def _speeds(D: np.ndarray, A: np.ndarray, caps: np.ndarray, gain: np.ndarray, m: np.ndarray,
-            acc4l: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _blend_rows(l: np.ndarray, u0: np.ndarray, u1: np.ndarray, alim: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The acceleration limits of blends as bounds ``x_out <= min_r (a_r + b_r x_in)``: ``(a_f, b_f, a_b, b_b)``,
+    ``(B, 2 dof)`` each for ``B`` blends of half-lengths ``l`` (> 0) between directions ``u0`` and ``u1``.
+
+    On a blend with squared path speeds ``x0, x1`` at its ends, the joint acceleration is linear in the
+    curve's parameter, so it is largest at an end: ``qdd_j = u0_j (x1 - x0) / (4 l) + du_j x0 / (2 l)`` at the
+    entry and ``u1_j (x1 - x0) / (4 l) + du_j x1 / (2 l)`` at the exit (``du = u1 - u0``). Each
+    ``|p x_out + q x_in| <= amax_j`` gives ``x_out <= (amax_j - sign(p) q x_in) / |p|``; forward rows bound the
+    exit given the entry, backward rows the entry given the exit. A row with ``p = 0`` bounds ``x_in`` alone
+    and is met whenever ``x_in`` is within the blend's cap (then ``a = inf``)."""
+    du = u1 - u0
+    i4, i2 = 1.0 / (4.0 * l[:, None]), 1.0 / (2.0 * l[:, None])
+    a2 = np.concatenate([alim, alim])[None, :]
+    ends0 = (u0 * i4, du * i2 - u0 * i4)  # entry: coefficients of x1 and x0
+    ends1 = (u1 * i4 + du * i2, -u1 * i4)  # exit: coefficients of x1 and x0
+    out = []
+    for p, q in ((np.hstack([ends0[0], ends1[0]]), np.hstack([ends0[1], ends1[1]])),
+                 (np.hstack([ends0[1], ends1[1]]), np.hstack([ends0[0], ends1[0]]))):
+        keep = np.abs(p) * 4.0 * l[:, None] > 1e-14
+        ap = np.where(keep, np.abs(p), 1.0)
+        out += [np.where(keep, a2 / ap, np.inf), np.where(keep, -np.sign(p) * q / ap, 0.0)]
+    return tuple(out)
+
+
+def _speeds(D: np.ndarray, A: np.ndarray, caps: np.ndarray, rows_f: list, rows_b: list) -> tuple[np.ndarray, np.ndarray]:
     """Largest squared speeds ``(entry, exit)`` at each waypoint's blend (``(N,)`` each; 0 at the path's ends).
 
-    A straight part of length ``D_k`` joins ``x_b <= x_a + 2 A_k D_k``; blend ``i`` joins its entry and exit
-    when ``x_hi <= min_j (acc4l_ij + m_ij x_lo) / (m_ij + gain_ij)`` (the bound of :func:`_lspb`'s blends);
-    both ends of a blend are at most ``caps_i``. A forward pass (accelerating from the start) then a backward
-    pass (braking for the goal) give the largest speeds that meet all of them."""
+    A straight part of length ``D_k`` joins ``|x_b - x_a| <= 2 A_k D_k``; blend ``i`` joins its entry and exit
+    within the rows of :func:`_blend_rows`; both ends of a blend are at most ``caps_i``. A forward pass
+    (accelerating from the start) then a backward pass (braking for the goal) give the largest speeds that meet
+    all of them: each constraint set is convex and holds on the diagonal ``x_in = x_out <= cap``, so lowering
+    one end keeps a pair feasible."""
     n = len(caps)
     e = caps.tolist()
     x = caps.tolist()
     e[0] = x[0] = e[-1] = x[-1] = 0.0
     reach = (2.0 * A * D).tolist()
-    rows = [list(zip((acc4l[i] / (m[i] + gain[i])).tolist(), (m[i] / (m[i] + gain[i])).tolist())) for i in range(n)]
 
-    def through(i: int, lo: float) -> float:
-        return min([a + b * lo for a, b in rows[i]], default=lo)
+    def through(rows: list, lo: float) -> float:
+        return float(np.min(rows[0] + rows[1] * lo)) if rows else lo
 
     for k in range(n - 1):  # forward
         lim = x[k] + reach[k]
         if e[k + 1] > lim:
             e[k + 1] = lim
         if 0 < k + 1 < n - 1:
-            lim = through(k + 1, e[k + 1])
+            lim = through(rows_f[k + 1], e[k + 1])
             if x[k + 1] > lim:
                 x[k + 1] = lim
     for k in range(n - 2, -1, -1):  # backward
@@ -304,7 +327,7 @@ def _speeds(D: np.ndarray, A: np.ndarray, caps: np.ndarray, gain: np.ndarray, m:
         if x[k] > lim:
             x[k] = lim
         if 0 < k < n - 1:
-            lim = through(k, x[k])
+            lim = through(rows_b[k], x[k])
             if e[k] > lim:
                 e[k] = lim
     return np.maximum(np.array(e), 0.0), np.maximum(np.array(x), 0.0)
@@ -317,8 +340,9 @@ def _lspb(pts: np.ndarray, blends: np.ndarray, vlim: np.ndarray, alim: np.ndarra
     ``t(tau) = c1 tau + c2 tau^2 / 2``. Straight part: ``t`` is the distance (rad), ``W1 = u``, ``W2 = 0``, so
     velocity and acceleration are ``u t'`` and ``u t''``, within the limits when ``t' <= V`` and ``|t''| <= A``.
     Blend at corner ``i`` (``t`` in [0, 1], ``W1 = 2 l u_{i-1}``, ``W2 = l (u_i - u_{i-1})``), with path speeds
-    ``s_0, s_1`` at its ends: ``|qd_j| <= m_j max(s)`` and ``|qdd_j| <= m_j |s_1^2 - s_0^2| / (4 l) +
-    |du_j| max(s)^2 / (2 l)``, ``m_j = max(|u_{i-1,j}|, |u_{i,j}|)``; the speeds are chosen within both bounds.
+    ``s_0, s_1`` at its ends: ``|qd_j| <= m_j max(s)`` (``m_j = max(|u_{i-1,j}|, |u_{i,j}|)``; ``s^2`` is linear in
+    ``t``) and ``qdd_j`` is linear in ``t``, so within its limit at both ends means within it all along
+    (:func:`_blend_rows`); the speeds are chosen within both.
     """
     n, dof = pts.shape
     d = np.diff(pts, axis=0)
@@ -330,9 +354,8 @@ def _lspb(pts: np.ndarray, blends: np.ndarray, vlim: np.ndarray, alim: np.ndarra
         A = np.min(np.where(au > 0, alim / au, np.inf), axis=1)  # path acceleration limit per segment, rad/s^2
     l = blends.copy()
     caps = np.zeros(n)
-    gain = [np.zeros(0)] * n
-    mrow = [np.zeros(0)] * n
-    acc4l = [np.zeros(0)] * n
+    rows_f: list = [[]] * n
+    rows_b: list = [[]] * n
     if n > 2:
         du = np.abs(u[1:] - u[:-1])  # (n-2, dof)
         m = np.maximum(au[1:], au[:-1])
@@ -341,10 +364,13 @@ def _lspb(pts: np.ndarray, blends: np.ndarray, vlim: np.ndarray, alim: np.ndarra
             acc_cap = np.min(np.where(du > 0, 2.0 * l[1:-1, None] * alim / du, np.inf), axis=1)
         acc_cap[(l[1:-1] == 0.0) & np.all(du <= STRAIGHT, axis=1)] = np.inf  # on a straight line, to rounding
         caps[1:-1] = np.minimum(vcap, acc_cap)
-        for i in range(1, n - 1):
-            j = m[i - 1] > 0
-            gain[i], mrow[i], acc4l[i] = 2.0 * du[i - 1][j], m[i - 1][j], 4.0 * l[i] * alim[j]
-    e, x = _speeds(np.maximum(L - l[:-1] - l[1:], 0.0), A, caps, gain, mrow, acc4l)
+        on = np.flatnonzero(l[1:-1] > 0.0)
+        if len(on):
+            af, bf, ab, bb = _blend_rows(l[1:-1][on], u[:-1][on], u[1:][on], alim)
+            rows_f, rows_b = list(rows_f), list(rows_b)
+            for r, i in enumerate((on + 1).tolist()):
+                rows_f[i], rows_b[i] = (af[r], bf[r]), (ab[r], bb[r])
+    e, x = _speeds(np.maximum(L - l[:-1] - l[1:], 0.0), A, caps, rows_f, rows_b)
     l[(e <= 0.0) & (x <= 0.0)] = 0.0
     x[l == 0.0] = e[l == 0.0] = np.minimum(e, x)[l == 0.0]
     D = np.maximum(L - l[:-1] - l[1:], 0.0)  # straight part of each segment
