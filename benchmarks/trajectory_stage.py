@@ -5,7 +5,8 @@ run once, and ``solve`` alone once more on the same seed. Per solved query: the 
 (``time_parameterize``), the proof's time (``trajectory_check``: blends and straight parts), the
 trajectory's duration and s/rad, whether it was proven free, the corners blended, and two ratios of
 ``plan()`` to solving: within the same ``plan()`` call (its stages) and of the two separate calls (wall
-clock). With ``--bench DIR`` the same figures are also read from a ``manip-planner bench`` run's records
+clock), and the stage once more in CPU time (``time.process_time``: the machine is shared, and wall times
+carry the other processes' load). With ``--bench DIR`` the same figures are also read from a ``manip-planner bench`` run's records
 (every planner's final path gets the same trajectory stage there, OMPL's simplified paths included).
 
     python benchmarks/trajectory_stage.py --split dev --out results/trajectory/dev.json
@@ -28,6 +29,8 @@ from manip_planner.atomic import write_text
 from manip_planner.bench.problems import problem_seed, select_problems
 from manip_planner.bench.records import load_runs
 from manip_planner.errors import InvalidStateError
+from manip_planner.execution.blend_certify import certify_path
+from manip_planner.execution.trajectory import TimeParameterization, time_parameterize
 from manip_planner.planners import make_planner
 from manip_planner.query.budget import Budget
 
@@ -44,6 +47,7 @@ def _stats(xs: list[float], scale: float = 1.0) -> dict[str, float | int | None]
 
 def run_split(split: str, time_limit: float) -> dict[str, object]:
     rows = []
+    settings = TimeParameterization()
     for prob in select_problems("mbm", split):
         space = prob.world()
         seed = problem_seed(prob, 0)
@@ -73,6 +77,14 @@ def run_split(split: str, time_limit: float) -> dict[str, object]:
                 stage_ratio=(solve_s + traj_s) / solve_s,
                 wall_ratio=plan_wall / solo_wall if solo.solved else None,
             )
+            # the same stage again, in CPU time (the machine is shared: wall times carry other processes' load)
+            c0 = time.process_time()
+            proof = certify_path(space, out.path, settings)
+            c1 = time.process_time()
+            time_parameterize(out.path, space.robot.velocity_limits, space.robot.acceleration_limits, settings,
+                              proof.blends)
+            c2 = time.process_time()
+            row.update(time_param_cpu_s=c2 - c1, trajectory_check_cpu_s=c1 - c0)
         rows.append(row)
         print(f"{prob.name}: {row['status']}" + (f", timing {1e3 * row['time_param_s']:.2f} ms, proof "
               f"{1e3 * row['trajectory_check_s']:.1f} ms, {row['s_per_rad']:.3f} s/rad, x{row['stage_ratio']:.2f}"
@@ -82,6 +94,8 @@ def run_split(split: str, time_limit: float) -> dict[str, object]:
         "split": split, "time_limit_s": time_limit, "problems": len(rows), "timed": len(timed),
         "time_param_ms": _stats([r["time_param_s"] for r in timed], 1e3),
         "trajectory_check_ms": _stats([r["trajectory_check_s"] for r in timed], 1e3),
+        "time_param_cpu_ms": _stats([r["time_param_cpu_s"] for r in timed], 1e3),
+        "trajectory_check_cpu_ms": _stats([r["trajectory_check_cpu_s"] for r in timed], 1e3),
         "s_per_rad": _stats([r["s_per_rad"] for r in timed]),
         "duration_s": _stats([r["duration_s"] for r in timed]),
         "above_1_s_per_rad": sum(r["s_per_rad"] > 1.0 for r in timed),

@@ -63,7 +63,7 @@ __all__ = [
     "make_planner",
     "path_length",
     "solve",
-    # arms (imported on first use: they load MuJoCo, Pinocchio and toppra)
+    # arms (imported on first use: they load MuJoCo and Pinocchio)
     *sorted(
         [
             "ArmAPF", "ArmPlan", "ArmSpace", "CollisionChecker", "GoalRegion", "IKSettings", "IKSolver", "KinematicPlayback", "MBMProblem", "Obstacle",

@@ -99,6 +99,15 @@ def test_metrics_are_sane(small_run):
         if r["length_raw"] and r["waypoints_final"] > 2:
             for k in stages:
                 assert r[k] is not None and r[k] >= 0, f"{where}: {k}"
+    # every solved arm path gets the trajectory stage plan() runs: timed, proven, and its bound is true
+    for r in res.records:
+        if r["solved"] and r.get("trajectory_clearance_bound_m") is not None:
+            where = f"{r['planner']} on {r['problem']}"
+            assert r["time_param_s"] > 0 and r["trajectory_check_s"] > 0 and r["trajectory_s_per_rad"] > 0, where
+            assert r["trajectory_corners_blended"] <= r["trajectory_corners"], where
+            assert r["trajectory_proven"] is True or r["planner"] not in OURS, where
+            if r["trajectory_proven"]:
+                assert r["trajectory_clearance_1khz"] >= r["trajectory_clearance_bound_m"] - 2e-6, where
     # our planners' final paths pass the independent check on these problems
     for r in res.records:
         if r["planner"] in OURS and r["solved"]:

@@ -310,7 +310,9 @@ def test_the_benchmark_measures_exact_and_playback_clearance(table):
     assert abs(m["clearance_exact_final"] - oracle.path_distance(r.path, space.resolution)) < ORACLE_TOL
     assert m["clearance_exact_final"] >= space.padding - ORACLE_TOL
     assert m["playback_contact_steps"] == 0 and 0 < m["playback_clearance"] < 0.3
+    assert m["trajectory_clearance_1khz"] >= space.padding - ORACLE_TOL  # the executed trajectory, at 1 kHz
     assert "median exact clearance (mm)" in table_header() and "playbacks touching" in table_header()
+    assert "median s/rad" in table_header() and "trajectory clearance bound (mm)" in table_header()
 
 
 def test_self_pairs_keep_zero_padding():

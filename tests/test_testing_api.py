@@ -120,7 +120,7 @@ def test_min_clearance(panda_table, planned):
 # -------------------------------------------------------------------------------------- trajectories
 def test_trajectory_within_limits(panda_table, planned):
     robot = panda_table.robot
-    assert_trajectory_within_limits(robot, planned.trajectory, tolerance=0.02)  # TOPP-RA samples can be ~1 % over
+    assert_trajectory_within_limits(robot, planned.trajectory)  # no tolerance: the limits hold by construction
     exact = stop_and_go(planned.path, robot.velocity_limits, robot.acceleration_limits)  # at the limits exactly
     assert_trajectory_within_limits(robot, exact)
 

@@ -233,8 +233,6 @@ def execute_job(job: Job) -> dict[str, object]:
 
 def worker_pid() -> int:
     """This process's pid (engines call it once per worker, which also imports everything)."""
-    import toppra  # noqa: F401
-
     import manip_planner.api  # noqa: F401  (the heavy imports, before the first timed query)
     import manip_planner.spaces.arm  # noqa: F401
 

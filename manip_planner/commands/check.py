@@ -91,7 +91,7 @@ def run(args: argparse.Namespace) -> int:
         for name in args.query:
             suite.query(name)  # unknown names are bad input (exit 2), listed
     selected = len(set(args.query)) if args.query else len(suite.queries)
-    if suite.trajectory is not None:  # the first TOPP-RA call's set-up (about 1 s), before any query runs
+    if suite.trajectory is not None:  # the trajectory stage's warm-up, before any query runs
         from manip_planner.api import warm_up_trajectory
 
         warm_up_trajectory(suite.robot, suite.trajectory)

@@ -1,8 +1,8 @@
 """A time-parameterised trajectory as a controller takes it: samples at a stated rate, as JSON or CSV.
 
 :func:`sample_trajectory` evaluates a :class:`~manip_planner.execution.trajectory.Trajectory` at ``rate`` Hz
-through its own exact evaluation (:meth:`Trajectory.sample`: the spline and TOPP-RA's timing, or
-the stop-and-go profile), never by interpolating stored samples, and always includes the final
+through its own exact evaluation (:meth:`Trajectory.sample`: the closed-form pieces of the blended or
+stop-and-go timing), never by interpolating stored samples, and always includes the final
 instant (so the last sample is the goal, at rest). :func:`write_csv` writes one row per sample::
 
     time_s,panda_joint1_pos_rad,...,panda_joint1_vel_rad_s,...,panda_joint1_acc_rad_s2,...
@@ -50,7 +50,7 @@ class TrajectorySamples:
         units: ``"rad"`` or ``"m"`` per joint (velocities and accelerations per s and per s^2).
         times: ``(T,)`` s.
         positions, velocities, accelerations: ``(T, dof)``.
-        method: how it was timed (``"toppra"`` or ``"stop-and-go"``).
+        method: how it was timed (``"blend"`` or ``"stop-and-go"``).
     """
 
     rate_hz: float

@@ -35,7 +35,7 @@ class SuiteFile(pytest.File):
             yield SuiteQuery.from_parent(self, name=query.name, query=query)
 
     def setup(self) -> None:
-        """Before the file's first query: TOPP-RA's one-time set-up (about 1 s), as ``manip-planner check`` does."""
+        """Before the file's first query: the trajectory stage's warm-up, as ``manip-planner check`` does."""
         if self.suite.trajectory is not None:
             warm_up_trajectory(self.suite.robot, self.suite.trajectory)
 
