@@ -21,7 +21,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-import toppra as ta
 import toppra.algorithm as algo
 import toppra.constraint as constraint
 from toppra.interpolator import AbstractGeometricPath
@@ -125,7 +124,7 @@ def roboplan_timer(robot):
     names = scene.getJointNames()
     text = "joint_limits:\n" + "".join(
         f"  {n}:\n    has_velocity_limits: true\n    max_velocity: [{v}]\n    has_acceleration_limits: true\n"
-        f"    max_acceleration: [{a}]\n" for n, v, a in zip(names, robot.velocity_limits, robot.acceleration_limits))
+        f"    max_acceleration: [{a}]\n" for n, v, a in zip(names, robot.velocity_limits, robot.acceleration_limits, strict=True))
     with tempfile.NamedTemporaryFile("w", suffix=".yaml") as fh:
         fh.write(text)
         fh.flush()

@@ -16,7 +16,6 @@ and returns all of it in an :class:`ArmPlan`.
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -24,7 +23,6 @@ from pathlib import Path
 
 import numpy as np
 
-from manip_planner.query.budget import Budget, CancelToken
 from manip_planner.errors import (
     InvalidParameterError,
     InvalidStateError,
@@ -33,21 +31,21 @@ from manip_planner.errors import (
     UnknownNameError,
     check_real_coordinates,
 )
-from manip_planner.query.goals import Goal, GoalSet, JointGoal, PoseGoal, PositionGoal
-from manip_planner.query.ik import IKSettings
+from manip_planner.execution.blend_certify import PathCertificate, certify_path
+from manip_planner.execution.export import check_rate, joint_units, sample_trajectory
+from manip_planner.execution.playback import KinematicPlayback, PDPlayback, PlaybackReport, Player
+from manip_planner.execution.trajectory import TimeParameterization, Trajectory, time_parameterize
 from manip_planner.paths import densify
 from manip_planner.planners import RRTConnect, make_planner
-from manip_planner.execution.playback import KinematicPlayback, PDPlayback, PlaybackReport, Player
 from manip_planner.postprocess import Pipeline
-from manip_planner.query.solve import VERIFY_RESOLUTION_FACTOR, solve
+from manip_planner.query.budget import Budget, CancelToken
+from manip_planner.query.goals import Goal, GoalSet, JointGoal, PoseGoal, PositionGoal
+from manip_planner.query.ik import IKSettings
 from manip_planner.query.result import FrozenDict, PlanResult, Status
+from manip_planner.query.solve import solve
 from manip_planner.robot.loader import Robot, load_robot
 from manip_planner.scene.scene import MBMProblem, Scene, allow_goal_contact, load_mbm_problem, load_scene
-from manip_planner.execution.blend_certify import PathCertificate, certify_path
-from manip_planner.execution.trajectory import TimeParameterization, Trajectory, time_parameterize
-from manip_planner.execution.export import check_rate, joint_units, sample_trajectory
 from manip_planner.spaces.arm import ArmSpace
-
 
 
 @dataclass(frozen=True)

@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from arm_support import MBM
 from padding_support import CoalDistance
+
 from manip_planner import plan
 from manip_planner.bench.problems import problem_seed, select_problems
 from manip_planner.collision.certify import PROVEN
@@ -112,6 +112,10 @@ def test_a_blend_through_an_obstacle_is_refused():
     assert refused == 5
 
 
+def _blend(length, u_in, u_out, t):
+    return 2 * length * u_in * t + length * (u_out - u_in) * t * t
+
+
 def test_the_cone_profile_bounds_every_chord_of_a_blend():
     """The chord from q(t) to q(t') of a blend is 2 l (t' - t) w with |w| <= the cone profile's bound."""
     rng = np.random.default_rng(3)
@@ -123,8 +127,7 @@ def test_the_cone_profile_bounds_every_chord_of_a_blend():
         bound = cone_profile(space.checker, u_in, u_out)[-7:]
         length = rng.uniform(0.01, 0.3)
         t0, t1 = np.sort(rng.random(2))
-        q = lambda t: 2 * length * u_in * t + length * (u_out - u_in) * t * t  # noqa: E731
-        w = (q(t1) - q(t0)) / (2 * length * (t1 - t0))
+        w = (_blend(length, u_in, u_out, t1) - _blend(length, u_in, u_out, t0)) / (2 * length * (t1 - t0))
         assert np.all(np.abs(w) <= bound + 1e-12)
 
 

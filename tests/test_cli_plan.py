@@ -61,3 +61,20 @@ def test_typed_errors_reach_the_caller():
 )
 def test_parse_configuration(text, value):
     assert plan_command.parse_configuration(text) == value
+
+
+def test_timing_is_a_stated_choice(tmp_path, capsys):
+    """Blends by default (proven free, said in the summary); stop-and-go only when asked for; a wrong
+    choice is refused with the valid ones listed."""
+    blend, stop = tmp_path / "blend.json", tmp_path / "stop.json"
+    assert _main(["plan", "--scene", "shelf", "--goal", "mid_right", "--playback", "none", "--json", str(blend)]) == 0
+    assert "corners blended, proven free)" in capsys.readouterr().out
+    assert _main(["plan", "--scene", "shelf", "--goal", "mid_right", "--playback", "none", "--timing", "stop-and-go",
+                  "--json", str(stop)]) == 0
+    b, s = json.loads(blend.read_text())["trajectory"], json.loads(stop.read_text())["trajectory"]
+    assert b["method"] == "blend" and b["corners_blended"] == b["corners"] > 0 and b["collision_free"] is True
+    assert s["method"] == "stop-and-go" and s["corners_blended"] == 0 and s["collision_free"] is True
+    assert s["duration_s"] > 1.5 * b["duration_s"]
+    with pytest.raises(SystemExit) as info:
+        _main(["plan", "--scene", "shelf", "--goal", "mid_right", "--timing", "spline"])
+    assert info.value.code == 2 and "blend" in capsys.readouterr().err

@@ -91,18 +91,18 @@ def test_the_executed_path_is_the_polyline_with_bounded_blends():
 
 def test_a_blend_is_the_quadratic_bezier_of_its_corner():
     path = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0]])
-    l = 0.3
-    traj = time_parameterize(path, VMAX, AMAX, blends=np.array([0.0, l, 0.0]))
-    a, c, b = np.array([1.0 - l, 0.0, 0.0]), path[1], np.array([1.0, l, 0.0])
+    half = 0.3
+    traj = time_parameterize(path, VMAX, AMAX, blends=np.array([0.0, half, 0.0]))
+    a, c, b = np.array([1.0 - half, 0.0, 0.0]), path[1], np.array([1.0, half, 0.0])
     dense = traj.sample(20_000).positions
     mid = (a + 2 * c + b) / 4  # the Bezier's midpoint
     assert np.min(np.linalg.norm(dense - mid, axis=1)) < 1e-4
-    inside = (dense[:, 0] > 1.0 - l) & (dense[:, 1] < l)
-    # every blend state satisfies the Bezier's implicit equation: sqrt(1 - x / l') + sqrt(y / l') = 1 here
+    inside = (dense[:, 0] > 1.0 - half) & (dense[:, 1] < half)
+    # every blend state satisfies this Bezier's implicit equation: sqrt(x / half) + sqrt(y / half) = 1
     x, y = 1.0 - dense[inside, 0], dense[inside, 1]
-    assert np.allclose(np.sqrt(x / l) + np.sqrt(y / l), 1.0, atol=1e-6)
+    assert np.allclose(np.sqrt(x / half) + np.sqrt(y / half), 1.0, atol=1e-6)
     assert traj.corners == 1 and traj.corners_blended == 1
-    assert traj.deviation() == pytest.approx(l * np.sqrt(2) / 4)
+    assert traj.deviation() == pytest.approx(half * np.sqrt(2) / 4)
 
 
 def test_straight_and_collinear_paths_time_as_the_analytic_trapezoid():

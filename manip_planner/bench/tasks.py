@@ -25,10 +25,7 @@ import os
 import time
 import traceback
 from collections import OrderedDict
-from collections.abc import Callable
 from dataclasses import dataclass
-
-import numpy as np
 
 from manip_planner.batch.execute import STATUS_ERROR, STATUS_HUNG, STATUS_WORKER_DIED
 from manip_planner.bench import groups, ompl_adapter

@@ -21,10 +21,10 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import warnings
 import json
 import math
 import re
+import warnings
 from pathlib import Path
 
 from manip_planner.atomic import write_text
@@ -262,13 +262,13 @@ def cell_warnings():
 def run(args: argparse.Namespace) -> int:
     """Run ``plan``; returns the exit code."""
     from manip_planner.api import build_space, plan, plan_mbm
-    from manip_planner.query.budget import Budget
-    from manip_planner.planners.spec import parse_our_planner
+    from manip_planner.collision.arm_checker import check_padding
     from manip_planner.execution.playback import KinematicPlayback, PDPlayback
     from manip_planner.execution.trajectory import TimeParameterization
+    from manip_planner.planners.spec import parse_our_planner
+    from manip_planner.query.budget import Budget
     from manip_planner.robot.loader import load_robot
     from manip_planner.scene.scene import allow_goal_contact, load_mbm_problem, load_scene
-    from manip_planner.collision.arm_checker import check_padding
 
     check_rate(args.rate, "--rate")
     check_outputs({"--json": args.json, "--rrd": args.rrd, "--csv": args.csv},

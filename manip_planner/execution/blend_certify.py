@@ -123,7 +123,7 @@ def _can_blend(space) -> bool:
 
 
 def certify_path(
-    space, path: np.ndarray, settings: TimeParameterization = TimeParameterization(),
+    space, path: np.ndarray, settings: TimeParameterization | None = None,
     deadline: float | None = None, cancel: CancelToken | None = None,
 ) -> PathCertificate:
     """Choose the blends of ``path`` (the longest proven among ``settings.max_blend`` and its thirds, per corner)
@@ -133,6 +133,7 @@ def certify_path(
     passed at rest (counted in ``out_of_time``); the straight parts are proven regardless, unless ``cancel``
     is set (then ``proven`` is ``None``).
     """
+    settings = TimeParameterization() if settings is None else settings
     pts = clean_path(path)
     n = len(pts)
     blends = np.zeros(n)

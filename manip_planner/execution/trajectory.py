@@ -273,9 +273,9 @@ def stop_and_go(
     return time_parameterize(path, velocity_limits, acceleration_limits, settings, np.zeros(len(_clean(path))))
 
 
-def _blend_rows(l: np.ndarray, u0: np.ndarray, u1: np.ndarray, alim: np.ndarray) -> tuple[np.ndarray, ...]:
+def _blend_rows(half: np.ndarray, u0: np.ndarray, u1: np.ndarray, alim: np.ndarray) -> tuple[np.ndarray, ...]:
     """The acceleration limits of blends as bounds ``x_out <= min_r (a_r + b_r x_in)``: ``(a_f, b_f, a_b, b_b)``,
-    ``(B, 2 dof)`` each for ``B`` blends of half-lengths ``l`` (> 0) between directions ``u0`` and ``u1``.
+    ``(B, 2 dof)`` each for ``B`` blends of half-lengths ``half`` (``l`` below, > 0) between directions ``u0`` and ``u1``.
 
     On a blend with squared path speeds ``x0, x1`` at its ends, the joint acceleration is linear in the
     curve's parameter, so it is largest at an end: ``qdd_j = u0_j (x1 - x0) / (4 l) + du_j x0 / (2 l)`` at the
@@ -284,14 +284,14 @@ def _blend_rows(l: np.ndarray, u0: np.ndarray, u1: np.ndarray, alim: np.ndarray)
     exit given the entry, backward rows the entry given the exit. A row with ``p = 0`` bounds ``x_in`` alone
     and is met whenever ``x_in`` is within the blend's cap (then ``a = inf``)."""
     du = u1 - u0
-    i4, i2 = 1.0 / (4.0 * l[:, None]), 1.0 / (2.0 * l[:, None])
+    i4, i2 = 1.0 / (4.0 * half[:, None]), 1.0 / (2.0 * half[:, None])
     a2 = np.concatenate([alim, alim])[None, :]
     ends0 = (u0 * i4, du * i2 - u0 * i4)  # entry: coefficients of x1 and x0
     ends1 = (u1 * i4 + du * i2, -u1 * i4)  # exit: coefficients of x1 and x0
     out = []
     for p, q in ((np.hstack([ends0[0], ends1[0]]), np.hstack([ends0[1], ends1[1]])),
                  (np.hstack([ends0[1], ends1[1]]), np.hstack([ends0[0], ends1[0]]))):
-        keep = np.abs(p) * 4.0 * l[:, None] > 1e-14
+        keep = np.abs(p) * 4.0 * half[:, None] > 1e-14
         ap = np.where(keep, np.abs(p), 1.0)
         out += [np.where(keep, a2 / ap, np.inf), np.where(keep, -np.sign(p) * q / ap, 0.0)]
     return tuple(out)
@@ -352,28 +352,27 @@ def _lspb(pts: np.ndarray, blends: np.ndarray, vlim: np.ndarray, alim: np.ndarra
     with np.errstate(divide="ignore"):
         V = np.min(np.where(au > 0, vlim / au, np.inf), axis=1)  # path speed limit per segment, rad/s
         A = np.min(np.where(au > 0, alim / au, np.inf), axis=1)  # path acceleration limit per segment, rad/s^2
-    l = blends.copy()
+    half = blends.copy()
     caps = np.zeros(n)
     rows_f: list = [[]] * n
     rows_b: list = [[]] * n
     if n > 2:
         du = np.abs(u[1:] - u[:-1])  # (n-2, dof)
-        m = np.maximum(au[1:], au[:-1])
         vcap = np.minimum(V[:-1], V[1:]) ** 2
         with np.errstate(divide="ignore", invalid="ignore"):
-            acc_cap = np.min(np.where(du > 0, 2.0 * l[1:-1, None] * alim / du, np.inf), axis=1)
-        acc_cap[(l[1:-1] == 0.0) & np.all(du <= STRAIGHT, axis=1)] = np.inf  # on a straight line, to rounding
+            acc_cap = np.min(np.where(du > 0, 2.0 * half[1:-1, None] * alim / du, np.inf), axis=1)
+        acc_cap[(half[1:-1] == 0.0) & np.all(du <= STRAIGHT, axis=1)] = np.inf  # on a straight line, to rounding
         caps[1:-1] = np.minimum(vcap, acc_cap)
-        on = np.flatnonzero(l[1:-1] > 0.0)
+        on = np.flatnonzero(half[1:-1] > 0.0)
         if len(on):
-            af, bf, ab, bb = _blend_rows(l[1:-1][on], u[:-1][on], u[1:][on], alim)
+            af, bf, ab, bb = _blend_rows(half[1:-1][on], u[:-1][on], u[1:][on], alim)
             rows_f, rows_b = list(rows_f), list(rows_b)
             for r, i in enumerate((on + 1).tolist()):
                 rows_f[i], rows_b[i] = (af[r], bf[r]), (ab[r], bb[r])
-    e, x = _speeds(np.maximum(L - l[:-1] - l[1:], 0.0), A, caps, rows_f, rows_b)
-    l[(e <= 0.0) & (x <= 0.0)] = 0.0
-    x[l == 0.0] = e[l == 0.0] = np.minimum(e, x)[l == 0.0]
-    D = np.maximum(L - l[:-1] - l[1:], 0.0)  # straight part of each segment
+    e, x = _speeds(np.maximum(L - half[:-1] - half[1:], 0.0), A, caps, rows_f, rows_b)
+    half[(e <= 0.0) & (x <= 0.0)] = 0.0
+    x[half == 0.0] = e[half == 0.0] = np.minimum(e, x)[half == 0.0]
+    D = np.maximum(L - half[:-1] - half[1:], 0.0)  # straight part of each segment
     xa, xb = x[:-1], e[1:]
     sa, sb = np.sqrt(xa), np.sqrt(xb)
     vp = np.minimum(V, np.sqrt(np.maximum(A * D + 0.5 * (xa + xb), 0.0)))
@@ -391,7 +390,7 @@ def _lspb(pts: np.ndarray, blends: np.ndarray, vlim: np.ndarray, alim: np.ndarra
     W2 = np.zeros((S, 4, dof))
     c1 = np.zeros((S, 4))
     c2 = np.zeros((S, 4))
-    base = pts[:-1] + l[:-1, None] * u
+    base = pts[:-1] + half[:-1, None] * u
     dt[:, 0], dt[:, 1], dt[:, 2] = t1, t2, t3
     P[:, 0] = base
     P[:, 1] = base + d1[:, None] * u
@@ -400,12 +399,12 @@ def _lspb(pts: np.ndarray, blends: np.ndarray, vlim: np.ndarray, alim: np.ndarra
     c1[:, 0], c1[:, 1], c1[:, 2] = sa, vp, vp
     c2[:, 0], c2[:, 2] = A, -A
     if n > 2:
-        lb = l[1:-1]
-        on = lb > 0
-        safe = np.where(on, lb, 1.0)
+        lb = half[1:-1]
+        blended = lb > 0
+        safe = np.where(blended, lb, 1.0)
         r0, r1 = np.sqrt(e[1:-1]) / (2.0 * safe), np.sqrt(x[1:-1]) / (2.0 * safe)  # parameter speeds at the ends
         with np.errstate(divide="ignore", invalid="ignore"):
-            dt[:-1, 3] = np.where(on, 2.0 / np.where(r0 + r1 > 0, r0 + r1, 1.0), 0.0)
+            dt[:-1, 3] = np.where(blended, 2.0 / np.where(r0 + r1 > 0, r0 + r1, 1.0), 0.0)
         P[:-1, 3] = pts[1:-1] - lb[:, None] * u[:-1]
         W1[:-1, 3] = 2.0 * lb[:, None] * u[:-1]
         W2[:-1, 3] = lb[:, None] * (u[1:] - u[:-1])
@@ -414,7 +413,7 @@ def _lspb(pts: np.ndarray, blends: np.ndarray, vlim: np.ndarray, alim: np.ndarra
     flat = [a.reshape(S * 4, *a.shape[2:]) for a in (dt, P, W1, W2, c1, c2)]
     keep = flat[0] > 0
     dt, P, W1, W2, c1, c2 = (a[keep] for a in flat)
-    method = "blend" if np.any(l[1:-1] > 0) else "stop-and-go"
+    method = "blend" if np.any(half[1:-1] > 0) else "stop-and-go"
     if not len(dt):
         return _static(pts[0], method)
     t0 = np.concatenate([[0.0], np.cumsum(dt)[:-1]])
@@ -442,7 +441,7 @@ def _lspb(pts: np.ndarray, blends: np.ndarray, vlim: np.ndarray, alim: np.ndarra
 
     times = _sample_times(duration, rate)
     return Trajectory(times, evaluate(times, 0), evaluate(times, 1), evaluate(times, 2), method, evaluate,
-                      pts.copy(), l)
+                      pts.copy(), half)
 
 
 __all__ = ["LIMIT_SAFETY", "TIMINGS", "TimeParameterization", "Trajectory", "clean_path", "max_blends",
