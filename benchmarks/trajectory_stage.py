@@ -122,7 +122,8 @@ def from_bench(folder: Path) -> dict[str, object]:
             "s_per_rad": _stats([r["trajectory_s_per_rad"] for r in rs]),
             "above_1_s_per_rad": sum(r["trajectory_s_per_rad"] > 1.0 for r in rs),
             "unproven": sum(r.get("trajectory_proven") is not True for r in rs),
-            "clearance_bound_min_mm": 1e3 * min(r["trajectory_clearance_bound_m"] for r in rs),
+            "clearance_bound_min_mm": 1e3 * min((r["trajectory_clearance_bound_m"] for r in rs
+                                                 if r.get("trajectory_proven") is True), default=float("nan")),
             "clearance_1khz_min_mm": 1e3 * min(r["trajectory_clearance_1khz"] for r in rs
                                                if r.get("trajectory_clearance_1khz") is not None),
             "playbacks_touching": sum((r.get("playback_contact_steps") or 0) > 0 for r in rs),

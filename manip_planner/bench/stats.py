@@ -92,7 +92,7 @@ def summarize(records: Sequence[dict]) -> dict[tuple[str, str], dict[str, object
                                              if r.get("trajectory_s_per_rad") is not None), default=None),
             "trajectory_unproven": sum(r.get("trajectory_proven") is False for r in ok),
             "trajectory_clearance_bound_min": min((r["trajectory_clearance_bound_m"] for r in ok
-                                                   if r.get("trajectory_clearance_bound_m") is not None), default=None),
+                                                   if r.get("trajectory_proven") is True), default=None),
             "trajectory_clearance_1khz_min": min((r["trajectory_clearance_1khz"] for r in ok
                                                   if r.get("trajectory_clearance_1khz") is not None), default=None),
         }
