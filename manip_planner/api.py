@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Mapping
+from typing import TypedDict, Unpack
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -275,51 +276,52 @@ def plan(
             message = f"goal: {result.message}"
     if not result.solved or time_parameterization is None:
         return ArmPlan(result, None, None, space, timings=dict(result.stage_times), message=message)
-    stages = _after_planning(space, result, budget, t_query, time_parameterization, playback)
-    return ArmPlan(result, space=space, timings={**result.stage_times, **stages.pop("timings")}, **stages)
+    return _after_planning(space, result, budget, t_query, time_parameterization, playback)
 
 
 def _after_planning(
     space: ArmSpace, result: PlanResult, budget: Budget, t_query: float,
     settings: TimeParameterization, playback: PDPlayback | KinematicPlayback | None,
-) -> dict[str, object]:
-    """The trajectory and playback stages of a solved ``result``: the :class:`ArmPlan` fields they fill."""
+) -> ArmPlan:
+    """The trajectory and playback stages of a solved ``result``, and the query's :class:`ArmPlan`."""
+    assert result.path is not None, "called for a solved result, which has its path"
     robot_obj = space.robot
-    timings: dict[str, float] = {}
-    out: dict[str, object] = {"trajectory": None, "playback": None, "timings": timings}
+    timings: dict[str, float] = dict(result.stage_times)
+    traj: Trajectory | None = None
+    proof: PathCertificate | None = None
+
+    def done(trajectory_status: Status, message: str, valid: bool | None = None, report: PlaybackReport | None = None,
+             playback_status: Status | None = None) -> ArmPlan:
+        return ArmPlan(result, traj, report, space, timings=timings, trajectory_valid=valid, message=message,
+                       trajectory_status=trajectory_status, playback_status=playback_status, certificate=proof)
+
     deadline = None if budget.time_limit is None else t_query + budget.time_limit
     if budget.cancel is not None and budget.cancel.cancelled:
-        return {**out, "trajectory_status": Status.CANCELLED, "message": "cancelled before the trajectory stage"}
+        return done(Status.CANCELLED, "cancelled before the trajectory stage")
     t0 = time.perf_counter()
     stage_deadline = t0 + settings.budget if deadline is None else max(deadline, t0 + settings.budget)
     proof = certify_path(space, result.path, settings, stage_deadline, budget.cancel)
     timings["trajectory_check"] = time.perf_counter() - t0
-    out["certificate"] = proof
     if proof.proven is None:
-        return {**out, "trajectory_status": Status.CANCELLED, "message": "cancelled while proving the trajectory free"}
+        return done(Status.CANCELLED, "cancelled while proving the trajectory free")
     t0 = time.perf_counter()
     traj = time_parameterize(result.path, robot_obj.velocity_limits, robot_obj.acceleration_limits, settings,
                              proof.blends)
     timings["time_parameterize"] = time.perf_counter() - t0
-    out["trajectory"] = traj
     valid = bool(proof.proven)
     message = proof.message
-    out["trajectory_valid"] = valid
     if not valid:
-        return {**out, "trajectory_status": Status.VERIFICATION_FAILED,
-                "message": f"the executed trajectory could not be proven free: {message}"}
-    out.update(trajectory_status=Status.SOLVED, message=message)
+        return done(Status.VERIFICATION_FAILED, f"the executed trajectory could not be proven free: {message}", valid)
     if playback is None:
-        return out
+        return done(Status.SOLVED, message, valid)
     if budget.cancel is not None and budget.cancel.cancelled:
-        return {**out, "playback_status": Status.CANCELLED, "message": "cancelled before the playback"}
+        return done(Status.SOLVED, "cancelled before the playback", valid, None, Status.CANCELLED)
     t0 = time.perf_counter()
     report = Player(robot_obj, space.scene, playback).play(traj, cancel=budget.cancel)
     timings["playback"] = time.perf_counter() - t0
-    out.update(playback=report, playback_status=Status.SOLVED)
     if report.cancelled:
-        out.update(playback_status=Status.CANCELLED, message="cancelled during the playback")
-    return out
+        return done(Status.SOLVED, "cancelled during the playback", valid, report, Status.CANCELLED)
+    return done(Status.SOLVED, message, valid, report, Status.SOLVED)
 
 
 def resolve_goal(space: ArmSpace, goal: object) -> np.ndarray | Goal:
@@ -375,6 +377,19 @@ def trajectory_free(
     return True
 
 
+class PlanOptions(TypedDict, total=False):
+    """The keyword options of :func:`plan` that :func:`plan_mbm` passes on (all but ``space``)."""
+
+    seed: int | np.random.Generator
+    time_limit: float | None
+    budget: Budget | None
+    postprocess: Pipeline | None
+    time_parameterization: TimeParameterization | None
+    playback: PDPlayback | KinematicPlayback | None
+    ik: IKSettings | None
+    padding: float | None
+
+
 def plan_mbm(
     path: str | Path,
     problem: int,
@@ -382,7 +397,8 @@ def plan_mbm(
     *,
     robot: Robot | str | None = None,
     goal_contact: float | None = None,
-    **kwargs: object,
+    space: ArmSpace | None = None,
+    **kwargs: Unpack[PlanOptions],
 ) -> ArmPlan:
     """Plan one MotionBenchMaker problem (by its ``id``) the same way as :func:`plan`.
 
@@ -401,7 +417,7 @@ def plan_mbm(
         prob = allow_goal_contact(prob, goal_contact)
     robot_obj = load_robot(robot or prob.robot) if not isinstance(robot, Robot) else robot
     _check_joint_names(prob, robot_obj)
-    space = kwargs.pop("space", None) or build_space(robot_obj, prob.scene)
+    space = space or build_space(robot_obj, prob.scene)
     for which, q in (("start", prob.start), ("goal", prob.goal)):
         try:
             space.validate_state(q, which)

@@ -11,8 +11,8 @@ from collections.abc import Sequence
 from manip_planner.bench import ompl_adapter
 from manip_planner.bench.ompl_adapter import Outcome
 from manip_planner.bench.problems import Problem
-from manip_planner.query.budget import Budget
 from manip_planner.planners.spec import PlannerSpec
+from manip_planner.query.budget import Budget
 from manip_planner.query.solve import solve
 from manip_planner.spaces.base import PlanningSpace
 
@@ -70,7 +70,7 @@ def run_group(group: Sequence[PlannerSpec], problem: Problem, space: PlanningSpa
     if group[0].is_ompl:
         ours = group[0].get("validator", "ompl") == "ours"
         outs = ompl_adapter.run_ompl(space, start, goal, seed, time_limit, tuple(s.kind for s in group),
-                                     planner_range=group[0].get("range"),
+                                     planner_range=group[0].number("range"),
                                      motion_validator=space.motion_validator if ours else None)
         by_kind = {o.planner: o for o in outs}
         result = []

@@ -17,12 +17,18 @@ from __future__ import annotations
 
 import weakref
 from collections.abc import Callable
+from typing import TYPE_CHECKING, TypeVar
 
 import numpy as np
 
 from manip_planner.paths import densify, path_length, segment_lengths, turning_angles
 from manip_planner.query.result import CheckCounts
-from manip_planner.spaces.base import PlanningSpace
+from manip_planner.spaces.base import PaddedSpace, PlanningSpace
+
+if TYPE_CHECKING:
+    from manip_planner.execution.trajectory import Trajectory
+
+_Space = TypeVar("_Space", bound=PlanningSpace)
 
 #: The independent check tests states this fraction of the space's resolution apart.
 INDEPENDENT_RESOLUTION_FACTOR = 0.1
@@ -125,7 +131,7 @@ def min_clearance(space: PlanningSpace, path: np.ndarray | None) -> float | None
 
 
 def path_and_playback_clearance(space: PlanningSpace, path: np.ndarray | None,
-                                 trajectory: object | None = None) -> dict[str, object]:
+                                 trajectory: Trajectory | None = None) -> dict[str, object]:
     """Exact clearance of an arm's final path, of its executed trajectory and of its PD playback (m, capped at
     :data:`ARM_CLEARANCE_CAP_M`), and the playback's steps with a robot-obstacle contact; ``{}`` for other
     spaces or no path.
@@ -138,9 +144,11 @@ def path_and_playback_clearance(space: PlanningSpace, path: np.ndarray | None,
     clearance is taken at every 4th 2 ms step (joined by states ``space.resolution`` apart).
     Keys: ``clearance_exact_final``, ``trajectory_clearance_1khz``, ``playback_contact_steps``, ``playback_clearance``.
     """
-    robot, scene = getattr(space, "robot", None), getattr(space, "scene", None)
-    if path is None or len(path) == 0 or robot is None or scene is None or not hasattr(robot, "velocity_limits"):
+    from manip_planner.spaces.arm import ArmSpace
+
+    if path is None or len(path) == 0 or not isinstance(space, ArmSpace):
         return {}
+    robot, scene = space.robot, space.scene
     from manip_planner.bench.trajectory_stage import time_parameterizer
     from manip_planner.execution.playback import PDPlayback, Player
     from manip_planner.testing import path_clearance
@@ -165,10 +173,10 @@ def path_and_playback_clearance(space: PlanningSpace, path: np.ndarray | None,
     return out
 
 
-def _departure_space(space: PlanningSpace, path: np.ndarray | None) -> PlanningSpace:
+def _departure_space(space: _Space, path: np.ndarray | None) -> _Space:
     """``space`` at the padding ``path`` keeps everywhere, its departures from a start or goal within the
     padding included (:func:`manip_planner.query.departure.departure_floor`); ``space`` itself without padding."""
-    if path is None or len(path) == 0 or getattr(space, "padding", 0.0) <= 0.0:
+    if path is None or len(path) == 0 or not isinstance(space, PaddedSpace) or space.padding <= 0.0:
         return space
     from manip_planner.query.departure import departure_floor
 
@@ -227,7 +235,7 @@ def evaluate(
     time_limit: float,
     identity: dict[str, object],
     problem_valid: bool,
-    time_parameterize: Callable[[PlanningSpace, np.ndarray], tuple[object, dict]] | None = None,
+    time_parameterize: Callable[[PlanningSpace, np.ndarray], tuple[Trajectory, dict]] | None = None,
     independent_factor: float = INDEPENDENT_RESOLUTION_FACTOR,
 ) -> dict[str, object]:
     """One ``runs.jsonl`` record for ``outcome``.

@@ -39,18 +39,18 @@ whatever ran before in the same process.
 
 from __future__ import annotations
 
-import importlib.util
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from manip_planner.query.budget import Budget
-from manip_planner.errors import ManipPlannerError
-from manip_planner.postprocess import Pipeline
-from manip_planner.query.result import CheckCounts, Status
 from manip_planner.collision.motion import MotionValidator
+from manip_planner.errors import MissingExtraError
+from manip_planner.extras import install_hint, is_importable
+from manip_planner.postprocess import Pipeline
+from manip_planner.query.budget import Budget
+from manip_planner.query.result import CheckCounts, Status
 from manip_planner.spaces.base import PlanningSpace
 
 RAW, SIMPLIFIED, OURS = "ompl-rrtconnect", "ompl-rrtconnect-simplified", "ompl-rrtconnect+ours"
@@ -58,16 +58,16 @@ RAW, SIMPLIFIED, OURS = "ompl-rrtconnect", "ompl-rrtconnect-simplified", "ompl-r
 VARIANTS = (RAW, SIMPLIFIED, OURS)
 
 
-class OMPLUnavailableError(ManipPlannerError, ImportError):
+class OMPLUnavailableError(MissingExtraError):
     """OMPL's Python bindings are not installed (they come with the ``bench`` extra)."""
 
 
-INSTALL_HINT = "install the bench extra: pip install 'manip_planner[bench]' (PyPI package ompl>=2.0)"
+INSTALL_HINT = f"install the bench extra: {install_hint('bench')} (PyPI package ompl>=2.0)"
 
 
 def ompl_available() -> bool:
     """True when ``import ompl`` would find the bindings (nothing is imported)."""
-    return importlib.util.find_spec("ompl") is not None
+    return is_importable("ompl")
 
 
 def require_ompl():
@@ -141,8 +141,8 @@ def ompl_motion_validator(ob, si, space: PlanningSpace, validator: MotionValidat
 
         def checkMotion(self, s1, s2, *last) -> bool:
             b = [s2[i] for i in idx]
-            for x, l, h in zip(b, lo, hi):
-                if not l <= x <= h:
+            for x, low, high in zip(b, lo, hi, strict=True):
+                if not low <= x <= high:
                     return False
             return bool(check(np.array([s1[i] for i in idx]), np.array(b)))
 
@@ -159,7 +159,7 @@ def run_ompl(
     planner_range: float | None = None,
     postprocess: Pipeline | None = None,
     motion_validator: MotionValidator | None = None,
-    goal_states: "Sequence[np.ndarray] | None" = None,
+    goal_states: Sequence[np.ndarray] | None = None,
 ) -> list[Outcome]:
     """Plan once with OMPL's RRTConnect and return one :class:`Outcome` per requested variant.
 
@@ -277,11 +277,7 @@ def run_ompl(
         setup_time = time.perf_counter() - t0 - plan_time
         plan_counts = space.counts() - c0 + CheckCounts(motion_checks=int(si.getCheckedMotionCount()))
 
-        base = dict(
-            status=status.value,
-            message=message,
-            tree_sizes=(tree_nodes,) if tree_nodes else (),
-        )
+        tree_sizes = (tree_nodes,) if tree_nodes else ()
         settings = {"range": used_range, "resolution": float(space.resolution),
                     "longest_valid_segment_fraction": float(space.resolution) / sp.getMaximumExtent(),
                     "motion_validator": type(motion_validator).__name__ if motion_validator is not None else "ompl",
@@ -290,7 +286,7 @@ def run_ompl(
         if goal_states is not None and raw is not None:
             settings["goal_index"] = int(np.argmin([np.linalg.norm(raw[-1] - g) for g in goals]))
         if RAW in variants:
-            o = Outcome(RAW, **base, extra={"settings": settings})
+            o = Outcome(RAW, status=status.value, message=message, tree_sizes=tree_sizes, extra={"settings": settings})
             o.stage_times["plan"], o.stage_counts["plan"] = plan_time, plan_counts
             if raw is not None:
                 o.paths["raw"] = raw
@@ -301,7 +297,8 @@ def run_ompl(
         if seed % 2:
             order.reverse()
         for variant in order:
-            o = Outcome(variant, **base, extra={"settings": dict(settings)})
+            o = Outcome(variant, status=status.value, message=message, tree_sizes=tree_sizes,
+                        extra={"settings": dict(settings)})
             o.stage_times["plan"], o.stage_counts["plan"] = plan_time, plan_counts
             out[variant] = o
             if raw is None:

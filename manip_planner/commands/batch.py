@@ -80,7 +80,7 @@ def _queries(args: argparse.Namespace):
 
 
 def run(args: argparse.Namespace) -> int:
-    from manip_planner.batch import plan_many
+    from manip_planner.batch.run import plan_many
 
     queries, source = _queries(args)
     summary = plan_many(
