@@ -102,12 +102,13 @@ def test_smoothing_a_huge_path_is_bounded():
 
 
 class _LatePlanner:
-    """Returns a precomputed raw path once only ``leave`` seconds of the planner's budget are left."""
+    """Returns a precomputed raw path once only ``leave`` seconds of the planner's budget are left (a planner
+    object takes the keywords of :class:`manip_planner.planners.base.Planner`; this one has no goal region)."""
 
     def __init__(self, output, leave: float) -> None:
         self.output, self.leave, self.name = output, leave, "late"
 
-    def solve(self, space, start, goal, rng, clock):
+    def solve(self, space, start, goal, rng, clock, *, goal_roots=(), goal_sampler=None, goal_sample_interval=0):
         while clock.remaining() > self.leave:
             time.sleep(0.001)
         return self.output
