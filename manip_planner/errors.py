@@ -7,7 +7,7 @@ call without reading the source.
 from __future__ import annotations
 
 import numbers
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 
 import numpy as np
 
@@ -96,6 +96,18 @@ def finite_vector(name: str, value: object, n: int) -> tuple[float, ...]:
     return tuple(float(v) for v in arr)
 
 
+def as_vec3(values: Sequence[float]) -> tuple[float, float, float]:
+    """Three values already checked to be three (by :func:`finite_vector` or a file reader) as a fixed tuple."""
+    x, y, z = values
+    return float(x), float(y), float(z)
+
+
+def as_vec4(values: Sequence[float]) -> tuple[float, float, float, float]:
+    """Four values already checked to be four (a quaternion ``w, x, y, z``) as a fixed tuple."""
+    w, x, y, z = values
+    return float(w), float(x), float(y), float(z)
+
+
 def check_positive(name: str, value: float, *, allow_zero: bool = False) -> float:
     """Return ``value`` as float, or raise :class:`InvalidParameterError` if it is not > 0 (or >= 0)."""
     try:
@@ -138,3 +150,10 @@ def check_real_coordinates(value: object, what: str) -> None:
     for x in items:
         if isinstance(x, (bool, np.bool_)) or not isinstance(x, (numbers.Real, np.floating, np.integer)):
             raise InvalidStateError(f"{what} must hold real numbers, got {x!r} ({type(x).__name__})")
+
+
+class MissingExtraError(ManipPlannerError, ImportError):
+    """A feature needs an optional dependency group (an *extra*) that is not installed.
+
+    The message names the feature, the missing packages and the command that installs them,
+    e.g. ``pip install 'manip_planner[batch]'`` (:mod:`manip_planner.extras`)."""

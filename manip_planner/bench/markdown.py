@@ -52,6 +52,14 @@ COLUMNS: list[tuple[str, Callable[[dict], str]]] = [
     ("median exact clearance (mm)", lambda s: _mm(s.get("clearance_exact_median"))),
     ("playbacks touching", lambda s: str(s.get("playback_touching", "-"))),
     ("min playback clearance (mm)", lambda s: _mm(s.get("playback_clearance_min"))),
+    ("median timing (ms)", lambda s: _ms(s.get("time_param_median"))),
+    ("p95 timing (ms)", lambda s: _ms(s.get("time_param_p95"))),
+    ("median trajectory proof (ms)", lambda s: _ms(s.get("trajectory_check_median"))),
+    ("median s/rad", lambda s: _f(s.get("trajectory_s_per_rad_median"), 3)),
+    ("max s/rad", lambda s: _f(s.get("trajectory_s_per_rad_max"), 3)),
+    ("unproven trajectories", lambda s: str(s.get("trajectory_unproven", "-"))),
+    ("trajectory clearance bound (mm)", lambda s: _mm(s.get("trajectory_clearance_bound_min"))),
+    ("min trajectory clearance at 1 kHz (mm)", lambda s: _mm(s.get("trajectory_clearance_1khz_min"))),
 ]
 
 
@@ -79,7 +87,8 @@ def glance_table(summary: dict, scenes: Sequence[str], planners: Sequence[str]) 
         cells = []
         for p in planners:
             s = summary.get((scene, p))
-            cells.append("-" if s is None or not s["runs_valid"] else f"{pct(s['success'])}, {_ms(s['time_median'])} ms")
+            cells.append("-" if s is None or not s["runs_valid"]
+                         else f"{pct(s['success'])}, {_ms(s['time_median'])} ms")
         rows.append(f"| {scene} | " + " | ".join(cells) + " |")
     return "\n".join(rows)
 
@@ -112,8 +121,9 @@ def markdown(records: Sequence[dict], meta: dict | None = None, plots: Sequence[
             f"{meta.get('seeds')} seeds; budget {meta.get('time_limit_s')} s per run; {meta.get('workers')} workers"
             + (f" ({meta['engine']} engine)" if meta.get("engine") else ""),
             f"- machine: {m.get('cpu')}, {m.get('cores')} cores, Python {m.get('python')}, {m.get('platform')}",
-            f"- versions: " + ", ".join(f"{k} {v}" for k, v in (meta.get("versions") or {}).items() if v),
-            f"- git: {(meta.get('git') or {}).get('commit')}{' (dirty)' if (meta.get('git') or {}).get('dirty') else ''}; "
+            "- versions: " + ", ".join(f"{k} {v}" for k, v in (meta.get("versions") or {}).items() if v),
+            f"- git: {(meta.get('git') or {}).get('commit')}"
+            f"{' (dirty)' if (meta.get('git') or {}).get('dirty') else ''}; "
             f"started {meta.get('started')}; wall time {meta.get('wall_time_s')} s; load average (1, 5, 15 min) "
             f"{meta.get('load_average_start')} at the start, {meta.get('load_average_end')} at the end",
             "",

@@ -25,16 +25,14 @@ import os
 import time
 import traceback
 from collections import OrderedDict
-from collections.abc import Callable
 from dataclasses import dataclass
-
-import numpy as np
 
 from manip_planner.batch.execute import STATUS_ERROR, STATUS_HUNG, STATUS_WORKER_DIED
 from manip_planner.bench import groups, ompl_adapter
 from manip_planner.bench.metrics import REQUIRED_KEYS, evaluate
 from manip_planner.bench.ompl_adapter import Outcome
 from manip_planner.bench.problems import Problem
+from manip_planner.bench.trajectory_stage import time_parameterizer
 from manip_planner.errors import InvalidStateError
 from manip_planner.planners.spec import PlannerSpec
 from manip_planner.spaces.base import PlanningSpace
@@ -52,7 +50,8 @@ class BenchTask:
     Attributes:
         problem: the problem.
         group: the planners that run together (:func:`~manip_planner.bench.groups.planner_groups`).
-        seed: the run index ``k`` of the problem; run_seed: its seed (:func:`~manip_planner.bench.problems.problem_seed`).
+        seed: the run index ``k`` of the problem; run_seed: its seed
+            (:func:`~manip_planner.bench.problems.problem_seed`).
         order: the index of the (problem, seed) in the schedule.
         time_limit: s per run, planning plus post-processing.
         independent_factor: the independent check's resolution, as a fraction of the space's.
@@ -84,34 +83,17 @@ class BenchTask:
     def failure(self, status: str, message: str) -> list[dict]:
         """The records of a task that gave none (its engine status mapped by :data:`ENGINE_FAILURES`)."""
         ident = self.identity(None)
-        return [failure_record(ident, s, ENGINE_FAILURES.get(status, status), message, self.time_limit) for s in self.group]
+        return [failure_record(ident, s, ENGINE_FAILURES.get(status, status), message, self.time_limit)
+                for s in self.group]
 
 
 def failure_record(identity: dict, spec: PlannerSpec, status: str, message: str, time_limit: float) -> dict:
     """A record for a run that produced nothing (crash, overrun, broken problem): every metric empty."""
-    rec = {k: None for k in REQUIRED_KEYS}
+    rec: dict[str, object] = {k: None for k in REQUIRED_KEYS}
     rec.update(identity)
     rec.update(planner=spec.label, planner_kind=spec.kind, solved=False, status=status, message=message,
                time_limit_s=time_limit, time_total_s=None, state_checks=None, valid_independent=None)
     return rec
-
-
-def time_parameterizer(space: PlanningSpace) -> Callable | None:
-    """The time-parameterisation stage for ``space``'s final paths: TOPP-RA within the robot's
-    velocity and acceleration limits (:func:`manip_planner.execution.trajectory.time_parameterize`); ``None``
-    for spaces without such limits (the maze)."""
-    robot = getattr(space, "robot", None)
-    if robot is None or getattr(robot, "velocity_limits", None) is None:
-        return None
-    try:
-        from manip_planner.execution.trajectory import time_parameterize
-    except ImportError:
-        return None
-
-    def duration(sp: PlanningSpace, path: np.ndarray) -> float:
-        return time_parameterize(path, robot.velocity_limits, robot.acceleration_limits).duration
-
-    return duration
 
 
 _WORLDS: OrderedDict[str, PlanningSpace] = OrderedDict()
@@ -166,7 +148,7 @@ def run_task(task: BenchTask) -> list[dict]:
         tb = traceback.format_exception_only(type(exc), exc)[-1].strip()
         outcomes = [Outcome(s.label, "crash", message=tb) for s in task.group]
     records = []
-    for s, o in zip(task.group, outcomes):
+    for s, o in zip(task.group, outcomes, strict=True):
         rec_ident = {**ident, "planner": s.label, "planner_kind": s.kind, "started_at": time.time()}
         try:
             rec = evaluate(o, space, start, goal, task.time_limit, rec_ident, valid, tp, task.independent_factor)
@@ -176,4 +158,5 @@ def run_task(task: BenchTask) -> list[dict]:
     return records
 
 
-__all__ = ["BenchTask", "ENGINE_FAILURES", "WORLD_CACHE_SIZE", "failure_record", "run_task", "time_parameterizer", "world"]
+__all__ = ["BenchTask", "ENGINE_FAILURES", "WORLD_CACHE_SIZE", "failure_record", "run_task", "time_parameterizer",
+           "world"]
