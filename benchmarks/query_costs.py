@@ -56,7 +56,8 @@ def run(fields: list[str], seeds: int, limit: int | None, max_iterations: int | 
     problems = [p for f in sorted(MBM.glob("*.json")) for p in load_mbm_problems(f) if p.split == "dev"
                 and (only is None or f"{p.family}/{p.id}" in only)]
     n_valid = 0
-    budget = Budget(time_limit=1.0) if max_iterations is None else Budget(time_limit=None, max_iterations=max_iterations)
+    budget = (Budget(time_limit=1.0) if max_iterations is None
+              else Budget(time_limit=None, max_iterations=max_iterations))
     for p in problems:
         spaces = {f: _space(p, f) for f in fields}
         first = spaces[fields[0]]

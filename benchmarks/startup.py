@@ -131,7 +131,8 @@ def main() -> int:
 
     lines = ["# Start-up costs", "", f"`{cmd}`; fresh subprocesses, empty NUMBA_CACHE_DIR and MANIP_PLANNER_CACHE for "
              "the cold runs. Seconds (median of the repeats); load = 1-minute load average at the start.", "",
-             "| source | import (wall) | import (-X importtime) | first plan, cold | its CPU (with helpers) | plan, warm "
+             "| source | import (wall) | import (-X importtime) | first plan, cold | its CPU (with helpers) "
+             "| plan, warm "
              "| its CPU | spheres alone, cold | first ArmSpace (numba) alone, cold | load |",
              "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:

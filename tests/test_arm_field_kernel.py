@@ -75,7 +75,7 @@ def _oracle_repulsion(space: ArmSpace, q: np.ndarray, radius: float) -> tuple[np
             centres = sp.centers[sel] @ R_link.T + p_link
             radii = sp.radii[sel]
             for ob in scene.obstacles:
-                d = [_distance(c, ob) - r for c, r in zip(centres, radii)]
+                d = [_distance(c, ob) - r for c, r in zip(centres, radii, strict=True)]
                 k = int(np.argmin(d))
                 if d[k] >= radius:
                     continue

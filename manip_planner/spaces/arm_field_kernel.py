@@ -70,7 +70,7 @@ def pack_field(chain: tuple, ee_joint: int, ee_R: np.ndarray, ee_p: np.ndarray, 
         slots, dof: rows of the allowed mask; degrees of freedom.
     """
     j_parent, j_q, j_type, j_R, j_p, j_axis = chain[:6]
-    J, G, O = len(j_parent), len(geoms), len(obstacles)
+    J, G, n_obs = len(j_parent), len(geoms), len(obstacles)
     starts, ends, joints, gslots, centres, radii, g_c, g_r = [], [], [], [], [], [], [], []
     k = 0
     for joint, slot, c, r in geoms:
@@ -88,7 +88,7 @@ def pack_field(chain: tuple, ee_joint: int, ee_R: np.ndarray, ee_p: np.ndarray, 
         g_r.append(float((np.linalg.norm(c - mid, axis=1) + r).max()) if len(r) else -1.0)
     S = k
     ints = np.concatenate([
-        np.array([J, G, S, O, ee_joint, slots], dtype=np.int64),
+        np.array([J, G, S, n_obs, ee_joint, slots], dtype=np.int64),
         np.asarray(j_parent, dtype=np.int64), np.asarray(j_q, dtype=np.int64), np.asarray(j_type, dtype=np.int64),
         np.array(starts, dtype=np.int64), np.array(ends, dtype=np.int64), np.array(joints, dtype=np.int64),
         np.array(gslots, dtype=np.int64), np.array([o[0] for o in obstacles], dtype=np.int64),
@@ -102,9 +102,9 @@ def pack_field(chain: tuple, ee_joint: int, ee_R: np.ndarray, ee_p: np.ndarray, 
              np.array([o[2] for o in obstacles], dtype=float).ravel(),
              np.array([o[3] for o in obstacles], dtype=float).ravel()]
     floats = np.concatenate([p for p in parts if p.size] or [np.zeros(0)])
-    assert len(ints) == _HEADER + 3 * J + 4 * G + O
-    assert len(floats) == 15 * J + 12 + 4 * S + 4 * G + 15 * O
-    return FieldPack(ints, floats, int(slots), O, int(dof))
+    assert len(ints) == _HEADER + 3 * J + 4 * G + n_obs
+    assert len(floats) == 15 * J + 12 + 4 * S + 4 * G + 15 * n_obs
+    return FieldPack(ints, floats, int(slots), n_obs, int(dof))
 
 
 @njit(cache=True)
@@ -265,7 +265,7 @@ def _attraction(q, target, ints, floats, task_weight, rho2, oR, op, wa, task, ou
 @njit(cache=True)
 def _repulsion(q, R, min_distance, ints, floats, allowed, oR, op, wa, out):
     """``out = sum J_i^T F_i`` (raw) over the (geom, obstacle) pairs within ``R``; returns their number."""
-    J, G, S, O = ints[0], ints[1], ints[2], ints[3]
+    J, G, S, n_obs = ints[0], ints[1], ints[2], ints[3]
     j_parent = ints[_HEADER : _HEADER + J]
     j_q = ints[_HEADER + J : _HEADER + 2 * J]
     j_type = ints[_HEADER + 2 * J : _HEADER + 3 * J]
@@ -274,7 +274,7 @@ def _repulsion(q, R, min_distance, ints, floats, allowed, oR, op, wa, out):
     g_end = ints[k + G : k + 2 * G]
     g_joint = ints[k + 2 * G : k + 3 * G]
     g_slot = ints[k + 3 * G : k + 4 * G]
-    o_type = ints[k + 4 * G : k + 4 * G + O]
+    o_type = ints[k + 4 * G : k + 4 * G + n_obs]
     j_R = floats[0 : 9 * J].reshape((J, 3, 3))
     j_p = floats[9 * J : 12 * J].reshape((J, 3))
     j_axis = floats[12 * J : 15 * J].reshape((J, 3))
@@ -287,11 +287,11 @@ def _repulsion(q, R, min_distance, ints, floats, allowed, oR, op, wa, out):
     f += 3 * G
     g_r = floats[f : f + G]
     f += G
-    o_R = floats[f : f + 9 * O].reshape((O, 3, 3))
-    f += 9 * O
-    o_p = floats[f : f + 3 * O].reshape((O, 3))
-    f += 3 * O
-    o_size = floats[f : f + 3 * O].reshape((O, 3))
+    o_R = floats[f : f + 9 * n_obs].reshape((n_obs, 3, 3))
+    f += 9 * n_obs
+    o_p = floats[f : f + 3 * n_obs].reshape((n_obs, 3))
+    f += 3 * n_obs
+    o_size = floats[f : f + 3 * n_obs].reshape((n_obs, 3))
     out[:] = 0.0
     forward_kinematics(q, j_parent, j_q, j_type, j_R, j_p, j_axis, oR, op)
     for j in range(J):
@@ -304,7 +304,7 @@ def _repulsion(q, R, min_distance, ints, floats, allowed, oR, op, wa, out):
             continue
         jg = g_joint[g]
         bx, by, bz = _place(jg, g_c[g, 0], g_c[g, 1], g_c[g, 2], oR, op)
-        for o in range(O):
+        for o in range(n_obs):
             if allowed[g_slot[g], o]:
                 continue
             db, _, _, _ = _surface(bx, by, bz, o, o_type, o_R, o_p, o_size)
