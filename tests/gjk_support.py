@@ -1,5 +1,5 @@
 """Random convex shape pairs and two independent oracles (MuJoCo's ``mj_geomDistance`` and coal) for the
-compiled GJK (:mod:`manip_planner.broadphase.gjk`); used by ``tests/test_gjk.py`` and
+compiled GJK (:mod:`manip_planner.collision.broadphase.gjk`); used by ``tests/test_gjk.py`` and
 ``benchmarks/gjk_crosscheck.py``.
 
 A MuJoCo model holds one mocap body per shape kind (sphere, capsule, box, cylinder, ellipsoid, and two
@@ -15,7 +15,7 @@ import mujoco
 import numpy as np
 from numba import njit
 
-from manip_planner.broadphase.gjk import shape_distance
+from manip_planner.collision.broadphase.gjk import shape_distance
 
 KINDS = ("sphere", "capsule", "box", "cylinder", "ellipsoid", "mesh0", "mesh1")
 
