@@ -188,7 +188,7 @@ def test_reach_is_a_true_bound_along_the_ray(panda):
         profile = checker.speed_profile(u)
         r = checker.broad.reach(q, profile, floor=0.0)
         if r < 0:  # spheres touch: the exact reach
-            r = checker._exact_reach(q, profile)
+            r = checker.exact_reach(q, profile)
         # first contact along the ray: march, then bisect (a graze thinner than the march step may be missed;
         # it can only make the reference contact later, so the test stays one-sided)
         s, step, hit = 0.0, 4e-3, None

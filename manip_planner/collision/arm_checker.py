@@ -9,7 +9,8 @@ contain the geometry), and every other state goes to ``mj_kinematics`` +
 
 Clearance is a true lower bound (m): the sphere bound, raised where the
 spheres of a pair come within ``exact_below`` of touching by the pair's
-distance from ``mj_geomDistance`` (GJK on the same convex shapes) less
+lower bound from compiled GJK on MuJoCo's own convex shapes
+(:mod:`~manip_planner.collision.broadphase.exact`) less
 ``distance_tolerance``.
 
 The cell's rules (:mod:`manip_planner.scene.cell`) hold everywhere here:
@@ -30,7 +31,7 @@ The cell's rules (:mod:`manip_planner.scene.cell`) hold everywhere here:
 
 **Padding** ``p`` (m): with ``p > 0`` a state is valid when it is valid at zero
 padding and no moving-link (or held-object) / obstacle pair is nearer than ``p``
-(its ``mj_geomDistance`` less ``distance_tolerance`` is at least ``p``). Self pairs,
+(its exact lower bound less ``distance_tolerance`` is at least ``p``). Self pairs,
 the static links and allowed contacts keep zero padding (the arm's own links are
 modelled exactly and the SRDF already allows their contacts; the static base cannot
 move away from anything; an allowed pair may touch). The one threshold enters in
@@ -47,7 +48,6 @@ import copy
 import math
 import warnings
 
-import mujoco
 import numpy as np
 
 from manip_planner.collision.broadphase.model import SphereBroadPhase
@@ -57,19 +57,22 @@ from manip_planner.collision.mujoco import CollisionChecker
 from manip_planner.errors import InvalidParameterError, check_positive
 from manip_planner.robot.loader import Robot
 from manip_planner.scene.scene import Scene
+from manip_planner.collision.broadphase.exact import ShapePack, build_shape_pack, exact_reach, exact_tables
 from manip_planner.collision.certify import (
     COLLIDES,
-    EXACT_DISTMAX,
+    MAX_EXACT,
     PROVEN,
     UNPROVEN,
-    certify,
-    exact_reach,
+    CertifyStatus,
+    MotionCertifier,
 )
 from manip_planner.collision.contacts import ContactRules
 
 
-#: Largest padding accepted, m (exact distances are taken up to ``EXACT_DISTMAX``).
+#: Largest padding accepted, m.
 MAX_PADDING = 0.2
+#: Sphere bounds below this get exact distances in the padding checks ("at or below zero").
+_JUST_ABOVE_ZERO = float(np.nextafter(0.0, 1.0))
 
 
 def static_contact_message(contacts) -> str:
@@ -85,17 +88,22 @@ class ArmValidityChecker:
         robot, scene: what to check.
         broad_phase: put the sphere broad phase in front of MuJoCo (``False``: MuJoCo for every state).
         spheres: the covering spheres (default: fitted from the collision meshes, cached on disk).
-        exact_below: sphere bounds below this (m) are refined by ``mj_geomDistance``.
+        exact_below: sphere bounds below this (m) are refined by exact distances (compiled GJK).
         sphere_floor: in certification, a state whose sphere bound is at or below this (m) gets exact distances
             (crawling on loose sphere bounds would cost more steps than one exact query).
-        distance_tolerance: subtracted from every ``mj_geomDistance`` result (m), for GJK's tolerance.
+        distance_tolerance: subtracted from every exact distance (m). The exact distances are GJK's dual lower
+            bounds (:mod:`~manip_planner.collision.broadphase.gjk`), true bounds without it; the default 1 um is
+            a margin over the shapes' placement (the kernel's FK and MuJoCo's agree to 1e-9 m, checked).
         padding: the distance (m) states keep from the obstacles (see the module's docstring);
             ``0 <= padding <= MAX_PADDING``.
 
     Attributes:
         narrow: the zero-margin MuJoCo checker (its ``model`` and ``data`` are reused by every check).
         broad: the sphere broad phase, or ``None``.
-        state_checks: states checked; ``narrow_checks``: of those, states that reached MuJoCo.
+        state_checks: states checked; ``narrow_checks``: of those, states that reached MuJoCo;
+            ``exact_checks``: states of certified motions that needed exact (compiled GJK) distances.
+        shapes: the exact shapes (:class:`~manip_planner.collision.broadphase.exact.ShapePack`), or ``None``.
+        certifier: proves motions (:class:`~manip_planner.collision.certify.MotionCertifier`), or ``None``.
         static_contacts: static-link / obstacle pairs in contact (ignored; warned about once, here).
         rules: the allowed contacts (:class:`ContactRules`).
 
@@ -136,6 +144,9 @@ class ArmValidityChecker:
             warnings.warn(static_contact_message(self.static_contacts), StaticContactWarning, stacklevel=2)
         self.state_checks = 0
         self.narrow_checks = 0
+        self.exact_checks = 0
+        self.shapes: ShapePack | None = None
+        self.certifier: MotionCertifier | None = None
         m = self.narrow.model
         idx = self.narrow.index
         self._robot_geoms = np.flatnonzero(idx.link_index >= 0)  # checker-model ids, in robot-model order
@@ -155,17 +166,22 @@ class ArmValidityChecker:
             probe = self.broad.geom_bounds(np.clip(np.zeros(robot.dof), robot.lower, robot.upper))[1]
             rows, cols = np.nonzero(np.triu(np.isfinite(probe) | (probe < 0), 1))  # geom pairs on allowed self pairs
             self._self_rows, self._self_cols = rows.astype(np.int64), cols.astype(np.int64)
-            self._link_of_slot = np.array([self.broad.link_of_geom[int(g)] for g in self.broad.geoms], dtype=np.int64)
-            self._pair_geoms_list = [int(g) for g in self._pair_geoms]
-            self._obstacle_geoms_list = [int(g) for g in self._obstacle_geoms]
-            self._link_of_slot_list = [int(l) for l in self._link_of_slot]
-        self._fromto = np.zeros(6)
+            q_ref = np.clip(np.zeros(robot.dof), robot.lower, robot.upper)
+            q_check = np.clip(0.5 * np.nan_to_num(robot.lower + robot.upper) + 0.3, robot.lower, robot.upper)
+            ints, floats, _, _ = self.broad.packed_model()
+            self.shapes = build_shape_pack(m, self.narrow.data, self._pair_geoms, self.broad.slot_frames,
+                                           self._obstacle_geoms, ints, floats, q_ref, q_check)
+            self.certifier = self._new_certifier()
         self._new_scratch()
 
     def _new_scratch(self) -> None:
-        # scratch of certify, refilled by every call (no state passes between calls)
-        self._known_s, self._known_r = np.empty(256), np.empty(256)
-        self._stack = np.empty((8192, 4))
+        # scratch of the exact tables and reaches, refilled by every call (no state passes between calls)
+        self._rows = np.empty((64, 6))
+
+    def _new_certifier(self) -> MotionCertifier:
+        return MotionCertifier(self.rules, self.broad_for, self.shapes, padding=self.padding,
+                               tolerance=self.distance_tolerance, sphere_floor=self.sphere_floor,
+                               exact_below=self.exact_below)
 
     def with_padding(self, padding: float) -> "ArmValidityChecker":
         """A checker of the same robot and scene at another padding (m); it shares this one's MuJoCo
@@ -179,14 +195,14 @@ class ArmValidityChecker:
         out.padding = p
         out.broad = SphereBroadPhase(self.robot, self.scene, self.broad.spheres, allowed=self._mask0, padding=p)
         out._broads = {self._key0: out.broad}
-        out.state_checks = out.narrow_checks = 0
-        out._fromto = np.zeros(6)
+        out.state_checks = out.narrow_checks = out.exact_checks = 0
         out._new_scratch()
+        out.certifier = out._new_certifier()
         return out
 
     # ------------------------------------------------------------------ active sets
-    def _broad_for(self, key: tuple[bool, ...]) -> SphereBroadPhase | None:
-        """The broad phase of an active set (built on first use)."""
+    def broad_for(self, key: tuple[bool, ...]) -> SphereBroadPhase | None:
+        """The broad phase of an active set (a key of :attr:`rules`; built on first use)."""
         b = self._broads.get(key)
         if b is None and self.broad is not None:
             b = self._broads[key] = SphereBroadPhase(self.robot, self.scene, self.broad.spheres,
@@ -198,7 +214,7 @@ class ArmValidityChecker:
         if not self._scoped:
             return self.broad, self._mask0
         key = self.rules.key(q)
-        return self._broad_for(key), self.rules.mask(key)
+        return self.broad_for(key), self.rules.mask(key)
 
     # ------------------------------------------------------------------ validity
     def _narrow_free(self, q: np.ndarray, mask: np.ndarray | None, broad: SphereBroadPhase | None) -> bool:
@@ -207,41 +223,45 @@ class ArmValidityChecker:
             return False
         return self.padding == 0.0 or self._padding_kept(q, broad)
 
+    def exact_tables(
+        self, q: np.ndarray, broad: SphereBroadPhase, below_obstacle: float, below_self: float = -math.inf,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Per-pair lower bounds (m) at ``q`` in ``broad``'s active set: ``(G, O)`` moving slot / obstacle, the
+        distance less the padding, and ``(G, G)`` self (``inf`` where a pair is not checked). Sphere bounds, and
+        exact ones (compiled GJK less ``distance_tolerance``) where a sphere bound is below ``below_obstacle``
+        / ``below_self`` (:func:`~manip_planner.collision.broadphase.exact.exact_tables`)."""
+        G, O = len(broad.geoms), len(self.scene.obstacles)
+        obs, slf = np.empty((G, O)), np.empty((G, G))
+        ints, floats, scratch, _ = broad.packed_model()
+        exact_tables(np.asarray(q, dtype=float), ints, floats, scratch, self.shapes, G, self.padding,
+                     self.distance_tolerance, float(below_obstacle), float(below_self), obs, slf)
+        return obs, slf
+
     def _padding_kept(self, q: np.ndarray, broad: SphereBroadPhase) -> bool:
-        """Every moving-link (held-object) / obstacle pair, allowed pairs aside, at least ``padding`` apart, at a
-        state MuJoCo found free (its kinematics are current): exact distances of the pairs whose spheres come
-        within it (``broad``: the state's active set, whose grown obstacles skip the allowed pairs)."""
-        obs, _ = broad.geom_bounds(q)
-        if not obs.size:
-            return True
-        m, d, ft = self.narrow.model, self.narrow.data, self._fromto
-        limit = self.padding + self.distance_tolerance
-        pg, og = self._pair_geoms, self._obstacle_geoms
-        for i, j in zip(*np.nonzero(obs <= 0.0)):
-            if mujoco.mj_geomDistance(m, d, int(pg[i]), int(og[j]), EXACT_DISTMAX, ft) < limit:
-                return False
-        return True
+        """Every moving-link (held-object) / obstacle pair, allowed pairs aside, at least ``padding`` apart (exact
+        distances of the pairs whose spheres come within it; ``broad``: the state's active set)."""
+        obs, _ = self.exact_tables(q, broad, _JUST_ABOVE_ZERO)
+        return not obs.size or float(obs.min()) >= 0.0
 
     def padding_violations(self, q: np.ndarray) -> list[tuple[str, str, float]]:
         """Moving-link / obstacle pairs nearer than the padding at ``q`` (allowed pairs aside):
-        ``(link, obstacle, distance m)``, nearest first; exact distances (``mj_geomDistance``), not counted.
-        Empty at zero padding."""
+        ``(link, obstacle, distance m)``, nearest first; exact lower bounds (compiled GJK less
+        ``distance_tolerance``), not counted. Empty at zero padding."""
         if self.padding == 0.0 or self.broad is None:
             return []
         q = np.asarray(q, dtype=float)
-        broad = self._active(q)[0]
-        m, d, ft = self.narrow.model, self.narrow.data, self._fromto
-        d.qpos[:] = q
-        mujoco.mj_kinematics(m, d)
-        obs, _ = broad.geom_bounds(q)
-        out = []
+        obs, _ = self.exact_tables(q, self._active(q)[0], _JUST_ABOVE_ZERO)
         label = self.narrow.index.label
-        for i, j in zip(*np.nonzero(obs <= 0.0)):
-            g, o = int(self._pair_geoms[i]), int(self._obstacle_geoms[j])
-            dist = mujoco.mj_geomDistance(m, d, g, o, EXACT_DISTMAX, ft)
-            if dist < self.padding + self.distance_tolerance:
-                out.append((label(g), label(o), float(dist)))
+        out = [(label(int(self._pair_geoms[i])), label(int(self._obstacle_geoms[j])), float(obs[i, j] + self.padding))
+               for i, j in zip(*np.nonzero(obs < 0.0))]
         return sorted(out, key=lambda t: t[2])
+
+    def nearest_obstacle(self, q: np.ndarray, up_to: float) -> float:
+        """Exact lower bound (m) of the distance between the moving links (and held objects) and the obstacles at
+        ``q``, allowed pairs aside, looked for up to ``up_to`` (``up_to`` when none is nearer); not counted."""
+        q = np.asarray(q, dtype=float)
+        obs, _ = self.exact_tables(q, self._active(q)[0], up_to - self.padding)
+        return float(min(up_to, float(obs.min()) + self.padding)) if obs.size else float(up_to)
 
     def _valid(self, q: np.ndarray) -> bool:
         broad, mask = self._active(q)
@@ -281,7 +301,7 @@ class ArmValidityChecker:
         out = []
         for key, members in groups.items():
             rows = np.asarray(members, dtype=np.int64)
-            broad, mask = self._broad_for(key), self.rules.mask(key)
+            broad, mask = self.broad_for(key), self.rules.mask(key)
             if broad is None:
                 und = rows
             else:
@@ -320,35 +340,16 @@ class ArmValidityChecker:
 
     # ------------------------------------------------------------------ clearance
     def _exact(self, q: np.ndarray, broad: SphereBroadPhase | None) -> tuple[float, float]:
-        """Lower bounds at a state MuJoCo found free (its kinematics are current in ``narrow.data``)."""
+        """Lower bounds at a state MuJoCo found free: exact distances of the pairs whose spheres come within
+        ``exact_below``."""
         if broad is None:
             return 0.0, 0.0
-        m, d = self.narrow.model, self.narrow.data
-        obs, slf = broad.geom_bounds(q)
-        thr, tol, ft = self.exact_below, self.distance_tolerance, self._fromto
-        far = EXACT_DISTMAX
-        pg, og = self._pair_geoms, self._obstacle_geoms
-        gd = mujoco.mj_geomDistance
-        a = math.inf
-        if obs.size:
-            ii, jj = np.nonzero(obs < thr)
-            tol_p = tol + self.padding
-            for i, j in zip(ii.tolist(), jj.tolist()):
-                exact = gd(m, d, int(pg[i]), int(og[j]), far, ft) - tol_p
-                if exact > obs[i, j]:
-                    obs[i, j] = exact
-            a = float(obs.min())
-            if a < 0.0 and self.padding > 0.0:  # pragma: no cover - callers ask at states found valid
-                return -1.0, -1.0
+        obs, slf = self.exact_tables(q, broad, self.exact_below, self.exact_below)
+        a = float(obs.min()) if obs.size else math.inf
+        if a < 0.0 and self.padding > 0.0:  # pragma: no cover - callers ask at states found valid
+            return -1.0, -1.0
         pairs = slf[self._self_rows, self._self_cols]
-        b = math.inf
-        if pairs.size:
-            for k in np.flatnonzero(pairs < thr).tolist():
-                i, j = self._self_rows[k], self._self_cols[k]
-                exact = gd(m, d, int(pg[i]), int(pg[j]), far, ft) - tol
-                if exact > pairs[k]:
-                    pairs[k] = exact
-            b = float(pairs.min())
+        b = float(pairs.min()) if pairs.size else math.inf
         return max(a, 0.0), max(b, 0.0)
 
     def clearances(self, qs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -395,20 +396,31 @@ class ArmValidityChecker:
         """Per-link speed bounds (m per rad) along ``direction`` (see :meth:`SphereBroadPhase.speed_profile`)."""
         return self.broad.speed_profile(direction)
 
-    def _exact_reach(
-        self, q: np.ndarray, v_link: np.ndarray, broad: SphereBroadPhase | None = None,
-        mask: np.ndarray | None = None,
-    ) -> float:
-        """Provable free motion (rad) from ``q`` (see :func:`~manip_planner.collision.certify.exact_reach`)."""
-        return exact_reach(self, q, v_link, broad, mask)
+    def exact_reach(self, q: np.ndarray, v_link: np.ndarray) -> float:
+        """Provable free motion (rad) from ``q`` at link speeds ``v_link`` from exact distances of the pairs whose
+        spheres come within ``exact_below`` (``-1``: ``q`` is invalid; see
+        :func:`~manip_planner.collision.broadphase.exact.exact_reach`); counted."""
+        self.state_checks += 1
+        self.exact_checks += 1
+        q = np.asarray(q, dtype=float)
+        broad = self._active(q)[0]
+        ints, floats, scratch, slot_links = broad.packed_model()
+        r, _ = exact_reach(q, v_link, ints, floats, scratch, self.shapes, slot_links, self.exact_below, self.padding,
+                           self.distance_tolerance, self._rows)
+        return float(r)
 
     def certify(
         self, q0: np.ndarray, q1: np.ndarray, v_link: np.ndarray, min_reach: float, max_states: int,
-        max_exact: int = 160,
-    ) -> int:
+        max_exact: int = MAX_EXACT,
+    ) -> CertifyStatus:
         """Prove ``q0 -> q1`` free: :data:`PROVEN`, :data:`COLLIDES` or :data:`UNPROVEN` (see
-        :func:`~manip_planner.collision.certify.certify`; counted)."""
-        return certify(self, q0, q1, v_link, min_reach, max_states, max_exact)
+        :meth:`~manip_planner.collision.certify.MotionCertifier.certify`; counted)."""
+        c = self.certifier
+        n, e = c.states, c.exact_states
+        out = c.certify(q0, q1, v_link, min_reach, max_states, max_exact)
+        self.state_checks += c.states - n
+        self.exact_checks += c.exact_states - e
+        return out
 
     def allowed_mask(self, q: np.ndarray) -> np.ndarray | None:
         """The ``(slots, obstacles)`` allowed-contact mask at ``q`` (``None``: nothing is allowed anywhere)."""

@@ -1,151 +1,103 @@
 """Certification of arm motions by bisection on reaches, for :class:`~manip_planner.collision.arm_checker.ArmValidityChecker`.
 
 From a state with clearance lower bound ``c`` to a pair, the motion along a direction is free for as long
-as the pair cannot close ``c`` (closing speeds per link from :meth:`SphereBroadPhase.speed_profile`). The
-sphere kernels bisect on the uncovered part of each interval (:meth:`SphereBroadPhase.certify`); a state
-whose spheres come within ``sphere_floor`` of touching gets its exact reach here (:func:`exact_reach`,
-``mj_geomDistance`` on the same convex shapes), and the bisection resumes with it. Each function takes
-the checker whose MuJoCo data, broad phases, padding and allowed contacts it uses (``checker``).
+as the pair cannot close ``c`` (closing speeds per link from :meth:`SphereBroadPhase.speed_profile`). One
+compiled call per motion (:func:`~manip_planner.collision.broadphase.certify_kernel.certify_motion`) bisects
+on the uncovered part of each interval, with sphere reaches, and with exact reaches (GJK on MuJoCo's
+convex shapes, :mod:`~manip_planner.collision.broadphase.exact`) at states whose spheres come within
+``sphere_floor`` of touching. This follows adaptive dynamic collision checking (Schwarzer, Saha and
+Latombe, 2004); the differences: distances are lower bounds from covering spheres or GJK's dual bound
+rather than exact, closing speeds are bounded per link from the chain (plus a second-order term at the
+state), and the two ends of an interval share its length by their reaches instead of a fixed split.
+
+With ``near`` scopes the motion is cut at their boundaries and every piece is proven with the pairs
+allowed on all of it (:meth:`ContactRules.pieces`): one compiled call per piece.
 """
 
 from __future__ import annotations
 
-import math
+from typing import Callable
 
-import mujoco
 import numpy as np
 
+from manip_planner.collision.broadphase.certify_kernel import CertifyStatus, certify_motion
+from manip_planner.collision.broadphase.exact import ShapePack
 from manip_planner.collision.broadphase.model import SphereBroadPhase
+from manip_planner.collision.contacts import ContactRules
 
-#: Outcomes of :func:`certify`.
-PROVEN, COLLIDES, UNPROVEN = 0, 1, 2
-#: ``distmax`` of the exact distance queries, m (a pair farther than this counts as this far).
-EXACT_DISTMAX = 0.5
+#: Outcomes of :meth:`MotionCertifier.certify` (the members of :class:`CertifyStatus`).
+PROVEN, COLLIDES, UNPROVEN = CertifyStatus.PROVEN, CertifyStatus.COLLIDES, CertifyStatus.UNPROVEN
 #: A ``near`` scope counts on a piece of a certified motion only this far (rad) inside its ball.
 SCOPE_SHRINK = 1e-9
+#: Most exact states of one motion (a cost bound: such a motion hugs an obstacle along its length).
+MAX_EXACT = 160
 
 
-def exact_reach(
-    checker, q: np.ndarray, v_link: np.ndarray, broad: SphereBroadPhase | None = None,
-    mask: np.ndarray | None = None,
-) -> float:
-    """Provable free motion (rad) from a state whose spheres come near something; ``-1`` when ``q`` collides.
+class MotionCertifier:
+    """Proves straight arm motions free; owns its scratch buffers (one per thread, like its checker).
 
-    The pairs whose spheres are within ``exact_below`` get their exact distance
-    from ``mj_geomDistance``; when every such distance is positive the state is
-    free (MuJoCo at zero margin would report nothing) and no ``mj_collision``
-    is needed. Otherwise ``mj_collision`` decides. Counted.
+    Args:
+        rules: the allowed contacts (their ``near`` scopes cut motions into pieces).
+        broad_for: the sphere broad phase of an active set (a key of ``rules``).
+        shapes: the exact shapes, in the broad phases' slot order then the obstacles'.
+        padding: m, taken off exact obstacle distances (the broad phases' obstacles are grown by it).
+        tolerance: m, taken off every exact distance.
+        sphere_floor: a state whose spheres come within this (m) gets its exact reach.
+        exact_below: pairs whose spheres come within this (m) get exact distances there.
+
+    Attributes:
+        states, exact_states: states bounded so far, and of those the ones that needed exact distances.
     """
-    checker.state_checks += 1
-    if broad is None:  # the active set of ``q``
-        broad, mask = checker._active(q)
-    best, rows = broad.near_pairs(q, v_link, checker.exact_below)
-    if not len(rows):
-        return max(best, 0.0)
-    checker.narrow_checks += 1
-    m, d = checker.narrow.model, checker.narrow.data
-    d.qpos[:] = q
-    mujoco.mj_kinematics(m, d)
-    tol, ft, far = checker.distance_tolerance, checker._fromto, EXACT_DISTMAX
-    pad = checker.padding
-    pg, og, link_of = checker._pair_geoms_list, checker._obstacle_geoms_list, checker._link_of_slot_list
-    v = v_link.tolist()
-    gd, sqrt = mujoco.mj_geomDistance, math.sqrt
-    touching = False
-    for kind, i, j, bound, A, B in rows.tolist():
-        i, j = int(i), int(j)
-        if kind == 0.0:
-            exact = gd(m, d, pg[i], og[j], far, ft)
-            speed = v[link_of[i]]
-            if pad > 0.0:  # padded: a pair nearer than the padding makes the state invalid, outright
-                exact -= pad
-                if exact < tol:
-                    return -1.0
-        else:
-            exact = gd(m, d, pg[i], pg[j], far, ft)
-            speed = v[link_of[i]] + v[link_of[j]]
-        if exact <= tol:
-            touching = True
-            continue
-        c = exact - tol if exact - tol > bound else bound
-        # reach_from(c, A, B, speed), inlined: the larger of the quadratic and the linear root
-        r = 2.0 * c / (A + sqrt(A * A + 4.0 * B * c)) if (A > 0.0 or B > 0.0) else math.inf
-        if speed > 0.0 and c / speed > r:
-            r = c / speed
-        if r < best:
-            best = r
-    if touching:
-        mujoco.mj_collision(m, d)
-        if d.ncon and (mask is None or not checker.narrow.index.allowed_contacts(
-                d.contact.geom1, d.contact.geom2, mask).all()):
-            return -1.0
-        return 0.0
-    return max(best, 0.0)
 
+    def __init__(
+        self, rules: ContactRules, broad_for: Callable[[tuple[bool, ...]], SphereBroadPhase], shapes: ShapePack,
+        *, padding: float, tolerance: float, sphere_floor: float, exact_below: float,
+    ) -> None:
+        self.rules = rules
+        self.broad_for = broad_for
+        self.shapes = shapes
+        self.padding, self.tolerance = float(padding), float(tolerance)
+        self.sphere_floor, self.exact_below = float(sphere_floor), float(exact_below)
+        self.states = 0
+        self.exact_states = 0
+        self._stack = np.empty((8192, 4))
+        self._rows = np.empty((64, 6))
 
-def certify(
-    checker, q0: np.ndarray, q1: np.ndarray, v_link: np.ndarray, min_reach: float, max_states: int,
-    max_exact: int = 160,
-) -> int:
-    """Prove ``q0 -> q1`` free by bisection on reaches (counted).
+    def certify(
+        self, q0: np.ndarray, q1: np.ndarray, v_link: np.ndarray, min_reach: float, max_states: int,
+        max_exact: int = MAX_EXACT,
+    ) -> CertifyStatus:
+        """Prove ``q0 -> q1`` free: :data:`PROVEN`, :data:`COLLIDES` or :data:`UNPROVEN` (counted)."""
+        if not self.rules.scope_centres:
+            return self.piece(q0, q1, v_link, min_reach, max_states, max_exact, self.broad_for(()))[0]
+        d = q1 - q0
+        used = 0
+        for t0, t1, key in self.rules.pieces(q0, q1, SCOPE_SHRINK):
+            a = q0 if t0 == 0.0 else q0 + t0 * d
+            b = q1 if t1 == 1.0 else q0 + t1 * d
+            status, states = self.piece(a, b, v_link, min_reach, max_states - used, max_exact, self.broad_for(key))
+            used += states
+            if status != PROVEN:
+                return status
+        return PROVEN
 
-    Returns :data:`PROVEN`, :data:`COLLIDES` or :data:`UNPROVEN`. States whose
-    spheres come within ``sphere_floor`` of touching get their exact reach
-    (:func:`exact_reach`), and the bisection resumes with it; a motion that
-    needs more than ``max_exact`` of them is :data:`UNPROVEN` (a cost bound:
-    such a motion hugs an obstacle along its length). With ``near`` scopes the
-    motion is cut at their boundaries and every piece is proven with the pairs
-    allowed on all of it (:meth:`ContactRules.pieces`).
-    """
-    if not checker._scoped:
-        status, _ = certify_piece(checker, q0, q1, v_link, min_reach, max_states, max_exact, checker.broad,
-                                        checker._mask0)
-        return status
-    d = q1 - q0
-    used = 0
-    for t0, t1, key in checker.rules.pieces(q0, q1, SCOPE_SHRINK):
-        a = q0 if t0 == 0.0 else q0 + t0 * d
-        b = q1 if t1 == 1.0 else q0 + t1 * d
-        status, states = certify_piece(checker, a, b, v_link, min_reach, max_states - used, max_exact,
-                                             checker._broad_for(key), checker.rules.mask(key))
-        used += states
-        if status != PROVEN:
-            return status
-    return PROVEN
-
-
-def certify_piece(
-    checker, q0: np.ndarray, q1: np.ndarray, v_link: np.ndarray, min_reach: float, max_states: int,
-    max_exact: int, broad: SphereBroadPhase, mask: np.ndarray | None,
-) -> tuple[int, int]:
-    """:meth:`certify` of one piece with one active set: ``(status, states used)``."""
-    if max_states <= 0:
-        return UNPROVEN, 0
-    known_s, known_r, stack = checker._known_s, checker._known_r, checker._stack
-    n_known = 0
-    used = 0
-    top = 0
-    while True:
-        status, s, states, top = broad.certify(
-            q0, q1, v_link, checker.sphere_floor, min_reach, max_states - used, known_s, known_r, n_known, stack, top
+    def piece(
+        self, q0: np.ndarray, q1: np.ndarray, v_link: np.ndarray, min_reach: float, max_states: int,
+        max_exact: int, broad: SphereBroadPhase,
+    ) -> tuple[CertifyStatus, int]:
+        """:meth:`certify` of one piece with one active set's broad phase: ``(status, states used)``."""
+        if max_states <= 0:
+            return UNPROVEN, 0
+        ints, floats, scratch, geom_link = broad.packed_model()
+        status, states, exact = certify_motion(
+            np.asarray(q0, dtype=float), np.asarray(q1, dtype=float), v_link, ints, floats, scratch, self.shapes,
+            geom_link, self.sphere_floor, self.exact_below, self.padding, self.tolerance, float(min_reach),
+            int(max_states), int(max_exact), self._stack, self._rows,
         )
-        used += states
-        checker.state_checks += states
-        if status == 0:
-            return PROVEN, used
-        if status == 2:
-            return UNPROVEN, used
-        if status == 3:
-            return COLLIDES, used
-        if n_known >= min(max_exact, len(known_s)):
-            return UNPROVEN, used
-        length = math.sqrt(float((q1 - q0) @ (q1 - q0)))
-        q = q1 if s == length else q0 + (s / length) * (q1 - q0)
-        r = exact_reach(checker, q, v_link, broad, mask)
-        if r < 0.0:
-            return COLLIDES, used
-        known_s[n_known], known_r[n_known] = s, r
-        n_known += 1
+        self.states += int(states)
+        self.exact_states += int(exact)
+        return CertifyStatus(status), int(states)
 
 
-__all__ = ["COLLIDES", "EXACT_DISTMAX", "PROVEN", "SCOPE_SHRINK", "UNPROVEN", "certify", "certify_piece", "exact_reach"]
+__all__ = ["COLLIDES", "CertifyStatus", "MAX_EXACT", "MotionCertifier", "PROVEN", "SCOPE_SHRINK",
+           "UNPROVEN"]

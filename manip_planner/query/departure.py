@@ -9,7 +9,7 @@ start (or goal) is joined to a nearby *exit* state that keeps the padding by a s
   ``INVALID_GOAL``, with the contacts named);
 * the exit keeps the padding, and lies at most :data:`MAX_DEPARTURE` rad (joint-space distance) away;
 * the departure is certified free with the padding ``max(0, d - DEPARTURE_SLACK)``, where ``d`` is the
-  state's exact distance to the nearest obstacle (``mj_geomDistance`` less its tolerance): along it the
+  state's exact distance to the nearest obstacle (a lower bound from compiled GJK less the checker's tolerance): along it the
   robot never comes more than :data:`DEPARTURE_SLACK` nearer any obstacle than it started, and never touches one;
 * the shortest such exit is taken among :data:`LENGTHS` along the potential field's repulsion and along
   :data:`DIRECTIONS` directions drawn from the query's generator.
@@ -27,7 +27,6 @@ import time
 from dataclasses import dataclass
 from typing import Callable
 
-import mujoco
 import numpy as np
 
 from manip_planner.query.budget import Budget
@@ -72,18 +71,8 @@ class Departure:
 
 def obstacle_distance(space, q: np.ndarray) -> float:
     """Exact distance (m) between the moving links and the obstacles at ``q``, looked for up to the
-    space's padding (``mj_geomDistance`` less the checker's tolerance; the padding if none is nearer)."""
-    checker = space.with_padding(0.0).checker
-    m, d, ft = checker.narrow.model, checker.narrow.data, np.zeros(6)
-    d.qpos[:] = q
-    mujoco.mj_kinematics(m, d)
-    pad = space.padding
-    obs, _ = checker.broad.geom_bounds(q)
-    best = pad
-    for i, j in zip(*np.nonzero(obs < pad)):
-        x = mujoco.mj_geomDistance(m, d, int(checker._pair_geoms[i]), int(checker._obstacle_geoms[j]), 0.5, ft)
-        best = min(best, x - checker.distance_tolerance)
-    return float(best)
+    space's padding (a lower bound: compiled GJK less the checker's tolerance; the padding if none is nearer)."""
+    return space.with_padding(0.0).checker.nearest_obstacle(q, space.padding)
 
 
 def find_departure(space, q: np.ndarray, rng: np.random.Generator) -> Departure | None:

@@ -231,7 +231,6 @@ class SphereBroadPhase:
         v = self.speed_profile(np.ones(self.robot.dof))
         self.reach(q, v)
         self.near_pairs(q, v, 0.01)
-        self.certify(q, q + 0.1, v, 0.0, 1e-9, 4, np.zeros(4), np.zeros(4), 0, np.empty((8, 4)), 0)
         self.calls = self.states = 0
 
     @property
@@ -326,19 +325,15 @@ class SphereBroadPhase:
                                              self._scratch, float(threshold), self._geom_link, out)
         return reach, out[:count]
 
-    def certify(
-        self, q0: np.ndarray, q1: np.ndarray, v_link: np.ndarray, floor: float, min_reach: float, max_states: int,
-        known_s: np.ndarray, known_r: np.ndarray, n_known: int, stack: np.ndarray, top: int,
-    ) -> tuple[int, float, int, int]:
-        """Bisection certification of ``q0 -> q1`` on spheres (see :func:`packed.p_certify`):
-        ``(status, s, states, top)``."""
-        self.calls += 1
-        status, s, states, top = packed.p_certify(
-            q0, q1, v_link, self._ints, self._floats, self._scratch, float(floor), float(min_reach), int(max_states),
-            known_s, known_r, int(n_known), stack, int(top),
-        )
-        self.states += states
-        return int(status), float(s), int(states), int(top)
+    def packed_model(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(ints, floats, scratch, slot_links)``: the packed model of the kernels (:func:`packed.unpack`), its
+        scratch buffer, and the link of each geom slot (rows of :meth:`geom_bounds`), for compiled callers."""
+        return self._ints, self._floats, self._scratch, self._geom_link
+
+    @property
+    def slot_frames(self) -> np.ndarray:
+        """``(G,)`` the kernel joint that carries each geom slot (``-1``: the chain's base)."""
+        return self.links_packed[2][self._geom_link]
 
     def sphere_centres(self, q: np.ndarray) -> np.ndarray:
         """World centres ``(S, 3)`` of the spheres at ``q`` (order of :attr:`sphere_geom`), m."""

@@ -3,8 +3,8 @@
 A call from Python pays for every array argument it passes (about 0.4 us for an empty numba call, and
 more per array), so these take the whole model as ``(ints, floats)`` plus one scratch buffer, and unpack
 views of them inside compiled code before calling :mod:`~manip_planner.collision.broadphase.kernel` and
-:mod:`~manip_planner.collision.broadphase.reach`. :func:`near_pairs` and :func:`p_certify` live here because they
-work on the packed layout directly.
+:mod:`~manip_planner.collision.broadphase.reach`. :func:`near_pairs` lives here because it
+works on the packed layout directly (certification: :mod:`~manip_planner.collision.broadphase.certify_kernel`).
 """
 
 from __future__ import annotations
@@ -292,86 +292,5 @@ def near_pairs(q, v_link, ints, floats, scratch, threshold, geom_link, out_pairs
     return best, count
 
 
-@njit(cache=True)
-def p_certify(q0, q1, v_link, ints, floats, scratch, floor, min_reach, max_states, known_s, known_r, n_known,
-              stack, top):
-    """Prove the motion ``q0 -> q1`` free by bisection on reaches.
-
-    An interval ``[a, b]`` (arc length) is covered when ``reach(a) + reach(b) >= b - a``;
-    otherwise the middle of its uncovered part is bounded and both halves are
-    examined, end state first. Reaches of states whose spheres touch
-    (``<= floor``) are not known here: the first such state is returned to the
-    caller, which computes its exact reach and calls again with it as the newest
-    of the ``n_known`` pairs ``(known_s, known_r)`` (a negative reach: the state
-    collides). The work left is kept in the caller's ``stack`` (rows ``a, b,
-    reach(a), reach(b)``), ``top`` rows deep; a first call passes ``top = 0``.
-
-    Returns ``(status, s, states, top)``: 0 proven; 1 the state at arc length ``s``
-    needs its exact reach; 2 not provable (a reach below ``min_reach``, more than
-    ``max_states`` states, or a full stack); 3 a known state collides.
-    """
-    chain, spheres, links, pairs, scene, sc, _ = unpack(ints, floats, scratch)
-    n = q0.shape[0]
-    d = q1 - q0
-    L = math.sqrt(np.sum(d * d))
-    q = np.empty(n)
-    states = 0
-    if top == 0:  # the two ends, end state first
-        r_end = np.empty(2)
-        for e in range(2):
-            s = L if e == 0 else 0.0
-            r = -2.0
-            for k in range(n_known):
-                if known_s[k] == s:
-                    r = known_r[k]
-                    break
-            if r == -2.0:
-                if e == 0:
-                    q[:] = q1
-                else:
-                    q[:] = q0
-                r = state_reach(q, v_link, chain, spheres, links, pairs, scene, sc, floor, L)
-                states += 1
-                if r < 0.0:
-                    return 1, s, states, 0
-            elif r < 0.0:
-                return 3, s, states, 0
-            if r < min_reach:
-                return 2, s, states, 0
-            r_end[e] = r
-        stack[0, 0], stack[0, 1], stack[0, 2], stack[0, 3] = 0.0, L, r_end[1], r_end[0]
-        top = 1
-    while top > 0:
-        top -= 1
-        a, b, ra, rb = stack[top, 0], stack[top, 1], stack[top, 2], stack[top, 3]
-        if ra + rb >= b - a:
-            continue
-        m = 0.5 * ((a + ra) + (b - rb))
-        r = -2.0
-        if n_known > 0 and known_s[n_known - 1] == m:  # the exact reach the caller just computed
-            r = known_r[n_known - 1]
-        if r == -2.0:
-            if states >= max_states:
-                return 2, m, states, top
-            t = m / L
-            for i in range(n):
-                q[i] = q0[i] + t * d[i]
-            r = state_reach(q, v_link, chain, spheres, links, pairs, scene, sc, floor, 0.5 * (b - a))
-            states += 1
-            if r < 0.0:
-                top += 1  # keep the interval: it is examined again with m's exact reach
-                return 1, m, states, top
-        elif r < 0.0:
-            return 3, m, states, top
-        if r < min_reach:
-            return 2, m, states, top
-        if top + 2 > stack.shape[0]:
-            return 2, m, states, top
-        stack[top, 0], stack[top, 1], stack[top, 2], stack[top, 3] = a, m, ra, r
-        stack[top + 1, 0], stack[top + 1, 1], stack[top + 1, 2], stack[top + 1, 3] = m, b, r, rb
-        top += 2
-    return 0, L, states, 0
-
-
-__all__ = ["near_pairs", "pack", "p_batch_clearance", "p_certify", "p_geom_pair_bounds", "p_state_clearance",
+__all__ = ["near_pairs", "pack", "p_batch_clearance", "p_geom_pair_bounds", "p_state_clearance",
            "p_state_reach", "scratch_size", "unpack"]
