@@ -37,6 +37,7 @@ PADDING = 0.003
 def worker(families: list[str]) -> dict:
     """Measure this process's source tree on the dev problems of ``families``."""
     from manip_planner.collision import certify as certify_module
+    from manip_planner.errors import ManipPlannerError
     from manip_planner.query.budget import Budget
     from manip_planner.query.solve import solve
     from manip_planner.scene.scene import load_mbm_problem
@@ -59,14 +60,13 @@ def worker(families: list[str]) -> dict:
             space = ArmSpace(p.robot, p.scene, padding=PADDING)
             ch = space.checker
             rng = np.random.default_rng(pid)
-            robot = p.robot
             motions = []
             while len(motions) < 40:
-                a = rng.uniform(robot.lower, robot.upper)
+                a = rng.uniform(space.lower, space.upper)
                 if not ch.is_valid(a):
                     continue
-                u = rng.normal(size=robot.dof)
-                b = np.clip(a + 0.3 * u / np.linalg.norm(u), robot.lower, robot.upper)
+                u = rng.normal(size=space.dof)
+                b = np.clip(a + 0.3 * u / np.linalg.norm(u), space.lower, space.upper)
                 motions.append((a, b))
             motions.append((np.array(p.start, dtype=float), np.array(p.goal, dtype=float)))
             for a, b in motions:
@@ -79,7 +79,7 @@ def worker(families: list[str]) -> dict:
                 used = (ch.exact_checks - e0) if e0 is not None else (calls["exact"] - c0)
                 out["certify_exact"].append(int(used))
                 out["certify_outcome"].append(int(outcome))
-            Q = rng.uniform(robot.lower, robot.upper, (640, robot.dof))
+            Q = rng.uniform(space.lower, space.upper, (640, space.dof))
             best = float("inf")
             for _ in range(3):
                 t = time.thread_time()
@@ -88,9 +88,12 @@ def worker(families: list[str]) -> dict:
                 best = min(best, time.thread_time() - t)
             out["batched_us"].append(best / len(Q) * 1e6)
             t = time.perf_counter()
-            res = solve(space, p.start, p.goal, seed=0, budget=Budget(time_limit=1.0))
+            try:
+                status = str(solve(space, p.start, p.goal, seed=0, budget=Budget(time_limit=1.0)).status.value)
+            except ManipPlannerError as e:  # a problem refused before planning (out of bounds)
+                status = type(e).__name__
             out["solve_ms"].append((time.perf_counter() - t) * 1e3)
-            out["solve_status"].append(str(res.status.value))
+            out["solve_status"].append(status)
             out["problems"].append(f"{fam}#{pid}")
     return out
 

@@ -172,11 +172,21 @@ class ArmValidityChecker:
             self.shapes = build_shape_pack(m, self.narrow.data, self._pair_geoms, self.broad.slot_frames,
                                            self._obstacle_geoms, ints, floats, q_ref, q_check)
             self.certifier = self._new_certifier()
+            self._warm_up(q_ref)
         self._new_scratch()
 
     def _new_scratch(self) -> None:
         # scratch of the exact tables and reaches, refilled by every call (no state passes between calls)
         self._rows = np.empty((64, 6))
+
+    def _warm_up(self, q: np.ndarray) -> None:
+        """Compile (or load) the exact kernels here rather than in the first query; counters unchanged."""
+        v = self.broad.speed_profile(np.ones(self.robot.dof))
+        self.certifier.warm_up(q, v)
+        self.exact_tables(q, self.broad, self.exact_below, self.exact_below)
+        ints, floats, scratch, slot_links = self.broad.packed_model()
+        exact_reach(q, v, ints, floats, scratch, self.shapes, slot_links, self.exact_below, self.padding,
+                    self.distance_tolerance, np.empty((64, 6)))
 
     def _new_certifier(self) -> MotionCertifier:
         return MotionCertifier(self.rules, self.broad_for, self.shapes, padding=self.padding,
@@ -406,7 +416,7 @@ class ArmValidityChecker:
         broad = self._active(q)[0]
         ints, floats, scratch, slot_links = broad.packed_model()
         r, _ = exact_reach(q, v_link, ints, floats, scratch, self.shapes, slot_links, self.exact_below, self.padding,
-                           self.distance_tolerance, self._rows)
+                           self.distance_tolerance, np.empty((64, 6)))
         return float(r)
 
     def certify(

@@ -81,6 +81,14 @@ class MotionCertifier:
                 return status
         return PROVEN
 
+    def warm_up(self, q: np.ndarray, v_link: np.ndarray) -> None:
+        """Run the compiled certification once (so that compiling or loading numba's cache happens here, not
+        inside a query's budget); counters unchanged."""
+        n, e = self.states, self.exact_states
+        broad = self.broad_for(())
+        self.piece(q, q + 0.1, v_link, 1e-9, 4, 2, broad)
+        self.states, self.exact_states = n, e
+
     def piece(
         self, q0: np.ndarray, q1: np.ndarray, v_link: np.ndarray, min_reach: float, max_states: int,
         max_exact: int, broad: SphereBroadPhase,
