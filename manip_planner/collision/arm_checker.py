@@ -416,7 +416,7 @@ class ArmValidityChecker:
         broad = self._active(q)[0]
         ints, floats, scratch, slot_links = broad.packed_model()
         r, _ = exact_reach(q, v_link, ints, floats, scratch, self.shapes, slot_links, self.exact_below, self.padding,
-                           self.distance_tolerance, np.empty((64, 6)))
+                           self.distance_tolerance, self._rows)
         return float(r)
 
     def certify(
