@@ -133,6 +133,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--worker", default=None, help=argparse.SUPPRESS)
     ap.add_argument("--baseline-src", default=None)
+    ap.add_argument("--after-src", default=None, help="the tree measured as 'after' (default: this file's)")
     ap.add_argument("--out", default="results/compiled_certify")
     args = ap.parse_args()
     if args.worker is not None:
@@ -140,7 +141,7 @@ def main() -> int:
         return 0
     from manip_planner.atomic import write_text
 
-    here = str(Path(__file__).resolve().parents[1])
+    here = args.after_src or str(Path(__file__).resolve().parents[1])
     base = args.baseline_src
     groups = [list(FAMILIES[:4]), list(FAMILIES[4:])]
     sides: dict[str, list[dict]] = {"before": [], "after": []}

@@ -156,6 +156,7 @@ def sample(n: int, seed: int = 0, with_coal: bool = True) -> dict[str, np.ndarra
             sb = meshes.get(b) or coal_shape(m, b)
             cols["coal"].append(coal_distance(sa, cols["Ra"][-1], cols["pa"][-1], sb, cols["Rb"][-1], cols["pb"][-1]))
     out = {k: np.asarray(v) for k, v in cols.items() if v}
+    out["mesh_verts"] = np.asarray(m.mesh_vert, dtype=float)
     for k in ("ta", "tb", "va0", "van", "vb0", "vbn", "ka", "kb"):
         out[k] = out[k].astype(np.int64)
     res = np.empty((n, 2))
@@ -163,3 +164,23 @@ def sample(n: int, seed: int = 0, with_coal: bool = True) -> dict[str, np.ndarra
                    out["pb"], out["sb"], out["vb0"], out["vbn"], verts, res)
     out["lower"], out["upper"] = res[:, 0], res[:, 1]
     return out
+
+
+def coal_shape_from(r: dict[str, np.ndarray], i: int, side: str):
+    """The coal shape of side ``"a"`` or ``"b"`` of pair ``i`` of a :func:`sample` (for re-checks)."""
+    t, s = int(r["t" + side][i]), r["s" + side][i]
+    if t == mujoco.mjtGeom.mjGEOM_SPHERE:
+        return coal.Sphere(float(s[0]))
+    if t == mujoco.mjtGeom.mjGEOM_CAPSULE:
+        return coal.Capsule(float(s[0]), float(2 * s[1]))
+    if t == mujoco.mjtGeom.mjGEOM_BOX:
+        return coal.Box(*(2.0 * np.asarray(s, dtype=float)))
+    if t == mujoco.mjtGeom.mjGEOM_CYLINDER:
+        return coal.Cylinder(float(s[0]), float(2 * s[1]))
+    if t == mujoco.mjtGeom.mjGEOM_ELLIPSOID:
+        return coal.Ellipsoid(*np.asarray(s, dtype=float))
+    v0, nv = int(r["v" + side + "0"][i]), int(r["v" + side + "n"][i])
+    points = coal.StdVec_Vec3s()
+    for x in r["mesh_verts"][v0 : v0 + nv]:
+        points.append(x)
+    return coal.ConvexBase.convexHull(points, False, "")
