@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 FAMILIES = ("bookshelf_small", "bookshelf_tall", "bookshelf_thin", "box", "cage", "table_pick", "table_under_pick")
-MBM = Path(__file__).resolve().parents[2] / "shared" / "mbm" / "panda"
+MBM = Path.cwd().resolve().parent / "shared" / "mbm" / "panda"  # run from the repository's top folder
 PADDING = 0.003
 
 

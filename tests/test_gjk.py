@@ -113,7 +113,7 @@ def test_certified_motions_agree_with_a_fine_mujoco_oracle(panda, shelf_checker)
     """Proven motions are free under MuJoCo at a fine resolution (zero padding, a padded checker's proof implies
     it), and a motion through an obstacle is never proven."""
     ch, scene = shelf_checker
-    mj = CollisionChecker(panda, scene, margin=0.0)
+    mj = CollisionChecker(panda, scene)
     rng = np.random.default_rng(11)
     outcomes = {PROVEN: 0, COLLIDES: 0, UNPROVEN: 0}
     for _ in range(150):

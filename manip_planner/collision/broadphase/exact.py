@@ -63,8 +63,9 @@ class ShapePack(NamedTuple):
 def kernel_frames(q, ints, floats, scratch):
     """``(oR (J, 3, 3), op (J, 3), base_R, base_p)``: copies of the kernel's joint frames at ``q``."""
     chain, _, _, _, _, sc, _ = packed.unpack(ints, floats, scratch)
-    j_parent, j_q, j_type, j_R, j_p, j_axis, base_R, base_p = chain
-    oR, op = sc[0], sc[1]
+    j_parent, j_q, j_type, j_R, j_p, j_axis = chain.parent, chain.q_index, chain.kind, chain.R, chain.p, chain.axis
+    base_R, base_p = chain.base_R, chain.base_p
+    oR, op = sc.oR, sc.op
     forward_kinematics(q, j_parent, j_q, j_type, j_R, j_p, j_axis, oR, op)
     return oR.copy(), op.copy(), base_R.copy(), base_p.copy()
 
@@ -174,7 +175,7 @@ def exact_tables(q, ints, floats, scratch, h, G, pad, tol, below_obstacle, below
     N = h.code.shape[0]
     wR = np.empty((N, 3, 3))
     wp = np.empty((N, 3))
-    place_shapes(h, sc[0], sc[1], chain[6], chain[7], wR, wp)
+    place_shapes(h, sc.oR, sc.op, chain.base_R, chain.base_p, wR, wp)
     overlaps = 0
     O = out_obstacle.shape[1]
     for g in range(G):
@@ -217,7 +218,7 @@ def exact_reach(q, v_link, ints, floats, scratch, h, geom_link, threshold, pad, 
     G = geom_link.shape[0]
     wR = np.empty((N, 3, 3))
     wp = np.empty((N, 3))
-    place_shapes(h, sc[0], sc[1], chain[6], chain[7], wR, wp)
+    place_shapes(h, sc.oR, sc.op, chain.base_R, chain.base_p, wR, wp)
     touching = False
     for k in range(count):
         kind, i, j = rows[k, 0], int(rows[k, 1]), int(rows[k, 2])

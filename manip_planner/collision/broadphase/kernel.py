@@ -136,11 +136,13 @@ def state_clearance(q, chain, spheres, links, pairs, scene, scratch, stop_at, pr
         ``(obstacle, self)``: the smallest sphere-to-obstacle and sphere-to-sphere
         (checked self pairs) distances; ``inf`` when there is nothing to test.
     """
-    j_parent, j_q, j_type, j_R, j_p, j_axis, base_R, base_p = chain
-    s_joint, s_c, s_r = spheres
-    l_start, l_end, l_joint, l_c, l_r, l_moving = links
-    o_type, o_R, o_p, o_size, o_skip = scene
-    oR, op, sw, lw = scratch
+    j_parent, j_q, j_type, j_R, j_p, j_axis = chain.parent, chain.q_index, chain.kind, chain.R, chain.p, chain.axis
+    base_R, base_p = chain.base_R, chain.base_p
+    s_joint, s_c, s_r = spheres.joint, spheres.centre, spheres.radius
+    l_start, l_end, l_joint = links.start, links.end, links.joint
+    l_c, l_r, l_moving = links.centre, links.radius, links.moving
+    o_type, o_R, o_p, o_size, o_skip = scene.kind, scene.R, scene.p, scene.size, scene.skip
+    oR, op, sw, lw = scratch.oR, scratch.op, scratch.sphere_w, scratch.link_w
     forward_kinematics(q, j_parent, j_q, j_type, j_R, j_p, j_axis, oR, op)
     L = l_start.shape[0]
     _place_all(l_joint, l_c, oR, op, base_R, base_p, lw)
@@ -215,11 +217,13 @@ def batch_clearance(Q, chain, spheres, links, pairs, scene, scratch, stop_at, ou
 def geom_pair_bounds(q, chain, spheres, s_geom, links, pairs, scene, scratch, out_obstacle, out_self):
     """Per robot geom and obstacle, and per pair of robot geoms on an checked self pair, the smallest sphere
     distance (m) at ``q``: ``out_obstacle (G, O)`` and ``out_self (G, G)`` (``inf`` where not tested)."""
-    j_parent, j_q, j_type, j_R, j_p, j_axis, base_R, base_p = chain
-    s_joint, s_c, s_r = spheres
-    l_start, l_end, l_joint, l_c, l_r, l_moving = links
-    o_type, o_R, o_p, o_size, o_skip = scene
-    oR, op, sw, lw = scratch
+    j_parent, j_q, j_type, j_R, j_p, j_axis = chain.parent, chain.q_index, chain.kind, chain.R, chain.p, chain.axis
+    base_R, base_p = chain.base_R, chain.base_p
+    s_joint, s_c, s_r = spheres.joint, spheres.centre, spheres.radius
+    l_start, l_end, l_joint = links.start, links.end, links.joint
+    l_c, l_r, l_moving = links.centre, links.radius, links.moving
+    o_type, o_R, o_p, o_size, o_skip = scene.kind, scene.R, scene.p, scene.size, scene.skip
+    oR, op, sw, lw = scratch.oR, scratch.op, scratch.sphere_w, scratch.link_w
     forward_kinematics(q, j_parent, j_q, j_type, j_R, j_p, j_axis, oR, op)
     _place_all(s_joint, s_c, oR, op, base_R, base_p, sw)
     out_obstacle[:, :] = math.inf

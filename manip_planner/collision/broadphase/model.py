@@ -17,6 +17,7 @@ import numpy as np
 import pinocchio as pin
 
 from manip_planner.collision.broadphase import kernel, packed
+from manip_planner.collision.broadphase.layout import Chain, Links, Obstacles, Spheres
 from manip_planner.collision.broadphase.spheres import RobotSpheres, robot_spheres
 from manip_planner.errors import StateDimensionError
 from manip_planner.robot.loader import Robot
@@ -45,7 +46,7 @@ def _joint_axis(joint: object) -> tuple[int, tuple[float, float, float]]:
     raise StateDimensionError(f"joint type {short} is not supported by the sphere broad phase")
 
 
-def pack_chain(robot: Robot) -> tuple:
+def pack_chain(robot: Robot) -> Chain:
     """The kinematic chain of ``robot`` as kernel arrays (joints in Pinocchio's topological order)."""
     model = robot.model
     J = model.njoints - 1
@@ -62,7 +63,7 @@ def pack_chain(robot: Robot) -> tuple:
         jtype[j - 1] = code
         M = model.jointPlacements[j]
         R[j - 1], p[j - 1], axis[j - 1] = M.rotation, M.translation, ax
-    return (parent, qidx, jtype, R, p, axis, np.eye(3), np.zeros(3))
+    return Chain(parent, qidx, jtype, R, p, axis, np.eye(3), np.zeros(3))
 
 
 def _link_frames(robot: Robot) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -79,7 +80,7 @@ def _link_frames(robot: Robot) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return joint, R, p
 
 
-def pack_scene(scene: Scene, allowed: np.ndarray | None = None, n_slots: int = 0, padding: float = 0.0) -> tuple:
+def pack_scene(scene: Scene, allowed: np.ndarray | None = None, n_slots: int = 0, padding: float = 0.0) -> Obstacles:
     """The scene's primitives as kernel arrays (type code, world rotation, position, MuJoCo size triple), and the
     ``(n_slots, O)`` mask of allowed slot / obstacle contacts (1: skipped; default none).
 
@@ -120,7 +121,7 @@ def pack_scene(scene: Scene, allowed: np.ndarray | None = None, n_slots: int = 0
         if allowed.shape != (n_slots, O):
             raise StateDimensionError(f"allowed-contact mask has shape {allowed.shape}, expected {(n_slots, O)}")
         skip[:] = allowed
-    return (code, R, p, size, skip)
+    return Obstacles(code, R, p, size, skip)
 
 
 def _grow(code: np.ndarray, size: np.ndarray, padding: float) -> None:
@@ -191,8 +192,8 @@ class SphereBroadPhase:
                 l_c[l] = centre
                 l_r[l] = float((np.linalg.norm(c - centre, axis=1) + r).max())
         moving = np.array([l not in robot.static_links for l in robot.links] + [True] * len(held), dtype=np.bool_)
-        self.spheres_packed = (s_joint, s_c, radii)
-        self.links_packed = (starts, ends, joint.copy(), l_c, l_r, moving)
+        self.spheres_packed = Spheres(s_joint, s_c, radii)
+        self.links_packed = Links(starts, ends, joint.copy(), l_c, l_r, moving)
         index = {l: i for i, l in enumerate(robot.links)}
         pairs = [(index[a], index[b]) for a, b in robot.self_pairs if a in index and b in index]
         for h, hg in enumerate(held):
@@ -208,7 +209,7 @@ class SphereBroadPhase:
         self._speed_radii = self._link_speed_radii()
         moving_u8 = moving.astype(np.int64)
         self._ints, self._floats = packed.pack(
-            self.chain, self.spheres_packed, (starts, ends, joint.copy(), l_c, l_r, moving_u8), self.pairs,
+            self.chain, self.spheres_packed, Links(starts, ends, joint.copy(), l_c, l_r, moving_u8), self.pairs,
             self.scene_packed, self._s_slot,
         )
         self._scratch = np.empty(packed.scratch_size(self._ints))
@@ -274,9 +275,10 @@ class SphereBroadPhase:
         (constant too). Zero where the joint does not move the link; 1 for a
         prismatic joint (every point moves 1 m per m).
         """
-        parent, qidx, jtype, R, p, axis, _, _ = self.chain
-        s_joint, s_c, s_r = self.spheres_packed
-        starts, ends, l_joint = self.links_packed[0], self.links_packed[1], self.links_packed[2]
+        ch, sp, lk = self.chain, self.spheres_packed, self.links_packed
+        parent, qidx, jtype, p = ch.parent, ch.q_index, ch.kind, ch.p
+        s_c, s_r = sp.centre, sp.radius
+        starts, ends, l_joint = lk.start, lk.end, lk.joint
         L, dof = len(starts), self.robot.dof
         out = np.zeros((L, dof))
         for l in range(L):
@@ -333,14 +335,15 @@ class SphereBroadPhase:
     @property
     def slot_frames(self) -> np.ndarray:
         """``(G,)`` the kernel joint that carries each geom slot (``-1``: the chain's base)."""
-        return self.links_packed[2][self._geom_link]
+        return self.links_packed.joint[self._geom_link]
 
     def sphere_centres(self, q: np.ndarray) -> np.ndarray:
         """World centres ``(S, 3)`` of the spheres at ``q`` (order of :attr:`sphere_geom`), m."""
-        parent, qidx, jtype, R, p, axis, bR, bp = self.chain
+        ch = self.chain
+        parent, qidx, jtype, R, p, axis, bR, bp = ch.parent, ch.q_index, ch.kind, ch.R, ch.p, ch.axis, ch.base_R, ch.base_p
         oR, op = np.empty_like(R), np.empty_like(p)
         kernel.forward_kinematics(np.asarray(q, dtype=float), parent, qidx, jtype, R, p, axis, oR, op)
-        s_joint, s_c, _ = self.spheres_packed
+        s_joint, s_c = self.spheres_packed.joint, self.spheres_packed.centre
         out = np.empty_like(s_c)
         for s in range(len(s_c)):
             j = s_joint[s]

@@ -22,6 +22,7 @@ from manip_planner.collision.broadphase.kernel import (
     point_obstacle_distance,
     state_clearance,
 )
+from manip_planner.collision.broadphase.layout import Chain, Links, Obstacles, Scratch, Spheres
 from manip_planner.collision.broadphase.reach import _point_speed, reach_from, state_reach
 
 
@@ -32,11 +33,14 @@ from manip_planner.collision.broadphase.reach import _point_speed, reach_from, s
 
 @njit(cache=True)
 def pack(chain, spheres, links, pairs, scene, s_slot):
-    """Flatten the model tuples into ``(ints, floats)`` buffers (see :func:`unpack`)."""
-    j_parent, j_q, j_type, j_R, j_p, j_axis, base_R, base_p = chain
-    s_joint, s_c, s_r = spheres
-    l_start, l_end, l_joint, l_c, l_r, l_moving = links
-    o_type, o_R, o_p, o_size, o_skip = scene
+    """Flatten the packs (:mod:`~manip_planner.collision.broadphase.layout`) into ``(ints, floats)`` buffers
+    (see :func:`unpack`)."""
+    j_parent, j_q, j_type, j_R, j_p, j_axis = chain.parent, chain.q_index, chain.kind, chain.R, chain.p, chain.axis
+    base_R, base_p = chain.base_R, chain.base_p
+    s_joint, s_c, s_r = spheres.joint, spheres.centre, spheres.radius
+    l_start, l_end, l_joint = links.start, links.end, links.joint
+    l_c, l_r, l_moving = links.centre, links.radius, links.moving
+    o_type, o_R, o_p, o_size, o_skip = scene.kind, scene.R, scene.p, scene.size, scene.skip
     J, S, L, P, O = j_parent.shape[0], s_joint.shape[0], l_start.shape[0], pairs.shape[0], o_type.shape[0]
     ints = np.empty(5 + 3 * J + 2 * S + 4 * L + 2 * P + O + L * O, dtype=np.int64)
     ints[0], ints[1], ints[2], ints[3], ints[4] = J, S, L, P, O
@@ -63,7 +67,8 @@ def pack(chain, spheres, links, pairs, scene, s_slot):
 
 @njit(cache=True, inline="always")
 def unpack(ints, floats, scratch):
-    """Views of the packed buffers as the model tuples used by the kernels above."""
+    """Views of the packed buffers: ``(Chain, Spheres, Links, pairs (P, 2), Obstacles, Scratch, s_slot (S,))``
+    (:mod:`~manip_planner.collision.broadphase.layout`)."""
     J, S, L, P, O = ints[0], ints[1], ints[2], ints[3], ints[4]
     k = 5
     j_parent = ints[k : k + J]
@@ -121,11 +126,11 @@ def unpack(ints, floats, scratch):
     sw = scratch[g : g + 3 * S].reshape((S, 3))
     g += 3 * S
     lw = scratch[g : g + 3 * L].reshape((L, 3))
-    chain = (j_parent, j_q, j_type, j_R, j_p, j_axis, base_R, base_p)
-    spheres = (s_joint, s_c, s_r)
-    links = (l_start, l_end, l_joint, l_c, l_r, l_moving)
-    scene = (o_type, o_R, o_p, o_size, o_skip)
-    return chain, spheres, links, pairs, scene, (oR, op, sw, lw), s_slot
+    chain = Chain(j_parent, j_q, j_type, j_R, j_p, j_axis, base_R, base_p)
+    spheres = Spheres(s_joint, s_c, s_r)
+    links = Links(l_start, l_end, l_joint, l_c, l_r, l_moving)
+    scene = Obstacles(o_type, o_R, o_p, o_size, o_skip)
+    return chain, spheres, links, pairs, scene, Scratch(oR, op, sw, lw), s_slot
 
 
 def scratch_size(ints: np.ndarray) -> int:
@@ -187,11 +192,13 @@ def near_pairs(q, v_link, ints, floats, scratch, threshold, geom_link, out_pairs
     the number of rows (it may exceed the rows given; the caller then asks again with more).
     """
     chain, spheres, links, pairs, scene, sc, s_slot = unpack(ints, floats, scratch)
-    j_parent, j_q, j_type, j_R, j_p, j_axis, base_R, base_p = chain
-    s_joint, s_c, s_r = spheres
-    l_start, l_end, l_joint, l_c, l_r, l_moving = links
-    o_type, o_R, o_p, o_size, o_skip = scene
-    oR, op, sw, lw = sc
+    j_parent, j_q, j_type, j_R, j_p, j_axis = chain.parent, chain.q_index, chain.kind, chain.R, chain.p, chain.axis
+    base_R, base_p = chain.base_R, chain.base_p
+    s_joint, s_c, s_r = spheres.joint, spheres.centre, spheres.radius
+    l_start, l_end, l_joint = links.start, links.end, links.joint
+    l_c, l_r, l_moving = links.centre, links.radius, links.moving
+    o_type, o_R, o_p, o_size, o_skip = scene.kind, scene.R, scene.p, scene.size, scene.skip
+    oR, op, sw, lw = sc.oR, sc.op, sc.sphere_w, sc.link_w
     L = l_start.shape[0]
     u_abs = v_link[L:]
     forward_kinematics(q, j_parent, j_q, j_type, j_R, j_p, j_axis, oR, op)
