@@ -34,7 +34,7 @@ MBM = Path.cwd().resolve().parent / "shared" / "mbm" / "panda"  # run from the r
 PADDING = 0.003
 
 
-def worker(families: list[str]) -> dict:
+def worker(families: list[str], problems: int = 10) -> dict:
     """Measure this process's source tree on the dev problems of ``families``."""
     from manip_planner.collision import certify as certify_module
     from manip_planner.errors import ManipPlannerError
@@ -55,7 +55,7 @@ def worker(families: list[str]) -> dict:
     out = {"certify_us": [], "certify_exact": [], "certify_outcome": [], "batched_us": [], "solve_ms": [],
            "solve_status": [], "problems": []}
     for fam in families:
-        for pid in range(1, 11):
+        for pid in range(1, problems + 1):
             p = load_mbm_problem(MBM / f"{fam}.json", pid)
             space = ArmSpace(p.robot, p.scene, padding=PADDING)
             ch = space.checker
@@ -98,9 +98,9 @@ def worker(families: list[str]) -> dict:
     return out
 
 
-def run_side(src: str, families: list[str]) -> dict:
+def run_side(src: str, families: list[str], problems: int) -> dict:
     env = {**os.environ, "PYTHONPATH": src}
-    cmd = [sys.executable, __file__, "--worker", ",".join(families)]
+    cmd = [sys.executable, __file__, "--worker", ",".join(families), "--problems", str(problems)]
     proc = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
@@ -135,9 +135,10 @@ def main() -> int:
     ap.add_argument("--baseline-src", default=None)
     ap.add_argument("--after-src", default=None, help="the tree measured as 'after' (default: this file's)")
     ap.add_argument("--out", default="results/compiled_certify")
+    ap.add_argument("--problems", type=int, default=10, help="dev problems per family (1..N)")
     args = ap.parse_args()
     if args.worker is not None:
-        print(json.dumps(worker(args.worker.split(","))))
+        print(json.dumps(worker(args.worker.split(","), args.problems)))
         return 0
     from manip_planner.atomic import write_text
 
@@ -149,7 +150,7 @@ def main() -> int:
         order = [("before", base), ("after", here)] if k % 2 == 0 else [("after", here), ("before", base)]
         for name, src in order:
             t = time.perf_counter()
-            sides[name].append(run_side(src, fams))
+            sides[name].append(run_side(src, fams, args.problems))
             print(f"{name} {fams}: {time.perf_counter() - t:.0f} s", flush=True)
     res = {name: summary(merge(parts)) for name, parts in sides.items()}
     raw = {name: merge(parts) for name, parts in sides.items()}

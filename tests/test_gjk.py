@@ -136,3 +136,36 @@ def test_certification_is_deterministic(panda, shelf_checker):
     first = [ch.certify(a, b, ch.speed_profile(b - a), 1e-7, 4096) for a, b in motions]
     again = [ch.certify(a, b, ch.speed_profile(b - a), 1e-7, 4096) for a, b in motions]
     assert first == again
+
+
+@pytest.mark.parametrize("padding", [0.0, 0.003])
+def test_compiled_verdicts_are_mujocos(panda, padding):
+    """States the spheres leave undecided are decided by exact distances: the same verdict as MuJoCo at zero
+    margin plus the padding rule on ``mj_geomDistance`` (pairs within 2 um of the padding aside), and fewer
+    states reach MuJoCo than the spheres leave undecided."""
+    scene = load_mbm_problem(MBM / "cage.json", 3).scene
+    ch = ArmValidityChecker(panda, scene, padding=padding)
+    mj = CollisionChecker(panda, scene)
+    m, d = mj.model, mj.data
+    rng = np.random.default_rng(17)
+    Q = rng.uniform(panda.lower, panda.upper, (3000, panda.dof))
+    a, b = ch.broad.clearances(Q, 0.0)
+    undecided = np.flatnonzero(~((a > 0) & (b > 0)))
+    n0 = ch.narrow_checks
+    got = ch.are_valid(Q)
+    assert ch.narrow_checks - n0 < 0.5 * len(undecided)
+    ft = np.zeros(6)
+    og = [int(g) for g in ch._obstacle_geoms]
+    slot_links = ch.broad.packed_model()[3]
+    moving = [int(ch._pair_geoms[i]) for i in range(len(ch.broad.geoms)) if ch.broad.links_packed.moving[slot_links[i]]]
+    compared = 0
+    for i in undecided.tolist():
+        free = mj.is_free(Q[i])
+        if free and padding > 0.0:
+            dists = [mujoco.mj_geomDistance(m, d, g, o, 1.0, ft) for g in moving for o in og]
+            if min(abs(x - padding) for x in dists) < 2e-6:
+                continue
+            free = min(dists) >= padding
+        assert got[i] == free, (i, got[i], free)
+        compared += 1
+    assert compared > 200

@@ -2,10 +2,14 @@
 
 What "valid" means is MuJoCo's: no contact between the robot's collision
 geometry (mesh convex hulls and URDF primitives) and an obstacle, or within
-an checked self pair, with every margin at zero. The broad phase only saves
+a checked self pair, with every margin at zero. The broad phase only saves
 work: a state whose covering spheres are all clear is free (the spheres
-contain the geometry), and every other state goes to ``mj_kinematics`` +
-``mj_collision``.
+contain the geometry); at any other state the pairs whose spheres touch get
+exact lower bounds (compiled GJK on MuJoCo's own shapes, less
+``distance_tolerance``), which decide it when they are all positive (and, with
+a padding, when one is below the padding: the state is then invalid). Only a
+state with a pair within ``distance_tolerance`` of touching goes to
+``mj_kinematics`` + ``mj_collision``, which stays the judge there.
 
 Clearance is a true lower bound (m): the sphere bound, raised where the
 spheres of a pair come within ``exact_below`` of touching by the pair's
@@ -57,7 +61,14 @@ from manip_planner.collision.mujoco import CollisionChecker
 from manip_planner.errors import InvalidParameterError, check_positive
 from manip_planner.robot.loader import Robot
 from manip_planner.scene.scene import Scene
-from manip_planner.collision.broadphase.exact import ShapePack, build_shape_pack, exact_reach, exact_tables
+from manip_planner.collision.broadphase.exact import (
+    ShapePack,
+    Verdict,
+    build_shape_pack,
+    exact_reach,
+    exact_tables,
+    state_verdicts,
+)
 from manip_planner.collision.certify import (
     COLLIDES,
     MAX_EXACT,
@@ -73,6 +84,7 @@ from manip_planner.collision.contacts import ContactRules
 MAX_PADDING = 0.2
 #: Sphere bounds below this get exact distances in the padding checks ("at or below zero").
 _JUST_ABOVE_ZERO = float(np.nextafter(0.0, 1.0))
+_VALID, _UNDECIDED = int(Verdict.VALID), int(Verdict.UNDECIDED)
 
 
 def static_contact_message(contacts) -> str:
@@ -178,12 +190,14 @@ class ArmValidityChecker:
     def _new_scratch(self) -> None:
         # scratch of the exact tables and reaches, refilled by every call (no state passes between calls)
         self._rows = np.empty((64, 6))
+        self._row0 = np.zeros(1, dtype=np.int64)
 
     def _warm_up(self, q: np.ndarray) -> None:
         """Compile (or load) the exact kernels here rather than in the first query; counters unchanged."""
         v = self.broad.speed_profile(np.ones(self.robot.dof))
         self.certifier.warm_up(q, v)
         self.exact_tables(q, self.broad, self.exact_below, self.exact_below)
+        self._verdicts(q[None, :], np.zeros(1, dtype=np.int64), self.broad)
         ints, floats, scratch, slot_links = self.broad.packed_model()
         exact_reach(q, v, ints, floats, scratch, self.shapes, slot_links, self.exact_below, self.padding,
                     self.distance_tolerance, np.empty((64, 6)))
@@ -227,11 +241,39 @@ class ArmValidityChecker:
         return self.broad_for(key), self.rules.mask(key)
 
     # ------------------------------------------------------------------ validity
-    def _narrow_free(self, q: np.ndarray, mask: np.ndarray | None, broad: SphereBroadPhase | None) -> bool:
+    def _verdicts(self, qs: np.ndarray, rows: np.ndarray, broad: SphereBroadPhase) -> np.ndarray:
+        """Compiled verdicts (:class:`~manip_planner.collision.broadphase.exact.Verdict`) of the rows ``rows`` of
+        ``qs`` in ``broad``'s active set, from exact distances of the pairs the spheres leave undecided."""
+        out = np.empty(len(rows), dtype=np.int64)
+        ints, floats, scratch, _ = broad.packed_model()
+        state_verdicts(qs, rows, ints, floats, scratch, self.shapes, self.padding, self.distance_tolerance, out)
+        return out
+
+    def _mujoco_free(self, q: np.ndarray, mask: np.ndarray | None, broad: SphereBroadPhase | None) -> bool:
+        """MuJoCo's verdict at zero margin, then the padding (exact distances)."""
         self.narrow_checks += 1
         if not self.narrow.is_free(q, mask):
             return False
         return self.padding == 0.0 or self._padding_kept(q, broad)
+
+    def _narrow_free(self, q: np.ndarray, mask: np.ndarray | None, broad: SphereBroadPhase | None) -> bool:
+        """A state the spheres leave undecided: exact distances decide, or else MuJoCo."""
+        if broad is not None and self.shapes is not None:
+            v = int(self._verdicts(q[None, :], self._row0, broad)[0])
+            if v != _UNDECIDED:
+                return v == _VALID
+        return self._mujoco_free(q, mask, broad)
+
+    def _undecided_free(self, qs: np.ndarray, rows: np.ndarray, stop_at_invalid: bool) -> np.ndarray:
+        """Validity of the rows ``rows`` of ``qs`` the broad phase left undecided (one active set: ``broad``),
+        in row order; with ``stop_at_invalid`` the rows after the first invalid one are left False."""
+        out = np.zeros(len(rows), dtype=bool)
+        verdicts = self._verdicts(qs, rows, self.broad) if self.shapes is not None else np.full(len(rows), _UNDECIDED)
+        for k, (i, v) in enumerate(zip(rows.tolist(), verdicts.tolist())):
+            out[k] = (v == _VALID) if v != _UNDECIDED else self._mujoco_free(qs[i], self._mask0, self.broad)
+            if stop_at_invalid and not out[k]:
+                break
+        return out
 
     def exact_tables(
         self, q: np.ndarray, broad: SphereBroadPhase, below_obstacle: float, below_self: float = -math.inf,
@@ -291,10 +333,7 @@ class ArmValidityChecker:
             a, b = broad.clearance(q, 0.0)
             if a > 0.0 and b > 0.0:
                 return True
-        self.narrow_checks += 1
-        if not self.narrow.is_free(q, self._mask0):
-            return False
-        return self.padding == 0.0 or self._padding_kept(q, broad)
+        return self._narrow_free(q, self._mask0, broad)
 
     def _undecided(self, qs: np.ndarray) -> np.ndarray:
         if self.broad is None:
@@ -331,8 +370,9 @@ class ArmValidityChecker:
                 out[i] = self._narrow_free(qs[i], mask, broad)
             return out
         out = np.ones(len(qs), dtype=bool)
-        for i in np.flatnonzero(self._undecided(qs)):
-            out[i] = self._narrow_free(qs[i], self._mask0, self.broad)
+        rows = np.flatnonzero(self._undecided(qs)).astype(np.int64)
+        if len(rows):
+            out[rows] = self._undecided_free(qs, rows, False)
         return out
 
     def all_valid(self, qs: np.ndarray) -> bool:
@@ -343,10 +383,8 @@ class ArmValidityChecker:
         self.state_checks += len(qs)
         if self._scoped:
             return all(self._narrow_free(qs[i], mask, broad) for i, mask, broad in self._undecided_scoped(qs))
-        for i in np.flatnonzero(self._undecided(qs)):
-            if not self._narrow_free(qs[i], self._mask0, self.broad):
-                return False
-        return True
+        rows = np.flatnonzero(self._undecided(qs)).astype(np.int64)
+        return not len(rows) or bool(self._undecided_free(qs, rows, True).all())
 
     # ------------------------------------------------------------------ clearance
     def _exact(self, q: np.ndarray, broad: SphereBroadPhase | None) -> tuple[float, float]:

@@ -27,6 +27,7 @@ at a second state: MuJoCo places the shapes the certificate reasons about.
 from __future__ import annotations
 
 import math
+from enum import IntEnum
 from typing import NamedTuple
 
 import mujoco
@@ -155,11 +156,12 @@ def refine_pair(h, wR, wp, i, j, bound, tol):
     """The exact refinement of one pair: ``(lower, overlap)`` for shapes ``i`` and ``j`` placed at ``wR, wp``.
 
     ``lower`` is the larger of the sphere ``bound`` and GJK's lower bound less ``tol`` (m); ``overlap``
-    is True when GJK found the shapes overlapping (its upper bound is at most 0)."""
+    is True when GJK proves the shapes overlapping by more than ``tol`` (its upper bound of the signed
+    distance is below ``-tol``)."""
     lo, up = shape_distance(h.code[i], wR[i], wp[i], h.size[i], h.v0[i], h.nv[i],
                             h.code[j], wR[j], wp[j], h.size[j], h.v0[j], h.nv[j], h.verts)
     lo -= tol
-    return (lo if lo > bound else bound), up <= 0.0
+    return (lo if lo > bound else bound), up < -tol
 
 
 @njit(cache=True)
@@ -247,5 +249,66 @@ def exact_reach(q, v_link, ints, floats, scratch, h, geom_link, threshold, pad, 
     return (best if best > 0.0 else 0.0), count
 
 
-__all__ = ["BASE_FRAME", "PLACEMENT_TOLERANCE_M", "ShapePack", "WORLD_FRAME", "build_shape_pack", "exact_reach",
+class Verdict(IntEnum):
+    """Outcome of :func:`state_verdicts` for one state."""
+
+    INVALID = 0  #: a pair overlaps by more than ``tol`` (GJK), or an obstacle pair is nearer than the padding
+    VALID = 1  #: every tested pair is apart: by spheres, or by its exact lower bound less ``tol`` (and the padding)
+    UNDECIDED = 2  #: some pair is within ``tol`` of touching (or overlaps) at zero padding: MuJoCo decides
+
+
+_INVALID, _VALID, _UNDECIDED = int(Verdict.INVALID), int(Verdict.VALID), int(Verdict.UNDECIDED)
+
+
+@njit(cache=True)
+def state_verdicts(Q, rows, ints, floats, scratch, h, pad, tol, out):
+    """:class:`Verdict` of the states ``Q[rows]`` into ``out`` (``len(rows)``), from the sphere bounds of every pair
+    and the exact lower bounds (:func:`refine_pair`) of the pairs whose sphere bound is at or below zero.
+
+    A pair GJK proves overlapping by more than ``tol`` makes the state invalid, and so does, with ``pad > 0``, an
+    obstacle pair whose exact bound less ``tol`` is below ``pad`` (the padding rule). A pair within ``tol`` of
+    touching otherwise leaves the state to MuJoCo.
+    """
+    chain, _, _, _, scene, sc, _ = packed.unpack(ints, floats, scratch)
+    O = scene.kind.shape[0]
+    N = h.code.shape[0]
+    G = N - O
+    obs = np.empty((G, O))
+    slf = np.empty((G, G))
+    wR = np.empty((N, 3, 3))
+    wp = np.empty((N, 3))
+    for k in range(rows.shape[0]):
+        packed.p_geom_pair_bounds(Q[rows[k]], ints, floats, scratch, obs, slf)
+        place_shapes(h, sc.oR, sc.op, chain.base_R, chain.base_p, wR, wp)
+        verdict = _VALID
+        for g in range(G):
+            for o in range(O):
+                if obs[g, o] > 0.0:
+                    continue
+                lo, ov = refine_pair(h, wR, wp, g, G + o, -math.inf, tol)
+                if ov or (pad > 0.0 and lo - pad < 0.0):
+                    verdict = _INVALID
+                    break
+                if lo <= 0.0:
+                    verdict = _UNDECIDED
+            if verdict == _INVALID:
+                break
+        if verdict == _VALID:
+            for g in range(G):
+                for j in range(g + 1, G):
+                    b = slf[g, j]
+                    if b > 0.0 or b == math.inf:
+                        continue
+                    lo, ov = refine_pair(h, wR, wp, g, j, -math.inf, tol)
+                    if ov:
+                        verdict = _INVALID
+                        break
+                    if lo <= 0.0:
+                        verdict = _UNDECIDED
+                if verdict == _INVALID:
+                    break
+        out[k] = verdict
+
+
+__all__ = ["BASE_FRAME", "Verdict", "state_verdicts", "PLACEMENT_TOLERANCE_M", "ShapePack", "WORLD_FRAME", "build_shape_pack", "exact_reach",
            "exact_tables", "kernel_frames", "place_shapes", "refine_pair"]

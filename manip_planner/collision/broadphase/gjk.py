@@ -217,6 +217,25 @@ def _closest_on_simplex(W, n, out_v, keep):
 
 
 @njit(cache=True)
+def _depth_inside(W):
+    """Distance from the origin to the nearest face plane of the tetrahedron ``W[:4]`` that contains it: a lower
+    bound of how deep the origin lies inside any convex set containing the tetrahedron."""
+    best = math.inf
+    for f in range(4):
+        i, j, k = (f + 1) % 4, (f + 2) % 4, (f + 3) % 4
+        ux, uy, uz = W[j, 0] - W[i, 0], W[j, 1] - W[i, 1], W[j, 2] - W[i, 2]
+        vx, vy, vz = W[k, 0] - W[i, 0], W[k, 1] - W[i, 1], W[k, 2] - W[i, 2]
+        nx, ny, nz = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
+        nn = math.sqrt(nx * nx + ny * ny + nz * nz)
+        if nn <= 0.0:
+            return 0.0
+        d = abs(nx * W[i, 0] + ny * W[i, 1] + nz * W[i, 2]) / nn
+        if d < best:
+            best = d
+    return best
+
+
+@njit(cache=True)
 def _halfspace_distance(ta, Ra, pa, sa, verts, va0, van, Rb, pb):
     """Exact distance of shape ``a`` (with its core radius) to the half-space ``(x - pb) . Rb e_z <= 0``."""
     nx, ny, nz = Rb[0, 2], Rb[1, 2], Rb[2, 2]
@@ -230,7 +249,9 @@ def shape_distance(ta, Ra, pa, sa, va0, van, tb, Rb, pb, sb, vb0, vbn, verts):
     """``(lower, upper)`` bounds (m) of the distance between two placed shapes (see the module docstring).
 
     ``lower`` is a true lower bound (its rounding allowance subtracted); ``lower <= 0`` when the shapes
-    touch or overlap (then ``upper`` is 0 once GJK has found the overlap).
+    touch or overlap. ``upper`` bounds the *signed* distance from above: when GJK encloses the origin in a
+    tetrahedron of ``A - B`` it is minus the origin's depth in that tetrahedron (so ``upper < 0`` proves the
+    shapes overlap by at least ``-upper``, less rounding).
     """
     if tb == PLANE and ta == PLANE:
         return -math.inf, 0.0  # two half-spaces always meet unless parallel: never needed
@@ -257,6 +278,7 @@ def shape_distance(ta, Ra, pa, sa, va0, van, tb, Rb, pb, sb, vb0, vbn, verts):
     n = 1
     lower = -math.inf
     upper = math.inf
+    depth = 0.0
     vv = v[0] * v[0] + v[1] * v[1] + v[2] * v[2]
     for _ in range(GJK_MAX_ITERATIONS):
         if vv <= 0.0:
@@ -283,8 +305,10 @@ def shape_distance(ta, Ra, pa, sa, va0, van, tb, Rb, pb, sb, vb0, vbn, verts):
         W[n, 0], W[n, 1], W[n, 2] = wx, wy, wz
         n += 1
         new_vv, size = _closest_on_simplex(W, n, v, keep)
-        if size == 4:  # the origin is inside the tetrahedron: the cores overlap
-            upper = 0.0
+        if size == 4:  # the origin is inside the tetrahedron: the cores overlap, at least this deep
+            depth = _depth_inside(W) - ROUNDING_M
+            if depth < 0.0:
+                depth = 0.0
             vv = 0.0
             break
         # keep the points of the face that holds the closest point
@@ -299,7 +323,7 @@ def shape_distance(ta, Ra, pa, sa, va0, van, tb, Rb, pb, sb, vb0, vbn, verts):
             break
         vv = new_vv
     if vv <= 0.0:
-        upper = 0.0
+        upper = -depth
     elif math.sqrt(vv) < upper:
         upper = math.sqrt(vv)
     if lower > upper:  # rounding: the bounds met (the smaller one is kept)
