@@ -31,7 +31,7 @@ from manip_planner.robot.loader import load_robot
 from manip_planner.scene.scene import load_mbm_problem
 
 FAMILIES = ("bookshelf_small", "bookshelf_tall", "bookshelf_thin", "box", "cage", "table_pick", "table_under_pick")
-MBM = Path(__file__).resolve().parents[2] / "shared" / "mbm" / "panda"
+MBM = Path.cwd().resolve().parent / "shared" / "mbm" / "panda"  # run from the repository's top folder
 
 
 def main() -> int:

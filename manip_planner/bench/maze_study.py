@@ -11,11 +11,11 @@ import statistics
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
-from manip_planner.query.budget import Budget, CancelToken
 from manip_planner.errors import check_positive
 from manip_planner.planners import APFSteering, Attraction, RRTConnect, StraightSteering
-from manip_planner.query.solve import solve
+from manip_planner.query.budget import Budget, CancelToken
 from manip_planner.query.result import PlanResult, Status
+from manip_planner.query.solve import solve
 from manip_planner.spaces.base import APFParams
 from manip_planner.spaces.maze2d import Maze2D, load_maze
 
@@ -182,7 +182,8 @@ def format_table(stats: Sequence[CaseStats], planned: int | None = None) -> str:
             if name == IMPROVED and BASELINE in entries:
                 ratio = f"{s.mean_time_s / entries[BASELINE].mean_time_s:.2f} (mean), " \
                         f"{s.median_time_s / entries[BASELINE].median_time_s:.2f} (median)"
-            ref_t = ref_l = ""
+            ref_t: str | float = ""
+            ref_l: str | float = ""
             if rep is not None:
                 ref_t, ref_l = (rep[0], rep[1]) if name == BASELINE else (rep[2], rep[3])
             rows.append(
@@ -207,5 +208,5 @@ def study_json(stats: Sequence[CaseStats], planned: int | None = None) -> dict[s
     return doc
 
 
-__all__ = ["BASELINE", "CASES", "CaseStats", "IMPROVED", "MazeCase", "REPORTED", "format_table", "partial_note", "run_study",
-           "study_json", "planners_for"]
+__all__ = ["BASELINE", "CASES", "CaseStats", "IMPROVED", "MazeCase", "REPORTED", "format_table", "partial_note",
+           "planners_for", "run_study", "study_json"]

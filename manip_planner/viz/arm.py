@@ -11,7 +11,7 @@ from __future__ import annotations
 import inspect
 import time
 from collections.abc import Mapping, Sequence
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
@@ -22,6 +22,7 @@ from manip_planner.errors import InvalidParameterError, UnknownNameError, check_
 from manip_planner.paths import densify
 from manip_planner.query.result import PlanResult, Status
 from manip_planner.robot.loader import Robot
+from manip_planner.rotations import matrices_to_quats_xyzw
 from manip_planner.scene.scene import Obstacle, Scene
 from manip_planner.viz.common import (
     GOAL_COLOR,
@@ -41,7 +42,7 @@ from manip_planner.viz.common import (
     summary_markdown,
 )
 from manip_planner.viz.obstacles import log_scene, obstacle_shapes
-from manip_planner.viz.robot import ArmKinematics, log_robot_geometry, log_robot_motion, quaternions_xyzw
+from manip_planner.viz.robot import ArmKinematics, log_robot_geometry, log_robot_motion
 from manip_planner.viz.targets import RecordingInfo, RecordingTarget, open_recording, recording_info
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -106,14 +107,15 @@ def log_attached_shape(
         if not model.existFrame(link):
             raise UnknownNameError("link or frame", link, robot.links)
         frame = model.frames[model.getFrameId(link)]
-        hosts = [l for l in robot.links if robot.link_joint[l] == int(frame.parentJoint)]
+        hosts = [name for name in robot.links if robot.link_joint[name] == int(frame.parentJoint)]
         if not hosts:
             raise UnknownNameError(f"link with geometry moving with frame {link!r}", link, robot.links)
         host = hosts[0]
         host_frame = model.frames[model.getFrameId(host, pin.BODY)]
         M = (host_frame.placement.inverse() * frame.placement).homogeneous @ M
     e = entity_path(root, "robot", host, "attached", name)
-    rec.log(e, rr.Transform3D(translation=M[:3, 3], quaternion=quaternions_xyzw(M[:3, :3])),
+    placement = rr.Transform3D(translation=M[:3, 3], quaternion=rr.Quaternion(xyzw=matrices_to_quats_xyzw(M[:3, :3])))
+    rec.log(e, placement,
             obstacle_shapes([obstacle], ATTACHED_COLOR), static=True)
     return e
 
@@ -132,7 +134,7 @@ def _pick_force_nodes(result: PlanResult, count: int) -> list[tuple[int, int]]:
 
 def log_apf_forces(
     rec: rr.RecordingStream,
-    space: "ArmSpace",
+    space: ArmSpace,
     result: PlanResult,
     nodes: Sequence[tuple[int, int]],
     *,
@@ -179,8 +181,8 @@ def log_arm_result(
     *,
     times: np.ndarray | None = None,
     positions: np.ndarray | None = None,
-    playback: "PlaybackReport | None" = None,
-    space: "ArmSpace | None" = None,
+    playback: PlaybackReport | None = None,
+    space: ArmSpace | None = None,
     force_nodes: int | Sequence[tuple[int, int]] | None = None,
     root: str = "arm",
     trace_step: float = 0.02,
@@ -248,9 +250,10 @@ def log_arm_result(
         rec.log(e, rr.Points3D(pos, colors=[color], radii=0.015, labels=[name]), static=True)
         out.append(e)
     target = getattr(result.goal_report, "goal", None)
-    if getattr(target, "position", None) is not None:  # a pose or position goal: its target, with axes for a pose
+    position = getattr(target, "position", None)
+    if position is not None:  # a pose or position goal: its target, with axes for a pose
         e = entity_path(root, "goal_pose")
-        p = np.asarray(target.position, dtype=float)
+        p = np.asarray(position, dtype=float)
         rec.log(e, rr.Points3D([p], colors=[GOAL_COLOR], radii=0.01, labels=["target"]), static=True)
         rotation = getattr(target, "rotation", None)
         if rotation is not None:
@@ -274,7 +277,8 @@ def log_arm_result(
         out.append(e)
     if positions is None:
         times, positions = np.zeros(1), np.asarray(result.start, dtype=float)[None]
-    out += log_robot_motion(rec, robot, np.asarray(times), np.asarray(positions), root=root, iteration=last + 1, kin=kin)
+    out += log_robot_motion(rec, robot, np.asarray(times), np.asarray(positions), root=root, iteration=last + 1,
+                            kin=kin)
     reference = getattr(playback, "reference", None)
     if reference is not None and len(reference) == len(positions):
         e = entity_path(root, "playback/tracking_error")
@@ -285,11 +289,12 @@ def log_arm_result(
         out.append(e)
     if force_nodes is not None and space is not None and result.trees:
         nodes = _pick_force_nodes(result, force_nodes) if isinstance(force_nodes, int) else list(force_nodes)
-        e = log_apf_forces(rec, space, result, nodes, root=root, kin=kin)
-        if e:
-            out.append(e)
+        forces = log_apf_forces(rec, space, result, nodes, root=root, kin=kin)
+        if forces:
+            out.append(forces)
     e = entity_path(root, "summary")
-    rec.log(e, rr.TextDocument(summary_markdown(result, f"{robot.name} in {scene.name}", stage_status), media_type="text/markdown"),
+    rec.log(e, rr.TextDocument(summary_markdown(result, f"{robot.name} in {scene.name}", stage_status),
+                               media_type="text/markdown"),
             static=True)
     out.append(e)
     return out
@@ -330,7 +335,7 @@ def record_arm_result(
     *,
     target: RecordingTarget,
     root: str = "arm",
-    **options: object,
+    **options: Any,
 ) -> RecordingInfo:
     """Write an arm result to ``target``: :func:`log_arm_result` (its arguments, its layout) in a recording of
     its own, with the arm's blueprint.
@@ -349,7 +354,7 @@ def record_arm_result(
 
 
 def record_arm(
-    plan: "ArmPlan",
+    plan: ArmPlan,
     *,
     target: RecordingTarget,
     force_nodes: int | Sequence[tuple[int, int]] | None = None,

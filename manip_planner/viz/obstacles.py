@@ -1,20 +1,23 @@
-"""Obstacle primitives (:class:`manip_planner.scene.scene.Obstacle`) as rerun shapes: the scene's, and shapes held by a link.
+"""Obstacle primitives (:class:`manip_planner.scene.scene.Obstacle`) as rerun shapes: the scene's, and shapes held
+by a link.
 
 Entities under ``root``::
 
-    root/world/{boxes,cylinders,capsules,spheres,meshes}   the scene's obstacles (static, world frame, m), one entity per type
+    root/world/{boxes,cylinders,capsules,spheres,meshes}   the scene's obstacles (static, world frame, m), one entity
+                                                           per type
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 import rerun as rr
 from scipy.spatial import ConvexHull
-from scipy.spatial.transform import Rotation
 
 from manip_planner.errors import InvalidParameterError
+from manip_planner.rotations import quat_to_matrix, wxyz_to_xyzw
 from manip_planner.scene.scene import Obstacle, Scene
 from manip_planner.viz.common import entity_path
 
@@ -25,9 +28,9 @@ WORLD_ENTITIES = {"box": "boxes", "cylinder": "cylinders", "capsule": "capsules"
                   "mesh": "meshes"}
 
 
-def _xyzw(quat_wxyz: Sequence[float]) -> list[float]:
-    """A (w, x, y, z) quaternion in rerun's (x, y, z, w) order."""
-    return [float(quat_wxyz[1]), float(quat_wxyz[2]), float(quat_wxyz[3]), float(quat_wxyz[0])]
+def _floats(values: Sequence[object]) -> np.ndarray:
+    """The fields of obstacles of one type as a float array (each is set for its type: :class:`Obstacle` checks)."""
+    return np.asarray(values, dtype=float)
 
 
 def obstacle_shapes(obstacles: Sequence[Obstacle], color: Sequence[int] = SCENE_COLOR) -> rr.AsComponents:
@@ -44,22 +47,24 @@ def obstacle_shapes(obstacles: Sequence[Obstacle], color: Sequence[int] = SCENE_
     if len(kinds) != 1:
         raise InvalidParameterError(f"obstacle_shapes needs obstacles of one type, got {sorted(kinds) or 'none'}")
     kind = kinds.pop()
-    common = dict(centers=[o.pos for o in obstacles], colors=[tuple(color)], fill_mode="solid",
+    common: dict[str, Any] = dict(centers=[o.pos for o in obstacles], colors=[tuple(color)], fill_mode="solid",
                   labels=[o.name for o in obstacles], show_labels=False)
     if kind == "box":
-        return rr.Boxes3D(half_sizes=[o.half_extents for o in obstacles],
-                          quaternions=[_xyzw(o.quat_wxyz) for o in obstacles], **common)
+        return rr.Boxes3D(half_sizes=_floats([o.half_extents for o in obstacles]),
+                          quaternions=[wxyz_to_xyzw(o.quat_wxyz).tolist() for o in obstacles], **common)
     if kind == "cylinder":
-        return rr.Cylinders3D(radii=[o.radius for o in obstacles], lengths=[o.length for o in obstacles],
-                              quaternions=[_xyzw(o.quat_wxyz) for o in obstacles], **common)
+        return rr.Cylinders3D(radii=_floats([o.radius for o in obstacles]),
+                              lengths=_floats([o.length for o in obstacles]),
+                              quaternions=[wxyz_to_xyzw(o.quat_wxyz).tolist() for o in obstacles], **common)
     if kind == "capsule":
-        return rr.Capsules3D(radii=[o.radius for o in obstacles], lengths=[o.length for o in obstacles],
+        return rr.Capsules3D(radii=_floats([o.radius for o in obstacles]),
+                             lengths=_floats([o.length for o in obstacles]),
                              translations=[o.pos for o in obstacles],
-                             quaternions=[_xyzw(o.quat_wxyz) for o in obstacles],
+                             quaternions=[wxyz_to_xyzw(o.quat_wxyz).tolist() for o in obstacles],
                              **{k: v for k, v in common.items() if k != "centers"})
     if kind == "mesh":
         return _hull_meshes(obstacles, color)
-    return rr.Ellipsoids3D(half_sizes=[[o.radius] * 3 for o in obstacles], **common)
+    return rr.Ellipsoids3D(half_sizes=_floats([[o.radius] * 3 for o in obstacles]), **common)
 
 
 def _hull_meshes(obstacles: Sequence[Obstacle], color: Sequence[int]) -> rr.Mesh3D:
@@ -68,7 +73,7 @@ def _hull_meshes(obstacles: Sequence[Obstacle], color: Sequence[int]) -> rr.Mesh
     for o in obstacles:
         local = np.asarray(o.vertices, dtype=float)
         hull = ConvexHull(local)
-        rot = Rotation.from_quat(_xyzw(o.quat_wxyz)).as_matrix()
+        rot = quat_to_matrix(o.quat_wxyz)
         verts.append(local @ rot.T + np.asarray(o.pos))
         faces.append(hull.simplices + offset)
         offset += len(local)

@@ -20,10 +20,10 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import rerun as rr
-from scipy.spatial.transform import Rotation
 
 from manip_planner.errors import InvalidParameterError, RecordingError
 from manip_planner.robot.loader import Robot
+from manip_planner.rotations import matrices_to_quats_xyzw, quat_to_matrix
 from manip_planner.viz.common import TIME_TIMELINE, entity_path, iteration_column, packed_colors
 
 #: Colour of the robot's links (RGBA).
@@ -59,7 +59,7 @@ class LinkGeometry:
     faces: np.ndarray | None = None
 
 
-_GEOMETRY: "weakref.WeakKeyDictionary[Robot, list[LinkGeometry]]" = weakref.WeakKeyDictionary()
+_GEOMETRY: weakref.WeakKeyDictionary[Robot, list[LinkGeometry]] = weakref.WeakKeyDictionary()
 
 
 def robot_geometry(robot: Robot) -> list[LinkGeometry]:
@@ -72,9 +72,9 @@ def robot_geometry(robot: Robot) -> list[LinkGeometry]:
     if cached is not None:
         return cached
     if not robot.urdf_xml:  # a robot read from MJCF: its geometry as MuJoCo compiled it
-        out = _mujoco_geometry(robot)
-        _GEOMETRY[robot] = out
-        return out
+        compiled = _mujoco_geometry(robot)
+        _GEOMETRY[robot] = compiled
+        return compiled
     model = robot.model
     try:
         geom_model = pin.buildGeomFromUrdfString(model, robot.urdf_xml, pin.GeometryType.COLLISION)
@@ -128,10 +128,9 @@ def _mujoco_geometry(robot: Robot) -> list[LinkGeometry]:
         if kind is None:
             raise RecordingError(f"link {link!r} of {robot.name} has a geom of MuJoCo type {int(m.geom_type[g])}; "
                                  "recordings draw meshes, boxes, cylinders, capsules and spheres")
-        rot = np.empty(9)
-        mujoco.mju_quat2Mat(rot, m.geom_quat[g])
+        rot = quat_to_matrix(m.geom_quat[g])
         size = np.array(m.geom_size[g])
-        pose = dict(link=link, position=np.array(m.geom_pos[g]), rotation=rot.reshape(3, 3))
+        pose = dict(link=link, position=np.array(m.geom_pos[g]), rotation=rot)
         if kind == "trimesh":
             k = int(m.geom_dataid[g])
             v0, nv = int(m.mesh_vertadr[k]), int(m.mesh_vertnum[k])
@@ -145,12 +144,6 @@ def _mujoco_geometry(robot: Robot) -> list[LinkGeometry]:
         else:  # cylinder, capsule: radius and half-length (of the cylindrical part) along z
             out.append(LinkGeometry(kind=kind, radius=float(size[0]), length=2.0 * float(size[1]), **pose))
     return out
-
-
-def quaternions_xyzw(rotations: np.ndarray) -> np.ndarray:
-    """``(..., 4)`` unit quaternions (x, y, z, w), rerun's order, of ``(..., 3, 3)`` rotation matrices."""
-    R = np.asarray(rotations, dtype=float)
-    return Rotation.from_matrix(R.reshape(-1, 3, 3)).as_quat().reshape(*R.shape[:-2], 4)
 
 
 class ArmKinematics:
@@ -179,7 +172,8 @@ class ArmKinematics:
         return self.frame_poses(qs, [self.ee])[:, 0, :3, 3].copy()
 
     def link_poses(self, qs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Translations ``(N, L, 3)`` m and rotations ``(N, L, 3, 3)`` of ``robot.links``, and EE positions ``(N, 3)``."""
+        """Translations ``(N, L, 3)`` m and rotations ``(N, L, 3, 3)`` of ``robot.links``, and EE positions
+        ``(N, 3)``."""
         M = self.frame_poses(qs, [*self.link_frames, self.ee])
         return M[:, :-1, :3, 3].copy(), M[:, :-1, :3, :3].copy(), M[:, -1, :3, 3].copy()
 
@@ -205,15 +199,16 @@ def log_robot_geometry(rec: rr.RecordingStream, robot: Robot, root: str = "arm")
         i = counter.get(g.link, 0)
         counter[g.link] = i + 1
         e = entity_path(root, "robot", g.link, f"geom{i}")
-        placement = rr.Transform3D(translation=g.position, quaternion=quaternions_xyzw(g.rotation),
+        quaternion = rr.Quaternion(xyzw=matrices_to_quats_xyzw(g.rotation))
+        placement = rr.Transform3D(translation=g.position, quaternion=quaternion,
                                    scale=g.scale if g.kind == "mesh" else None)
         if g.kind == "mesh":
             if g.mesh is None or not g.mesh.is_file():
                 raise RecordingError(f"robot mesh {g.mesh} of link {g.link!r} not found")
-            shape: object = rr.Asset3D(path=g.mesh, albedo_factor=LINK_COLOR)
-        elif g.kind == "box":
+            shape: rr.AsComponents = rr.Asset3D(path=g.mesh, albedo_factor=LINK_COLOR)
+        elif g.kind == "box" and g.half_extents is not None:
             shape = rr.Boxes3D(half_sizes=[g.half_extents], colors=[LINK_COLOR], fill_mode="solid")
-        elif g.kind == "trimesh":
+        elif g.kind == "trimesh" and g.vertices is not None:
             shape = rr.Mesh3D(vertex_positions=g.vertices, triangle_indices=g.faces, albedo_factor=LINK_COLOR)
         elif g.kind == "cylinder":
             shape = rr.Cylinders3D(lengths=[g.length], radii=[g.radius], colors=[LINK_COLOR], fill_mode="solid")
@@ -258,7 +253,7 @@ def log_robot_motion(
         return []
     kin = kin or ArmKinematics(robot)
     p, R, ee = kin.link_poses(qs)
-    quats = quaternions_xyzw(R)
+    quats = matrices_to_quats_xyzw(R)
     out = []
     t_col = rr.TimeColumn(TIME_TIMELINE, duration=np.concatenate([[times[0]], times]))
     it_col = iteration_column(np.concatenate([[0], np.full(len(times), iteration)]))
@@ -291,6 +286,5 @@ __all__ = [
     "LinkGeometry",
     "log_robot_geometry",
     "log_robot_motion",
-    "quaternions_xyzw",
     "robot_geometry",
 ]
