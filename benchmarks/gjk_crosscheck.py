@@ -31,19 +31,20 @@ from manip_planner.atomic import write_text  # noqa: E402
 def recheck(r: dict[str, np.ndarray], i: int) -> dict[str, object]:
     """Pair ``i`` in full, with coal re-run at a 1e-14 tolerance and with its Nesterov-accelerated GJK."""
     import coal
-
     from gjk_support import coal_shape_from
 
     sa = coal_shape_from(r, i, "a")
     sb = coal_shape_from(r, i, "b")
     again = {}
-    for name, variant in (("coal_tight", coal.GJKVariant.DefaultGJK), ("coal_nesterov", coal.GJKVariant.NesterovAcceleration)):
+    variants = (("coal_tight", coal.GJKVariant.DefaultGJK), ("coal_nesterov", coal.GJKVariant.NesterovAcceleration))
+    for name, variant in variants:
         req = coal.DistanceRequest()
         req.gjk_tolerance = 1e-14
         req.gjk_max_iterations = 100000
         req.gjk_variant = variant
         res = coal.DistanceResult()
-        coal.distance(sa, coal.Transform3s(r["Ra"][i], r["pa"][i]), sb, coal.Transform3s(r["Rb"][i], r["pb"][i]), req, res)
+        ta, tb = coal.Transform3s(r["Ra"][i], r["pa"][i]), coal.Transform3s(r["Rb"][i], r["pb"][i])
+        coal.distance(sa, ta, sb, tb, req, res)
         again[name] = float(res.min_distance)
     return {"kinds": [KINDS[r["ka"][i]], KINDS[r["kb"][i]]], "lower": float(r["lower"][i]),
             "upper": float(r["upper"][i]), "mujoco": float(r["mj"][i]), "coal": float(r["coal"][i]), **again,

@@ -111,7 +111,8 @@ def main() -> int:
     write_text(out / "sphere_tightness.json", json.dumps(doc, indent=1) + "\n")
     lines = ["# Default against tighter spheres (MBM Panda dev, 3 mm padding, compiled certification)", "",
              f"`{doc['command']}`", "", f"motions: {motions_total}; same verdict: {doc['same_verdict_share']:.4f}; "
-             f"tight fit took {fit_s:.0f} s", "", "| measure | default | tight | tight / default |", "|---|---|---|---|"]
+             f"tight fit took {fit_s:.0f} s", "", "| measure | default | tight | tight / default |",
+             "|---|---|---|---|"]
     for key in res["default"]:
         a, b = res["default"][key], res["tight"][key]
         lines.append(f"| {key} | {a:.4g} | {b:.4g} | {b / a if a else float('nan'):.3f} |")

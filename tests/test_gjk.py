@@ -95,13 +95,13 @@ def test_exact_tables_match_mujoco_on_the_robot(panda, shelf_checker):
     checked = 0
     for _ in range(60):
         q = rng.uniform(panda.lower, panda.upper)
-        G, O = len(ch.broad.geoms), len(ch.scene.obstacles)
-        obs, slf = np.empty((G, O)), np.empty((G, G))
+        G, n_obs = len(ch.broad.geoms), len(ch.scene.obstacles)
+        obs, slf = np.empty((G, n_obs)), np.empty((G, G))
         ints, floats, scratch, _ = ch.broad.packed_model()
         exact_tables(q, ints, floats, scratch, ch.shapes, G, 0.0, 0.0, 0.05, 0.05, obs, slf)
         d.qpos[:] = q
         mujoco.mj_kinematics(m, d)
-        for i, j in zip(*np.nonzero(obs < 0.05)):
+        for i, j in zip(*np.nonzero(obs < 0.05), strict=True):
             ref = mujoco.mj_geomDistance(m, d, int(ch._pair_geoms[i]), int(ch._obstacle_geoms[j]), 1.0, ft)
             if ref > 1e-6:
                 assert ref - 2e-6 <= obs[i, j] <= ref + 2e-6, (i, j, obs[i, j], ref)

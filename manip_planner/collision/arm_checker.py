@@ -192,20 +192,39 @@ class ArmValidityChecker:
         self._rows = np.empty((64, 6))
         self._row0 = np.zeros(1, dtype=np.int64)
 
+    def _compiled(self) -> tuple[SphereBroadPhase, ShapePack]:
+        """The broad phase and the exact shapes, which certification and exact distances need."""
+        if self.broad is None or self.shapes is None:
+            raise InvalidParameterError("exact distances and certification need the sphere broad phase "
+                                        "(broad_phase=True)")
+        return self.broad, self.shapes
+
+    def _certifier(self) -> MotionCertifier:
+        if self.certifier is None:
+            raise InvalidParameterError("certification needs the sphere broad phase (broad_phase=True)")
+        return self.certifier
+
     def _warm_up(self, q: np.ndarray) -> None:
         """Compile (or load) the exact kernels here rather than in the first query; counters unchanged."""
-        v = self.broad.speed_profile(np.ones(self.robot.dof))
-        self.certifier.warm_up(q, v)
-        self.exact_tables(q, self.broad, self.exact_below, self.exact_below)
-        self._verdicts(q[None, :], np.zeros(1, dtype=np.int64), self.broad)
-        ints, floats, scratch, slot_links = self.broad.packed_model()
-        exact_reach(q, v, ints, floats, scratch, self.shapes, slot_links, self.exact_below, self.padding,
+        broad, shapes = self._compiled()
+        v = broad.speed_profile(np.ones(self.robot.dof))
+        self._certifier().warm_up(q, v)
+        self.exact_tables(q, broad, self.exact_below, self.exact_below)
+        self._verdicts(q[None, :], np.zeros(1, dtype=np.int64), broad)
+        ints, floats, scratch, slot_links = broad.packed_model()
+        exact_reach(q, v, ints, floats, scratch, shapes, slot_links, self.exact_below, self.padding,
                     self.distance_tolerance, np.empty((64, 6)))
 
     def _new_certifier(self) -> MotionCertifier:
-        return MotionCertifier(self.rules, self.broad_for, self.shapes, padding=self.padding,
+        return MotionCertifier(self.rules, self._broad_of, self._compiled()[1], padding=self.padding,
                                tolerance=self.distance_tolerance, sphere_floor=self.sphere_floor,
                                exact_below=self.exact_below)
+
+    def _broad_of(self, key: tuple[bool, ...]) -> SphereBroadPhase:
+        b = self.broad_for(key)
+        if b is None:  # pragma: no cover - a certifier exists only with the broad phase
+            raise InvalidParameterError("certification needs the sphere broad phase (broad_phase=True)")
+        return b
 
     def with_padding(self, padding: float) -> "ArmValidityChecker":
         """A checker of the same robot and scene at another padding (m); it shares this one's MuJoCo
@@ -241,12 +260,13 @@ class ArmValidityChecker:
         return self.broad_for(key), self.rules.mask(key)
 
     # ------------------------------------------------------------------ validity
-    def _verdicts(self, qs: np.ndarray, rows: np.ndarray, broad: SphereBroadPhase) -> np.ndarray:
+    def _verdicts(self, qs: np.ndarray, rows: np.ndarray, broad: SphereBroadPhase | None) -> np.ndarray:
         """Compiled verdicts (:class:`~manip_planner.collision.broadphase.exact.Verdict`) of the rows ``rows`` of
         ``qs`` in ``broad``'s active set, from exact distances of the pairs the spheres leave undecided."""
         out = np.empty(len(rows), dtype=np.int64)
-        ints, floats, scratch, _ = broad.packed_model()
-        state_verdicts(qs, rows, ints, floats, scratch, self.shapes, self.padding, self.distance_tolerance, out)
+        own, shapes = self._compiled()
+        ints, floats, scratch, _ = (broad or own).packed_model()
+        state_verdicts(qs, rows, ints, floats, scratch, shapes, self.padding, self.distance_tolerance, out)
         return out
 
     def _mujoco_free(self, q: np.ndarray, mask: np.ndarray | None, broad: SphereBroadPhase | None) -> bool:
@@ -269,27 +289,29 @@ class ArmValidityChecker:
         in row order; with ``stop_at_invalid`` the rows after the first invalid one are left False."""
         out = np.zeros(len(rows), dtype=bool)
         verdicts = self._verdicts(qs, rows, self.broad) if self.shapes is not None else np.full(len(rows), _UNDECIDED)
-        for k, (i, v) in enumerate(zip(rows.tolist(), verdicts.tolist())):
+        for k, (i, v) in enumerate(zip(rows.tolist(), verdicts.tolist(), strict=True)):
             out[k] = (v == _VALID) if v != _UNDECIDED else self._mujoco_free(qs[i], self._mask0, self.broad)
             if stop_at_invalid and not out[k]:
                 break
         return out
 
     def exact_tables(
-        self, q: np.ndarray, broad: SphereBroadPhase, below_obstacle: float, below_self: float = -math.inf,
+        self, q: np.ndarray, broad: SphereBroadPhase | None, below_obstacle: float, below_self: float = -math.inf,
     ) -> tuple[np.ndarray, np.ndarray]:
         """Per-pair lower bounds (m) at ``q`` in ``broad``'s active set: ``(G, O)`` moving slot / obstacle, the
         distance less the padding, and ``(G, G)`` self (``inf`` where a pair is not checked). Sphere bounds, and
         exact ones (compiled GJK less ``distance_tolerance``) where a sphere bound is below ``below_obstacle``
         / ``below_self`` (:func:`~manip_planner.collision.broadphase.exact.exact_tables`)."""
-        G, O = len(broad.geoms), len(self.scene.obstacles)
-        obs, slf = np.empty((G, O)), np.empty((G, G))
+        own, shapes = self._compiled()
+        broad = broad or own
+        G, n_obs = len(broad.geoms), len(self.scene.obstacles)
+        obs, slf = np.empty((G, n_obs)), np.empty((G, G))
         ints, floats, scratch, _ = broad.packed_model()
-        exact_tables(np.asarray(q, dtype=float), ints, floats, scratch, self.shapes, G, self.padding,
+        exact_tables(np.asarray(q, dtype=float), ints, floats, scratch, shapes, G, self.padding,
                      self.distance_tolerance, float(below_obstacle), float(below_self), obs, slf)
         return obs, slf
 
-    def _padding_kept(self, q: np.ndarray, broad: SphereBroadPhase) -> bool:
+    def _padding_kept(self, q: np.ndarray, broad: SphereBroadPhase | None) -> bool:
         """Every moving-link (held-object) / obstacle pair, allowed pairs aside, at least ``padding`` apart (exact
         distances of the pairs whose spheres come within it; ``broad``: the state's active set)."""
         obs, _ = self.exact_tables(q, broad, _JUST_ABOVE_ZERO)
@@ -305,7 +327,7 @@ class ArmValidityChecker:
         obs, _ = self.exact_tables(q, self._active(q)[0], _JUST_ABOVE_ZERO)
         label = self.narrow.index.label
         out = [(label(int(self._pair_geoms[i])), label(int(self._obstacle_geoms[j])), float(obs[i, j] + self.padding))
-               for i, j in zip(*np.nonzero(obs < 0.0))]
+               for i, j in zip(*np.nonzero(obs < 0.0), strict=True)]
         return sorted(out, key=lambda t: t[2])
 
     def nearest_obstacle(self, q: np.ndarray, up_to: float) -> float:
@@ -442,7 +464,7 @@ class ArmValidityChecker:
     # ------------------------------------------------------------------ reach (for certification)
     def speed_profile(self, direction: np.ndarray) -> np.ndarray:
         """Per-link speed bounds (m per rad) along ``direction`` (see :meth:`SphereBroadPhase.speed_profile`)."""
-        return self.broad.speed_profile(direction)
+        return self._compiled()[0].speed_profile(direction)
 
     def exact_reach(self, q: np.ndarray, v_link: np.ndarray) -> float:
         """Provable free motion (rad) from ``q`` at link speeds ``v_link`` from exact distances of the pairs whose
@@ -451,9 +473,10 @@ class ArmValidityChecker:
         self.state_checks += 1
         self.exact_checks += 1
         q = np.asarray(q, dtype=float)
-        broad = self._active(q)[0]
+        shapes = self._compiled()[1]
+        broad = self._broad_of(self.rules.key(q) if self._scoped else self._key0)
         ints, floats, scratch, slot_links = broad.packed_model()
-        r, _ = exact_reach(q, v_link, ints, floats, scratch, self.shapes, slot_links, self.exact_below, self.padding,
+        r, _ = exact_reach(q, v_link, ints, floats, scratch, shapes, slot_links, self.exact_below, self.padding,
                            self.distance_tolerance, self._rows)
         return float(r)
 
@@ -463,7 +486,7 @@ class ArmValidityChecker:
     ) -> CertifyStatus:
         """Prove ``q0 -> q1`` free: :data:`PROVEN`, :data:`COLLIDES` or :data:`UNPROVEN` (see
         :meth:`~manip_planner.collision.certify.MotionCertifier.certify`; counted)."""
-        c = self.certifier
+        c = self._certifier()
         n, e = c.states, c.exact_states
         out = c.certify(q0, q1, v_link, min_reach, max_states, max_exact)
         self.state_checks += c.states - n

@@ -1,4 +1,5 @@
-"""Certification of arm motions by bisection on reaches, for :class:`~manip_planner.collision.arm_checker.ArmValidityChecker`.
+"""Certification of arm motions by bisection on reaches, for
+:class:`~manip_planner.collision.arm_checker.ArmValidityChecker`.
 
 From a state with clearance lower bound ``c`` to a pair, the motion along a direction is free for as long
 as the pair cannot close ``c`` (closing speeds per link from :meth:`SphereBroadPhase.speed_profile`). One
@@ -34,7 +35,7 @@ along it are smaller than the distance lower bounds at its two ends; otherwise i
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 

@@ -104,7 +104,7 @@ def build_shape_pack(
     data.qpos[:] = q_ref
     mujoco.mj_kinematics(model, data)
     oR, op, bR, bp = kernel_frames(np.asarray(q_ref, dtype=float), ints, floats, scratch)
-    for i, (g, f) in enumerate(zip(geoms, frames)):
+    for i, (g, f) in enumerate(zip(geoms, frames, strict=True)):
         t = int(model.geom_type[g])
         if t not in _SUPPORTED:
             valid = ", ".join(c.name.lower() for c in ShapeCode)
@@ -123,12 +123,14 @@ def build_shape_pack(
     data.qpos[:] = q_check
     mujoco.mj_kinematics(model, data)
     oR, op, bR, bp = kernel_frames(np.asarray(q_check, dtype=float), ints, floats, scratch)
-    for i, (g, f) in enumerate(zip(geoms, frames)):
+    for i, (g, f) in enumerate(zip(geoms, frames, strict=True)):
         fR, fp = _frame_pose(f, oR, op, bR, bp)
         err = max(float(np.abs(fR @ R[i] - np.asarray(data.geom_xmat[g]).reshape(3, 3)).max()),
                   float(np.abs(fp + fR @ p[i] - data.geom_xpos[g]).max()))
         if err > PLACEMENT_TOLERANCE_M:  # pragma: no cover - the kernel follows the model MuJoCo compiles
-            raise StateDimensionError(f"geom {model.geom(g).name or g}: the kernel places it {err:.3g} m away from MuJoCo")
+            raise StateDimensionError(
+                f"geom {model.geom(g).name or g}: the kernel places it {err:.3g} m away from MuJoCo"
+            )
     return pack
 
 
@@ -179,9 +181,9 @@ def exact_tables(q, ints, floats, scratch, h, G, pad, tol, below_obstacle, below
     wp = np.empty((N, 3))
     place_shapes(h, sc.oR, sc.op, chain.base_R, chain.base_p, wR, wp)
     overlaps = 0
-    O = out_obstacle.shape[1]
+    n_obs = out_obstacle.shape[1]
     for g in range(G):
-        for o in range(O):
+        for o in range(n_obs):
             b = out_obstacle[g, o]
             if b < below_obstacle:
                 lo, ov = refine_pair(h, wR, wp, g, G + o, b + pad, tol)
@@ -270,10 +272,10 @@ def state_verdicts(Q, rows, ints, floats, scratch, h, pad, tol, out):
     touching otherwise leaves the state to MuJoCo.
     """
     chain, _, _, _, scene, sc, _ = packed.unpack(ints, floats, scratch)
-    O = scene.kind.shape[0]
+    n_obs = scene.kind.shape[0]
     N = h.code.shape[0]
-    G = N - O
-    obs = np.empty((G, O))
+    G = N - n_obs
+    obs = np.empty((G, n_obs))
     slf = np.empty((G, G))
     wR = np.empty((N, 3, 3))
     wp = np.empty((N, 3))
@@ -282,7 +284,7 @@ def state_verdicts(Q, rows, ints, floats, scratch, h, pad, tol, out):
         place_shapes(h, sc.oR, sc.op, chain.base_R, chain.base_p, wR, wp)
         verdict = _VALID
         for g in range(G):
-            for o in range(O):
+            for o in range(n_obs):
                 if obs[g, o] > 0.0:
                     continue
                 lo, ov = refine_pair(h, wR, wp, g, G + o, -math.inf, tol)
@@ -310,5 +312,5 @@ def state_verdicts(Q, rows, ints, floats, scratch, h, pad, tol, out):
         out[k] = verdict
 
 
-__all__ = ["BASE_FRAME", "Verdict", "state_verdicts", "PLACEMENT_TOLERANCE_M", "ShapePack", "WORLD_FRAME", "build_shape_pack", "exact_reach",
-           "exact_tables", "kernel_frames", "place_shapes", "refine_pair"]
+__all__ = ["BASE_FRAME", "PLACEMENT_TOLERANCE_M", "ShapePack", "Verdict", "WORLD_FRAME", "build_shape_pack",
+           "exact_reach", "exact_tables", "kernel_frames", "place_shapes", "refine_pair", "state_verdicts"]

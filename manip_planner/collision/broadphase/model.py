@@ -340,7 +340,8 @@ class SphereBroadPhase:
     def sphere_centres(self, q: np.ndarray) -> np.ndarray:
         """World centres ``(S, 3)`` of the spheres at ``q`` (order of :attr:`sphere_geom`), m."""
         ch = self.chain
-        parent, qidx, jtype, R, p, axis, bR, bp = ch.parent, ch.q_index, ch.kind, ch.R, ch.p, ch.axis, ch.base_R, ch.base_p
+        parent, qidx, jtype, R, p, axis = ch.parent, ch.q_index, ch.kind, ch.R, ch.p, ch.axis
+        bR, bp = ch.base_R, ch.base_p
         oR, op = np.empty_like(R), np.empty_like(p)
         kernel.forward_kinematics(np.asarray(q, dtype=float), parent, qidx, jtype, R, p, axis, oR, op)
         s_joint, s_c = self.spheres_packed.joint, self.spheres_packed.centre
