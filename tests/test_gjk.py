@@ -169,3 +169,27 @@ def test_compiled_verdicts_are_mujocos(panda, padding):
         assert got[i] == free, (i, got[i], free)
         compared += 1
     assert compared > 200
+
+
+def test_a_mesh_box_contains_mujocos_single_precision_vertices(panda):
+    """The broad phase's box around a mesh obstacle contains the vertices MuJoCo collides (rounded to single
+    precision about the mesh's centre of mass), also far from the mesh frame's origin (issue 22, hole 6)."""
+    from manip_planner.collision.broadphase.model import pack_scene
+    from manip_planner.scene.obstacle import Obstacle
+    from manip_planner.scene.scene import Scene
+
+    rng = np.random.default_rng(2)
+    for offset in (0.0, 40.0, 300.0):
+        pts = rng.normal(size=(40, 3)) * 0.1 + offset
+        ob = Obstacle.mesh((0.5 - offset, 0.3 - offset, 0.4 - offset), pts, quat_wxyz=(0.9, 0.1, 0.3, 0.2))
+        scene = Scene(name="mesh", obstacles=(ob,))
+        kind, R, p, size, _ = pack_scene(scene)
+        mj = CollisionChecker(panda, scene)
+        m, d = mj.model, mj.data
+        mujoco.mj_kinematics(m, d)
+        g = int(np.flatnonzero(mj.index.obstacle_index >= 0)[0])
+        mid = int(m.geom_dataid[g])
+        v = np.asarray(m.mesh_vert[m.mesh_vertadr[mid] : m.mesh_vertadr[mid] + m.mesh_vertnum[mid]], dtype=float)
+        world = d.geom_xpos[g] + v @ np.asarray(d.geom_xmat[g]).reshape(3, 3).T
+        local = (world - p[0]) @ R[0]
+        assert np.all(np.abs(local) <= size[0]), (offset, float((np.abs(local) - size[0]).max()))

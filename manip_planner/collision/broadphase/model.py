@@ -29,6 +29,10 @@ _OBSTACLE_CODES = {"box": kernel.BOX, "cylinder": kernel.CYLINDER, "sphere": ker
                    "capsule": kernel.CYLINDER, "mesh": kernel.BOX}
 #: Growth of a mesh obstacle's bounding box, m: covers MuJoCo's float32 rounding of its vertices.
 MESH_BOX_PAD_M = 1e-6
+#: Growth of it relative to the size of the mesh's coordinates: MuJoCo rounds vertices, taken about the
+#: mesh's centre of mass, to single precision (relative error 2**-24 per coordinate, below 2**-21 of the
+#: largest vertex norm as a vector, since the centre lies within the hull).
+MESH_BOX_PAD_REL = 2.0**-21
 _AXES = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
 
 
@@ -87,8 +91,8 @@ def pack_scene(scene: Scene, allowed: np.ndarray | None = None, n_slots: int = 0
     Shapes without a kernel distance get a shape that contains them, so a bound on the distance to it
     is a bound on the distance to them: a capsule its bounding cylinder (radius r, half length
     l/2 + r), a mesh the box of its vertices' extents in its own frame (which contains their convex
-    hull, the geometry MuJoCo collides), grown by :data:`MESH_BOX_PAD_M` because MuJoCo stores mesh
-    vertices in single precision (they move by up to ~1e-8 m).
+    hull, the geometry MuJoCo collides), grown by :data:`MESH_BOX_PAD_M` plus :data:`MESH_BOX_PAD_REL`
+    times twice its largest vertex norm, because MuJoCo stores mesh vertices in single precision.
 
     With ``padding`` (m) > 0 every kernel shape is then grown by it (a box's half extents, a cylinder's
     radius and half length, a sphere's radius), so the grown shape contains the set of points within
@@ -112,7 +116,8 @@ def pack_scene(scene: Scene, allowed: np.ndarray | None = None, n_slots: int = 0
         elif ob.type == "mesh":
             centre, half = ob.local_bounds()
             p[i] = np.asarray(ob.pos) + R[i] @ centre
-            size[i] = half + MESH_BOX_PAD_M
+            reach = 2.0 * float(np.linalg.norm(np.asarray(ob.vertices, dtype=float), axis=1).max())
+            size[i] = half + MESH_BOX_PAD_M + MESH_BOX_PAD_REL * reach
         else:
             size[i] = ob.mujoco_size()
     _grow(code, size, padding)
