@@ -20,10 +20,11 @@ from manip_planner.collision.mujoco import CollisionChecker
 from manip_planner.robot.loader import load_robot
 from manip_planner.scene.scene import load_mbm_problem
 
-#: Largest amount the lower bound may exceed an oracle (the oracles' own error: coal at gjk_tolerance 1e-10 and
-#: MuJoCo's ccd_tolerance 1e-6 err on the high side by up to ~1e-9 and ~1e-6; measured on 10^6 pairs: see
-#: results/gjk/gjk_crosscheck.md).
-ORACLE_SLACK_COAL = 1e-8
+#: Largest amount the lower bound may exceed coal's distance: coal's default GJK (tolerance 1e-10) itself
+#: falls short on curved shapes (ellipsoids), below its Nesterov variant and MuJoCo; measured: 1.9e-8 m on 10^6
+#: pairs (results/gjk/gjk_crosscheck.md), and on the 10^5 re-checked pairs (results/gjk/recheck_100k) the lower
+#: bound never rose above the larger of coal and MuJoCo.
+ORACLE_SLACK_COAL = 3e-8
 #: Largest gap between the lower bound and coal on separated pairs (GJK's iteration cap on curved shapes).
 TIGHTNESS = 1e-5
 
@@ -39,6 +40,7 @@ def test_lower_bound_never_exceeds_the_oracles(pairs):
     mj_d = np.maximum(pairs["mj"], 0.0)
     assert np.max(lo - coal_d) <= ORACLE_SLACK_COAL
     assert np.max(lo - mj_d) <= 2e-6  # MuJoCo's ccd_tolerance is 1e-6
+    assert np.max(lo - np.maximum(coal_d, mj_d)) <= 1e-10
     # and the upper bound is a pair of points: never below coal's distance by more than coal's error
     sep = coal_d > 1e-6
     assert np.min(pairs["upper"][sep] - coal_d[sep]) >= -1e-6
