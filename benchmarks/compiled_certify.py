@@ -158,7 +158,8 @@ def main() -> int:
     ratios = {k: (a[k] / b[k] if isinstance(a[k], float) and b[k] else None)
               for k in ("certify_median_us", "certify_mean_us", "batched_state_us_median", "solve_median_ms",
                         "solve_p95_ms")}
-    doc = {"command": f"python benchmarks/compiled_certify.py --baseline-src {base} --out {args.out}",
+    doc = {"command": f"python benchmarks/compiled_certify.py --baseline-src {base} --after-src {here} "
+                      f"--problems {args.problems} --out {args.out}",
            "padding_m": PADDING, "before": b, "after": a, "after_over_before": ratios, "raw": raw}
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
