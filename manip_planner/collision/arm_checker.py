@@ -369,7 +369,7 @@ class ArmValidityChecker:
         groups: dict[tuple[bool, ...], list[int]] = {}
         for i, q in enumerate(qs):  # the very test of the single-state path
             groups.setdefault(self.rules.key(q), []).append(i)
-        out = []
+        out: list[tuple[int, np.ndarray | None, SphereBroadPhase | None]] = []
         for key, members in groups.items():
             rows = np.asarray(members, dtype=np.int64)
             broad, mask = self.broad_for(key), self.rules.mask(key)

@@ -11,7 +11,7 @@ from __future__ import annotations
 import inspect
 import time
 from collections.abc import Mapping, Sequence
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, TypedDict, Unpack
 
 import numpy as np
 import pinocchio as pin
@@ -20,6 +20,7 @@ import rerun.blueprint as rrb
 
 from manip_planner.errors import InvalidParameterError, UnknownNameError, check_positive
 from manip_planner.paths import densify
+from manip_planner.query.goals import PoseGoal, PositionGoal
 from manip_planner.query.result import PlanResult, Status
 from manip_planner.robot.loader import Robot
 from manip_planner.rotations import matrices_to_quats_xyzw
@@ -249,15 +250,13 @@ def log_arm_result(
         pos = kin.ee_positions(np.asarray(q, dtype=float)[None])
         rec.log(e, rr.Points3D(pos, colors=[color], radii=0.015, labels=[name]), static=True)
         out.append(e)
-    target = getattr(result.goal_report, "goal", None)
-    position = getattr(target, "position", None)
-    if position is not None:  # a pose or position goal: its target, with axes for a pose
+    target = None if result.goal_report is None else result.goal_report.goal
+    if isinstance(target, (PoseGoal, PositionGoal)):  # a pose or position goal: its target, with axes for a pose
         e = entity_path(root, "goal_pose")
-        p = np.asarray(position, dtype=float)
+        p = np.asarray(target.position, dtype=float)
         rec.log(e, rr.Points3D([p], colors=[GOAL_COLOR], radii=0.01, labels=["target"]), static=True)
-        rotation = getattr(target, "rotation", None)
-        if rotation is not None:
-            axes = rr.Arrows3D(origins=[p] * 3, vectors=0.08 * np.asarray(rotation).T,
+        if isinstance(target, PoseGoal):
+            axes = rr.Arrows3D(origins=[p] * 3, vectors=0.08 * np.asarray(target.rotation).T,
                                colors=[(230, 60, 60), (60, 200, 60), (60, 90, 230)])
             rec.log(entity_path(root, "goal_pose", "axes"), axes, static=True)
         out.append(e)
@@ -324,6 +323,19 @@ def arm_blueprint(root: str = "arm") -> rrb.Blueprint:
     )
 
 
+class ArmLogOptions(TypedDict, total=False):
+    """The keyword options of :func:`log_arm_result` that :func:`record_arm_result` passes on."""
+
+    times: np.ndarray | None
+    positions: np.ndarray | None
+    playback: PlaybackReport | None
+    space: ArmSpace | None
+    force_nodes: int | Sequence[tuple[int, int]] | None
+    trace_step: float
+    attached: Sequence[tuple[str, Pose, Obstacle]]
+    stage_status: Mapping[str, Status | None] | None
+
+
 #: The keyword options of :func:`log_arm_result` that :func:`record_arm_result` passes on.
 _LOG_OPTIONS = frozenset(inspect.signature(log_arm_result).parameters) - {"rec", "result", "robot", "scene", "root"}
 
@@ -335,7 +347,7 @@ def record_arm_result(
     *,
     target: RecordingTarget,
     root: str = "arm",
-    **options: Any,
+    **options: Unpack[ArmLogOptions],
 ) -> RecordingInfo:
     """Write an arm result to ``target``: :func:`log_arm_result` (its arguments, its layout) in a recording of
     its own, with the arm's blueprint.
