@@ -13,7 +13,7 @@ from arm_support import MBM
 from gjk_support import sample
 
 from manip_planner.collision.arm_checker import ArmValidityChecker
-from manip_planner.collision.broadphase.exact import exact_tables
+from manip_planner.collision.broadphase.exact import exact_tables, flatten_shapes
 from manip_planner.collision.broadphase.gjk import BOX, MESH, PLANE, SPHERE, shape_distance
 from manip_planner.collision.certify import COLLIDES, PROVEN, UNPROVEN
 from manip_planner.collision.mujoco import CollisionChecker
@@ -100,7 +100,7 @@ def test_exact_tables_match_mujoco_on_the_robot(panda, shelf_checker):
         G, n_obs = len(ch.broad.geoms), len(ch.scene.obstacles)
         obs, slf = np.empty((G, n_obs)), np.empty((G, G))
         ints, floats, scratch, _ = ch.broad.packed_model()
-        exact_tables(q, ints, floats, scratch, ch.shapes, G, 0.0, 0.0, 0.05, 0.05, obs, slf)
+        exact_tables(q, ints, floats, scratch, *flatten_shapes(ch.shapes), G, 0.0, 0.0, 0.05, 0.05, obs, slf)
         d.qpos[:] = q
         mujoco.mj_kinematics(m, d)
         for i, j in zip(*np.nonzero(obs < 0.05), strict=True):

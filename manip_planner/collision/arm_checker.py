@@ -66,6 +66,7 @@ from manip_planner.collision.broadphase.exact import (
     Verdict,
     build_shape_pack,
     exact_reach,
+    flatten_shapes,
     exact_tables,
     state_verdicts,
 )
@@ -183,6 +184,7 @@ class ArmValidityChecker:
             ints, floats, _, _ = self.broad.packed_model()
             self.shapes = build_shape_pack(m, self.narrow.data, self._pair_geoms, self.broad.slot_frames,
                                            self._obstacle_geoms, ints, floats, q_ref, q_check)
+            self._shape_buffers = flatten_shapes(self.shapes)
             self.certifier = self._new_certifier()
             self._warm_up(q_ref)
         self._new_scratch()
@@ -212,7 +214,7 @@ class ArmValidityChecker:
         self.exact_tables(q, broad, self.exact_below, self.exact_below)
         self._verdicts(q[None, :], np.zeros(1, dtype=np.int64), broad)
         ints, floats, scratch, slot_links = broad.packed_model()
-        exact_reach(q, v, ints, floats, scratch, shapes, slot_links, self.exact_below, self.padding,
+        exact_reach(q, v, ints, floats, scratch, *self._shape_buffers, slot_links, self.exact_below, self.padding,
                     self.distance_tolerance, np.empty((64, 6)))
 
     def _new_certifier(self) -> MotionCertifier:
@@ -266,7 +268,8 @@ class ArmValidityChecker:
         out = np.empty(len(rows), dtype=np.int64)
         own, shapes = self._compiled()
         ints, floats, scratch, _ = (broad or own).packed_model()
-        state_verdicts(qs, rows, ints, floats, scratch, shapes, self.padding, self.distance_tolerance, out)
+        state_verdicts(qs, rows, ints, floats, scratch, *self._shape_buffers, self.padding, self.distance_tolerance,
+                       out)
         return out
 
     def _mujoco_free(self, q: np.ndarray, mask: np.ndarray | None, broad: SphereBroadPhase | None) -> bool:
@@ -307,7 +310,7 @@ class ArmValidityChecker:
         G, n_obs = len(broad.geoms), len(self.scene.obstacles)
         obs, slf = np.empty((G, n_obs)), np.empty((G, G))
         ints, floats, scratch, _ = broad.packed_model()
-        exact_tables(np.asarray(q, dtype=float), ints, floats, scratch, shapes, G, self.padding,
+        exact_tables(np.asarray(q, dtype=float), ints, floats, scratch, *self._shape_buffers, G, self.padding,
                      self.distance_tolerance, float(below_obstacle), float(below_self), obs, slf)
         return obs, slf
 
@@ -476,7 +479,7 @@ class ArmValidityChecker:
         shapes = self._compiled()[1]
         broad = self._broad_of(self.rules.key(q) if self._scoped else self._key0)
         ints, floats, scratch, slot_links = broad.packed_model()
-        r, _ = exact_reach(q, v_link, ints, floats, scratch, shapes, slot_links, self.exact_below, self.padding,
+        r, _ = exact_reach(q, v_link, ints, floats, scratch, *self._shape_buffers, slot_links, self.exact_below, self.padding,
                            self.distance_tolerance, self._rows)
         return float(r)
 

@@ -40,7 +40,7 @@ from collections.abc import Callable
 import numpy as np
 
 from manip_planner.collision.broadphase.certify_kernel import CertifyStatus, certify_motion
-from manip_planner.collision.broadphase.exact import ShapePack
+from manip_planner.collision.broadphase.exact import ShapePack, flatten_shapes
 from manip_planner.collision.broadphase.model import SphereBroadPhase
 from manip_planner.collision.contacts import ContactRules
 
@@ -75,6 +75,7 @@ class MotionCertifier:
         self.rules = rules
         self.broad_for = broad_for
         self.shapes = shapes
+        self._si, self._sf = flatten_shapes(shapes)
         self.padding, self.tolerance = float(padding), float(tolerance)
         self.sphere_floor, self.exact_below = float(sphere_floor), float(exact_below)
         self.states = 0
@@ -117,7 +118,7 @@ class MotionCertifier:
             return UNPROVEN, 0
         ints, floats, scratch, geom_link = broad.packed_model()
         status, states, exact = certify_motion(
-            np.asarray(q0, dtype=float), np.asarray(q1, dtype=float), v_link, ints, floats, scratch, self.shapes,
+            np.asarray(q0, dtype=float), np.asarray(q1, dtype=float), v_link, ints, floats, scratch, self._si, self._sf,
             geom_link, self.sphere_floor, self.exact_below, self.padding, self.tolerance, float(min_reach),
             int(max_states), int(max_exact), self._stack, self._rows,
         )

@@ -36,7 +36,7 @@ _PROVEN, _COLLIDES, _UNPROVEN = int(CertifyStatus.PROVEN), int(CertifyStatus.COL
 
 
 @njit(cache=True)
-def _reach(q, v_link, ints, floats, scratch, h, geom_link, floor, threshold, pad, tol, rows, cap, counts):
+def _reach(q, v_link, ints, floats, scratch, si, sf, geom_link, floor, threshold, pad, tol, rows, cap, counts):
     """A state's reach (sphere, or exact when the spheres touch ``floor``); ``counts[0]`` states and
     ``counts[1]`` exact states are counted."""
     chain, spheres, links, pairs, scene, sc, _ = packed.unpack(ints, floats, scratch)
@@ -45,12 +45,12 @@ def _reach(q, v_link, ints, floats, scratch, h, geom_link, floor, threshold, pad
     if r >= 0.0:
         return r
     counts[1] += 1
-    r, _ = exact_reach(q, v_link, ints, floats, scratch, h, geom_link, threshold, pad, tol, rows)
+    r, _ = exact_reach(q, v_link, ints, floats, scratch, si, sf, geom_link, threshold, pad, tol, rows)
     return r
 
 
 @njit(cache=True)
-def certify_motion(q0, q1, v_link, ints, floats, scratch, h, geom_link, floor, threshold, pad, tol, min_reach,
+def certify_motion(q0, q1, v_link, ints, floats, scratch, si, sf, geom_link, floor, threshold, pad, tol, min_reach,
                    max_states, max_exact, stack, rows):
     """Prove ``q0 -> q1`` free: ``(status, states, exact states)`` with ``status`` a :class:`CertifyStatus`.
 
@@ -67,13 +67,13 @@ def certify_motion(q0, q1, v_link, ints, floats, scratch, h, geom_link, floor, t
     counts = np.zeros(2, dtype=np.int64)
     # the two ends, end state first
     q[:] = q1
-    r_end = _reach(q, v_link, ints, floats, scratch, h, geom_link, floor, threshold, pad, tol, rows, L, counts)
+    r_end = _reach(q, v_link, ints, floats, scratch, si, sf, geom_link, floor, threshold, pad, tol, rows, L, counts)
     if r_end < 0.0:
         return _COLLIDES, counts[0], counts[1]
     if r_end < min_reach:
         return _UNPROVEN, counts[0], counts[1]
     q[:] = q0
-    r_start = _reach(q, v_link, ints, floats, scratch, h, geom_link, floor, threshold, pad, tol, rows, L, counts)
+    r_start = _reach(q, v_link, ints, floats, scratch, si, sf, geom_link, floor, threshold, pad, tol, rows, L, counts)
     if r_start < 0.0:
         return _COLLIDES, counts[0], counts[1]
     if r_start < min_reach:
@@ -91,7 +91,7 @@ def certify_motion(q0, q1, v_link, ints, floats, scratch, h, geom_link, floor, t
         t = m / L
         for i in range(n):
             q[i] = q0[i] + t * d[i]
-        r = _reach(q, v_link, ints, floats, scratch, h, geom_link, floor, threshold, pad, tol, rows, 0.5 * (b - a),
+        r = _reach(q, v_link, ints, floats, scratch, si, sf, geom_link, floor, threshold, pad, tol, rows, 0.5 * (b - a),
                    counts)
         if r < 0.0:
             return _COLLIDES, counts[0], counts[1]

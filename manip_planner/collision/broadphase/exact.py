@@ -1,7 +1,8 @@
 """Exact distances of a robot's collision shapes, in compiled code: the one exact-refinement routine.
 
 The shapes are MuJoCo's own (the zero-margin checker model's geoms: mesh convex hulls and primitives),
-packed once per checker into a :class:`ShapePack`, and placed at a state by the broad phase's forward
+packed once per checker into a :class:`ShapePack` (handed to compiled code as two flat buffers,
+:func:`flatten_shapes` / :func:`unpack_shapes`), and placed at a state by the broad phase's forward
 kinematics (the kernel joint frames of :mod:`~manip_planner.collision.broadphase.kernel`). Distances come
 from :func:`~manip_planner.collision.broadphase.gjk.shape_distance`'s dual lower bound, so every value here
 is a true lower bound of the distance between the placed shapes (m), less ``tol``.
@@ -134,6 +135,27 @@ def build_shape_pack(
     return pack
 
 
+def flatten_shapes(h: ShapePack) -> tuple[np.ndarray, np.ndarray]:
+    """``(shape_ints, shape_floats)``: ``h`` as two flat buffers (a call into compiled code pays per argument,
+    and much more for a tuple than for an array); :func:`unpack_shapes` gives the :class:`ShapePack` back."""
+    N, V = len(h.code), len(h.verts)
+    ints = np.concatenate([[N, V], h.code, h.frame, h.v0, h.nv]).astype(np.int64)
+    floats = np.concatenate([h.R.reshape(-1), h.p.reshape(-1), h.size.reshape(-1), h.verts.reshape(-1)])
+    return ints, np.ascontiguousarray(floats, dtype=np.float64)
+
+
+@njit(cache=True, inline="always")
+def unpack_shapes(si, sf):
+    """Views of :func:`flatten_shapes`' buffers as a :class:`ShapePack`."""
+    N, V = si[0], si[1]
+    code, frame, v0, nv = si[2 : 2 + N], si[2 + N : 2 + 2 * N], si[2 + 2 * N : 2 + 3 * N], si[2 + 3 * N : 2 + 4 * N]
+    R = sf[: 9 * N].reshape((N, 3, 3))
+    p = sf[9 * N : 12 * N].reshape((N, 3))
+    size = sf[12 * N : 15 * N].reshape((N, 3))
+    verts = sf[15 * N : 15 * N + 3 * V].reshape((V, 3))
+    return ShapePack(code, frame, R, p, size, v0, nv, verts)
+
+
 @njit(cache=True)
 def place_shapes(h, oR, op, base_R, base_p, wR, wp):
     """World poses ``wR (N, 3, 3)``, ``wp (N, 3)`` of every shape of ``h`` at the frames ``oR``, ``op``."""
@@ -167,13 +189,14 @@ def refine_pair(h, wR, wp, i, j, bound, tol):
 
 
 @njit(cache=True)
-def exact_tables(q, ints, floats, scratch, h, G, pad, tol, below_obstacle, below_self, out_obstacle, out_self):
+def exact_tables(q, ints, floats, scratch, si, sf, G, pad, tol, below_obstacle, below_self, out_obstacle, out_self):
     """Per-pair lower bounds (m) at ``q``: ``out_obstacle (G, O)`` (distance less ``pad``) and ``out_self (G, G)``.
 
     Sphere bounds (:func:`~manip_planner.collision.broadphase.packed.p_geom_pair_bounds`; ``inf`` where a
     pair is not tested), and where one is below ``below_obstacle`` / ``below_self`` the exact one
     (:func:`refine_pair`). Returns the number of pairs refined that overlap.
     """
+    h = unpack_shapes(si, sf)
     packed.p_geom_pair_bounds(q, ints, floats, scratch, out_obstacle, out_self)
     chain, _, _, _, _, sc, _ = packed.unpack(ints, floats, scratch)
     N = h.code.shape[0]
@@ -200,7 +223,7 @@ def exact_tables(q, ints, floats, scratch, h, G, pad, tol, below_obstacle, below
 
 
 @njit(cache=True)
-def exact_reach(q, v_link, ints, floats, scratch, h, geom_link, threshold, pad, tol, rows):
+def exact_reach(q, v_link, ints, floats, scratch, si, sf, geom_link, threshold, pad, tol, rows):
     """Provable free motion (state units) from ``q`` along the direction of ``v_link``, from exact distances
     of the pairs whose spheres come within ``threshold`` (m); ``-1`` when ``q`` is invalid.
 
@@ -218,6 +241,7 @@ def exact_reach(q, v_link, ints, floats, scratch, h, geom_link, threshold, pad, 
     if count == 0:
         return (best if best > 0.0 else 0.0), 0
     chain, _, _, _, _, sc, _ = packed.unpack(ints, floats, scratch)
+    h = unpack_shapes(si, sf)
     N = h.code.shape[0]
     G = geom_link.shape[0]
     wR = np.empty((N, 3, 3))
@@ -263,7 +287,7 @@ _INVALID, _VALID, _UNDECIDED = int(Verdict.INVALID), int(Verdict.VALID), int(Ver
 
 
 @njit(cache=True)
-def state_verdicts(Q, rows, ints, floats, scratch, h, pad, tol, out):
+def state_verdicts(Q, rows, ints, floats, scratch, si, sf, pad, tol, out):
     """:class:`Verdict` of the states ``Q[rows]`` into ``out`` (``len(rows)``), from the sphere bounds of every pair
     and the exact lower bounds (:func:`refine_pair`) of the pairs whose sphere bound is at or below zero.
 
@@ -272,6 +296,7 @@ def state_verdicts(Q, rows, ints, floats, scratch, h, pad, tol, out):
     touching otherwise leaves the state to MuJoCo.
     """
     chain, _, _, _, scene, sc, _ = packed.unpack(ints, floats, scratch)
+    h = unpack_shapes(si, sf)
     n_obs = scene.kind.shape[0]
     N = h.code.shape[0]
     G = N - n_obs
@@ -313,4 +338,5 @@ def state_verdicts(Q, rows, ints, floats, scratch, h, pad, tol, out):
 
 
 __all__ = ["BASE_FRAME", "PLACEMENT_TOLERANCE_M", "ShapePack", "Verdict", "WORLD_FRAME", "build_shape_pack",
-           "exact_reach", "exact_tables", "kernel_frames", "place_shapes", "refine_pair", "state_verdicts"]
+           "exact_reach", "exact_tables", "flatten_shapes", "kernel_frames", "place_shapes", "refine_pair",
+           "state_verdicts", "unpack_shapes"]
