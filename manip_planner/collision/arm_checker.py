@@ -469,15 +469,16 @@ class ArmValidityChecker:
         """Per-link speed bounds (m per rad) along ``direction`` (see :meth:`SphereBroadPhase.speed_profile`)."""
         return self._compiled()[0].speed_profile(direction)
 
-    def exact_reach(self, q: np.ndarray, v_link: np.ndarray) -> float:
+    def exact_reach(self, q: np.ndarray, v_link: np.ndarray, *, base_set: bool = False) -> float:
         """Provable free motion (rad) from ``q`` at link speeds ``v_link`` from exact distances of the pairs whose
         spheres come within ``exact_below`` (``-1``: ``q`` is invalid; see
-        :func:`~manip_planner.collision.broadphase.exact.exact_reach`); counted."""
+        :func:`~manip_planner.collision.broadphase.exact.exact_reach`), in the active set of ``q`` or, with
+        ``base_set``, in the one of no ``near`` scope; counted."""
         self.state_checks += 1
         self.exact_checks += 1
         q = np.asarray(q, dtype=float)
         shapes = self._compiled()[1]
-        broad = self._broad_of(self.rules.key(q) if self._scoped else self._key0)
+        broad = self._broad_of(self.rules.key(q) if self._scoped and not base_set else self._key0)
         ints, floats, scratch, slot_links = broad.packed_model()
         r, _ = exact_reach(q, v_link, ints, floats, scratch, *self._shape_buffers, slot_links, self.exact_below, self.padding,
                            self.distance_tolerance, self._rows)

@@ -48,6 +48,7 @@ from manip_planner.collision.contacts import ContactRules
 PROVEN, COLLIDES, UNPROVEN = CertifyStatus.PROVEN, CertifyStatus.COLLIDES, CertifyStatus.UNPROVEN
 #: A ``near`` scope counts on a piece of a certified motion only this far (rad) inside its ball.
 SCOPE_SHRINK = 1e-9
+_STATUSES = tuple(CertifyStatus)  # by value: a tuple lookup is cheaper than CertifyStatus(value)
 #: Most exact states of one motion (a cost bound: such a motion hugs an obstacle along its length).
 MAX_EXACT = 160
 
@@ -124,7 +125,7 @@ class MotionCertifier:
         )
         self.states += int(states)
         self.exact_states += int(exact)
-        return CertifyStatus(status), int(states)
+        return _STATUSES[status], int(states)
 
 
 __all__ = ["COLLIDES", "CertifyStatus", "MAX_EXACT", "MotionCertifier", "PROVEN", "SCOPE_SHRINK",

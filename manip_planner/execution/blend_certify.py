@@ -5,7 +5,8 @@ exactly and replaces each corner by a quadratic Bezier blend of half-length ``l_
 chooses the ``l_i`` and proves the executed path free:
 
 * a blend is proven by reaches, as the certified motion validator proves a straight motion: at a state of
-  the blend, :func:`~manip_planner.collision.certify.exact_reach` with speed bounds that hold for every
+  the blend, :meth:`~manip_planner.collision.arm_checker.ArmValidityChecker.exact_reach` with speed bounds
+  that hold for every
   direction the blend can take from there (:func:`cone_profile`: the blend's chords are ``s w`` with
   ``|w_k| <= max(|u_{i-1,k}|, |u_{i,k}|)``) gives how far it provably keeps the padding; the next state is
   taken there (:func:`certify_blend`), and the blend is proven when the reaches cover it to its end. A corner whose blend cannot be proven tries one a
@@ -25,7 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from manip_planner.collision.certify import COLLIDES, PROVEN, UNPROVEN, exact_reach
+from manip_planner.collision.certify import COLLIDES, PROVEN, UNPROVEN
 from manip_planner.execution.trajectory import TimeParameterization, clean_path, max_blends
 from manip_planner.query.budget import CancelToken
 from manip_planner.query.departure import DEPARTURE_SLACK, obstacle_distance
@@ -74,7 +75,7 @@ def cone_profile(checker, u_in: np.ndarray, u_out: np.ndarray) -> np.ndarray:
     |u_out,k|)``, in the layout of :meth:`SphereBroadPhase.speed_profile` (the chain bound ``R @ |w|`` and the
     bounding coordinates; both kernels' terms are linear in ``|w|``, so the elementwise bound bounds them)."""
     bound = np.maximum(np.abs(u_in), np.abs(u_out))
-    return np.concatenate([checker.broad._speed_radii @ bound, bound])
+    return np.concatenate([checker.broad.chain_speeds(bound), bound])
 
 
 def certify_blend(checker, corner: np.ndarray, u_in: np.ndarray, u_out: np.ndarray, length: float,
@@ -89,11 +90,10 @@ def certify_blend(checker, corner: np.ndarray, u_in: np.ndarray, u_out: np.ndarr
     start = corner - length * u_in
     w1, w2 = 2.0 * length * u_in, length * (u_out - u_in)
     speed = 2.0 * length  # |q'(t)| <= 2 l
-    broad, mask = checker.broad, checker._mask0
     t, states = 0.0, 0
     while True:
         q = start + t * w1 + (t * t) * w2
-        r = exact_reach(checker, q, profile, broad, mask)
+        r = checker.exact_reach(q, profile, base_set=True)
         states += 1
         if r < 0.0:
             return COLLIDES, states

@@ -299,6 +299,11 @@ class SphereBroadPhase:
                 k = int(parent[k])
         return out
 
+    def chain_speeds(self, w_abs: np.ndarray) -> np.ndarray:
+        """``(L,)``: per link, the chain bound (m per unit of motion) of its points' speed along any motion whose
+        coordinates are at most ``w_abs`` in absolute value (linear in ``w_abs``)."""
+        return self._speed_radii @ np.asarray(w_abs, dtype=float)
+
     def speed_profile(self, direction: np.ndarray) -> np.ndarray:
         """``(L + dof,)``: per link, a bound (m per unit of motion) of the speed of every point of the link along
         ``direction`` over any motion (the chain bound), then the unit direction's absolute coordinates."""
