@@ -22,19 +22,33 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from manip_planner.errors import InvalidParameterError, finite_vector
+from manip_planner.obstacles import MAX_EXTENT_M
 
 #: Default position tolerance of a task-space goal, m.
 DEFAULT_POSITION_TOLERANCE = 1e-3
 #: Default orientation tolerance of a pose goal, rad.
 DEFAULT_ORIENTATION_TOLERANCE = 0.01
+#: Largest position tolerance, m: a looser goal is not a goal (a tolerance of 1e9 m "solves" anything).
+MAX_POSITION_TOLERANCE = 0.5
+#: Largest orientation tolerance, rad: every orientation is within pi of the target.
+MAX_ORIENTATION_TOLERANCE = math.pi
 
 
-def _tolerance(name: str, value: object, unit: str) -> float:
+def _target(value: object) -> tuple[float, float, float]:
+    """A target position: 3 finite numbers within the scene-size bound (|x|, |y|, |z| <= 1 km, as obstacles)."""
+    pos = finite_vector("position", value, 3)
+    if max(abs(v) for v in pos) > MAX_EXTENT_M:
+        raise InvalidParameterError(f"position must be within {MAX_EXTENT_M:g} m of the origin on each axis "
+                                    f"(the scene-size bound), got {list(pos)}")
+    return pos  # type: ignore[return-value]
+
+
+def _tolerance(name: str, value: object, unit: str, largest: float) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
         raise InvalidParameterError(f"{name} must be a number ({unit}), got {value!r}")
     v = float(value)
-    if not (math.isfinite(v) and v > 0):
-        raise InvalidParameterError(f"{name} must be finite and > 0 ({unit}), got {value!r}")
+    if not (math.isfinite(v) and 0 < v <= largest):
+        raise InvalidParameterError(f"{name} must be > 0 and <= {largest:.4g} {unit}, got {value!r}")
     return v
 
 
@@ -105,7 +119,8 @@ class PoseGoal:
         orientation_tolerance: largest accepted orientation error, rad (> 0).
 
     Raises:
-        InvalidParameterError: a non-finite value, a zero quaternion, a tolerance <= 0.
+        InvalidParameterError: a non-finite value or one beyond 1 km, a zero quaternion, a tolerance <= 0 or
+            above its bound (0.5 m, pi rad).
     """
 
     position: tuple[float, float, float]
@@ -115,16 +130,18 @@ class PoseGoal:
     orientation_tolerance: float = DEFAULT_ORIENTATION_TOLERANCE
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "position", finite_vector("position", self.position, 3))
+        object.__setattr__(self, "position", _target(self.position))
         q = np.asarray(finite_vector("quaternion (w, x, y, z)", self.quaternion, 4))
         n = float(np.linalg.norm(q))
         if n < 1e-9:
             raise InvalidParameterError(f"quaternion (w, x, y, z) must not be zero, got {list(self.quaternion)}")
         object.__setattr__(self, "quaternion", tuple(float(v) for v in q / n))
         object.__setattr__(self, "frame", _frame(self.frame))
-        object.__setattr__(self, "position_tolerance", _tolerance("position_tolerance", self.position_tolerance, "m"))
+        object.__setattr__(self, "position_tolerance", _tolerance("position_tolerance", self.position_tolerance, "m",
+                                                                          MAX_POSITION_TOLERANCE))
         object.__setattr__(
-            self, "orientation_tolerance", _tolerance("orientation_tolerance", self.orientation_tolerance, "rad")
+            self, "orientation_tolerance", _tolerance("orientation_tolerance", self.orientation_tolerance, "rad",
+                                                     MAX_ORIENTATION_TOLERANCE)
         )
 
     @property
@@ -151,7 +168,7 @@ class PositionGoal:
     """A position of a frame (m, world frame); any orientation will do.
 
     Raises:
-        InvalidParameterError: a non-finite position, a tolerance <= 0.
+        InvalidParameterError: a non-finite position or one beyond 1 km, a tolerance <= 0 or above 0.5 m.
     """
 
     position: tuple[float, float, float]
@@ -159,9 +176,10 @@ class PositionGoal:
     position_tolerance: float = DEFAULT_POSITION_TOLERANCE
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "position", finite_vector("position", self.position, 3))
+        object.__setattr__(self, "position", _target(self.position))
         object.__setattr__(self, "frame", _frame(self.frame))
-        object.__setattr__(self, "position_tolerance", _tolerance("position_tolerance", self.position_tolerance, "m"))
+        object.__setattr__(self, "position_tolerance", _tolerance("position_tolerance", self.position_tolerance, "m",
+                                                                          MAX_POSITION_TOLERANCE))
 
     def errors(self, position: np.ndarray, rotation: np.ndarray | None = None) -> tuple[float, float | None]:
         """Position error (m); the orientation error is ``None`` (not constrained)."""

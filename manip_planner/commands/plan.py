@@ -21,10 +21,10 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import warnings
 import json
 import math
 import re
+import warnings
 from pathlib import Path
 
 from manip_planner.atomic import write_text
@@ -238,18 +238,24 @@ def cell_warnings():
     from manip_planner.cell import StaticContactWarning
 
     out: list[str] = []
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", StaticContactWarning)
-        try:
-            yield out
-        finally:
-            for w in caught:
-                text = str(w.message)
-                if issubclass(w.category, StaticContactWarning):
-                    if text not in out:
-                        out.append(text)
-                else:  # everything else goes out as it would have
-                    warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    others: list[warnings.WarningMessage] = []
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", StaticContactWarning)
+            try:
+                yield out
+            finally:
+                for w in caught:
+                    if issubclass(w.category, StaticContactWarning):
+                        if str(w.message) not in out:
+                            out.append(str(w.message))
+                    else:
+                        others.append(w)
+    finally:
+        # Re-emitted only once the recording has ended: inside it, each re-emitted warning would be
+        # appended to the very list being read (a loop that never ends and grows without bound).
+        for w in others:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
 
 
 def run(args: argparse.Namespace) -> int:
