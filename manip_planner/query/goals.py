@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from manip_planner.errors import InvalidParameterError, finite_vector
-from manip_planner.obstacles import MAX_EXTENT_M
+from manip_planner.scene.obstacle import MAX_EXTENT_M
 
 #: Default position tolerance of a task-space goal, m.
 DEFAULT_POSITION_TOLERANCE = 1e-3
