@@ -12,6 +12,7 @@ an output path before it does any work.
 from __future__ import annotations
 
 import contextlib
+import fcntl
 import os
 import stat
 import tempfile
@@ -56,6 +57,11 @@ def check_output_path(path: str | os.PathLike[str], what: str = "output") -> Pat
         if isinstance(exc, OutputError):
             raise
         raise OutputError(f"{what}: cannot write {p}: {_describe(exc)}") from None
+    try:
+        real = resolve_output(p)
+    except OutputError as exc:
+        raise OutputError(f"{what}: {exc}") from None
+    folder = real.parent  # a symlink is written through: its target's folder must accept the new file
     try:
         fd, tmp = tempfile.mkstemp(prefix=f".{p.name[:100]}.", suffix=".check", dir=folder)
     except OSError as exc:
@@ -121,22 +127,53 @@ def check_distinct_outputs(outputs: Mapping[str, str | os.PathLike[str] | None])
         seen[key] = flag
 
 
+def resolve_output(path: str | os.PathLike[str]) -> Path:
+    """The file an atomic write of ``path`` replaces: a symlink is followed to its target (written through,
+    the link stays a link), and that target must be a regular file or not exist yet.
+
+    Raises:
+        OutputError: a symlink loop, or an existing target that is not a regular file (a device such as
+            ``/dev/full``, a FIFO, a socket, a folder): replacing it would destroy it.
+    """
+    target = Path(path)
+    if target.is_symlink():
+        try:
+            target = Path(os.path.realpath(target, strict=False))
+        except OSError as exc:  # a symlink loop (Python >= 3.13 raises here; 3.11 returns the loop)
+            raise OutputError(f"cannot write {path}: {_describe(exc)}") from None
+    try:
+        mode = os.stat(target).st_mode
+    except FileNotFoundError:
+        if target.is_symlink():  # realpath() gave up inside a loop
+            raise OutputError(f"cannot write {path}: it is a symlink loop") from None
+        return target
+    except OSError as exc:
+        raise OutputError(f"cannot write {path}: {_describe(exc)}") from None
+    if not stat.S_ISREG(mode):
+        kind = ("a folder" if stat.S_ISDIR(mode) else "a FIFO" if stat.S_ISFIFO(mode)
+                else "a device" if stat.S_ISCHR(mode) or stat.S_ISBLK(mode) else "not a regular file")
+        raise OutputError(f"cannot write {path}: it exists and is {kind}; give a regular file's path")
+    return target
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike[str], suffix: str = "") -> Iterator[Path]:
     """A temporary path in ``path``'s folder for a writer that takes a file name (SQLite, matplotlib, rerun).
 
-    When the block ends normally the temporary file replaces ``path``; on any exception
-    (a full disk, Ctrl-C) it is removed and ``path`` is left as it was. ``suffix`` is the
-    temporary file's ending (some writers pick the format from it).
+    When the block ends normally the temporary file replaces ``path`` (a symlink's target: the link
+    stays); on any exception (a full disk, Ctrl-C) it is removed and ``path`` is left as it was.
+    ``suffix`` is the temporary file's ending (some writers pick the format from it). A new file gets
+    mode ``0o666`` less the umask, an existing one keeps its mode.
 
     Raises:
-        OutputError: the temporary file cannot be created or moved into place.
+        OutputError: ``path`` is a device, FIFO or folder (see :func:`resolve_output`), or the temporary
+            file cannot be created or moved into place.
     """
-    target = Path(path)
+    target = resolve_output(path)
     try:
         fd, tmp = tempfile.mkstemp(prefix=f".{target.name[:100]}.", suffix=f".tmp{suffix}", dir=target.parent)
     except OSError as exc:
-        raise OutputError(f"cannot write {target}: {_describe(exc)}") from None
+        raise OutputError(f"cannot write {path}: {_describe(exc)}") from None
     os.close(fd)
     tmp_path = Path(tmp)
     try:
@@ -147,7 +184,7 @@ def atomic_path(path: str | os.PathLike[str], suffix: str = "") -> Iterator[Path
         _remove(tmp_path)
         if isinstance(exc, ManipPlannerError):  # a typed error of the writer (RecordingError ...) stays as it is
             raise
-        raise OutputError(f"cannot write {target}: {_describe(exc)}") from None
+        raise OutputError(f"cannot write {path}: {_describe(exc)}") from None
     except BaseException:
         _remove(tmp_path)
         raise
@@ -187,6 +224,48 @@ def write_bytes(path: str | os.PathLike[str], data: bytes) -> Path:
     return Path(path)
 
 
+class FolderLock:
+    """An exclusive lock on an output folder (the file ``folder/name``, :func:`fcntl.flock`), so that two runs
+    never write into one folder at once.
+
+    The OS releases the lock when the process ends, even if it is killed, so a stale lock file never blocks.
+
+    Raises:
+        OutputError: another process holds the lock (its pid is in the message), or the lock file cannot be made.
+    """
+
+    def __init__(self, folder: str | os.PathLike[str], name: str, what: str = "--out", run: str = "run") -> None:
+        self.path = Path(folder) / name
+        self._fd: int | None = None
+        try:
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o666)
+        except OSError as exc:
+            raise OutputError(f"{what}: cannot create the lock file {self.path}: {_describe(exc)}") from None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            other = os.pread(fd, 64, 0).decode(errors="replace").strip() or "?"
+            os.close(fd)
+            raise OutputError(f"{what}: another {run} (pid {other}) is writing to {folder}; wait for it to "
+                              f"finish or give another {what} folder") from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        self._fd = fd
+
+    def release(self) -> None:
+        """Release the lock (the lock file stays; it is empty of meaning once unlocked)."""
+        if self._fd is not None:
+            fcntl.flock(self._fd, fcntl.LOCK_UN)
+            os.close(self._fd)
+            self._fd = None
+
+    def __enter__(self) -> FolderLock:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.release()
+
+
 def _keep_mode(target: Path, tmp: Path) -> None:
     """Give the new file the old file's permissions, or the usual ones (umask applied) for a new file."""
     try:
@@ -204,11 +283,13 @@ def _remove(p: Path) -> None:
 
 
 __all__ = [
+    "FolderLock",
     "atomic_open",
     "atomic_path",
     "check_distinct_outputs",
     "check_output_folder",
     "check_output_path",
+    "resolve_output",
     "write_bytes",
     "write_text",
 ]

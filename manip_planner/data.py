@@ -7,6 +7,7 @@ are capped, and a name never resolves to a path outside its folder.
 from __future__ import annotations
 
 import errno
+import json
 import math
 import os
 import stat
@@ -99,6 +100,25 @@ def resolve(kind: str, name_or_path: str | Path, suffix: str = ".toml") -> Path:
     return data_dir(kind) / f"{text}{suffix}"
 
 
+def _unique_keys(pairs: list[tuple[str, object]]) -> dict[str, object]:
+    out: dict[str, object] = {}
+    for key, value in pairs:
+        if key in out:
+            raise ValueError(f"duplicate key {key!r} in one object")
+        out[key] = value
+    return out
+
+
+def loads_json(text: str) -> object:
+    """``json.loads`` that refuses an object with a key given twice (the standard module keeps the last one).
+
+    Raises:
+        ValueError: bad JSON (``json.JSONDecodeError``), or a duplicate key (the message names it).
+        RecursionError: nesting too deep.
+    """
+    return json.loads(text, object_pairs_hook=_unique_keys)
+
+
 def read_toml(path: str | Path) -> dict:
     """Parse a TOML file, with the size cap; errors name the file.
 
@@ -123,6 +143,8 @@ def read_toml(path: str | Path) -> dict:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
         raise SceneFileError(path, "(file)", f"is not UTF-8 text (bad byte at offset {exc.start})") from None
+    if text.startswith("\ufeff"):
+        raise SceneFileError(path, "(file)", "begins with a UTF-8 byte-order mark (BOM); save it as UTF-8 without a BOM")
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

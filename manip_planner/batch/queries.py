@@ -27,14 +27,15 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import os
-import tempfile
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from manip_planner.atomic import atomic_open
+from manip_planner.data import loads_json
 from manip_planner.errors import InvalidParameterError, ManipPlannerError, SceneFileError, UnknownNameError
 from manip_planner.planners.spec import OURS, parse_planners
+from manip_planner.query.budget import MAX_TIME_LIMIT_S
 from manip_planner.robot.loader import available_robots
 from manip_planner.scene.scene import Scene, available_scenes, load_scene
 
@@ -43,6 +44,8 @@ QUERY_KEYS = ("id", "robot", "scene", "start", "goal", "planner", "time_limit", 
 #: Keys of an inline scene.
 INLINE_SCENE_KEYS = ("name", "obstacles", "configurations")
 #: A scene may also be ``{"file": path}`` or ``{"name": scene name}``.
+#: Most bad queries one error lists.
+MAX_REPORTED_ERRORS = 20
 #: The planner of a query that names none.
 DEFAULT_PLANNER = "apf-rrt-connect"
 #: The budget of a query that gives none, s.
@@ -57,6 +60,30 @@ class QueryFileError(SceneFileError):
         self.line = line
         where = f"{self.path}:{line}" if line is not None else self.path
         self.args = (f"{where}: field {field!r}: {problem}",)
+
+
+class QueryFileErrors(QueryFileError):
+    """Several malformed queries: the message lists each (up to :data:`MAX_REPORTED_ERRORS`) and the total.
+
+    Attributes:
+        errors: every :class:`QueryFileError` found (the first one gives ``line`` and ``field``).
+    """
+
+    def __init__(self, errors: Sequence[QueryFileError]) -> None:
+        first = errors[0]
+        super().__init__(first.path, first.line, first.field, first.problem)
+        self.errors = list(errors)
+        shown = [str(e) for e in self.errors[:MAX_REPORTED_ERRORS]]
+        more = len(self.errors) - len(shown)
+        self.args = (f"{len(self.errors)} bad queries:\n  " + "\n  ".join(shown)
+                     + (f"\n  ... and {more} more" if more else ""),)
+
+
+def _raise_collected(errors: Sequence[QueryFileError]) -> None:
+    if len(errors) == 1:
+        raise errors[0]
+    if errors:
+        raise QueryFileErrors(errors)
 
 
 class DuplicateQueryIdError(InvalidParameterError):
@@ -165,8 +192,9 @@ class _Checker:
         goal = self._configuration(raw["goal"], "goal", line, len(robot.joint_names), named)
         planner = self._planner(raw.get("planner", self.default_planner), line)
         tl = raw.get("time_limit", self.default_time_limit)
-        if isinstance(tl, bool) or not isinstance(tl, (int, float)) or not math.isfinite(tl) or tl <= 0:
-            raise self.error(line, "time_limit", f"must be a finite number of seconds > 0, got {tl!r}")
+        if (isinstance(tl, bool) or not isinstance(tl, (int, float)) or not math.isfinite(tl)
+                or not 0 < tl <= MAX_TIME_LIMIT_S):
+            raise self.error(line, "time_limit", f"must be a number of seconds in (0, {MAX_TIME_LIMIT_S:g}], got {tl!r}")
         pad = raw.get("padding")
         if pad is not None:
             from manip_planner.collision.arm_checker import check_padding
@@ -266,30 +294,40 @@ def check_queries(
     lines: Sequence[int] | None = None,
     default_planner: str = DEFAULT_PLANNER,
     default_time_limit: float = DEFAULT_TIME_LIMIT,
+    prior_errors: Sequence[QueryFileError] = (),
 ) -> list[Query]:
     """Check raw query dicts (or :class:`Query` objects) and return them as queries.
+
+    Every query is checked; the bad ones are reported together (:class:`QueryFileErrors`).
 
     Args:
         raws: dicts in the file format, or queries.
         source: the file they came from (for messages).
         base: folder that relative ``.toml`` scene paths are relative to.
         lines: the line (or row) of each, for messages; default 1, 2, ...
+        prior_errors: errors already found in the file (lines that are not JSON), reported with these.
 
     Raises:
-        QueryFileError: a malformed query (file, line and field named).
+        QueryFileError: a malformed query (file, line and field named); :class:`QueryFileErrors` for several.
         DuplicateQueryIdError: two queries with the same id.
         InvalidParameterError: no query at all.
     """
     checker = _Checker(source, Path(base), default_planner, default_time_limit)
     out: list[Query] = []
     seen: dict[str, int] = {}
+    errors: list[QueryFileError] = list(prior_errors)
     for i, raw in enumerate(raws):
         line = lines[i] if lines is not None else i + 1
-        q = checker.check(raw.to_dict() if isinstance(raw, Query) else raw, line)
+        try:
+            q = checker.check(raw.to_dict() if isinstance(raw, Query) else raw, line)
+        except QueryFileError as exc:
+            errors.append(exc)
+            continue
         if q.id in seen:
             raise DuplicateQueryIdError(f"{source}: query id {q.id!r} on line {line} repeats line {seen[q.id]}")
         seen[q.id] = line
         out.append(q)
+    _raise_collected(sorted(errors, key=lambda e: e.line or 0))
     if not out:
         raise InvalidParameterError(f"{source}: holds no query")
     return out
@@ -306,6 +344,7 @@ def read_queries(path: str | Path, **kwargs: object) -> list[Query]:
         raise QueryFileError(path, None, "(file)", "does not exist or is not a file")
     raws: list[object] = []
     lines: list[int] = []
+    bad: list[QueryFileError] = []
     if path.suffix == ".parquet":
         import pyarrow.parquet as pq
 
@@ -314,12 +353,16 @@ def read_queries(path: str | Path, **kwargs: object) -> list[Query]:
         except Exception as exc:  # pyarrow raises ArrowInvalid and OSError subclasses
             raise QueryFileError(path, None, "(file)", f"is not a readable Parquet file: {exc}") from None
         for i, row in enumerate(rows, start=1):
-            for key in ("scene", "start", "goal"):
-                if isinstance(row.get(key), str) and row[key][:1] in "[{":
-                    try:
-                        row[key] = json.loads(row[key])
-                    except ValueError as exc:
-                        raise QueryFileError(path, i, key, f"is not valid JSON: {exc}") from None
+            try:
+                for key in ("scene", "start", "goal"):
+                    if isinstance(row.get(key), str) and row[key][:1] in "[{":
+                        try:
+                            row[key] = loads_json(row[key])
+                        except (ValueError, RecursionError) as exc:
+                            raise QueryFileError(path, i, key, f"is not valid JSON: {exc}") from None
+            except QueryFileError as exc:
+                bad.append(exc)
+                continue
             raws.append({k: v for k, v in row.items() if v is not None})
             lines.append(i)
     else:
@@ -331,11 +374,15 @@ def read_queries(path: str | Path, **kwargs: object) -> list[Query]:
             if not line.strip():
                 continue
             try:
-                raws.append(json.loads(line))
-            except ValueError as exc:
-                raise QueryFileError(path, i, "(syntax)", f"is not valid JSON: {exc}") from None
+                raws.append(loads_json(line))
+            except (ValueError, RecursionError) as exc:
+                bad.append(QueryFileError(path, i, "(syntax)", f"is not valid JSON: {str(exc)[:200]}"))
+                continue
             lines.append(i)
-    return check_queries(raws, source=str(path), base=path.parent, lines=lines, **kwargs)  # type: ignore[arg-type]
+    if not raws:
+        _raise_collected(bad)
+    return check_queries(raws, source=str(path), base=path.parent, lines=lines, prior_errors=bad,
+                         **kwargs)  # type: ignore[arg-type]
 
 
 def file_hash(path: str | Path) -> str:
@@ -357,17 +404,15 @@ def queries_hash(queries: Sequence[Query]) -> str:
 
 
 def write_queries(path: str | Path, queries: Sequence[Query]) -> Path:
-    """Write queries as JSONL (atomically: a temporary file in the same folder, then renamed)."""
+    """Write queries as JSONL, atomically (:func:`manip_planner.atomic.atomic_open`).
+
+    Raises:
+        OutputError: ``path`` cannot be written (a device, a FIFO, a full disk ...).
+    """
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            for q in queries:
-                fh.write(json.dumps(q.to_dict(), separators=(",", ":")) + "\n")
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_open(path, "w") as fh:
+        for q in queries:
+            fh.write(json.dumps(q.to_dict(), separators=(",", ":")) + "\n")
     return path
 
 
@@ -376,7 +421,9 @@ __all__ = [
     "DEFAULT_TIME_LIMIT",
     "DuplicateQueryIdError",
     "Query",
+    "MAX_REPORTED_ERRORS",
     "QueryFileError",
+    "QueryFileErrors",
     "check_queries",
     "file_hash",
     "queries_hash",

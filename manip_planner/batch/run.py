@@ -10,7 +10,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from manip_planner import __version__
-from manip_planner.batch.engines import TIMEOUT_FACTOR, TIMEOUT_GRACE_S, make_engine
+from manip_planner.batch.engines import TIMEOUT_FACTOR, TIMEOUT_GRACE_S, check_engine, make_engine
 from manip_planner.batch.execute import STATUS_ERROR, STATUS_HUNG, STATUS_WORKER_DIED, Job
 from manip_planner.batch.queries import Query, check_queries, file_hash, queries_hash, read_queries
 from manip_planner.batch.seeds import check_batch_seed, query_seed
@@ -118,41 +118,45 @@ def plan_many(
     else:
         qs = check_queries(queries, source=source or "<queries>")
         q_hash, q_source = queries_hash(qs), source or "<in-memory queries>"
+    check_engine(engine, workers=workers, address=address, timeout_factor=timeout_factor, timeout_grace=timeout_grace)
     check_folder(out, q_hash, seed)
-    eng = make_engine(engine, workers=workers, address=address, timeout_factor=timeout_factor,
-                      timeout_grace=timeout_grace, execute=execute)
+    version = code_version()
+    store = ResultStore(out, q_hash, seed, {"query_source": q_source, "queries": len(qs), "code_version": version},
+                        rows_per_part=rows_per_part, seconds_per_part=seconds_per_part)  # locks ``out``
     try:
-        version = code_version()
-        store = ResultStore(out, q_hash, seed, {"query_source": q_source, "queries": len(qs), "code_version": version},
-                            rows_per_part=rows_per_part, seconds_per_part=seconds_per_part)
         done = store.done_ids()
         todo = [q for q in _grouped(qs) if q.id not in done]
         skipped = len(qs) - len(todo)
-        show = sys.stderr.isatty() if progress is None else progress
-        counts = {"solved": 0, "failed": 0}
-        from tqdm import tqdm
-
-        bar = tqdm(total=len(todo), unit="query", file=sys.stderr, disable=not show, mininterval=0.5,
-                   dynamic_ncols=True, desc=f"batch ({eng.name}, {eng.workers} workers)")
-
-        def emit(row: dict) -> None:
-            store.add(row)
-            counts["solved"] += bool(row.get("solved"))
-            counts["failed"] += row.get("status") in FAILURES
-            bar.update(1)
-            bar.set_postfix(solved=counts["solved"], failed=counts["failed"], refresh=False)
-
-        def jobs() -> Iterator[Job]:
-            for q in todo:
-                yield Job(q, query_seed(seed, q.id), version, trajectory)
-
+        eng = make_engine(engine, workers=workers, address=address, timeout_factor=timeout_factor,
+                          timeout_grace=timeout_grace, execute=execute)
         try:
-            eng.run(jobs(), emit)
+            show = sys.stderr.isatty() if progress is None else progress
+            counts = {"solved": 0, "failed": 0}
+            from tqdm import tqdm
+
+            bar = tqdm(total=len(todo), unit="query", file=sys.stderr, disable=not show, mininterval=0.5,
+                       dynamic_ncols=True, desc=f"batch ({eng.name}, {eng.workers} workers)")
+
+            def emit(row: dict) -> None:
+                store.add(row)
+                counts["solved"] += bool(row.get("solved"))
+                counts["failed"] += row.get("status") in FAILURES
+                bar.update(1)
+                bar.set_postfix(solved=counts["solved"], failed=counts["failed"], refresh=False)
+
+            def jobs() -> Iterator[Job]:
+                for q in todo:
+                    yield Job(q, query_seed(seed, q.id), version, trajectory)
+
+            try:
+                eng.run(jobs(), emit)
+            finally:
+                bar.close()
+                store.flush()
         finally:
-            bar.close()
-            store.flush()
+            eng.close()
     finally:
-        eng.close()
+        store.close()
     return BatchSummary(Path(out), eng.name, eng.workers, len(qs), skipped, store.written,
                         counts["solved"], counts["failed"], time.monotonic() - t_start)
 

@@ -2,11 +2,19 @@
 
 Layout of ``OUT/``::
 
-    manifest.json                   # the query source's hash, the batch seed, the code version
+    _manifest.json                  # the query source's hash, the batch seed, the code version
+    .batch.lock                     # held (flock) by the run writing into the folder
     part-<run>-<n>.parquet          # result rows (one per query), schema SCHEMA
 
-Every file is written to a temporary file in the same folder and renamed
-(``os.replace``), so a part is either whole or absent, even after SIGKILL.
+The folder is a Parquet dataset that standard readers open as it is
+(``pyarrow.dataset.dataset(OUT)``, ``pyarrow.parquet.read_table(OUT)``,
+``pandas.read_parquet(OUT)``, DuckDB's ``read_parquet('OUT/*.parquet')``): they skip
+files whose names begin with ``_`` or ``.``. Folders of earlier versions, whose manifest
+is ``manifest.json``, are still read, and renamed to ``_manifest.json`` by the next run.
+
+Every file is written through :mod:`manip_planner.atomic` (a temporary file in the same
+folder, then ``os.replace``), so a part is either whole or absent, even after SIGKILL.
+One run at a time writes into a folder: a second one is refused with an ``OutputError``.
 A run on a folder that holds parts reads their ``id`` columns and skips those
 queries; rows not yet in a part when a run dies are simply planned again.
 A folder whose manifest names another query source (a different hash) or
@@ -16,20 +24,24 @@ another batch seed is refused before any work.
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 import time
+from collections import Counter
 import uuid
-from collections.abc import Iterable
 from pathlib import Path
 
 import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
+from manip_planner.atomic import FolderLock, atomic_path, write_text
 from manip_planner.errors import InvalidParameterError
 
-MANIFEST = "manifest.json"
+#: The manifest's name (begins with ``_``, so that Parquet readers skip it).
+MANIFEST = "_manifest.json"
+#: The manifest's name in folders of earlier versions (still read).
+OLD_MANIFEST = "manifest.json"
+#: The lock file a run holds on the folder.
+LOCK = ".batch.lock"
 #: Version of the folder layout.
 FORMAT = 1
 _F, _I, _S, _B = pa.float64(), pa.int64(), pa.string(), pa.bool_()
@@ -60,16 +72,11 @@ class DatasetMismatchError(InvalidParameterError):
     """``--out`` holds results of another query source or batch seed."""
 
 
-def _atomic_write(path: Path, write) -> None:
-    """Call ``write(tmp_path)`` on a temporary file next to ``path``, then rename it to ``path``."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        write(Path(tmp))
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+def manifest_path(out: str | Path) -> Path:
+    """The manifest of ``out``: ``_manifest.json``, or ``manifest.json`` in a folder of an earlier version."""
+    out = Path(out)
+    new, old = out / MANIFEST, out / OLD_MANIFEST
+    return old if not new.is_file() and old.is_file() else new
 
 
 def part_files(out: str | Path) -> list[Path]:
@@ -105,15 +112,17 @@ def check_folder(out: str | Path, query_hash: str, batch_seed: int) -> dict | No
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise InvalidParameterError(f"--out: {out} exists and is not a folder")
-    manifest_path = out / MANIFEST
-    if not manifest_path.is_file():
+    path = manifest_path(out)
+    if not path.is_file():
         if out.is_dir() and part_files(out):
             raise InvalidParameterError(f"--out {out} holds result parts but no {MANIFEST}; refusing to mix")
         return None
     try:
-        manifest = json.loads(manifest_path.read_text())
+        manifest = json.loads(path.read_text())
     except ValueError as exc:
-        raise InvalidParameterError(f"{manifest_path}: is not valid JSON ({exc})") from None
+        raise InvalidParameterError(f"{path}: is not valid JSON ({exc})") from None
+    if not isinstance(manifest, dict):
+        raise InvalidParameterError(f"{path}: is not a JSON object")
     if manifest.get("query_hash") != query_hash:
         raise DatasetMismatchError(
             f"--out {out} holds results of another query source ({manifest.get('query_source')!r}, "
@@ -139,9 +148,12 @@ class ResultStore:
         rows_per_part: rows buffered before a part is written.
         seconds_per_part: a part is also written when the oldest buffered row is this old, s.
 
+    The store holds the folder's lock (:data:`LOCK`) from its construction until :meth:`close`.
+
     Raises (in the constructor, before any work):
         InvalidParameterError: ``out`` is a file, or holds parts but no manifest.
         DatasetMismatchError: the manifest names another query hash or batch seed.
+        OutputError: another run is writing into ``out``.
     """
 
     def __init__(self, out: str | Path, query_hash: str, batch_seed: int, info: dict[str, object] | None = None,
@@ -150,18 +162,23 @@ class ResultStore:
         if rows_per_part < 1:
             raise InvalidParameterError(f"rows_per_part must be >= 1, got {rows_per_part!r}")
         self.rows_per_part, self.seconds_per_part = int(rows_per_part), float(seconds_per_part)
-        manifest = check_folder(self.out, query_hash, batch_seed)
-        manifest_path = self.out / MANIFEST
-        if manifest is not None:
+        check_folder(self.out, query_hash, batch_seed)
+        self.out.mkdir(parents=True, exist_ok=True)
+        self._lock = FolderLock(self.out, LOCK, "--out", "batch run")
+        try:
+            manifest = check_folder(self.out, query_hash, batch_seed)  # again: another run may have written it
+            if manifest is None:
+                manifest = {"format": FORMAT, "query_hash": query_hash, "batch_seed": batch_seed,
+                            "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), **(info or {})}
             self.manifest = manifest
-        else:
-            self.out.mkdir(parents=True, exist_ok=True)
-            self.manifest = {"format": FORMAT, "query_hash": query_hash, "batch_seed": batch_seed,
-                             "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), **(info or {})}
-            text = json.dumps(self.manifest, indent=2, default=str) + "\n"
-            _atomic_write(manifest_path, lambda p: p.write_text(text))
-        for stale in self.out.glob(".part-*.tmp"):  # left by a run killed while writing a part
-            stale.unlink(missing_ok=True)
+            if not (self.out / MANIFEST).is_file():  # new, or a folder of an earlier version: rename it
+                write_text(self.out / MANIFEST, json.dumps(self.manifest, indent=2, default=str) + "\n")
+                (self.out / OLD_MANIFEST).unlink(missing_ok=True)
+            for stale in self.out.glob(".part-*.tmp"):  # left by a run killed while writing a part
+                stale.unlink(missing_ok=True)
+        except BaseException:
+            self._lock.release()
+            raise
         self.run = uuid.uuid4().hex[:12]
         self._buffer: list[dict[str, object]] = []
         self._since = 0.0
@@ -169,11 +186,27 @@ class ResultStore:
         self.written = 0
 
     def done_ids(self) -> set[str]:
-        """Ids already in a part."""
+        """Ids already in a part.
+
+        Raises:
+            InvalidParameterError: an id in more than one row (a damaged folder; resuming would hide it).
+        """
         done: set[str] = set()
         for p in part_files(self.out):
-            done.update(pq.read_table(p, columns=["id"]).column("id").to_pylist())
+            ids = pq.read_table(p, columns=["id"]).column("id").to_pylist()
+            twice = done.intersection(ids) or {i for i, n in Counter(ids).items() if n > 1}
+            if twice:
+                raise InvalidParameterError(f"--out {self.out} is damaged: id {sorted(twice)[0]!r} appears in more than "
+                                            f"one row ({p.name}); remove the duplicate parts or use another folder")
+            done.update(ids)
         return done
+
+    def close(self) -> None:
+        """Write what is buffered and release the folder's lock."""
+        try:
+            self.flush()
+        finally:
+            self._lock.release()
 
     def add(self, row: dict[str, object]) -> None:
         """Buffer one row; writes a part when the buffer is full or old."""
@@ -183,21 +216,19 @@ class ResultStore:
         if len(self._buffer) >= self.rows_per_part or time.monotonic() - self._since >= self.seconds_per_part:
             self.flush()
 
-    def add_many(self, rows: Iterable[dict[str, object]]) -> None:
-        for r in rows:
-            self.add(r)
-
     def flush(self) -> Path | None:
         """Write the buffered rows as one part (atomically); ``None`` when there was nothing."""
         if not self._buffer:
             return None
         table = pa.Table.from_pylist(self._buffer, schema=SCHEMA)
         path = self.out / f"part-{self.run}-{self._n:06d}.parquet"
-        _atomic_write(path, lambda p: pq.write_table(table, p))
+        with atomic_path(path) as tmp:
+            pq.write_table(table, tmp)
         self._n += 1
         self.written += len(self._buffer)
         self._buffer = []
         return path
 
 
-__all__ = ["DatasetMismatchError", "MANIFEST", "ResultStore", "check_folder", "SCHEMA", "TIMING_COLUMNS", "load_results", "part_files"]
+__all__ = ["DatasetMismatchError", "LOCK", "MANIFEST", "OLD_MANIFEST", "ResultStore", "SCHEMA", "TIMING_COLUMNS",
+           "check_folder", "load_results", "manifest_path", "part_files"]

@@ -7,14 +7,12 @@ refused. At the start the previous run's outputs (:data:`RUN_FILES`) are removed
 
 from __future__ import annotations
 
-import fcntl
 import hashlib
 import json
-import os
 import time
 from pathlib import Path
 
-from manip_planner.errors import OutputError
+from manip_planner.atomic import FolderLock
 
 #: Files of a previous run that a new run in the same folder removes before it starts.
 RUN_FILES = ("runs.jsonl", "runs.jsonl.partial", "meta.json", "report.md", "summary.json", "benchmark.db",
@@ -42,10 +40,8 @@ def remove_previous_run(folder: Path) -> None:
         (folder / name).unlink(missing_ok=True)
 
 
-class OutputLock:
-    """An exclusive lock on a benchmark output folder (``.bench.lock``, :func:`fcntl.flock`).
-
-    The OS releases it when the process ends, even if it is killed, so a stale lock file never blocks.
+class OutputLock(FolderLock):
+    """An exclusive lock on a benchmark output folder (``.bench.lock``, :class:`~manip_planner.atomic.FolderLock`).
 
     Raises:
         OutputError: another process holds the lock (its pid is in the message).
@@ -54,26 +50,7 @@ class OutputLock:
     NAME = ".bench.lock"
 
     def __init__(self, folder: Path) -> None:
-        self.path = folder / self.NAME
-        try:
-            self._fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
-        except OSError as exc:
-            raise OutputError(f"--out: cannot create the lock file {self.path}: {exc.strerror or exc}") from None
-        try:
-            fcntl.flock(self._fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            other = os.pread(self._fd, 64, 0).decode(errors="replace").strip() or "?"
-            os.close(self._fd)
-            raise OutputError(f"--out: another bench run (pid {other}) is writing to {folder}; wait for it to "
-                              "finish or give another --out folder") from None
-        os.ftruncate(self._fd, 0)
-        os.pwrite(self._fd, f"{os.getpid()}\n".encode(), 0)
-
-    def release(self) -> None:
-        if self._fd is not None:
-            fcntl.flock(self._fd, fcntl.LOCK_UN)
-            os.close(self._fd)
-            self._fd = None
+        super().__init__(folder, self.NAME, "--out", "bench run")
 
 
 __all__ = ["OutputLock", "RUNS_FOLDER", "RUN_FILES", "default_run_folder", "remove_previous_run"]

@@ -58,13 +58,12 @@ MotionBenchMaker obstacles use the same fields (``type``, ``pos``,
 from __future__ import annotations
 
 import dataclasses
-import json
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from manip_planner.scene.cell import HELD_TYPES, AllowedContact, HeldObject
-from manip_planner.data import MAX_FILE_BYTES, Fields, check_input_file, data_dir, read_toml, resolve
+from manip_planner.data import MAX_FILE_BYTES, Fields, check_input_file, data_dir, loads_json, read_toml, resolve
 from manip_planner.errors import InvalidParameterError, SceneFileError, UnknownNameError
 from manip_planner.query.goals import PoseGoal, PositionGoal
 from manip_planner.scene.obstacle import (
@@ -349,7 +348,7 @@ def load_mbm_problems(path: str | Path) -> list[MBMProblem]:
     if size > 8 * MAX_FILE_BYTES:
         raise SceneFileError(path, "(file)", f"is {size} bytes; the limit is {8 * MAX_FILE_BYTES}")
     try:
-        raw = json.loads(path.read_text(encoding="utf-8"))
+        raw = loads_json(path.read_text(encoding="utf-8"))
     except OSError as exc:
         raise SceneFileError(path, "(file)", f"cannot be read: {exc.strerror or exc}") from None
     except UnicodeDecodeError:

@@ -19,7 +19,6 @@ import functools
 import hashlib
 import math
 import os
-import tempfile
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -29,9 +28,10 @@ import mujoco
 import numpy as np
 from scipy.spatial import HalfspaceIntersection
 
+from manip_planner.atomic import atomic_open
 from manip_planner.collision.broadphase import sphere_fit as fit
 from manip_planner.collision.broadphase.sphere_fit import SphereFitError
-from manip_planner.errors import InvalidParameterError, UnknownNameError
+from manip_planner.errors import InvalidParameterError, OutputError, UnknownNameError
 
 #: Bump when the fitting rule or the cache layout changes (part of the cache key).
 ALGORITHM_VERSION = 1
@@ -264,28 +264,16 @@ def _load(path: Path, key: str, robot, model, geoms: list[tuple[int, int]]) -> t
 
 
 def _save(path: Path, key: str, s: RobotSpheres) -> None:
-    """Write atomically (temp file in the same folder, then os.replace); warn if impossible."""
-    tmp = None
+    """Write atomically (:func:`manip_planner.atomic.atomic_open`); warn if impossible."""
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.stem, suffix=".tmp")
-        with os.fdopen(fd, "wb") as f:
+        with atomic_open(path, "wb") as f:
             np.savez(
                 f, format=np.array(_CACHE_FORMAT), key=np.array(key), checksum=np.array(_checksum(key, s)),
                 links=np.array(s.links), centers=s.centers, radii=s.radii, link_index=s.link_index, geom=s.geom,
             )
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-        tmp = None
-    except OSError as exc:
+    except (OSError, OutputError) as exc:
         warnings.warn(f"sphere cache {path.parent} is not writable ({exc}); continuing without caching", SphereCacheWarning, stacklevel=4)
-    finally:
-        if tmp is not None:
-            try:
-                os.unlink(tmp)
-            except OSError:
-                pass
 
 
 def robot_spheres(robot: Robot, *, max_spheres_per_geom: int = 12, cache_dir: Path | None = None) -> RobotSpheres:
