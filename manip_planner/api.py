@@ -212,6 +212,41 @@ def warm_up_trajectory(robot: Robot, settings: TimeParameterization = TimeParame
     _TOPPRA_WARM = True
 
 
+#: Names ``plan`` accepts for its ``playback`` argument (as the CLI's ``--playback``).
+PLAYBACK_NAMES = ("pd", "kinematic", "none")
+#: Names ``plan`` accepts for its ``time_parameterization`` argument.
+TIME_PARAMETERIZATION_NAMES = ("toppra", "none")
+
+
+def playback_setting(value: object) -> PDPlayback | KinematicPlayback | None:
+    """``plan``'s ``playback``: a settings object, ``None``, or one of :data:`PLAYBACK_NAMES`.
+
+    Raises:
+        InvalidParameterError: anything else (the valid values listed).
+    """
+    if value is None or isinstance(value, (PDPlayback, KinematicPlayback)):
+        return value
+    if isinstance(value, str) and value in PLAYBACK_NAMES:
+        return {"pd": PDPlayback(), "kinematic": KinematicPlayback(), "none": None}[value]
+    raise InvalidParameterError(f"playback must be one of {', '.join(map(repr, PLAYBACK_NAMES))}, a PDPlayback or "
+                                f"KinematicPlayback, or None; got {value!r}")
+
+
+def time_parameterization_setting(value: object) -> TimeParameterization | None:
+    """``plan``'s ``time_parameterization``: settings, ``None``, or one of :data:`TIME_PARAMETERIZATION_NAMES`.
+
+    Raises:
+        InvalidParameterError: anything else (the valid values listed).
+    """
+    if value is None or isinstance(value, TimeParameterization):
+        return value
+    if isinstance(value, str) and value in TIME_PARAMETERIZATION_NAMES:
+        return TimeParameterization() if value == "toppra" else None
+    raise InvalidParameterError(f"time_parameterization must be one of "
+                                f"{', '.join(map(repr, TIME_PARAMETERIZATION_NAMES))}, a TimeParameterization, "
+                                f"or None; got {value!r}")
+
+
 def plan(
     robot: Robot | str = "panda",
     scene: Scene | str | Path = "empty",
@@ -224,8 +259,8 @@ def plan(
     budget: Budget | None = None,
     postprocess: Pipeline | None = None,
     space: ArmSpace | None = None,
-    time_parameterization: TimeParameterization | None = TimeParameterization(),
-    playback: PDPlayback | KinematicPlayback | None = PDPlayback(),
+    time_parameterization: TimeParameterization | str | None = TimeParameterization(),
+    playback: PDPlayback | KinematicPlayback | str | None = PDPlayback(),
     ik: IKSettings | None = None,
     padding: float | None = None,
 ) -> ArmPlan:
@@ -245,8 +280,10 @@ def plan(
             (:data:`TRAJECTORY_RESERVE`) is kept back from planning for the trajectory stage.
         postprocess: the post-processing passes (default: shortening then smoothing).
         space: a prebuilt :class:`ArmSpace` of this robot and scene (to reuse its models across queries).
-        time_parameterization: trajectory settings; ``None`` skips the trajectory (and playback).
-        playback: playback settings; ``None`` skips playback.
+        time_parameterization: trajectory settings, or ``"toppra"`` (the defaults); ``None`` or ``"none"``
+            skips the trajectory (and playback).
+        playback: playback settings, or ``"pd"`` / ``"kinematic"`` (their defaults); ``None`` or ``"none"``
+            skips playback.
         ik: IK settings for task-space goals (default :class:`~manip_planner.query.ik.IKSettings`).
         padding: the distance (m) the path and its trajectory keep from the obstacles (default: the
             robot's ``[planning] padding``, or the given space's); a start or goal nearer than it leaves it
@@ -260,7 +297,10 @@ def plan(
         UnknownNameError: unknown robot, scene, planner or configuration name (valid names listed).
         InvalidStateError: start or goal with the wrong number of joints, NaN, or outside the joint limits.
         SceneFileError: a malformed scene or robot file.
+        InvalidParameterError: a bad setting (``playback``, ``time_parameterization`` ...), before any work.
     """
+    time_parameterization = time_parameterization_setting(time_parameterization)
+    playback = playback_setting(playback)
     if space is None:
         robot_obj, scene_obj = _resolve_world(robot, scene)
         space = build_space(robot_obj, scene_obj)
@@ -436,7 +476,11 @@ def plan_mbm(
     Raises:
         UnknownNameError: no problem with that id (the ids are listed).
         SceneFileError: a malformed problem file.
+        InvalidParameterError: a bad ``playback`` or ``time_parameterization``, before any work.
     """
+    for key, check in (("playback", playback_setting), ("time_parameterization", time_parameterization_setting)):
+        if key in kwargs:
+            kwargs[key] = check(kwargs[key])
     prob = load_mbm_problem(path, problem)
     if goal_contact is not None:
         prob = allow_goal_contact(prob, goal_contact)
@@ -462,5 +506,6 @@ def _check_joint_names(prob: MBMProblem, robot: Robot) -> None:
         )
 
 
-__all__ = ["ArmPlan", "build_space", "plan", "plan_mbm", "resolve_goal", "toppra_estimate", "trajectory_free",
+__all__ = ["ArmPlan", "PLAYBACK_NAMES", "TIME_PARAMETERIZATION_NAMES", "build_space", "plan", "plan_mbm",
+           "playback_setting", "resolve_goal", "time_parameterization_setting", "toppra_estimate", "trajectory_free",
            "warm_up_trajectory"]

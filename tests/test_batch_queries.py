@@ -154,7 +154,7 @@ def test_mbm_queries_cycle_the_problems_with_unique_ids():
 
 # --------------------------------------------------------------------------- store
 def test_store_refuses_another_query_source_and_another_seed(tmp_path):
-    ResultStore(tmp_path / "out", "h1" * 32, 0)
+    ResultStore(tmp_path / "out", "h1" * 32, 0).close()
     with pytest.raises(DatasetMismatchError, match="another query source"):
         ResultStore(tmp_path / "out", "h2" * 32, 0)
     with pytest.raises(DatasetMismatchError, match="batch seed 0, not 1"):
@@ -165,7 +165,7 @@ def test_store_refuses_another_query_source_and_another_seed(tmp_path):
 
 
 def test_parts_are_whole_files_and_stale_temporaries_are_removed(tmp_path):
-    store = ResultStore(tmp_path, "h" * 64, 0, rows_per_part=2)
+    ResultStore(tmp_path, "h" * 64, 0, rows_per_part=2).close()
     (tmp_path / ".part-x.parquet.abc.tmp").write_bytes(b"half a part")
     store = ResultStore(tmp_path, "h" * 64, 0, rows_per_part=2)
     assert not list(tmp_path.glob("*.tmp"))
@@ -183,7 +183,7 @@ def test_plan_many_refuses_a_dataset_of_another_query_file_before_any_work(tmp_p
     a = _jsonl(tmp_path / "a.jsonl", [GOOD])
     b = _jsonl(tmp_path / "b.jsonl", [{**GOOD, "id": "other"}])
     out = tmp_path / "out"
-    ResultStore(out, __import__("manip_planner.batch.queries", fromlist=["x"]).file_hash(a), 0)
+    ResultStore(out, __import__("manip_planner.batch.queries", fromlist=["x"]).file_hash(a), 0).close()
     with pytest.raises(DatasetMismatchError, match="another query source"):
         plan_many(b, out=out, progress=False)
     assert not part_files(out)

@@ -6,10 +6,12 @@ depend only on their arguments (the random one draws from an explicit seed).
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
+from tqdm import tqdm
 
 from manip_planner.batch.queries import DEFAULT_PLANNER, DEFAULT_TIME_LIMIT, Query, check_queries
 from manip_planner.errors import InvalidParameterError
@@ -18,11 +20,13 @@ from manip_planner.spaces.arm import ArmSpace
 
 #: Draws per wanted pair before :func:`random_queries` gives up.
 MAX_DRAWS_PER_PAIR = 1000
+#: Most queries one call generates.
+MAX_GENERATED = 1_000_000
 
 
 def _count(count: object) -> int:
-    if isinstance(count, bool) or not isinstance(count, int) or count < 1:
-        raise InvalidParameterError(f"count must be a positive integer, got {count!r}")
+    if isinstance(count, bool) or not isinstance(count, int) or not 1 <= count <= MAX_GENERATED:
+        raise InvalidParameterError(f"count must be an integer from 1 to {MAX_GENERATED:,}, got {count!r}")
     return count
 
 
@@ -35,6 +39,7 @@ def random_queries(
     planner: str = DEFAULT_PLANNER,
     time_limit: float = DEFAULT_TIME_LIMIT,
     min_distance: float = 0.0,
+    progress: bool | None = None,
 ) -> list[Query]:
     """``count`` queries between collision-free configurations drawn uniformly in the joint limits.
 
@@ -42,6 +47,7 @@ def random_queries(
         scene: a scene name or ``.toml`` path.
         seed: the generator's seed (the pairs depend on it, the scene and the robot only).
         min_distance: smallest joint-space distance between start and goal, rad.
+        progress: show a progress bar on stderr (default: when stderr is a terminal).
 
     Ids are ``"{scene}-{i}"``, ``i`` from 1. Joint values are rounded to 1e-6 rad
     (they stay collision-free: each rounded state is checked).
@@ -55,8 +61,12 @@ def random_queries(
     rng = np.random.default_rng(seed)
     raws: list[dict[str, object]] = []
     draws = 0
+    show = sys.stderr.isatty() if progress is None else progress
+    bar = tqdm(total=count, unit="query", file=sys.stderr, disable=not show, mininterval=0.5, dynamic_ncols=True,
+               desc=f"generating queries in {Path(scene).stem}")
     while len(raws) < count:
         if draws >= MAX_DRAWS_PER_PAIR * count:
+            bar.close()
             raise InvalidParameterError(f"found only {len(raws)} free start/goal pairs in {draws} draws in {scene!r}")
         draws += 1
         a = np.round(space.sample(rng), 6)
@@ -66,6 +76,8 @@ def random_queries(
             continue
         raws.append({"id": f"{Path(scene).stem}-{len(raws) + 1}", "robot": robot, "scene": scene,
                      "start": a.tolist(), "goal": b.tolist(), "planner": planner, "time_limit": time_limit})
+        bar.update(1)
+    bar.close()
     return check_queries(raws, source=f"<random {scene} seed {seed}>")
 
 
@@ -118,4 +130,4 @@ def mbm_queries(
     return check_queries(raws, source="<mbm>")
 
 
-__all__ = ["mbm_queries", "random_queries"]
+__all__ = ["MAX_GENERATED", "mbm_queries", "random_queries"]

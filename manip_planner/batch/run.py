@@ -59,6 +59,16 @@ def code_version() -> str:
         return __version__
 
 
+def _refuse_in_a_worker() -> None:
+    """Stop with one line when ``plan_many`` runs in a worker that is still starting: a script without the
+    ``if __name__ == "__main__":`` guard, re-imported by multiprocessing's spawn start method."""
+    import multiprocessing as mp
+
+    if getattr(mp.current_process(), "_inheriting", False):  # set by spawn while it re-imports the main script
+        raise SystemExit("manip-planner: plan_many() ran again in a worker process, which re-imports the main "
+                         "script: put the script's top-level code under 'if __name__ == \"__main__\":'")
+
+
 def _grouped(queries: Sequence[Query]) -> list[Query]:
     """The queries with those of one world together (in first-appearance order), for world reuse."""
     order: dict[str, int] = {}
@@ -110,6 +120,7 @@ def plan_many(
         UnknownNameError, InvalidParameterError: a bad engine or setting.
         RayUnavailableError: Ray missing or the address unreachable.
     """
+    _refuse_in_a_worker()
     t_start = time.monotonic()
     seed = check_batch_seed(seed)
     if isinstance(queries, (str, Path)):
@@ -120,16 +131,16 @@ def plan_many(
         q_hash, q_source = queries_hash(qs), source or "<in-memory queries>"
     check_engine(engine, workers=workers, address=address, timeout_factor=timeout_factor, timeout_grace=timeout_grace)
     check_folder(out, q_hash, seed)
-    version = code_version()
-    store = ResultStore(out, q_hash, seed, {"query_source": q_source, "queries": len(qs), "code_version": version},
-                        rows_per_part=rows_per_part, seconds_per_part=seconds_per_part)  # locks ``out``
+    eng = make_engine(engine, workers=workers, address=address, timeout_factor=timeout_factor,
+                      timeout_grace=timeout_grace, execute=execute)
     try:
-        done = store.done_ids()
-        todo = [q for q in _grouped(qs) if q.id not in done]
-        skipped = len(qs) - len(todo)
-        eng = make_engine(engine, workers=workers, address=address, timeout_factor=timeout_factor,
-                          timeout_grace=timeout_grace, execute=execute)
+        version = code_version()
+        store = ResultStore(out, q_hash, seed, {"query_source": q_source, "queries": len(qs), "code_version": version},
+                            rows_per_part=rows_per_part, seconds_per_part=seconds_per_part)  # locks ``out``
         try:
+            done = store.done_ids()
+            todo = [q for q in _grouped(qs) if q.id not in done]
+            skipped = len(qs) - len(todo)
             show = sys.stderr.isatty() if progress is None else progress
             counts = {"solved": 0, "failed": 0}
             from tqdm import tqdm
@@ -154,9 +165,9 @@ def plan_many(
                 bar.close()
                 store.flush()
         finally:
-            eng.close()
+            store.close()
     finally:
-        store.close()
+        eng.close()
     return BatchSummary(Path(out), eng.name, eng.workers, len(qs), skipped, store.written,
                         counts["solved"], counts["failed"], time.monotonic() - t_start)
 

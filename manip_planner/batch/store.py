@@ -34,7 +34,7 @@ import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
 from manip_planner.atomic import FolderLock, atomic_path, write_text
-from manip_planner.errors import InvalidParameterError
+from manip_planner.errors import InvalidParameterError, OutputError
 
 #: The manifest's name (begins with ``_``, so that Parquet readers skip it).
 MANIFEST = "_manifest.json"
@@ -163,7 +163,10 @@ class ResultStore:
             raise InvalidParameterError(f"rows_per_part must be >= 1, got {rows_per_part!r}")
         self.rows_per_part, self.seconds_per_part = int(rows_per_part), float(seconds_per_part)
         check_folder(self.out, query_hash, batch_seed)
-        self.out.mkdir(parents=True, exist_ok=True)
+        try:
+            self.out.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise OutputError(f"--out: cannot create {self.out}: {exc.strerror or exc}") from None
         self._lock = FolderLock(self.out, LOCK, "--out", "batch run")
         try:
             manifest = check_folder(self.out, query_hash, batch_seed)  # again: another run may have written it
@@ -207,6 +210,12 @@ class ResultStore:
             self.flush()
         finally:
             self._lock.release()
+
+    def __enter__(self) -> ResultStore:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
 
     def add(self, row: dict[str, object]) -> None:
         """Buffer one row; writes a part when the buffer is full or old."""

@@ -54,9 +54,32 @@ def check_outputs(outputs: dict[str, Path | None], inputs: dict[str, Path | None
     Raises:
         OutputError: naming the flag and the reason.
     """
-    check_distinct_outputs({**(inputs or {}), **outputs})
+    check_distinct_outputs({**{k: v for k, v in (inputs or {}).items() if v is not None}, **outputs})
     for flag, path in outputs.items():
         check_output_file(path, flag)
+
+
+def robot_input_files(robot: object, label: str = "--robot") -> dict[str, Path | None]:
+    """The files a robot is read from (its description, URDF, SRDF or MJCF), keyed for messages, so that
+    :func:`check_outputs` can refuse an output on one of them. ``robot`` is a name, a path or a
+    :class:`~manip_planner.robot.description.RobotDescription`.
+
+    Raises:
+        UnknownNameError, SceneFileError: an unknown robot or a malformed description.
+    """
+    from manip_planner.robot.description import RobotDescription, load_description
+
+    desc = robot if isinstance(robot, RobotDescription) else load_description(str(robot))
+    return {f"{label} file": Path(desc.source) if desc.source else None, f"{label}'s URDF": desc.urdf_path,
+            f"{label}'s SRDF": desc.srdf_path, f"{label}'s MJCF": desc.mjcf_path}
+
+
+def scene_input_file(source: str | None, label: str = "--scene") -> dict[str, Path | None]:
+    """The file a scene was read from (``Scene.source``, or a path given by the user), when it is one."""
+    if not source or source == "python":
+        return {}
+    path = Path(source.split("#", 1)[0])
+    return {f"{label} file": path} if path.suffix in (".toml", ".xml", ".json") and path.is_file() else {}
 
 
 #: Most runs (``--runs``, ``--seeds``) one command accepts.

@@ -20,7 +20,15 @@ import argparse
 import sys
 from pathlib import Path
 
-from manip_planner.commands import EXIT_CANCELLED, EXIT_FAILED, EXIT_OK, cancel_on_sigint, check_outputs
+from manip_planner.commands import (
+    EXIT_CANCELLED,
+    EXIT_FAILED,
+    EXIT_OK,
+    cancel_on_sigint,
+    check_outputs,
+    robot_input_files,
+    scene_input_file,
+)
 
 
 #: Seconds after a Ctrl-C after which a query that has not stopped at its next look at the cancel
@@ -87,6 +95,8 @@ def run(args: argparse.Namespace) -> int:
 
     _check_outputs(args)
     suite = load_suite(args.suite)
+    check_outputs({"--junit": args.junit}, {"SUITE": suite.path, **robot_input_files(suite.robot.description, "the suite's robot"),
+                                            **scene_input_file(suite.scene.source, "the suite's scene")})
     if args.query:
         for name in args.query:
             suite.query(name)  # unknown names are bad input (exit 2), listed

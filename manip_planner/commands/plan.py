@@ -28,7 +28,16 @@ import warnings
 from pathlib import Path
 
 from manip_planner.atomic import write_text
-from manip_planner.commands import EXIT_OK, cancel_on_sigint, check_outputs, check_seed, check_time_limit, exit_code_for
+from manip_planner.commands import (
+    EXIT_OK,
+    cancel_on_sigint,
+    check_outputs,
+    check_seed,
+    check_time_limit,
+    exit_code_for,
+    robot_input_files,
+    scene_input_file,
+)
 from manip_planner.errors import InvalidParameterError
 from manip_planner.execution.export import DEFAULT_RATE_HZ, check_rate
 
@@ -269,8 +278,12 @@ def run(args: argparse.Namespace) -> int:
     from manip_planner.collision.arm_checker import check_padding
 
     check_rate(args.rate, "--rate")
-    check_outputs({"--json": args.json, "--rrd": args.rrd, "--csv": args.csv},
-                  {"--mbm": args.mbm, "--scene": Path(args.scene) if args.scene and args.scene.endswith((".toml", ".xml")) else None})
+    inputs: dict[str, Path | None] = {"--mbm": args.mbm}
+    if args.scene is not None:
+        inputs.update(scene_input_file(args.scene))
+    if args.mbm is None or args.robot is not None:
+        inputs.update(robot_input_files(args.robot or "panda"))  # an output must not replace its URDF, SRDF ...
+    check_outputs({"--json": args.json, "--rrd": args.rrd, "--csv": args.csv}, inputs)
     if args.rrd is not None:
         from manip_planner.commands.recording import check_recording_args
 

@@ -127,7 +127,8 @@ class LocalEngine:
                             except BrokenProcessPool as exc:
                                 start_failures += 1
                                 if start_failures >= MAX_START_FAILURES:
-                                    raise EngineError(f"local worker processes do not start: {exc}") from None
+                                    raise EngineError(f"local worker processes do not start: {exc} (in a script, is its top-level "
+                                                      "code under 'if __name__ == \"__main__\":'?)") from None
                                 self._slots[i] = self._new_slot()
                         elif now - s.since > WORKER_START_TIMEOUT_S:
                             raise EngineError(f"a local worker did not start within {WORKER_START_TIMEOUT_S:g} s")
