@@ -278,7 +278,7 @@ def test_other_bad_input(tmp_path):
     err = _error(tmp_path, BASE.split("[[queries]]")[0])
     assert "at least one [[queries]]" in str(err)
     err = _error(tmp_path, BASE.replace('scene = "shelf"', 'scene = "my_cell.toml"'))
-    assert "no scene file" in str(err) and "relative to the suite's folder" in str(err)
+    assert "does not exist" in str(err) and "relative to the suite's folder" in str(err)
     err = _error(tmp_path, BASE + "min_clearance = 0.01 0.02\n")  # a TOML syntax error: the line from tomllib
     assert "line 12" in str(err)
 

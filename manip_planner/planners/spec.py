@@ -32,6 +32,7 @@ Nothing is built while parsing; :meth:`PlannerSpec.build` builds our planner obj
 
 from __future__ import annotations
 
+import math
 import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -54,6 +55,13 @@ SETTINGS: dict[str, dict[str, type]] = {
 OLD_SPELLINGS = {"step_size": "step"}
 #: Settings that may be zero.
 ZERO_ALLOWED = ("K", "goal_weight")
+#: Largest value of each numeric setting (the smallest is > 0, or >= 0 for :data:`ZERO_ALLOWED`), and the
+#: smallest step: a step is a joint-space distance (rad), and beyond about pi every step crosses the whole space;
+#: below 1e-3 rad the trees grow by too little to finish. Suites check the same ranges.
+SETTING_BOUNDS: dict[str, tuple[float, float]] = {
+    "step": (1e-3, 3.2), "range": (1e-3, 3.2), "goal_weight": (0.0, 1e3), "C": (0.0, 1e6), "K": (0.0, 1e6),
+    "R": (0.0, 1e6),
+}
 #: Values of an OMPL variant's ``validator``: OMPL's own discrete motion validator, or our planners'
 #: motion-validator object (the same instance, wrapped as an ``ompl.base.MotionValidator``).
 OMPL_VALIDATORS = ("ompl", "ours")
@@ -177,7 +185,11 @@ def _check_value(kind: str, key: str, kind_of: type, value: object) -> object:
             number = float(value)  # type: ignore[arg-type]
         except (TypeError, ValueError):
             raise InvalidParameterError(f"planner {kind}: {key} must be a number, got {value!r}") from None
-        return check_positive(f"planner {kind}: {key}", number, allow_zero=key in ZERO_ALLOWED)
+        number = check_positive(f"planner {kind}: {key}", number, allow_zero=key in ZERO_ALLOWED)
+        low, high = SETTING_BOUNDS.get(key, (0.0, math.inf))
+        if not low <= number <= high:
+            raise InvalidParameterError(f"planner {kind}: {key} must be in [{low:g}, {high:g}], got {value!r}")
+        return number
     value = str(getattr(value, "value", value))  # an Attraction member reads as its value
     valid = OMPL_VALIDATORS if key == "validator" else _attraction_modes()
     if value not in valid:

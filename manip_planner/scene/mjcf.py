@@ -17,6 +17,9 @@ is infinite). Height fields and SDFs are refused, naming the geom.
 
 from __future__ import annotations
 
+import contextlib
+import warnings
+from collections.abc import Iterator
 from pathlib import Path
 
 import mujoco
@@ -34,16 +37,38 @@ PLANE_HALF_THICKNESS_M = 5.0
 PLANE_HALF_SIZE_M = 50.0
 
 
+class MJCFWarning(UserWarning):
+    """A warning MuJoCo gave while reading an MJCF scene (for example a ``NaN`` in the XML)."""
+
+
+@contextlib.contextmanager
+def _mujoco_warnings(path: Path) -> Iterator[list[str]]:
+    """Collect MuJoCo's warnings in a list instead of letting MuJoCo append them to ``MUJOCO_LOG.TXT``
+    in the working folder (its default handler); each becomes an :class:`MJCFWarning` naming ``path``."""
+    seen: list[str] = []
+    previous = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(lambda msg: seen.append(str(msg).strip()))
+    try:
+        yield seen
+    finally:
+        mujoco.set_mju_user_warning(previous)
+        for text in dict.fromkeys(seen):
+            warnings.warn(f"{path}: MuJoCo: {text}", MJCFWarning, stacklevel=4)
+
+
 def compile_mjcf(path: str | Path, field: str = "(mjcf)"):
-    """``mujoco.MjModel`` of an MJCF file, or :class:`SceneFileError` naming the file and MuJoCo's complaint."""
+    """``mujoco.MjModel`` of an MJCF file, or :class:`SceneFileError` naming the file and MuJoCo's complaint.
+
+    MuJoCo's warnings become :class:`MJCFWarning` (no ``MUJOCO_LOG.TXT`` is written)."""
     path = check_input_file(path)
     size = path.stat().st_size
     if size > MAX_MJCF_BYTES:
         raise SceneFileError(path, field, f"is {size} bytes; the limit is {MAX_MJCF_BYTES}")
-    try:
-        return mujoco.MjModel.from_xml_path(str(path))
-    except ValueError as exc:  # MuJoCo's parse and compile errors
-        raise SceneFileError(path, field, f"MuJoCo cannot load it: {str(exc).strip()[:400]}") from None
+    with _mujoco_warnings(path):
+        try:
+            return mujoco.MjModel.from_xml_path(str(path))
+        except ValueError as exc:  # MuJoCo's parse and compile errors
+            raise SceneFileError(path, field, f"MuJoCo cannot load it: {str(exc).strip()[:400]}") from None
 
 
 def static_bodies(model) -> np.ndarray:

@@ -14,7 +14,7 @@ from collections.abc import Iterable, Sequence
 from dataclasses import replace
 from pathlib import Path
 
-from manip_planner.data import Fields, _is_finite_number, _short, read_toml
+from manip_planner.data import Fields, _is_finite_number, _short, input_file_problem, read_toml
 from manip_planner.errors import InvalidParameterError, InvalidStateError, SceneFileError, UnknownNameError
 from manip_planner.query.goals import PoseGoal, PositionGoal
 from manip_planner.planners.spec import OLD_SPELLINGS, OURS, SETTINGS, PlannerSpec
@@ -136,8 +136,11 @@ class _Parser:
         target: str | Path = ref
         if ref.endswith(".toml"):
             target = self._file_ref(ref)
-            if not target.is_file():
-                raise self.error(key, f"no {key} file {target} (paths are relative to the suite's folder)")
+            found = input_file_problem(target)
+            if found is not None:
+                problem, missing = found
+                raise self.error(key, f"{key} file {target} {problem}" + (" (paths are relative to the suite's folder)"
+                                                                         if missing else ""))
         try:
             return load(target), ref
         except UnknownNameError as exc:

@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from manip_planner.errors import SceneFileError, UnknownNameError
-from manip_planner.planners.spec import OLD_SPELLINGS, OURS, SETTINGS, PlannerSpec
+from manip_planner.planners.spec import OLD_SPELLINGS, OURS, SETTING_BOUNDS, SETTINGS, PlannerSpec
 
 if TYPE_CHECKING:  # pragma: no cover
     from manip_planner.query.goals import PoseGoal, PositionGoal
@@ -33,8 +33,8 @@ SUITE_KEYS = ("name", "description", "robot", "scene", "seed", "planner", "traje
 SETTING_RANGES: dict[str, tuple[float, float]] = {
     "budget": (0.0, 3600.0),
     "resolution": (1e-3, 1.0),
-    "step": (1e-3, 3.2),
-    "step_size": (1e-3, 3.2),
+    "step": SETTING_BOUNDS["step"],
+    "step_size": SETTING_BOUNDS["step"],
     "max_tracking_error": (0.0, 3.2),
     "golden_length": (0.0, 1e4),
     "golden_tolerance": (0.0, 10.0),
