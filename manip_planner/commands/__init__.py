@@ -9,7 +9,8 @@ are shared by every sub-command:
 0     success (every query solved, every check passed)
 1     a query was not solved (timeout, iteration or check limit, verification failed), or a check failed
 2     bad input: unknown name, malformed file, invalid value (a typed error)
-3     the query itself is invalid: start or goal in collision
+3     the query itself is invalid: start or goal in collision or outside the joint limits, or a pose
+      goal out of reach (no IK solution)
 130   cancelled (Ctrl-C)
 ====  ==============================================================
 """

@@ -50,13 +50,18 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "plan",
         help="plan one arm query (scene or MotionBenchMaker problem), time-parameterise and play it back",
         description=(
-            "Plan a collision-free motion for the Panda or the UR5, shorten and smooth it, time-parameterise it "
+            "Plan a collision-free motion for an arm (the Panda, the UR5, the xArm7 or a robot file), shorten and "
+            "smooth it, time-parameterise it "
             "within the joint limits and execute it in MuJoCo. START and GOAL are configuration names (the "
             "scene's or the robot's, e.g. 'home') or joint values in rad ('0, -0.78, 0, -2.36, 0, 1.57, 0.78')."
         ),
     )
-    p.add_argument("--robot", default=None, help="robot name (default panda; not with --mbm)")
-    p.add_argument("--scene", default=None, help="scene name or .toml path (default empty; not with --mbm)")
+    p.add_argument("--robot", default=None,
+                   help="robot: a name (panda, ur5, xarm7; 'manip-planner robots' lists them) or a robot .toml file "
+                        "(default panda; not with --mbm)")
+    p.add_argument("--scene", default=None,
+                   help="scene: a name (empty, table, shelf ...), a scene .toml file or a MuJoCo MJCF .xml file "
+                        "(default empty; not with --mbm)")
     p.add_argument("--start", default=None,
                    help="start configuration: name or joint values, separated by commas or spaces, negative values "
                         "allowed ('--start -1.5,0.2,...' or '--start=-1.5 0.2 ...') (default home; MBM: the problem's)")
@@ -110,7 +115,8 @@ def _numeric_token(token: str) -> bool:
 
 
 def join_configuration_args(argv: list[str]) -> list[str]:
-    """Rewrite ``--goal -1.5,-0.78 ...`` and ``--goal -1.5 -0.78 ...`` as ``--goal=-1.5,-0.78 ...``.
+    """Rewrite ``--goal -1.5,-0.78 ...``, ``--goal -1.5 -0.78 ...`` and ``--goal=-1.5 -0.78 ...`` (unquoted)
+    as one ``--goal=-1.5 -0.78 ...`` argument.
 
     argparse reads a value that starts with ``-`` (and is not a plain negative number) as an
     option and fails with "expected one argument". After a configuration option, the next token
@@ -129,6 +135,15 @@ def join_configuration_args(argv: list[str]) -> list[str]:
                     values.append(argv[i])
                     i += 1
             out.append(f"{tok}={' '.join(values)}")
+            continue
+        option, eq, value = tok.partition("=")
+        if eq and option in CONFIGURATION_OPTIONS and _numeric_token(value):  # '--goal=-1.5 -0.78 ...' unquoted
+            values = [value]
+            i += 1
+            while i < len(argv) and _numeric_token(argv[i]):
+                values.append(argv[i])
+                i += 1
+            out.append(f"{option}={' '.join(values)}")
             continue
         out.append(tok)
         i += 1

@@ -304,10 +304,14 @@ def parse_pose(f: Fields) -> PoseGoal | PositionGoal:
         quat = f.vector("quat_wxyz", 4)
         if sum(v * v for v in quat) < 1e-18:
             raise f.error("quat_wxyz", "must not be zero")
-        return PoseGoal(quaternion=tuple(quat), **kwargs)
-    if "orientation_tolerance" in kwargs:
+        kwargs["quaternion"] = tuple(quat)
+    elif "orientation_tolerance" in kwargs:
         raise f.error("orientation_tolerance", "needs quat_wxyz (a position goal has no orientation)")
-    return PositionGoal(**kwargs)
+    try:
+        return PoseGoal(**kwargs) if "quaternion" in kwargs else PositionGoal(**kwargs)  # type: ignore[arg-type]
+    except InvalidParameterError as exc:  # a bound of the goal (1 km, a tolerance's range)
+        field = next((k for k in ("position_tolerance", "orientation_tolerance") if k in str(exc)), "position")
+        raise f.error(field, str(exc)) from None
 
 
 # ----------------------------------------------------------------------------- MBM problems
