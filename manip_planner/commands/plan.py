@@ -24,6 +24,7 @@ import contextlib
 import json
 import math
 import re
+import sys
 import warnings
 from pathlib import Path
 
@@ -287,7 +288,7 @@ def run(args: argparse.Namespace) -> int:
     from manip_planner.api import build_space, plan, plan_mbm
     from manip_planner.query.budget import Budget
     from manip_planner.planners.spec import parse_our_planner
-    from manip_planner.execution.playback import KinematicPlayback, PDPlayback
+    from manip_planner.execution.playback import MAX_TRACKING_ERROR, KinematicPlayback, PDPlayback
     from manip_planner.robot.loader import load_robot
     from manip_planner.scene.scene import allow_goal_contact, load_mbm_problem, load_scene
     from manip_planner.collision.arm_checker import check_padding
@@ -352,6 +353,10 @@ def run(args: argparse.Namespace) -> int:
         print(f"warning: {text}")
     for line in _summary_lines(result):
         print(line)
+    if result.playback is not None and result.playback.max_tracking_error > MAX_TRACKING_ERROR:
+        print(f"warning: the playback tracked the trajectory within {result.playback.max_tracking_error:.3f} rad, "
+              f"more than {MAX_TRACKING_ERROR:g} rad (the bound suites check by default): the executed motion "
+              "is not the planned one", file=sys.stderr)
     samples = result.trajectory_samples(args.rate) if (args.json or args.csv) else None
     if args.json is not None:
         out = result.summary()

@@ -39,6 +39,9 @@ from manip_planner.scene.scene import Scene
 from manip_planner.execution.trajectory import Trajectory
 
 
+#: Tracking error (rad) above which a playback is poor: ``plan`` warns, and suites fail a query by default.
+MAX_TRACKING_ERROR = 0.02
+
 #: Playback steps between two looks at the cancel token.
 CANCEL_POLL_STEPS = 256
 
@@ -46,6 +49,10 @@ CANCEL_POLL_STEPS = 256
 @dataclass(frozen=True)
 class PDPlayback:
     """Physics playback with position servos.
+
+    The servos stand for the robot's joint controllers, which compensate the joints' own friction and
+    damping: the model's passive ``damping`` and ``frictionloss`` of the arm joints (the xArm7's URDF gives
+    2 to 10 N m s/rad and 1 N m, more than a servo tuned to a 1.4e-4 kg m^2 wrist can overcome) are not simulated.
 
     Attributes:
         timestep: simulation step, s.
@@ -175,6 +182,11 @@ class Player:
                 act.forcelimited = mujoco.mjtLimited.mjLIMITED_FALSE
         self.model = spec.compile()
         self.data = mujoco.MjData(self.model)
+        if isinstance(settings, PDPlayback):  # the joint controllers compensate friction and damping
+            for j in robot.joint_names:
+                dof = self.model.jnt_dofadr[self.model.joint(j).id]
+                self.model.dof_damping[dof] = 0.0
+                self.model.dof_frictionloss[dof] = 0.0
         self.index = GeomIndex(robot, scene, self.model)
         self.rules = ContactRules(robot, scene) if getattr(scene, "allowed", ()) else None
         self._adr = qpos_addresses(robot, self.model)

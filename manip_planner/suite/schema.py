@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from manip_planner.errors import SceneFileError, UnknownNameError
+from manip_planner.execution.playback import MAX_TRACKING_ERROR
 from manip_planner.planners.spec import OLD_SPELLINGS, OURS, SETTING_BOUNDS, SETTINGS, PlannerSpec
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -127,7 +128,7 @@ class Expectations:
     resolution: float | None = None
     min_clearance: float = 0.0
     limit_tolerance: float = 0.0
-    max_tracking_error: float = 0.02
+    max_tracking_error: float = MAX_TRACKING_ERROR
     allow_contacts: bool = False
     golden_length: float | None = None
     golden_tolerance: float | None = None
