@@ -14,11 +14,24 @@ from manip_planner.errors import ManipPlannerError
 COMMANDS = ("plan", "maze_study", "bench", "check", "batch", "robots")
 
 
+def package_version() -> str:
+    """The installed distribution's version (package metadata, :mod:`importlib.metadata`)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("manip_planner")
+    except PackageNotFoundError:  # running from a source tree that was never installed
+        from manip_planner import __version__
+
+        return f"{__version__} (not installed)"
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="manip-planner",
         description="Collision-free motion planning for robot arms (APF-guided RRT-Connect).",
     )
+    parser.add_argument("--version", action="version", version=f"manip-planner {package_version()}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name in COMMANDS:
         importlib.import_module(f"manip_planner.commands.{name}").add_parser(sub)

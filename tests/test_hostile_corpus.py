@@ -197,6 +197,58 @@ for cid, extra in [
     ("rrd-proc", ["--rrd", "/proc/recordings"]), ("query-unknown", ["--query", "nope"]),
 ]:
     case(f"check-{cid}", ["check", "{tmp}/s.toml", *extra], **{"s.toml": SUITE_OK, "file.txt": "x"})
+# ----------------------------------------------------------------------------- round three (issue 25)
+UR5_TOML = (REPO / "robots" / "ur5.toml").read_text()
+TABLE_TOML = (REPO / "scenes" / "table.toml").read_text()
+QUERY_OK = {"id": "a", "robot": "panda", "scene": "empty", "start": "home", "goal": [0.1, -0.5, 0, -2.0, 0, 1.6, 0.8]}
+MJCF_NAN = '<mujoco><worldbody><geom type="box" pos="nan 0 0.5" size="0.1 0.1 0.1"/></worldbody></mujoco>\n'
+# 1: a warning while planning used to loop for ever; coordinates beyond the 1 km scene bound are refused
+case("plan-goal-position-1e200", ["plan", "--scene", "table", "--goal-position", "1e200,0,0", "--playback", "none"])
+case("plan-goal-pose-2km", ["plan", "--goal-pose", "2000,0,0.5,1,0,0,0", "--playback", "none"])
+# 3: an output onto an input
+case("plan-json-onto-robot", ["plan", "--robot", "{tmp}/ur5.toml", "--goal", "home", "--playback", "none",
+                              "--json", "{tmp}/ur5.toml"], **{"ur5.toml": UR5_TOML})
+case("plan-csv-onto-mjcf-scene", ["plan", "--scene", "{tmp}/s.xml", "--goal", "home", "--csv", "{tmp}/s.xml"],
+     **{"s.xml": "<mujoco><worldbody/></mujoco>\n"})
+case("check-junit-is-scene", ["check", "{tmp}/s.toml", "--junit", "{tmp}/sc.toml"],
+     **{"s.toml": _suite('scene = "table"', 'scene = "sc.toml"'), "sc.toml": TABLE_TOML})
+case("check-junit-is-robot", ["check", "{tmp}/s.toml", "--junit", "{tmp}/r.toml"],
+     **{"s.toml": _suite('robot = "ur5"', 'robot = "r.toml"'), "r.toml": UR5_TOML.replace('name = "ur5"', 'name = "r"')})
+# 6, 12, 13, 19: batch bounds and messages
+for cid, extra in [
+    ("workers-1000", ["{tmp}/q.jsonl", "--workers", "1000"]), ("workers-zero", ["{tmp}/q.jsonl", "--workers", "0"]),
+    ("count-1e9", ["--generate", "random", "--scene", "empty", "--count", "1000000000"]),
+    ("time-limit-line-1e6", ["{tmp}/big.jsonl"]), ("several-bad-lines", ["{tmp}/bad.jsonl"]),
+    ("duplicate-key", ["{tmp}/dup.jsonl"]), ("out-proc", ["{tmp}/q.jsonl", "--out", "/proc/o"]),
+    ("time-limit-1e6", ["--generate", "random", "--scene", "empty", "--count", "2", "--time-limit", "1e6"]),
+]:
+    argv = ["batch", *extra]
+    if "--out" not in extra:
+        argv += ["--out", "{tmp}/o"]
+    case(f"batch-{cid}", argv, **{
+        "q.jsonl": json.dumps(QUERY_OK) + "\n",
+        "big.jsonl": json.dumps({**QUERY_OK, "time_limit": 1e6}) + "\n",
+        "bad.jsonl": "".join(json.dumps({**QUERY_OK, "id": i, "goal": [0] * (i % 3)}) + "\n" for i in range(30)),
+        "dup.jsonl": json.dumps(QUERY_OK)[:-1] + ', "id": "b"}\n',
+    })
+# 17, 19: scene and suite files
+case("scene-mjcf-nan", ["plan", "--scene", "{tmp}/s.xml", "--goal", "home", "--playback", "none"], **{"s.xml": MJCF_NAN})
+case("scene-bom", ["plan", "--scene", "{tmp}/b.toml", "--goal", "home", "--playback", "none"],
+     **{"b.toml": b"\xef\xbb\xbf" + SCENE.encode()})
+case("mbm-duplicate-key", ["plan", "--mbm", "{tmp}/p.json", "--problem", "1", "--playback", "none"],
+     **{"p.json": _mbm().replace('"robot": "panda"', '"robot": "panda", "robot": "ur5"')})
+case("suite-robot-loop", ["check", "{tmp}/s.toml"], **{"s.toml": _suite('robot = "ur5"', 'robot = "l.toml"'), "l.toml@": "l.toml"})
+case("suite-robot-folder", ["check", "{tmp}/s.toml"], **{"s.toml": _suite('robot = "ur5"', 'robot = "d.toml"'), "d.toml/": ""})
+case("suite-pose-1e200", ["check", "{tmp}/s.toml"],
+     **{"s.toml": _suite('goal = "front_low"', "goal = { position = [1e200, 0.0, 0.5] }")})
+case("suite-bom", ["check", "{tmp}/s.toml"], **{"s.toml": b"\xef\xbb\xbf" + SUITE_OK.encode()})
+# 19: bounds the CLI shares with suites
+case("plan-step-1e308", ["plan", "--goal", "home", "--planner", "apf-rrt-connect(step=1e308)", "--playback", "none"])
+case("plan-position-tolerance-1e9", ["plan", "--goal-position", "0.5,0,0.5", "--position-tolerance", "1e9",
+                                     "--playback", "none"])
+case("bench-step-1e308", ["bench", "--problems", "maze", "--split", "dev", "--count", "1", "--workers", "0",
+                          "--no-progress", "--planners", "rrt-connect(step=1e308)", "--out", "{tmp}/res"])
+
 case("no-command", [])
 case("unknown-command", ["fly"])
 
@@ -250,7 +302,9 @@ def test_hostile_input(tmp_path, capsys, cid, argv, files):
 
 
 SUBPROCESS_CASES = ["plan-goal-empty-field", "scene-radius-1e300", "mbm-deep", "bench-out-dev-full",
-                    "suite-resolution-1e-9", "plan-json-equals-rrd"]
+                    "suite-resolution-1e-9", "plan-json-equals-rrd",
+                    # round three: a hang (now bounded by the timeout), a log file MuJoCo left in the working folder
+                    "plan-goal-position-1e200", "scene-mjcf-nan", "batch-workers-1000"]
 
 
 @pytest.mark.parametrize("cid", SUBPROCESS_CASES)

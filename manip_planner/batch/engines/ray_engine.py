@@ -14,18 +14,37 @@ task's deadline starts when it is submitted.
 
 from __future__ import annotations
 
+import contextlib
+import signal
 import socket
+import threading
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 
 from manip_planner.batch.engines.contract import TIMEOUT_FACTOR, TIMEOUT_GRACE_S, RayUnavailableError, Task, deadline_s
-from manip_planner.errors import InvalidParameterError
 from manip_planner.batch.execute import STATUS_ERROR, STATUS_HUNG, STATUS_WORKER_DIED, execute_job
+from manip_planner.errors import InvalidParameterError
 
 #: Seconds to wait for a cluster address to accept a TCP connection.
 CONNECT_TIMEOUT_S = 5.0
 #: Seconds between two looks of the watchdog.
 POLL_S = 0.1
+
+
+@contextlib.contextmanager
+def _sigint_ignored_by_children() -> Iterator[None]:
+    """Ignore SIGINT while Ray starts its processes (GCS, raylet, agents), so that they inherit the ignored
+    disposition: a Ctrl-C sent to the terminal's process group then reaches this driver only, which shuts
+    Ray down in order (:meth:`RayEngine.close`), instead of killing Ray's processes under a running driver
+    (a C++ "Check failed" abort, exit 1, and agents left orphaned)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def check_address(address: str, timeout: float = CONNECT_TIMEOUT_S) -> None:
@@ -79,7 +98,8 @@ class RayEngine:
             if address is None:
                 kwargs["num_cpus"] = workers or 2
             try:
-                ray.init(address=address, **kwargs)
+                with _sigint_ignored_by_children():
+                    ray.init(address=address, **kwargs)
             except (ConnectionError, RuntimeError, ValueError) as exc:
                 raise RayUnavailableError(f"cannot start or join Ray (address {address!r}): {exc}") from None
             self._started = True
