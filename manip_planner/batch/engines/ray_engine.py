@@ -32,19 +32,19 @@ POLL_S = 0.1
 
 
 @contextlib.contextmanager
-def _sigint_ignored_by_children() -> Iterator[None]:
-    """Ignore SIGINT while Ray starts its processes (GCS, raylet, agents), so that they inherit the ignored
-    disposition: a Ctrl-C sent to the terminal's process group then reaches this driver only, which shuts
-    Ray down in order (:meth:`RayEngine.close`), instead of killing Ray's processes under a running driver
-    (a C++ "Check failed" abort, exit 1, and agents left orphaned)."""
+def _sigint_held_from_children() -> Iterator[None]:
+    """Block SIGINT while Ray starts its processes (GCS, raylet, agents): they inherit the blocked signal,
+    so a Ctrl-C sent to the terminal's process group reaches only this driver, which shuts Ray down in
+    order (:meth:`RayEngine.close`) instead of having Ray's processes killed under it (a C++ "Check failed"
+    abort, exit 1, agents left orphaned). A Ctrl-C during the start-up is delivered when the block ends."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
     try:
         yield
     finally:
-        signal.signal(signal.SIGINT, previous)
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
 
 
 def check_address(address: str, timeout: float = CONNECT_TIMEOUT_S) -> None:
@@ -98,10 +98,14 @@ class RayEngine:
             if address is None:
                 kwargs["num_cpus"] = workers or 2
             try:
-                with _sigint_ignored_by_children():
+                with _sigint_held_from_children():
                     ray.init(address=address, **kwargs)
             except (ConnectionError, RuntimeError, ValueError) as exc:
                 raise RayUnavailableError(f"cannot start or join Ray (address {address!r}): {exc}") from None
+            except KeyboardInterrupt:  # a Ctrl-C held during the start-up: stop the Ray just started
+                if ray.is_initialized():
+                    ray.shutdown()
+                raise
             self._started = True
         cpus = int(ray.cluster_resources().get("CPU", 1))
         if workers and workers > cpus:
