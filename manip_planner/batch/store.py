@@ -29,12 +29,15 @@ from collections import Counter
 import uuid
 from pathlib import Path
 
-import pyarrow as pa
-import pyarrow.compute as pc
-import pyarrow.parquet as pq
-
 from manip_planner.atomic import FolderLock, atomic_path, write_text
 from manip_planner.errors import InvalidParameterError, OutputError
+from manip_planner.extras import require_extra
+
+require_extra("batch", "manip_planner.batch.store (Parquet results)", ("pyarrow",))
+
+import pyarrow as pa  # noqa: E402  (after the check, so that a missing pyarrow is named with its extra)
+import pyarrow.compute as pc  # noqa: E402
+import pyarrow.parquet as pq  # noqa: E402
 
 #: The manifest's name (begins with ``_``, so that Parquet readers skip it).
 MANIFEST = "_manifest.json"

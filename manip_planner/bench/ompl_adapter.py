@@ -39,18 +39,19 @@ whatever ran before in the same process.
 
 from __future__ import annotations
 
-import importlib.util
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
-from manip_planner.query.budget import Budget
-from manip_planner.errors import ManipPlannerError
-from manip_planner.postprocess import Pipeline
-from manip_planner.query.result import CheckCounts, Status
 from manip_planner.collision.motion import MotionValidator
+from manip_planner.errors import MissingExtraError
+from manip_planner.extras import install_hint, is_importable
+from manip_planner.postprocess import Pipeline
+from manip_planner.query.budget import Budget
+from manip_planner.query.result import CheckCounts, Status
 from manip_planner.spaces.base import PlanningSpace
 
 RAW, SIMPLIFIED, OURS = "ompl-rrtconnect", "ompl-rrtconnect-simplified", "ompl-rrtconnect+ours"
@@ -58,16 +59,16 @@ RAW, SIMPLIFIED, OURS = "ompl-rrtconnect", "ompl-rrtconnect-simplified", "ompl-r
 VARIANTS = (RAW, SIMPLIFIED, OURS)
 
 
-class OMPLUnavailableError(ManipPlannerError, ImportError):
+class OMPLUnavailableError(MissingExtraError):
     """OMPL's Python bindings are not installed (they come with the ``bench`` extra)."""
 
 
-INSTALL_HINT = "install the bench extra: pip install 'manip_planner[bench]' (PyPI package ompl>=2.0)"
+INSTALL_HINT = f"install the bench extra: {install_hint('bench')} (PyPI package ompl>=2.0)"
 
 
 def ompl_available() -> bool:
     """True when ``import ompl`` would find the bindings (nothing is imported)."""
-    return importlib.util.find_spec("ompl") is not None
+    return is_importable("ompl")
 
 
 def require_ompl():
@@ -141,8 +142,8 @@ def ompl_motion_validator(ob, si, space: PlanningSpace, validator: MotionValidat
 
         def checkMotion(self, s1, s2, *last) -> bool:
             b = [s2[i] for i in idx]
-            for x, l, h in zip(b, lo, hi):
-                if not l <= x <= h:
+            for x, low, high in zip(b, lo, hi, strict=True):
+                if not low <= x <= high:
                     return False
             return bool(check(np.array([s1[i] for i in idx]), np.array(b)))
 
@@ -159,7 +160,7 @@ def run_ompl(
     planner_range: float | None = None,
     postprocess: Pipeline | None = None,
     motion_validator: MotionValidator | None = None,
-    goal_states: "Sequence[np.ndarray] | None" = None,
+    goal_states: Sequence[np.ndarray] | None = None,
 ) -> list[Outcome]:
     """Plan once with OMPL's RRTConnect and return one :class:`Outcome` per requested variant.
 
@@ -277,7 +278,7 @@ def run_ompl(
         setup_time = time.perf_counter() - t0 - plan_time
         plan_counts = space.counts() - c0 + CheckCounts(motion_checks=int(si.getCheckedMotionCount()))
 
-        base = dict(
+        base: dict[str, Any] = dict(
             status=status.value,
             message=message,
             tree_sizes=(tree_nodes,) if tree_nodes else (),
