@@ -144,7 +144,8 @@ def read_toml(path: str | Path) -> dict:
     except UnicodeDecodeError as exc:
         raise SceneFileError(path, "(file)", f"is not UTF-8 text (bad byte at offset {exc.start})") from None
     if text.startswith("\ufeff"):
-        raise SceneFileError(path, "(file)", "begins with a UTF-8 byte-order mark (BOM); save it as UTF-8 without a BOM")
+        raise SceneFileError(path, "(file)",
+                             "begins with a UTF-8 byte-order mark (BOM); save it as UTF-8 without a BOM")
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

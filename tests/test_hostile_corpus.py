@@ -213,7 +213,8 @@ case("plan-csv-onto-mjcf-scene", ["plan", "--scene", "{tmp}/s.xml", "--goal", "h
 case("check-junit-is-scene", ["check", "{tmp}/s.toml", "--junit", "{tmp}/sc.toml"],
      **{"s.toml": _suite('scene = "table"', 'scene = "sc.toml"'), "sc.toml": TABLE_TOML})
 case("check-junit-is-robot", ["check", "{tmp}/s.toml", "--junit", "{tmp}/r.toml"],
-     **{"s.toml": _suite('robot = "ur5"', 'robot = "r.toml"'), "r.toml": UR5_TOML.replace('name = "ur5"', 'name = "r"')})
+     **{"s.toml": _suite('robot = "ur5"', 'robot = "r.toml"'),
+        "r.toml": UR5_TOML.replace('name = "ur5"', 'name = "r"')})
 # 6, 12, 13, 19: batch bounds and messages
 for cid, extra in [
     ("workers-1000", ["{tmp}/q.jsonl", "--workers", "1000"]), ("workers-zero", ["{tmp}/q.jsonl", "--workers", "0"]),
@@ -232,13 +233,16 @@ for cid, extra in [
         "dup.jsonl": json.dumps(QUERY_OK)[:-1] + ', "id": "b"}\n',
     })
 # 17, 19: scene and suite files
-case("scene-mjcf-nan", ["plan", "--scene", "{tmp}/s.xml", "--goal", "home", "--playback", "none"], **{"s.xml": MJCF_NAN})
+case("scene-mjcf-nan", ["plan", "--scene", "{tmp}/s.xml", "--goal", "home", "--playback", "none"],
+     **{"s.xml": MJCF_NAN})
 case("scene-bom", ["plan", "--scene", "{tmp}/b.toml", "--goal", "home", "--playback", "none"],
      **{"b.toml": b"\xef\xbb\xbf" + SCENE.encode()})
 case("mbm-duplicate-key", ["plan", "--mbm", "{tmp}/p.json", "--problem", "1", "--playback", "none"],
      **{"p.json": _mbm().replace('"robot": "panda"', '"robot": "panda", "robot": "ur5"')})
-case("suite-robot-loop", ["check", "{tmp}/s.toml"], **{"s.toml": _suite('robot = "ur5"', 'robot = "l.toml"'), "l.toml@": "l.toml"})
-case("suite-robot-folder", ["check", "{tmp}/s.toml"], **{"s.toml": _suite('robot = "ur5"', 'robot = "d.toml"'), "d.toml/": ""})
+case("suite-robot-loop", ["check", "{tmp}/s.toml"],
+     **{"s.toml": _suite('robot = "ur5"', 'robot = "l.toml"'), "l.toml@": "l.toml"})
+case("suite-robot-folder", ["check", "{tmp}/s.toml"],
+     **{"s.toml": _suite('robot = "ur5"', 'robot = "d.toml"'), "d.toml/": ""})
 case("suite-pose-1e200", ["check", "{tmp}/s.toml"],
      **{"s.toml": _suite('goal = "front_low"', "goal = { position = [1e200, 0.0, 0.5] }")})
 case("suite-bom", ["check", "{tmp}/s.toml"], **{"s.toml": b"\xef\xbb\xbf" + SUITE_OK.encode()})

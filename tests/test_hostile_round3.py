@@ -98,7 +98,8 @@ def test_the_python_writers_refuse_a_fifo_and_a_device(tmp_path, writer):
     fifo = tmp_path / "pipe"
     os.mkfifo(fifo)
     write = {"csv": lambda p: write_csv(_samples(), p), "junit": lambda p: write_junit(_junit_report(), p),
-             "text": lambda p: write_text(p, "x"), "queries": lambda p: write_queries(p, check_queries([QUERY]))}[writer]
+             "text": lambda p: write_text(p, "x"),
+             "queries": lambda p: write_queries(p, check_queries([QUERY]))}[writer]
     for target in (fifo, Path("/dev/full"), Path("/dev/null")):
         with pytest.raises(OutputError, match="FIFO|device"):
             write(target)
@@ -241,9 +242,9 @@ def test_ctrl_c_on_a_ray_batch_exits_130_and_leaves_no_ray_process(tmp_path):
     pytest.importorskip("ray")
     out = tmp_path / "o"
     proc = subprocess.Popen(
-        [sys.executable, "-m", "manip_planner.cli", "batch", "--generate", "random", "--scene", "shelf", "--count", "400",
-         "--time-limit", "0.5", "--engine", "ray", "--workers", "2", "--part-rows", "1", "--out", str(out),
-         "--no-progress"], env=ENV, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        [sys.executable, "-m", "manip_planner.cli", "batch", "--generate", "random", "--scene", "shelf",
+         "--count", "400", "--time-limit", "0.5", "--engine", "ray", "--workers", "2", "--part-rows", "1",
+         "--out", str(out), "--no-progress"], env=ENV, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         start_new_session=True)  # its own process group, as a terminal's job: the SIGINT goes to all of it
     try:
         deadline = time.monotonic() + 300  # Ray's start-up on a machine at load 4

@@ -194,7 +194,8 @@ class _Checker:
         tl = raw.get("time_limit", self.default_time_limit)
         if (isinstance(tl, bool) or not isinstance(tl, (int, float)) or not math.isfinite(tl)
                 or not 0 < tl <= MAX_TIME_LIMIT_S):
-            raise self.error(line, "time_limit", f"must be a number of seconds > 0 and <= {MAX_TIME_LIMIT_S:g}, got {tl!r}")
+            raise self.error(line, "time_limit",
+                             f"must be a number of seconds > 0 and <= {MAX_TIME_LIMIT_S:g}, got {tl!r}")
         pad = raw.get("padding")
         if pad is not None:
             from manip_planner.collision.arm_checker import check_padding

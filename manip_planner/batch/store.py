@@ -25,8 +25,8 @@ from __future__ import annotations
 
 import json
 import time
-from collections import Counter
 import uuid
+from collections import Counter
 from pathlib import Path
 
 from manip_planner.atomic import FolderLock, atomic_path, write_text
@@ -202,8 +202,9 @@ class ResultStore:
             ids = pq.read_table(p, columns=["id"]).column("id").to_pylist()
             twice = done.intersection(ids) or {i for i, n in Counter(ids).items() if n > 1}
             if twice:
-                raise InvalidParameterError(f"--out {self.out} is damaged: id {sorted(twice)[0]!r} appears in more than "
-                                            f"one row ({p.name}); remove the duplicate parts or use another folder")
+                raise InvalidParameterError(f"--out {self.out} is damaged: id {sorted(twice)[0]!r} appears in "
+                                            f"more than one row ({p.name}); remove the duplicate parts or use "
+                                            "another folder")
             done.update(ids)
         return done
 

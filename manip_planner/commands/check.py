@@ -30,7 +30,6 @@ from manip_planner.commands import (
     scene_input_file,
 )
 
-
 #: Seconds after a Ctrl-C after which a query that has not stopped at its next look at the cancel
 #: token is interrupted (see :func:`manip_planner.commands.cancel_on_sigint`).
 HARD_STOP_S = 0.7
@@ -95,8 +94,9 @@ def run(args: argparse.Namespace) -> int:
 
     _check_outputs(args)
     suite = load_suite(args.suite)
-    check_outputs({"--junit": args.junit}, {"SUITE": suite.path, **robot_input_files(suite.robot.description, "the suite's robot"),
-                                            **scene_input_file(suite.scene.source, "the suite's scene")})
+    inputs = {"SUITE": suite.path, **robot_input_files(suite.robot.description, "the suite's robot"),
+              **scene_input_file(suite.scene.source, "the suite's scene")}
+    check_outputs({"--junit": args.junit}, inputs)  # the report must not replace a file the suite reads
     if args.query:
         for name in args.query:
             suite.query(name)  # unknown names are bad input (exit 2), listed

@@ -25,7 +25,6 @@ from manip_planner.batch.engines.local import LocalEngine
 from manip_planner.batch.engines.ray_engine import RayEngine
 from manip_planner.errors import InvalidParameterError, UnknownNameError, check_positive
 
-
 #: Most worker processes (or Ray tasks in flight) of one engine, as for ``bench --workers``.
 MAX_WORKERS = 64
 

@@ -19,7 +19,14 @@ from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wai
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 
-from manip_planner.batch.engines.contract import TIMEOUT_FACTOR, TIMEOUT_GRACE_S, WORKER_START_TIMEOUT_S, EngineError, Task, deadline_s
+from manip_planner.batch.engines.contract import (
+    TIMEOUT_FACTOR,
+    TIMEOUT_GRACE_S,
+    WORKER_START_TIMEOUT_S,
+    EngineError,
+    Task,
+    deadline_s,
+)
 from manip_planner.batch.execute import (
     STATUS_ERROR,
     STATUS_HUNG,
@@ -123,8 +130,9 @@ class LocalEngine:
                             except BrokenProcessPool as exc:
                                 start_failures += 1
                                 if start_failures >= MAX_START_FAILURES:
-                                    raise EngineError(f"local worker processes do not start: {exc} (in a script, is its top-level "
-                                                      "code under 'if __name__ == \"__main__\":'?)") from None
+                                    raise EngineError(
+                                        f"local worker processes do not start: {exc} (in a script, is its "
+                                        "top-level code under 'if __name__ == \"__main__\":'?)") from None
                                 self._slots[i] = self._new_slot()
                         elif now - s.since > WORKER_START_TIMEOUT_S:
                             raise EngineError(f"a local worker did not start within {WORKER_START_TIMEOUT_S:g} s")
