@@ -111,9 +111,9 @@ def test_cli_generates_and_resumes(tmp_path, capsys):
     args = ["batch", "--generate", "random", "--scene", "empty", "--count", "6", "--out", str(tmp_path), "--quiet",
             "--workers", "1", "--trajectory"]
     assert main(args) == 0
-    assert "6 queries, 0 already" in capsys.readouterr().err
+    assert "6 queries, 0 already" in capsys.readouterr().out
     assert main(args) == 0
-    assert "6 queries, 6 already" in capsys.readouterr().err
+    assert "6 queries, 6 already" in capsys.readouterr().out
     rows = _rows(tmp_path)
     solved = [r for r in rows if r["solved"]]
     assert solved and all(len(r["trajectory_times"]) == len(r["trajectory_positions"]) >= 2 for r in solved)
