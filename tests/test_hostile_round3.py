@@ -328,13 +328,13 @@ def test_plan_takes_playback_and_trajectory_names_and_refuses_others_before_any_
     from manip_planner.api import plan
 
     r = plan("panda", "empty", "home", [0.1, -0.5, 0, -2.0, 0, 1.6, 0.8], playback="none",
-             time_parameterization="toppra", time_limit=10.0)
+             time_parameterization="stop-and-go", time_limit=10.0)
     assert r.solved and r.trajectory is not None and r.playback is None
     r = plan("panda", "empty", "home", [0.1, -0.5, 0, -2.0, 0, 1.6, 0.8], playback="kinematic",
              time_parameterization="none", time_limit=10.0)
     assert r.solved and r.trajectory is None
     for kwargs, word in (({"playback": "physics"}, "'pd', 'kinematic', 'none'"),
-                         ({"time_parameterization": "spline"}, "'toppra', 'none'")):
+                         ({"time_parameterization": "toppra"}, "'blend', 'stop-and-go', 'none'")):
         t0 = time.perf_counter()
         with pytest.raises(InvalidParameterError, match=word):
             plan("panda", "no-such-scene", **kwargs)  # refused before the scene is even looked up

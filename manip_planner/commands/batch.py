@@ -88,7 +88,7 @@ def _queries(args: argparse.Namespace):
 
 def run(args: argparse.Namespace) -> int:
     from manip_planner.atomic import check_output_folder
-    from manip_planner.batch import plan_many
+    from manip_planner.batch.run import plan_many
     from manip_planner.batch.engines import MAX_WORKERS, WorkersWarning, check_engine
     from manip_planner.batch.generate import MAX_GENERATED
     from manip_planner.commands import check_count, check_time_limit

@@ -24,6 +24,7 @@ import rerun as rr
 from manip_planner.errors import InvalidParameterError, RecordingError
 from manip_planner.robot.loader import Robot
 from manip_planner.rotations import matrices_to_quats_xyzw, quat_to_matrix
+from manip_planner.scene.obstacle import shape_size
 from manip_planner.viz.common import TIME_TIMELINE, entity_path, iteration_column, packed_colors
 
 #: Colour of the robot's links (RGBA).
@@ -206,10 +207,11 @@ def log_robot_geometry(rec: rr.RecordingStream, robot: Robot, root: str = "arm")
             if g.mesh is None or not g.mesh.is_file():
                 raise RecordingError(f"robot mesh {g.mesh} of link {g.link!r} not found")
             shape: rr.AsComponents = rr.Asset3D(path=g.mesh, albedo_factor=LINK_COLOR)
-        elif g.kind == "box" and g.half_extents is not None:
-            shape = rr.Boxes3D(half_sizes=[g.half_extents], colors=[LINK_COLOR], fill_mode="solid")
-        elif g.kind == "trimesh" and g.vertices is not None:
-            shape = rr.Mesh3D(vertex_positions=g.vertices, triangle_indices=g.faces, albedo_factor=LINK_COLOR)
+        elif g.kind == "box":
+            shape = rr.Boxes3D(half_sizes=[shape_size(g.half_extents)], colors=[LINK_COLOR], fill_mode="solid")
+        elif g.kind == "trimesh":
+            shape = rr.Mesh3D(vertex_positions=shape_size(g.vertices), triangle_indices=g.faces,
+                              albedo_factor=LINK_COLOR)
         elif g.kind == "cylinder":
             shape = rr.Cylinders3D(lengths=[g.length], radii=[g.radius], colors=[LINK_COLOR], fill_mode="solid")
         elif g.kind == "capsule":

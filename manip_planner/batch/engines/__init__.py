@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import os
 import warnings
-from collections.abc import Callable
 
 from manip_planner.batch.engines.contract import (
     ENGINES,
@@ -19,10 +18,12 @@ from manip_planner.batch.engines.contract import (
     EngineError,
     RayUnavailableError,
     Task,
+    TaskFunction,
     deadline_s,
 )
 from manip_planner.batch.engines.local import LocalEngine
 from manip_planner.batch.engines.ray_engine import RayEngine
+from manip_planner.batch.execute import execute_job
 from manip_planner.errors import InvalidParameterError, UnknownNameError, check_positive
 
 #: Most worker processes (or Ray tasks in flight) of one engine, as for ``bench --workers``.
@@ -60,7 +61,7 @@ def check_engine(name: str, *, workers: int | None = None, address: str | None =
 
 def make_engine(name: str, *, workers: int | None = None, address: str | None = None,
                 timeout_factor: float = TIMEOUT_FACTOR, timeout_grace: float = TIMEOUT_GRACE_S,
-                execute: Callable[[Task], object] | None = None) -> Engine:
+                execute: TaskFunction | None = None) -> Engine:
     """An engine by name; every setting is checked (:func:`check_engine`; a Ray address reached) before any work.
 
     ``execute`` is the task function (default :func:`manip_planner.batch.execute.execute_job`, for batch
@@ -74,13 +75,11 @@ def make_engine(name: str, *, workers: int | None = None, address: str | None = 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", WorkersWarning)  # the caller has been warned by check_engine already
         check_engine(name, workers=workers, address=address, timeout_factor=timeout_factor, timeout_grace=timeout_grace)
-    kwargs = dict(timeout_factor=timeout_factor, timeout_grace=timeout_grace)
-    if execute is not None:
-        kwargs["execute"] = execute
+    run = execute if execute is not None else execute_job
     if name == "local":
-        return LocalEngine(workers or 2, **kwargs)
+        return LocalEngine(workers or 2, timeout_factor=timeout_factor, timeout_grace=timeout_grace, execute=run)
 
-    return RayEngine(workers, address, **kwargs)
+    return RayEngine(workers, address, timeout_factor=timeout_factor, timeout_grace=timeout_grace, execute=run)
 
 
 __all__ = ["ENGINES", "Engine", "EngineError", "LocalEngine", "MAX_WORKERS", "RayUnavailableError", "TIMEOUT_FACTOR",
