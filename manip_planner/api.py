@@ -206,8 +206,12 @@ def playback_setting(value: object) -> PDPlayback | KinematicPlayback | None:
     """
     if value is None or isinstance(value, (PDPlayback, KinematicPlayback)):
         return value
-    if isinstance(value, str) and value in PLAYBACK_NAMES:
-        return {"pd": PDPlayback(), "kinematic": KinematicPlayback(), "none": None}[value]
+    if value == "pd":
+        return PDPlayback()
+    if value == "kinematic":
+        return KinematicPlayback()
+    if value == "none":
+        return None
     raise InvalidParameterError(f"playback must be one of {', '.join(map(repr, PLAYBACK_NAMES))}, a PDPlayback or "
                                 f"KinematicPlayback, or None; got {value!r}")
 
@@ -424,8 +428,8 @@ class PlanOptions(TypedDict, total=False):
     time_limit: float | None
     budget: Budget | None
     postprocess: Pipeline | None
-    time_parameterization: TimeParameterization | None
-    playback: PDPlayback | KinematicPlayback | None
+    time_parameterization: TimeParameterization | str | None
+    playback: PDPlayback | KinematicPlayback | str | None
     ik: IKSettings | None
     padding: float | None
 
@@ -453,9 +457,10 @@ def plan_mbm(
         SceneFileError: a malformed problem file.
         InvalidParameterError: a bad ``playback`` or ``time_parameterization``, before any work.
     """
-    for key, check in (("playback", playback_setting), ("time_parameterization", time_parameterization_setting)):
-        if key in kwargs:
-            kwargs[key] = check(kwargs[key])
+    if "playback" in kwargs:
+        kwargs["playback"] = playback_setting(kwargs["playback"])
+    if "time_parameterization" in kwargs:
+        kwargs["time_parameterization"] = time_parameterization_setting(kwargs["time_parameterization"])
     prob = load_mbm_problem(path, problem)
     if goal_contact is not None:
         prob = allow_goal_contact(prob, goal_contact)
