@@ -123,3 +123,13 @@ def test_plan_keeps_a_reserve_for_the_trajectory_and_reports_an_overrun():
             assert "budget" in out.message, (limit, out.timings, out.message)
         if out.status.value == "timeout":
             assert not out.solved and out.playback is None
+
+
+def test_plan_mbm_passes_on_every_keyword_option_of_plan():
+    """PlanOptions (plan_mbm's typed **kwargs) names plan's keyword-only options, all but ``space`` (its own)."""
+    import inspect
+
+    from manip_planner.api import PlanOptions
+
+    keyword_only = {n for n, p in inspect.signature(plan).parameters.items() if p.kind is p.KEYWORD_ONLY}
+    assert set(PlanOptions.__annotations__) == keyword_only - {"space"}

@@ -390,3 +390,10 @@ def test_summary_headline_is_the_first_failed_stage(result) -> None:
     text = summary_markdown(result, "t", {"trajectory": Status.TIMEOUT, "playback": None})
     assert "* status: **timeout**" in text and "* trajectory stage: timeout" in text and "playback" not in text
     assert "* status: **solved**" in summary_markdown(result, "t")
+
+
+def test_the_typed_record_options_are_exactly_log_arm_results_options():
+    """record_arm_result's keyword options are typed by ArmLogOptions; its run-time check uses the signature."""
+    from manip_planner.viz.arm import _LOG_OPTIONS, ArmLogOptions
+
+    assert set(ArmLogOptions.__annotations__) == set(_LOG_OPTIONS)
