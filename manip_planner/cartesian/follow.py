@@ -1,0 +1,281 @@
+"""Following a Cartesian path in joint space: IK along the path, continuous from the current configuration.
+
+:func:`follow` walks a :class:`~manip_planner.cartesian.path.CartesianPath` from its start in steps of
+path length (at most ``max_step`` m, never across a pose of the path). For each step it
+
+1. solves IK for the step's pose by damped least squares (Pinocchio), seeded at the last waypoint and
+   with the joint step per iteration capped, so the solution stays on the branch it started on;
+2. refuses a step whose joints move more than ``max_joint_step`` rad (any joint) or whose straight
+   joint-space motion leaves the path by more than ``max_deviation`` m / ``max_angle_deviation``
+   rad at ``deviation_checks`` interior points (forward kinematics);
+3. certifies the joint-space motion with the space's motion validator (the certified one by default:
+   padding, allowed contacts and held objects as for planned motions).
+
+A refused step is halved, down to ``min_step`` m; a step still refused there ends the walk with the
+reason (:class:`StopReason`): ``COLLISION`` (the motion, or the start, is not free), ``JOINT_LIMIT``
+(IK stalled with a joint at its limit), ``UNREACHABLE`` (IK stalled inside the limits), ``JUMP``
+(the joints jump, or leave the path, even on the smallest step). After an accepted step the step
+grows back (doubles, up to ``max_step``). The result keeps the waypoints reached and the fraction of
+the path length they cover, as MoveIt's ``computeCartesianPath`` does.
+
+A start that is collision-free but nearer an obstacle than the padding is followed at the padding
+``max(0, d - 1 mm)`` (``d``: its exact distance), as planned departures are
+(:func:`manip_planner.departure.departure_floor`).
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+from scipy.linalg.lapack import dposv as _posv
+
+from manip_planner.cartesian.path import CartesianPath
+from manip_planner.departure import departure_floor
+from manip_planner.errors import InvalidParameterError, UnknownNameError, check_positive
+
+
+class StopReason(enum.Enum):
+    """Why a Cartesian move ended."""
+
+    COMPLETED = "completed"
+    COLLISION = "collision"
+    JOINT_LIMIT = "joint_limit"
+    UNREACHABLE = "unreachable"
+    JUMP = "jump"
+
+
+@dataclass(frozen=True)
+class CartesianSettings:
+    """Settings of :func:`follow`.
+
+    Attributes:
+        max_step, min_step: largest and smallest step along the path, m of path length.
+        max_joint_step: largest change of any joint between consecutive waypoints, rad.
+        max_deviation, max_angle_deviation: how far (m, rad) the straight joint-space motion between two
+            waypoints may leave the path at its interior check points.
+        deviation_checks: interior points checked per step (forward kinematics).
+        ik_position_tolerance, ik_orientation_tolerance: IK convergence at each waypoint, m and rad.
+        ik_iterations: LM iterations per waypoint.
+        ik_max_step: largest joint step per LM iteration (Euclidean norm), rad.
+        ik_damping: LM damping (added to the error-scaled term ``0.1 |e|^2``).
+    """
+
+    max_step: float = 0.02
+    min_step: float = 5e-4
+    max_joint_step: float = 0.15
+    max_deviation: float = 2e-4
+    max_angle_deviation: float = 2e-3
+    deviation_checks: int = 3
+    ik_position_tolerance: float = 1e-5
+    ik_orientation_tolerance: float = 1e-4
+    ik_iterations: int = 30
+    ik_max_step: float = 0.2
+    ik_damping: float = 1e-6
+
+    def __post_init__(self) -> None:
+        for name in ("max_step", "min_step", "max_joint_step", "max_deviation", "max_angle_deviation",
+                     "ik_position_tolerance", "ik_orientation_tolerance", "ik_max_step", "ik_damping"):
+            check_positive(name, getattr(self, name))
+        if self.min_step > self.max_step:
+            raise InvalidParameterError(f"min_step ({self.min_step}) must not exceed max_step ({self.max_step})")
+        for name in ("deviation_checks", "ik_iterations"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
+                raise InvalidParameterError(f"{name} must be an integer >= 1, got {v!r}")
+
+
+@dataclass(frozen=True)
+class CartesianResult:
+    """What :func:`follow` reached.
+
+    Attributes:
+        reason: why it stopped (``COMPLETED`` when the whole path was followed).
+        fraction: share of the path length reached, in [0, 1].
+        path: ``(N, dof)`` joint waypoints from the start (rad); ``N >= 1``.
+        s: ``(N,)`` path length of each waypoint, m.
+        cartesian: the path followed.
+        frame: the frame that follows it.
+        padding: the padding (m) the motion was certified at.
+        message: what stopped it, in words.
+        time: seconds.
+        stats: counts: ``ik_iterations``, ``steps`` tried, ``motion_checks``, refusals by kind.
+    """
+
+    reason: StopReason
+    fraction: float
+    path: np.ndarray
+    s: np.ndarray
+    cartesian: CartesianPath = field(repr=False)
+    frame: str
+    padding: float
+    message: str = ""
+    time: float = 0.0
+    stats: dict[str, int] = field(default_factory=dict)
+
+    @property
+    def completed(self) -> bool:
+        return self.reason is StopReason.COMPLETED
+
+    def summary(self) -> dict[str, object]:
+        return {"reason": self.reason.value, "fraction": self.fraction, "completed": self.completed,
+                "waypoints": int(len(self.path)), "frame": self.frame, "padding_m": self.padding,
+                "length_m": self.cartesian.length, "message": self.message, "time_s": self.time,
+                "stats": dict(self.stats), "path": self.path.tolist()}
+
+
+class _Tracker:
+    """Pinocchio IK and forward kinematics of one frame (one instance per call)."""
+
+    def __init__(self, robot, frame: str, settings: CartesianSettings) -> None:
+        self.model = robot.model
+        names = [f.name for f in self.model.frames]
+        if frame not in names:
+            raise UnknownNameError(f"{robot.name} frame", frame, names)
+        self.fid = int(self.model.getFrameId(frame))
+        self.data = self.model.createData()
+        self.lo, self.hi = np.asarray(robot.lower, float), np.asarray(robot.upper, float)
+        self.eye = np.eye(self.model.nv)
+        self.s = settings
+        self.iterations = 0
+
+    def pose(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        pin.framesForwardKinematics(self.model, self.data, q)
+        M = self.data.oMf[self.fid]
+        return M.translation.copy(), M.rotation.copy()
+
+    def solve(self, q0: np.ndarray, p: np.ndarray, R: np.ndarray) -> tuple[np.ndarray, bool]:
+        """LM from ``q0`` to the pose; the configuration and whether it converged."""
+        s, m, d, fid = self.s, self.model, self.data, self.fid
+        q = q0.copy()
+        for _ in range(s.ik_iterations + 1):
+            J = pin.computeFrameJacobian(m, d, q, fid, pin.LOCAL_WORLD_ALIGNED)
+            M = d.oMf[fid]
+            ep = p - M.translation
+            eo = pin.log3(R @ M.rotation.T)
+            if math.sqrt(float(ep @ ep)) <= s.ik_position_tolerance and math.sqrt(float(eo @ eo)) <= s.ik_orientation_tolerance:
+                return q, True
+            self.iterations += 1
+            e = np.concatenate([ep, eo])
+            dq = _posv(J.T @ J + (0.1 * float(e @ e) + s.ik_damping) * self.eye, J.T @ e)[1]
+            n = math.sqrt(float(dq @ dq))
+            if n > s.ik_max_step:
+                dq *= s.ik_max_step / n
+            q = np.minimum(np.maximum(q + dq, self.lo), self.hi)
+        return q, False
+
+    def at_limit(self, q: np.ndarray) -> bool:
+        return bool(np.any(q <= self.lo + 1e-6) or np.any(q >= self.hi - 1e-6))
+
+
+def _leaves_path(tr: _Tracker, path: CartesianPath, qa: np.ndarray, qb: np.ndarray, sa: float, sb: float) -> bool:
+    """True when the straight motion ``qa -> qb`` leaves the path between ``sa`` and ``sb`` by more than
+    the tolerances at one of the interior check points."""
+    st = tr.s
+    pa, Ra = path.pose_at(sa)
+    pb, _ = path.pose_at(sb)
+    chord = pb - pa
+    cc = float(chord @ chord)
+    n = st.deviation_checks
+    for k in range(1, n + 1):
+        t = k / (n + 1)
+        p, R = tr.pose(qa + t * (qb - qa))
+        v = p - pa
+        u = min(max(float(v @ chord) / cc, 0.0), 1.0) if cc > 0 else 0.0
+        if float(np.linalg.norm(v - u * chord)) > st.max_deviation:
+            return True
+        R_ref = Ra if path.orientation == "hold" else path.pose_at(sa + t * (sb - sa))[1]
+        c = (float(np.trace(R_ref.T @ R)) - 1.0) / 2.0
+        if math.acos(min(1.0, max(-1.0, c))) > st.max_angle_deviation:
+            return True
+    return False
+
+
+def follow(space, start: np.ndarray, path: CartesianPath, *, frame: str | None = None,
+           settings: CartesianSettings | None = None) -> CartesianResult:
+    """Follow ``path`` with ``frame`` (default: the end effector) from configuration ``start``.
+
+    The path must begin at the frame's pose at ``start`` (build it from that pose, e.g. with
+    :func:`manip_planner.cartesian.plan.path_from`).
+
+    Raises:
+        InvalidParameterError: the path does not begin within 1 mm / 0.01 rad of the frame's pose at ``start``.
+        UnknownNameError: unknown frame (valid frames listed).
+        InvalidStateError: ``start`` malformed or outside the joint limits.
+    """
+    t0 = time.perf_counter()
+    st = settings or CartesianSettings()
+    robot = space.robot
+    frame = robot.ee_frame if frame is None else frame
+    tr = _Tracker(robot, frame, st)
+    q = space.validate_state(start, "start").astype(float)
+    p0, R0 = tr.pose(q)
+    perr = float(np.linalg.norm(p0 - path.positions[0]))
+    oerr = math.acos(min(1.0, max(-1.0, (float(np.trace(path.rotations[0].T @ R0)) - 1.0) / 2.0)))
+    if perr > 1e-3 or oerr > 1e-2:
+        raise InvalidParameterError(f"the Cartesian path must begin at {frame}'s pose at the start; it is "
+                                    f"{perr:.4f} m and {oerr:.4f} rad away")
+    stats = {"steps": 0, "motion_checks": 0, "refused_ik": 0, "refused_jump": 0, "refused_deviation": 0,
+             "refused_collision": 0}
+    check = space
+    if not space.is_valid(q) and space.padding > 0:
+        check = space.with_padding(departure_floor(space, np.stack([q, q])))
+    waypoints, ss = [q], [0.0]
+
+    def done(reason: StopReason, message: str = "") -> CartesianResult:
+        stats["ik_iterations"] = tr.iterations
+        P = np.array(waypoints)
+        P.setflags(write=False)
+        frac = 1.0 if reason is StopReason.COMPLETED else min(1.0, ss[-1] / path.length)
+        return CartesianResult(reason, frac, P, np.array(ss), path, frame, check.padding, message,
+                               time.perf_counter() - t0, stats)
+
+    if not check.is_valid(q):
+        stats["start_invalid"] = 1
+        return done(StopReason.COLLISION, f"the start is in collision: {space.explain(q) or 'within the padding'}")
+    breaks = path.breaks
+    s, ds, L = 0.0, st.max_step, path.length
+    while s < L - 1e-12:
+        nxt = float(breaks[np.searchsorted(breaks, s + 1e-12, side="right")])  # the next pose of the path
+        s1 = min(s + ds, nxt)
+        stats["steps"] += 1
+        p, R = path.pose_at(s1)
+        q1, ok = tr.solve(q, p, R)
+        kind, why = None, ""
+        if not ok:
+            stats["refused_ik"] += 1
+            kind = StopReason.JOINT_LIMIT if tr.at_limit(q1) else StopReason.UNREACHABLE
+            why = (f"IK stalls at a joint limit at {s1:.4f} m" if kind is StopReason.JOINT_LIMIT
+                   else f"IK finds no configuration for the pose at {s1:.4f} m")
+        elif float(np.max(np.abs(q1 - q))) > st.max_joint_step:
+            stats["refused_jump"] += 1
+            kind, why = StopReason.JUMP, (f"the joints jump {float(np.max(np.abs(q1 - q))):.3f} rad "
+                                          f"(> {st.max_joint_step} rad) on a {s1 - s:.4f} m step at {s:.4f} m")
+        elif _leaves_path(tr, path, q, q1, s, s1):
+            stats["refused_deviation"] += 1
+            kind, why = StopReason.JUMP, f"the joint motion leaves the line on a {s1 - s:.4f} m step at {s:.4f} m"
+        else:
+            stats["motion_checks"] += 1
+            if not check.is_motion_valid(q, q1):
+                stats["refused_collision"] += 1
+                kind = StopReason.COLLISION
+                hit = check.explain(q1)
+                why = f"the motion to {s1:.4f} m is not free" + (f" ({hit})" if hit else "")
+        if kind is None:
+            q, s = q1, s1
+            waypoints.append(q)
+            ss.append(s)
+            ds = min(2.0 * ds, st.max_step)
+            continue
+        if s1 - s > st.min_step * (1 + 1e-9):
+            ds = max(0.5 * (s1 - s), st.min_step)
+            continue
+        return done(kind, why)
+    return done(StopReason.COMPLETED)
+
+
+__all__ = ["CartesianResult", "CartesianSettings", "StopReason", "follow"]
