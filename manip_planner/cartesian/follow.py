@@ -20,7 +20,7 @@ the path length they cover, as MoveIt's ``computeCartesianPath`` does.
 
 A start that is collision-free but nearer an obstacle than the padding is followed at the padding
 ``max(0, d - 1 mm)`` (``d``: its exact distance), as planned departures are
-(:func:`manip_planner.departure.departure_floor`).
+(:func:`manip_planner.query.departure.departure_floor`).
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ import pinocchio as pin
 from scipy.linalg.lapack import dposv as _posv
 
 from manip_planner.cartesian.path import CartesianPath
-from manip_planner.departure import departure_floor
+from manip_planner.query.departure import departure_floor
 from manip_planner.errors import InvalidParameterError, UnknownNameError, check_positive
 
 
@@ -168,8 +168,9 @@ class _Tracker:
             q = np.minimum(np.maximum(q + dq, self.lo), self.hi)
         return q, False
 
-    def at_limit(self, q: np.ndarray) -> bool:
-        return bool(np.any(q <= self.lo + 1e-6) or np.any(q >= self.hi - 1e-6))
+    def at_limit(self, q: np.ndarray) -> list[int]:
+        """Indices of the joints at (within 1e-6 rad of) a limit."""
+        return np.flatnonzero((q <= self.lo + 1e-6) | (q >= self.hi - 1e-6)).tolist()
 
 
 def _leaves_path(tr: _Tracker, path: CartesianPath, qa: np.ndarray, qb: np.ndarray, sa: float, sb: float) -> bool:
@@ -248,9 +249,11 @@ def follow(space, start: np.ndarray, path: CartesianPath, *, frame: str | None =
         kind, why = None, ""
         if not ok:
             stats["refused_ik"] += 1
-            kind = StopReason.JOINT_LIMIT if tr.at_limit(q1) else StopReason.UNREACHABLE
-            why = (f"IK stalls at a joint limit at {s1:.4f} m" if kind is StopReason.JOINT_LIMIT
-                   else f"IK finds no configuration for the pose at {s1:.4f} m")
+            limited = tr.at_limit(q1)
+            kind = StopReason.JOINT_LIMIT if limited else StopReason.UNREACHABLE
+            names = ", ".join(robot.joint_names[i] for i in limited)
+            why = (f"IK stalls with {names} at its limit for the pose at {s1:.4f} m" if limited
+                   else f"IK finds no configuration within the limits for the pose at {s1:.4f} m")
         elif float(np.max(np.abs(q1 - q))) > st.max_joint_step:
             stats["refused_jump"] += 1
             kind, why = StopReason.JUMP, (f"the joints jump {float(np.max(np.abs(q1 - q))):.3f} rad "

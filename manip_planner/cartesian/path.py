@@ -22,7 +22,7 @@ import numpy as np
 import pinocchio as pin
 
 from manip_planner.errors import InvalidParameterError, check_positive, finite_vector
-from manip_planner.goals import PoseGoal
+from manip_planner.query.goals import PoseGoal
 
 #: Orientation modes of a Cartesian path.
 ORIENTATION_MODES = ("hold", "slerp")
@@ -89,12 +89,15 @@ class CartesianPath:
              rotation_vector: Sequence[float] = (0.0, 0.0, 0.0), *, orientation: str | None = None,
              rotation_scale: float = DEFAULT_ROTATION_SCALE) -> CartesianPath:
         """One straight move from a pose by ``translation`` (m, world) and ``rotation_vector`` (rad,
-        world axes, about the frame's origin). ``orientation`` defaults to ``"hold"`` without a
+        world axes, about the frame's origin; its angle below pi). ``orientation`` defaults to ``"hold"`` without a
         rotation and ``"slerp"`` with one."""
         p0 = np.asarray(finite_vector("position", position, 3))
         dp = np.asarray(finite_vector("translation", translation, 3))
         w = np.asarray(finite_vector("rotation vector", rotation_vector, 3))
         R0 = _rotation(rotation, "rotation")
+        if float(np.linalg.norm(w)) >= math.pi - 1e-6:
+            raise InvalidParameterError(f"a rotation of {float(np.linalg.norm(w)):.3f} rad is not below pi: the "
+                                        "orientation would turn the short way; give intermediate poses instead")
         mode = orientation or ("slerp" if np.any(w) else "hold")
         if mode == "hold" and np.any(w):
             raise InvalidParameterError("orientation 'hold' cannot rotate the frame; use 'slerp' with a rotation")

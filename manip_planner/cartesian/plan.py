@@ -10,10 +10,10 @@
 
 The stages: :func:`~manip_planner.cartesian.follow.follow` (IK along the path, each step certified);
 the achieved waypoints re-checked discretely at 1/4 of the space's resolution (the independent check of
-planned paths); time parameterisation of the achieved part (:func:`manip_planner.trajectory.time_parameterize`);
+planned paths); time parameterisation of the achieved part (:func:`manip_planner.execution.trajectory.time_parameterize`);
 its positions checked for collisions (:func:`manip_planner.api.trajectory_free`) and their frame poses
 against the path at ``check_rate`` Hz (Pinocchio); a spline that fails either is replaced by the exact
-polyline (:func:`~manip_planner.trajectory.stop_and_go`); then MuJoCo playback. A partial move keeps
+polyline (:func:`~manip_planner.execution.trajectory.stop_and_go`); then MuJoCo playback. A partial move keeps
 its trajectory and playback, as MoveIt's ``computeCartesianPath`` returns the part it achieved.
 """
 
@@ -32,13 +32,13 @@ from manip_planner.api import build_space, trajectory_free, warm_up_trajectory
 from manip_planner.cartesian.follow import CartesianResult, CartesianSettings, StopReason, follow
 from manip_planner.cartesian.path import CartesianPath, parse_delta
 from manip_planner.errors import InvalidParameterError, UnknownNameError, check_positive
-from manip_planner.playback import KinematicPlayback, PDPlayback, PlaybackReport, Player
-from manip_planner.query import VERIFY_RESOLUTION_FACTOR
-from manip_planner.result import FrozenDict, PlanResult, Status
-from manip_planner.robots import Robot, load_robot
-from manip_planner.scenes import Scene, load_scene
-from manip_planner.trajectory import TimeParameterization, Trajectory, stop_and_go, time_parameterize
-from manip_planner.worlds.arm import ArmSpace
+from manip_planner.execution.playback import KinematicPlayback, PDPlayback, PlaybackReport, Player
+from manip_planner.query.solve import VERIFY_RESOLUTION_FACTOR
+from manip_planner.query.result import FrozenDict, PlanResult, Status
+from manip_planner.robot.loader import Robot, load_robot
+from manip_planner.scene.scene import Scene, load_scene
+from manip_planner.execution.trajectory import TimeParameterization, Trajectory, stop_and_go, time_parameterize
+from manip_planner.spaces.arm import ArmSpace
 
 #: Largest pose error (m, rad) of the timed trajectory to the path before it falls back to stop-and-go.
 TRAJECTORY_POSITION_TOLERANCE = 1e-3

@@ -58,7 +58,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="goal pose of --frame: position (m) and unit quaternion w,x,y,z (world frame), reached by IK")
     p.add_argument("--goal-position", default=None, metavar="X,Y,Z",
                    help="goal position of --frame (m, world frame), any orientation, reached by IK")
-    p.add_argument("--frame", default=None, help="frame for --goal-pose/--goal-position (default: the robot's end effector)")
+    p.add_argument("--frame", default=None, help="frame for --goal-pose/--goal-position/--cartesian (default: the robot's end effector)")
     p.add_argument("--position-tolerance", type=float, default=None, help="pose/position goal tolerance, m (default 0.001)")
     p.add_argument("--orientation-tolerance", type=float, default=None, help="pose goal tolerance, rad (default 0.01)")
     p.add_argument("--mbm", type=Path, help="a MotionBenchMaker problem file (JSON); plans its problem --problem")
@@ -80,6 +80,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="write the trajectory as CSV here: time_s, then each joint's position, velocity, acceleration")
     p.add_argument("--rrd", type=Path, help="write a rerun recording (scene, robot, trees, paths, executed motion) here")
     p.add_argument("--spawn", action="store_true", help="open the rerun viewer with the recording (no display: writes a file)")
+    from manip_planner.commands.cartesian import add_arguments
+
+    add_arguments(p)
     p.set_defaults(run=run)
 
 
@@ -277,6 +280,14 @@ def run(args: argparse.Namespace) -> int:
     spec = parse_our_planner(args.planner)
     custom_gains = any(spec.get(k) is not None for k in ("C", "K", "R"))  # the gains not given are the world's
     playback = {"pd": PDPlayback(), "kinematic": KinematicPlayback(), "none": None}[args.playback]
+    if args.cartesian is not None:
+        from manip_planner.commands import cartesian
+
+        with cell_warnings() as seen:
+            code = cartesian.run(args, playback, _json_ready)
+        for text in seen:
+            print(f"warning: {text}")
+        return code
     with cell_warnings() as seen, cancel_on_sigint() as token:
         budget = Budget(time_limit=args.time_limit, cancel=token)
         if args.mbm is not None:
