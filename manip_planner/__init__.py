@@ -69,7 +69,8 @@ __all__ = [
             "ArmAPF", "ArmPlan", "ArmSpace", "CollisionChecker", "GoalRegion", "IKSettings", "IKSolver", "KinematicPlayback", "MBMProblem", "Obstacle",
             "PDPlayback", "PlaybackReport", "Player", "ProximityModel", "Robot", "Scene", "TimeParameterization",
             "Trajectory", "available_robots", "available_scenes", "load_mbm_problem", "load_mbm_problems",
-            "load_robot", "load_scene", "plan", "plan_mbm", "play", "stop_and_go", "time_parameterize",
+            "load_robot", "load_scene", "plan", "plan_cartesian", "plan_mbm", "play", "stop_and_go", "time_parameterize",
+            "CartesianPath", "CartesianPlan", "CartesianSettings",
         ]
     ),
 ]
@@ -77,6 +78,8 @@ __version__ = "0.1.0"
 
 _LAZY = {
     "manip_planner.api": ("ArmPlan", "plan", "plan_mbm"),
+    "manip_planner.cartesian.plan": ("CartesianPlan", "plan_cartesian"),
+    "manip_planner.cartesian": ("CartesianPath", "CartesianSettings"),
     "manip_planner.collision.mujoco": ("CollisionChecker", "ProximityModel"),
     "manip_planner.query.ik": ("GoalRegion", "IKSettings", "IKSolver"),
     "manip_planner.execution.playback": ("KinematicPlayback", "PDPlayback", "PlaybackReport", "Player", "play"),

@@ -11,7 +11,7 @@ from manip_planner.commands.plan import join_configuration_args
 from manip_planner.errors import ManipPlannerError
 
 #: Sub-command modules under manip_planner.commands, in the order ``--help`` lists them.
-COMMANDS = ("plan", "maze_study", "bench", "check", "batch", "robots")
+COMMANDS = ("plan", "task", "maze_study", "bench", "check", "batch", "robots")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -154,4 +154,24 @@ def write_arm_recording(
     return info
 
 
-__all__ = ["check_recording_args", "representative_runs", "write_arm_recording", "write_maze_recording"]
+DEFAULT_TASK_RRD = Path("task.rrd")
+
+
+def write_task_recording(result: Any, rrd_path: Path | None, spawn: bool = False, *,
+                         out: TextIO | None = None) -> "RecordingInfo":
+    """Record a task (:func:`manip_planner.viz.task.record_task`) to ``rrd_path`` and/or a spawned viewer.
+
+    Raises:
+        RecordingError: the file cannot be written, or the viewer cannot be started.
+    """
+    from manip_planner.viz.task import record_task
+
+    out = sys.stdout if out is None else out
+    info = _record(lambda t: record_task(result, target=t), _target(rrd_path, spawn, DEFAULT_TASK_RRD, out),
+                   DEFAULT_TASK_RRD, out)
+    _report(info, out)
+    return info
+
+
+__all__ = ["check_recording_args", "representative_runs", "write_arm_recording", "write_maze_recording",
+           "write_task_recording"]
