@@ -59,17 +59,16 @@ def summary_lines(move) -> list[str]:
     return lines
 
 
-def run(args: argparse.Namespace, playback: object, json_ready) -> int:
-    """Run ``plan --cartesian``; returns the exit code. ``json_ready`` cleans NaN for JSON."""
+def run(args: argparse.Namespace, start: object, playback: object, json_ready) -> int:
+    """Run ``plan --cartesian`` from ``start`` (parsed by ``plan``); returns the exit code. ``json_ready`` cleans
+    NaN for JSON."""
     from manip_planner.cartesian.plan import plan_cartesian
-    from manip_planner.commands.plan import parse_configuration
 
     given = [f"--{k.replace('_', '-')}" for k in _NOT_WITH_CARTESIAN if getattr(args, k, None) is not None]
     if given:
         raise InvalidParameterError(f"--cartesian cannot be combined with {', '.join(given)}")
     if args.csv is not None:
         raise InvalidParameterError("--csv is not written for --cartesian (use --json)")
-    start = parse_configuration(args.start or "home")
     pad = {} if args.padding is None else {"padding": args.padding}
     move = plan_cartesian(args.robot or "panda", args.scene or "empty", start, args.cartesian, frame=args.frame,
                           in_frame=args.cartesian_axes == "tool", playback=playback, **pad)

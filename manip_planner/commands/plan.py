@@ -284,7 +284,7 @@ def run(args: argparse.Namespace) -> int:
         from manip_planner.commands import cartesian
 
         with cell_warnings() as seen:
-            code = cartesian.run(args, playback, _json_ready)
+            code = cartesian.run(args, parse_configuration(args.start or "home"), playback, _json_ready)
         for text in seen:
             print(f"warning: {text}")
         return code
