@@ -66,13 +66,13 @@ class CartesianSettings:
     """
 
     max_step: float = 0.02
-    min_step: float = 5e-4
+    min_step: float = 1e-3
     max_joint_step: float = 0.15
     max_deviation: float = 2e-4
     max_angle_deviation: float = 2e-3
     deviation_checks: int = 3
-    ik_position_tolerance: float = 1e-5
-    ik_orientation_tolerance: float = 1e-4
+    ik_position_tolerance: float = 2e-5
+    ik_orientation_tolerance: float = 2e-4
     ik_iterations: int = 30
     ik_max_step: float = 0.2
     ik_damping: float = 1e-6
@@ -152,16 +152,31 @@ class _Tracker:
         """LM from ``q0`` to the pose; the configuration and whether it converged."""
         s, m, d, fid = self.s, self.model, self.data, self.fid
         q = q0.copy()
-        for _ in range(s.ik_iterations + 1):
+        free = np.ones(len(q), dtype=bool)  # joints not held at a limit (an active set: a joint the step pushes
+        history: list[float] = []           # past its limit is fixed there, and the others solve without it)
+        for k in range(s.ik_iterations + 1):
             J = pin.computeFrameJacobian(m, d, q, fid, pin.LOCAL_WORLD_ALIGNED)
             M = d.oMf[fid]
             ep = p - M.translation
             eo = pin.log3(R @ M.rotation.T)
             if math.sqrt(float(ep @ ep)) <= s.ik_position_tolerance and math.sqrt(float(eo @ eo)) <= s.ik_orientation_tolerance:
                 return q, True
-            self.iterations += 1
             e = np.concatenate([ep, eo])
-            dq = _posv(J.T @ J + (0.1 * float(e @ e) + s.ik_damping) * self.eye, J.T @ e)[1]
+            ee = float(e @ e)
+            history.append(ee)
+            if k >= 6 and ee > 0.25 * history[k - 3]:  # no longer converging (quadratically or at all): give up
+                break
+            self.iterations += 1
+            for _ in range(len(q)):
+                Jf = J[:, free]
+                dqf = _posv(Jf.T @ Jf + (0.1 * ee + s.ik_damping) * self.eye[: Jf.shape[1], : Jf.shape[1]],
+                            Jf.T @ e)[1]
+                dq = np.zeros(len(q))
+                dq[free] = dqf
+                blocked = free & (((q + dq) < self.lo) & (q <= self.lo + 1e-9) | ((q + dq) > self.hi) & (q >= self.hi - 1e-9))
+                if not blocked.any() or blocked.sum() == free.sum():
+                    break
+                free &= ~blocked
             n = math.sqrt(float(dq @ dq))
             if n > s.ik_max_step:
                 dq *= s.ik_max_step / n
@@ -173,12 +188,11 @@ class _Tracker:
         return np.flatnonzero((q <= self.lo + 1e-6) | (q >= self.hi - 1e-6)).tolist()
 
 
-def _leaves_path(tr: _Tracker, path: CartesianPath, qa: np.ndarray, qb: np.ndarray, sa: float, sb: float) -> bool:
-    """True when the straight motion ``qa -> qb`` leaves the path between ``sa`` and ``sb`` by more than
-    the tolerances at one of the interior check points."""
+def _leaves_path(tr: _Tracker, path: CartesianPath, qa: np.ndarray, qb: np.ndarray, sa: float, sb: float,
+                 pa: np.ndarray, Ra: np.ndarray, pb: np.ndarray) -> bool:
+    """True when the straight motion ``qa -> qb`` leaves the path between ``sa`` and ``sb`` (poses ``pa, Ra`` and
+    ``pb``) by more than the tolerances at one of the interior check points."""
     st = tr.s
-    pa, Ra = path.pose_at(sa)
-    pb, _ = path.pose_at(sb)
     chord = pb - pa
     cc = float(chord @ chord)
     n = st.deviation_checks
@@ -240,12 +254,15 @@ def follow(space, start: np.ndarray, path: CartesianPath, *, frame: str | None =
         return done(StopReason.COLLISION, f"the start is in collision: {space.explain(q) or 'within the padding'}")
     breaks = path.breaks
     s, ds, L = 0.0, st.max_step, path.length
+    pa, Ra = path.pose_at(0.0)
+    rate = np.zeros(len(q))  # dq/ds of the last accepted step: the next IK starts from the extrapolation
     while s < L - 1e-12:
         nxt = float(breaks[np.searchsorted(breaks, s + 1e-12, side="right")])  # the next pose of the path
         s1 = min(s + ds, nxt)
         stats["steps"] += 1
         p, R = path.pose_at(s1)
-        q1, ok = tr.solve(q, p, R)
+        guess = np.minimum(np.maximum(q + rate * (s1 - s), tr.lo), tr.hi)
+        q1, ok = tr.solve(guess, p, R)
         kind, why = None, ""
         if not ok:
             stats["refused_ik"] += 1
@@ -258,7 +275,7 @@ def follow(space, start: np.ndarray, path: CartesianPath, *, frame: str | None =
             stats["refused_jump"] += 1
             kind, why = StopReason.JUMP, (f"the joints jump {float(np.max(np.abs(q1 - q))):.3f} rad "
                                           f"(> {st.max_joint_step} rad) on a {s1 - s:.4f} m step at {s:.4f} m")
-        elif _leaves_path(tr, path, q, q1, s, s1):
+        elif _leaves_path(tr, path, q, q1, s, s1, pa, Ra, p):
             stats["refused_deviation"] += 1
             kind, why = StopReason.JUMP, f"the joint motion leaves the line on a {s1 - s:.4f} m step at {s:.4f} m"
         else:
@@ -269,7 +286,8 @@ def follow(space, start: np.ndarray, path: CartesianPath, *, frame: str | None =
                 hit = check.explain(q1)
                 why = f"the motion to {s1:.4f} m is not free" + (f" ({hit})" if hit else "")
         if kind is None:
-            q, s = q1, s1
+            rate = (q1 - q) / (s1 - s)
+            q, s, pa, Ra = q1, s1, p, R
             waypoints.append(q)
             ss.append(s)
             ds = min(2.0 * ds, st.max_step)

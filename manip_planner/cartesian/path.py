@@ -138,12 +138,13 @@ class CartesianPath:
         """Position (m) and rotation matrix at path length ``s`` (clamped to ``[0, length]``)."""
         cum = self._cum  # type: ignore[attr-defined]
         s = min(max(float(s), 0.0), float(cum[-1]))
-        i = min(int(np.searchsorted(cum, s, side="right")) - 1, len(cum) - 2)
+        i = 0 if len(cum) == 2 else min(int(np.searchsorted(cum, s, side="right")) - 1, len(cum) - 2)
         span = float(cum[i + 1] - cum[i])
         u = 0.0 if span <= 0 else (s - float(cum[i])) / span
         p = self.positions[i] + u * (self.positions[i + 1] - self.positions[i])
-        R = self.rotations[i] @ pin.exp3(u * self._axes[i])  # type: ignore[attr-defined]
-        return p, R
+        if self.orientation == "hold":
+            return p, self.rotations[0]
+        return p, self.rotations[i] @ pin.exp3(u * self._axes[i])  # type: ignore[attr-defined]
 
     def sample(self, spacing: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Path lengths ``(M,)`` at most ``spacing`` m apart (every pose included), with their positions

@@ -1,0 +1,247 @@
+"""The Cartesian benchmark: straight 5-20 cm moves of the Panda's hand, orientation held, in MotionBenchMaker scenes.
+
+    python benchmarks/cartesian_moves.py generate --split dev --out results/cartesian/moves-dev.json
+    nice -n 10 python benchmarks/cartesian_moves.py run results/cartesian/moves-dev.json --out results/cartesian/dev
+
+``generate`` draws, for every valid problem of the split, ``--per-state`` moves from its start and from its
+goal configuration: a direction uniform on the sphere and a length uniform in [5, 20] cm, from a generator
+seeded by ``--seed`` and the problem's name (the list depends only on them and the problem files).
+
+``run`` follows each move with :func:`manip_planner.cartesian.follow` (timed alone: IK along the line and
+certification of every step, ``time_s``) and judges it independently:
+
+* **feasible** means the *oracle* walks the whole line: IK (the project's LM, ``IKSolver.descend``) every
+  ``--oracle-step`` (1 mm) from the last solution, each within 0.1 mm / 0.001 rad, no joint moving more than
+  0.05 rad per step, every state collision-free at the padding the move is followed at (MuJoCo), and every
+  step free at a 0.002 rad discrete grid; else the oracle's stop (collision, joint_limit, unreachable, jump)
+  and its fraction are the expected ones;
+* the timed trajectory (``time_move``: TOPP-RA, or stop-and-go if that leaves the line) is sampled at 1 kHz and
+  every sample's hand pose compared with the line by Pinocchio (closed-form distance to the segment, angle to
+  the start orientation).
+
+Writes ``runs.jsonl`` (one record per move) and ``report.md`` into ``--out``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import os
+import platform
+import statistics
+import sys
+import time
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from manip_planner.atomic import write_text
+from manip_planner.bench.problems import default_mbm_dir, mbm_problems
+from manip_planner.cartesian import CartesianPath, StopReason, follow
+from manip_planner.cartesian.plan import frame_pose, time_move
+from manip_planner.errors import InvalidStateError
+from manip_planner.query.goals import PoseGoal
+from manip_planner.query.ik import IKSettings, IKSolver
+
+
+def _rng(seed: int, name: str) -> np.random.Generator:
+    h = hashlib.sha256(f"{seed}|{name}".encode()).digest()
+    return np.random.default_rng(int.from_bytes(h[:8], "little"))
+
+
+def generate(split: str, per_state: int, seed: int, mbm_dir: Path | None) -> list[dict]:
+    """The moves of ``split``: ``per_state`` from each valid start and goal configuration."""
+    out = []
+    for p in mbm_problems(mbm_dir):
+        if not p.in_split(split):
+            continue
+        space = p.world()
+        rng = _rng(seed, p.name)
+        for which, q in (("start", p.start), ("goal", p.goal)):
+            try:
+                q = space.validate_state(q, which)
+            except InvalidStateError:
+                continue
+            if not space.with_padding(0.0).is_valid(q):
+                continue
+            for k in range(per_state):
+                d = rng.normal(size=3)
+                d /= np.linalg.norm(d)
+                length = float(rng.uniform(0.05, 0.20))
+                out.append({"id": f"{p.name}/{which}/{k}", "problem": p.name, "scene": p.scene, "problem_id": p.id,
+                            "mbm_file": str(Path(mbm_dir or default_mbm_dir()) / f"{p.scene}.json"),
+                            "q": [float(x) for x in q], "translation": [float(x) for x in d * length],
+                            "length": length})
+    return out
+
+
+def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    d = b - a
+    u = min(max(float((p - a) @ d) / float(d @ d), 0.0), 1.0)
+    return float(np.linalg.norm(p - (a + u * d)))
+
+
+def oracle(space, robot, q0: np.ndarray, path: CartesianPath, step: float) -> tuple[str, float]:
+    """The independent walk along the line (see the module docstring): its stop reason and fraction."""
+    ik = IKSolver(robot, settings=IKSettings(max_iterations=200, stall_iterations=1000))  # no stall exit
+    L = path.length
+    n = int(np.ceil(L / step))
+    q = q0
+    lo, hi = np.asarray(robot.lower), np.asarray(robot.upper)
+    for i in range(1, n + 1):
+        s = min(L, i * step)
+        p, R = path.pose_at(s)
+        att = ik.descend(PoseGoal.from_pose(p, R, position_tolerance=1e-3, orientation_tolerance=1e-2), q)
+        if not att.converged:
+            at_limit = bool(np.any(att.q <= lo + 1e-6) or np.any(att.q >= hi - 1e-6))
+            return ("joint_limit" if at_limit else "unreachable"), (i - 1) * step / L
+        if float(np.max(np.abs(att.q - q))) > 0.05:
+            return "jump", (i - 1) * step / L
+        if not space.is_valid(att.q) or not space.is_motion_valid(q, att.q, resolution=0.002):
+            return "collision", (i - 1) * step / L
+        q = att.q
+    return "completed", 1.0
+
+
+def run(moves: list[dict], oracle_step: float) -> list[dict]:
+    from manip_planner.bench.problems import mbm_world
+
+    records = []
+    worlds: dict[tuple[str, int], object] = {}
+    for k, m in enumerate(moves):
+        key = (m["mbm_file"], m["problem_id"])
+        if key not in worlds:
+            worlds.clear()  # one problem's world at a time (each has its own scene)
+            worlds[key] = mbm_world(*key)
+        space = worlds[key]
+        robot = space.robot
+        q0 = np.asarray(m["q"])
+        p0, R0 = frame_pose(robot, q0)
+        path = CartesianPath.line(p0, R0, m["translation"])
+        if k == 0:
+            follow(space, q0, path)  # warm-up (numba, first MuJoCo calls), not timed
+        t0, c0 = time.perf_counter(), time.thread_time()
+        res = follow(space, q0, path)
+        elapsed, cpu = time.perf_counter() - t0, time.thread_time() - c0
+        check = space.with_padding(res.padding) if res.padding != space.padding else space
+        o_reason, o_frac = oracle(check, robot, q0, path, oracle_step)
+        rec = {"id": m["id"], "scene": m["scene"], "length": m["length"], "reason": res.reason.value,
+               "fraction": res.fraction, "time_s": elapsed, "cpu_s": cpu, "waypoints": len(res.path), "padding": res.padding,
+               "oracle_reason": o_reason, "oracle_fraction": o_frac, "stats": res.stats}
+        if len(res.path) >= 2:
+            t1 = time.perf_counter()
+            traj, valid, _, _, message, _ = time_move(space, res)
+            rec["trajectory_time_s"] = time.perf_counter() - t1
+            a, b = path.positions
+            worst_p = worst_o = 0.0
+            data = robot.model.createData()
+            fid = robot.model.getFrameId(robot.ee_frame)
+            for q in traj.sample(1000.0).positions:
+                pin.framesForwardKinematics(robot.model, data, q)
+                M = data.oMf[fid]
+                worst_p = max(worst_p, _segment_distance(M.translation, a, b))
+                worst_o = max(worst_o, float(np.linalg.norm(pin.log3(R0.T @ M.rotation))))
+            rec.update(trajectory_method=traj.method, trajectory_valid=valid, max_position_error=worst_p,
+                       max_orientation_error=worst_o, trajectory_message=message)
+        records.append(rec)
+        if (k + 1) % 25 == 0:
+            print(f"{k + 1}/{len(moves)} moves", file=sys.stderr, flush=True)
+    return records
+
+
+def report(records: list[dict], meta: dict) -> str:
+    feas = [r for r in records if r["oracle_reason"] == "completed"]
+    infeas = [r for r in records if r["oracle_reason"] != "completed"]
+    done = [r for r in feas if r["reason"] == "completed"]
+    same_reason = [r for r in infeas if r["reason"] == r["oracle_reason"]]
+    close = [r for r in infeas if abs(r["fraction"] - r["oracle_fraction"]) * r["length"] <= 0.005]
+    over = [r for r in infeas if r["reason"] == "completed"]
+    timed = [r for r in records if "max_position_error" in r]
+    times = [r["time_s"] for r in records]
+    ms = 1000.0
+    lines = [
+        "# Cartesian benchmark: straight moves of the Panda's hand, orientation held",
+        "",
+        f"{len(records)} moves of 5-20 cm from the start and goal configurations of the MotionBenchMaker Panda "
+        f"problems, split `{meta['split']}`; generated by `benchmarks/cartesian_moves.py generate` "
+        f"(seed {meta['seed']}), run by `benchmarks/cartesian_moves.py run` in one process. "
+        f"Machine: {meta['machine']}; load before/after {meta['load_before']} / {meta['load_after']}.",
+        "",
+        "| measure | value |",
+        "|---|---|",
+        f"| moves | {len(records)} |",
+        f"| feasible (the oracle walks the whole line) | {len(feas)} |",
+        f"| feasible moves completed | {len(done)} / {len(feas)} ({100 * len(done) / max(1, len(feas)):.1f}%) |",
+        f"| infeasible moves | {len(infeas)} (oracle: {dict(Counter(r['oracle_reason'] for r in infeas))}) |",
+        f"| infeasible: same stop reason as the oracle | {len(same_reason)} / {len(infeas)} |",
+        f"| infeasible: stop within 5 mm of the oracle's | {len(close)} / {len(infeas)} |",
+        f"| infeasible but completed (the oracle stopped) | {len(over)} |",
+        f"| median time per move (follow: IK + certification) | {ms * statistics.median(times):.2f} ms |",
+        f"| p90 / max time per move | {ms * float(np.percentile(times, 90)):.2f} / {ms * max(times):.2f} ms |",
+        f"| median CPU time per move (this thread) | {ms * statistics.median(r['cpu_s'] for r in records):.2f} ms |",
+        f"| median time per move, feasible / infeasible | {ms * statistics.median([r['time_s'] for r in feas] or [0]):.2f}"
+        f" / {ms * statistics.median([r['time_s'] for r in infeas] or [0]):.2f} ms |",
+        f"| median time of the trajectory stage (TOPP-RA, collision and 1 kHz pose check) | "
+        f"{ms * statistics.median([r['trajectory_time_s'] for r in timed]):.1f} ms |" if timed else "| trajectory | none |",
+        f"| largest pose error of the timed trajectories at 1 kHz | "
+        f"{ms * max(r['max_position_error'] for r in timed):.3f} mm, {max(r['max_orientation_error'] for r in timed):.4f} rad |"
+        if timed else "",
+        f"| timed trajectories colliding | {sum(1 for r in timed if not r['trajectory_valid'])} / {len(timed)} |",
+        f"| trajectories that fell back to stop-and-go | {sum(1 for r in timed if r['trajectory_method'] != 'toppra')} |",
+        "",
+        "Disagreements on infeasible moves (ours / the oracle's reason and fraction):",
+        "",
+        "| move | ours | oracle |",
+        "|---|---|---|",
+    ]
+    for r in infeas:
+        if r["reason"] != r["oracle_reason"] or abs(r["fraction"] - r["oracle_fraction"]) * r["length"] > 0.005:
+            lines.append(f"| {r['id']} | {r['reason']} {r['fraction']:.3f} | {r['oracle_reason']} {r['oracle_fraction']:.3f} |")
+    missed = [r for r in feas if r["reason"] != "completed"]
+    if missed:
+        lines += ["", "Feasible moves not completed:", "", "| move | ours |", "|---|---|"]
+        lines += [f"| {r['id']} | {r['reason']} {r['fraction']:.3f} |" for r in missed]
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    g = sub.add_parser("generate")
+    g.add_argument("--split", default="dev")
+    g.add_argument("--per-state", type=int, default=2)
+    g.add_argument("--seed", type=int, default=0)
+    g.add_argument("--mbm-dir", type=Path, default=None)
+    g.add_argument("--out", type=Path, required=True)
+    r = sub.add_parser("run")
+    r.add_argument("moves", type=Path)
+    r.add_argument("--out", type=Path, required=True)
+    r.add_argument("--oracle-step", type=float, default=0.001)
+    r.add_argument("--limit", type=int, default=None, help="only the first N moves")
+    args = ap.parse_args(argv)
+    if args.cmd == "generate":
+        moves = generate(args.split, args.per_state, args.seed, args.mbm_dir)
+        doc = {"split": args.split, "seed": args.seed, "per_state": args.per_state, "moves": moves}
+        write_text(args.out, json.dumps(doc, indent=1) + "\n")
+        print(f"wrote {len(moves)} moves to {args.out}")
+        return 0
+    doc = json.loads(args.moves.read_text())
+    moves = doc["moves"][: args.limit] if args.limit else doc["moves"]
+    args.out.mkdir(parents=True, exist_ok=True)
+    load_before = " ".join(f"{x:.2f}" for x in os.getloadavg())
+    records = run(moves, args.oracle_step)
+    meta = {"split": doc["split"], "seed": doc["seed"], "machine": f"{platform.processor() or platform.machine()}, "
+            f"{os.cpu_count()} cores, Python {platform.python_version()}", "load_before": load_before,
+            "load_after": " ".join(f"{x:.2f}" for x in os.getloadavg())}
+    write_text(args.out / "runs.jsonl", "".join(json.dumps(r) + "\n" for r in records))
+    text = report(records, meta)
+    write_text(args.out / "report.md", text)
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
