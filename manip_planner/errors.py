@@ -36,6 +36,10 @@ class HeldObjectCollisionError(InvalidStateError):
     """An attached (held) object is in collision with a link it is not allowed to touch."""
 
 
+class ConstraintViolationError(InvalidStateError):
+    """A start or goal breaks a path constraint (the message names the constraint and by how much)."""
+
+
 class InvalidParameterError(ManipPlannerError, ValueError):
     """A setting is out of its allowed range (for example a non-positive step size)."""
 
