@@ -43,7 +43,7 @@ class ClearanceChecker(StateValidityChecker, Protocol):
     """A checker that also bounds the distance to collision from below.
 
     ``clearances`` gives, per state, a true lower bound (m) of the distance from
-    the robot to the obstacles and of the distance within its allowed self pairs;
+    the robot to the obstacles and of the distance within its checked self pairs;
     a negative value means the state is invalid. A bound of 0 for a valid state is
     allowed (nothing is proven), never one above the true distance.
     """
@@ -57,4 +57,23 @@ class ClearanceChecker(StateValidityChecker, Protocol):
         ...
 
 
-__all__ = ["ClearanceChecker", "StateValidityChecker"]
+@runtime_checkable
+class PaddedChecker(ClearanceChecker, Protocol):
+    """A clearance checker whose valid states keep a padding from the obstacles, decided by MuJoCo.
+
+    Attributes:
+        padding: the distance (m) every valid state keeps from the obstacles.
+        narrow: the zero-margin MuJoCo checker behind it (:class:`~manip_planner.collision.mujoco.CollisionChecker`).
+        narrow_checks: states that reached MuJoCo so far.
+    """
+
+    padding: float
+    narrow: object
+    narrow_checks: int
+
+    def with_padding(self, padding: float) -> "PaddedChecker":
+        """This checker at another padding (m)."""
+        ...
+
+
+__all__ = ["ClearanceChecker", "PaddedChecker", "StateValidityChecker"]
