@@ -20,14 +20,14 @@ import time
 import numpy as np
 import rerun as rr
 
-from manip_planner.query.goals import quaternion_matrix
+from manip_planner.rotations import matrices_to_quats_xyzw, quat_to_matrix
 from manip_planner.scene.obstacle import Obstacle
 from manip_planner.tasks.run import TaskResult
 from manip_planner.tasks.spec import AttachStage
 from manip_planner.viz.arm import ATTACHED_COLOR, arm_blueprint
 from manip_planner.viz.common import TIME_TIMELINE, entity_path
 from manip_planner.viz.obstacles import log_scene, obstacle_shapes
-from manip_planner.viz.robot import ArmKinematics, log_robot_geometry, log_robot_motion, quaternions_xyzw
+from manip_planner.viz.robot import ArmKinematics, log_robot_geometry, log_robot_motion
 from manip_planner.viz.targets import RecordingInfo, RecordingTarget, open_recording, recording_info
 
 #: Steps of the motion between two logged object poses.
@@ -58,14 +58,14 @@ def _object_pose(kin: ArmKinematics, scene, name: str, qs: np.ndarray) -> tuple[
         if held.name == name:
             link = kin.robot.links.index(held.link)
             p, R, _ = kin.link_poses(qs)
-            r_local = np.asarray(quaternion_matrix(held.shape.quat_wxyz))
+            r_local = np.asarray(quat_to_matrix(held.shape.quat_wxyz))
             pos = p[:, link] + np.einsum("nij,j->ni", R[:, link], np.asarray(held.shape.pos))
             rot = np.einsum("nij,jk->nik", R[:, link], r_local)
             return held.shape, pos, rot
     for o in scene.obstacles:
         if o.name == name:
             n = len(qs)
-            return o, np.repeat(np.asarray(o.pos, float)[None], n, 0), np.repeat(np.asarray(quaternion_matrix(o.quat_wxyz))[None], n, 0)
+            return o, np.repeat(np.asarray(o.pos, float)[None], n, 0), np.repeat(np.asarray(quat_to_matrix(o.quat_wxyz))[None], n, 0)
     raise KeyError(name)
 
 
@@ -99,7 +99,7 @@ def log_task(rec: rr.RecordingStream, result: TaskResult, root: str = "arm") -> 
                 rec.log(e, obstacle_shapes([centred], ATTACHED_COLOR), static=True)
                 shape = obj
             rec.send_columns(e, indexes=[rr.TimeColumn(TIME_TIMELINE, duration=t[idx])],
-                             columns=rr.Transform3D.columns(translation=pos, quaternion=quaternions_xyzw(rot)))
+                             columns=rr.Transform3D.columns(translation=pos, quaternion=matrices_to_quats_xyzw(rot)))
         out.append(e)
     for name, _, qs, _ in segments:
         e = entity_path(root, "path", name)
