@@ -61,6 +61,8 @@ from manip_planner.query.budget import MAX_TIME_LIMIT_S
 from manip_planner.errors import InvalidParameterError, OutputError, UnknownNameError, check_positive
 from manip_planner.planners.spec import PlannerSpec, parse_planners
 
+#: Goal kinds of ``run_benchmark(goals=...)`` / ``manip-planner bench --goals``.
+GOAL_KINDS = ("joint", "pose")
 #: The default comparison.
 DEFAULT_PLANNERS = ("apf-rrt-connect", "rrt-connect", "ompl-rrtconnect", "ompl-rrtconnect-simplified")
 #: A task still running after ``time_limit x`` this ``+`` :data:`TIMEOUT_GRACE_S` is killed (``overrun``).
@@ -80,7 +82,7 @@ class BenchmarkResult:
 
 
 def schedule(problems: Sequence[Problem], specs: Sequence[PlannerSpec], seeds: int, base_seed: int,
-             time_limit: float, independent_factor: float, time_param: bool) -> list[BenchTask]:
+             time_limit: float, independent_factor: float, time_param: bool, goals: str = "joint") -> list[BenchTask]:
     """The tasks, seed by seed and problem by problem, the planner groups rotating; see the module docstring."""
     groups = planner_groups(specs)
     out: list[BenchTask] = []
@@ -90,7 +92,7 @@ def schedule(problems: Sequence[Problem], specs: Sequence[PlannerSpec], seeds: i
             r = order % len(groups)
             run_seed = problem_seed(p, k, base_seed)
             for group in groups[r:] + groups[:r]:
-                out.append(BenchTask(p, group, k, run_seed, order, time_limit, independent_factor, time_param))
+                out.append(BenchTask(p, group, k, run_seed, order, time_limit, independent_factor, time_param, goals))
             order += 1
     return out
 
@@ -111,6 +113,7 @@ def run_benchmark(
     address: str | None = None,
     timeout_factor: float = TIMEOUT_FACTOR,
     timeout_grace: float = TIMEOUT_GRACE_S,
+    goals: str = "joint",
 ) -> BenchmarkResult:
     """Run every planner on every problem ``seeds`` times; see the module docstring.
 
@@ -129,6 +132,8 @@ def run_benchmark(
         command: the command line, for the report.
         engine: ``"local"`` or ``"ray"``; address: a Ray cluster address (``None``: a local Ray).
         timeout_factor, timeout_grace: a task is killed after ``time_limit x factor + grace`` s.
+        goals: ``"joint"`` (the problems' goal configurations) or ``"pose"`` (the end effector's pose at each,
+            reached through IK; our planners only).
 
     Raises (before anything runs):
         InvalidParameterError, UnknownNameError: bad settings or names, no problems.
@@ -159,7 +164,17 @@ def run_benchmark(
         raise InvalidParameterError(f"base_seed must be an integer in [0, 2**63), got {base_seed!r}")
     if time_limit > MAX_TIME_LIMIT_S:
         raise InvalidParameterError(f"time_limit must be at most {MAX_TIME_LIMIT_S:g} s, got {time_limit!r}")
-    task_list = schedule(problems, specs, int(seeds), base_seed, float(time_limit), float(independent_factor), time_param)
+    if goals not in GOAL_KINDS:
+        raise UnknownNameError("goal kind", goals, GOAL_KINDS)
+    if goals == "pose":
+        others = [s.label for s in specs if s.is_ompl]
+        if others:
+            raise InvalidParameterError(f"pose goals are for our planners (IK goal trees); not for {', '.join(others)}")
+        arms = [p.name for p in problems if p.source not in ("mbm", "scenes")]
+        if arms:
+            raise InvalidParameterError(f"pose goals need arm problems; {arms[0]} is not one")
+    task_list = schedule(problems, specs, int(seeds), base_seed, float(time_limit), float(independent_factor), time_param,
+                         goals)
     eng = None
     if workers != 0:  # every engine setting checked, a Ray address reached, before the output is touched
         eng = make_engine(engine, workers=None if workers is None else min(int(workers), len(task_list)),
@@ -187,6 +202,7 @@ def run_benchmark(
             "engine": "in-process" if eng is None else eng.name,
             "workers": 0 if eng is None else eng.workers,
             "independent_factor": independent_factor,
+            "goals": goals,
         }
         return _run(task_list, specs, problems, meta, out_dir, eng, progress)
     finally:

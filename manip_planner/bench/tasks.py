@@ -29,6 +29,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+import pinocchio as pin
 
 from manip_planner.batch.execute import STATUS_ERROR, STATUS_HUNG, STATUS_WORKER_DIED
 from manip_planner.bench import groups, ompl_adapter
@@ -36,6 +37,7 @@ from manip_planner.bench.metrics import REQUIRED_KEYS, evaluate
 from manip_planner.bench.ompl_adapter import Outcome
 from manip_planner.bench.problems import Problem
 from manip_planner.errors import InvalidStateError
+from manip_planner.query.goals import PoseGoal
 from manip_planner.planners.spec import PlannerSpec
 from manip_planner.spaces.base import PlanningSpace
 
@@ -57,6 +59,8 @@ class BenchTask:
         time_limit: s per run, planning plus post-processing.
         independent_factor: the independent check's resolution, as a fraction of the space's.
         time_param: run the time-parameterisation stage where the project has one.
+        goals: ``"joint"`` (the problem's goal configuration) or ``"pose"`` (the end effector's pose there,
+            reached through IK: :func:`pose_goal_of`).
     """
 
     problem: Problem
@@ -67,6 +71,7 @@ class BenchTask:
     time_limit: float
     independent_factor: float
     time_param: bool = True
+    goals: str = "joint"
 
     @property
     def budget_s(self) -> float:
@@ -79,6 +84,7 @@ class BenchTask:
         return {
             "problem": p.name, "scene": p.scene, "source": p.source, "split": p.split, "problem_id": p.id,
             "robot": p.robot, "seed": self.seed, "run_seed": self.run_seed, "order": self.order, "worker": worker,
+            "goals": self.goals,
         }
 
     def failure(self, status: str, message: str) -> list[dict]:
@@ -94,6 +100,35 @@ def failure_record(identity: dict, spec: PlannerSpec, status: str, message: str,
     rec.update(planner=spec.label, planner_kind=spec.kind, solved=False, status=status, message=message,
                time_limit_s=time_limit, time_total_s=None, state_checks=None, valid_independent=None)
     return rec
+
+
+#: Tolerances of the pose goals of ``goals="pose"`` (m, rad): the project's defaults.
+POSE_GOAL_TOLERANCES = (1e-3, 0.01)
+
+
+def pose_goal_of(space: PlanningSpace, q_goal: np.ndarray) -> PoseGoal:
+    """The end effector's pose at ``q_goal`` (Pinocchio) as a :class:`PoseGoal` (1 mm, 0.01 rad)."""
+    robot = space.robot  # type: ignore[attr-defined]
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, np.asarray(q_goal, dtype=float))
+    M = data.oMf[robot.ee_frame_id]
+    return PoseGoal.from_pose(M.translation, M.rotation, position_tolerance=POSE_GOAL_TOLERANCES[0],
+                              orientation_tolerance=POSE_GOAL_TOLERANCES[1])
+
+
+def _pose_end(space: PlanningSpace, goal: PoseGoal, outcome: Outcome) -> tuple[np.ndarray | None, dict]:
+    """Where a pose-goal run ended and its pose error there (Pinocchio): the end counts as the goal only if it
+    is within the goal's tolerances (else the independent check finds the path not joining the goal)."""
+    if outcome.path is None or len(outcome.path) == 0:
+        return None, {}
+    robot = space.robot  # type: ignore[attr-defined]
+    data = robot.model.createData()
+    q = np.asarray(outcome.path[-1], dtype=float)
+    pin.framesForwardKinematics(robot.model, data, q)
+    M = data.oMf[robot.ee_frame_id]
+    pe, oe = goal.errors(M.translation, M.rotation)
+    return (q if goal.satisfied(M.translation, M.rotation) else None), {"pose_error_m": pe, "pose_error_rad": oe,
+                                                                        "pose_goal_end": q.tolist()}
 
 
 def time_parameterizer(space: PlanningSpace) -> Callable | None:
@@ -158,8 +193,9 @@ def run_task(task: BenchTask) -> list[dict]:
     free = space.with_padding(0.0) if hasattr(space, "with_padding") else space  # a start within the padding departs
     valid = bool(free.is_valid(start) and free.is_valid(goal))
     tp = time_parameterizer(space) if task.time_param else None
+    target = pose_goal_of(space, goal) if task.goals == "pose" else goal
     try:
-        outcomes = groups.run_group(task.group, problem, space, start, goal, task.run_seed, task.time_limit)
+        outcomes = groups.run_group(task.group, problem, space, start, target, task.run_seed, task.time_limit)
     except ompl_adapter.OMPLUnavailableError:
         raise
     except Exception as exc:
@@ -168,8 +204,13 @@ def run_task(task: BenchTask) -> list[dict]:
     records = []
     for s, o in zip(task.group, outcomes):
         rec_ident = {**ident, "planner": s.label, "planner_kind": s.kind, "started_at": time.time()}
+        end, pose = goal, {}
+        if task.goals == "pose":
+            reached, pose = _pose_end(space, target, o)
+            end = reached if reached is not None else goal
         try:
-            rec = evaluate(o, space, start, goal, task.time_limit, rec_ident, valid, tp, task.independent_factor)
+            rec = evaluate(o, space, start, end, task.time_limit, rec_ident, valid, tp, task.independent_factor)
+            rec.update(pose)
         except Exception as exc:
             rec = failure_record(rec_ident, s, "crash", f"metrics failed: {type(exc).__name__}: {exc}", task.time_limit)
         records.append(rec)

@@ -40,6 +40,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--count", type=int, help="at most this many problems per scene (default: all)")
     p.add_argument("--planners", default=",".join(DEFAULT_PLANNERS),
                    help=f"comma-separated planners (default {','.join(DEFAULT_PLANNERS)})")
+    p.add_argument("--goals", choices=("joint", "pose"), default="joint",
+                   help="joint: the problems' goal configurations (default); pose: the end effector's pose at each, "
+                        "reached through IK (1 mm, 0.01 rad; our planners only)")
     p.add_argument("--seeds", type=int, default=1, help="runs per problem and planner (default 1)")
     p.add_argument("--time-limit", type=float, default=1.0, help="budget per run in s, all stages (default 1)")
     p.add_argument("--engine", choices=ENGINES, default="local",
@@ -99,7 +102,7 @@ def run(args: argparse.Namespace) -> int:
         result = run_benchmark(
             problems, planners, seeds=args.seeds, time_limit=args.time_limit, workers=workers,
             base_seed=args.seed, out=args.out, progress=not args.no_progress, independent_factor=factor,
-            command=command, engine=args.engine, address=args.address,
+            command=command, engine=args.engine, address=args.address, goals=args.goals,
         )
     except KeyboardInterrupt:
         runs = args.out / "runs.jsonl"
