@@ -124,7 +124,12 @@ def run(args: argparse.Namespace) -> int:
             if o.plan is None:
                 print(f"  no recording of {o.name}: it did not produce a plan")
                 continue
-            write_arm_recording(o.plan, args.rrd / recording_name(o), spawn=False, out=sys.stdout)
+            if o.query.kind == "task":
+                from manip_planner.commands.recording import write_task_recording
+
+                write_task_recording(o.plan, args.rrd / recording_name(o), spawn=False, out=sys.stdout)
+            else:
+                write_arm_recording(o.plan, args.rrd / recording_name(o), spawn=False, out=sys.stdout)
     if args.junit is not None:
         write_junit(report, args.junit)
         print(f"wrote {args.junit}")

@@ -23,6 +23,7 @@ from collections.abc import Sequence
 import numpy as np
 import pinocchio as pin
 
+from manip_planner.collision.motion import bisection_order
 from manip_planner.constraints.kinds import Constraint, OrientationConstraint, PositionConstraint
 from manip_planner.errors import ConstraintViolationError, InvalidParameterError, UnknownNameError, check_positive
 from manip_planner.spaces.arm import ArmSpace
@@ -168,8 +169,10 @@ class ConstrainedArmSpace(ArmSpace):
         """True when the states every ``constraint_resolution`` rad along ``q0 -> q1`` (ends included) keep them."""
         q0, q1 = np.asarray(q0, dtype=float), np.asarray(q1, dtype=float)
         n = max(1, int(math.ceil(float(np.linalg.norm(q1 - q0)) / self.constraint_resolution)))
-        for t in np.linspace(0.0, 1.0, n + 1)[1:]:  # the end first would be cheaper to reject; order is cheap here
-            if not self.satisfies(q0 + t * (q1 - q0)):
+        if not self.satisfies(q1):
+            return False
+        for k in bisection_order(n):  # the middle first: a motion that leaves the constraint is refused early
+            if not self.satisfies(q0 + (k / n) * (q1 - q0)):
                 return False
         return True
 

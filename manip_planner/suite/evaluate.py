@@ -8,6 +8,9 @@ golden length.
 from __future__ import annotations
 
 from manip_planner.api import ArmPlan
+from manip_planner.cartesian.plan import CartesianPlan
+from manip_planner.paths import path_length
+from manip_planner.tasks.run import TaskResult
 from manip_planner.query.solve import VERIFY_RESOLUTION_FACTOR
 from manip_planner.suite.schema import Expectations
 from manip_planner.testing import (
@@ -19,17 +22,27 @@ from manip_planner.testing import (
 )
 
 
-def evaluate_plan(plan: ArmPlan, expect: Expectations, *, check_golden: bool = True,
+def evaluate_plan(plan: ArmPlan | CartesianPlan, expect: Expectations, *, check_golden: bool = True,
                   metrics: dict[str, float] | None = None) -> list[str]:
     """The reasons (one line each) why ``plan`` does not meet ``expect``; ``[]`` when it does.
 
-    An unsolved plan gives one reason (its status and message) and nothing else is checked.
-    Measured values are added to ``metrics`` when given.
+    An unsolved plan (or a Cartesian move not followed to its end) gives one reason (its status and message)
+    and nothing else is checked. A Cartesian move's timed trajectory must also stay within 1 mm / 0.01 rad of
+    its line. Measured values are added to ``metrics`` when given.
     """
     metrics = {} if metrics is None else metrics
     res = plan.result
     metrics["planning_time"] = float(sum(v for k, v in res.stage_times.items() if k != "verify"))
-    if not plan.solved:
+    if isinstance(plan, CartesianPlan):
+        metrics["fraction"] = plan.fraction
+        if not plan.move.completed:
+            return [f"cartesian: {plan.reason.value} at {100 * plan.fraction:.1f}% of the move: {plan.move.message}"]
+        if plan.trajectory is not None:
+            metrics.update(max_position_error=plan.max_position_error, max_orientation_error=plan.max_orientation_error)
+            if not plan.pose_ok:
+                return [f"cartesian: the trajectory leaves the line by {1000 * plan.max_position_error:.2f} mm, "
+                        f"{plan.max_orientation_error:.4f} rad (> 1 mm, 0.01 rad)"]
+    elif not plan.solved:
         msg = plan.message or res.message
         if plan.status.value == "timeout":
             msg = f"not solved within the budget of {expect.budget:g} s" + (f" ({msg})" if msg else "")
@@ -65,6 +78,8 @@ def evaluate_plan(plan: ArmPlan, expect: Expectations, *, check_golden: bool = T
         reasons += [f"limits: {v}" for v in find_limit_violations(robot, traj, expect.limit_tolerance)]
     if plan.playback is not None:
         pb = plan.playback
+        if isinstance(plan, CartesianPlan) and plan.trajectory_valid is False:
+            reasons.append("trajectory: the timed move is not collision-free")
         metrics.update(max_tracking_error=pb.max_tracking_error,
                        playback_contact_steps=float(pb.obstacle_contacts + pb.self_contacts))
         reasons += [str(v) for v in find_playback_violations(pb, expect.max_tracking_error,
@@ -79,4 +94,45 @@ def evaluate_plan(plan: ArmPlan, expect: Expectations, *, check_golden: bool = T
     return reasons
 
 
-__all__ = ["evaluate_plan"]
+def evaluate_task(result: TaskResult, expect: Expectations, *, check_golden: bool = True,
+                  metrics: dict[str, float] | None = None) -> list[str]:
+    """The reasons why a task's result does not meet ``expect``: a failed stage (named), the combined
+    trajectory's limits, the playback's contacts and tracking error, the golden length (the stages' joint
+    path lengths summed, rad)."""
+    metrics = {} if metrics is None else metrics
+    metrics["planning_time"] = result.time
+    if not result.solved:
+        stage = result.stage(str(result.failed))
+        return [f"stage {stage.name!r} ({stage.kind}) failed: {stage.message}"]
+    reasons: list[str] = []
+    robot = result.space.robot  # type: ignore[union-attr]
+    traj = result.trajectory
+    if traj is not None:
+        vr, ar = traj.limit_ratios(robot.velocity_limits, robot.acceleration_limits)
+        metrics.update(max_velocity_ratio=vr, max_acceleration_ratio=ar, duration=traj.duration)
+        reasons += [f"limits: {v}" for v in find_limit_violations(robot, traj, expect.limit_tolerance)]
+    for s in result.stages:
+        if s.path is not None and len(s.path) >= 2:
+            reasons += [f"stage {s.name!r}: path: {v}" for v in find_path_violations(s.detail.space, s.path)]
+    if result.playback is not None:
+        pb = result.playback
+        metrics.update(max_tracking_error=pb.max_tracking_error, playback_contact_steps=float(pb.obstacle_contacts))
+        reasons += [str(v) for v in find_playback_violations(pb, expect.max_tracking_error,
+                                                             allow_contacts=expect.allow_contacts,
+                                                             joint_names=robot.joint_names)]
+    length = task_length(result)
+    if check_golden and expect.golden_length is not None:
+        golden, tol = expect.golden_length, float(expect.golden_tolerance or 0.0)
+        dev = abs(length - golden) / golden
+        if dev > tol:
+            reasons.append(f"golden: the stages' path length {length:.4f} rad differs from the golden {golden:.4f} "
+                           f"rad by {100 * dev:.1f} % (tolerance {100 * tol:.1f} %)")
+    return reasons
+
+
+def task_length(result: TaskResult) -> float:
+    """The joint-space length of every stage's path, summed, rad."""
+    return float(sum(path_length(s.path) for s in result.stages if s.path is not None and len(s.path) >= 2))
+
+
+__all__ = ["evaluate_plan", "evaluate_task", "task_length"]

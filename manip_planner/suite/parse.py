@@ -32,6 +32,7 @@ from manip_planner.suite.schema import (
     PLAYBACK_KEYS,
     PLAYBACK_MODES,
     QUERY_KEYS,
+    QUERY_KINDS,
     SETTING_RANGES,
     SUITE_KEYS,
     TRAJECTORY_KEYS,
@@ -42,6 +43,8 @@ from manip_planner.suite.schema import (
     SuiteFileError,
 )
 from manip_planner.execution.trajectory import TimeParameterization
+from manip_planner.cartesian.path import parse_delta
+from manip_planner.tasks.load import load_task
 from manip_planner.collision.contacts import ContactRules, held_geometry
 
 
@@ -270,9 +273,42 @@ class _Parser:
     def _query(self, i: int, qf: Fields, defaults: Fields, seed: int, robot: Robot, scene: Scene,
                valid: list[str]) -> QuerySpec:
         self.check_keys(qf, QUERY_KEYS, f"queries[{i}]")
-        start = self._configuration(qf, "start", robot, scene, valid)
-        goal = self._goal(qf, robot, scene, valid)
-        default_name = f"{start}->{goal}" if isinstance(start, str) and isinstance(goal, str) else f"query{i}"
+        kinds = [k for k in QUERY_KINDS if qf.has(k)]
+        if len(kinds) != 1:
+            raise self.error(f"queries[{i}]", f"give one of {', '.join(QUERY_KINDS)} (a goal, a Cartesian move such "
+                             f"as 'dz=-0.1', or a task file), got {' and '.join(kinds) or 'none'}")
+        if not qf.has("cartesian") and qf.has("cartesian_axes"):
+            raise self.error(qf._name("cartesian_axes"), "applies to a cartesian query only")
+        cartesian, axes, task, goal = None, "world", None, None
+        if qf.has("task"):
+            if qf.has("start"):
+                raise self.error(qf._name("start"), "a task query starts where its task file says")
+            ref = qf.text("task")
+            try:  # a path relative to the suite file, or the name of a task in tasks/
+                loaded = load_task(self._file_ref(ref) if ref.endswith(".toml") else ref)
+            except SceneFileError as exc:
+                raise self.located(exc) from None
+            except UnknownNameError as exc:
+                raise self.error(qf._name("task"), str(exc), exc.valid) from None
+            task = Path(loaded.source)
+            start = loaded.start if isinstance(loaded.start, str) else tuple(loaded.start)  # type: ignore[arg-type]
+            default_name = f"task {loaded.name}"
+        else:
+            start = self._configuration(qf, "start", robot, scene, valid)
+            if qf.has("cartesian"):
+                cartesian = qf.text("cartesian")
+                try:
+                    parse_delta(cartesian)
+                except InvalidParameterError as exc:
+                    raise self.error(qf._name("cartesian"), str(exc)) from None
+                axes = qf.text("cartesian_axes", "world")
+                if axes not in ("world", "tool"):
+                    raise self.error(qf._name("cartesian_axes"), f"must be 'world' or 'tool', got {axes!r}",
+                                     ["world", "tool"])
+                default_name = f"{start} {cartesian}" if isinstance(start, str) else f"query{i}"
+            else:
+                goal = self._goal(qf, robot, scene, valid)
+                default_name = f"{start}->{goal}" if isinstance(start, str) and isinstance(goal, str) else f"query{i}"
         name = qf.text("name", default_name).strip()
         if not name:
             raise self.error(qf._name("name"), "must not be empty")
@@ -295,7 +331,7 @@ class _Parser:
             raise self.error(qf._name("golden_length"), "has no tolerance: add golden_tolerance (a fraction of "
                              "golden_length, e.g. 0.05 = 5 %) to this query or to [defaults]")
         expect = replace(base, **values)
-        return QuerySpec(i, name, start, goal, q_seed, expect, self.lines.line_of(f"queries[{i}]"))
+        return QuerySpec(i, name, start, goal, q_seed, expect, self.lines.line_of(f"queries[{i}]"), cartesian, axes, task)
 
 
 def load_suite(path: str | Path) -> Suite:

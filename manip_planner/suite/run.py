@@ -18,7 +18,10 @@ from manip_planner.api import ArmPlan
 from manip_planner.api import plan as plan_query
 from manip_planner.query.budget import Budget, CancelToken
 from manip_planner.errors import InvalidParameterError, ManipPlannerError
-from manip_planner.suite.evaluate import evaluate_plan
+from manip_planner.cartesian.plan import CartesianPlan, plan_cartesian
+from manip_planner.suite.evaluate import evaluate_plan, evaluate_task, task_length
+from manip_planner.tasks.load import load_task
+from manip_planner.tasks.run import TaskResult, run_task
 from manip_planner.suite.schema import QuerySpec, Suite
 from manip_planner.testing import CheckFailedError, Violation
 from manip_planner.spaces.arm import ArmSpace
@@ -41,7 +44,8 @@ class QueryOutcome:
             ``duration`` s, ``max_tracking_error`` rad, ``playback_contact_steps``.
         error: the query raised an exception (``reasons`` holds it) rather than failing a check.
         details: the traceback of an unexpected exception (not a :class:`ManipPlannerError`), else "".
-        plan: the :class:`~manip_planner.api.ArmPlan` (kept as :func:`run_suite`'s ``keep_plans`` says).
+        plan: the :class:`~manip_planner.api.ArmPlan` (a ``CartesianPlan`` for a Cartesian move, a ``TaskResult``
+            for a task), kept as :func:`run_suite`'s ``keep_plans`` says.
     """
 
     query: QuerySpec
@@ -52,7 +56,7 @@ class QueryOutcome:
     timings: dict[str, float] = field(default_factory=dict)
     metrics: dict[str, float] = field(default_factory=dict)
     error: bool = False
-    plan: ArmPlan | None = None
+    plan: ArmPlan | CartesianPlan | TaskResult | None = None
     details: str = ""
 
     @property
@@ -124,7 +128,20 @@ def run_query(suite: Suite, query: QuerySpec, *, cancel: CancelToken | None = No
     timings: dict[str, float] = {}
     length: float | None = None
     try:
+        if query.kind == "task":
+            return _run_task_query(suite, query, t0, check_golden, keep_plan)
         space = ArmSpace(suite.robot, suite.scene, padding=query.expect.padding)
+        if query.kind == "cartesian":
+            move = plan_cartesian(space=space, start=_configuration_arg(query.start), move=query.cartesian,
+                                  in_frame=query.cartesian_axes == "tool", time_parameterization=suite.trajectory,
+                                  playback=suite.playback)
+            length = float(move.result.length) if move.result.path is not None else None
+            t1 = time.perf_counter()
+            reasons = evaluate_plan(move, query.expect, check_golden=check_golden, metrics=metrics)
+            timings = {**dict(move.timings), "checks": time.perf_counter() - t1}
+            status = "solved" if move.move.completed else move.reason.value
+            return QueryOutcome(query, status, reasons, length, time.perf_counter() - t0, timings, metrics,
+                                plan=move if keep_plan else None)
         plan = plan_query(
             suite.robot, suite.scene, _configuration_arg(query.start), _configuration_arg(query.goal),
             suite.planner.build(space), seed=query.seed, budget=Budget(time_limit=query.expect.budget, cancel=cancel),
@@ -146,6 +163,21 @@ def run_query(suite: Suite, query: QuerySpec, *, cancel: CancelToken | None = No
         details = "" if isinstance(exc, ManipPlannerError) else traceback.format_exc()
         return QueryOutcome(query, "error", [f"error: {type(exc).__name__}: {exc}"], length, time.perf_counter() - t0,
                             timings, metrics, error=True, details=details)
+
+
+def _run_task_query(suite: Suite, query: QuerySpec, t0: float, check_golden: bool, keep_plan: bool) -> QueryOutcome:
+    """A task query: its task file run with the suite's trajectory and playback settings."""
+    metrics: dict[str, float] = {"seed": float(query.seed)}
+    task = load_task(query.task)  # type: ignore[arg-type]
+    if task.robot != suite.robot.name:
+        raise InvalidParameterError(f"task {task.name!r} is for {task.robot}; the suite's robot is {suite.robot.name}")
+    task = replace(task, seed=query.seed, padding=query.expect.padding if query.expect.padding is not None else task.padding)
+    result = run_task(task, playback=suite.playback, time_parameterization=suite.trajectory)
+    t1 = time.perf_counter()
+    reasons = evaluate_task(result, query.expect, check_golden=check_golden, metrics=metrics)
+    timings = {**{s.name: s.time for s in result.stages}, "checks": time.perf_counter() - t1}
+    return QueryOutcome(query, "solved" if result.solved else "failed", reasons, task_length(result),
+                        time.perf_counter() - t0, timings, metrics, plan=result if keep_plan else None)
 
 
 def _configuration_arg(value: object) -> object:

@@ -76,7 +76,9 @@ ZERO_ALLOWED = ("min_clearance", "limit_tolerance", "goal_weight", "padding")
 #: Keys of ``[defaults]``.
 DEFAULT_KEYS = tuple(k for k in EXPECTATION_KEYS if k != "golden_length")
 #: Keys of a ``[[queries]]`` table.
-QUERY_KEYS = ("name", "start", "goal", "seed") + EXPECTATION_KEYS
+QUERY_KEYS = ("name", "start", "goal", "cartesian", "cartesian_axes", "task", "seed") + EXPECTATION_KEYS
+#: What a query does: plan to a goal, follow a Cartesian move, or run a task file (one of them).
+QUERY_KINDS = ("goal", "cartesian", "task")
 #: Most queries in one suite.
 MAX_QUERIES = 1000
 #: ``golden_tolerance`` written by ``--update-golden`` next to a new golden value that has no tolerance.
@@ -143,19 +145,30 @@ class QuerySpec:
         name: unique name (the JUnit test case name).
         start: a configuration name, or joint values (rad).
         goal: the same, a named pose of the scene, or a :class:`~manip_planner.query.goals.PoseGoal` /
-            :class:`~manip_planner.query.goals.PositionGoal` given inline.
+            :class:`~manip_planner.query.goals.PositionGoal` given inline; ``None`` for a Cartesian move or a task.
         seed: seed of the query's randomness.
         expect: what must hold.
         line: 1-based line of the query's ``[[queries]]`` header (``None`` if unknown).
+        cartesian: a Cartesian move from ``start`` (``"dz=-0.1"``, :func:`manip_planner.cartesian.parse_delta`)
+            instead of a goal; ``cartesian_axes``: ``"world"`` or ``"tool"``.
+        task: a task file (:mod:`manip_planner.tasks.load`) run instead of a goal (its own start, scene and stages).
     """
 
     index: int
     name: str
     start: str | tuple[float, ...]
-    goal: "str | tuple[float, ...] | PoseGoal | PositionGoal"
+    goal: "str | tuple[float, ...] | PoseGoal | PositionGoal | None"
     seed: int
     expect: Expectations
     line: int | None = None
+    cartesian: str | None = None
+    cartesian_axes: str = "world"
+    task: Path | None = None
+
+    @property
+    def kind(self) -> str:
+        """``"goal"``, ``"cartesian"`` or ``"task"``."""
+        return "cartesian" if self.cartesian is not None else "task" if self.task is not None else "goal"
 
 
 @dataclass(frozen=True, eq=False)
