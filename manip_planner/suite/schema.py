@@ -76,7 +76,7 @@ ZERO_ALLOWED = ("min_clearance", "limit_tolerance", "goal_weight", "padding")
 #: Keys of ``[defaults]``.
 DEFAULT_KEYS = tuple(k for k in EXPECTATION_KEYS if k != "golden_length")
 #: Keys of a ``[[queries]]`` table.
-QUERY_KEYS = ("name", "start", "goal", "cartesian", "cartesian_axes", "task", "seed") + EXPECTATION_KEYS
+QUERY_KEYS = ("name", "start", "goal", "seed") + EXPECTATION_KEYS + ("cartesian", "cartesian_axes", "task")
 #: What a query does: plan to a goal, follow a Cartesian move, or run a task file (one of them).
 QUERY_KINDS = ("goal", "cartesian", "task")
 #: Most queries in one suite.
