@@ -40,7 +40,7 @@ import pinocchio as pin
 
 from manip_planner.atomic import write_text
 from manip_planner.bench.problems import default_mbm_dir, mbm_problems
-from manip_planner.cartesian import CartesianPath, StopReason, follow
+from manip_planner.cartesian import CartesianPath, follow
 from manip_planner.cartesian.plan import frame_pose, time_move
 from manip_planner.errors import InvalidStateError
 from manip_planner.query.goals import PoseGoal

@@ -19,7 +19,7 @@ def _mujoco_ee(robot, q):
     """The end effector's world pose by MuJoCo's own forward kinematics (independent of Pinocchio)."""
     model = robot.mj_spec().compile()
     data = mujoco.MjData(model)
-    for name, v in zip(robot.joint_names, q):
+    for name, v in zip(robot.joint_names, q, strict=False):
         data.qpos[model.joint(name).qposadr[0]] = v
     mujoco.mj_kinematics(model, data)
     b = model.body(robot.ee_frame).id
@@ -31,7 +31,7 @@ def test_pose_goals_reach_the_goal_pose_within_tolerance():
     res = runner.run_benchmark(probs, "apf-rrt-connect", time_limit=2.0, workers=0, progress=False, goals="pose")
     assert res.meta["goals"] == "pose"
     robot = load_robot("panda")
-    for rec, p in zip(res.records, probs):
+    for rec, p in zip(res.records, probs, strict=False):
         assert rec["goals"] == "pose" and rec["status"] == "solved" and rec["valid_independent"]
         assert rec["pose_error_m"] <= 1e-3 and rec["pose_error_rad"] <= 0.01
         # the end pose against the goal configuration's pose, both by MuJoCo

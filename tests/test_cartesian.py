@@ -87,7 +87,7 @@ def test_straight_move_down_stays_on_the_line(table, panda):
     steps = np.abs(np.diff(res.path, axis=0)).max(axis=1)
     assert steps.max() <= settings.max_joint_step  # no flip: bounded joint change between waypoints
     # dense, independent look between the waypoints: Pinocchio FK and MuJoCo collision on a 1 mm grid of joint motion
-    dense = np.concatenate([np.linspace(x, y, 40, endpoint=False) for x, y in zip(res.path[:-1], res.path[1:])]
+    dense = np.concatenate([np.linspace(x, y, 40, endpoint=False) for x, y in zip(res.path[:-1], res.path[1:], strict=False)]
                            + [res.path[-1:]])
     for q in dense:
         p, R = frame_pose(panda, q)
@@ -106,8 +106,8 @@ def test_collision_stops_with_the_fraction_where_the_obstacle_is(table, panda):
     # independently: just beyond the stop, continuing along the line by IK, the hand comes within the padding
     s_stop = res.s[-1]
     q, hit = res.path[-1], False
-    from manip_planner.query.ik import IKSolver
     from manip_planner.query.goals import PoseGoal
+    from manip_planner.query.ik import IKSolver
 
     ik = IKSolver(panda)
     for ds in np.arange(2.5e-4, 3e-3, 2.5e-4):

@@ -35,7 +35,7 @@ def test_the_file_is_the_pick_and_place_builder():
 def test_pick_place_every_stage_from_where_the_last_ended(picked):
     assert picked.solved and picked.failed is None
     assert [s.name for s in picked.stages] == STAGES
-    for a, b in zip(picked.stages[:-1], picked.stages[1:]):
+    for a, b in zip(picked.stages[:-1], picked.stages[1:], strict=False):
         assert np.array_equal(a.end, b.start)
     for s in picked.stages:
         if s.path is not None:

@@ -35,8 +35,8 @@ import pinocchio as pin
 from scipy.linalg.lapack import dposv as _posv
 
 from manip_planner.cartesian.path import CartesianPath
-from manip_planner.query.departure import departure_floor
 from manip_planner.errors import InvalidParameterError, UnknownNameError, check_positive
+from manip_planner.query.departure import departure_floor
 
 
 class StopReason(enum.Enum):

@@ -85,8 +85,8 @@ class CartesianPath:
 
     # ------------------------------------------------------------ construction
     @classmethod
-    def line(cls, position: Sequence[float], rotation: np.ndarray, translation: Sequence[float],
-             rotation_vector: Sequence[float] = (0.0, 0.0, 0.0), *, orientation: str | None = None,
+    def line(cls, position: Sequence[float] | np.ndarray, rotation: np.ndarray, translation: Sequence[float] | np.ndarray,
+             rotation_vector: Sequence[float] | np.ndarray = (0.0, 0.0, 0.0), *, orientation: str | None = None,
              rotation_scale: float = DEFAULT_ROTATION_SCALE) -> CartesianPath:
         """One straight move from a pose by ``translation`` (m, world) and ``rotation_vector`` (rad,
         world axes, about the frame's origin; its angle below pi). ``orientation`` defaults to ``"hold"`` without a
@@ -105,7 +105,7 @@ class CartesianPath:
         return cls(np.stack([p0, p0 + dp]), np.stack([R0, R1]), mode, rotation_scale)
 
     @classmethod
-    def through(cls, position: Sequence[float], rotation: np.ndarray, poses: Sequence[object], *,
+    def through(cls, position: Sequence[float] | np.ndarray, rotation: np.ndarray, poses: Sequence[object], *,
                 orientation: str = "slerp", rotation_scale: float = DEFAULT_ROTATION_SCALE) -> CartesianPath:
         """From a pose through ``poses`` (:class:`PoseGoal` objects or ``(position, quaternion w,x,y,z)`` pairs)."""
         if not isinstance(poses, (list, tuple)) or not poses:
@@ -167,7 +167,7 @@ class CartesianPath:
         rotations = np.asarray(rotations, dtype=float).reshape(-1, 3, 3)
         pos_err = np.empty(len(positions))
         rot_err = np.empty(len(positions))
-        for k, (p, R) in enumerate(zip(positions, rotations)):
+        for k, (p, R) in enumerate(zip(positions, rotations, strict=False)):
             dp = np.linalg.norm(P - p, axis=1)
             c = (np.einsum("mij,ij->m", Rs, R) - 1.0) / 2.0  # trace(Rs^T R)
             ang = np.arccos(np.clip(c, -1.0, 1.0))

@@ -33,11 +33,11 @@ from manip_planner.cartesian.follow import CartesianResult, CartesianSettings, S
 from manip_planner.cartesian.path import CartesianPath, parse_delta
 from manip_planner.errors import InvalidParameterError, UnknownNameError, check_positive
 from manip_planner.execution.playback import KinematicPlayback, PDPlayback, PlaybackReport, Player
-from manip_planner.query.solve import VERIFY_RESOLUTION_FACTOR
+from manip_planner.execution.trajectory import TimeParameterization, Trajectory, stop_and_go, time_parameterize
 from manip_planner.query.result import FrozenDict, PlanResult, Status
+from manip_planner.query.solve import VERIFY_RESOLUTION_FACTOR
 from manip_planner.robot.loader import Robot, load_robot
 from manip_planner.scene.scene import Scene, load_scene
-from manip_planner.execution.trajectory import TimeParameterization, Trajectory, stop_and_go, time_parameterize
 from manip_planner.spaces.arm import ArmSpace
 
 #: Largest pose error (m, rad) of the timed trajectory to the path before it falls back to stop-and-go.
@@ -221,7 +221,7 @@ def verify_waypoints(space: ArmSpace, move: CartesianResult) -> bool:
     check = space.with_padding(move.padding) if space.padding != move.padding else space
     fine = space.resolution * VERIFY_RESOLUTION_FACTOR
     P = move.path
-    return all(check.is_motion_valid(a, b, resolution=fine) for a, b in zip(P[:-1], P[1:]))
+    return all(check.is_motion_valid(a, b, resolution=fine) for a, b in zip(P[:-1], P[1:], strict=False))
 
 
 def as_plan_result(move: CartesianResult, start: np.ndarray, verified: bool) -> PlanResult:

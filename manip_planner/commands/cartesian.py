@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import json
-from pathlib import Path
 
 from manip_planner.atomic import write_text
 from manip_planner.commands import EXIT_FAILED, EXIT_INVALID_QUERY, EXIT_OK

@@ -90,7 +90,7 @@ class PositionConstraint:
     def __post_init__(self) -> None:
         lo = finite_vector("lower", self.lower, 3)
         hi = finite_vector("upper", self.upper, 3)
-        if any(a >= b for a, b in zip(lo, hi)):
+        if any(a >= b for a, b in zip(lo, hi, strict=False)):
             raise InvalidParameterError(f"lower must be below upper on every axis, got {list(lo)} and {list(hi)}")
         object.__setattr__(self, "lower", lo)
         object.__setattr__(self, "upper", hi)

@@ -35,6 +35,9 @@ class ConstrainedArmSpace(ArmSpace):
     constraints: tuple[Constraint, ...]
     constraint_resolution: float
     margin: tuple[float, float]
+    projection_iterations: int
+    _frames: list[int]
+    _cdata: pin.Data
 
     @classmethod
     def from_space(cls, space: ArmSpace, constraints: Sequence[Constraint], *, resolution: float = 0.01,
@@ -89,11 +92,11 @@ class ConstrainedArmSpace(ArmSpace):
 
     def constraint_errors(self, q: np.ndarray) -> list[float]:
         """Each constraint's error at ``q`` (rad or m; within its tolerance when ``<= tolerance`` / 0)."""
-        return [c.error(p, R) for c, (p, R) in zip(self.constraints, self._poses(np.asarray(q, dtype=float)))]
+        return [c.error(p, R) for c, (p, R) in zip(self.constraints, self._poses(np.asarray(q, dtype=float)), strict=False)]
 
     def satisfies(self, q: np.ndarray) -> bool:
         """True when ``q`` keeps every constraint."""
-        for c, (p, R) in zip(self.constraints, self._poses(np.asarray(q, dtype=float))):
+        for c, (p, R) in zip(self.constraints, self._poses(np.asarray(q, dtype=float)), strict=False):
             e = c.error(p, R)
             if e > (c.tolerance if isinstance(c, OrientationConstraint) else 0.0):
                 return False
@@ -108,7 +111,7 @@ class ConstrainedArmSpace(ArmSpace):
             pin.computeJointJacobians(m, d, q)
             pin.updateFramePlacements(m, d)
             rows, errs = [], []
-            for c, f in zip(self.constraints, self._frames):
+            for c, f in zip(self.constraints, self._frames, strict=False):
                 M = d.oMf[f]
                 if isinstance(c, OrientationConstraint):
                     w = c.correction(M.translation, M.rotation, self.margin[0])
@@ -131,7 +134,7 @@ class ConstrainedArmSpace(ArmSpace):
     def check_constraints(self, q: np.ndarray, what: str) -> None:
         """Raise :class:`ConstraintViolationError` naming each constraint ``q`` breaks."""
         bad = []
-        for c, (p, R) in zip(self.constraints, self._poses(np.asarray(q, dtype=float))):
+        for c, (p, R) in zip(self.constraints, self._poses(np.asarray(q, dtype=float)), strict=False):
             e = c.error(p, R)
             tol = c.tolerance if isinstance(c, OrientationConstraint) else 0.0
             if e > tol:

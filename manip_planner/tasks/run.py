@@ -18,7 +18,6 @@ its allowed contacts allowed) and joins the reports.
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass, field
 
@@ -241,20 +240,20 @@ def run_task(task: Task, *, playback: PDPlayback | KinematicPlayback | None = PD
                                        time.perf_counter() - t0))
         else:
             sp = _allowing(space, st.allow)
+            detail: ArmPlan | CartesianPlan
             if isinstance(st, MoveStage):
-                detail: ArmPlan | CartesianPlan = plan(space=sp, start=q, goal=st.goal, planner=st.planner,
-                                                       seed=task.seed + i, time_limit=st.time_limit, playback=None,
-                                                       time_parameterization=time_parameterization)
-                ok = detail.solved
-                msg = "" if ok else f"{detail.status.value}: {detail.message or detail.result.message}"
-                path = detail.path
+                planned = plan(space=sp, start=q, goal=st.goal, planner=st.planner, seed=task.seed + i,
+                               time_limit=st.time_limit, playback=None, time_parameterization=time_parameterization)
+                ok = planned.solved
+                msg = "" if ok else f"{planned.status.value}: {planned.message or planned.result.message}"
+                path, detail = planned.path, planned
             else:
-                detail = plan_cartesian(space=sp, start=q, move=st.move, frame=st.frame, in_frame=st.axes == "tool",
-                                        playback=None, time_parameterization=time_parameterization)
-                ok = detail.completed
-                msg = detail.message if ok else (f"{detail.reason.value} at {100 * detail.fraction:.1f}% of the move: "
-                                                 f"{detail.move.message or detail.message}")
-                path = detail.path
+                move = plan_cartesian(space=sp, start=q, move=st.move, frame=st.frame, in_frame=st.axes == "tool",
+                                      playback=None, time_parameterization=time_parameterization)
+                ok = move.completed
+                msg = move.message if ok else (f"{move.reason.value} at {100 * move.fraction:.1f}% of the move: "
+                                               f"{move.move.message or move.message}")
+                path, detail = move.path, move
             end = np.asarray(path[-1]) if ok and path is not None else q
             results.append(StageResult(st.name, st.kind, ok, q, end, path, detail.trajectory if ok else None, sp.scene,
                                        held, detail, msg, time.perf_counter() - t0))
