@@ -11,7 +11,7 @@ seeded by ``--seed`` and the problem's name (the list depends only on them and t
 certification of every step, ``time_s``) and judges it independently:
 
 * **feasible** means the *oracle* walks the whole line: IK (the project's LM, ``IKSolver.descend``) every
-  ``--oracle-step`` (1 mm) from the last solution, each within 0.1 mm / 0.001 rad, no joint moving more than
+  ``--oracle-step`` (2 mm) from the last solution, each within 0.1 mm / 0.001 rad, no joint moving more than
   0.05 rad per step, every state collision-free at the padding the move is followed at (MuJoCo), and every
   step free at a 0.002 rad discrete grid; else the oracle's stop (collision, joint_limit, unreachable, jump)
   and its fraction are the expected ones;
@@ -106,7 +106,9 @@ def oracle(space, robot, q0: np.ndarray, path: CartesianPath, step: float) -> tu
     return "completed", 1.0
 
 
-def run(moves: list[dict], oracle_step: float) -> list[dict]:
+def run(moves: list[dict], oracle_step: float, sink=None) -> list[dict]:
+    """Each move followed, timed and judged (see the module docstring); ``sink(record)`` gets each record as soon
+    as it is made (the runs file is written as the run goes, so an interrupted run keeps what it did)."""
     from manip_planner.bench.problems import mbm_world
 
     records = []
@@ -147,6 +149,8 @@ def run(moves: list[dict], oracle_step: float) -> list[dict]:
             rec.update(trajectory_method=traj.method, trajectory_valid=valid, max_position_error=worst_p,
                        max_orientation_error=worst_o, trajectory_message=message)
         records.append(rec)
+        if sink is not None:
+            sink(rec)
         if (k + 1) % 25 == 0:
             print(f"{k + 1}/{len(moves)} moves", file=sys.stderr, flush=True)
     return records
@@ -219,7 +223,8 @@ def main(argv: list[str] | None = None) -> int:
     r = sub.add_parser("run")
     r.add_argument("moves", type=Path)
     r.add_argument("--out", type=Path, required=True)
-    r.add_argument("--oracle-step", type=float, default=0.001)
+    r.add_argument("--oracle-step", type=float, default=0.002)
+    r.add_argument("--report-only", action="store_true", help="the report of --out's runs (or runs.partial) only")
     r.add_argument("--limit", type=int, default=None, help="only the first N moves")
     args = ap.parse_args(argv)
     if args.cmd == "generate":
@@ -231,8 +236,24 @@ def main(argv: list[str] | None = None) -> int:
     doc = json.loads(args.moves.read_text())
     moves = doc["moves"][: args.limit] if args.limit else doc["moves"]
     args.out.mkdir(parents=True, exist_ok=True)
+    if args.report_only:  # an interrupted run: the report of what it did
+        src = args.out / "runs.jsonl" if (args.out / "runs.jsonl").exists() else args.out / "runs.partial.jsonl"
+        records = [json.loads(line) for line in src.read_text().splitlines() if line.strip()]
+        meta = {"split": doc["split"], "seed": doc["seed"], "machine": f"{os.cpu_count()} cores",
+                "load_before": "n/a", "load_after": " ".join(f"{x:.2f}" for x in os.getloadavg())}
+        text = report(records, meta) + f"\n(report of {len(records)} of the {len(moves)} moves: {src.name})\n"
+        write_text(args.out / "report.md", text)
+        print(text)
+        return 0
     load_before = " ".join(f"{x:.2f}" for x in os.getloadavg())
-    records = run(moves, args.oracle_step)
+    partial = args.out / "runs.partial.jsonl"
+    with open(partial, "w") as fh:
+        def sink(rec: dict) -> None:
+            fh.write(json.dumps(rec) + "\n")
+            fh.flush()
+
+        records = run(moves, args.oracle_step, sink)
+    partial.unlink()
     meta = {"split": doc["split"], "seed": doc["seed"], "machine": f"{platform.processor() or platform.machine()}, "
             f"{os.cpu_count()} cores, Python {platform.python_version()}", "load_before": load_before,
             "load_after": " ".join(f"{x:.2f}" for x in os.getloadavg())}

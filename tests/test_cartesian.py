@@ -72,7 +72,10 @@ def test_path_through_poses_breaks_and_deviation():
     path = CartesianPath.through((0, 0, 0), np.eye(3), [((0.1, 0, 0), (1, 0, 0, 0)), ((0.1, 0.1, 0), (1, 0, 0, 0))])
     assert path.breaks.tolist() == pytest.approx([0.0, 0.1, 0.2])
     pe, oe = path.deviation(np.array([[0.05, 0.002, 0.0], [0.1, 0.05, 0.0]]), np.stack([np.eye(3)] * 2))
-    assert pe == pytest.approx([0.002, 0.0], abs=1e-4) and oe == pytest.approx([0.0, 0.0])
+    assert pe == pytest.approx([0.002, 0.0], abs=1e-12) and oe == pytest.approx([0.0, 0.0], abs=1e-7)
+    turn = CartesianPath.line((0, 0, 0), np.eye(3), (0, 0, 0), (0, 0, 1.0))
+    pe, oe = turn.deviation(np.array([[0.0, 0.001, 0.0]]), pin.exp3(np.array([0.0, 0.0, 0.4]))[None])
+    assert pe == pytest.approx([0.001]) and oe == pytest.approx([0.0], abs=1e-7)  # on the turn, 1 mm off its axis
 
 
 # ---------------------------------------------------------------- following

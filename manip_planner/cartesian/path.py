@@ -157,22 +157,37 @@ class CartesianPath:
         poses = [self.pose_at(x) for x in s]
         return s, np.stack([p for p, _ in poses]), np.stack([R for _, R in poses])
 
-    def deviation(self, positions: np.ndarray, rotations: np.ndarray, spacing: float = 1e-4) -> tuple[np.ndarray, np.ndarray]:
-        """How far poses are from the path: per pose, the position error (m) and the orientation error
-        (rad) to the path's pose that is nearest in ``|dp|^2 + (rotation_scale * angle)^2`` among
-        path samples at most ``spacing`` m apart (an upper bound of the true distance to the path,
-        within ``spacing / 2``)."""
-        s, P, Rs = self.sample(spacing)
-        positions = np.asarray(positions, dtype=float).reshape(-1, 3)
-        rotations = np.asarray(rotations, dtype=float).reshape(-1, 3, 3)
-        pos_err = np.empty(len(positions))
-        rot_err = np.empty(len(positions))
-        for k, (p, R) in enumerate(zip(positions, rotations, strict=False)):
-            dp = np.linalg.norm(P - p, axis=1)
-            c = (np.einsum("mij,ij->m", Rs, R) - 1.0) / 2.0  # trace(Rs^T R)
-            ang = np.arccos(np.clip(c, -1.0, 1.0))
-            j = int(np.argmin(dp**2 + (self.rotation_scale * ang) ** 2))
-            pos_err[k], rot_err[k] = dp[j], ang[j]
+    def deviation(self, positions: np.ndarray, rotations: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """How far poses are from the path: per pose, the distance (m) of its position from the nearest segment
+        (closed form) and the angle (rad) between its rotation and the path's rotation at that point of the
+        segment (a pure rotation segment: at the point of its turn nearest the pose's rotation); over segments,
+        the one with the least ``distance^2 + (rotation_scale * angle)^2``."""
+        P = np.asarray(positions, dtype=float).reshape(-1, 3)
+        Rs = np.asarray(rotations, dtype=float).reshape(-1, 3, 3)
+        best = np.full(len(P), np.inf)
+        pos_err = np.zeros(len(P))
+        rot_err = np.zeros(len(P))
+        for i in range(len(self.positions) - 1):
+            a, d = self.positions[i], self.positions[i + 1] - self.positions[i]
+            w = self._axes[i]  # type: ignore[attr-defined]
+            dd, ww = float(d @ d), float(w @ w)
+            if dd > 1e-18:
+                u = np.clip(((P - a) @ d) / dd, 0.0, 1.0)
+            elif ww > 0:  # a turn in place: u of the rotation nearest each pose's, about the turn's axis
+                rel = np.stack([pin.log3(self.rotations[i].T @ R) for R in Rs])
+                u = np.clip((rel @ w) / ww, 0.0, 1.0)
+            else:
+                u = np.zeros(len(P))
+            pe = np.linalg.norm(P - (a + u[:, None] * d), axis=1)
+            if self.orientation == "hold" or ww == 0:
+                ref = np.broadcast_to(self.rotations[i], Rs.shape)
+            else:
+                ref = np.stack([self.rotations[i] @ pin.exp3(x * w) for x in u])
+            c = (np.einsum("nij,nij->n", ref, Rs) - 1.0) / 2.0  # trace(ref^T R)
+            oe = np.arccos(np.clip(c, -1.0, 1.0))
+            score = pe**2 + (self.rotation_scale * oe) ** 2
+            better = score < best
+            best[better], pos_err[better], rot_err[better] = score[better], pe[better], oe[better]
         return pos_err, rot_err
 
 
