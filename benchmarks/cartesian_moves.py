@@ -71,10 +71,18 @@ def generate(split: str, per_state: int, seed: int, mbm_dir: Path | None) -> lis
                 d = rng.normal(size=3)
                 d /= np.linalg.norm(d)
                 length = float(rng.uniform(0.05, 0.20))
-                out.append({"id": f"{p.name}/{which}/{k}", "problem": p.name, "scene": p.scene, "problem_id": p.id,
-                            "mbm_file": str(Path(mbm_dir or default_mbm_dir()) / f"{p.scene}.json"),
-                            "q": [float(x) for x in q], "translation": [float(x) for x in d * length],
-                            "length": length})
+                out.append(
+                    {
+                        "id": f"{p.name}/{which}/{k}",
+                        "problem": p.name,
+                        "scene": p.scene,
+                        "problem_id": p.id,
+                        "mbm_file": str(Path(mbm_dir or default_mbm_dir()) / f"{p.scene}.json"),
+                        "q": [float(x) for x in q],
+                        "translation": [float(x) for x in d * length],
+                        "length": length,
+                    }
+                )
     return out
 
 
@@ -130,9 +138,20 @@ def run(moves: list[dict], oracle_step: float, sink=None) -> list[dict]:
         elapsed, cpu = time.perf_counter() - t0, time.thread_time() - c0
         check = space.with_padding(res.padding) if res.padding != space.padding else space
         o_reason, o_frac = oracle(check, robot, q0, path, oracle_step)
-        rec = {"id": m["id"], "scene": m["scene"], "length": m["length"], "reason": res.reason.value,
-               "fraction": res.fraction, "time_s": elapsed, "cpu_s": cpu, "waypoints": len(res.path), "padding": res.padding,
-               "oracle_reason": o_reason, "oracle_fraction": o_frac, "stats": res.stats}
+        rec = {
+            "id": m["id"],
+            "scene": m["scene"],
+            "length": m["length"],
+            "reason": res.reason.value,
+            "fraction": res.fraction,
+            "time_s": elapsed,
+            "cpu_s": cpu,
+            "waypoints": len(res.path),
+            "padding": res.padding,
+            "oracle_reason": o_reason,
+            "oracle_fraction": o_frac,
+            "stats": res.stats,
+        }
         if len(res.path) >= 2:
             t1 = time.perf_counter()
             traj, valid, _, _, message, _ = time_move(space, res)
@@ -146,8 +165,13 @@ def run(moves: list[dict], oracle_step: float, sink=None) -> list[dict]:
                 M = data.oMf[fid]
                 worst_p = max(worst_p, _segment_distance(M.translation, a, b))
                 worst_o = max(worst_o, float(np.linalg.norm(pin.log3(R0.T @ M.rotation))))
-            rec.update(trajectory_method=traj.method, trajectory_valid=valid, max_position_error=worst_p,
-                       max_orientation_error=worst_o, trajectory_message=message)
+            rec.update(
+                trajectory_method=traj.method,
+                trajectory_valid=valid,
+                max_position_error=worst_p,
+                max_orientation_error=worst_o,
+                trajectory_message=message,
+            )
         records.append(rec)
         if sink is not None:
             sink(rec)
@@ -186,15 +210,21 @@ def report(records: list[dict], meta: dict) -> str:
         f"| median time per move (follow: IK + certification) | {ms * statistics.median(times):.2f} ms |",
         f"| p90 / max time per move | {ms * float(np.percentile(times, 90)):.2f} / {ms * max(times):.2f} ms |",
         f"| median CPU time per move (this thread) | {ms * statistics.median(r['cpu_s'] for r in records):.2f} ms |",
-        f"| median time per move, feasible / infeasible | {ms * statistics.median([r['time_s'] for r in feas] or [0]):.2f}"
+        "| median time per move, feasible / infeasible | "
+        f"{ms * statistics.median([r['time_s'] for r in feas] or [0]):.2f}"
         f" / {ms * statistics.median([r['time_s'] for r in infeas] or [0]):.2f} ms |",
         f"| median time of the trajectory stage (TOPP-RA, collision and 1 kHz pose check) | "
-        f"{ms * statistics.median([r['trajectory_time_s'] for r in timed]):.1f} ms |" if timed else "| trajectory | none |",
+        f"{ms * statistics.median([r['trajectory_time_s'] for r in timed]):.1f} ms |"
+        if timed
+        else "| trajectory | none |",
         f"| largest pose error of the timed trajectories at 1 kHz | "
-        f"{ms * max(r['max_position_error'] for r in timed):.3f} mm, {max(r['max_orientation_error'] for r in timed):.4f} rad |"
-        if timed else "",
+        f"{ms * max(r['max_position_error'] for r in timed):.3f} mm, "
+        f"{max(r['max_orientation_error'] for r in timed):.4f} rad |"
+        if timed
+        else "",
         f"| timed trajectories colliding | {sum(1 for r in timed if not r['trajectory_valid'])} / {len(timed)} |",
-        f"| trajectories that fell back to stop-and-go | {sum(1 for r in timed if r['trajectory_method'] != 'toppra')} |",
+        "| trajectories that fell back to stop-and-go | "
+        f"{sum(1 for r in timed if r['trajectory_method'] != 'toppra')} |",
         "",
         "Disagreements on infeasible moves (ours / the oracle's reason and fraction):",
         "",
@@ -203,7 +233,9 @@ def report(records: list[dict], meta: dict) -> str:
     ]
     for r in infeas:
         if r["reason"] != r["oracle_reason"] or abs(r["fraction"] - r["oracle_fraction"]) * r["length"] > 0.005:
-            lines.append(f"| {r['id']} | {r['reason']} {r['fraction']:.3f} | {r['oracle_reason']} {r['oracle_fraction']:.3f} |")
+            lines.append(
+                f"| {r['id']} | {r['reason']} {r['fraction']:.3f} | {r['oracle_reason']} {r['oracle_fraction']:.3f} |"
+            )
     missed = [r for r in feas if r["reason"] != "completed"]
     if missed:
         lines += ["", "Feasible moves not completed:", "", "| move | ours |", "|---|---|"]
@@ -239,8 +271,13 @@ def main(argv: list[str] | None = None) -> int:
     if args.report_only:  # an interrupted run: the report of what it did
         src = args.out / "runs.jsonl" if (args.out / "runs.jsonl").exists() else args.out / "runs.partial.jsonl"
         records = [json.loads(line) for line in src.read_text().splitlines() if line.strip()]
-        meta = {"split": doc["split"], "seed": doc["seed"], "machine": f"{os.cpu_count()} cores",
-                "load_before": "n/a", "load_after": " ".join(f"{x:.2f}" for x in os.getloadavg())}
+        meta = {
+            "split": doc["split"],
+            "seed": doc["seed"],
+            "machine": f"{os.cpu_count()} cores",
+            "load_before": "n/a",
+            "load_after": " ".join(f"{x:.2f}" for x in os.getloadavg()),
+        }
         text = report(records, meta) + f"\n(report of {len(records)} of the {len(moves)} moves: {src.name})\n"
         write_text(args.out / "report.md", text)
         print(text)
@@ -248,15 +285,21 @@ def main(argv: list[str] | None = None) -> int:
     load_before = " ".join(f"{x:.2f}" for x in os.getloadavg())
     partial = args.out / "runs.partial.jsonl"
     with open(partial, "w") as fh:
+
         def sink(rec: dict) -> None:
             fh.write(json.dumps(rec) + "\n")
             fh.flush()
 
         records = run(moves, args.oracle_step, sink)
     partial.unlink()
-    meta = {"split": doc["split"], "seed": doc["seed"], "machine": f"{platform.processor() or platform.machine()}, "
-            f"{os.cpu_count()} cores, Python {platform.python_version()}", "load_before": load_before,
-            "load_after": " ".join(f"{x:.2f}" for x in os.getloadavg())}
+    meta = {
+        "split": doc["split"],
+        "seed": doc["seed"],
+        "machine": f"{platform.processor() or platform.machine()}, "
+        f"{os.cpu_count()} cores, Python {platform.python_version()}",
+        "load_before": load_before,
+        "load_after": " ".join(f"{x:.2f}" for x in os.getloadavg()),
+    }
     write_text(args.out / "runs.jsonl", "".join(json.dumps(r) + "\n" for r in records))
     text = report(records, meta)
     write_text(args.out / "report.md", text)

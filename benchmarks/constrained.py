@@ -80,17 +80,33 @@ def run(qs: list[dict], time_limit: float) -> list[dict]:
     for k, q in enumerate(qs):
         for variant, space in (("constrained", cons[q["scene"]]), ("free", base[q["scene"]])):
             t0 = time.perf_counter()
-            r = plan(space=space, start=np.asarray(q["start"]), goal=np.asarray(q["goal"]), seed=q["id"],
-                     time_limit=time_limit, playback=None, time_parameterization=None)
+            r = plan(
+                space=space,
+                start=np.asarray(q["start"]),
+                goal=np.asarray(q["goal"]),
+                seed=q["id"],
+                time_limit=time_limit,
+                playback=None,
+                time_parameterization=None,
+            )
             dt = time.perf_counter() - t0
-            rec = {"id": q["id"], "scene": q["scene"], "variant": variant, "status": r.status.value, "time_s": dt,
-                   "planning_s": float(sum(r.result.stage_times.values()))}
+            rec = {
+                "id": q["id"],
+                "scene": q["scene"],
+                "variant": variant,
+                "status": r.status.value,
+                "time_s": dt,
+                "planning_s": float(sum(r.result.stage_times.values())),
+            }
             if r.path is not None:
                 dense = densify(r.path, 0.01)
                 fine = densify(r.path, 0.001)
-                rec.update(max_tilt=max(tilt(robot, x) for x in dense), max_tilt_fine=max(tilt(robot, x) for x in fine),
-                           length=float(np.sum(np.linalg.norm(
-                    np.diff(r.path, axis=0), axis=1))), states_checked=len(dense))
+                rec.update(
+                    max_tilt=max(tilt(robot, x) for x in dense),
+                    max_tilt_fine=max(tilt(robot, x) for x in fine),
+                    length=float(np.sum(np.linalg.norm(np.diff(r.path, axis=0), axis=1))),
+                    states_checked=len(dense),
+                )
             records.append(rec)
         if (k + 1) % 10 == 0:
             print(f"{k + 1}/{len(qs)} queries", file=sys.stderr, flush=True)
@@ -98,28 +114,38 @@ def run(qs: list[dict], time_limit: float) -> list[dict]:
 
 
 def report(records: list[dict], meta: dict) -> str:
-    lines = ["# Constrained benchmark: the Panda's hand kept level (tilt <= 0.1 rad)", "",
-             f"{meta['queries']} queries (seed {meta['seed']}), shelf and table alternating, {meta['time_limit']} s per "
-             f"query, one process; load before/after {meta['load_before']} / {meta['load_after']}. Command: "
-             f"`python benchmarks/constrained.py --queries {meta['queries']} --seed {meta['seed']}`.", "",
-             "| variant | solved | median time (solved) | p90 time | median length (rad) | largest tilt on the final "
-             "path, every 0.01 rad |", "|---|---|---|---|---|---|"]
+    lines = [
+        "# Constrained benchmark: the Panda's hand kept level (tilt <= 0.1 rad)",
+        "",
+        f"{meta['queries']} queries (seed {meta['seed']}), shelf and table alternating, {meta['time_limit']} s per "
+        f"query, one process; load before/after {meta['load_before']} / {meta['load_after']}. Command: "
+        f"`python benchmarks/constrained.py --queries {meta['queries']} --seed {meta['seed']}`.",
+        "",
+        "| variant | solved | median time (solved) | p90 time | median length (rad) | largest tilt on the final "
+        "path, every 0.01 rad |",
+        "|---|---|---|---|---|---|",
+    ]
     for v in ("constrained", "free"):
         rs = [r for r in records if r["variant"] == v]
         ok = [r for r in rs if r["status"] == "solved"]
         t = [r["time_s"] for r in ok] or [float("nan")]
-        lines.append(f"| {v} | {len(ok)}/{len(rs)} ({100 * len(ok) / max(1, len(rs)):.1f}%) | "
-                     f"{1000 * statistics.median(t):.0f} ms | {1000 * float(np.percentile(t, 90)):.0f} ms | "
-                     f"{statistics.median([r['length'] for r in ok] or [float('nan')]):.2f} | "
-                     f"{max([r['max_tilt'] for r in ok] or [float('nan')]):.4f} rad |")
+        lines.append(
+            f"| {v} | {len(ok)}/{len(rs)} ({100 * len(ok) / max(1, len(rs)):.1f}%) | "
+            f"{1000 * statistics.median(t):.0f} ms | {1000 * float(np.percentile(t, 90)):.0f} ms | "
+            f"{statistics.median([r['length'] for r in ok] or [float('nan')]):.2f} | "
+            f"{max([r['max_tilt'] for r in ok] or [float('nan')]):.4f} rad |"
+        )
     for scene in ("shelf", "table"):
         rs = [r for r in records if r["variant"] == "constrained" and r["scene"] == scene]
         lines.append("")
         lines.append(f"- constrained, {scene}: {sum(r['status'] == 'solved' for r in rs)}/{len(rs)} solved")
     bad = [r for r in records if r["variant"] == "constrained" and r.get("max_tilt", 0.0) > 0.1]
     fine = [r.get("max_tilt_fine", 0.0) for r in records if r["variant"] == "constrained"]
-    lines += ["", f"Constrained paths tilting beyond 0.1 rad at a 0.01 rad check: {len(bad)}; the largest tilt at a "
-                  f"0.001 rad check (between the 0.01 rad states): {max(fine or [float('nan')]):.4f} rad."]
+    lines += [
+        "",
+        f"Constrained paths tilting beyond 0.1 rad at a 0.01 rad check: {len(bad)}; the largest tilt at a "
+        f"0.001 rad check (between the 0.01 rad states): {max(fine or [float('nan')]):.4f} rad.",
+    ]
     return "\n".join(lines) + "\n"
 
 
@@ -135,8 +161,13 @@ def main(argv: list[str] | None = None) -> int:
     qs = queries(args.queries, args.seed)
     write_text(args.out / "queries.json", json.dumps(qs) + "\n")
     records = run(qs, args.time_limit)
-    meta = {"queries": len(qs), "seed": args.seed, "time_limit": args.time_limit, "load_before": load_before,
-            "load_after": " ".join(f"{x:.2f}" for x in os.getloadavg())}
+    meta = {
+        "queries": len(qs),
+        "seed": args.seed,
+        "time_limit": args.time_limit,
+        "load_before": load_before,
+        "load_after": " ".join(f"{x:.2f}" for x in os.getloadavg()),
+    }
     write_text(args.out / "runs.jsonl", "".join(json.dumps(r) + "\n" for r in records))
     text = report(records, meta)
     write_text(args.out / "report.md", text)

@@ -48,14 +48,36 @@ def test_pose_goals_are_refused_where_they_do_not_apply():
     with pytest.raises(UnknownNameError, match="goal kind"):
         runner.run_benchmark(probs, "apf-rrt-connect", workers=0, progress=False, goals="cartesian")
     with pytest.raises(InvalidParameterError, match="arm problems"):
-        runner.run_benchmark(select_problems("maze", split="dev"), "apf-rrt-connect", workers=0, progress=False,
-                             goals="pose")
+        runner.run_benchmark(
+            select_problems("maze", split="dev"), "apf-rrt-connect", workers=0, progress=False, goals="pose"
+        )
 
 
 def test_cli_bench_goals_pose(tmp_path):
     out = tmp_path / "run"
-    assert cli_main(["bench", "--problems", "mbm/box", "--split", "dev", "--count", "2", "--planners",
-                     "apf-rrt-connect", "--goals", "pose", "--workers", "0", "--out", str(out), "--no-progress",
-                     "--no-report"]) == 0
+    assert (
+        cli_main(
+            [
+                "bench",
+                "--problems",
+                "mbm/box",
+                "--split",
+                "dev",
+                "--count",
+                "2",
+                "--planners",
+                "apf-rrt-connect",
+                "--goals",
+                "pose",
+                "--workers",
+                "0",
+                "--out",
+                str(out),
+                "--no-progress",
+                "--no-report",
+            ]
+        )
+        == 0
+    )
     rows = [json.loads(line) for line in (out / "runs.jsonl").read_text().splitlines()]
     assert len(rows) == 2 and all(r["goals"] == "pose" and r["pose_error_m"] <= 1e-3 for r in rows)

@@ -44,8 +44,14 @@ def _angle(Ra: np.ndarray, Rb: np.ndarray) -> float:
 def test_parse_delta_reads_keys_and_refuses_bad_ones():
     dp, w = parse_delta("dz=-0.1, dx=0.02; rz=0.3")
     assert dp.tolist() == [0.02, 0.0, -0.1] and w.tolist() == [0.0, 0.0, 0.3]
-    for bad, words in (("dq=1", "dx, dy, dz"), ("dz=1,dz=2", "twice"), ("dz=abc", "number"), ("dz=0", "nothing"),
-                       ("", "key=value"), ("dz=nan", "finite")):
+    for bad, words in (
+        ("dq=1", "dx, dy, dz"),
+        ("dz=1,dz=2", "twice"),
+        ("dz=abc", "number"),
+        ("dz=0", "nothing"),
+        ("", "key=value"),
+        ("dz=nan", "finite"),
+    ):
         with pytest.raises(InvalidParameterError, match=words):
             parse_delta(bad)
 
@@ -90,8 +96,10 @@ def test_straight_move_down_stays_on_the_line(table, panda):
     steps = np.abs(np.diff(res.path, axis=0)).max(axis=1)
     assert steps.max() <= settings.max_joint_step  # no flip: bounded joint change between waypoints
     # dense, independent look between the waypoints: Pinocchio FK and MuJoCo collision on a 1 mm grid of joint motion
-    dense = np.concatenate([np.linspace(x, y, 40, endpoint=False) for x, y in zip(res.path[:-1], res.path[1:], strict=False)]
-                           + [res.path[-1:]])
+    dense = np.concatenate(
+        [np.linspace(x, y, 40, endpoint=False) for x, y in zip(res.path[:-1], res.path[1:], strict=False)]
+        + [res.path[-1:]]
+    )
     for q in dense:
         p, R = frame_pose(panda, q)
         assert _line_distance(p, a, b) <= 1e-3 and _angle(R0, R) <= 0.01
@@ -209,8 +217,10 @@ def test_tool_axes_move_along_the_hand(table, panda):
 
 def test_cli_cartesian(tmp_path, capsys):
     out = tmp_path / "move.json"
-    assert cli_main(["plan", "--scene", "table", "--cartesian", "dz=-0.1", "--playback", "kinematic",
-                     "--json", str(out)]) == 0
+    assert (
+        cli_main(["plan", "--scene", "table", "--cartesian", "dz=-0.1", "--playback", "kinematic", "--json", str(out)])
+        == 0
+    )
     data = json.loads(out.read_text())
     assert data["reason"] == "completed" and data["fraction"] == 1.0 and data["max_position_error_m"] <= 1e-3
     assert cli_main(["plan", "--scene", "table", "--cartesian", "dx=0.6", "--playback", "none"]) == 1

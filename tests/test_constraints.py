@@ -45,14 +45,19 @@ def test_constraint_errors_and_corrections():
     assert box.error(np.array([1.5, 0.5, 0.5]), np.eye(3)) == pytest.approx(0.5)
     assert box.correction(np.array([0.5, 0.5, 0.5]), np.eye(3), 0.01) is None
     assert np.allclose(box.correction(np.array([1.5, 0.5, 0.5]), np.eye(3), 0.01), [-0.51, 0, 0])
-    for bad in (lambda: OrientationConstraint(axis=(0, 0, 0)), lambda: OrientationConstraint(tolerance=4.0),
-                lambda: PositionConstraint((0, 0, 0), (1, -1, 1))):
+    for bad in (
+        lambda: OrientationConstraint(axis=(0, 0, 0)),
+        lambda: OrientationConstraint(tolerance=4.0),
+        lambda: PositionConstraint((0, 0, 0), (1, -1, 1)),
+    ):
         with pytest.raises(InvalidParameterError):
             bad()
 
 
 def test_projection_lands_on_the_constraint(panda):
-    cs = constrain(build_space(panda, load_scene("empty")), LEVEL, PositionConstraint((0.3, -0.3, 0.3), (0.6, 0.3, 0.7)))
+    cs = constrain(
+        build_space(panda, load_scene("empty")), LEVEL, PositionConstraint((0.3, -0.3, 0.3), (0.6, 0.3, 0.7))
+    )
     rng = np.random.default_rng(0)
     landed = 0
     for _ in range(40):
@@ -91,9 +96,17 @@ def test_planning_keeps_the_hand_level_through_every_stage(panda):
         assert max(_tilt(panda, q) for q in dense) <= 0.1 + 1e-9, stage
     final = densify(r.path, 0.01)
     assert max(_tilt(panda, q) for q in final) <= 0.1 + 1e-9
-    assert build_space(panda, load_scene("table")).states_valid(final)  # and collision-free without the constraint's help
-    free = plan(space=build_space(panda, load_scene("table")), start=start, goal=goal, seed=0, playback=None,
-                time_parameterization=None)
+    assert build_space(panda, load_scene("table")).states_valid(
+        final
+    )  # and collision-free without the constraint's help
+    free = plan(
+        space=build_space(panda, load_scene("table")),
+        start=start,
+        goal=goal,
+        seed=0,
+        playback=None,
+        time_parameterization=None,
+    )
     assert free.solved and max(_tilt(panda, q) for q in densify(free.path, 0.01)) > 0.1  # the constraint mattered
 
 

@@ -42,23 +42,27 @@ def test_a_blocked_move_fails_with_its_reason(tmp_path):
 
 def test_a_failed_task_stage_is_named(tmp_path):
     task = tmp_path / "t.toml"
-    task.write_text('robot = "panda"\nscene = "pick_place"\n[[stages]]\nkind = "cartesian"\nname = "shove"\n'
-                    'move = "dx=0.5"\n')
+    task.write_text(
+        'robot = "panda"\nscene = "pick_place"\n[[stages]]\nkind = "cartesian"\nname = "shove"\nmove = "dx=0.5"\n'
+    )
     suite = load_suite(_suite(tmp_path, '[[queries]]\ntask = "t.toml"\n'))
     report = run_suite(suite)
     (out,) = report.outcomes
     assert not out.passed and "stage 'shove' (cartesian) failed: collision" in out.reasons[0]
 
 
-@pytest.mark.parametrize("query, words", [
-    ('start = "home"\ngoal = "home"\ncartesian = "dz=0.1"\n', "one of goal, cartesian, task"),
-    ('start = "home"\n', "one of goal, cartesian, task"),
-    ('start = "home"\ncartesian = "dq=1"\n', "dx, dy, dz"),
-    ('start = "home"\ncartesian = "dz=0.1"\ncartesian_axes = "hand"\n', "world"),
-    ('start = "home"\ngoal = "home"\ncartesian_axes = "tool"\n', "cartesian query only"),
-    ('task = "nowhere.toml"\n', "task"),
-    ('start = "home"\ntask = "pick_place"\n', "starts where its task file says"),
-])
+@pytest.mark.parametrize(
+    "query, words",
+    [
+        ('start = "home"\ngoal = "home"\ncartesian = "dz=0.1"\n', "one of goal, cartesian, task"),
+        ('start = "home"\n', "one of goal, cartesian, task"),
+        ('start = "home"\ncartesian = "dq=1"\n', "dx, dy, dz"),
+        ('start = "home"\ncartesian = "dz=0.1"\ncartesian_axes = "hand"\n', "world"),
+        ('start = "home"\ngoal = "home"\ncartesian_axes = "tool"\n', "cartesian query only"),
+        ('task = "nowhere.toml"\n', "task"),
+        ('start = "home"\ntask = "pick_place"\n', "starts where its task file says"),
+    ],
+)
 def test_bad_queries_name_the_field(tmp_path, query, words):
     with pytest.raises(SuiteFileError, match=words):
         load_suite(_suite(tmp_path, "[[queries]]\n" + query))

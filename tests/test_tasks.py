@@ -47,7 +47,10 @@ def test_pick_place_every_stage_from_where_the_last_ended(picked):
     bottom = parcel.pos[2] - parcel.half_extents[2]
     top = table.pos[2] + table.half_extents[2]
     assert bottom - top == pytest.approx(0.004, abs=1e-3)
-    assert abs(parcel.pos[0] - table.pos[0]) < table.half_extents[0] and abs(parcel.pos[1] - table.pos[1]) < table.half_extents[1]
+    assert (
+        abs(parcel.pos[0] - table.pos[0]) < table.half_extents[0]
+        and abs(parcel.pos[1] - table.pos[1]) < table.half_extents[1]
+    )
 
 
 def test_pick_place_motion_is_free_in_each_stage_scene(picked):
@@ -68,8 +71,9 @@ def test_pick_place_playback_touches_only_what_is_allowed(picked):
     assert all(c.allowed or not c.with_obstacle for c in pb.contacts)
     assert pb.self_contacts == 0
     assert [name for name, _ in picked.playbacks] == [s.name for s in picked.stages if s.trajectory is not None]
-    assert picked.trajectory.duration == pytest.approx(sum(s.trajectory.duration for s in picked.stages
-                                                           if s.trajectory is not None), abs=1e-6)
+    assert picked.trajectory.duration == pytest.approx(
+        sum(s.trajectory.duration for s in picked.stages if s.trajectory is not None), abs=1e-6
+    )
 
 
 def test_pick_place_recording_shows_the_parcel_where_it_is(picked, tmp_path):
@@ -89,8 +93,12 @@ def test_pick_place_recording_shows_the_parcel_where_it_is(picked, tmp_path):
 
 
 def test_a_failed_stage_names_itself_and_keeps_the_earlier_ones():
-    task = Task("panda", "pick_place", "home", (MoveStage("pre-grasp", "pre_grasp"),
-                                                CartesianStage("approach", "dz=0.3", axes="tool")))  # no grasp contact
+    task = Task(
+        "panda",
+        "pick_place",
+        "home",
+        (MoveStage("pre-grasp", "pre_grasp"), CartesianStage("approach", "dz=0.3", axes="tool")),
+    )  # no grasp contact
     res = run_task(task, playback=None)
     assert not res.solved and res.failed == "approach"
     assert [s.solved for s in res.stages] == [True, False]
@@ -115,10 +123,12 @@ def test_bad_task_files_are_refused_before_work(tmp_path):
         load_task(_write(tmp_path, head + '[[stages]]\nkind = "detach"\nname = "a"\nobject = "x"\n' * 2))
     with pytest.raises(SceneFileError, match="stages"):
         load_task(_write(tmp_path, head))
-    bad = [(head + '[[stages]]\nkind = "detach"\nname = "a"\nobject = "parcel"\n', "held object"),  # never attached
-           (head + '[[stages]]\nkind = "attach"\nname = "a"\nobject = "crate"\n', "obstacle to attach"),
-           (head + '[[stages]]\nkind = "move"\nname = "a"\ngoal = "nowhere"\n', "configuration or pose"),
-           (head + '[[stages]]\nkind = "cartesian"\nname = "a"\nmove = "dz=0.1"\nallow = ["ghost"]\n', "allow")]
+    bad = [
+        (head + '[[stages]]\nkind = "detach"\nname = "a"\nobject = "parcel"\n', "held object"),  # never attached
+        (head + '[[stages]]\nkind = "attach"\nname = "a"\nobject = "crate"\n', "obstacle to attach"),
+        (head + '[[stages]]\nkind = "move"\nname = "a"\ngoal = "nowhere"\n', "configuration or pose"),
+        (head + '[[stages]]\nkind = "cartesian"\nname = "a"\nmove = "dz=0.1"\nallow = ["ghost"]\n', "allow"),
+    ]
     for text, words in bad:
         with pytest.raises(UnknownNameError, match=words):
             run_task(load_task(_write(tmp_path, text)), playback=None)

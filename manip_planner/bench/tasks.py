@@ -119,7 +119,7 @@ def pose_goal_of(space: PlanningSpace, q_goal: np.ndarray) -> PoseGoal:
                               orientation_tolerance=POSE_GOAL_TOLERANCES[1])
 
 
-def _pose_end(space: PlanningSpace, goal: PoseGoal, outcome: Outcome) -> tuple[np.ndarray | None, dict]:
+def _pose_end(space: PlanningSpace, goal: PoseGoal, outcome: Outcome) -> tuple[np.ndarray | None, dict[str, object]]:
     """Where a pose-goal run ended and its pose error there (Pinocchio): the end counts as the goal only if it
     is within the goal's tolerances (else the independent check finds the path not joining the goal)."""
     if outcome.path is None or len(outcome.path) == 0:
@@ -196,7 +196,8 @@ def run_task(task: BenchTask) -> list[dict]:
     free = space.with_padding(0.0) if hasattr(space, "with_padding") else space  # a start within the padding departs
     valid = bool(free.is_valid(start) and free.is_valid(goal))
     tp = time_parameterizer(space) if task.time_param else None
-    target = pose_goal_of(space, goal) if task.goals == "pose" else goal
+    pose_goal = pose_goal_of(space, goal) if task.goals == "pose" else None
+    target = goal if pose_goal is None else pose_goal
     try:
         outcomes = groups.run_group(task.group, problem, space, start, target, task.run_seed, task.time_limit)
     except ompl_adapter.OMPLUnavailableError:
@@ -207,9 +208,10 @@ def run_task(task: BenchTask) -> list[dict]:
     records = []
     for s, o in zip(task.group, outcomes, strict=True):
         rec_ident = {**ident, "planner": s.label, "planner_kind": s.kind, "started_at": time.time()}
-        end, pose = goal, {}
-        if task.goals == "pose":
-            reached, pose = _pose_end(space, target, o)
+        end: np.ndarray = goal
+        pose: dict[str, object] = {}
+        if pose_goal is not None:
+            reached, pose = _pose_end(space, pose_goal, o)
             end = reached if reached is not None else goal
         try:
             rec = evaluate(o, space, start, end, task.time_limit, rec_ident, valid, tp, task.independent_factor)

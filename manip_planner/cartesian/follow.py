@@ -78,8 +78,17 @@ class CartesianSettings:
     ik_damping: float = 1e-6
 
     def __post_init__(self) -> None:
-        for name in ("max_step", "min_step", "max_joint_step", "max_deviation", "max_angle_deviation",
-                     "ik_position_tolerance", "ik_orientation_tolerance", "ik_max_step", "ik_damping"):
+        for name in (
+            "max_step",
+            "min_step",
+            "max_joint_step",
+            "max_deviation",
+            "max_angle_deviation",
+            "ik_position_tolerance",
+            "ik_orientation_tolerance",
+            "ik_max_step",
+            "ik_damping",
+        ):
             check_positive(name, getattr(self, name))
         if self.min_step > self.max_step:
             raise InvalidParameterError(f"min_step ({self.min_step}) must not exceed max_step ({self.max_step})")
@@ -122,10 +131,19 @@ class CartesianResult:
         return self.reason is StopReason.COMPLETED
 
     def summary(self) -> dict[str, object]:
-        return {"reason": self.reason.value, "fraction": self.fraction, "completed": self.completed,
-                "waypoints": int(len(self.path)), "frame": self.frame, "padding_m": self.padding,
-                "length_m": self.cartesian.length, "message": self.message, "time_s": self.time,
-                "stats": dict(self.stats), "path": self.path.tolist()}
+        return {
+            "reason": self.reason.value,
+            "fraction": self.fraction,
+            "completed": self.completed,
+            "waypoints": int(len(self.path)),
+            "frame": self.frame,
+            "padding_m": self.padding,
+            "length_m": self.cartesian.length,
+            "message": self.message,
+            "time_s": self.time,
+            "stats": dict(self.stats),
+            "path": self.path.tolist(),
+        }
 
 
 class _Tracker:
@@ -153,13 +171,16 @@ class _Tracker:
         s, m, d, fid = self.s, self.model, self.data, self.fid
         q = q0.copy()
         free = np.ones(len(q), dtype=bool)  # joints not held at a limit (an active set: a joint the step pushes
-        history: list[float] = []           # past its limit is fixed there, and the others solve without it)
+        history: list[float] = []  # past its limit is fixed there, and the others solve without it)
         for k in range(s.ik_iterations + 1):
             J = pin.computeFrameJacobian(m, d, q, fid, pin.LOCAL_WORLD_ALIGNED)
             M = d.oMf[fid]
             ep = p - M.translation
             eo = pin.log3(R @ M.rotation.T)
-            if math.sqrt(float(ep @ ep)) <= s.ik_position_tolerance and math.sqrt(float(eo @ eo)) <= s.ik_orientation_tolerance:
+            if (
+                math.sqrt(float(ep @ ep)) <= s.ik_position_tolerance
+                and math.sqrt(float(eo @ eo)) <= s.ik_orientation_tolerance
+            ):
                 return q, True
             e = np.concatenate([ep, eo])
             ee = float(e @ e)
@@ -169,11 +190,12 @@ class _Tracker:
             self.iterations += 1
             for _ in range(len(q)):
                 Jf = J[:, free]
-                dqf = _posv(Jf.T @ Jf + (0.1 * ee + s.ik_damping) * self.eye[: Jf.shape[1], : Jf.shape[1]],
-                            Jf.T @ e)[1]
+                dqf = _posv(Jf.T @ Jf + (0.1 * ee + s.ik_damping) * self.eye[: Jf.shape[1], : Jf.shape[1]], Jf.T @ e)[1]
                 dq = np.zeros(len(q))
                 dq[free] = dqf
-                blocked = free & (((q + dq) < self.lo) & (q <= self.lo + 1e-9) | ((q + dq) > self.hi) & (q >= self.hi - 1e-9))
+                blocked = free & (
+                    ((q + dq) < self.lo) & (q <= self.lo + 1e-9) | ((q + dq) > self.hi) & (q >= self.hi - 1e-9)
+                )
                 if not blocked.any() or blocked.sum() == free.sum():
                     break
                 free &= ~blocked
@@ -188,8 +210,17 @@ class _Tracker:
         return np.flatnonzero((q <= self.lo + 1e-6) | (q >= self.hi - 1e-6)).tolist()
 
 
-def _leaves_path(tr: _Tracker, path: CartesianPath, qa: np.ndarray, qb: np.ndarray, sa: float, sb: float,
-                 pa: np.ndarray, Ra: np.ndarray, pb: np.ndarray) -> bool:
+def _leaves_path(
+    tr: _Tracker,
+    path: CartesianPath,
+    qa: np.ndarray,
+    qb: np.ndarray,
+    sa: float,
+    sb: float,
+    pa: np.ndarray,
+    Ra: np.ndarray,
+    pb: np.ndarray,
+) -> bool:
     """True when the straight motion ``qa -> qb`` leaves the path between ``sa`` and ``sb`` (poses ``pa, Ra`` and
     ``pb``) by more than the tolerances at one of the interior check points."""
     st = tr.s
@@ -210,8 +241,14 @@ def _leaves_path(tr: _Tracker, path: CartesianPath, qa: np.ndarray, qb: np.ndarr
     return False
 
 
-def follow(space, start: np.ndarray, path: CartesianPath, *, frame: str | None = None,
-           settings: CartesianSettings | None = None) -> CartesianResult:
+def follow(
+    space,
+    start: np.ndarray,
+    path: CartesianPath,
+    *,
+    frame: str | None = None,
+    settings: CartesianSettings | None = None,
+) -> CartesianResult:
     """Follow ``path`` with ``frame`` (default: the end effector) from configuration ``start``.
 
     The path must begin at the frame's pose at ``start`` (build it from that pose, e.g. with
@@ -232,10 +269,17 @@ def follow(space, start: np.ndarray, path: CartesianPath, *, frame: str | None =
     perr = float(np.linalg.norm(p0 - path.positions[0]))
     oerr = math.acos(min(1.0, max(-1.0, (float(np.trace(path.rotations[0].T @ R0)) - 1.0) / 2.0)))
     if perr > 1e-3 or oerr > 1e-2:
-        raise InvalidParameterError(f"the Cartesian path must begin at {frame}'s pose at the start; it is "
-                                    f"{perr:.4f} m and {oerr:.4f} rad away")
-    stats = {"steps": 0, "motion_checks": 0, "refused_ik": 0, "refused_jump": 0, "refused_deviation": 0,
-             "refused_collision": 0}
+        raise InvalidParameterError(
+            f"the Cartesian path must begin at {frame}'s pose at the start; it is {perr:.4f} m and {oerr:.4f} rad away"
+        )
+    stats = {
+        "steps": 0,
+        "motion_checks": 0,
+        "refused_ik": 0,
+        "refused_jump": 0,
+        "refused_deviation": 0,
+        "refused_collision": 0,
+    }
     check = space
     if not space.is_valid(q) and space.padding > 0:
         check = space.with_padding(departure_floor(space, np.stack([q, q])))
@@ -246,8 +290,9 @@ def follow(space, start: np.ndarray, path: CartesianPath, *, frame: str | None =
         P = np.array(waypoints)
         P.setflags(write=False)
         frac = 1.0 if reason is StopReason.COMPLETED else min(1.0, ss[-1] / path.length)
-        return CartesianResult(reason, frac, P, np.array(ss), path, frame, check.padding, message,
-                               time.perf_counter() - t0, stats)
+        return CartesianResult(
+            reason, frac, P, np.array(ss), path, frame, check.padding, message, time.perf_counter() - t0, stats
+        )
 
     if not check.is_valid(q):
         stats["start_invalid"] = 1
@@ -269,12 +314,20 @@ def follow(space, start: np.ndarray, path: CartesianPath, *, frame: str | None =
             limited = tr.at_limit(q1)
             kind = StopReason.JOINT_LIMIT if limited else StopReason.UNREACHABLE
             names = ", ".join(robot.joint_names[i] for i in limited)
-            why = (f"IK stalls with {names} at its limit for the pose at {s1:.4f} m" if limited
-                   else f"IK finds no configuration within the limits for the pose at {s1:.4f} m")
+            why = (
+                f"IK stalls with {names} at its limit for the pose at {s1:.4f} m"
+                if limited
+                else f"IK finds no configuration within the limits for the pose at {s1:.4f} m"
+            )
         elif float(np.max(np.abs(q1 - q))) > st.max_joint_step:
             stats["refused_jump"] += 1
-            kind, why = StopReason.JUMP, (f"the joints jump {float(np.max(np.abs(q1 - q))):.3f} rad "
-                                          f"(> {st.max_joint_step} rad) on a {s1 - s:.4f} m step at {s:.4f} m")
+            kind, why = (
+                StopReason.JUMP,
+                (
+                    f"the joints jump {float(np.max(np.abs(q1 - q))):.3f} rad "
+                    f"(> {st.max_joint_step} rad) on a {s1 - s:.4f} m step at {s:.4f} m"
+                ),
+            )
         elif _leaves_path(tr, path, q, q1, s, s1, pa, Ra, p):
             stats["refused_deviation"] += 1
             kind, why = StopReason.JUMP, f"the joint motion leaves the line on a {s1 - s:.4f} m step at {s:.4f} m"

@@ -63,8 +63,9 @@ class CartesianPath:
 
     def __post_init__(self) -> None:
         if self.orientation not in ORIENTATION_MODES:
-            raise InvalidParameterError(f"orientation must be one of {', '.join(ORIENTATION_MODES)}, "
-                                        f"got {self.orientation!r}")
+            raise InvalidParameterError(
+                f"orientation must be one of {', '.join(ORIENTATION_MODES)}, got {self.orientation!r}"
+            )
         check_positive("rotation_scale", self.rotation_scale)
         P = np.asarray(self.positions, dtype=float)
         if P.ndim != 2 or P.shape[1] != 3 or len(P) < 2 or not np.all(np.isfinite(P)):
@@ -79,15 +80,27 @@ class CartesianPath:
         seg = np.linalg.norm(np.diff(P, axis=0), axis=1) + self.rotation_scale * np.linalg.norm(axes, axis=1)
         if float(seg.sum()) <= 1e-9:
             raise InvalidParameterError("a Cartesian path must move: every pose is the same")
-        for name, v in (("positions", P), ("rotations", Rs), ("_axes", axes), ("_cum", np.concatenate([[0.0], np.cumsum(seg)]))):
+        for name, v in (
+            ("positions", P),
+            ("rotations", Rs),
+            ("_axes", axes),
+            ("_cum", np.concatenate([[0.0], np.cumsum(seg)])),
+        ):
             v.setflags(write=False)
             object.__setattr__(self, name, v)
 
     # ------------------------------------------------------------ construction
     @classmethod
-    def line(cls, position: Sequence[float] | np.ndarray, rotation: np.ndarray, translation: Sequence[float] | np.ndarray,
-             rotation_vector: Sequence[float] | np.ndarray = (0.0, 0.0, 0.0), *, orientation: str | None = None,
-             rotation_scale: float = DEFAULT_ROTATION_SCALE) -> CartesianPath:
+    def line(
+        cls,
+        position: Sequence[float] | np.ndarray,
+        rotation: np.ndarray,
+        translation: Sequence[float] | np.ndarray,
+        rotation_vector: Sequence[float] | np.ndarray = (0.0, 0.0, 0.0),
+        *,
+        orientation: str | None = None,
+        rotation_scale: float = DEFAULT_ROTATION_SCALE,
+    ) -> CartesianPath:
         """One straight move from a pose by ``translation`` (m, world) and ``rotation_vector`` (rad,
         world axes, about the frame's origin; its angle below pi). ``orientation`` defaults to ``"hold"`` without a
         rotation and ``"slerp"`` with one."""
@@ -96,8 +109,10 @@ class CartesianPath:
         w = np.asarray(finite_vector("rotation vector", rotation_vector, 3))
         R0 = _rotation(rotation, "rotation")
         if float(np.linalg.norm(w)) >= math.pi - 1e-6:
-            raise InvalidParameterError(f"a rotation of {float(np.linalg.norm(w)):.3f} rad is not below pi: the "
-                                        "orientation would turn the short way; give intermediate poses instead")
+            raise InvalidParameterError(
+                f"a rotation of {float(np.linalg.norm(w)):.3f} rad is not below pi: the "
+                "orientation would turn the short way; give intermediate poses instead"
+            )
         mode = orientation or ("slerp" if np.any(w) else "hold")
         if mode == "hold" and np.any(w):
             raise InvalidParameterError("orientation 'hold' cannot rotate the frame; use 'slerp' with a rotation")
@@ -105,8 +120,15 @@ class CartesianPath:
         return cls(np.stack([p0, p0 + dp]), np.stack([R0, R1]), mode, rotation_scale)
 
     @classmethod
-    def through(cls, position: Sequence[float] | np.ndarray, rotation: np.ndarray, poses: Sequence[object], *,
-                orientation: str = "slerp", rotation_scale: float = DEFAULT_ROTATION_SCALE) -> CartesianPath:
+    def through(
+        cls,
+        position: Sequence[float] | np.ndarray,
+        rotation: np.ndarray,
+        poses: Sequence[object],
+        *,
+        orientation: str = "slerp",
+        rotation_scale: float = DEFAULT_ROTATION_SCALE,
+    ) -> CartesianPath:
         """From a pose through ``poses`` (:class:`PoseGoal` objects or ``(position, quaternion w,x,y,z)`` pairs)."""
         if not isinstance(poses, (list, tuple)) or not poses:
             raise InvalidParameterError(f"poses must be a non-empty list of poses, got {poses!r}")
@@ -114,10 +136,11 @@ class CartesianPath:
         for i, pose in enumerate(poses):
             if not isinstance(pose, PoseGoal):
                 try:
-                    pos, quat = pose  # type: ignore[misc]
+                    pos, quat = pose
                 except (TypeError, ValueError):
-                    raise InvalidParameterError(f"pose {i} must be a PoseGoal or (position, quaternion), "
-                                                f"got {pose!r}") from None
+                    raise InvalidParameterError(
+                        f"pose {i} must be a PoseGoal or (position, quaternion), got {pose!r}"
+                    ) from None
                 pose = PoseGoal(tuple(pos), tuple(quat))
             P.append(np.asarray(pose.position))
             Rs.append(pose.rotation)
@@ -151,8 +174,10 @@ class CartesianPath:
         ``(M, 3)`` and rotations ``(M, 3, 3)``."""
         check_positive("spacing", spacing)
         cum = self._cum  # type: ignore[attr-defined]
-        ss = [np.linspace(cum[i], cum[i + 1], max(2, int(math.ceil((cum[i + 1] - cum[i]) / spacing)) + 1))[:-1]
-              for i in range(len(cum) - 1)]
+        ss = [
+            np.linspace(cum[i], cum[i + 1], max(2, int(math.ceil((cum[i + 1] - cum[i]) / spacing)) + 1))[:-1]
+            for i in range(len(cum) - 1)
+        ]
         s = np.concatenate([*ss, cum[-1:]])
         poses = [self.pose_at(x) for x in s]
         return s, np.stack([p for p, _ in poses]), np.stack([R for _, R in poses])
@@ -200,7 +225,9 @@ def parse_delta(text: str) -> tuple[np.ndarray, np.ndarray]:
             that is not a finite number, or a move of zero.
     """
     if not isinstance(text, str) or not text.strip():
-        raise InvalidParameterError(f"a Cartesian move must be 'key=value' pairs ({', '.join(DELTA_KEYS)}), got {text!r}")
+        raise InvalidParameterError(
+            f"a Cartesian move must be 'key=value' pairs ({', '.join(DELTA_KEYS)}), got {text!r}"
+        )
     values: dict[str, float] = {}
     for part in (p.strip() for p in text.replace(";", ",").split(",")):
         if not part:
@@ -208,14 +235,18 @@ def parse_delta(text: str) -> tuple[np.ndarray, np.ndarray]:
         key, eq, val = part.partition("=")
         key = key.strip().lower()
         if not eq or key not in DELTA_KEYS:
-            raise InvalidParameterError(f"Cartesian move {text!r}: {part!r} is not key=value with a key among "
-                                        f"{', '.join(DELTA_KEYS)} (dx, dy, dz in m; rx, ry, rz in rad)")
+            raise InvalidParameterError(
+                f"Cartesian move {text!r}: {part!r} is not key=value with a key among "
+                f"{', '.join(DELTA_KEYS)} (dx, dy, dz in m; rx, ry, rz in rad)"
+            )
         if key in values:
             raise InvalidParameterError(f"Cartesian move {text!r}: {key} is given twice")
         try:
             v = float(val)
         except ValueError:
-            raise InvalidParameterError(f"Cartesian move {text!r}: {key} must be a number, got {val.strip()!r}") from None
+            raise InvalidParameterError(
+                f"Cartesian move {text!r}: {key} must be a number, got {val.strip()!r}"
+            ) from None
         if not math.isfinite(v):
             raise InvalidParameterError(f"Cartesian move {text!r}: {key} must be finite, got {val.strip()!r}")
         values[key] = v

@@ -10,7 +10,8 @@
 
 The stages: :func:`~manip_planner.cartesian.follow.follow` (IK along the path, each step certified);
 the achieved waypoints re-checked discretely at 1/4 of the space's resolution (the independent check of
-planned paths); time parameterisation of the achieved part (:func:`manip_planner.execution.trajectory.time_parameterize`);
+planned paths); time parameterisation of the achieved part
+(:func:`manip_planner.execution.trajectory.time_parameterize`);
 its positions checked for collisions (:func:`manip_planner.api.trajectory_free`) and their frame poses
 against the path at ``check_rate`` Hz (Pinocchio); a spline that fails either is replaced by the exact
 polyline (:func:`~manip_planner.execution.trajectory.stop_and_go`); then MuJoCo playback. A partial move keeps
@@ -24,6 +25,7 @@ import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -40,6 +42,9 @@ from manip_planner.robot.loader import Robot, load_robot
 from manip_planner.scene.scene import Scene, load_scene
 from manip_planner.spaces.arm import ArmSpace
 
+#: The default trajectory and playback settings (one instance each: settings objects are frozen).
+DEFAULT_TIMING = TimeParameterization()
+DEFAULT_PLAYBACK = PDPlayback()
 #: Largest pose error (m, rad) of the timed trajectory to the path before it falls back to stop-and-go.
 TRAJECTORY_POSITION_TOLERANCE = 1e-3
 TRAJECTORY_ORIENTATION_TOLERANCE = 0.01
@@ -54,18 +59,27 @@ def frame_pose(robot: Robot, q: np.ndarray, frame: str | None = None) -> tuple[n
         UnknownNameError: unknown frame (valid frames listed).
     """
     frame = robot.ee_frame if frame is None else frame
-    names = [f.name for f in robot.model.frames]
+    model: Any = robot.model
+    names = [f.name for f in model.frames]
     if frame not in names:
         raise UnknownNameError(f"{robot.name} frame", frame, names)
-    data = robot.model.createData()
-    pin.framesForwardKinematics(robot.model, data, np.asarray(q, dtype=float))
-    M = data.oMf[int(robot.model.getFrameId(frame))]
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, np.asarray(q, dtype=float))
+    M = data.oMf[int(model.getFrameId(frame))]
     return np.array(M.translation), np.array(M.rotation)
 
 
-def path_from(robot: Robot, q: np.ndarray, *, move: str | Sequence[float] | None = None,
-              rotation: Sequence[float] | None = None, poses: Sequence[object] | None = None,
-              frame: str | None = None, orientation: str | None = None, in_frame: bool = False) -> CartesianPath:
+def path_from(
+    robot: Robot,
+    q: np.ndarray,
+    *,
+    move: str | Sequence[float] | None = None,
+    rotation: Sequence[float] | None = None,
+    poses: Sequence[object] | None = None,
+    frame: str | None = None,
+    orientation: str | None = None,
+    in_frame: bool = False,
+) -> CartesianPath:
     """The Cartesian path from ``frame``'s pose at ``q``: a relative ``move`` (``"dz=-0.1,rz=0.2"`` or a
     translation ``(dx, dy, dz)`` m with ``rotation`` ``(rx, ry, rz)`` rad), or a list of ``poses``.
     ``in_frame``: the move's axes are the frame's own (the tool's z for an approach), not the world's.
@@ -145,8 +159,10 @@ class CartesianPlan:
         """Whether the timed trajectory stays within 1 mm / 0.01 rad of the path (``None``: no trajectory)."""
         if self.trajectory is None:
             return None
-        return (self.max_position_error <= TRAJECTORY_POSITION_TOLERANCE
-                and self.max_orientation_error <= TRAJECTORY_ORIENTATION_TOLERANCE)
+        return (
+            self.max_position_error <= TRAJECTORY_POSITION_TOLERANCE
+            and self.max_orientation_error <= TRAJECTORY_ORIENTATION_TOLERANCE
+        )
 
     @property
     def path(self) -> np.ndarray:
@@ -165,31 +181,45 @@ class CartesianPlan:
     playback_status = None
 
     def summary(self) -> dict[str, object]:
-        return {"kind": "cartesian", **self.move.summary(), "robot": self.robot.name, "scene": self.scene.name,
-                "joint_names": list(self.robot.joint_names), "completed": self.completed,
-                "trajectory": None if self.trajectory is None else {**self.trajectory.summary(),
-                                                                    "collision_free": self.trajectory_valid},
-                "max_position_error_m": self.max_position_error, "max_orientation_error_rad": self.max_orientation_error,
-                "playback": None if self.playback is None else self.playback.summary(),
-                "timings": dict(self.timings), "message": self.message}
+        return {
+            "kind": "cartesian",
+            **self.move.summary(),
+            "robot": self.robot.name,
+            "scene": self.scene.name,
+            "joint_names": list(self.robot.joint_names),
+            "completed": self.completed,
+            "trajectory": None
+            if self.trajectory is None
+            else {**self.trajectory.summary(), "collision_free": self.trajectory_valid},
+            "max_position_error_m": self.max_position_error,
+            "max_orientation_error_rad": self.max_orientation_error,
+            "playback": None if self.playback is None else self.playback.summary(),
+            "timings": dict(self.timings),
+            "message": self.message,
+        }
 
 
 def pose_errors(robot: Robot, frame: str, path: CartesianPath, positions: np.ndarray) -> tuple[float, float]:
     """Largest position (m) and orientation (rad) error to ``path`` of ``frame`` at each joint configuration of
     ``positions`` ``(T, dof)`` (Pinocchio forward kinematics; :meth:`CartesianPath.deviation`)."""
-    data = robot.model.createData()
-    fid = int(robot.model.getFrameId(frame))
+    model: Any = robot.model
+    data = model.createData()
+    fid = int(model.getFrameId(frame))
     P = np.empty((len(positions), 3))
     Rs = np.empty((len(positions), 3, 3))
     for k, q in enumerate(positions):
-        pin.framesForwardKinematics(robot.model, data, q)
+        pin.framesForwardKinematics(model, data, q)
         P[k], Rs[k] = data.oMf[fid].translation, data.oMf[fid].rotation
     pe, oe = path.deviation(P, Rs)
     return float(pe.max()), float(oe.max())
 
 
-def time_move(space: ArmSpace, move: CartesianResult, settings: TimeParameterization = TimeParameterization(),
-              check_rate: float = POSE_CHECK_RATE) -> tuple[Trajectory, bool, float, float, str, dict[str, float]]:
+def time_move(
+    space: ArmSpace,
+    move: CartesianResult,
+    settings: TimeParameterization = DEFAULT_TIMING,
+    check_rate: float = POSE_CHECK_RATE,
+) -> tuple[Trajectory, bool, float, float, str, dict[str, float]]:
     """The timed trajectory of a move's waypoints: TOPP-RA's spline, or the exact polyline when the spline
     collides or leaves the path by more than 1 mm / 0.01 rad. Returns it with its collision verdict, its
     largest pose errors (m, rad, at ``check_rate`` Hz), a message and the stage times."""
@@ -234,10 +264,17 @@ def as_plan_result(move: CartesianResult, start: np.ndarray, verified: bool) -> 
         status = Status.VERIFICATION_FAILED
     else:  # not one step: the start is in collision, or the path cannot be entered from it
         status = Status.INVALID_START if move.stats.get("start_invalid") else Status.INVALID_GOAL
-    return PlanResult(status,
-                      "cartesian", np.asarray(start, float), np.asarray(move.path[-1], float),
-                      paths={"cartesian": move.path}, path=move.path if ok else None,
-                      stage_times={"cartesian": move.time}, message=msg, verified=ok)
+    return PlanResult(
+        status,
+        "cartesian",
+        np.asarray(start, float),
+        np.asarray(move.path[-1], float),
+        paths={"cartesian": move.path},
+        path=move.path if ok else None,
+        stage_times={"cartesian": move.time},
+        message=msg,
+        verified=ok,
+    )
 
 
 def plan_cartesian(
@@ -254,8 +291,8 @@ def plan_cartesian(
     space: ArmSpace | None = None,
     padding: float | None = None,
     settings: CartesianSettings | None = None,
-    time_parameterization: TimeParameterization | None = TimeParameterization(),
-    playback: PDPlayback | KinematicPlayback | None = PDPlayback(),
+    time_parameterization: TimeParameterization | None = DEFAULT_TIMING,
+    playback: PDPlayback | KinematicPlayback | None = DEFAULT_PLAYBACK,
 ) -> CartesianPlan:
     """Move ``frame`` (default: the end effector) along a straight line or through poses from ``start``.
 
@@ -283,8 +320,16 @@ def plan_cartesian(
     if padding is not None:
         space = space.with_padding(padding)
     q0 = space.configuration(start, "start")
-    path = path_from(space.robot, q0, move=move, rotation=rotation, poses=poses, frame=frame,
-                     orientation=orientation, in_frame=in_frame)
+    path = path_from(
+        space.robot,
+        q0,
+        move=move,
+        rotation=rotation,
+        poses=poses,
+        frame=frame,
+        orientation=orientation,
+        in_frame=in_frame,
+    )
     if time_parameterization is not None:
         warm_up_trajectory(space.robot, time_parameterization)
     res = follow(space, q0, path, frame=frame, settings=settings)
@@ -305,5 +350,13 @@ def plan_cartesian(
     return CartesianPlan(res, result, traj, report, space, valid, pe, oe, timings, message)
 
 
-__all__ = ["CartesianPlan", "as_plan_result", "frame_pose", "path_from", "plan_cartesian", "pose_errors",
-           "time_move", "verify_waypoints"]
+__all__ = [
+    "CartesianPlan",
+    "as_plan_result",
+    "frame_pose",
+    "path_from",
+    "plan_cartesian",
+    "pose_errors",
+    "time_move",
+    "verify_waypoints",
+]

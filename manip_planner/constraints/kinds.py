@@ -74,8 +74,10 @@ class OrientationConstraint:
         return k / n * (theta - goal)
 
     def describe(self) -> str:
-        return (f"{self.name}: axis {list(self.axis)} of {self.frame or 'the end effector'} within "
-                f"{self.tolerance:g} rad of {list(self.direction)}")
+        return (
+            f"{self.name}: axis {list(self.axis)} of {self.frame or 'the end effector'} within "
+            f"{self.tolerance:g} rad of {list(self.direction)}"
+        )
 
 
 @dataclass(frozen=True)

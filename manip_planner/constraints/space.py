@@ -19,6 +19,7 @@ from __future__ import annotations
 import copy
 import math
 from collections.abc import Sequence
+from typing import Any, cast
 
 import numpy as np
 import pinocchio as pin
@@ -40,9 +41,16 @@ class ConstrainedArmSpace(ArmSpace):
     _cdata: pin.Data
 
     @classmethod
-    def from_space(cls, space: ArmSpace, constraints: Sequence[Constraint], *, resolution: float = 0.01,
-                   orientation_margin: float = 0.03, position_margin: float = 0.005,
-                   projection_iterations: int = 20) -> ConstrainedArmSpace:
+    def from_space(
+        cls,
+        space: ArmSpace,
+        constraints: Sequence[Constraint],
+        *,
+        resolution: float = 0.01,
+        orientation_margin: float = 0.03,
+        position_margin: float = 0.005,
+        projection_iterations: int = 20,
+    ) -> ConstrainedArmSpace:
         """``space`` with ``constraints`` (a new space; ``space`` is unchanged).
 
         Args:
@@ -59,16 +67,20 @@ class ConstrainedArmSpace(ArmSpace):
             raise InvalidParameterError(f"space must be an ArmSpace, got {type(space).__name__}")
         cs = tuple(constraints)
         if not cs or not all(isinstance(c, (OrientationConstraint, PositionConstraint)) for c in cs):
-            raise InvalidParameterError(f"constraints must be OrientationConstraint / PositionConstraint objects, got {cs!r}")
-        out = copy.copy(space)
+            raise InvalidParameterError(
+                f"constraints must be OrientationConstraint / PositionConstraint objects, got {cs!r}"
+            )
+        out: Any = copy.copy(space)
         out.__class__ = cls
         out._padded = {}
         out.constraints = cs
         out.constraint_resolution = check_positive("resolution", resolution)
-        out.margin = (check_positive("orientation_margin", orientation_margin, allow_zero=True),
-                      check_positive("position_margin", position_margin, allow_zero=True))
+        out.margin = (
+            check_positive("orientation_margin", orientation_margin, allow_zero=True),
+            check_positive("position_margin", position_margin, allow_zero=True),
+        )
         out.projection_iterations = int(projection_iterations)
-        model = space.robot.model
+        model: Any = space.robot.model
         names = [f.name for f in model.frames]
         out._frames = []
         for c in cs:
@@ -78,7 +90,7 @@ class ConstrainedArmSpace(ArmSpace):
             out._frames.append(int(model.getFrameId(frame)))
         out._cdata = model.createData()
         out.name = f"{space.name}+constrained"
-        return out
+        return cast(ConstrainedArmSpace, out)
 
     # ----------------------------------------------------------------- the constraints
     def _poses(self, q: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -92,7 +104,9 @@ class ConstrainedArmSpace(ArmSpace):
 
     def constraint_errors(self, q: np.ndarray) -> list[float]:
         """Each constraint's error at ``q`` (rad or m; within its tolerance when ``<= tolerance`` / 0)."""
-        return [c.error(p, R) for c, (p, R) in zip(self.constraints, self._poses(np.asarray(q, dtype=float)), strict=False)]
+        return [
+            c.error(p, R) for c, (p, R) in zip(self.constraints, self._poses(np.asarray(q, dtype=float)), strict=False)
+        ]
 
     def satisfies(self, q: np.ndarray) -> bool:
         """True when ``q`` keeps every constraint."""

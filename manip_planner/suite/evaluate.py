@@ -112,7 +112,7 @@ def evaluate_task(result: TaskResult, expect: Expectations, *, check_golden: boo
         metrics.update(max_velocity_ratio=vr, max_acceleration_ratio=ar, duration=traj.duration)
         reasons += [f"limits: {v}" for v in find_limit_violations(robot, traj, expect.limit_tolerance)]
     for s in result.stages:
-        if s.path is not None and len(s.path) >= 2:
+        if s.path is not None and len(s.path) >= 2 and s.detail is not None:
             reasons += [f"stage {s.name!r}: path: {v}" for v in find_path_violations(s.detail.space, s.path)]
     if result.playback is not None:
         pb = result.playback

@@ -43,7 +43,7 @@ from pathlib import Path
 
 from manip_planner.data import Fields, check_input_file, read_toml, resolve
 from manip_planner.errors import InvalidParameterError, SceneFileError
-from manip_planner.query.goals import PoseGoal
+from manip_planner.query.goals import DEFAULT_ORIENTATION_TOLERANCE, DEFAULT_POSITION_TOLERANCE, PoseGoal
 from manip_planner.tasks.spec import STAGE_KINDS, AttachStage, CartesianStage, DetachStage, MoveStage, Stage, Task
 
 _KEYS = {
@@ -67,21 +67,30 @@ def _stage(f: Fields) -> Stage:
         raise f.error("kind", f"must be one of {', '.join(STAGE_KINDS)}, got {kind!r}")
     f.only(*_KEYS[kind])
     name = f.text("name")
-    allow = tuple(f.get("allow", [])) if kind in ("move", "cartesian") else ()
-    if kind in ("move", "cartesian") and not all(isinstance(a, str) for a in allow):
+    raw = f.get("allow", []) if kind in ("move", "cartesian") else []
+    if not isinstance(raw, list) or not all(isinstance(a, str) for a in raw):
         raise f.error("allow", "must be a list of obstacle names")
+    allow = tuple(str(a) for a in raw)
     if kind == "move":
         if f.has("goal") == f.has("goal_pose"):
-            raise f.error("goal", "give goal (a configuration or named pose, or joint values) or goal_pose, one of them")
+            raise f.error(
+                "goal", "give goal (a configuration or named pose, or joint values) or goal_pose, one of them"
+            )
         if f.has("goal"):
             goal = _configuration(f, "goal")
         else:
             g = f.sub("goal_pose").only("position", "quat_wxyz", "position_tolerance", "orientation_tolerance")
-            tol = {k: g.number(k, positive=True) for k in ("position_tolerance", "orientation_tolerance") if g.has(k)}
-            goal = PoseGoal(tuple(g.vector("position", 3)), tuple(g.vector("quat_wxyz", 4, [1.0, 0.0, 0.0, 0.0])),
-                            **tol)
-        return MoveStage(name, goal, f.text("planner", "apf-rrt-connect"), f.number("time_limit", 5.0, positive=True),
-                         allow)
+            p = g.vector("position", 3)
+            w = g.vector("quat_wxyz", 4, [1.0, 0.0, 0.0, 0.0])
+            goal = PoseGoal(
+                (p[0], p[1], p[2]),
+                (w[0], w[1], w[2], w[3]),
+                position_tolerance=g.number("position_tolerance", DEFAULT_POSITION_TOLERANCE, positive=True),
+                orientation_tolerance=g.number("orientation_tolerance", DEFAULT_ORIENTATION_TOLERANCE, positive=True),
+            )
+        return MoveStage(
+            name, goal, f.text("planner", "apf-rrt-connect"), f.number("time_limit", 5.0, positive=True), allow
+        )
     if kind == "cartesian":
         frame = f.text("frame") if f.has("frame") else None
         return CartesianStage(name, f.text("move"), f.text("axes", "world"), frame, allow)
@@ -101,7 +110,7 @@ def load_task(path: str | Path) -> Task:
     check_input_file(p)
     top = Fields(read_toml(p), p).only("name", "robot", "scene", "start", "padding", "seed", "stages")
     scene = top.text("scene")
-    local = (p.parent / scene)
+    local = p.parent / scene
     if scene.endswith((".toml", ".xml")) and local.is_file():
         scene = str(local)
     seed = top.get("seed", 0)
@@ -111,9 +120,16 @@ def load_task(path: str | Path) -> Task:
     if not stages:
         raise top.error("stages", "is missing or empty: a task needs at least one [[stages]] table")
     try:
-        return Task(top.text("robot", "panda"), scene, _configuration(top, "start") if top.has("start") else "home",
-                    tuple(stages), top.number("padding") if top.has("padding") else None, seed,
-                    top.text("name", p.stem), source=str(p))
+        return Task(
+            top.text("robot", "panda"),
+            scene,
+            _configuration(top, "start") if top.has("start") else "home",
+            tuple(stages),
+            top.number("padding") if top.has("padding") else None,
+            seed,
+            top.text("name", p.stem),
+            source=str(p),
+        )
     except InvalidParameterError as exc:
         raise SceneFileError(p, "stages", str(exc)) from None
 

@@ -25,7 +25,7 @@ import numpy as np
 
 from manip_planner.api import ArmPlan, build_space, plan
 from manip_planner.cartesian.path import parse_delta
-from manip_planner.cartesian.plan import CartesianPlan, plan_cartesian
+from manip_planner.cartesian.plan import DEFAULT_PLAYBACK, DEFAULT_TIMING, CartesianPlan, plan_cartesian
 from manip_planner.errors import InvalidParameterError, InvalidStateError, UnknownNameError, check_real_coordinates
 from manip_planner.execution.playback import KinematicPlayback, PDPlayback, PlaybackReport, Player
 from manip_planner.execution.trajectory import TimeParameterization, Trajectory
@@ -71,14 +71,25 @@ class StageResult:
     time: float = 0.0
 
     def summary(self) -> dict[str, object]:
-        out: dict[str, object] = {"name": self.name, "kind": self.kind, "solved": self.solved, "message": self.message,
-                                  "time_s": self.time, "held": list(self.held), "start": self.start.tolist(),
-                                  "end": self.end.tolist(), "path": None if self.path is None else self.path.tolist(),
-                                  "duration_s": None if self.trajectory is None else self.trajectory.duration}
+        out: dict[str, object] = {
+            "name": self.name,
+            "kind": self.kind,
+            "solved": self.solved,
+            "message": self.message,
+            "time_s": self.time,
+            "held": list(self.held),
+            "start": self.start.tolist(),
+            "end": self.end.tolist(),
+            "path": None if self.path is None else self.path.tolist(),
+            "duration_s": None if self.trajectory is None else self.trajectory.duration,
+        }
         if isinstance(self.detail, CartesianPlan):
-            out.update(reason=self.detail.reason.value, fraction=self.detail.fraction,
-                       max_position_error_m=self.detail.max_position_error,
-                       max_orientation_error_rad=self.detail.max_orientation_error)
+            out.update(
+                reason=self.detail.reason.value,
+                fraction=self.detail.fraction,
+                max_position_error_m=self.detail.max_position_error,
+                max_orientation_error_rad=self.detail.max_orientation_error,
+            )
         return out
 
 
@@ -119,12 +130,20 @@ class TaskResult:
         raise UnknownNameError("stage", name, [s.name for s in self.stages])
 
     def summary(self) -> dict[str, object]:
-        return {"kind": "task", "name": self.task.name, "solved": self.solved, "failed": self.failed,
-                "robot": self.task.robot, "scene": self.task.scene, "time_s": self.time,
-                "stages": [s.summary() for s in self.stages],
-                "trajectory": None if self.trajectory is None else {"duration_s": self.trajectory.duration,
-                                                                    "samples": int(len(self.trajectory.times))},
-                "playback": None if self.playback is None else self.playback.summary()}
+        return {
+            "kind": "task",
+            "name": self.task.name,
+            "solved": self.solved,
+            "failed": self.failed,
+            "robot": self.task.robot,
+            "scene": self.task.scene,
+            "time_s": self.time,
+            "stages": [s.summary() for s in self.stages],
+            "trajectory": None
+            if self.trajectory is None
+            else {"duration_s": self.trajectory.duration, "samples": int(len(self.trajectory.times))},
+            "playback": None if self.playback is None else self.playback.summary(),
+        }
 
 
 def _check(task: Task, space: ArmSpace) -> None:
@@ -199,15 +218,27 @@ def _join_reports(reports: list[PlaybackReport]) -> PlaybackReport | None:
         contacts += [type(c)(c.time + t0, c.geom1, c.geom2, c.dist, c.with_obstacle, c.allowed) for c in r.contacts]
         if len(r.times):
             t0 += float(r.times[-1]) + (float(r.times[1] - r.times[0]) if len(r.times) > 1 else 0.0)
-    return PlaybackReport(reports[0].mode, np.concatenate(times), np.concatenate([r.positions for r in reports]),
-                          np.concatenate([r.reference for r in reports]), max(r.max_tracking_error for r in reports),
-                          reports[-1].final_error, tuple(contacts), sum(r.obstacle_contacts for r in reports),
-                          sum(r.self_contacts for r in reports), sum(r.allowed_contacts for r in reports),
-                          any(r.cancelled for r in reports))
+    return PlaybackReport(
+        reports[0].mode,
+        np.concatenate(times),
+        np.concatenate([r.positions for r in reports]),
+        np.concatenate([r.reference for r in reports]),
+        max(r.max_tracking_error for r in reports),
+        reports[-1].final_error,
+        tuple(contacts),
+        sum(r.obstacle_contacts for r in reports),
+        sum(r.self_contacts for r in reports),
+        sum(r.allowed_contacts for r in reports),
+        any(r.cancelled for r in reports),
+    )
 
 
-def run_task(task: Task, *, playback: PDPlayback | KinematicPlayback | None = PDPlayback(),
-             time_parameterization: TimeParameterization = TimeParameterization()) -> TaskResult:
+def run_task(
+    task: Task,
+    *,
+    playback: PDPlayback | KinematicPlayback | None = DEFAULT_PLAYBACK,
+    time_parameterization: TimeParameterization = DEFAULT_TIMING,
+) -> TaskResult:
     """Run ``task`` (see the module docstring).
 
     Raises:
@@ -215,7 +246,9 @@ def run_task(task: Task, *, playback: PDPlayback | KinematicPlayback | None = PD
         InvalidStateError, InvalidParameterError, SceneFileError: a bad start, goal, move or file, before any work.
     """
     if not isinstance(task, Task):
-        raise InvalidParameterError(f"task must be a Task (see manip_planner.tasks.load_task), got {type(task).__name__}")
+        raise InvalidParameterError(
+            f"task must be a Task (see manip_planner.tasks.load_task), got {type(task).__name__}"
+        )
     robot = load_robot(task.robot)
     space = build_space(robot, load_scene(task.scene))
     if task.padding is not None:
@@ -231,32 +264,76 @@ def run_task(task: Task, *, playback: PDPlayback | KinematicPlayback | None = PD
         held = tuple(h.name for h in space.scene.held)
         if isinstance(st, (AttachStage, DetachStage)):
             try:
-                space = (space.attach(st.object, st.link, at=q) if isinstance(st, AttachStage)
-                         else space.detach(st.object, at=q))
+                space = (
+                    space.attach(st.object, st.link, at=q)
+                    if isinstance(st, AttachStage)
+                    else space.detach(st.object, at=q)
+                )
                 ok, msg = True, ""
-            except (InvalidParameterError, InvalidStateError) as exc:  # HeldObjectCollisionError is an InvalidStateError
+            except (
+                InvalidParameterError,
+                InvalidStateError,
+            ) as exc:  # HeldObjectCollisionError is an InvalidStateError
                 ok, msg = False, str(exc)
-            results.append(StageResult(st.name, st.kind, ok, q, q, None, None, space.scene, held, None, msg,
-                                       time.perf_counter() - t0))
+            results.append(
+                StageResult(
+                    st.name, st.kind, ok, q, q, None, None, space.scene, held, None, msg, time.perf_counter() - t0
+                )
+            )
         else:
             sp = _allowing(space, st.allow)
             detail: ArmPlan | CartesianPlan
             if isinstance(st, MoveStage):
-                planned = plan(space=sp, start=q, goal=st.goal, planner=st.planner, seed=task.seed + i,
-                               time_limit=st.time_limit, playback=None, time_parameterization=time_parameterization)
+                planned = plan(
+                    space=sp,
+                    start=q,
+                    goal=st.goal,
+                    planner=st.planner,
+                    seed=task.seed + i,
+                    time_limit=st.time_limit,
+                    playback=None,
+                    time_parameterization=time_parameterization,
+                )
                 ok = planned.solved
                 msg = "" if ok else f"{planned.status.value}: {planned.message or planned.result.message}"
                 path, detail = planned.path, planned
             else:
-                move = plan_cartesian(space=sp, start=q, move=st.move, frame=st.frame, in_frame=st.axes == "tool",
-                                      playback=None, time_parameterization=time_parameterization)
+                move = plan_cartesian(
+                    space=sp,
+                    start=q,
+                    move=st.move,
+                    frame=st.frame,
+                    in_frame=st.axes == "tool",
+                    playback=None,
+                    time_parameterization=time_parameterization,
+                )
                 ok = move.completed
-                msg = move.message if ok else (f"{move.reason.value} at {100 * move.fraction:.1f}% of the move: "
-                                               f"{move.move.message or move.message}")
+                msg = (
+                    move.message
+                    if ok
+                    else (
+                        f"{move.reason.value} at {100 * move.fraction:.1f}% of the move: "
+                        f"{move.move.message or move.message}"
+                    )
+                )
                 path, detail = move.path, move
             end = np.asarray(path[-1]) if ok and path is not None else q
-            results.append(StageResult(st.name, st.kind, ok, q, end, path, detail.trajectory if ok else None, sp.scene,
-                                       held, detail, msg, time.perf_counter() - t0))
+            results.append(
+                StageResult(
+                    st.name,
+                    st.kind,
+                    ok,
+                    q,
+                    end,
+                    path,
+                    detail.trajectory if ok else None,
+                    sp.scene,
+                    held,
+                    detail,
+                    msg,
+                    time.perf_counter() - t0,
+                )
+            )
             q = end
         if not results[-1].solved:
             failed = st.name
@@ -267,8 +344,9 @@ def run_task(task: Task, *, playback: PDPlayback | KinematicPlayback | None = PD
     if playback is not None:
         for name, traj, scene in motions:
             reports.append((name, Player(robot, scene, playback).play(traj)))
-    return TaskResult(task, tuple(results), failed, trajectory, _join_reports([r for _, r in reports]),
-                      tuple(reports), space)
+    return TaskResult(
+        task, tuple(results), failed, trajectory, _join_reports([r for _, r in reports]), tuple(reports), space
+    )
 
 
 __all__ = ["TASK_SAMPLE_RATE", "StageResult", "TaskResult", "run_task"]

@@ -146,8 +146,9 @@ class Task:
             raise InvalidParameterError("a task needs at least one stage")
         for s in self.stages:
             if not isinstance(s, (MoveStage, CartesianStage, AttachStage, DetachStage)):
-                raise InvalidParameterError(f"a stage must be a MoveStage, CartesianStage, AttachStage or DetachStage, "
-                                            f"got {s!r}")
+                raise InvalidParameterError(
+                    f"a stage must be a MoveStage, CartesianStage, AttachStage or DetachStage, got {s!r}"
+                )
         names = [s.name for s in self.stages]
         dup = sorted({n for n in names if names.count(n) > 1})
         if dup:
@@ -156,10 +157,22 @@ class Task:
             check_positive("padding", self.padding, allow_zero=True)
 
 
-def pick_and_place(robot: str, scene: str, start: object, obj: str, pre_grasp: object, pre_place: object, *,
-                   approach: str = "dz=0.08", lift: str = "dz=0.03", retreat: str = "dz=-0.1",
-                   place: str = "dz=-0.06", release: str = "dz=-0.08", link: str = "panda_hand",
-                   **task: object) -> Task:
+def pick_and_place(
+    robot: str,
+    scene: str,
+    start: object,
+    obj: str,
+    pre_grasp: object,
+    pre_place: object,
+    *,
+    approach: str = "dz=0.08",
+    lift: str = "dz=0.03",
+    retreat: str = "dz=-0.1",
+    place: str = "dz=-0.06",
+    release: str = "dz=-0.08",
+    link: str = "panda_hand",
+    **task: object,
+) -> Task:
     """The eight stages of a pick and place: move to ``pre_grasp``, Cartesian approach along the tool
     (the gripper may touch ``obj``), attach, lift (world), retreat along the tool, transport to
     ``pre_place``, place (world), detach, release along the tool (the gripper may still touch ``obj``)."""
@@ -177,4 +190,13 @@ def pick_and_place(robot: str, scene: str, start: object, obj: str, pre_grasp: o
     return Task(robot, scene, start, stages, **task)  # type: ignore[arg-type]
 
 
-__all__ = ["STAGE_KINDS", "AttachStage", "CartesianStage", "DetachStage", "MoveStage", "Stage", "Task", "pick_and_place"]
+__all__ = [
+    "STAGE_KINDS",
+    "AttachStage",
+    "CartesianStage",
+    "DetachStage",
+    "MoveStage",
+    "Stage",
+    "Task",
+    "pick_and_place",
+]

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from typing import Any
 
 import numpy as np
 import rerun as rr
@@ -34,9 +35,10 @@ from manip_planner.viz.targets import RecordingInfo, RecordingTarget, open_recor
 OBJECT_STRIDE = 5
 
 
-def _segments(result: TaskResult) -> list[tuple[str, np.ndarray, np.ndarray, object]]:
+def _segments(result: TaskResult) -> list[tuple[str, np.ndarray, np.ndarray, Any]]:
     """Per motion stage: its name, its times on the task's timeline (s), joint positions, and its scene."""
-    out, t0 = [], 0.0
+    out: list[tuple[str, np.ndarray, np.ndarray, Any]] = []
+    t0 = 0.0
     by_name = {s.name: s for s in result.stages}
     if result.playbacks:
         for name, rep in result.playbacks:
@@ -65,7 +67,11 @@ def _object_pose(kin: ArmKinematics, scene, name: str, qs: np.ndarray) -> tuple[
     for o in scene.obstacles:
         if o.name == name:
             n = len(qs)
-            return o, np.repeat(np.asarray(o.pos, float)[None], n, 0), np.repeat(np.asarray(quat_to_matrix(o.quat_wxyz))[None], n, 0)
+            return (
+                o,
+                np.repeat(np.asarray(o.pos, float)[None], n, 0),
+                np.repeat(np.asarray(quat_to_matrix(o.quat_wxyz))[None], n, 0),
+            )
     raise KeyError(name)
 
 
@@ -80,8 +86,9 @@ def log_task(rec: rr.RecordingStream, result: TaskResult, root: str = "arm") -> 
     out = [root]
     rec.log(root, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
     first_scene = result.stages[0].scene
-    still = dataclasses.replace(first_scene, obstacles=tuple(o for o in first_scene.obstacles if o.name not in moved),
-                                held=())
+    still = dataclasses.replace(
+        first_scene, obstacles=tuple(o for o in first_scene.obstacles if o.name not in moved), held=()
+    )
     out += log_scene(rec, still, root)
     out += log_robot_geometry(rec, robot, root)
     if segments:
@@ -98,8 +105,11 @@ def log_task(rec: rr.RecordingStream, result: TaskResult, root: str = "arm") -> 
                 centred = dataclasses.replace(obj, pos=(0.0, 0.0, 0.0), quat_wxyz=(1.0, 0.0, 0.0, 0.0))
                 rec.log(e, obstacle_shapes([centred], ATTACHED_COLOR), static=True)
                 shape = obj
-            rec.send_columns(e, indexes=[rr.TimeColumn(TIME_TIMELINE, duration=t[idx])],
-                             columns=rr.Transform3D.columns(translation=pos, quaternion=matrices_to_quats_xyzw(rot)))
+            rec.send_columns(
+                e,
+                indexes=[rr.TimeColumn(TIME_TIMELINE, duration=t[idx])],
+                columns=rr.Transform3D.columns(translation=pos, quaternion=matrices_to_quats_xyzw(rot)),
+            )
         out.append(e)
     for name, _, qs, _ in segments:
         e = entity_path(root, "path", name)
@@ -114,8 +124,11 @@ def log_task(rec: rr.RecordingStream, result: TaskResult, root: str = "arm") -> 
     lines += [f"- {s.name} ({s.kind}): {'ok' if s.solved else 'FAILED'} {s.message}" for s in result.stages]
     if result.playback is not None:
         pb = result.playback
-        lines += ["", f"playback ({pb.mode}): obstacle contact steps {pb.obstacle_contacts}, allowed contact steps "
-                      f"{pb.allowed_contacts}, max tracking error {pb.max_tracking_error:.2e} rad"]
+        lines += [
+            "",
+            f"playback ({pb.mode}): obstacle contact steps {pb.obstacle_contacts}, allowed contact steps "
+            f"{pb.allowed_contacts}, max tracking error {pb.max_tracking_error:.2e} rad",
+        ]
     e = entity_path(root, "summary")
     rec.log(e, rr.TextDocument("\n".join(lines), media_type="text/markdown"), static=True)
     out.append(e)
