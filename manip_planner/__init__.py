@@ -69,7 +69,8 @@ __all__ = [
             "ArmAPF", "ArmPlan", "ArmSpace", "CollisionChecker", "GoalRegion", "IKSettings", "IKSolver", "KinematicPlayback", "MBMProblem", "Obstacle",
             "PDPlayback", "PlaybackReport", "Player", "ProximityModel", "Robot", "Scene", "TimeParameterization",
             "Trajectory", "available_robots", "available_scenes", "load_mbm_problem", "load_mbm_problems",
-            "load_robot", "load_scene", "plan", "plan_cartesian", "plan_mbm", "play", "stop_and_go", "time_parameterize",
+            "load_robot", "load_scene", "plan", "plan_cartesian", "plan_mbm", "play", "stop_and_go",
+            "time_parameterize",
             "CartesianPath", "CartesianPlan", "CartesianSettings",
         ]
     ),

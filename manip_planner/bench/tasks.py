@@ -37,8 +37,8 @@ from manip_planner.bench.metrics import REQUIRED_KEYS, evaluate
 from manip_planner.bench.ompl_adapter import Outcome
 from manip_planner.bench.problems import Problem
 from manip_planner.errors import InvalidStateError
-from manip_planner.query.goals import PoseGoal
 from manip_planner.planners.spec import PlannerSpec
+from manip_planner.query.goals import PoseGoal
 from manip_planner.spaces.base import PlanningSpace
 
 #: Worlds a process keeps.

@@ -158,7 +158,7 @@ DEFAULT_TASK_RRD = Path("task.rrd")
 
 
 def write_task_recording(result: Any, rrd_path: Path | None, spawn: bool = False, *,
-                         out: TextIO | None = None) -> "RecordingInfo":
+                         out: TextIO | None = None) -> RecordingInfo:
     """Record a task (:func:`manip_planner.viz.task.record_task`) to ``rrd_path`` and/or a spawned viewer.
 
     Raises:

@@ -10,9 +10,9 @@ from __future__ import annotations
 from manip_planner.api import ArmPlan
 from manip_planner.cartesian.plan import CartesianPlan
 from manip_planner.paths import path_length
-from manip_planner.tasks.run import TaskResult
 from manip_planner.query.solve import VERIFY_RESOLUTION_FACTOR
 from manip_planner.suite.schema import Expectations
+from manip_planner.tasks.run import TaskResult
 from manip_planner.testing import (
     find_clearance_violations,
     find_limit_violations,

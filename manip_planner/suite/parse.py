@@ -300,7 +300,10 @@ class _Parser:
             except UnknownNameError as exc:
                 raise self.error(qf._name("task"), str(exc), exc.valid) from None
             task = Path(loaded.source)
-            start = loaded.start if isinstance(loaded.start, str) else tuple(loaded.start)  # type: ignore[arg-type]
+            given: object = loaded.start
+            start: str | tuple[float, ...] = (
+                given if isinstance(given, str) else tuple(float(x) for x in given)  # type: ignore[attr-defined]
+            )
             default_name = f"task {loaded.name}"
         else:
             start = self._configuration(qf, "start", robot, scene, valid)
@@ -340,7 +343,8 @@ class _Parser:
             raise self.error(qf._name("golden_length"), "has no tolerance: add golden_tolerance (a fraction of "
                              "golden_length, e.g. 0.05 = 5 %) to this query or to [defaults]")
         expect = replace(base, **values)
-        return QuerySpec(i, name, start, goal, q_seed, expect, self.lines.line_of(f"queries[{i}]"), cartesian, axes, task)
+        return QuerySpec(i, name, start, goal, q_seed, expect, self.lines.line_of(f"queries[{i}]"), cartesian, axes,
+                         task)
 
 
 def load_suite(path: str | Path) -> Suite:

@@ -171,7 +171,8 @@ def _run_task_query(suite: Suite, query: QuerySpec, t0: float, check_golden: boo
     task = load_task(query.task)  # type: ignore[arg-type]
     if task.robot != suite.robot.name:
         raise InvalidParameterError(f"task {task.name!r} is for {task.robot}; the suite's robot is {suite.robot.name}")
-    task = replace(task, seed=query.seed, padding=query.expect.padding if query.expect.padding is not None else task.padding)
+    padding = query.expect.padding if query.expect.padding is not None else task.padding
+    task = replace(task, seed=query.seed, padding=padding)
     result = run_task(task, playback=suite.playback, time_parameterization=suite.trajectory)
     t1 = time.perf_counter()
     reasons = evaluate_task(result, query.expect, check_golden=check_golden, metrics=metrics)
