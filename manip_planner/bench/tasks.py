@@ -25,7 +25,6 @@ import os
 import time
 import traceback
 from collections import OrderedDict
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -36,6 +35,7 @@ from manip_planner.bench import groups, ompl_adapter
 from manip_planner.bench.metrics import REQUIRED_KEYS, evaluate
 from manip_planner.bench.ompl_adapter import Outcome
 from manip_planner.bench.problems import Problem
+from manip_planner.bench.trajectory_stage import time_parameterizer
 from manip_planner.errors import InvalidStateError
 from manip_planner.planners.spec import PlannerSpec
 from manip_planner.query.goals import PoseGoal
@@ -131,24 +131,6 @@ def _pose_end(space: PlanningSpace, goal: PoseGoal, outcome: Outcome) -> tuple[n
     pe, oe = goal.errors(M.translation, M.rotation)
     return (q if goal.satisfied(M.translation, M.rotation) else None), {"pose_error_m": pe, "pose_error_rad": oe,
                                                                         "pose_goal_end": q.tolist()}
-
-
-def time_parameterizer(space: PlanningSpace) -> Callable | None:
-    """The time-parameterisation stage for ``space``'s final paths: TOPP-RA within the robot's
-    velocity and acceleration limits (:func:`manip_planner.execution.trajectory.time_parameterize`); ``None``
-    for spaces without such limits (the maze)."""
-    robot = getattr(space, "robot", None)
-    if robot is None or getattr(robot, "velocity_limits", None) is None:
-        return None
-    try:
-        from manip_planner.execution.trajectory import time_parameterize
-    except ImportError:
-        return None
-
-    def duration(sp: PlanningSpace, path: np.ndarray) -> float:
-        return time_parameterize(path, robot.velocity_limits, robot.acceleration_limits).duration
-
-    return duration
 
 
 _WORLDS: OrderedDict[str, PlanningSpace] = OrderedDict()
