@@ -15,7 +15,7 @@ certification of every step, ``time_s``) and judges it independently:
   0.05 rad per step, every state collision-free at the padding the move is followed at (MuJoCo), and every
   step free at a 0.002 rad discrete grid; else the oracle's stop (collision, joint_limit, unreachable, jump)
   and its fraction are the expected ones;
-* the timed trajectory (``time_move``: TOPP-RA, or stop-and-go if that leaves the line) is sampled at 1 kHz and
+* the timed trajectory (``time_move``: the trajectory stage's, or stop-and-go if that leaves the line) is sampled at 1 kHz and
   every sample's hand pose compared with the line by Pinocchio (closed-form distance to the segment, angle to
   the start orientation).
 
@@ -213,7 +213,7 @@ def report(records: list[dict], meta: dict) -> str:
         "| median time per move, feasible / infeasible | "
         f"{ms * statistics.median([r['time_s'] for r in feas] or [0]):.2f}"
         f" / {ms * statistics.median([r['time_s'] for r in infeas] or [0]):.2f} ms |",
-        f"| median time of the trajectory stage (TOPP-RA, collision and 1 kHz pose check) | "
+        f"| median time of the trajectory stage (timing, collision and 1 kHz pose check) | "
         f"{ms * statistics.median([r['trajectory_time_s'] for r in timed]):.1f} ms |"
         if timed
         else "| trajectory | none |",
@@ -224,7 +224,7 @@ def report(records: list[dict], meta: dict) -> str:
         else "",
         f"| timed trajectories colliding | {sum(1 for r in timed if not r['trajectory_valid'])} / {len(timed)} |",
         "| trajectories that fell back to stop-and-go | "
-        f"{sum(1 for r in timed if r['trajectory_method'] != 'toppra')} |",
+        f"{sum(1 for r in timed if r.get('trajectory_message'))} |",
         "",
         "Disagreements on infeasible moves (ours / the oracle's reason and fraction):",
         "",

@@ -5,7 +5,7 @@
     import manip_planner as mp
     move = mp.plan_cartesian("panda", "table", start="home", move="dz=-0.1")        # straight down 10 cm
     move.reason, move.fraction          # StopReason.COMPLETED, 1.0 (or where and why it stopped)
-    move.trajectory                     # timed (TOPP-RA through the waypoints; stop-and-go if that leaves the line)
+    move.trajectory                     # timed (the trajectory stage; stop-and-go if that leaves the line)
     move.max_position_error, move.max_orientation_error   # of the timed trajectory to the line, m / rad
 
 The stages: :func:`~manip_planner.cartesian.follow.follow` (IK along the path, each step certified);
@@ -220,7 +220,7 @@ def time_move(
     settings: TimeParameterization = DEFAULT_TIMING,
     check_rate: float = POSE_CHECK_RATE,
 ) -> tuple[Trajectory, bool, float, float, str, dict[str, float]]:
-    """The timed trajectory of a move's waypoints: TOPP-RA's spline, or the exact polyline when the spline
+    """The timed trajectory of a move's waypoints: the trajectory stage's, or the exact polyline when that
     collides or leaves the path by more than 1 mm / 0.01 rad. Returns it with its collision verdict, its
     largest pose errors (m, rad, at ``check_rate`` Hz), a message and the stage times."""
     check_positive("check_rate", check_rate)
