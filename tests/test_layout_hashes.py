@@ -1,6 +1,8 @@
 """The round-four layout moves changed no behaviour: 35 seeded MotionBenchMaker dev queries (5 per scene),
 iteration-capped so that the clock cannot change them, give the final paths whose SHA-256 was recorded on the
-code before the moves (``tests/data/layout_path_hashes.json``, made by the same loop at commit 4006fd0)."""
+code before the moves (``tests/data/layout_path_hashes.json``, made by the same loop at commit 4006fd0).
+The spaces use the reference (``field="python"``) potential field, the only one at that commit; the compiled
+field's determinism is tests/test_determinism_load.py's."""
 
 from __future__ import annotations
 
@@ -12,6 +14,8 @@ import numpy as np
 import pytest
 
 import manip_planner as mp
+from manip_planner.scene.scene import load_mbm_problems
+from manip_planner.spaces.arm import ArmSpace
 
 from planning_support import SHARED
 
@@ -27,9 +31,11 @@ def _path_hash(path: np.ndarray | None) -> str | None:
 
 @pytest.mark.parametrize("scene", sorted({key.split("#")[0] for key in RECORDED}))
 def test_seeded_paths_are_the_recorded_ones(scene):
+    problems = {p.id: p for p in load_mbm_problems(MBM / f"{scene}.json")}
     for pid in range(1, 6):
         key = f"{scene}#{pid}"
-        plan = mp.plan_mbm(MBM / f"{scene}.json", pid, "apf-rrt-connect", seed=pid,
+        space = ArmSpace(problems[pid].robot, problems[pid].scene, field="python")
+        plan = mp.plan_mbm(MBM / f"{scene}.json", pid, "apf-rrt-connect", seed=pid, space=space,
                            budget=mp.Budget(time_limit=None, max_iterations=5000),
                            time_parameterization=None, playback=None)
         assert plan.status.name == RECORDED[key]["status"], key
