@@ -16,8 +16,8 @@ certification of every step, ``time_s``) and judges it independently:
   step free at a 0.002 rad discrete grid; else the oracle's stop (collision, joint_limit, unreachable, jump)
   and its fraction are the expected ones;
 * the timed trajectory (``time_move``: the trajectory stage's, or stop-and-go if that leaves the line) is sampled
-  at 1 kHz and every sample's hand pose compared with the line by Pinocchio (closed-form distance to the segment, angle to
-  the start orientation).
+  at 1 kHz and every sample's hand pose compared with the line by Pinocchio (closed-form distance to the segment,
+  angle to the start orientation).
 
 Writes ``runs.jsonl`` (one record per move) and ``report.md`` into ``--out``.
 """
