@@ -12,7 +12,7 @@ from manip_planner.errors import ManipPlannerError
 from manip_planner.startup import install_cli_handler
 
 #: Sub-command modules under manip_planner.commands, in the order ``--help`` lists them.
-COMMANDS = ("plan", "maze_study", "bench", "check", "batch", "robots")
+COMMANDS = ("plan", "task", "maze_study", "bench", "check", "batch", "robots")
 
 
 def build_parser() -> argparse.ArgumentParser:
