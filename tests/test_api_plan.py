@@ -119,3 +119,13 @@ def test_planning_keeps_its_limit_and_the_trajectory_stage_its_own_budget():
         assert stage <= TimeParameterization().budget + 0.05, (limit, out.timings)
         if out.result.solved:
             assert out.trajectory_status is Status.SOLVED and out.trajectory_valid is True, out.message
+
+
+def test_plan_mbm_passes_on_every_keyword_option_of_plan():
+    """PlanOptions (plan_mbm's typed **kwargs) names plan's keyword-only options, all but ``space`` (its own)."""
+    import inspect
+
+    from manip_planner.api import PlanOptions
+
+    keyword_only = {n for n, p in inspect.signature(plan).parameters.items() if p.kind is p.KEYWORD_ONLY}
+    assert set(PlanOptions.__annotations__) == keyword_only - {"space"}

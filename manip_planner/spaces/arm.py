@@ -46,7 +46,13 @@ from manip_planner.spaces.base import APFParams, SpaceBase
 from manip_planner.collision.validity import ClearanceChecker, ExplainingChecker, PaddedChecker
 from manip_planner.collision.arm_checker import ArmValidityChecker, check_padding
 from manip_planner.spaces.arm_field import ArmAPF, ArmPotentialField
+from manip_planner.collision.broadphase.spheres import robot_spheres
 from manip_planner.collision.contacts import default_touch, welded_links
+from manip_planner.startup import first_use
+from manip_planner import precompile
+
+#: Seconds of CPU a first sphere fit takes (the Panda: about 4 s), for sharing a cold compile.
+SPHERE_FIT_CPU_S = 4.0
 
 #: Spaces at other paddings an :class:`ArmSpace` keeps built (see :meth:`ArmSpace.with_padding`).
 _PADDED_KEPT = 8
@@ -61,6 +67,7 @@ class _ArmSettings(TypedDict):
     apf: ArmAPF | None
     certified: bool
     padding: float | None
+    field: str
 
 
 class ArmSpace(SpaceBase):
@@ -77,6 +84,8 @@ class ArmSpace(SpaceBase):
         checker: the state validity checker (default: :class:`ArmValidityChecker`).
         padding: the distance (m) every state keeps from the obstacles (default: the robot's
             ``[planning] padding``; ignored when ``checker`` is given, which has its own).
+        field: the potential field's implementation, ``"compiled"`` (numba, on the sphere model) or
+            ``"python"`` (the MuJoCo reference); see :class:`ArmPotentialField`.
 
     A space owns MuJoCo and Pinocchio data that every check reuses: use one
     space per thread (or process).
@@ -94,11 +103,12 @@ class ArmSpace(SpaceBase):
         certified: bool = True,
         checker: ClearanceChecker | None = None,
         padding: float | None = None,
+        field: str = "compiled",
     ) -> None:
         robot = load_robot(robot) if isinstance(robot, str) else robot
         scene = load_scene(scene) if isinstance(scene, str) else scene
         self._settings = _ArmSettings(resolution=resolution, step_size=step_size, apf_params=apf_params, apf=apf,
-                                      certified=certified, padding=padding)
+                                      certified=certified, padding=padding, field=field)
         desc = robot.description
         super().__init__(
             robot.lower,
@@ -111,10 +121,18 @@ class ArmSpace(SpaceBase):
         d = desc.apf
         self._apf_params = apf_params or APFParams(d.attraction_gain, d.repulsion_gain, d.influence_radius)
         self.apf = apf or ArmAPF(d.task_weight, d.orientation_scale, d.links)
-        if checker is None:
-            pad = check_padding(desc.padding if padding is None else padding)
-            checker = ArmValidityChecker(robot, scene, padding=pad)
-        self.field = ArmPotentialField(robot, scene, self._apf_params, self.apf)
+        with first_use(self.name) as progress:  # a first use fits spheres and compiles kernels (then cached)
+            if checker is None:
+                pad = check_padding(desc.padding if padding is None else padding)
+                kernels = precompile.start(head_start=SPHERE_FIT_CPU_S)  # cold kernels compile meanwhile
+                robot_spheres(robot)
+                progress.step(f"{robot.name} spheres ready")
+                kernels.finish()
+                progress.step("kernels compiled")
+                checker = ArmValidityChecker(robot, scene, padding=pad)
+                progress.step("collision kernels ready")
+            self.field = ArmPotentialField(robot, scene, self._apf_params, self.apf, field)
+            progress.step("potential field ready")
         self._lo, self._hi = (self.lower - 1e-9).tolist(), (self.upper + 1e-9).tolist()
         self._use_checker(checker, bool(certified))
         self._padded: dict[float, ArmSpace] = {}
