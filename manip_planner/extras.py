@@ -1,14 +1,14 @@
 """The optional dependency groups (*extras*) and the one check that a feature's extra is installed.
 
 The core install (``pip install manip_planner``) carries what ``plan`` needs: NumPy, SciPy, MuJoCo,
-Pinocchio, example-robot-data, numba, toppra, rerun and tqdm. The rest comes with an extra:
+Pinocchio, example-robot-data, numba, rerun and tqdm. The rest comes with an extra:
 
 ==========  ===============================  =====================================================
 extra       packages                         what needs them
 ==========  ===============================  =====================================================
 ``batch``   pyarrow, ray                     :mod:`manip_planner.batch` (Parquet; Ray engine)
 ``suite``   tomlkit, junitparser             :mod:`manip_planner.suite` (``manip-planner check``)
-``bench``   ompl, matplotlib, ``[batch]``    :mod:`manip_planner.bench` (OMPL planners, plots)
+``bench``   ompl, matplotlib, toppra, batch  :mod:`manip_planner.bench` (OMPL planners, plots)
 ``test``    pytest ... ``[batch,suite]``     the test suite
 ``docs``    mkdocs, mkdocstrings             the documentation site (``.ci/docs``)
 ==========  ===============================  =====================================================
@@ -30,7 +30,7 @@ from manip_planner.errors import MissingExtraError
 EXTRA_MODULES: dict[str, tuple[str, ...]] = {
     "batch": ("pyarrow", "ray"),
     "suite": ("tomlkit", "junitparser"),
-    "bench": ("ompl", "matplotlib"),
+    "bench": ("ompl", "matplotlib", "toppra"),
 }
 
 

@@ -20,7 +20,7 @@ from manip_planner.extras import EXTRA_MODULES, install_hint, is_importable, mis
 ROOT = Path(__file__).resolve().parents[1]
 
 #: Every import name an extra brings (the core must run without all of them at once).
-EXTRA_ONLY = sorted({m for mods in EXTRA_MODULES.values() for m in mods} - {"matplotlib"})  # toppra needs matplotlib
+EXTRA_ONLY = sorted({m for mods in EXTRA_MODULES.values() for m in mods} - {"matplotlib"})  # the notebooks extra brings matplotlib too
 
 BLOCKER = textwrap.dedent(
     """
