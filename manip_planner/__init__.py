@@ -71,7 +71,9 @@ __all__ = [
             "ArmAPF", "ArmPlan", "ArmSpace", "CollisionChecker", "GoalRegion", "IKSettings", "IKSolver", "KinematicPlayback", "MBMProblem", "Obstacle",
             "PDPlayback", "PlaybackReport", "Player", "ProximityModel", "Robot", "Scene", "TimeParameterization",
             "Trajectory", "available_robots", "available_scenes", "load_mbm_problem", "load_mbm_problems",
-            "load_robot", "load_scene", "plan", "plan_mbm", "play", "stop_and_go", "time_parameterize",
+            "load_robot", "load_scene", "plan", "plan_cartesian", "plan_mbm", "play", "stop_and_go",
+            "time_parameterize",
+            "CartesianPath", "CartesianPlan", "CartesianSettings",
         ]
     ),
 ]
@@ -87,6 +89,8 @@ _LAZY = {
     "manip_planner.spaces.base": ("APFParams", "PlanningSpace", "SpaceBase"),
     "manip_planner.spaces.maze2d": ("Circle", "Maze2D", "Rectangle", "load_maze"),
     "manip_planner.api": ("ArmPlan", "plan", "plan_mbm"),
+    "manip_planner.cartesian.plan": ("CartesianPlan", "plan_cartesian"),
+    "manip_planner.cartesian": ("CartesianPath", "CartesianSettings"),
     "manip_planner.collision.mujoco": ("CollisionChecker", "ProximityModel"),
     "manip_planner.query.ik": ("GoalRegion", "IKSettings", "IKSolver"),
     "manip_planner.execution.playback": ("KinematicPlayback", "PDPlayback", "PlaybackReport", "Player", "play"),

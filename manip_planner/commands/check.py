@@ -20,8 +20,15 @@ import argparse
 import sys
 from pathlib import Path
 
-from manip_planner.commands import EXIT_CANCELLED, EXIT_FAILED, EXIT_OK, cancel_on_sigint, check_outputs
-
+from manip_planner.commands import (
+    EXIT_CANCELLED,
+    EXIT_FAILED,
+    EXIT_OK,
+    cancel_on_sigint,
+    check_outputs,
+    robot_input_files,
+    scene_input_file,
+)
 
 #: Seconds after a Ctrl-C after which a query that has not stopped at its next look at the cancel
 #: token is interrupted (see :func:`manip_planner.commands.cancel_on_sigint`).
@@ -87,6 +94,9 @@ def run(args: argparse.Namespace) -> int:
 
     _check_outputs(args)
     suite = load_suite(args.suite)
+    inputs = {"SUITE": suite.path, **robot_input_files(suite.robot.description, "the suite's robot"),
+              **scene_input_file(suite.scene.source, "the suite's scene")}
+    check_outputs({"--junit": args.junit}, inputs)  # the report must not replace a file the suite reads
     if args.query:
         for name in args.query:
             suite.query(name)  # unknown names are bad input (exit 2), listed
@@ -124,7 +134,12 @@ def run(args: argparse.Namespace) -> int:
             if o.plan is None:
                 print(f"  no recording of {o.name}: it did not produce a plan")
                 continue
-            write_arm_recording(o.plan, args.rrd / recording_name(o), spawn=False, out=sys.stdout)
+            if o.query.kind == "task":
+                from manip_planner.commands.recording import write_task_recording
+
+                write_task_recording(o.plan, args.rrd / recording_name(o), spawn=False, out=sys.stdout)
+            else:
+                write_arm_recording(o.plan, args.rrd / recording_name(o), spawn=False, out=sys.stdout)
     if args.junit is not None:
         write_junit(report, args.junit)
         print(f"wrote {args.junit}")

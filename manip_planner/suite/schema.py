@@ -14,7 +14,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from manip_planner.errors import SceneFileError, UnknownNameError
-from manip_planner.planners.spec import OLD_SPELLINGS, OURS, SETTINGS, PlannerSpec
+from manip_planner.execution.playback import MAX_TRACKING_ERROR
+from manip_planner.planners.spec import OLD_SPELLINGS, OURS, SETTING_BOUNDS, SETTINGS, PlannerSpec
 
 if TYPE_CHECKING:  # pragma: no cover
     from manip_planner.query.goals import PoseGoal, PositionGoal
@@ -33,8 +34,8 @@ SUITE_KEYS = ("name", "description", "robot", "scene", "seed", "planner", "traje
 SETTING_RANGES: dict[str, tuple[float, float]] = {
     "budget": (0.0, 3600.0),
     "resolution": (1e-3, 1.0),
-    "step": (1e-3, 3.2),
-    "step_size": (1e-3, 3.2),
+    "step": SETTING_BOUNDS["step"],
+    "step_size": SETTING_BOUNDS["step"],
     "max_tracking_error": (0.0, 3.2),
     "golden_length": (0.0, 1e4),
     "golden_tolerance": (0.0, 10.0),
@@ -76,7 +77,9 @@ ZERO_ALLOWED = ("min_clearance", "limit_tolerance", "goal_weight", "padding")
 #: Keys of ``[defaults]``.
 DEFAULT_KEYS = tuple(k for k in EXPECTATION_KEYS if k != "golden_length")
 #: Keys of a ``[[queries]]`` table.
-QUERY_KEYS = ("name", "start", "goal", "seed") + EXPECTATION_KEYS
+QUERY_KEYS = ("name", "start", "goal", "seed") + EXPECTATION_KEYS + ("cartesian", "cartesian_axes", "task")
+#: What a query does: plan to a goal, follow a Cartesian move, or run a task file (one of them).
+QUERY_KINDS = ("goal", "cartesian", "task")
 #: Most queries in one suite.
 MAX_QUERIES = 1000
 #: ``golden_tolerance`` written by ``--update-golden`` next to a new golden value that has no tolerance.
@@ -127,7 +130,7 @@ class Expectations:
     resolution: float | None = None
     min_clearance: float = 0.0
     limit_tolerance: float = 0.0
-    max_tracking_error: float = 0.02
+    max_tracking_error: float = MAX_TRACKING_ERROR
     allow_contacts: bool = False
     golden_length: float | None = None
     golden_tolerance: float | None = None
@@ -143,19 +146,30 @@ class QuerySpec:
         name: unique name (the JUnit test case name).
         start: a configuration name, or joint values (rad).
         goal: the same, a named pose of the scene, or a :class:`~manip_planner.query.goals.PoseGoal` /
-            :class:`~manip_planner.query.goals.PositionGoal` given inline.
+            :class:`~manip_planner.query.goals.PositionGoal` given inline; ``None`` for a Cartesian move or a task.
         seed: seed of the query's randomness.
         expect: what must hold.
         line: 1-based line of the query's ``[[queries]]`` header (``None`` if unknown).
+        cartesian: a Cartesian move from ``start`` (``"dz=-0.1"``, :func:`manip_planner.cartesian.parse_delta`)
+            instead of a goal; ``cartesian_axes``: ``"world"`` or ``"tool"``.
+        task: a task file (:mod:`manip_planner.tasks.load`) run instead of a goal (its own start, scene and stages).
     """
 
     index: int
     name: str
     start: str | tuple[float, ...]
-    goal: "str | tuple[float, ...] | PoseGoal | PositionGoal"
+    goal: "str | tuple[float, ...] | PoseGoal | PositionGoal | None"
     seed: int
     expect: Expectations
     line: int | None = None
+    cartesian: str | None = None
+    cartesian_axes: str = "world"
+    task: Path | None = None
+
+    @property
+    def kind(self) -> str:
+        """``"goal"``, ``"cartesian"`` or ``"task"``."""
+        return "cartesian" if self.cartesian is not None else "task" if self.task is not None else "goal"
 
 
 @dataclass(frozen=True, eq=False)
