@@ -22,21 +22,32 @@ from pathlib import Path
 
 _A1, _A2, _A3 = "float64[::1]", "float64[:, ::1]", "float64[:, :, ::1]"
 _I1, _I2 = "int64[::1]", "int64[:, ::1]"
-_CHAIN = f"Tuple(({_I1}, {_I1}, {_I1}, {_A3}, {_A2}, {_A2}, {_A2}, {_A1}))"
 _BP = "manip_planner.collision.broadphase.packed"
+_EX = "manip_planner.collision.broadphase.exact"
+_CK = "manip_planner.collision.broadphase.certify_kernel"
+#: the packs of :mod:`manip_planner.collision.broadphase.layout`, as numba named-tuple types
+_CHAIN = f"NamedTuple(({_I1}, {_I1}, {_I1}, {_A3}, {_A2}, {_A2}, {_A2}, {_A1}), Chain)"
+_SPHERES = f"NamedTuple(({_I1}, {_A2}, {_A1}), Spheres)"
+_LINKS = f"NamedTuple(({_I1}, {_I1}, {_I1}, {_A2}, {_A1}, {_I1}), Links)"
+_OBSTACLES = f"NamedTuple(({_I1}, {_A3}, {_A2}, {_A2}, {_I2}), Obstacles)"
+_F = "float64"
 
 #: ``(module, function, argument types, estimated compile seconds of CPU)`` of each compiled entry point;
 #: the types are numba type expressions (``float64[::1]``: a C-contiguous 1-D array).
 ENTRIES: tuple[tuple[str, str, str, float], ...] = (
-    (_BP, "pack", f"({_CHAIN}, Tuple(({_I1}, {_A2}, {_A1})), Tuple(({_I1}, {_I1}, {_I1}, {_A2}, {_A1}, {_I1})), "
-                  f"{_I2}, Tuple(({_I1}, {_A3}, {_A2}, {_A2}, {_I2})), {_I1})", 3.0),
+    (_BP, "pack", f"({_CHAIN}, {_SPHERES}, {_LINKS}, {_I2}, {_OBSTACLES}, {_I1})", 3.0),
     (_BP, "p_state_clearance", f"({_A1}, {_I1}, {_A1}, {_A1}, float64)", 4.0),
     (_BP, "p_batch_clearance", f"({_A2}, {_I1}, {_A1}, {_A1}, float64, {_A1}, {_A1})", 4.0),
     (_BP, "p_geom_pair_bounds", f"({_A1}, {_I1}, {_A1}, {_A1}, {_A2}, {_A2})", 3.0),
     (_BP, "p_state_reach", f"({_A1}, {_A1}, {_I1}, {_A1}, {_A1}, float64, float64)", 4.0),
     (_BP, "near_pairs", f"({_A1}, {_A1}, {_I1}, {_A1}, {_A1}, float64, {_I1}, {_A2})", 5.0),
-    (_BP, "p_certify", f"({_A1}, {_A1}, {_A1}, {_I1}, {_A1}, {_A1}, float64, float64, int64, {_A1}, {_A1}, int64, "
-                       f"{_A2}, int64)", 5.0),
+    (_EX, "kernel_frames", f"({_A1}, {_I1}, {_A1}, {_A1})", 3.0),
+    (_EX, "exact_tables", f"({_A1}, {_I1}, {_A1}, {_A1}, {_I1}, {_A1}, int64, {_F}, {_F}, {_F}, {_F}, {_A2}, {_A2})",
+     6.0),
+    (_EX, "exact_reach", f"({_A1}, {_A1}, {_I1}, {_A1}, {_A1}, {_I1}, {_A1}, {_I1}, {_F}, {_F}, {_F}, {_A2})", 6.0),
+    (_EX, "state_verdicts", f"({_A2}, {_I1}, {_I1}, {_A1}, {_A1}, {_I1}, {_A1}, {_F}, {_F}, {_I1})", 6.0),
+    (_CK, "certify_motion", f"({_A1}, {_A1}, {_A1}, {_I1}, {_A1}, {_A1}, {_I1}, {_A1}, {_I1}, {_F}, {_F}, {_F}, {_F}, "
+                            f"{_F}, int64, int64, {_A2}, {_A2})", 8.0),
     ("manip_planner.spaces.arm_field_kernel", "field_eval",
      f"(int64, {_A1}, {_A1}, {_A1}, {_A1}, {_I1}, {_A1}, int8[:, ::1], {_A1})", 8.0),
 )
@@ -45,7 +56,11 @@ ENTRIES: tuple[tuple[str, str, str, float], ...] = (
 def _signature(types: str) -> tuple:
     import numba
 
-    return tuple(eval(types, {"__builtins__": {}}, vars(numba.types)))  # the constant strings above
+    from manip_planner.collision.broadphase import layout
+
+    names = {**vars(numba.types), "Chain": layout.Chain, "Spheres": layout.Spheres, "Links": layout.Links,
+             "Obstacles": layout.Obstacles}
+    return tuple(eval(types, {"__builtins__": {}}, names))  # the constant strings above
 
 
 def _dispatcher(module: str, name: str):

@@ -68,7 +68,7 @@ def test_import_manip_planner_leaves_numba_scipy_mujoco_and_pinocchio_unloaded()
 
 
 _USED = """
-import importlib, json
+import importlib, json, sys
 from numba.core.registry import CPUDispatcher
 import manip_planner as mp
 from manip_planner import precompile
@@ -78,8 +78,8 @@ names = space.named_configurations()
 mp.solve(space, names["home"], names["mid_right"], seed=0, budget=mp.Budget(time_limit=None, max_iterations=500))
 listed = {(m, n, precompile._signature(t)) for m, n, t, _ in precompile.ENTRIES}
 used = set()
-for module in {m for m, _, _, _ in precompile.ENTRIES}:
-    for name, value in vars(importlib.import_module(module)).items():
+for module in [m for m in sys.modules if m.startswith("manip_planner")]:  # every loaded module of ours
+    for name, value in vars(sys.modules[module]).items():
         if isinstance(value, CPUDispatcher) and value.__module__ == module:
             used |= {(module, name, tuple(sig)) for sig in value.signatures}
 print(json.dumps({"used": len(used), "missing": sorted(str(u) for u in used - listed)}))
