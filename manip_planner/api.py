@@ -35,7 +35,7 @@ from manip_planner.errors import (
 from manip_planner.execution.blend_certify import PathCertificate, certify_path
 from manip_planner.execution.export import check_rate, joint_units, sample_trajectory
 from manip_planner.execution.playback import KinematicPlayback, PDPlayback, PlaybackReport, Player
-from manip_planner.execution.trajectory import TimeParameterization, Trajectory, time_parameterize
+from manip_planner.execution.trajectory import TIMINGS, TimeParameterization, Trajectory, time_parameterize
 from manip_planner.paths import densify
 from manip_planner.planners import RRTConnect, make_planner
 from manip_planner.postprocess import Pipeline
@@ -192,6 +192,45 @@ def warm_up_trajectory(robot: Robot, settings: TimeParameterization = TimeParame
     time_parameterize(np.clip(q, robot.lower, robot.upper), robot.velocity_limits, robot.acceleration_limits, settings)
 
 
+#: Names ``plan`` accepts for its ``playback`` argument (as the CLI's ``--playback``).
+PLAYBACK_NAMES = ("pd", "kinematic", "none")
+#: Names ``plan`` accepts for its ``time_parameterization`` argument: a timing (:data:`TIMINGS`), or none.
+TIME_PARAMETERIZATION_NAMES = (*TIMINGS, "none")
+
+
+def playback_setting(value: object) -> PDPlayback | KinematicPlayback | None:
+    """``plan``'s ``playback``: a settings object, ``None``, or one of :data:`PLAYBACK_NAMES`.
+
+    Raises:
+        InvalidParameterError: anything else (the valid values listed).
+    """
+    if value is None or isinstance(value, (PDPlayback, KinematicPlayback)):
+        return value
+    if value == "pd":
+        return PDPlayback()
+    if value == "kinematic":
+        return KinematicPlayback()
+    if value == "none":
+        return None
+    raise InvalidParameterError(f"playback must be one of {', '.join(map(repr, PLAYBACK_NAMES))}, a PDPlayback or "
+                                f"KinematicPlayback, or None; got {value!r}")
+
+
+def time_parameterization_setting(value: object) -> TimeParameterization | None:
+    """``plan``'s ``time_parameterization``: settings, ``None``, or one of :data:`TIME_PARAMETERIZATION_NAMES`.
+
+    Raises:
+        InvalidParameterError: anything else (the valid values listed).
+    """
+    if value is None or isinstance(value, TimeParameterization):
+        return value
+    if isinstance(value, str) and value in TIME_PARAMETERIZATION_NAMES:
+        return None if value == "none" else TimeParameterization(timing=value)
+    raise InvalidParameterError(f"time_parameterization must be one of "
+                                f"{', '.join(map(repr, TIME_PARAMETERIZATION_NAMES))}, a TimeParameterization, "
+                                f"or None; got {value!r}")
+
+
 def plan(
     robot: Robot | str = "panda",
     scene: Scene | str | Path = "empty",
@@ -204,8 +243,8 @@ def plan(
     budget: Budget | None = None,
     postprocess: Pipeline | None = None,
     space: ArmSpace | None = None,
-    time_parameterization: TimeParameterization | None = TimeParameterization(),
-    playback: PDPlayback | KinematicPlayback | None = PDPlayback(),
+    time_parameterization: TimeParameterization | str | None = TimeParameterization(),
+    playback: PDPlayback | KinematicPlayback | str | None = PDPlayback(),
     ik: IKSettings | None = None,
     padding: float | None = None,
 ) -> ArmPlan:
@@ -225,9 +264,11 @@ def plan(
             search stops when both that (counted from the stage's start) and the query's budget are spent.
         postprocess: the post-processing passes (default: shortening then smoothing).
         space: a prebuilt :class:`ArmSpace` of this robot and scene (to reuse its models across queries).
-        time_parameterization: trajectory settings (``timing="stop-and-go"`` to stop at every waypoint);
-            ``None`` skips the trajectory (and playback).
-        playback: playback settings; ``None`` skips playback.
+        time_parameterization: trajectory settings (``timing="stop-and-go"`` to stop at every waypoint), or a
+            timing's name (``"blend"``, ``"stop-and-go"``: the default settings with it); ``None`` or ``"none"``
+            skips the trajectory (and playback).
+        playback: playback settings, or ``"pd"`` / ``"kinematic"`` (their defaults); ``None`` or ``"none"``
+            skips playback.
         ik: IK settings for task-space goals (default :class:`~manip_planner.query.ik.IKSettings`).
         padding: the distance (m) the path and its trajectory keep from the obstacles (default: the
             robot's ``[planning] padding``, or the given space's); a start or goal nearer than it leaves it
@@ -241,7 +282,10 @@ def plan(
         UnknownNameError: unknown robot, scene, planner or configuration name (valid names listed).
         InvalidStateError: start or goal with the wrong number of joints, NaN, or outside the joint limits.
         SceneFileError: a malformed scene or robot file.
+        InvalidParameterError: a bad setting (``playback``, ``time_parameterization`` ...), before any work.
     """
+    time_parameterization = time_parameterization_setting(time_parameterization)
+    playback = playback_setting(playback)
     if space is None:
         robot_obj, scene_obj = _resolve_world(robot, scene)
         space = build_space(robot_obj, scene_obj)
@@ -384,8 +428,8 @@ class PlanOptions(TypedDict, total=False):
     time_limit: float | None
     budget: Budget | None
     postprocess: Pipeline | None
-    time_parameterization: TimeParameterization | None
-    playback: PDPlayback | KinematicPlayback | None
+    time_parameterization: TimeParameterization | str | None
+    playback: PDPlayback | KinematicPlayback | str | None
     ik: IKSettings | None
     padding: float | None
 
@@ -411,7 +455,12 @@ def plan_mbm(
     Raises:
         UnknownNameError: no problem with that id (the ids are listed).
         SceneFileError: a malformed problem file.
+        InvalidParameterError: a bad ``playback`` or ``time_parameterization``, before any work.
     """
+    if "playback" in kwargs:
+        kwargs["playback"] = playback_setting(kwargs["playback"])
+    if "time_parameterization" in kwargs:
+        kwargs["time_parameterization"] = time_parameterization_setting(kwargs["time_parameterization"])
     prob = load_mbm_problem(path, problem)
     if goal_contact is not None:
         prob = allow_goal_contact(prob, goal_contact)
@@ -437,5 +486,6 @@ def _check_joint_names(prob: MBMProblem, robot: Robot) -> None:
         )
 
 
-__all__ = ["ArmPlan", "build_space", "plan", "plan_mbm", "resolve_goal", "trajectory_free",
+__all__ = ["ArmPlan", "PLAYBACK_NAMES", "TIME_PARAMETERIZATION_NAMES", "build_space", "plan", "plan_mbm",
+           "playback_setting", "resolve_goal", "time_parameterization_setting", "trajectory_free",
            "warm_up_trajectory"]

@@ -19,8 +19,9 @@ from manip_planner.extras import EXTRA_MODULES, install_hint, is_importable, mis
 
 ROOT = Path(__file__).resolve().parents[1]
 
-#: Every import name an extra brings (the core must run without all of them at once).
-EXTRA_ONLY = sorted({m for mods in EXTRA_MODULES.values() for m in mods} - {"matplotlib"})  # toppra needs matplotlib
+#: Every import name an extra brings (the core must run without all of them at once);
+#: not matplotlib: the notebooks extra brings it too.
+EXTRA_ONLY = sorted({m for mods in EXTRA_MODULES.values() for m in mods} - {"matplotlib"})
 
 BLOCKER = textwrap.dedent(
     """

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from manip_planner import __version__
-from manip_planner.batch.engines import TIMEOUT_FACTOR, TIMEOUT_GRACE_S, make_engine
+from manip_planner.batch.engines import TIMEOUT_FACTOR, TIMEOUT_GRACE_S, check_engine, make_engine
 from manip_planner.batch.execute import STATUS_ERROR, STATUS_HUNG, STATUS_WORKER_DIED, Job
 from manip_planner.batch.queries import Query, check_queries, file_hash, queries_hash, read_queries
 from manip_planner.batch.seeds import check_batch_seed, query_seed
@@ -57,6 +57,16 @@ def code_version() -> str:
         return f"{__version__}+g{rev.stdout.strip()}" + (".dirty" if dirty else "")
     except (OSError, subprocess.SubprocessError):
         return __version__
+
+
+def _refuse_in_a_worker() -> None:
+    """Stop with one line when ``plan_many`` runs in a worker that is still starting: a script without the
+    ``if __name__ == "__main__":`` guard, re-imported by multiprocessing's spawn start method."""
+    import multiprocessing as mp
+
+    if getattr(mp.current_process(), "_inheriting", False):  # set by spawn while it re-imports the main script
+        raise SystemExit("manip-planner: plan_many() ran again in a worker process, which re-imports the main "
+                         "script: put the script's top-level code under 'if __name__ == \"__main__\":'")
 
 
 def _grouped(queries: Sequence[Query]) -> list[Query]:
@@ -110,6 +120,7 @@ def plan_many(
         UnknownNameError, InvalidParameterError: a bad engine or setting.
         RayUnavailableError: Ray missing or the address unreachable.
     """
+    _refuse_in_a_worker()
     t_start = time.monotonic()
     seed = check_batch_seed(seed)
     if isinstance(queries, (str, Path)):
@@ -118,39 +129,43 @@ def plan_many(
     else:
         qs = check_queries(queries, source=source or "<queries>")
         q_hash, q_source = queries_hash(qs), source or "<in-memory queries>"
+    check_engine(engine, workers=workers, address=address, timeout_factor=timeout_factor, timeout_grace=timeout_grace)
     check_folder(out, q_hash, seed)
     eng = make_engine(engine, workers=workers, address=address, timeout_factor=timeout_factor,
                       timeout_grace=timeout_grace, execute=execute)
     try:
         version = code_version()
         store = ResultStore(out, q_hash, seed, {"query_source": q_source, "queries": len(qs), "code_version": version},
-                            rows_per_part=rows_per_part, seconds_per_part=seconds_per_part)
-        done = store.done_ids()
-        todo = [q for q in _grouped(qs) if q.id not in done]
-        skipped = len(qs) - len(todo)
-        show = sys.stderr.isatty() if progress is None else progress
-        counts = {"solved": 0, "failed": 0}
-        from tqdm import tqdm
-
-        bar = tqdm(total=len(todo), unit="query", file=sys.stderr, disable=not show, mininterval=0.5,
-                   dynamic_ncols=True, desc=f"batch ({eng.name}, {eng.workers} workers)")
-
-        def emit(row: dict) -> None:
-            store.add(row)
-            counts["solved"] += bool(row.get("solved"))
-            counts["failed"] += row.get("status") in FAILURES
-            bar.update(1)
-            bar.set_postfix(solved=counts["solved"], failed=counts["failed"], refresh=False)
-
-        def jobs() -> Iterator[Job]:
-            for q in todo:
-                yield Job(q, query_seed(seed, q.id), version, trajectory)
-
+                            rows_per_part=rows_per_part, seconds_per_part=seconds_per_part)  # locks ``out``
         try:
-            eng.run(jobs(), emit)
+            done = store.done_ids()
+            todo = [q for q in _grouped(qs) if q.id not in done]
+            skipped = len(qs) - len(todo)
+            show = sys.stderr.isatty() if progress is None else progress
+            counts = {"solved": 0, "failed": 0}
+            from tqdm import tqdm
+
+            bar = tqdm(total=len(todo), unit="query", file=sys.stderr, disable=not show, mininterval=0.5,
+                       dynamic_ncols=True, desc=f"batch ({eng.name}, {eng.workers} workers)")
+
+            def emit(row: dict) -> None:
+                store.add(row)
+                counts["solved"] += bool(row.get("solved"))
+                counts["failed"] += row.get("status") in FAILURES
+                bar.update(1)
+                bar.set_postfix(solved=counts["solved"], failed=counts["failed"], refresh=False)
+
+            def jobs() -> Iterator[Job]:
+                for q in todo:
+                    yield Job(q, query_seed(seed, q.id), version, trajectory)
+
+            try:
+                eng.run(jobs(), emit)
+            finally:
+                bar.close()
+                store.flush()
         finally:
-            bar.close()
-            store.flush()
+            store.close()
     finally:
         eng.close()
     return BatchSummary(Path(out), eng.name, eng.workers, len(qs), skipped, store.written,

@@ -24,11 +24,21 @@ import contextlib
 import json
 import math
 import re
+import sys
 import warnings
 from pathlib import Path
 
 from manip_planner.atomic import write_text
-from manip_planner.commands import EXIT_OK, cancel_on_sigint, check_outputs, check_seed, check_time_limit, exit_code_for
+from manip_planner.commands import (
+    EXIT_OK,
+    cancel_on_sigint,
+    check_outputs,
+    check_seed,
+    check_time_limit,
+    exit_code_for,
+    robot_input_files,
+    scene_input_file,
+)
 from manip_planner.errors import InvalidParameterError, as_vec3, as_vec4
 from manip_planner.execution.export import DEFAULT_RATE_HZ, check_rate
 from manip_planner.execution.trajectory import TIMINGS
@@ -42,13 +52,18 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "plan",
         help="plan one arm query (scene or MotionBenchMaker problem), time-parameterise and play it back",
         description=(
-            "Plan a collision-free motion for the Panda or the UR5, shorten and smooth it, time-parameterise it "
+            "Plan a collision-free motion for an arm (the Panda, the UR5, the xArm7 or a robot file), shorten and "
+            "smooth it, time-parameterise it "
             "within the joint limits and execute it in MuJoCo. START and GOAL are configuration names (the "
             "scene's or the robot's, e.g. 'home') or joint values in rad ('0, -0.78, 0, -2.36, 0, 1.57, 0.78')."
         ),
     )
-    p.add_argument("--robot", default=None, help="robot name (default panda; not with --mbm)")
-    p.add_argument("--scene", default=None, help="scene name or .toml path (default empty; not with --mbm)")
+    p.add_argument("--robot", default=None,
+                   help="robot: a name (panda, ur5, xarm7; 'manip-planner robots' lists them) or a robot .toml file "
+                        "(default panda; not with --mbm)")
+    p.add_argument("--scene", default=None,
+                   help="scene: a name (empty, table, shelf ...), a scene .toml file or a MuJoCo MJCF .xml file "
+                        "(default empty; not with --mbm)")
     p.add_argument("--start", default=None,
                    help="start configuration: name or joint values, separated by commas or spaces, negative values "
                         "allowed ('--start -1.5,0.2,...' or '--start=-1.5 0.2 ...') (default home; MBM: the problem's)")
@@ -59,7 +74,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="goal pose of --frame: position (m) and unit quaternion w,x,y,z (world frame), reached by IK")
     p.add_argument("--goal-position", default=None, metavar="X,Y,Z",
                    help="goal position of --frame (m, world frame), any orientation, reached by IK")
-    p.add_argument("--frame", default=None, help="frame for --goal-pose/--goal-position (default: the robot's end effector)")
+    p.add_argument("--frame", default=None, help="frame for --goal-pose/--goal-position/--cartesian (default: the robot's end effector)")
     p.add_argument("--position-tolerance", type=float, default=None, help="pose/position goal tolerance, m (default 0.001)")
     p.add_argument("--orientation-tolerance", type=float, default=None, help="pose goal tolerance, rad (default 0.01)")
     p.add_argument("--mbm", type=Path, help="a MotionBenchMaker problem file (JSON); plans its problem --problem")
@@ -84,6 +99,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="write the trajectory as CSV here: time_s, then each joint's position, velocity, acceleration")
     p.add_argument("--rrd", type=Path, help="write a rerun recording (scene, robot, trees, paths, executed motion) here")
     p.add_argument("--spawn", action="store_true", help="open the rerun viewer with the recording (no display: writes a file)")
+    from manip_planner.commands.cartesian import add_arguments
+
+    add_arguments(p)
     p.set_defaults(run=run)
 
 
@@ -105,7 +123,8 @@ def _numeric_token(token: str) -> bool:
 
 
 def join_configuration_args(argv: list[str]) -> list[str]:
-    """Rewrite ``--goal -1.5,-0.78 ...`` and ``--goal -1.5 -0.78 ...`` as ``--goal=-1.5,-0.78 ...``.
+    """Rewrite ``--goal -1.5,-0.78 ...``, ``--goal -1.5 -0.78 ...`` and ``--goal=-1.5 -0.78 ...`` (unquoted)
+    as one ``--goal=-1.5 -0.78 ...`` argument.
 
     argparse reads a value that starts with ``-`` (and is not a plain negative number) as an
     option and fails with "expected one argument". After a configuration option, the next token
@@ -124,6 +143,15 @@ def join_configuration_args(argv: list[str]) -> list[str]:
                     values.append(argv[i])
                     i += 1
             out.append(f"{tok}={' '.join(values)}")
+            continue
+        option, eq, value = tok.partition("=")
+        if eq and option in CONFIGURATION_OPTIONS and _numeric_token(value):  # '--goal=-1.5 -0.78 ...' unquoted
+            values = [value]
+            i += 1
+            while i < len(argv) and _numeric_token(argv[i]):
+                values.append(argv[i])
+                i += 1
+            out.append(f"{option}={' '.join(values)}")
             continue
         out.append(tok)
         i += 1
@@ -251,25 +279,31 @@ def cell_warnings():
     from manip_planner.scene.cell import StaticContactWarning
 
     out: list[str] = []
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", StaticContactWarning)
-        try:
-            yield out
-        finally:
-            for w in caught:
-                text = str(w.message)
-                if issubclass(w.category, StaticContactWarning):
-                    if text not in out:
-                        out.append(text)
-                else:  # everything else goes out as it would have
-                    warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    others: list[warnings.WarningMessage] = []
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", StaticContactWarning)
+            try:
+                yield out
+            finally:
+                for w in caught:
+                    if issubclass(w.category, StaticContactWarning):
+                        if str(w.message) not in out:
+                            out.append(str(w.message))
+                    else:
+                        others.append(w)
+    finally:
+        # Re-emitted only once the recording has ended: inside it, each re-emitted warning would be
+        # appended to the very list being read (a loop that never ends and grows without bound).
+        for w in others:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
 
 
 def run(args: argparse.Namespace) -> int:
     """Run ``plan``; returns the exit code."""
     from manip_planner.api import build_space, plan, plan_mbm
     from manip_planner.collision.arm_checker import check_padding
-    from manip_planner.execution.playback import KinematicPlayback, PDPlayback
+    from manip_planner.execution.playback import MAX_TRACKING_ERROR, KinematicPlayback, PDPlayback
     from manip_planner.execution.trajectory import TimeParameterization
     from manip_planner.planners.spec import parse_our_planner
     from manip_planner.query.budget import Budget
@@ -277,8 +311,12 @@ def run(args: argparse.Namespace) -> int:
     from manip_planner.scene.scene import allow_goal_contact, load_mbm_problem, load_scene
 
     check_rate(args.rate, "--rate")
-    check_outputs({"--json": args.json, "--rrd": args.rrd, "--csv": args.csv},
-                  {"--mbm": args.mbm, "--scene": Path(args.scene) if args.scene and args.scene.endswith((".toml", ".xml")) else None})
+    inputs: dict[str, Path | None] = {"--mbm": args.mbm}
+    if args.scene is not None:
+        inputs.update(scene_input_file(args.scene))
+    if args.mbm is None or args.robot is not None:
+        inputs.update(robot_input_files(args.robot or "panda"))  # an output must not replace its URDF, SRDF ...
+    check_outputs({"--json": args.json, "--rrd": args.rrd, "--csv": args.csv}, inputs)
     if args.rrd is not None:
         from manip_planner.commands.recording import check_recording_args
 
@@ -294,6 +332,14 @@ def run(args: argparse.Namespace) -> int:
                                                                    "none": None}
     playback = playbacks[args.playback]
     timing = TimeParameterization(timing=args.timing)
+    if args.cartesian is not None:
+        from manip_planner.commands import cartesian
+
+        with cell_warnings() as seen:
+            code = cartesian.run(args, parse_configuration(args.start or "home"), playback, _json_ready)
+        for text in seen:
+            print(f"warning: {text}")
+        return code
     with cell_warnings() as seen, cancel_on_sigint() as token:
         budget = Budget(time_limit=args.time_limit, cancel=token)
         if args.mbm is not None:
@@ -336,6 +382,10 @@ def run(args: argparse.Namespace) -> int:
         print(f"warning: {text}")
     for line in _summary_lines(result):
         print(line)
+    if result.playback is not None and result.playback.max_tracking_error > MAX_TRACKING_ERROR:
+        print(f"warning: the playback tracked the trajectory within {result.playback.max_tracking_error:.3f} rad, "
+              f"more than {MAX_TRACKING_ERROR:g} rad (the bound suites check by default): the executed motion "
+              "is not the planned one", file=sys.stderr)
     samples = result.trajectory_samples(args.rate) if (args.json or args.csv) else None
     if args.json is not None:
         out = result.summary()

@@ -58,12 +58,11 @@ MotionBenchMaker obstacles use the same fields (``type``, ``pos``,
 from __future__ import annotations
 
 import dataclasses
-import json
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from manip_planner.data import MAX_FILE_BYTES, Fields, check_input_file, data_dir, read_toml, resolve
+from manip_planner.data import MAX_FILE_BYTES, Fields, check_input_file, data_dir, loads_json, read_toml, resolve
 from manip_planner.errors import InvalidParameterError, SceneFileError, UnknownNameError, as_vec3, as_vec4
 from manip_planner.query.goals import (
     DEFAULT_ORIENTATION_TOLERANCE,
@@ -317,11 +316,23 @@ def parse_pose(f: Fields) -> PoseGoal | PositionGoal:
         quat = f.vector("quat_wxyz", 4)
         if sum(v * v for v in quat) < 1e-18:
             raise f.error("quat_wxyz", "must not be zero")
-        return PoseGoal(position, as_vec4(quat), frame=frame, position_tolerance=position_tolerance,
-                        orientation_tolerance=tolerances.get("orientation_tolerance", DEFAULT_ORIENTATION_TOLERANCE))
+        try:
+            return PoseGoal(position, as_vec4(quat), frame=frame, position_tolerance=position_tolerance,
+                            orientation_tolerance=tolerances.get("orientation_tolerance",
+                                                                 DEFAULT_ORIENTATION_TOLERANCE))
+        except InvalidParameterError as exc:  # a bound of the goal (1 km, a tolerance's range)
+            raise f.error(_pose_field(exc), str(exc)) from None
     if "orientation_tolerance" in tolerances:
         raise f.error("orientation_tolerance", "needs quat_wxyz (a position goal has no orientation)")
-    return PositionGoal(position, frame=frame, position_tolerance=position_tolerance)
+    try:
+        return PositionGoal(position, frame=frame, position_tolerance=position_tolerance)
+    except InvalidParameterError as exc:
+        raise f.error(_pose_field(exc), str(exc)) from None
+
+
+def _pose_field(exc: InvalidParameterError) -> str:
+    """The pose field an error of :class:`PoseGoal` / :class:`PositionGoal` is about."""
+    return next((k for k in ("position_tolerance", "orientation_tolerance") if k in str(exc)), "position")
 
 
 # ----------------------------------------------------------------------------- MBM problems
@@ -362,7 +373,7 @@ def load_mbm_problems(path: str | Path) -> list[MBMProblem]:
     if size > 8 * MAX_FILE_BYTES:
         raise SceneFileError(path, "(file)", f"is {size} bytes; the limit is {8 * MAX_FILE_BYTES}")
     try:
-        raw = json.loads(path.read_text(encoding="utf-8"))
+        raw = loads_json(path.read_text(encoding="utf-8"))
     except OSError as exc:
         raise SceneFileError(path, "(file)", f"cannot be read: {exc.strerror or exc}") from None
     except UnicodeDecodeError:

@@ -14,9 +14,12 @@ task's deadline starts when it is submitted.
 
 from __future__ import annotations
 
+import contextlib
+import signal
 import socket
+import threading
 import time
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
 
 from manip_planner.batch.engines.contract import (
     TIMEOUT_FACTOR,
@@ -27,14 +30,30 @@ from manip_planner.batch.engines.contract import (
     TaskFunction,
     deadline_s,
 )
+from manip_planner.batch.execute import STATUS_ERROR, STATUS_HUNG, STATUS_WORKER_DIED, execute_job
 from manip_planner.errors import InvalidParameterError
 from manip_planner.extras import install_hint
-from manip_planner.batch.execute import STATUS_ERROR, STATUS_HUNG, STATUS_WORKER_DIED, execute_job
 
 #: Seconds to wait for a cluster address to accept a TCP connection.
 CONNECT_TIMEOUT_S = 5.0
 #: Seconds between two looks of the watchdog.
 POLL_S = 0.1
+
+
+@contextlib.contextmanager
+def _sigint_held_from_children() -> Iterator[None]:
+    """Block SIGINT while Ray starts its processes (GCS, raylet, agents): they inherit the blocked signal,
+    so a Ctrl-C sent to the terminal's process group reaches only this driver, which shuts Ray down in
+    order (:meth:`RayEngine.close`) instead of having Ray's processes killed under it (a C++ "Check failed"
+    abort, exit 1, agents left orphaned). A Ctrl-C during the start-up is delivered when the block ends."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
 
 
 def check_address(address: str, timeout: float = CONNECT_TIMEOUT_S) -> None:
@@ -85,10 +104,15 @@ class RayEngine:
             check_address(address)
         if not ray.is_initialized():
             try:
-                ray.init(address=address, include_dashboard=False, log_to_driver=False,
-                         num_cpus=(workers or 2) if address is None else None)
+                with _sigint_held_from_children():
+                    ray.init(address=address, include_dashboard=False, log_to_driver=False,
+                             num_cpus=(workers or 2) if address is None else None)
             except (ConnectionError, RuntimeError, ValueError) as exc:
                 raise RayUnavailableError(f"cannot start or join Ray (address {address!r}): {exc}") from None
+            except KeyboardInterrupt:  # a Ctrl-C held during the start-up: stop the Ray just started
+                if ray.is_initialized():
+                    ray.shutdown()
+                raise
             self._started = True
         cpus = int(ray.cluster_resources().get("CPU", 1))
         if workers and workers > cpus:

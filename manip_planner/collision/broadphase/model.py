@@ -17,6 +17,7 @@ import numpy as np
 import pinocchio as pin
 
 from manip_planner.collision.broadphase import kernel, packed
+from manip_planner.collision.broadphase.layout import Chain, Links, Obstacles, Spheres
 from manip_planner.collision.broadphase.spheres import RobotSpheres, robot_spheres
 from manip_planner.errors import StateDimensionError, as_vec3
 from manip_planner.robot.loader import Robot
@@ -29,6 +30,10 @@ _OBSTACLE_CODES = {"box": kernel.BOX, "cylinder": kernel.CYLINDER, "sphere": ker
                    "capsule": kernel.CYLINDER, "mesh": kernel.BOX}
 #: Growth of a mesh obstacle's bounding box, m: covers MuJoCo's float32 rounding of its vertices.
 MESH_BOX_PAD_M = 1e-6
+#: Growth of it relative to the size of the mesh's coordinates: MuJoCo rounds vertices, taken about the
+#: mesh's centre of mass, to single precision (relative error 2**-24 per coordinate, below 2**-21 of the
+#: largest vertex norm as a vector, since the centre lies within the hull).
+MESH_BOX_PAD_REL = 2.0**-21
 _AXES = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
 
 
@@ -46,7 +51,7 @@ def _joint_axis(joint: pin.JointModel) -> tuple[int, tuple[float, float, float]]
     raise StateDimensionError(f"joint type {short} is not supported by the sphere broad phase")
 
 
-def pack_chain(robot: Robot) -> tuple:
+def pack_chain(robot: Robot) -> Chain:
     """The kinematic chain of ``robot`` as kernel arrays (joints in Pinocchio's topological order)."""
     model = robot.model
     J = model.njoints - 1
@@ -63,7 +68,7 @@ def pack_chain(robot: Robot) -> tuple:
         jtype[j - 1] = code
         M = model.jointPlacements[j]
         R[j - 1], p[j - 1], axis[j - 1] = M.rotation, M.translation, ax
-    return (parent, qidx, jtype, R, p, axis, np.eye(3), np.zeros(3))
+    return Chain(parent, qidx, jtype, R, p, axis, np.eye(3), np.zeros(3))
 
 
 def _link_frames(robot: Robot) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -80,15 +85,15 @@ def _link_frames(robot: Robot) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return joint, R, p
 
 
-def pack_scene(scene: Scene, allowed: np.ndarray | None = None, n_slots: int = 0, padding: float = 0.0) -> tuple:
+def pack_scene(scene: Scene, allowed: np.ndarray | None = None, n_slots: int = 0, padding: float = 0.0) -> Obstacles:
     """The scene's primitives as kernel arrays (type code, world rotation, position, MuJoCo size triple), and the
     ``(n_slots, O)`` mask of allowed slot / obstacle contacts (1: skipped; default none).
 
     Shapes without a kernel distance get a shape that contains them, so a bound on the distance to it
     is a bound on the distance to them: a capsule its bounding cylinder (radius r, half length
     l/2 + r), a mesh the box of its vertices' extents in its own frame (which contains their convex
-    hull, the geometry MuJoCo collides), grown by :data:`MESH_BOX_PAD_M` because MuJoCo stores mesh
-    vertices in single precision (they move by up to ~1e-8 m).
+    hull, the geometry MuJoCo collides), grown by :data:`MESH_BOX_PAD_M` plus :data:`MESH_BOX_PAD_REL`
+    times twice its largest vertex norm, because MuJoCo stores mesh vertices in single precision.
 
     With ``padding`` (m) > 0 every kernel shape is then grown by it (a box's half extents, a cylinder's
     radius and half length, a sphere's radius), so the grown shape contains the set of points within
@@ -112,7 +117,8 @@ def pack_scene(scene: Scene, allowed: np.ndarray | None = None, n_slots: int = 0
         elif ob.type == "mesh":
             centre, half = ob.local_bounds()
             p[i] = np.asarray(ob.pos) + R[i] @ centre
-            size[i] = half + MESH_BOX_PAD_M
+            reach = 2.0 * float(np.linalg.norm(np.asarray(ob.vertices, dtype=float), axis=1).max())
+            size[i] = half + MESH_BOX_PAD_M + MESH_BOX_PAD_REL * reach
         else:
             size[i] = ob.mujoco_size()
     _grow(code, size, padding)
@@ -121,7 +127,7 @@ def pack_scene(scene: Scene, allowed: np.ndarray | None = None, n_slots: int = 0
         if allowed.shape != (n_slots, O):
             raise StateDimensionError(f"allowed-contact mask has shape {allowed.shape}, expected {(n_slots, O)}")
         skip[:] = allowed
-    return (code, R, p, size, skip)
+    return Obstacles(code, R, p, size, skip)
 
 
 def _grow(code: np.ndarray, size: np.ndarray, padding: float) -> None:
@@ -192,8 +198,8 @@ class SphereBroadPhase:
                 l_c[l] = centre
                 l_r[l] = float((np.linalg.norm(c - centre, axis=1) + r).max())
         moving = np.array([l not in robot.static_links for l in robot.links] + [True] * len(held), dtype=np.bool_)
-        self.spheres_packed = (s_joint, s_c, radii)
-        self.links_packed = (starts, ends, joint.copy(), l_c, l_r, moving)
+        self.spheres_packed = Spheres(s_joint, s_c, radii)
+        self.links_packed = Links(starts, ends, joint.copy(), l_c, l_r, moving)
         index = {l: i for i, l in enumerate(robot.links)}
         pairs = [(index[a], index[b]) for a, b in robot.self_pairs if a in index and b in index]
         for h, hg in enumerate(held):
@@ -209,7 +215,7 @@ class SphereBroadPhase:
         self._speed_radii = self._link_speed_radii()
         moving_u8 = moving.astype(np.int64)
         self._ints, self._floats = packed.pack(
-            self.chain, self.spheres_packed, (starts, ends, joint.copy(), l_c, l_r, moving_u8), self.pairs,
+            self.chain, self.spheres_packed, Links(starts, ends, joint.copy(), l_c, l_r, moving_u8), self.pairs,
             self.scene_packed, self._s_slot,
         )
         self._scratch = np.empty(packed.scratch_size(self._ints))
@@ -232,7 +238,6 @@ class SphereBroadPhase:
         v = self.speed_profile(np.ones(self.robot.dof))
         self.reach(q, v)
         self.near_pairs(q, v, 0.01)
-        self.certify(q, q + 0.1, v, 0.0, 1e-9, 4, np.zeros(4), np.zeros(4), 0, np.empty((8, 4)), 0)
         self.calls = self.states = 0
 
     @property
@@ -276,9 +281,10 @@ class SphereBroadPhase:
         (constant too). Zero where the joint does not move the link; 1 for a
         prismatic joint (every point moves 1 m per m).
         """
-        parent, qidx, jtype, R, p, axis, _, _ = self.chain
-        s_joint, s_c, s_r = self.spheres_packed
-        starts, ends, l_joint = self.links_packed[0], self.links_packed[1], self.links_packed[2]
+        ch, sp, lk = self.chain, self.spheres_packed, self.links_packed
+        parent, qidx, jtype, p = ch.parent, ch.q_index, ch.kind, ch.p
+        s_c, s_r = sp.centre, sp.radius
+        starts, ends, l_joint = lk.start, lk.end, lk.joint
         L, dof = len(starts), self.robot.dof
         out = np.zeros((L, dof))
         for l in range(L):
@@ -292,6 +298,11 @@ class SphereBroadPhase:
                 acc += float(np.linalg.norm(p[k]))  # this joint's origin in its parent's frame
                 k = int(parent[k])
         return out
+
+    def chain_speeds(self, w_abs: np.ndarray) -> np.ndarray:
+        """``(L,)``: per link, the chain bound (m per unit of motion) of its points' speed along any motion whose
+        coordinates are at most ``w_abs`` in absolute value (linear in ``w_abs``)."""
+        return self._speed_radii @ np.asarray(w_abs, dtype=float)
 
     def speed_profile(self, direction: np.ndarray) -> np.ndarray:
         """``(L + dof,)``: per link, a bound (m per unit of motion) of the speed of every point of the link along
@@ -327,26 +338,24 @@ class SphereBroadPhase:
                                              self._scratch, float(threshold), self._geom_link, out)
         return reach, out[:count]
 
-    def certify(
-        self, q0: np.ndarray, q1: np.ndarray, v_link: np.ndarray, floor: float, min_reach: float, max_states: int,
-        known_s: np.ndarray, known_r: np.ndarray, n_known: int, stack: np.ndarray, top: int,
-    ) -> tuple[int, float, int, int]:
-        """Bisection certification of ``q0 -> q1`` on spheres (see :func:`packed.p_certify`):
-        ``(status, s, states, top)``."""
-        self.calls += 1
-        status, s, states, top = packed.p_certify(
-            q0, q1, v_link, self._ints, self._floats, self._scratch, float(floor), float(min_reach), int(max_states),
-            known_s, known_r, int(n_known), stack, int(top),
-        )
-        self.states += states
-        return int(status), float(s), int(states), int(top)
+    def packed_model(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(ints, floats, scratch, slot_links)``: the packed model of the kernels (:func:`packed.unpack`), its
+        scratch buffer, and the link of each geom slot (rows of :meth:`geom_bounds`), for compiled callers."""
+        return self._ints, self._floats, self._scratch, self._geom_link
+
+    @property
+    def slot_frames(self) -> np.ndarray:
+        """``(G,)`` the kernel joint that carries each geom slot (``-1``: the chain's base)."""
+        return self.links_packed.joint[self._geom_link]
 
     def sphere_centres(self, q: np.ndarray) -> np.ndarray:
         """World centres ``(S, 3)`` of the spheres at ``q`` (order of :attr:`sphere_geom`), m."""
-        parent, qidx, jtype, R, p, axis, bR, bp = self.chain
+        ch = self.chain
+        parent, qidx, jtype, R, p, axis = ch.parent, ch.q_index, ch.kind, ch.R, ch.p, ch.axis
+        bR, bp = ch.base_R, ch.base_p
         oR, op = np.empty_like(R), np.empty_like(p)
         kernel.forward_kinematics(np.asarray(q, dtype=float), parent, qidx, jtype, R, p, axis, oR, op)
-        s_joint, s_c, _ = self.spheres_packed
+        s_joint, s_c = self.spheres_packed.joint, self.spheres_packed.centre
         out = np.empty_like(s_c)
         for s in range(len(s_c)):
             j = s_joint[s]
