@@ -18,9 +18,9 @@ from __future__ import annotations
 
 import time
 from collections.abc import Mapping
-from typing import TypedDict, Unpack
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TypedDict, Unpack
 
 import numpy as np
 
@@ -184,7 +184,12 @@ def build_space(robot: Robot, scene: Scene) -> ArmSpace:
         raise SceneFileError(scene.source, "(obstacles)", f"MuJoCo cannot build the scene: {str(exc)[:300]}") from None
 
 
-def warm_up_trajectory(robot: Robot, settings: TimeParameterization = TimeParameterization()) -> None:
+#: The default trajectory and playback settings of :func:`plan` (frozen dataclasses, shared safely).
+DEFAULT_TIME_PARAMETERIZATION = TimeParameterization()
+DEFAULT_PLAYBACK = PDPlayback()
+
+
+def warm_up_trajectory(robot: Robot, settings: TimeParameterization = DEFAULT_TIME_PARAMETERIZATION) -> None:
     """Time a two-segment path once, outside any query's clock (kept for callers; the timing has no
     one-time set-up of its own since it no longer uses TOPP-RA)."""
     q = np.zeros((3, robot.dof))
@@ -243,8 +248,8 @@ def plan(
     budget: Budget | None = None,
     postprocess: Pipeline | None = None,
     space: ArmSpace | None = None,
-    time_parameterization: TimeParameterization | str | None = TimeParameterization(),
-    playback: PDPlayback | KinematicPlayback | str | None = PDPlayback(),
+    time_parameterization: TimeParameterization | str | None = DEFAULT_TIME_PARAMETERIZATION,
+    playback: PDPlayback | KinematicPlayback | str | None = DEFAULT_PLAYBACK,
     ik: IKSettings | None = None,
     padding: float | None = None,
 ) -> ArmPlan:

@@ -194,7 +194,9 @@ def run_job(job: Job, cache: WorldCache | None = None) -> dict[str, object]:
         row.update(trajectory_method=traj.method, trajectory_duration_s=traj.duration,
                    trajectory_collision_free=out.trajectory_valid)
         if job.trajectory:
-            row.update(trajectory_times=np.asarray(traj.times, float).tolist(), trajectory_positions=_path(traj.positions))
+            row.update(
+                trajectory_times=np.asarray(traj.times, float).tolist(), trajectory_positions=_path(traj.positions)
+            )
     return row
 
 

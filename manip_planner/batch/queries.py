@@ -225,7 +225,9 @@ class _Checker:
         elif isinstance(value, dict):
             for key in value:
                 if key not in INLINE_SCENE_KEYS:
-                    raise self.error(line, f"scene.{key}", f"is not a scene key; valid keys: {', '.join(INLINE_SCENE_KEYS)}")
+                    raise self.error(
+                        line, f"scene.{key}", f"is not a scene key; valid keys: {', '.join(INLINE_SCENE_KEYS)}"
+                    )
             if not isinstance(value.get("obstacles"), list):
                 raise self.error(line, "scene.obstacles", "must be a list of primitives")
             name = value.get("name", "inline")
@@ -260,12 +262,16 @@ class _Checker:
     def _configuration(self, value: object, what: str, line: int | None, dof: int, named: set[str]):
         if isinstance(value, str):
             if value not in named:
-                raise self.error(line, what, f"unknown configuration {value!r}; valid names: {', '.join(sorted(named))}")
+                raise self.error(
+                    line, what, f"unknown configuration {value!r}; valid names: {', '.join(sorted(named))}"
+                )
             return value
         if not isinstance(value, list) or not all(
             isinstance(v, (int, float)) and not isinstance(v, bool) for v in value
         ):
-            raise self.error(line, what, f"must be a configuration name or a list of {dof} numbers (rad), got {value!r}")
+            raise self.error(
+                line, what, f"must be a configuration name or a list of {dof} numbers (rad), got {value!r}"
+            )
         if len(value) != dof:
             raise self.error(line, what, f"has {len(value)} joint values; the robot has {dof} arm joints")
         if not all(math.isfinite(v) for v in value):
@@ -285,7 +291,9 @@ class _Checker:
         if len(specs) != 1:
             raise self.error(line, "planner", f"must name one planner, got {len(specs)}")
         if specs[0].kind not in OURS:
-            raise self.error(line, "planner", f"batch runs our planners only ({', '.join(OURS)}), got {specs[0].kind!r}")
+            raise self.error(
+                line, "planner", f"batch runs our planners only ({', '.join(OURS)}), got {specs[0].kind!r}"
+            )
         self._planner_cache[value] = specs[0].label
         return specs[0].label
 

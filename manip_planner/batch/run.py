@@ -49,7 +49,9 @@ def code_version() -> str:
     """``manip_planner``'s version, plus ``+g<commit>`` (and ``.dirty``) when it runs from a git checkout."""
     root = Path(__file__).resolve().parents[2]
     try:
-        rev = subprocess.run(["git", "rev-parse", "--short=12", "HEAD"], cwd=root, capture_output=True, text=True, timeout=5)
+        rev = subprocess.run(
+            ["git", "rev-parse", "--short=12", "HEAD"], cwd=root, capture_output=True, text=True, timeout=5
+        )
         if rev.returncode != 0 or not rev.stdout.strip():
             return __version__
         dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root,

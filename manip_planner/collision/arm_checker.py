@@ -54,22 +54,17 @@ import warnings
 
 import numpy as np
 
-from manip_planner.collision.broadphase.model import SphereBroadPhase
-from manip_planner.collision.broadphase.spheres import RobotSpheres
-from manip_planner.scene.cell import StaticContactWarning
-from manip_planner.collision.mujoco import CollisionChecker
-from manip_planner.errors import InvalidParameterError, check_positive
-from manip_planner.robot.loader import Robot
-from manip_planner.scene.scene import Scene
 from manip_planner.collision.broadphase.exact import (
     ShapePack,
     Verdict,
     build_shape_pack,
     exact_reach,
-    flatten_shapes,
     exact_tables,
+    flatten_shapes,
     state_verdicts,
 )
+from manip_planner.collision.broadphase.model import SphereBroadPhase
+from manip_planner.collision.broadphase.spheres import RobotSpheres
 from manip_planner.collision.certify import (
     COLLIDES,
     MAX_EXACT,
@@ -79,7 +74,11 @@ from manip_planner.collision.certify import (
     MotionCertifier,
 )
 from manip_planner.collision.contacts import ContactRules
-
+from manip_planner.collision.mujoco import CollisionChecker
+from manip_planner.errors import InvalidParameterError, check_positive
+from manip_planner.robot.loader import Robot
+from manip_planner.scene.cell import StaticContactWarning
+from manip_planner.scene.scene import Scene
 
 #: Largest padding accepted, m.
 MAX_PADDING = 0.2
@@ -228,7 +227,7 @@ class ArmValidityChecker:
             raise InvalidParameterError("certification needs the sphere broad phase (broad_phase=True)")
         return b
 
-    def with_padding(self, padding: float) -> "ArmValidityChecker":
+    def with_padding(self, padding: float) -> ArmValidityChecker:
         """A checker of the same robot and scene at another padding (m); it shares this one's MuJoCo
         models and data (so: the same thread), and has its own broad phases and counters."""
         p = check_padding(padding)
@@ -477,11 +476,22 @@ class ArmValidityChecker:
         self.state_checks += 1
         self.exact_checks += 1
         q = np.asarray(q, dtype=float)
-        shapes = self._compiled()[1]
+        self._compiled()[1]
         broad = self._broad_of(self.rules.key(q) if self._scoped and not base_set else self._key0)
         ints, floats, scratch, slot_links = broad.packed_model()
-        r, _ = exact_reach(q, v_link, ints, floats, scratch, *self._shape_buffers, slot_links, self.exact_below, self.padding,
-                           self.distance_tolerance, self._rows)
+        r, _ = exact_reach(
+            q,
+            v_link,
+            ints,
+            floats,
+            scratch,
+            *self._shape_buffers,
+            slot_links,
+            self.exact_below,
+            self.padding,
+            self.distance_tolerance,
+            self._rows,
+        )
         return float(r)
 
     def certify(

@@ -23,9 +23,9 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from manip_planner.scene.cell import GROUPS, HeldObject
 from manip_planner.errors import InvalidParameterError, UnknownNameError, as_vec3
 from manip_planner.robot.loader import Robot
+from manip_planner.scene.cell import GROUPS, HeldObject
 from manip_planner.scene.obstacle import shape_size
 from manip_planner.scene.scene import Obstacle, Scene
 
@@ -43,7 +43,7 @@ def link_group(robot: Robot, name: str) -> tuple[str, ...]:
         raise UnknownNameError("link group", name, GROUPS)
     model = robot.model
     f = model.frames[robot.ee_frame_id]
-    body_ids = {model.getFrameId(l, pin.BODY): l for l in robot.links}
+    body_ids = {model.getFrameId(link_name, pin.BODY): link_name for link_name in robot.links}
     fid = robot.ee_frame_id
     root = None
     while fid != 0:  # up to the first link with geometry
@@ -62,13 +62,13 @@ def link_group(robot: Robot, name: str) -> tuple[str, ...]:
                 out.append(link)
                 break
             k = model.frames[k].parentFrame
-    return tuple(l for l in robot.links if l in out)
+    return tuple(link_name for link_name in robot.links if link_name in out)
 
 
 def welded_links(robot: Robot, link: str) -> tuple[str, ...]:
     """Links that never move relative to ``link`` (carried by the same joint, ``link`` included)."""
     j = robot.link_joint[link]
-    return tuple(l for l in robot.links if robot.link_joint[l] == j)
+    return tuple(link_name for link_name in robot.links if robot.link_joint[link_name] == j)
 
 
 def default_touch(robot: Robot, link: str) -> tuple[str, ...]:
@@ -79,7 +79,7 @@ def default_touch(robot: Robot, link: str) -> tuple[str, ...]:
             out.add(b)
         elif b == link:
             out.add(a)
-    return tuple(l for l in robot.links if l in out)
+    return tuple(link_name for link_name in robot.links if link_name in out)
 
 
 @dataclass(frozen=True)
@@ -144,7 +144,7 @@ def held_geometry(robot: Robot, held: HeldObject) -> HeldGeometry:
             raise UnknownNameError(f"{robot.name} link a held object may touch", t, robot.links)
     centers, radii = cover_primitive(held.shape)
     welded = welded_links(robot, held.link)  # no relative motion: checked once, when attached
-    checked = tuple(i for i, l in enumerate(robot.links) if l not in touch and l not in welded)
+    checked = tuple(i for i, link_name in enumerate(robot.links) if link_name not in touch and link_name not in welded)
     return HeldGeometry(robot.links.index(held.link), centers, radii, checked)
 
 
@@ -175,22 +175,22 @@ class ContactRules:
     def __init__(self, robot: Robot, scene: Scene) -> None:
         held = tuple(getattr(scene, "held", ()))
         self.slots = tuple(robot.links) + tuple(h.name for h in held)
-        S, O = len(self.slots), len(scene.obstacles)
-        self.n_obstacles = O
+        S, n_obs = len(self.slots), len(scene.obstacles)
+        self.n_obstacles = n_obs
         by_name: dict[str, list[int]] = {}
         for i, ob in enumerate(scene.obstacles):
             if ob.name:
                 by_name.setdefault(ob.name, []).append(i)
         named = {**{k: np.asarray(v, dtype=float) for k, v in robot.configurations.items()},
                  **{k: np.asarray(v, dtype=float) for k, v in scene.named_configurations(robot.name).items()}}
-        self.global_mask = np.zeros((S, O), dtype=bool)
+        self.global_mask = np.zeros((S, n_obs), dtype=bool)
         scopes: dict[tuple[bytes, float], np.ndarray] = {}
         centres: dict[tuple[bytes, float], np.ndarray] = {}
         for a in getattr(scene, "allowed", ()):
             if a.link in self.slots:
                 slots = [self.slots.index(a.link)]
             elif a.link in GROUPS:
-                slots = [robot.links.index(l) for l in link_group(robot, a.link)]
+                slots = [robot.links.index(link_name) for link_name in link_group(robot, a.link)]
             else:
                 raise UnknownNameError(f"link, group or held object of an allowed contact ({robot.name})", a.link,
                                        list(self.slots) + list(GROUPS))
@@ -208,7 +208,7 @@ class ContactRules:
                                                 f"has {robot.dof} joints")
                 key = (c.tobytes(), float(a.within))
                 if key not in scopes:
-                    scopes[key] = np.zeros((S, O), dtype=bool)
+                    scopes[key] = np.zeros((S, n_obs), dtype=bool)
                     centres[key] = c
                 mask = scopes[key]
             for s in slots:
@@ -226,7 +226,7 @@ class ContactRules:
     def key(self, q: np.ndarray, shrink: float = 0.0) -> tuple[bool, ...]:
         """The active set at ``q``: per scope, whether ``||q - centre|| <= within - shrink`` (rad)."""
         out = []
-        for c, r in zip(self.scope_centres, self.scope_radii):
+        for c, r in zip(self.scope_centres, self.scope_radii, strict=False):
             d = q - c
             out.append(math.sqrt(float(d @ d)) <= r - shrink)
         return tuple(out)
@@ -236,7 +236,7 @@ class ContactRules:
         m = self._masks.get(key)
         if m is None:
             m = self.global_mask.copy()
-            for on, sm in zip(key, self.scope_masks):
+            for on, sm in zip(key, self.scope_masks, strict=False):
                 if on:
                     m |= sm
             m.setflags(write=False)
@@ -254,7 +254,7 @@ class ContactRules:
         d = q1 - q0
         dd = float(d @ d)
         cuts = {0.0, 1.0}
-        for c, r in zip(self.scope_centres, self.scope_radii):
+        for c, r in zip(self.scope_centres, self.scope_radii, strict=False):
             # |q0 - c + t d|^2 = (r - shrink)^2
             e = q0 - c
             rr = r - shrink
@@ -270,15 +270,24 @@ class ContactRules:
                     cuts.add(t)
         ts = sorted(cuts)
         out = []
-        for t0, t1 in zip(ts[:-1], ts[1:]):
+        for t0, t1 in zip(ts[:-1], ts[1:], strict=False):
             # a scope counts on a piece only if both ends lie within `within - shrink / 2` (a cut lies at
             # `within - shrink` up to rounding) and its middle within `within - shrink`: the closed piece is then
             # inside the ball (a ball is convex); otherwise the stricter set holds over the whole piece
             ka, kb = self.key(q0 + t0 * d, 0.5 * shrink), self.key(q0 + t1 * d, 0.5 * shrink)
             km = self.key(q0 + 0.5 * (t0 + t1) * d, shrink)
-            out.append((t0, t1, tuple(x and y and z for x, y, z in zip(ka, kb, km))))
+            out.append((t0, t1, tuple(x and y and z for x, y, z in zip(ka, kb, km, strict=False))))
         return out
 
 
-__all__ = ["ContactRules", "HeldGeometry", "cover_primitive", "default_touch", "welded_links", "held_geometry", "held_world_pose",
-           "link_group", "relative_shape"]
+__all__ = [
+    "ContactRules",
+    "HeldGeometry",
+    "cover_primitive",
+    "default_touch",
+    "welded_links",
+    "held_geometry",
+    "held_world_pose",
+    "link_group",
+    "relative_shape",
+]

@@ -24,8 +24,8 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from manip_planner.errors import check_positive
 from manip_planner.collision.validity import StateValidityChecker
+from manip_planner.errors import check_positive
 
 
 @runtime_checkable
@@ -116,7 +116,7 @@ class DiscreteMotionValidator:
         return True
 
     def are_valid(self, q0s: np.ndarray, q1s: np.ndarray) -> np.ndarray:
-        return np.array([self.is_valid(a, b) for a, b in zip(q0s, q1s)], dtype=bool)
+        return np.array([self.is_valid(a, b) for a, b in zip(q0s, q1s, strict=False)], dtype=bool)
 
 
 @runtime_checkable
@@ -170,7 +170,7 @@ class CertifiedMotionValidator:
         return outcome == 0
 
     def are_valid(self, q0s: np.ndarray, q1s: np.ndarray) -> np.ndarray:
-        return np.array([self.is_valid(a, b) for a, b in zip(q0s, q1s)], dtype=bool)
+        return np.array([self.is_valid(a, b) for a, b in zip(q0s, q1s, strict=False)], dtype=bool)
 
 
 __all__ = ["CertifiedMotionValidator", "DiscreteMotionValidator", "MotionValidator", "ReachChecker", "bisection_order"]

@@ -74,7 +74,7 @@ class PaddedChecker(ClearanceChecker, Protocol):
     narrow: CollisionChecker
     narrow_checks: int
 
-    def with_padding(self, padding: float) -> "PaddedChecker":
+    def with_padding(self, padding: float) -> PaddedChecker:
         """This checker at another padding (m)."""
         ...
 

@@ -26,8 +26,8 @@ from collections.abc import Iterator
 from pathlib import Path
 
 from manip_planner.atomic import check_distinct_outputs, check_output_path
-from manip_planner.query.budget import MAX_TIME_LIMIT_S, CancelToken
 from manip_planner.errors import InvalidParameterError
+from manip_planner.query.budget import MAX_TIME_LIMIT_S, CancelToken
 from manip_planner.query.result import Status
 
 EXIT_OK = 0

@@ -24,10 +24,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
             "Every query is checked before any planning."
         ),
         epilog=(
-            "A query: {\"id\": ..., \"robot\": \"panda\", \"scene\": \"shelf\" | \"file.toml\" | {\"obstacles\": [...]}, "
-            "\"start\": \"home\" | [rad ...], \"goal\": ..., \"planner\": \"apf-rrt-connect(step=0.5)\", \"time_limit\": 1.0}. "
+            'A query: {"id": ..., "robot": "panda", "scene": "shelf" | "file.toml" | {"obstacles": [...]}, '
+            '"start": "home" | [rad ...], "goal": ..., "planner": "apf-rrt-connect(step=0.5)", "time_limit": 1.0}. '
             "--generate random --scene S --count N samples free start/goal pairs; --generate mbm uses "
-            "the MotionBenchMaker files of --mbm-dir. Ray: --engine ray starts a local Ray, --address HOST:PORT joins a cluster."
+            "the MotionBenchMaker files of --mbm-dir. Ray: --engine ray starts a local Ray, --address HOST:PORT "
+            "joins a cluster."
         ),
     )
     p.add_argument("queries", nargs="?", type=Path, help="query file (.jsonl or .parquet); omit with --generate")
@@ -37,7 +38,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--workers", type=int,
                    help=f"worker processes (local, default 2) or tasks in flight (ray, default: its CPUs); "
                         f"at most {MAX_WORKERS}, and a warning above this machine's CPU count")
-    p.add_argument("--seed", type=int, default=0, help="batch seed; each query's seed is a hash of it and the id (default 0)")
+    p.add_argument(
+        "--seed", type=int, default=0, help="batch seed; each query's seed is a hash of it and the id (default 0)"
+    )
     p.add_argument("--generate", choices=("random", "mbm"), help="generate the queries instead of reading a file")
     p.add_argument("--robot", default="panda", help="robot of generated random queries (default panda)")
     p.add_argument("--scene", help="scene of generated random queries")
@@ -46,7 +49,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--generator-seed", type=int, default=0, help="seed of the random query generator (default 0)")
     p.add_argument("--mbm-dir", type=Path, help="folder of MotionBenchMaker JSON files (default ../shared/mbm/panda)")
     p.add_argument("--split", default="all", help="MBM split of generated queries: dev, eval, all (default all)")
-    p.add_argument("--planner", default=DEFAULT_PLANNER, help=f"planner of queries that name none (default {DEFAULT_PLANNER})")
+    p.add_argument(
+        "--planner", default=DEFAULT_PLANNER, help=f"planner of queries that name none (default {DEFAULT_PLANNER})"
+    )
     p.add_argument("--time-limit", type=float, default=DEFAULT_TIME_LIMIT,
                    help=f"budget in s of queries that give none (default {DEFAULT_TIME_LIMIT:g})")
     p.add_argument("--trajectory", action="store_true", help="also store each trajectory's samples")
@@ -82,15 +87,17 @@ def _queries(args: argparse.Namespace):
     files = sorted(Path(folder).glob("*.json"))
     if not files:
         raise InvalidParameterError(f"no MotionBenchMaker files (*.json) in {folder}; pass --mbm-dir")
-    qs = generate.mbm_queries(files, count=args.count, split=args.split, planner=args.planner, time_limit=args.time_limit)
+    qs = generate.mbm_queries(
+        files, count=args.count, split=args.split, planner=args.planner, time_limit=args.time_limit
+    )
     return qs, f"mbm dir={folder} split={args.split} count={args.count}"
 
 
 def run(args: argparse.Namespace) -> int:
     from manip_planner.atomic import check_output_folder
-    from manip_planner.batch.run import plan_many
     from manip_planner.batch.engines import MAX_WORKERS, WorkersWarning, check_engine
     from manip_planner.batch.generate import MAX_GENERATED
+    from manip_planner.batch.run import plan_many
     from manip_planner.commands import check_count, check_time_limit
 
     if args.workers is not None:

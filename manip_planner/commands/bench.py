@@ -68,8 +68,8 @@ def run(args: argparse.Namespace) -> int:
     from manip_planner.bench.output import default_run_folder
     from manip_planner.bench.problems import select_problems
     from manip_planner.bench.report import write_report
-    from manip_planner.bench.stats import roles_in, summarize, targets
     from manip_planner.bench.runner import run_benchmark
+    from manip_planner.bench.stats import roles_in, summarize, targets
     from manip_planner.errors import InvalidParameterError
     from manip_planner.planners.spec import parse_planners
 
@@ -119,7 +119,10 @@ def run(args: argparse.Namespace) -> int:
         written = write_report(args.out, result.records, result.meta, args.title)
         for name in ("report", "summary", "database"):
             print(f"wrote {written[name]}")
-        print(f"wrote {len([k for k in written if k not in ('report', 'summary', 'database')])} plots in {args.out / 'plots'}")
+        print(
+            f"wrote {len([k for k in written if k not in ('report', 'summary', 'database')])} plots in "
+            f"{args.out / 'plots'}"
+        )
         summary = summarize(result.records)
         for i, (improved, baseline) in enumerate(roles_in(result.records)):
             for what, measured, met in targets(result.records, summary, result.meta, improved, baseline, i == 0):

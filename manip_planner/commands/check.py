@@ -152,7 +152,11 @@ def run(args: argparse.Namespace) -> int:
         kept = [o.name for o in report.outcomes if o.run and not o.passed]
         if kept:
             print(f"  golden values kept (the query failed): {', '.join(kept)}")
-        print(f"updated {len(changes)} golden values in {suite.path}" if changes else f"golden values unchanged in {suite.path}")
+        print(
+            f"updated {len(changes)} golden values in {suite.path}"
+            if changes
+            else f"golden values unchanged in {suite.path}"
+        )
     if report.cancelled:
         return EXIT_CANCELLED
     return EXIT_OK if report.passed else EXIT_FAILED

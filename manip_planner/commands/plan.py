@@ -74,8 +74,14 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="goal pose of --frame: position (m) and unit quaternion w,x,y,z (world frame), reached by IK")
     p.add_argument("--goal-position", default=None, metavar="X,Y,Z",
                    help="goal position of --frame (m, world frame), any orientation, reached by IK")
-    p.add_argument("--frame", default=None, help="frame for --goal-pose/--goal-position/--cartesian (default: the robot's end effector)")
-    p.add_argument("--position-tolerance", type=float, default=None, help="pose/position goal tolerance, m (default 0.001)")
+    p.add_argument(
+        "--frame",
+        default=None,
+        help="frame for --goal-pose/--goal-position/--cartesian (default: the robot's end effector)",
+    )
+    p.add_argument(
+        "--position-tolerance", type=float, default=None, help="pose/position goal tolerance, m (default 0.001)"
+    )
     p.add_argument("--orientation-tolerance", type=float, default=None, help="pose goal tolerance, rad (default 0.01)")
     p.add_argument("--mbm", type=Path, help="a MotionBenchMaker problem file (JSON); plans its problem --problem")
     p.add_argument("--problem", type=int, help="problem id within --mbm")
@@ -88,7 +94,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--time-limit", type=float, default=1.0, help="seconds for planning and post-processing (default 1)")
     p.add_argument("--padding", type=float, default=None,
                    help="distance (m) the path keeps from obstacles (default: the robot's [planning] padding)")
-    p.add_argument("--playback", choices=("pd", "kinematic", "none"), default="pd", help="MuJoCo playback mode (default pd)")
+    p.add_argument(
+        "--playback", choices=("pd", "kinematic", "none"), default="pd", help="MuJoCo playback mode (default pd)"
+    )
     p.add_argument("--timing", choices=TIMINGS, default="blend",
                    help="blend: corners passed along blends proven to keep the padding (default); "
                         "stop-and-go: the exact polyline, at rest at every waypoint")
@@ -97,8 +105,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help=f"sampling rate of the trajectory in --json and --csv, Hz (default {DEFAULT_RATE_HZ:g})")
     p.add_argument("--csv", type=Path, metavar="FILE",
                    help="write the trajectory as CSV here: time_s, then each joint's position, velocity, acceleration")
-    p.add_argument("--rrd", type=Path, help="write a rerun recording (scene, robot, trees, paths, executed motion) here")
-    p.add_argument("--spawn", action="store_true", help="open the rerun viewer with the recording (no display: writes a file)")
+    p.add_argument(
+        "--rrd", type=Path, help="write a rerun recording (scene, robot, trees, paths, executed motion) here"
+    )
+    p.add_argument(
+        "--spawn", action="store_true", help="open the rerun viewer with the recording (no display: writes a file)"
+    )
     from manip_planner.commands.cartesian import add_arguments
 
     add_arguments(p)
@@ -203,8 +215,11 @@ def goal_from_args(args: argparse.Namespace):
         PositionGoal,
     )
 
-    given = [o for o, v in (("--goal", args.goal), ("--goal-pose", args.goal_pose), ("--goal-position", args.goal_position))
-             if v is not None]
+    given = [
+        o
+        for o, v in (("--goal", args.goal), ("--goal-pose", args.goal_pose), ("--goal-position", args.goal_position))
+        if v is not None
+    ]
     if len(given) > 1:
         raise InvalidParameterError(f"give one goal, not {' and '.join(given)}")
     if not given:
@@ -251,13 +266,18 @@ def _summary_lines(plan) -> list[str]:
         lines.append(f"  goal ({report.kind} of {ik.frame}): {len(ik.solutions)} IK solutions tried{reached}{err}")
     if plan.trajectory is not None:
         tr = plan.trajectory
-        proof = "" if plan.trajectory_valid is None else (", proven free" if plan.trajectory_valid else ", NOT proven free")
+        proof = (
+            "" if plan.trajectory_valid is None else (", proven free" if plan.trajectory_valid else ", NOT proven free")
+        )
         lines.append(f"  trajectory: {tr.duration:.3f} s ({tr.method}, {tr.corners_blended} of {tr.corners} corners "
                      f"blended{proof})")
     if plan.playback is not None:
         pb = plan.playback
         contacts = "none" if pb.collision_free else f"{pb.obstacle_contacts} steps with obstacle contact"
-        lines.append(f"  playback ({pb.mode}): max tracking error {pb.max_tracking_error:.2e} rad, contacts with obstacles: {contacts}")
+        lines.append(
+            f"  playback ({pb.mode}): max tracking error {pb.max_tracking_error:.2e} rad, "
+            f"contacts with obstacles: {contacts}"
+        )
     return lines
 
 
@@ -351,7 +371,12 @@ def run(args: argparse.Namespace) -> int:
             if given:
                 raise InvalidParameterError(f"{' and '.join(given)} cannot be combined with --mbm "
                                             "(the problem file gives the robot and the scene)")
-            if args.start is not None or args.goal is not None or args.goal_pose is not None or args.goal_position is not None:
+            if (
+                args.start is not None
+                or args.goal is not None
+                or args.goal_pose is not None
+                or args.goal_position is not None
+            ):
                 raise InvalidParameterError("--start/--goal/--goal-pose/--goal-position cannot be combined with --mbm "
                                             "(the problem gives them)")
             space = None
@@ -365,7 +390,9 @@ def run(args: argparse.Namespace) -> int:
                               goal_contact=args.allow_goal_contact, time_parameterization=timing, **pad)
         else:
             if args.allow_goal_contact is not None:
-                raise InvalidParameterError("--allow-goal-contact needs --mbm (a scene file declares [[allow]] instead)")
+                raise InvalidParameterError(
+                    "--allow-goal-contact needs --mbm (a scene file declares [[allow]] instead)"
+                )
             if args.problem is not None:
                 raise InvalidParameterError("--problem needs --mbm FILE")
             goal = goal_from_args(args)

@@ -17,8 +17,8 @@ from manip_planner.errors import RecordingError
 if TYPE_CHECKING:  # pragma: no cover
     from manip_planner.bench.maze_study import CaseStats
     from manip_planner.query.result import PlanResult
-    from manip_planner.viz.targets import RecordingInfo, RecordingTarget
     from manip_planner.spaces.maze2d import Maze2D
+    from manip_planner.viz.targets import RecordingInfo, RecordingTarget
 
 #: File written by ``--spawn`` without ``--rrd`` when there is no display.
 DEFAULT_MAZE_RRD = Path("maze_study.rrd")
@@ -38,7 +38,7 @@ def check_recording_args(rrd_path: Path | None, spawn: bool = False) -> None:
     RecordingTarget(path=Path(rrd_path), spawn=spawn).check()
 
 
-def _target(rrd_path: Path | None, spawn: bool, default: Path, out: TextIO) -> "RecordingTarget":
+def _target(rrd_path: Path | None, spawn: bool, default: Path, out: TextIO) -> RecordingTarget:
     from manip_planner.viz.targets import RecordingTarget, headless_fallback
 
     if rrd_path is None and not spawn:
@@ -50,8 +50,8 @@ def _target(rrd_path: Path | None, spawn: bool, default: Path, out: TextIO) -> "
     return target
 
 
-def _record(write: Callable[["RecordingTarget"], "RecordingInfo"], target: "RecordingTarget", default: Path,
-            out: TextIO) -> "RecordingInfo":
+def _record(write: Callable[[RecordingTarget], RecordingInfo], target: RecordingTarget, default: Path,
+            out: TextIO) -> RecordingInfo:
     """Run ``write(target)``; if the spawned viewer does not start, write the file instead and say so."""
     from dataclasses import replace
 
@@ -67,7 +67,7 @@ def _record(write: Callable[["RecordingTarget"], "RecordingInfo"], target: "Reco
         return write(replace(target, spawn=False, path=path))
 
 
-def _report(info: "RecordingInfo", out: TextIO) -> None:
+def _report(info: RecordingInfo, out: TextIO) -> None:
     if info.path is not None:
         print(f"wrote {info.path} ({info.size_bytes / 1e6:.2f} MB, {len(info.entities)} entities, "
               f"{info.seconds:.2f} s)", file=out)
@@ -75,7 +75,7 @@ def _report(info: "RecordingInfo", out: TextIO) -> None:
         print(f"streamed the recording to the rerun viewer at {info.viewer}", file=out)
 
 
-def representative_runs(stats: Sequence["CaseStats"]) -> list[tuple[str, "PlanResult"]]:
+def representative_runs(stats: Sequence[CaseStats]) -> list[tuple[str, PlanResult]]:
     """One result per case and planner: the first solved run, else the first run.
 
     Returns ``(root, result)`` pairs with roots ``maze/case{n}/{planner}``.
@@ -90,13 +90,13 @@ def representative_runs(stats: Sequence["CaseStats"]) -> list[tuple[str, "PlanRe
 
 
 def write_maze_recording(
-    stats: Sequence["CaseStats"],
+    stats: Sequence[CaseStats],
     rrd_path: Path | None,
     spawn: bool = False,
     *,
-    maze: "Maze2D | None" = None,
+    maze: Maze2D | None = None,
     out: TextIO | None = None,
-) -> "RecordingInfo":
+) -> RecordingInfo:
     """Record one run per case and planner of a maze study (see :func:`representative_runs`).
 
     Args:
@@ -110,8 +110,8 @@ def write_maze_recording(
     Raises:
         RecordingError: the file cannot be written, or the viewer cannot be started.
     """
-    from manip_planner.viz.maze import record_maze_runs
     from manip_planner.spaces.maze2d import load_maze
+    from manip_planner.viz.maze import record_maze_runs
 
     out = sys.stdout if out is None else out
     runs = representative_runs(stats)
@@ -131,7 +131,7 @@ def write_arm_recording(
     *,
     out: TextIO | None = None,
     **options: Any,
-) -> "RecordingInfo":
+) -> RecordingInfo:
     """Record an arm plan (scene, robot, trees, paths, executed motion); see :func:`manip_planner.viz.arm.record_arm`.
 
     Args:

@@ -35,10 +35,12 @@ def rows() -> list[dict[str, object]]:
 def run(args: argparse.Namespace) -> int:  # noqa: ARG001 - no options
     table = rows()
     header = ("name", "dof", "source", "end_effector")
-    cells = [[str(r.get(k, "")) for k in header] if "error" not in r else [str(r["name"]), "-", f"error: {r['error']}", ""]
-             for r in table]
+    cells = [
+        [str(r.get(k, "")) for k in header] if "error" not in r else [str(r["name"]), "-", f"error: {r['error']}", ""]
+        for r in table
+    ]
     widths = [max(len(h), *(len(c[i]) for c in cells)) if cells else len(h) for i, h in enumerate(header)]
-    print("  ".join(h.ljust(w) for h, w in zip(header, widths)).rstrip())
+    print("  ".join(h.ljust(w) for h, w in zip(header, widths, strict=False)).rstrip())
     for c in cells:
-        print("  ".join(v.ljust(w) for v, w in zip(c, widths)).rstrip())
+        print("  ".join(v.ljust(w) for v, w in zip(c, widths, strict=False)).rstrip())
     return EXIT_BAD_INPUT if any("error" in r for r in table) else EXIT_OK

@@ -6,11 +6,11 @@ chooses the ``l_i`` and proves the executed path free:
 
 * a blend is proven by reaches, as the certified motion validator proves a straight motion: at a state of
   the blend, :meth:`~manip_planner.collision.arm_checker.ArmValidityChecker.exact_reach` with speed bounds
-  that hold for every
-  direction the blend can take from there (:func:`cone_profile`: the blend's chords are ``s w`` with
-  ``|w_k| <= max(|u_{i-1,k}|, |u_{i,k}|)``) gives how far it provably keeps the padding; the next state is
-  taken there (:func:`certify_blend`), and the blend is proven when the reaches cover it to its end. A corner whose blend cannot be proven tries one a
-  third as long, :attr:`TimeParameterization.blend_tries` times, and is then passed at rest (``l_i = 0``);
+  that hold for every direction the blend can take from there (:func:`cone_profile`: the blend's chords
+  are ``s w`` with ``|w_k| <= max(|u_{i-1,k}|, |u_{i,k}|)``) gives how far it provably keeps the padding;
+  the next state is taken there (:func:`certify_blend`), and the blend is proven when the reaches cover it
+  to its end. A corner whose blend cannot be proven tries one a third as long,
+  :attr:`TimeParameterization.blend_tries` times, and is then passed at rest (``l_i = 0``);
 * every straight part (between two blends) is proven by the space's certified motion validator, at the
   padding, or at its departure's own floor on the first and last segment when the start or goal lies
   within the padding (:mod:`manip_planner.query.departure`); blends next to a departure keep the padding.

@@ -36,7 +36,12 @@ MAX_SAMPLES = 1_000_000
 
 def check_rate(rate: float, flag: str = "rate") -> float:
     """``rate`` (Hz) if it is a finite number in (0, MAX_RATE_HZ], else :class:`InvalidParameterError`."""
-    if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not math.isfinite(rate) or not 0 < rate <= MAX_RATE_HZ:
+    if (
+        isinstance(rate, bool)
+        or not isinstance(rate, (int, float))
+        or not math.isfinite(rate)
+        or not 0 < rate <= MAX_RATE_HZ
+    ):
         raise InvalidParameterError(f"{flag} must be a rate in Hz in (0, {MAX_RATE_HZ:g}], got {rate!r}")
     return float(rate)
 
@@ -84,14 +89,15 @@ class TrajectorySamples:
 
     def csv_header(self) -> list[str]:
         """Column names: ``time_s``, then positions, velocities and accelerations of every joint, with units."""
-        pos = [f"{n}_pos_{u}" for n, u in zip(self.joint_names, self.units)]
-        vel = [f"{n}_vel_{u}_s" for n, u in zip(self.joint_names, self.units)]
-        acc = [f"{n}_acc_{u}_s2" for n, u in zip(self.joint_names, self.units)]
+        pos = [f"{n}_pos_{u}" for n, u in zip(self.joint_names, self.units, strict=False)]
+        vel = [f"{n}_vel_{u}_s" for n, u in zip(self.joint_names, self.units, strict=False)]
+        acc = [f"{n}_acc_{u}_s2" for n, u in zip(self.joint_names, self.units, strict=False)]
         return ["time_s", *pos, *vel, *acc]
 
 
 def joint_units(robot: Robot) -> tuple[str, ...]:
-    """``"m"`` for each prismatic arm joint of ``robot`` (a :class:`~manip_planner.robot.loader.Robot`), else ``"rad"``."""
+    """``"m"`` for each prismatic arm joint of ``robot`` (a :class:`~manip_planner.robot.loader.Robot`),
+    else ``"rad"``."""
     model = robot.model
     out = []
     for name in robot.joint_names:

@@ -30,14 +30,13 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from manip_planner.collision.mujoco import GeomIndex, build_spec, qpos_addresses
 from manip_planner.collision.contacts import ContactRules
-from manip_planner.query.budget import CancelToken
+from manip_planner.collision.mujoco import GeomIndex, build_spec, qpos_addresses
 from manip_planner.errors import check_positive
+from manip_planner.execution.trajectory import Trajectory
+from manip_planner.query.budget import CancelToken
 from manip_planner.robot.loader import Robot
 from manip_planner.scene.scene import Scene
-from manip_planner.execution.trajectory import Trajectory
-
 
 #: Tracking error (rad) above which a playback is poor: ``plan`` warns, and suites fail a query by default.
 MAX_TRACKING_ERROR = 0.02
@@ -209,7 +208,7 @@ class Player:
             m.actuator_biasprm[i, :3] = (0.0, -kp, -kv)
         return inertia
 
-    def play(self, trajectory: Trajectory, cancel: "CancelToken | None" = None) -> PlaybackReport:
+    def play(self, trajectory: Trajectory, cancel: CancelToken | None = None) -> PlaybackReport:
         """Execute ``trajectory`` from its first position, at rest.
 
         ``cancel`` is polled every :data:`CANCEL_POLL_STEPS` steps; once it is set the playback

@@ -275,7 +275,8 @@ def stop_and_go(
 
 def _blend_rows(half: np.ndarray, u0: np.ndarray, u1: np.ndarray, alim: np.ndarray) -> tuple[np.ndarray, ...]:
     """The acceleration limits of blends as bounds ``x_out <= min_r (a_r + b_r x_in)``: ``(a_f, b_f, a_b, b_b)``,
-    ``(B, 2 dof)`` each for ``B`` blends of half-lengths ``half`` (``l`` below, > 0) between directions ``u0`` and ``u1``.
+    ``(B, 2 dof)`` each for ``B`` blends of half-lengths ``half`` (``l`` below, > 0) between directions ``u0``
+    and ``u1``.
 
     On a blend with squared path speeds ``x0, x1`` at its ends, the joint acceleration is linear in the
     curve's parameter, so it is largest at an end: ``qdd_j = u0_j (x1 - x0) / (4 l) + du_j x0 / (2 l)`` at the
@@ -297,7 +298,9 @@ def _blend_rows(half: np.ndarray, u0: np.ndarray, u1: np.ndarray, alim: np.ndarr
     return tuple(out)
 
 
-def _speeds(D: np.ndarray, A: np.ndarray, caps: np.ndarray, rows_f: list, rows_b: list) -> tuple[np.ndarray, np.ndarray]:
+def _speeds(
+    D: np.ndarray, A: np.ndarray, caps: np.ndarray, rows_f: list, rows_b: list
+) -> tuple[np.ndarray, np.ndarray]:
     """Largest squared speeds ``(entry, exit)`` at each waypoint's blend (``(N,)`` each; 0 at the path's ends).
 
     A straight part of length ``D_k`` joins ``|x_b - x_a| <= 2 A_k D_k``; blend ``i`` joins its entry and exit

@@ -30,26 +30,26 @@ from typing import TypedDict
 import mujoco
 import numpy as np
 
-from manip_planner.scene.cell import HeldObject
-from manip_planner.collision.mujoco import held_geom_name
-from manip_planner.errors import HeldObjectCollisionError, InvalidParameterError, StateDimensionError, UnknownNameError
+from manip_planner import precompile
+from manip_planner.collision.arm_checker import ArmValidityChecker, check_padding
+from manip_planner.collision.broadphase.spheres import robot_spheres
+from manip_planner.collision.contacts import default_touch, welded_links
 from manip_planner.collision.motion import (
     CertifiedMotionValidator,
     DiscreteMotionValidator,
     MotionValidator,
     ReachChecker,
 )
+from manip_planner.collision.mujoco import held_geom_name
+from manip_planner.collision.validity import ClearanceChecker, ExplainingChecker, PaddedChecker
+from manip_planner.errors import HeldObjectCollisionError, InvalidParameterError, StateDimensionError, UnknownNameError
 from manip_planner.query.result import CheckCounts
 from manip_planner.robot.loader import Robot, load_robot
+from manip_planner.scene.cell import HeldObject
 from manip_planner.scene.scene import Obstacle, Scene, load_scene
-from manip_planner.spaces.base import APFParams, SpaceBase
-from manip_planner.collision.validity import ClearanceChecker, ExplainingChecker, PaddedChecker
-from manip_planner.collision.arm_checker import ArmValidityChecker, check_padding
 from manip_planner.spaces.arm_field import ArmAPF, ArmPotentialField
-from manip_planner.collision.broadphase.spheres import robot_spheres
-from manip_planner.collision.contacts import default_touch, welded_links
+from manip_planner.spaces.base import APFParams, SpaceBase
 from manip_planner.startup import first_use
-from manip_planner import precompile
 
 #: Seconds of CPU a first sphere fit takes (the Panda: about 4 s), for sharing a cold compile.
 SPHERE_FIT_CPU_S = 4.0
@@ -158,7 +158,7 @@ class ArmSpace(SpaceBase):
         """The distance (m) valid states keep from the obstacles (0 for a checker without padding)."""
         return float(self.checker.padding) if isinstance(self.checker, PaddedChecker) else 0.0
 
-    def with_padding(self, padding: float) -> "ArmSpace":
+    def with_padding(self, padding: float) -> ArmSpace:
         """This space at another padding (m): the same robot, scene, field and MuJoCo models, its own
         checker (:meth:`ArmValidityChecker.with_padding`), validators and counters. Built on first use
         and kept (the newest few paddings; ``self`` for its own padding); use it in this space's thread.
@@ -191,7 +191,7 @@ class ArmSpace(SpaceBase):
         at: object = None,
         touch: tuple[str, ...] | None = None,
         name: str = "",
-    ) -> "ArmSpace":
+    ) -> ArmSpace:
         """A new space in which ``link`` holds ``obstacle`` (this space is unchanged).
 
         Args:
@@ -274,7 +274,7 @@ class ArmSpace(SpaceBase):
             pairs = "; ".join(f"{c.geom1} - {c.geom2} ({-1000 * c.dist:.1f} mm deep)" for c in bad)
             raise HeldObjectCollisionError(f"a held object touches a link it may not touch: {pairs}")
 
-    def detach(self, name: str, *, at: object = None) -> "ArmSpace":
+    def detach(self, name: str, *, at: object = None) -> ArmSpace:
         """A new space without the held object ``name``; with ``at`` (a configuration) it stays in the scene as an
         obstacle where the link leaves it at ``at``.
 
@@ -336,7 +336,7 @@ class ArmSpace(SpaceBase):
     # --------------------------------------------------------------- validity
     def _in_bounds(self, q: np.ndarray) -> bool:
         # plain Python on 6-7 floats is faster than NumPy's ufunc dispatch here
-        for x, lo, hi in zip(q.tolist(), self._lo, self._hi):
+        for x, lo, hi in zip(q.tolist(), self._lo, self._hi, strict=False):
             if not lo <= x <= hi:
                 return False
         return True
@@ -381,7 +381,7 @@ class ArmSpace(SpaceBase):
 
     def motions_valid(self, q0s: np.ndarray, q1s: np.ndarray) -> np.ndarray:
         """Validity of many motions ``q0s[i] -> q1s[i]`` at the space's motion validator."""
-        return np.array([self.is_motion_valid(a, b) for a, b in zip(q0s, q1s)], dtype=bool)
+        return np.array([self.is_motion_valid(a, b) for a, b in zip(q0s, q1s, strict=False)], dtype=bool)
 
     def _are_valid(self, qs: np.ndarray) -> bool:
         return self.checker.all_valid(np.asarray(qs, dtype=float))
@@ -389,7 +389,12 @@ class ArmSpace(SpaceBase):
     def counts(self) -> CheckCounts:
         """Checks done so far by this space's checker and validators (monotonic)."""
         motions = self.motion_validator.motion_checks + sum(v.motion_checks for v in self._fine.values())
-        return CheckCounts(self.checker.state_checks, motions, 0, self.checker.narrow_checks if isinstance(self.checker, PaddedChecker) else 0)
+        return CheckCounts(
+            self.checker.state_checks,
+            motions,
+            0,
+            self.checker.narrow_checks if isinstance(self.checker, PaddedChecker) else 0,
+        )
 
     def state_check_count(self) -> int:
         return self.checker.state_checks

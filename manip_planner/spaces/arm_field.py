@@ -181,7 +181,8 @@ class ArmPotentialField:
         return self._jac
 
     def _ee_state(self, q: np.ndarray) -> tuple[np.ndarray, list[float], list[list[float]]]:
-        """End-effector Jacobian (LOCAL_WORLD_ALIGNED, 6 x dof), position and rotation at ``q``; cached for the last ``q``."""
+        """End-effector Jacobian (LOCAL_WORLD_ALIGNED, 6 x dof), position and rotation at ``q``; cached for the
+        last ``q``."""
         key = q.tobytes()
         if key != self._ee_key:
             model, data, fid = self.robot.model, self._ee_data, self.robot.ee_frame_id

@@ -16,14 +16,16 @@ from typing import Protocol, Self, runtime_checkable
 
 import numpy as np
 
+from manip_planner.collision.motion import (
+    MotionValidator,
+    bisection_order,  # noqa: F401  (re-exported: it lived here)
+)
 from manip_planner.errors import (
     NonFiniteStateError,
     OutOfBoundsError,
     StateDimensionError,
     check_positive,
 )
-from manip_planner.collision.motion import MotionValidator
-from manip_planner.collision.motion import bisection_order  # noqa: F401  (re-exported: it lived here)
 from manip_planner.query.result import CheckCounts
 
 
@@ -235,7 +237,7 @@ class SpaceBase(abc.ABC):
         The default loops over :meth:`is_motion_valid`; worlds with a batched
         check override it.
         """
-        return np.array([self.is_motion_valid(a, b) for a, b in zip(q0s, q1s)], dtype=bool)
+        return np.array([self.is_motion_valid(a, b) for a, b in zip(q0s, q1s, strict=False)], dtype=bool)
 
     def is_path_valid(self, path: np.ndarray, resolution: float | None = None) -> bool:
         """True when every waypoint and every segment of ``path`` is free at ``resolution``."""
@@ -248,7 +250,7 @@ class SpaceBase(abc.ABC):
             return False
         if not self._are_valid(path[:1]):
             return False
-        return all(self.is_motion_valid(a, b, resolution) for a, b in zip(path[:-1], path[1:]))
+        return all(self.is_motion_valid(a, b, resolution) for a, b in zip(path[:-1], path[1:], strict=False))
 
     # --------------------------------------------------------------------- APF
     def default_apf_params(self) -> APFParams:

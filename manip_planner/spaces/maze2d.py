@@ -7,8 +7,8 @@ Single checks (a state, an exact segment test, the APF repulsion) run in compile
 
 from __future__ import annotations
 
-import math
 import dataclasses
+import math
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import TypeVar
@@ -17,8 +17,8 @@ import numpy as np
 
 from manip_planner.data import Fields, read_toml, resolve
 from manip_planner.errors import InvalidParameterError, ManipPlannerError, SceneFileError, check_positive
-from manip_planner.spaces.base import SpaceBase
 from manip_planner.spaces import maze_kernel
+from manip_planner.spaces.base import SpaceBase
 
 
 @dataclass(frozen=True)
@@ -83,7 +83,7 @@ class ExactSegmentValidator:
     The object OMPL gets for ``validator=ours`` on the maze; it counts in the maze's totals.
     """
 
-    def __init__(self, maze: "Maze2D") -> None:
+    def __init__(self, maze: Maze2D) -> None:
         self.maze = maze
 
     @property
@@ -125,7 +125,9 @@ class Maze2D(SpaceBase):
         super().__init__(np.zeros(2), np.array([width, height], dtype=float), resolution, step_size)
         self.width, self.height = float(width), float(height)
         self.circles = tuple(_as_shape(Circle, c, "circle", "(x, y, radius)") for c in circles)
-        self.rectangles = tuple(_as_shape(Rectangle, r, "rectangle", "(x_min, y_min, x_max, y_max)") for r in rectangles)
+        self.rectangles = tuple(
+            _as_shape(Rectangle, r, "rectangle", "(x_min, y_min, x_max, y_max)") for r in rectangles
+        )
         self._centres = np.array([[c.x, c.y] for c in self.circles], dtype=float).reshape(-1, 2)
         self._radii = np.array([c.radius for c in self.circles], dtype=float)
         self._rmin = np.array([[r.x_min, r.y_min] for r in self.rectangles], dtype=float).reshape(-1, 2)
@@ -135,7 +137,9 @@ class Maze2D(SpaceBase):
         self._rect_table = np.array([[r.x_min, r.y_min, r.x_max, r.y_max] for r in self.rectangles],
                                     dtype=float).reshape(-1, 4)
         maze_kernel.warm_up()
-        self.configurations = {k: self.validate_state(v, f"configuration {k!r}") for k, v in (configurations or {}).items()}
+        self.configurations = {
+            k: self.validate_state(v, f"configuration {k!r}") for k, v in (configurations or {}).items()
+        }
         self.motion_validator = ExactSegmentValidator(self)
 
     def coordinate_name(self, i: int) -> str:

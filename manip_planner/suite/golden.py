@@ -116,9 +116,13 @@ def rewrite_golden(text: str, lengths: Mapping[int, float], *, path: str | Path 
     try:
         reparsed = tomllib.loads(out)
     except tomllib.TOMLDecodeError as exc:  # pragma: no cover - an editing bug
-        raise SuiteFileError(path, "(golden update)", f"the edited text would not parse ({exc}); file left unchanged") from None
+        raise SuiteFileError(
+            path, "(golden update)", f"the edited text would not parse ({exc}); file left unchanged"
+        ) from None
     if reparsed != expected:  # pragma: no cover - an editing bug
-        raise SuiteFileError(path, "(golden update)", "the edit would change more than the golden values; file left unchanged")
+        raise SuiteFileError(
+            path, "(golden update)", "the edit would change more than the golden values; file left unchanged"
+        )
     return out, changes
 
 

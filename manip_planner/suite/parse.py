@@ -15,12 +15,15 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any, TypeVar
 
+from manip_planner.cartesian.path import parse_delta
+from manip_planner.collision.contacts import ContactRules, held_geometry
 from manip_planner.data import Fields, _is_finite_number, _short, input_file_problem, read_toml
 from manip_planner.errors import InvalidParameterError, InvalidStateError, SceneFileError, UnknownNameError
-from manip_planner.query.goals import PoseGoal, PositionGoal
+from manip_planner.execution.playback import KinematicPlayback, PDPlayback
+from manip_planner.execution.trajectory import TimeParameterization
 from manip_planner.planners.spec import OLD_SPELLINGS, OURS, SETTINGS, PlannerSpec
 from manip_planner.planners.spec import ZERO_ALLOWED as PLANNER_ZERO_ALLOWED
-from manip_planner.execution.playback import KinematicPlayback, PDPlayback
+from manip_planner.query.goals import PoseGoal, PositionGoal
 from manip_planner.robot.loader import Robot, available_robots, load_robot
 from manip_planner.scene.scene import Scene, available_scenes, load_scene, parse_cell_sections, parse_pose
 from manip_planner.suite.field_lines import FieldLines
@@ -43,10 +46,7 @@ from manip_planner.suite.schema import (
     Suite,
     SuiteFileError,
 )
-from manip_planner.execution.trajectory import TimeParameterization
-from manip_planner.cartesian.path import parse_delta
 from manip_planner.tasks.load import load_task
-from manip_planner.collision.contacts import ContactRules, held_geometry
 
 _T = TypeVar("_T")
 
@@ -71,7 +71,9 @@ class _Parser:
         for key in f.table:
             if key not in allowed:
                 hint = " (golden_length belongs to each query)" if key == "golden_length" else ""
-                raise self.error(f._name(key), f"unknown key in {what}{hint}; valid keys: {', '.join(allowed)}", allowed)
+                raise self.error(
+                    f._name(key), f"unknown key in {what}{hint}; valid keys: {', '.join(allowed)}", allowed
+                )
 
     # ------------------------------------------------------------------ parts
     def parse(self) -> Suite:
@@ -209,7 +211,9 @@ class _Parser:
         self.check_keys(f, PLAYBACK_KEYS, "[playback]")
         mode = f.text("mode", "pd")
         if mode not in PLAYBACK_MODES:
-            raise self.error(f._name("mode"), f"must be one of {', '.join(PLAYBACK_MODES)}, got {mode!r}", PLAYBACK_MODES)
+            raise self.error(
+                f._name("mode"), f"must be one of {', '.join(PLAYBACK_MODES)}, got {mode!r}", PLAYBACK_MODES
+            )
         modes: dict[str, PDPlayback | KinematicPlayback | None] = {"pd": PDPlayback(), "kinematic": KinematicPlayback(),
                                                                    "none": None}
         return modes[mode]

@@ -12,19 +12,19 @@ import time
 import traceback
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 
 from manip_planner.api import ArmPlan
 from manip_planner.api import plan as plan_query
-from manip_planner.query.budget import Budget, CancelToken
-from manip_planner.errors import InvalidParameterError, ManipPlannerError
 from manip_planner.cartesian.plan import CartesianPlan, plan_cartesian
+from manip_planner.errors import InvalidParameterError, ManipPlannerError
+from manip_planner.query.budget import Budget, CancelToken
+from manip_planner.spaces.arm import ArmSpace
 from manip_planner.suite.evaluate import evaluate_plan, evaluate_task, task_length
+from manip_planner.suite.schema import QuerySpec, Suite
 from manip_planner.tasks.load import load_task
 from manip_planner.tasks.run import TaskResult, run_task
-from manip_planner.suite.schema import QuerySpec, Suite
 from manip_planner.testing import CheckFailedError, Violation
-from manip_planner.spaces.arm import ArmSpace
 
 
 @dataclass(frozen=True)
@@ -88,7 +88,7 @@ class SuiteReport:
     outcomes: list[QueryOutcome]
     seconds: float = 0.0
     cancelled: bool = False
-    started: datetime = field(default_factory=lambda: datetime.now(timezone.utc))
+    started: datetime = field(default_factory=lambda: datetime.now(UTC))
 
     @property
     def passed(self) -> bool:
@@ -214,7 +214,7 @@ def run_suite(
     if only:
         wanted = {suite.query(n).name for n in only}
         queries = [q for q in queries if q.name in wanted]
-    started = datetime.now(timezone.utc)
+    started = datetime.now(UTC)
     t0 = time.perf_counter()
     outcomes: list[QueryOutcome] = []
     cancelled = False

@@ -18,15 +18,27 @@ from manip_planner.execution.playback import MAX_TRACKING_ERROR
 from manip_planner.planners.spec import OLD_SPELLINGS, OURS, SETTING_BOUNDS, SETTINGS, PlannerSpec
 
 if TYPE_CHECKING:  # pragma: no cover
-    from manip_planner.query.goals import PoseGoal, PositionGoal
     from manip_planner.execution.playback import KinematicPlayback, PDPlayback
+    from manip_planner.execution.trajectory import TimeParameterization
+    from manip_planner.query.goals import PoseGoal, PositionGoal
     from manip_planner.robot.loader import Robot
     from manip_planner.scene.scene import Scene
-    from manip_planner.execution.trajectory import TimeParameterization
 
 #: Top-level keys of a suite file.
-SUITE_KEYS = ("name", "description", "robot", "scene", "seed", "planner", "trajectory", "playback", "defaults", "queries",
-              "allow", "held")
+SUITE_KEYS = (
+    "name",
+    "description",
+    "robot",
+    "scene",
+    "seed",
+    "planner",
+    "trajectory",
+    "playback",
+    "defaults",
+    "queries",
+    "allow",
+    "held",
+)
 #: Allowed range (inclusive; a lower bound of 0 is exclusive where the value must be positive) of the
 #: numeric settings of a suite. The resolution and the step size have lower bounds because their
 #: cost grows as 1/value: at a resolution of 1e-6 rad one query's checks take about 45 s, and
@@ -158,7 +170,7 @@ class QuerySpec:
     index: int
     name: str
     start: str | tuple[float, ...]
-    goal: "str | tuple[float, ...] | PoseGoal | PositionGoal | None"
+    goal: str | tuple[float, ...] | PoseGoal | PositionGoal | None
     seed: int
     expect: Expectations
     line: int | None = None
@@ -193,14 +205,14 @@ class Suite:
     path: Path
     name: str
     description: str
-    robot: "Robot"
-    scene: "Scene"
+    robot: Robot
+    scene: Scene
     robot_ref: str
     scene_ref: str
     seed: int
     planner: PlannerSpec
-    trajectory: "TimeParameterization"
-    playback: "PDPlayback | KinematicPlayback | None"
+    trajectory: TimeParameterization
+    playback: PDPlayback | KinematicPlayback | None
     queries: tuple[QuerySpec, ...]
     text: str = field(repr=False, default="")
 

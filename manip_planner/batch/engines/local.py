@@ -110,7 +110,7 @@ class LocalEngine:
             self._slots = [self._new_slot() for _ in range(self.workers)]
         try:
             while True:
-                for i, s in enumerate(self._slots):  # idle workers take the next job
+                for s in self._slots:  # idle workers take the next job
                     if s.starting or s.job is not None or exhausted:
                         continue
                     job = next(it, None)

@@ -148,20 +148,23 @@ def state_clearance(q, chain, spheres, links, pairs, scene, scratch, stop_at, pr
     _place_all(l_joint, l_c, oR, op, base_R, base_p, lw)
     _place_all(s_joint, s_c, oR, op, base_R, base_p, sw)
     best = math.inf
-    O = o_type.shape[0]
-    for l in range(L):
-        if not l_moving[l]:
+    n_obs = o_type.shape[0]
+    for link_i in range(L):
+        if not l_moving[link_i]:
             continue
-        for o in range(O):
-            if o_skip[l, o]:  # an allowed contact
+        for o in range(n_obs):
+            if o_skip[link_i, o]:  # an allowed contact
                 continue
-            dl = point_obstacle_distance(lw[l, 0], lw[l, 1], lw[l, 2], o, o_type, o_R, o_p, o_size) - l_r[l]
+            dl = (
+                point_obstacle_distance(lw[link_i, 0], lw[link_i, 1], lw[link_i, 2], o, o_type, o_R, o_p, o_size)
+                - l_r[link_i]
+            )
             if dl >= best:
                 continue
             if dl > prune:  # the link's bound is a lower bound of its spheres' distances
                 best = dl
                 continue
-            for s in range(l_start[l], l_end[l]):
+            for s in range(l_start[link_i], l_end[link_i]):
                 d = point_obstacle_distance(sw[s, 0], sw[s, 1], sw[s, 2], o, o_type, o_R, o_p, o_size) - s_r[s]
                 if d < best:
                     best = d
@@ -208,7 +211,9 @@ def _pair_distance(a, b, sw, s_r, lw, l_r, l_start, l_end, best, prune):
 def batch_clearance(Q, chain, spheres, links, pairs, scene, scratch, stop_at, out_obstacle, out_self):
     """:func:`state_clearance` for every row of ``Q`` ``(N, dof)``, into ``out_obstacle`` and ``out_self`` ``(N,)``."""
     for i in range(Q.shape[0]):
-        a, b = state_clearance(Q[i], chain, spheres, links, pairs, scene, scratch, stop_at, stop_at if stop_at > -math.inf else math.inf)
+        a, b = state_clearance(
+            Q[i], chain, spheres, links, pairs, scene, scratch, stop_at, stop_at if stop_at > -math.inf else math.inf
+        )
         out_obstacle[i] = a
         out_self[i] = b
 
@@ -220,21 +225,21 @@ def geom_pair_bounds(q, chain, spheres, s_geom, links, pairs, scene, scratch, ou
     j_parent, j_q, j_type, j_R, j_p, j_axis = chain.parent, chain.q_index, chain.kind, chain.R, chain.p, chain.axis
     base_R, base_p = chain.base_R, chain.base_p
     s_joint, s_c, s_r = spheres.joint, spheres.centre, spheres.radius
-    l_start, l_end, l_joint = links.start, links.end, links.joint
-    l_c, l_r, l_moving = links.centre, links.radius, links.moving
+    l_start, l_end, _l_joint = links.start, links.end, links.joint
+    _l_c, _l_r, l_moving = links.centre, links.radius, links.moving
     o_type, o_R, o_p, o_size, o_skip = scene.kind, scene.R, scene.p, scene.size, scene.skip
-    oR, op, sw, lw = scratch.oR, scratch.op, scratch.sphere_w, scratch.link_w
+    oR, op, sw, _lw = scratch.oR, scratch.op, scratch.sphere_w, scratch.link_w
     forward_kinematics(q, j_parent, j_q, j_type, j_R, j_p, j_axis, oR, op)
     _place_all(s_joint, s_c, oR, op, base_R, base_p, sw)
     out_obstacle[:, :] = math.inf
     out_self[:, :] = math.inf
-    for l in range(l_start.shape[0]):
-        if not l_moving[l]:
+    for link_i in range(l_start.shape[0]):
+        if not l_moving[link_i]:
             continue
-        for s in range(l_start[l], l_end[l]):
+        for s in range(l_start[link_i], l_end[link_i]):
             g = s_geom[s]
             for o in range(o_type.shape[0]):
-                if o_skip[l, o]:  # an allowed contact
+                if o_skip[link_i, o]:  # an allowed contact
                     continue
                 d = point_obstacle_distance(sw[s, 0], sw[s, 1], sw[s, 2], o, o_type, o_R, o_p, o_size) - s_r[s]
                 if d < out_obstacle[g, o]:

@@ -19,11 +19,11 @@ import pinocchio as pin
 from manip_planner.collision.broadphase import kernel, packed
 from manip_planner.collision.broadphase.layout import Chain, Links, Obstacles, Spheres
 from manip_planner.collision.broadphase.spheres import RobotSpheres, robot_spheres
+from manip_planner.collision.contacts import held_geometry
 from manip_planner.errors import StateDimensionError, as_vec3
 from manip_planner.robot.loader import Robot
 from manip_planner.scene.obstacle import shape_size
 from manip_planner.scene.scene import Scene
-from manip_planner.collision.contacts import held_geometry
 
 #: Kernel shape of each obstacle type (a capsule is bounded by a cylinder and a mesh by a box, see pack_scene).
 _OBSTACLE_CODES = {"box": kernel.BOX, "cylinder": kernel.CYLINDER, "sphere": kernel.SPHERE,
@@ -87,7 +87,7 @@ def _link_frames(robot: Robot) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 def pack_scene(scene: Scene, allowed: np.ndarray | None = None, n_slots: int = 0, padding: float = 0.0) -> Obstacles:
     """The scene's primitives as kernel arrays (type code, world rotation, position, MuJoCo size triple), and the
-    ``(n_slots, O)`` mask of allowed slot / obstacle contacts (1: skipped; default none).
+    ``(n_slots, n_obs)`` mask of allowed slot / obstacle contacts (1: skipped; default none).
 
     Shapes without a kernel distance get a shape that contains them, so a bound on the distance to it
     is a bound on the distance to them: a capsule its bounding cylinder (radius r, half length
@@ -100,11 +100,11 @@ def pack_scene(scene: Scene, allowed: np.ndarray | None = None, n_slots: int = 0
     ``padding`` of the original: a sphere's distance to it is a lower bound of its distance to the
     original less ``padding``.
     """
-    O = len(scene.obstacles)
-    code = np.empty(O, dtype=np.int64)
-    R = np.empty((O, 3, 3))
-    p = np.empty((O, 3))
-    size = np.zeros((O, 3))
+    n_obs = len(scene.obstacles)
+    code = np.empty(n_obs, dtype=np.int64)
+    R = np.empty((n_obs, 3, 3))
+    p = np.empty((n_obs, 3))
+    size = np.zeros((n_obs, 3))
     for i, ob in enumerate(scene.obstacles):
         if ob.type not in _OBSTACLE_CODES:
             raise StateDimensionError(f"obstacle type {ob.type!r} has no broad-phase distance")
@@ -122,10 +122,10 @@ def pack_scene(scene: Scene, allowed: np.ndarray | None = None, n_slots: int = 0
         else:
             size[i] = ob.mujoco_size()
     _grow(code, size, padding)
-    skip = np.zeros((n_slots, O), dtype=np.int64)
+    skip = np.zeros((n_slots, n_obs), dtype=np.int64)
     if allowed is not None:
-        if allowed.shape != (n_slots, O):
-            raise StateDimensionError(f"allowed-contact mask has shape {allowed.shape}, expected {(n_slots, O)}")
+        if allowed.shape != (n_slots, n_obs):
+            raise StateDimensionError(f"allowed-contact mask has shape {allowed.shape}, expected {(n_slots, n_obs)}")
         skip[:] = allowed
     return Obstacles(code, R, p, size, skip)
 
@@ -191,19 +191,19 @@ class SphereBroadPhase:
         ends = np.searchsorted(li, np.arange(L), side="right").astype(np.int64)
         l_c = np.zeros((L, 3))
         l_r = np.full(L, -1.0)
-        for l in range(L):
-            if ends[l] > starts[l]:
-                c, r = s_c[starts[l] : ends[l]], radii[starts[l] : ends[l]]
+        for link_i in range(L):
+            if ends[link_i] > starts[link_i]:
+                c, r = s_c[starts[link_i] : ends[link_i]], radii[starts[link_i] : ends[link_i]]
                 centre = 0.5 * (c.min(axis=0) + c.max(axis=0))
-                l_c[l] = centre
-                l_r[l] = float((np.linalg.norm(c - centre, axis=1) + r).max())
-        moving = np.array([l not in robot.static_links for l in robot.links] + [True] * len(held), dtype=np.bool_)
+                l_c[link_i] = centre
+                l_r[link_i] = float((np.linalg.norm(c - centre, axis=1) + r).max())
+        moving = np.array([name not in robot.static_links for name in robot.links] + [True] * len(held), dtype=np.bool_)
         self.spheres_packed = Spheres(s_joint, s_c, radii)
         self.links_packed = Links(starts, ends, joint.copy(), l_c, l_r, moving)
-        index = {l: i for i, l in enumerate(robot.links)}
+        index = {name: i for i, name in enumerate(robot.links)}
         pairs = [(index[a], index[b]) for a, b in robot.self_pairs if a in index and b in index]
         for h, hg in enumerate(held):
-            pairs += [(L0 + h, l) for l in hg.checked_links if ends[l] > starts[l]]
+            pairs += [(L0 + h, link_i) for link_i in hg.checked_links if ends[link_i] > starts[link_i]]
         self.pairs = np.array(pairs, dtype=np.int64).reshape(-1, 2)
         self.scene_packed = pack_scene(scene, allowed, L, self.padding)
         S = len(radii)
@@ -220,7 +220,7 @@ class SphereBroadPhase:
         )
         self._scratch = np.empty(packed.scratch_size(self._ints))
         self._pair_rows = np.empty((64, 6))
-        self.link_of_geom = {int(g): int(l) for g, l in zip(self.sphere_geom, li)}
+        self.link_of_geom = {int(g): int(link_i) for g, link_i in zip(self.sphere_geom, li, strict=False)}
         self._geom_link = np.array([self.link_of_geom[int(g)] for g in self._geoms], dtype=np.int64)
         if np.any(np.diff(self._s_slot) < 0):  # pragma: no cover - geoms of one body are numbered together
             raise StateDimensionError(f"{robot.name}: a link's collision geoms are not numbered contiguously")
@@ -263,9 +263,10 @@ class SphereBroadPhase:
         return a, b
 
     def geom_bounds(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Per-pair bounds at ``q``: ``(G, O)`` robot geom x obstacle and ``(G, G)`` self, rows in :attr:`geoms` order."""
-        G, O = len(self._geoms), len(self.scene.obstacles)
-        a, b = np.empty((G, O)), np.empty((G, G))
+        """Per-pair bounds at ``q``: ``(G, n_obs)`` robot geom x obstacle and ``(G, G)`` self, rows in
+        :attr:`geoms` order."""
+        G, n_obs = len(self._geoms), len(self.scene.obstacles)
+        a, b = np.empty((G, n_obs)), np.empty((G, G))
         self.calls += 1
         self.states += 1
         packed.p_geom_pair_bounds(np.asarray(q, dtype=float), self._ints, self._floats, self._scratch, a, b)
@@ -287,14 +288,16 @@ class SphereBroadPhase:
         starts, ends, l_joint = lk.start, lk.end, lk.joint
         L, dof = len(starts), self.robot.dof
         out = np.zeros((L, dof))
-        for l in range(L):
-            j = int(l_joint[l])
-            if j < 0 or ends[l] == starts[l]:
+        for link_i in range(L):
+            j = int(l_joint[link_i])
+            if j < 0 or ends[link_i] == starts[link_i]:
                 continue
-            tail = float((np.linalg.norm(s_c[starts[l] : ends[l]], axis=1) + s_r[starts[l] : ends[l]]).max())
+            tail = float(
+                (np.linalg.norm(s_c[starts[link_i] : ends[link_i]], axis=1) + s_r[starts[link_i] : ends[link_i]]).max()
+            )
             acc, k = tail, j
             while k >= 0:
-                out[l, qidx[k]] = 1.0 if jtype[k] == kernel.PRISMATIC else max(out[l, qidx[k]], acc)
+                out[link_i, qidx[k]] = 1.0 if jtype[k] == kernel.PRISMATIC else max(out[link_i, qidx[k]], acc)
                 acc += float(np.linalg.norm(p[k]))  # this joint's origin in its parent's frame
                 k = int(parent[k])
         return out

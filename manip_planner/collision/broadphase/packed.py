@@ -25,7 +25,6 @@ from manip_planner.collision.broadphase.kernel import (
 from manip_planner.collision.broadphase.layout import Chain, Links, Obstacles, Scratch, Spheres
 from manip_planner.collision.broadphase.reach import _point_speed, reach_from, state_reach
 
-
 # ----------------------------------------------------------------------------- packed entry points
 # A call from Python pays for every array argument it passes; these take the whole model as two flat
 # buffers (ints, floats) plus one scratch buffer, and unpack views of them inside compiled code.
@@ -41,9 +40,9 @@ def pack(chain, spheres, links, pairs, scene, s_slot):
     l_start, l_end, l_joint = links.start, links.end, links.joint
     l_c, l_r, l_moving = links.centre, links.radius, links.moving
     o_type, o_R, o_p, o_size, o_skip = scene.kind, scene.R, scene.p, scene.size, scene.skip
-    J, S, L, P, O = j_parent.shape[0], s_joint.shape[0], l_start.shape[0], pairs.shape[0], o_type.shape[0]
-    ints = np.empty(5 + 3 * J + 2 * S + 4 * L + 2 * P + O + L * O, dtype=np.int64)
-    ints[0], ints[1], ints[2], ints[3], ints[4] = J, S, L, P, O
+    J, S, L, P, n_obs = j_parent.shape[0], s_joint.shape[0], l_start.shape[0], pairs.shape[0], o_type.shape[0]
+    ints = np.empty(5 + 3 * J + 2 * S + 4 * L + 2 * P + n_obs + L * n_obs, dtype=np.int64)
+    ints[0], ints[1], ints[2], ints[3], ints[4] = J, S, L, P, n_obs
     k = 5
     for arr in (j_parent, j_q, j_type, s_joint, s_slot, l_start, l_end, l_joint):
         ints[k : k + arr.shape[0]] = arr
@@ -53,10 +52,10 @@ def pack(chain, spheres, links, pairs, scene, s_slot):
     k += L
     ints[k : k + 2 * P] = pairs.reshape(-1)
     k += 2 * P
-    ints[k : k + O] = o_type
-    k += O
-    ints[k : k + L * O] = o_skip.reshape(-1)
-    floats = np.empty(15 * J + 12 + 4 * S + 4 * L + 15 * O)
+    ints[k : k + n_obs] = o_type
+    k += n_obs
+    ints[k : k + L * n_obs] = o_skip.reshape(-1)
+    floats = np.empty(15 * J + 12 + 4 * S + 4 * L + 15 * n_obs)
     k = 0
     for arr in (j_R.reshape(-1), j_p.reshape(-1), j_axis.reshape(-1), base_R.reshape(-1), base_p, s_c.reshape(-1),
                 s_r, l_c.reshape(-1), l_r, o_R.reshape(-1), o_p.reshape(-1), o_size.reshape(-1)):
@@ -69,7 +68,7 @@ def pack(chain, spheres, links, pairs, scene, s_slot):
 def unpack(ints, floats, scratch):
     """Views of the packed buffers: ``(Chain, Spheres, Links, pairs (P, 2), Obstacles, Scratch, s_slot (S,))``
     (:mod:`~manip_planner.collision.broadphase.layout`)."""
-    J, S, L, P, O = ints[0], ints[1], ints[2], ints[3], ints[4]
+    J, S, L, P, n_obs = ints[0], ints[1], ints[2], ints[3], ints[4]
     k = 5
     j_parent = ints[k : k + J]
     k += J
@@ -91,9 +90,9 @@ def unpack(ints, floats, scratch):
     k += L
     pairs = ints[k : k + 2 * P].reshape((P, 2))
     k += 2 * P
-    o_type = ints[k : k + O]
-    k += O
-    o_skip = ints[k : k + L * O].reshape((L, O))
+    o_type = ints[k : k + n_obs]
+    k += n_obs
+    o_skip = ints[k : k + L * n_obs].reshape((L, n_obs))
     f = 0
     j_R = floats[f : f + 9 * J].reshape((J, 3, 3))
     f += 9 * J
@@ -113,11 +112,11 @@ def unpack(ints, floats, scratch):
     f += 3 * L
     l_r = floats[f : f + L]
     f += L
-    o_R = floats[f : f + 9 * O].reshape((O, 3, 3))
-    f += 9 * O
-    o_p = floats[f : f + 3 * O].reshape((O, 3))
-    f += 3 * O
-    o_size = floats[f : f + 3 * O].reshape((O, 3))
+    o_R = floats[f : f + 9 * n_obs].reshape((n_obs, 3, 3))
+    f += 9 * n_obs
+    o_p = floats[f : f + 3 * n_obs].reshape((n_obs, 3))
+    f += 3 * n_obs
+    o_size = floats[f : f + 3 * n_obs].reshape((n_obs, 3))
     g = 0
     oR = scratch[g : g + 9 * J].reshape((J, 3, 3))
     g += 9 * J
@@ -142,7 +141,9 @@ def scratch_size(ints: np.ndarray) -> int:
 @njit(cache=True)
 def p_state_clearance(q, ints, floats, scratch, stop_at):
     chain, spheres, links, pairs, scene, sc, _ = unpack(ints, floats, scratch)
-    return state_clearance(q, chain, spheres, links, pairs, scene, sc, stop_at, stop_at if stop_at > -math.inf else math.inf)
+    return state_clearance(
+        q, chain, spheres, links, pairs, scene, sc, stop_at, stop_at if stop_at > -math.inf else math.inf
+    )
 
 
 @njit(cache=True)
@@ -164,11 +165,13 @@ def p_state_reach(q, v_link, ints, floats, scratch, floor, cap):
 
 
 @njit(cache=True)
-def _geom_speeds(l, l_start, l_end, s_slot, sw, s_r, s_joint, j_parent, j_q, j_type, j_axis, oR, op, u_abs, gA, gS):
-    """Per geom slot of link ``l``: the largest ``A`` over its spheres and ``S`` (see :func:`_point_speed`)."""
-    for s in range(l_start[l], l_end[l]):
+def _geom_speeds(
+    link_i, l_start, l_end, s_slot, sw, s_r, s_joint, j_parent, j_q, j_type, j_axis, oR, op, u_abs, gA, gS
+):
+    """Per geom slot of link ``link_i``: the largest ``A`` over its spheres and ``S`` (see :func:`_point_speed`)."""
+    for s in range(l_start[link_i], l_end[link_i]):
         gA[s_slot[s]] = 0.0
-    for s in range(l_start[l], l_end[l]):
+    for s in range(l_start[link_i], l_end[link_i]):
         A, S = _point_speed(sw[s, 0], sw[s, 1], sw[s, 2], s_r[s], s_joint[s], j_parent, j_q, j_type, j_axis, oR, op,
                             u_abs)
         g = s_slot[s]
@@ -207,30 +210,33 @@ def near_pairs(q, v_link, ints, floats, scratch, threshold, geom_link, out_pairs
     G = geom_link.shape[0]
     best = math.inf
     count = 0
-    O = o_type.shape[0]
+    n_obs = o_type.shape[0]
     gmin = np.empty(G)
     gA = np.zeros(G)
     gS = np.zeros(G)
     done = np.zeros(L, dtype=np.bool_)
-    for o in range(O):
-        for l in range(L):
-            v = v_link[l]
-            if not l_moving[l] or v <= 0.0 or o_skip[l, o]:
+    for o in range(n_obs):
+        for link_i in range(L):
+            v = v_link[link_i]
+            if not l_moving[link_i] or v <= 0.0 or o_skip[link_i, o]:
                 continue
-            dl = point_obstacle_distance(lw[l, 0], lw[l, 1], lw[l, 2], o, o_type, o_R, o_p, o_size) - l_r[l]
+            dl = (
+                point_obstacle_distance(lw[link_i, 0], lw[link_i, 1], lw[link_i, 2], o, o_type, o_R, o_p, o_size)
+                - l_r[link_i]
+            )
             if dl >= threshold:
                 if dl / v < best:
                     best = dl / v
                 continue
-            if not done[l]:
-                _geom_speeds(l, l_start, l_end, s_slot, sw, s_r, s_joint, j_parent, j_q, j_type, j_axis, oR, op,
+            if not done[link_i]:
+                _geom_speeds(link_i, l_start, l_end, s_slot, sw, s_r, s_joint, j_parent, j_q, j_type, j_axis, oR, op,
                              u_abs, gA, gS)
-                done[l] = True
-            first = s_slot[l_start[l]]
-            last = s_slot[l_end[l] - 1]
+                done[link_i] = True
+            first = s_slot[l_start[link_i]]
+            last = s_slot[l_end[link_i] - 1]
             for g in range(first, last + 1):
                 gmin[g] = math.inf
-            for s in range(l_start[l], l_end[l]):
+            for s in range(l_start[link_i], l_end[link_i]):
                 d = point_obstacle_distance(sw[s, 0], sw[s, 1], sw[s, 2], o, o_type, o_R, o_p, o_size) - s_r[s]
                 if d < gmin[s_slot[s]]:
                     gmin[s_slot[s]] = d

@@ -63,7 +63,7 @@ def state_reach(q, v_link, chain, spheres, links, pairs, scene, scratch, floor, 
     """How far (state-space units) the robot provably moves from ``q`` along a direction without contact.
 
     ``v_link[:L]`` bounds the speed (m per unit of motion) of every point of link
-    ``l`` along that direction over any motion (the chain bound); ``v_link[L:]``
+    ``link_i`` along that direction over any motion (the chain bound); ``v_link[L:]``
     holds the direction's absolute coordinates. Per sphere pair with distance
     ``c``, the reach is the larger of ``c / v`` and the root of
     ``A s + B s^2 = c``, where ``A`` bounds the sphere's speed at ``q`` from its
@@ -85,21 +85,24 @@ def state_reach(q, v_link, chain, spheres, links, pairs, scene, scratch, floor, 
     _place_all(l_joint, l_c, oR, op, base_R, base_p, lw)
     _place_all(s_joint, s_c, oR, op, base_R, base_p, sw)
     best = cap
-    O = o_type.shape[0]
+    n_obs = o_type.shape[0]
     u_abs = v_link[L:]
-    for l in range(L):
-        if not l_moving[l]:
+    for link_i in range(L):
+        if not l_moving[link_i]:
             continue
-        v = v_link[l]
+        v = v_link[link_i]
         if v <= 0.0:
             continue
-        for o in range(O):
-            if o_skip[l, o]:  # an allowed contact
+        for o in range(n_obs):
+            if o_skip[link_i, o]:  # an allowed contact
                 continue
-            dl = point_obstacle_distance(lw[l, 0], lw[l, 1], lw[l, 2], o, o_type, o_R, o_p, o_size) - l_r[l]
+            dl = (
+                point_obstacle_distance(lw[link_i, 0], lw[link_i, 1], lw[link_i, 2], o, o_type, o_R, o_p, o_size)
+                - l_r[link_i]
+            )
             if dl / v >= best:
                 continue
-            for s in range(l_start[l], l_end[l]):
+            for s in range(l_start[link_i], l_end[link_i]):
                 d = point_obstacle_distance(sw[s, 0], sw[s, 1], sw[s, 2], o, o_type, o_R, o_p, o_size) - s_r[s]
                 if d <= floor:
                     return -1.0

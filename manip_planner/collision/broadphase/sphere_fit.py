@@ -177,7 +177,9 @@ def bisectors(centres: np.ndarray, weights: np.ndarray, i: int) -> np.ndarray:
 def chebyshev_centre(halfspaces: np.ndarray) -> tuple[np.ndarray, float] | None:
     """The centre and radius of the largest ball inside ``{x : n·x + d <= 0}`` (unit normals), or None."""
     A = np.hstack([halfspaces[:, :3], np.ones((len(halfspaces), 1))])
-    res = linprog(c=[0, 0, 0, -1], A_ub=A, b_ub=-halfspaces[:, 3], bounds=[(None, None)] * 3 + [(0, None)], method="highs")
+    res = linprog(
+        c=[0, 0, 0, -1], A_ub=A, b_ub=-halfspaces[:, 3], bounds=[(None, None)] * 3 + [(0, None)], method="highs"
+    )
     if not res.success:
         return None
     return res.x[:3], float(res.x[3])
@@ -221,7 +223,10 @@ def power_cells(
 
 
 def cell_radii(centres: np.ndarray, cells: list[np.ndarray]) -> np.ndarray:
-    return np.array([np.sqrt(np.max(np.sum((v - c) ** 2, axis=1))) for c, v in zip(centres, cells)]) + RADIUS_EPSILON
+    return (
+        np.array([np.sqrt(np.max(np.sum((v - c) ** 2, axis=1))) for c, v in zip(centres, cells, strict=False)])
+        + RADIUS_EPSILON
+    )
 
 
 def minimax_step(centres: np.ndarray, cells: list[np.ndarray], steps: int = 24) -> np.ndarray:
@@ -262,7 +267,8 @@ def mean_overshoot(hull: Hull, centres: np.ndarray, radii: np.ndarray, direction
 def refine(
     hull: Hull, centres: np.ndarray, weights: np.ndarray, samples: np.ndarray, directions: np.ndarray
 ) -> tuple[float, np.ndarray, np.ndarray]:
-    """Power-cell radii, then rounds of (weights = radii^2, centres -> cell minimax centres); the best by mean overshoot.
+    """Power-cell radii, then rounds of (weights = radii^2, centres -> cell minimax centres); the best by mean
+    overshoot.
 
     Every round is a valid cover by the radius rule, whatever the centres and weights.
     Returns ``(mean overshoot m, centres (k, 3), radii (k,))``.

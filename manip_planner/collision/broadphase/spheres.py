@@ -113,7 +113,9 @@ def _geom_local_vertices(model, geom_id: int) -> np.ndarray:
         ring = np.stack([rr * np.cos(ang), rr * np.sin(ang)], axis=1)
         return np.vstack([np.hstack([ring, np.full((n, 1), z)]) for z in (-size[1], size[1])])
     name = mujoco.mjtGeom(t).name
-    raise InvalidParameterError(f"geom {geom_id} has type {name}; supported: mesh, box, sphere, ellipsoid, capsule, cylinder")
+    raise InvalidParameterError(
+        f"geom {geom_id} has type {name}; supported: mesh, box, sphere, ellipsoid, capsule, cylinder"
+    )
 
 
 def geom_hull_vertices(model: mujoco.MjModel, geom_id: int) -> np.ndarray:
@@ -140,9 +142,18 @@ def _robot_geoms(robot, model) -> list[tuple[int, int]]:
     for g in range(model.ngeom):
         body = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, int(model.geom_bodyid[g]))
         if body not in robot.links:
-            raise SphereFitError(f"geom {g} belongs to body {body!r}, which is not a link with collision geometry {list(robot.links)}")
+            raise SphereFitError(
+                f"geom {g} belongs to body {body!r}, which is not a link with collision geometry {list(robot.links)}"
+            )
         G = mujoco.mjtGeom
-        supported = (G.mjGEOM_MESH, G.mjGEOM_BOX, G.mjGEOM_SPHERE, G.mjGEOM_ELLIPSOID, G.mjGEOM_CAPSULE, G.mjGEOM_CYLINDER)
+        supported = (
+            G.mjGEOM_MESH,
+            G.mjGEOM_BOX,
+            G.mjGEOM_SPHERE,
+            G.mjGEOM_ELLIPSOID,
+            G.mjGEOM_CAPSULE,
+            G.mjGEOM_CYLINDER,
+        )
         if int(model.geom_type[g]) not in supported:
             raise SphereFitError(
                 f"link {body!r}: geom {g} has type {G(int(model.geom_type[g])).name}, which has no hull to cover"
@@ -161,8 +172,18 @@ def _geometry_key(robot, model, geoms: list[tuple[int, int]], max_spheres: int) 
     """sha256 of the geometry (types, sizes, poses, vertices), the links and every fitting parameter."""
     h = hashlib.sha256()
     params = (
-        ALGORITHM_VERSION, fit.RADIUS_EPSILON, fit.TARGET_MEAN_OVERSHOOT, fit.MIN_RELATIVE_GAIN, fit.THICKEN,
-        fit.VOLUME_SAMPLES, fit.REFINE_ROUNDS, fit.KMEANS_RESTARTS, fit.PATIENCE, fit.SEED, fit.SCORE_DIRECTIONS, max_spheres,
+        ALGORITHM_VERSION,
+        fit.RADIUS_EPSILON,
+        fit.TARGET_MEAN_OVERSHOOT,
+        fit.MIN_RELATIVE_GAIN,
+        fit.THICKEN,
+        fit.VOLUME_SAMPLES,
+        fit.REFINE_ROUNDS,
+        fit.KMEANS_RESTARTS,
+        fit.PATIENCE,
+        fit.SEED,
+        fit.SCORE_DIRECTIONS,
+        max_spheres,
     )
     h.update(repr(params).encode())
     h.update(repr(tuple(robot.links)).encode())
@@ -200,7 +221,10 @@ def _fit_robot(robot, model, geoms: list[tuple[int, int]], max_spheres: int) -> 
 
 
 def _frozen(links, centers, radii, link_index, geom) -> RobotSpheres:
-    arrays = [np.array(a, dtype=t) for a, t in ((centers, np.float64), (radii, np.float64), (link_index, np.int64), (geom, np.int64))]
+    arrays = [
+        np.array(a, dtype=t)
+        for a, t in ((centers, np.float64), (radii, np.float64), (link_index, np.int64), (geom, np.int64))
+    ]
     for a in arrays:
         a.flags.writeable = False
     return RobotSpheres(tuple(links), *arrays)
@@ -237,12 +261,20 @@ def _load(path: Path, key: str, robot, model, geoms: list[tuple[int, int]]) -> t
     if check != _checksum(key, s):
         return None, "its checksum does not match its arrays"
     n = len(s.radii)
-    if s.links != tuple(robot.links) or n == 0 or s.centers.shape != (n, 3) or s.link_index.shape != (n,) or s.geom.shape != (n,):
+    if (
+        s.links != tuple(robot.links)
+        or n == 0
+        or s.centers.shape != (n, 3)
+        or s.link_index.shape != (n,)
+        or s.geom.shape != (n,)
+    ):
         return None, "its arrays have the wrong links or shapes"
     if not (np.all(np.isfinite(s.centers)) and np.all(np.isfinite(s.radii)) and np.all(s.radii > 0)):
         return None, "it holds non-finite centres or non-positive radii"
     link_of = dict(geoms)
-    if set(s.geom.tolist()) != set(link_of) or any(link_of[g] != li for g, li in zip(s.geom.tolist(), s.link_index.tolist())):
+    if set(s.geom.tolist()) != set(link_of) or any(
+        link_of[g] != li for g, li in zip(s.geom.tolist(), s.link_index.tolist(), strict=False)
+    ):
         return None, "its geoms or links do not match the model"
     for g in link_of:  # every vertex of every geom must be inside that geom's spheres
         v = geom_hull_vertices(model, g)
@@ -263,7 +295,11 @@ def _save(path: Path, key: str, s: RobotSpheres) -> None:
                 links=np.array(s.links), centers=s.centers, radii=s.radii, link_index=s.link_index, geom=s.geom,
             )
     except (OSError, OutputError) as exc:
-        warnings.warn(f"sphere cache {path.parent} is not writable ({exc}); continuing without caching", SphereCacheWarning, stacklevel=4)
+        warnings.warn(
+            f"sphere cache {path.parent} is not writable ({exc}); continuing without caching",
+            SphereCacheWarning,
+            stacklevel=4,
+        )
 
 
 def robot_spheres(robot: Robot, *, max_spheres_per_geom: int = 12, cache_dir: Path | None = None) -> RobotSpheres:
@@ -277,7 +313,11 @@ def robot_spheres(robot: Robot, *, max_spheres_per_geom: int = 12, cache_dir: Pa
         InvalidParameterError: ``max_spheres_per_geom`` not an integer >= 1.
         SphereFitError: a link without geometry, or geometry that cannot be covered (names the link).
     """
-    if isinstance(max_spheres_per_geom, bool) or not isinstance(max_spheres_per_geom, (int, np.integer)) or max_spheres_per_geom < 1:
+    if (
+        isinstance(max_spheres_per_geom, bool)
+        or not isinstance(max_spheres_per_geom, (int, np.integer))
+        or max_spheres_per_geom < 1
+    ):
         raise InvalidParameterError(f"max_spheres_per_geom must be an integer >= 1, got {max_spheres_per_geom!r}")
     folder = Path(cache_dir) if cache_dir is not None else default_cache_dir()
     return _memory_cache(robot, int(max_spheres_per_geom), str(folder))
@@ -334,4 +374,13 @@ def overshoot(spheres: RobotSpheres, model: mujoco.MjModel, *, directions: int =
     return Overshoot(per, sum(m * a for m, _, a in per.values()) / total, max(x for _, x, _ in per.values()))
 
 
-__all__ = ["Overshoot", "RobotSpheres", "SphereCacheWarning", "SphereFitError", "default_cache_dir", "geom_hull_vertices", "overshoot", "robot_spheres"]
+__all__ = [
+    "Overshoot",
+    "RobotSpheres",
+    "SphereCacheWarning",
+    "SphereFitError",
+    "default_cache_dir",
+    "geom_hull_vertices",
+    "overshoot",
+    "robot_spheres",
+]
