@@ -1,0 +1,63 @@
+"""Soundness, round three (issue 22): each hole a review found, as a test that failed before its fix.
+
+Every test here compares the planner's verdict with an oracle that does not share its code: MuJoCo loading
+the user's own MJCF file, coal's distances, or the geometry written out in the test.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+
+from manip_planner.robots import load_robot
+from manip_planner.scenes import load_scene
+from manip_planner.worlds.arm_checker import ArmValidityChecker
+
+PANDA = load_robot("panda")
+
+
+# ----------------------------------------------------------------------------- hole 1: MJCF planes
+PLANE_CELL = """<mujoco model="plane_cell">
+  <include file="panda.xml"/>
+  <worldbody>
+    <geom name="small_floor" type="plane" size="0.3 0.3 0.1" pos="0 0 -0.15"/>
+  </worldbody>
+</mujoco>
+"""
+
+
+@pytest.fixture(scope="module")
+def plane_cell(tmp_path_factory):
+    """An MJCF cell: the Panda (MuJoCo's MJCF of its prepared URDF) and a plane drawn 0.6 m wide, 15 cm below it."""
+    folder = tmp_path_factory.mktemp("plane")
+    mujoco.mj_saveLastXML(str(folder / "panda.xml"), mujoco.MjModel.from_xml_string(PANDA.mujoco_urdf()))
+    (folder / "cell.xml").write_text(PLANE_CELL)
+    return folder / "cell.xml"
+
+
+def _below_plane(model, data, adr, q) -> bool:
+    """MuJoCo loading the cell itself: does some robot geom touch the plane (an infinite half-space) at ``q``?"""
+    data.qpos[adr] = q
+    mujoco.mj_kinematics(model, data)
+    mujoco.mj_collision(model, data)
+    return any(d < 0 for d in data.contact.dist[: data.ncon])
+
+
+def test_an_mjcf_plane_blocks_the_whole_half_space_behind_it(plane_cell):
+    """MuJoCo collides a plane as a half-space whatever its drawn size: no state we call valid may put a
+    link behind it, also far outside the drawn 0.6 m square (that was 8 of 5,570 valid states before)."""
+    model = mujoco.MjModel.from_xml_path(str(plane_cell))
+    data = mujoco.MjData(model)
+    plane = model.geom("small_floor").id
+    links = set(PANDA.links) - set(PANDA.static_links)
+    for g in range(model.ngeom):  # robot geoms against the plane only
+        robot_geom = model.body(model.geom_bodyid[g]).name in links
+        model.geom_contype[g], model.geom_conaffinity[g] = (1, 0) if robot_geom else (0, 1) if g == plane else (0, 0)
+    adr = np.array([model.jnt_qposadr[model.joint(n).id] for n in PANDA.joint_names])
+    checker = ArmValidityChecker(PANDA, load_scene(plane_cell))
+    Q = np.random.default_rng(22).uniform(PANDA.lower, PANDA.upper, (6000, PANDA.dof))
+    valid = checker.are_valid(Q)
+    behind = np.array([_below_plane(model, data, adr, q) for q in Q])
+    assert behind.sum() > 100  # the sample does reach behind the plane, inside and outside its drawn square
+    assert not np.any(valid & behind), np.flatnonzero(valid & behind)[:5]
