@@ -10,9 +10,11 @@ every *static collision geom* becomes an :class:`~manip_planner.scenes.Obstacle`
 
 Shapes: ``box``, ``sphere``, ``cylinder``, ``capsule`` as they are; ``mesh`` as its convex hull
 (MuJoCo collides meshes through their hulls); ``ellipsoid`` as its bounding box (it contains the
-ellipsoid, so the planner is at worst conservative there); ``plane`` as a slab
-(:data:`PLANE_HALF_THICKNESS_M` thick, below the plane, :data:`PLANE_HALF_SIZE_M` wide if the plane
-is infinite). Height fields and SDFs are refused, naming the geom.
+ellipsoid, so the planner is at worst conservative there); ``plane`` as the half-space MuJoCo collides,
+whatever its drawn size: a box behind the plane, :data:`PLANE_HALF_SIZE_M` wide and
+:data:`PLANE_HALF_THICKNESS_M` deep each way from the point of the plane nearest the world origin, so it holds
+every point behind the plane within 100 m of the origin (the robot's whole reach). Height fields and SDFs are
+refused, naming the geom.
 """
 
 from __future__ import annotations
@@ -24,14 +26,14 @@ import numpy as np
 
 from manip_planner.data import check_input_file
 from manip_planner.errors import InvalidParameterError, SceneFileError
-from manip_planner.obstacles import MAX_EXTENT_M, MAX_OBSTACLES, Obstacle
+from manip_planner.obstacles import MAX_OBSTACLES, Obstacle
 
 #: Largest MJCF file read, bytes.
 MAX_MJCF_BYTES = 16 * 1024 * 1024
-#: Half thickness of the slab that stands for a plane, m (10 m: deeper than any arm reaches below it).
-PLANE_HALF_THICKNESS_M = 5.0
-#: Half width of the slab of an infinite plane (size 0), m.
-PLANE_HALF_SIZE_M = 50.0
+#: Half thickness of the box that stands for a plane's half-space, m.
+PLANE_HALF_THICKNESS_M = 100.0
+#: Half width of that box, m (a plane's drawn size is ignored: MuJoCo collides it as infinite).
+PLANE_HALF_SIZE_M = 100.0
 
 
 def compile_mjcf(path: str | Path, field: str = "(mjcf)"):
@@ -55,6 +57,16 @@ def static_bodies(model) -> np.ndarray:
     static = (model.body_weldid == 0) & ~moving_below
     static[0] = True  # the world body's own geoms are scenery, whatever hangs below it
     return static
+
+
+def plane_box(pos: np.ndarray, rot: np.ndarray, quat: np.ndarray, name: str) -> Obstacle:
+    """The box that stands for the half-space behind a plane at ``pos`` (m) with frame ``rot`` (its normal is
+    ``rot[:, 2]``): it spans :data:`PLANE_HALF_SIZE_M` along the plane and :data:`PLANE_HALF_THICKNESS_M` below it,
+    centred under the plane's point nearest the world origin, whatever the size the plane is drawn at."""
+    normal = rot[:, 2]
+    foot = normal * float(normal @ pos)  # the point of the plane nearest the origin
+    centre = foot - normal * PLANE_HALF_THICKNESS_M
+    return Obstacle.box(centre, (PLANE_HALF_SIZE_M, PLANE_HALF_SIZE_M, PLANE_HALF_THICKNESS_M), quat, name=name)
 
 
 def mjcf_obstacles(path: str | Path) -> tuple[tuple[Obstacle, ...], str]:
@@ -101,10 +113,7 @@ def mjcf_obstacles(path: str | Path) -> tuple[tuple[Obstacle, ...], str]:
                 a, n = model.mesh_vertadr[m], model.mesh_vertnum[m]
                 ob = Obstacle.mesh(pos, np.asarray(model.mesh_vert[a : a + n], dtype=float), quat, name=name)
             elif kind == G.mjGEOM_PLANE:
-                half = [s if s > 0 else PLANE_HALF_SIZE_M for s in size[:2]]
-                centre = pos - rot[:, 2] * PLANE_HALF_THICKNESS_M
-                ob = Obstacle.box(centre, (min(half[0], MAX_EXTENT_M), min(half[1], MAX_EXTENT_M),
-                                           PLANE_HALF_THICKNESS_M), quat, name=name)
+                ob = plane_box(pos, rot, quat, name)
             else:
                 kinds = {int(v): k for k, v in G.__members__.items()}
                 raise SceneFileError(path, field, f"is a {kinds.get(kind, kind)}; obstacles can be boxes, spheres, "
@@ -118,4 +127,4 @@ def mjcf_obstacles(path: str | Path) -> tuple[tuple[Obstacle, ...], str]:
     return tuple(obstacles), f"static geoms of {path.name}{note}"
 
 
-__all__ = ["PLANE_HALF_SIZE_M", "PLANE_HALF_THICKNESS_M", "compile_mjcf", "mjcf_obstacles", "static_bodies"]
+__all__ = ["PLANE_HALF_SIZE_M", "PLANE_HALF_THICKNESS_M", "compile_mjcf", "mjcf_obstacles", "plane_box", "static_bodies"]

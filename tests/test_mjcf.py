@@ -137,7 +137,7 @@ def test_hand_written_scene_reads_every_static_collision_geom(files):
     assert by_name["bar"].length == pytest.approx(np.linalg.norm([0.3, 0.05, 0.3]))
     np.testing.assert_allclose(by_name["bar"].pos, [0.35, 0.325, 0.65], atol=1e-12)
     assert by_name["egg"].type == "box" and by_name["egg"].half_extents == pytest.approx((0.05, 0.08, 0.12))
-    assert by_name["floor"].type == "box" and by_name["floor"].pos[2] == pytest.approx(-0.05 - 5.0)
+    assert by_name["floor"].type == "box" and by_name["floor"].pos[2] == pytest.approx(-0.05 - 100.0)
     assert by_name["stone"].type == "mesh" and len(by_name["stone"].vertices) == 5
     # the board: body at (-0.1, -0.5, 0.3) turned 0.5 rad about z, geom 0.1 above the body origin
     np.testing.assert_allclose(by_name["board"].pos, [-0.1, -0.5, 0.4], atol=1e-12)
