@@ -12,7 +12,7 @@ import pytest
 
 from manip_planner.robots import load_robot
 from manip_planner.scenes import load_scene
-from manip_planner.worlds.arm_checker import ArmValidityChecker
+from manip_planner.worlds.arm_checker import PROVEN, ArmValidityChecker
 
 PANDA = load_robot("panda")
 
@@ -61,3 +61,54 @@ def test_an_mjcf_plane_blocks_the_whole_half_space_behind_it(plane_cell):
     behind = np.array([_below_plane(model, data, adr, q) for q in Q])
     assert behind.sum() > 100  # the sample does reach behind the plane, inside and outside its drawn square
     assert not np.any(valid & behind), np.flatnonzero(valid & behind)[:5]
+
+
+# ----------------------------------------------------------------------------- hole 2: two held objects
+def _two_held_space():
+    """A rod in the hand and a bar on the elbow (link 3): MuJoCo collides the two (different links)."""
+    import dataclasses
+
+    from manip_planner.cell import HeldObject
+    from manip_planner.scenes import Obstacle, Scene
+    from manip_planner.worlds.arm import ArmSpace
+
+    scene = dataclasses.replace(Scene("empty"), held=(
+        HeldObject(Obstacle.box((0.0, 0.0, 0.15), (0.03, 0.03, 0.1)), "panda_hand", name="rod"),
+        HeldObject(Obstacle.box((0.0, 0.0, 0.0), (0.25, 0.04, 0.04)), "panda_link3", name="bar")))
+    return ArmSpace(PANDA, scene)
+
+
+def _held_pair_touches(checker, q) -> bool:
+    names = [c.geom1 + " " + c.geom2 for c in checker.narrow.contacts(q)]
+    return any("held object 0" in n and "held object 1" in n for n in names)
+
+
+def test_two_held_objects_on_different_links_are_checked_against_each_other():
+    """MuJoCo collides two held objects carried by different links; no state we call valid (broad phase
+    clear or not) may have them touching, and no certified motion may pass through such a state."""
+    space = _two_held_space()
+    ch = space.checker
+    Q = np.random.default_rng(1).uniform(PANDA.lower, PANDA.upper, (6000, PANDA.dof))
+    valid = ch.are_valid(Q)
+    touching = np.array([_held_pair_touches(ch, q) for q in Q])
+    assert touching.sum() > 50
+    states_ok = not np.any(valid & touching)
+    # certification: a motion between two states free by MuJoCo through a held-held contact is never proven
+    rng = np.random.default_rng(2)
+    crossings = proven = 0
+    for qm in Q[touching & np.array([_only_held(ch, q) for q in Q])]:
+        for _ in range(60):
+            dq = rng.normal(size=PANDA.dof)
+            dq *= 0.4 / np.linalg.norm(dq)
+            q0, q1 = qm - dq, qm + dq
+            if ch.narrow.is_free(q0) and ch.narrow.is_free(q1) and np.all(np.abs(q0 - q1) < 1):
+                crossings += 1
+                proven += ch.certify(q0, q1, ch.speed_profile(q1 - q0), 1e-7, 4096) == PROVEN
+                break
+    assert crossings >= 8 and proven == 0 and states_ok, (crossings, proven, int(np.sum(valid & touching)))
+
+
+def _only_held(checker, q) -> bool:
+    """Every contact at ``q`` is the held-held pair."""
+    names = [c.geom1 + " " + c.geom2 for c in checker.narrow.contacts(q)]
+    return all("held object 0" in n and "held object 1" in n for n in names)
