@@ -130,6 +130,14 @@ def _grow(code: np.ndarray, size: np.ndarray, padding: float) -> None:
         size[i, : 3 if c == kernel.BOX else 2 if c == kernel.CYLINDER else 1] += padding
 
 
+def held_pairs(robot: Robot, held: list, first_slot: int) -> list[tuple[int, int]]:
+    """Slot pairs of two held objects that MuJoCo collides: carried by links that move relative to each other
+    (two objects on one link, or on links welded together, never move apart, so MuJoCo skips them too)."""
+    joint = [robot.link_joint[robot.links[hg.link_index]] for hg in held]
+    return [(first_slot + h, first_slot + k) for h in range(len(held)) for k in range(h + 1, len(held))
+            if joint[h] != joint[k]]
+
+
 class SphereBroadPhase:
     """Lower bounds of a robot's clearance among a scene's primitives, from covering spheres.
 
@@ -197,6 +205,7 @@ class SphereBroadPhase:
         pairs = [(index[a], index[b]) for a, b in robot.self_pairs if a in index and b in index]
         for h, hg in enumerate(held):
             pairs += [(L0 + h, l) for l in hg.checked_links if ends[l] > starts[l]]
+        pairs += held_pairs(robot, held, L0)
         self.pairs = np.array(pairs, dtype=np.int64).reshape(-1, 2)
         self.scene_packed = pack_scene(scene, allowed, L, self.padding)
         S = len(radii)
@@ -353,4 +362,4 @@ class SphereBroadPhase:
         return out
 
 
-__all__ = ["SphereBroadPhase", "pack_chain", "pack_scene"]
+__all__ = ["SphereBroadPhase", "held_pairs", "pack_chain", "pack_scene"]
