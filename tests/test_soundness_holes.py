@@ -112,3 +112,72 @@ def _only_held(checker, q) -> bool:
     """Every contact at ``q`` is the held-held pair."""
     names = [c.geom1 + " " + c.geom2 for c in checker.narrow.contacts(q)]
     return all("held object 0" in n and "held object 1" in n for n in names)
+
+
+# ----------------------------------------------------------------------------- hole 4: prismatic joints
+SLIDER_ARM = """<mujoco model="slider">
+  <worldbody>
+    <body name="base" pos="0 0 0">
+      <geom name="base_geom" type="cylinder" size="0.06 0.04" pos="0 0 0.04"/>
+      <body name="turret" pos="0 0 0.08">
+        <joint name="turn" axis="0 0 1" range="-3 3"/>
+        <geom name="turret_geom" type="box" size="0.05 0.05 0.05"/>
+        <body name="carriage" pos="0.1 0 0">
+          <joint name="slide" type="slide" axis="1 0 0" range="0 1.2"/>
+          <geom name="carriage_geom" type="box" size="0.04 0.04 0.04"/>
+          <body name="wrist" pos="0.1 0 0">
+            <joint name="bend" axis="0 1 0" range="-1.5 1.5"/>
+            <geom name="wrist_geom" type="box" size="0.08 0.02 0.02" pos="0.08 0 0"/>
+          </body>
+        </body>
+      </body>
+    </body>
+  </worldbody>
+</mujoco>
+"""
+
+
+@pytest.fixture(scope="module")
+def slider_arm(tmp_path_factory):
+    """A revolute turret carrying a 1.2 m prismatic slide carrying a revolute wrist."""
+    folder = tmp_path_factory.mktemp("slider")
+    (folder / "slider.xml").write_text(SLIDER_ARM)
+    (folder / "slider.toml").write_text("""name = "slider"
+mjcf = "slider.xml"
+arm_joints = ["turn", "slide", "bend"]
+end_effector = "wrist"
+acceleration_limits = [3, 3, 3]
+velocity_limits = [1.5, 0.5, 2.0]
+[configurations]
+home = [0.0, 0.2, 0.0]
+""")
+    return load_robot(folder / "slider.toml")
+
+
+def test_the_chain_speed_bound_holds_with_a_prismatic_joint_below_a_revolute_one(slider_arm):
+    """The chain bound (m per unit of motion, every point of a link, over any motion) is at least the speed of
+    every covering sphere's centre, measured by finite differences of its position (the lever arm of the turret
+    includes the slide's travel)."""
+    from manip_planner.broadphase.model import SphereBroadPhase
+    from manip_planner.scenes import Scene
+
+    robot = slider_arm
+    try:
+        bp = SphereBroadPhase(robot, Scene("empty"))
+    except Exception as exc:  # refusing such a chain with a typed error is sound too
+        from manip_planner.errors import ManipPlannerError
+
+        assert isinstance(exc, ManipPlannerError), exc
+        return
+    rng = np.random.default_rng(4)
+    link_of_sphere = np.array([bp.link_of_geom[int(g)] for g in bp.sphere_geom])
+    worst = 0.0
+    for _ in range(300):
+        q = rng.uniform(robot.lower, robot.upper)
+        u = rng.normal(size=robot.dof)
+        u /= np.linalg.norm(u)
+        h = 1e-6
+        speed = np.linalg.norm(bp.sphere_centres(q + h * u) - bp.sphere_centres(q), axis=1) / h
+        bound = bp.speed_profile(u)[link_of_sphere]
+        worst = max(worst, float(np.max(speed / np.maximum(bound, 1e-12))))
+    assert worst <= 1.0 + 1e-4, worst
