@@ -279,15 +279,17 @@ class SphereBroadPhase:
         """``(L, dof)``: per link and joint, a bound (m) on the distance of the link's spheres from the joint's axis.
 
         Triangle inequality along the chain: the distances between consecutive
-        joint origins (constant), plus the largest ``|centre - origin| + radius``
-        of the link's spheres about the origin of the joint that carries them
-        (constant too). Zero where the joint does not move the link; 1 for a
-        prismatic joint (every point moves 1 m per m).
+        joint origins (constant for a revolute joint; for a prismatic joint its
+        placement plus its largest travel ``max(|lower|, |upper|)``), plus the
+        largest ``|centre - origin| + radius`` of the link's spheres about the
+        origin of the joint that carries them (constant). Zero where the joint
+        does not move the link; 1 for a prismatic joint (every point moves 1 m per m).
         """
         parent, qidx, jtype, R, p, axis, _, _ = self.chain
         s_joint, s_c, s_r = self.spheres_packed
         starts, ends, l_joint = self.links_packed[0], self.links_packed[1], self.links_packed[2]
         L, dof = len(starts), self.robot.dof
+        travel = np.maximum(np.abs(self.robot.lower), np.abs(self.robot.upper))
         out = np.zeros((L, dof))
         for l in range(L):
             j = int(l_joint[l])
@@ -296,8 +298,11 @@ class SphereBroadPhase:
             tail = float((np.linalg.norm(s_c[starts[l] : ends[l]], axis=1) + s_r[starts[l] : ends[l]]).max())
             acc, k = tail, j
             while k >= 0:
-                out[l, qidx[k]] = 1.0 if jtype[k] == kernel.PRISMATIC else max(out[l, qidx[k]], acc)
+                prismatic = jtype[k] == kernel.PRISMATIC
+                out[l, qidx[k]] = 1.0 if prismatic else max(out[l, qidx[k]], acc)
                 acc += float(np.linalg.norm(p[k]))  # this joint's origin in its parent's frame
+                if prismatic:  # ... moved along its axis by the joint's travel
+                    acc += float(travel[qidx[k]])
                 k = int(parent[k])
         return out
 
