@@ -181,3 +181,34 @@ def test_the_chain_speed_bound_holds_with_a_prismatic_joint_below_a_revolute_one
         bound = bp.speed_profile(u)[link_of_sphere]
         worst = max(worst, float(np.max(speed / np.maximum(bound, 1e-12))))
     assert worst <= 1.0 + 1e-4, worst
+
+
+# ----------------------------------------------------------------------------- hole 6: mesh box pad
+def test_the_broad_phase_box_of_a_mesh_holds_mujocos_vertices_far_from_its_frame():
+    """MuJoCo stores mesh vertices in single precision, so their rounding grows with the coordinates: the box
+    that stands for a mesh must hold every vertex MuJoCo collides, also for a mesh whose vertices lie 200 m from
+    its frame's origin (the frame moved back near the robot)."""
+    from manip_planner.broadphase.model import pack_scene
+    from manip_planner.collision import CollisionChecker
+    from manip_planner.scenes import Obstacle, Scene
+
+    rng = np.random.default_rng(6)
+    offset = np.array([200.0, -150.0, 120.0])
+    obstacles = []
+    for i in range(20):
+        verts = offset + rng.uniform(-0.1, 0.1, (12, 3))
+        obstacles.append(Obstacle.mesh(tuple(0.5 * rng.uniform(-1, 1, 3) - offset), verts.tolist(), name=f"m{i}"))
+    scene = Scene.from_primitives(obstacles)
+    code, R, p, size, _ = pack_scene(scene)
+    ch = CollisionChecker(PANDA, scene, self_collision=False)
+    m, d = ch.model, ch.data
+    mujoco.mj_kinematics(m, d)
+    worst = -np.inf
+    for g in np.flatnonzero(ch.index.obstacle_index >= 0):
+        o = int(ch.index.obstacle_index[g])
+        mesh = m.geom_dataid[g]
+        a, n = m.mesh_vertadr[mesh], m.mesh_vertnum[mesh]
+        world = d.geom_xpos[g] + np.asarray(m.mesh_vert[a : a + n], dtype=float) @ d.geom_xmat[g].reshape(3, 3).T
+        local = (world - p[o]) @ R[o]  # in the box's frame
+        worst = max(worst, float(np.max(np.abs(local) - size[o])))
+    assert worst <= 0.0, worst
