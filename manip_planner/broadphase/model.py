@@ -26,8 +26,11 @@ from manip_planner.worlds.contacts import held_geometry
 #: Kernel shape of each obstacle type (a capsule is bounded by a cylinder and a mesh by a box, see pack_scene).
 _OBSTACLE_CODES = {"box": kernel.BOX, "cylinder": kernel.CYLINDER, "sphere": kernel.SPHERE,
                    "capsule": kernel.CYLINDER, "mesh": kernel.BOX}
-#: Growth of a mesh obstacle's bounding box, m: covers MuJoCo's float32 rounding of its vertices.
+#: Growth of a mesh obstacle's bounding box, m, plus :data:`MESH_BOX_PAD_REL` times its largest vertex coordinate:
+#: covers MuJoCo's float32 rounding of its vertices (relative 2**-24 per rounding; the pad allows four).
 MESH_BOX_PAD_M = 1e-6
+#: The relative part of the mesh box's growth (per m of the largest vertex coordinate in the mesh's frame).
+MESH_BOX_PAD_REL = 4.0 * 2.0**-24
 _AXES = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
 
 
@@ -86,8 +89,8 @@ def pack_scene(scene: Scene, allowed: np.ndarray | None = None, n_slots: int = 0
     Shapes without a kernel distance get a shape that contains them, so a bound on the distance to it
     is a bound on the distance to them: a capsule its bounding cylinder (radius r, half length
     l/2 + r), a mesh the box of its vertices' extents in its own frame (which contains their convex
-    hull, the geometry MuJoCo collides), grown by :data:`MESH_BOX_PAD_M` because MuJoCo stores mesh
-    vertices in single precision (they move by up to ~1e-8 m).
+    hull, the geometry MuJoCo collides), grown by :func:`mesh_box_pad` because MuJoCo stores mesh
+    vertices in single precision (each moves by up to ``2**-24`` times its coordinates).
 
     With ``padding`` (m) > 0 every kernel shape is then grown by it (a box's half extents, a cylinder's
     radius and half length, a sphere's radius), so the grown shape contains the set of points within
@@ -111,7 +114,7 @@ def pack_scene(scene: Scene, allowed: np.ndarray | None = None, n_slots: int = 0
         elif ob.type == "mesh":
             centre, half = ob.local_bounds()
             p[i] = np.asarray(ob.pos) + R[i] @ centre
-            size[i] = half + MESH_BOX_PAD_M
+            size[i] = half + mesh_box_pad(ob)
         else:
             size[i] = ob.mujoco_size()
     _grow(code, size, padding)
@@ -121,6 +124,12 @@ def pack_scene(scene: Scene, allowed: np.ndarray | None = None, n_slots: int = 0
             raise StateDimensionError(f"allowed-contact mask has shape {allowed.shape}, expected {(n_slots, O)}")
         skip[:] = allowed
     return (code, R, p, size, skip)
+
+
+def mesh_box_pad(ob) -> float:
+    """Growth (m) of the box of a mesh obstacle's vertices: :data:`MESH_BOX_PAD_M` plus :data:`MESH_BOX_PAD_REL`
+    times its largest vertex coordinate (float32 rounding is relative to the coordinate)."""
+    return MESH_BOX_PAD_M + MESH_BOX_PAD_REL * float(np.max(np.abs(np.asarray(ob.vertices, dtype=float))))
 
 
 def _grow(code: np.ndarray, size: np.ndarray, padding: float) -> None:
@@ -367,4 +376,4 @@ class SphereBroadPhase:
         return out
 
 
-__all__ = ["SphereBroadPhase", "held_pairs", "pack_chain", "pack_scene"]
+__all__ = ["MESH_BOX_PAD_M", "MESH_BOX_PAD_REL", "SphereBroadPhase", "held_pairs", "mesh_box_pad", "pack_chain", "pack_scene"]
