@@ -212,3 +212,27 @@ def test_the_broad_phase_box_of_a_mesh_holds_mujocos_vertices_far_from_its_frame
         local = (world - p[o]) @ R[o]  # in the box's frame
         worst = max(worst, float(np.max(np.abs(local) - size[o])))
     assert worst <= 0.0, worst
+
+
+# ----------------------------------------------------------------------------- hole 3: non-moving links per piece
+def test_links_that_do_not_move_are_checked_on_every_piece_of_a_scoped_motion():
+    """The elbow rests in a post, allowed near two configurations that differ only in the last joint. A motion
+    from one to the other moves the wrist alone; between the two scopes the elbow's contact is not allowed, so
+    the motion collides there and must not be proven (each piece's start is valid only under its own mask)."""
+
+    from manip_planner.scenes import Obstacle, Scene
+    from manip_planner.worlds.arm import ArmSpace
+
+    qa = np.array(PANDA.configurations["home"], dtype=float)
+    qb = qa.copy()
+    qb[6] = qa[6] - 1.5 if qa[6] - 1.5 > PANDA.lower[6] else qa[6] + 1.5
+    elbow, _ = PANDA.link_poses(qa)["panda_link4"]
+    scene = Scene.from_primitives([Obstacle.box(tuple(elbow), (0.03, 0.03, 0.03), name="post")],
+                                  configurations={"panda": {"a": tuple(qa), "b": tuple(qb)}})
+    scene = scene.allow("arm", "post", near="a", within=0.3).allow("arm", "post", near="b", within=0.3)
+    space = ArmSpace(PANDA, scene)
+    ch = space.checker
+    mid = 0.5 * (qa + qb)
+    assert space.is_valid(qa) and space.is_valid(qb) and not space.is_valid(mid)
+    assert ch.certify(qa, qb, ch.speed_profile(qb - qa), 1e-7, 4096) != PROVEN
+    assert not space.is_motion_valid(qa, qb)
