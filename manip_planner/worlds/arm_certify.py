@@ -95,7 +95,9 @@ def certify(
     needs more than ``max_exact`` of them is :data:`UNPROVEN` (a cost bound:
     such a motion hugs an obstacle along its length). With ``near`` scopes the
     motion is cut at their boundaries and every piece is proven with the pairs
-    allowed on all of it (:meth:`ContactRules.pieces`).
+    allowed on all of it (:meth:`ContactRules.pieces`); when some link does not
+    move along the motion, each piece's start is checked whole with that piece's pairs
+    (the bisection skips still links, which holds only from a start valid under them).
     """
     if not checker._scoped:
         status, _ = certify_piece(checker, q0, q1, v_link, min_reach, max_states, max_exact, checker.broad,
@@ -103,15 +105,35 @@ def certify(
         return status
     d = q1 - q0
     used = 0
+    still = _still_links(checker.broad, v_link)
     for t0, t1, key in checker.rules.pieces(q0, q1, SCOPE_SHRINK):
         a = q0 if t0 == 0.0 else q0 + t0 * d
         b = q1 if t1 == 1.0 else q0 + t1 * d
-        status, states = certify_piece(checker, a, b, v_link, min_reach, max_states - used, max_exact,
-                                             checker._broad_for(key), checker.rules.mask(key))
+        broad, mask = checker._broad_for(key), checker.rules.mask(key)
+        if still and not _piece_start_valid(checker, a, broad, mask):
+            return COLLIDES
+        status, states = certify_piece(checker, a, b, v_link, min_reach, max_states - used, max_exact, broad, mask)
         used += states
         if status != PROVEN:
             return status
     return PROVEN
+
+
+def _still_links(broad: SphereBroadPhase, v_link: np.ndarray) -> bool:
+    """Whether some moving link (or held object) does not move along the motion (chain speed 0): the bisection
+    skips it, which holds only if the piece's start is valid with the piece's own allowed pairs."""
+    moving = broad.links_packed[5]
+    return bool(np.any(moving & (v_link[: len(moving)] <= 0.0)))
+
+
+def _piece_start_valid(checker, q: np.ndarray, broad: SphereBroadPhase, mask: np.ndarray | None) -> bool:
+    """``q`` valid with a piece's active set (its broad phase and allowed mask), every link included (counted).
+    A piece's pairs are those allowed on all of it, so its start may be valid only under a neighbour's looser set."""
+    checker.state_checks += 1
+    a, b = broad.clearance(q, 0.0)
+    if a > 0.0 and b > 0.0:
+        return True
+    return checker._narrow_free(q, mask, broad)
 
 
 def certify_piece(
