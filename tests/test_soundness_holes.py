@@ -236,3 +236,49 @@ def test_links_that_do_not_move_are_checked_on_every_piece_of_a_scoped_motion():
     assert space.is_valid(qa) and space.is_valid(qb) and not space.is_valid(mid)
     assert ch.certify(qa, qb, ch.speed_profile(qb - qa), 1e-7, 4096) != PROVEN
     assert not space.is_motion_valid(qa, qb)
+
+
+# ----------------------------------------------------------------------------- hole 7: loud verification
+class _CornerCutter:
+    """A post-processing pass that cuts straight through the shelf (a path the fine check must refuse)."""
+
+    stage = "cut"
+
+    def apply(self, space, path, clock):
+        return np.array([path[0], path[-1]])
+
+
+def test_a_stage_path_that_fails_verification_is_reported_in_a_field_not_only_the_message():
+    from manip_planner import solve
+    from manip_planner.postprocess.pipeline import Pipeline
+    from manip_planner.worlds.arm import ArmSpace
+
+    space = ArmSpace(PANDA, load_scene("shelf"))
+    start, goal = space.configuration("home"), space.configuration("mid_right")
+    assert not space.is_motion_valid(start, goal)  # the straight cut is not free
+    r = solve(space, start, goal, "apf-rrt-connect", Pipeline((_CornerCutter(),)), seed=0)
+    assert r.solved and r.verified
+    assert r.verification_fallbacks == ("cut",)
+    assert r.path is r.paths["raw"]
+    assert r.summary()["verification_fallbacks"] == ["cut"]
+    clean = solve(space, start, goal, "apf-rrt-connect", seed=0)
+    assert clean.solved and clean.verification_fallbacks == ()
+
+
+def test_a_departure_that_fails_verification_is_verification_failed_without_a_path(monkeypatch):
+    """The branch that catches a departure failing the fine check (it is certified, so the fault is put in):
+    the result is VERIFICATION_FAILED, carries no path, and names the departure in a field."""
+    from manip_planner import departure, solve
+    from manip_planner.result import Status
+    from manip_planner.worlds.arm import ArmSpace
+
+    space = ArmSpace(PANDA, load_scene("shelf"), padding=0.03)
+    start, goal = space.configuration("home"), space.configuration("mid_right")
+    assert space.with_padding(0.0).is_valid(goal) and not space.is_valid(goal), "the goal must lie in the padding"
+    assert space.is_valid(start)
+    ok = solve(space, start, goal, "apf-rrt-connect", seed=0)
+    assert ok.solved and ok.verification_fallbacks == ()
+    monkeypatch.setattr(departure, "departure_passes", lambda space, dep, resolution: False)
+    r = solve(space, start, goal, "apf-rrt-connect", seed=0)
+    assert r.status is Status.VERIFICATION_FAILED and r.path is None and not r.verified
+    assert "departure" in r.message and r.verification_fallbacks == ("goal departure",)
