@@ -195,13 +195,17 @@ def _joined(space, inner: PlanResult, departures, q_start, q_goal, spent: float,
             notes.append(f"{what} {1000 * dep.distance:.2f} mm from an obstacle leaves the padding along "
                          f"{dep.length:.3f} rad (certified at {1000 * dep.floor:.2f} mm)")
     status, verified, message = inner.status, inner.verified, inner.message
+    fallbacks = list(inner.verification_fallbacks)
+    path = inner.path
     if verify and inner.path is not None:
         t1 = time.perf_counter()
         fine = space.resolution * verify_factor
-        for dep in (ds, dg):
-            if dep is not None and not space.with_padding(dep.floor).is_motion_valid(dep.state, dep.exit, fine):
-                status, verified = Status.VERIFICATION_FAILED, False  # pragma: no cover - the departure is certified
-                message = "a departure from the padding failed the fine independent check"
+        for what, dep in (("start", ds), ("goal", dg)):
+            if dep is not None and not departure_passes(space, dep, fine):
+                # certified, so this is a soundness failure: loud in the status and in a field
+                status, verified, path = Status.VERIFICATION_FAILED, False, None
+                message = f"the {what} departure from the padding failed the fine independent check"
+                fallbacks.append(f"{what} departure")
         times["verify"] = times.get("verify", 0.0) + time.perf_counter() - t1
     message = "; ".join([m for m in [message] if m] + notes)
     return dataclasses.replace(
@@ -210,11 +214,17 @@ def _joined(space, inner: PlanResult, departures, q_start, q_goal, spent: float,
         start=q_start if q_start is not None else inner.start,
         goal=q_goal if (q_goal is not None and dg is not None) else inner.goal,
         paths={k: join(v) for k, v in inner.paths.items()},
-        path=join(inner.path),
+        path=join(path),
         stage_times=times,
         verified=verified,
         message=message,
+        verification_fallbacks=tuple(fallbacks),
     )
 
 
-__all__ = ["DEPARTURE_SLACK", "Departure", "departure_floor", "MAX_DEPARTURE", "find_departure", "obstacle_distance", "solve_departing"]
+def departure_passes(space, dep: Departure, resolution: float) -> bool:
+    """The fine independent check of a departure: its straight motion valid at its floor padding, ``resolution`` rad."""
+    return bool(space.with_padding(dep.floor).is_motion_valid(dep.state, dep.exit, resolution))
+
+
+__all__ = ["DEPARTURE_SLACK", "Departure", "departure_floor", "MAX_DEPARTURE", "departure_passes", "find_departure", "obstacle_distance", "solve_departing"]

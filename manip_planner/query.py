@@ -156,11 +156,13 @@ def _solve(
         times[name] = time.perf_counter() - t0
         counts[name] = space.counts() - c0
 
+    fallbacks: list[str] = []  # stages whose path failed the fine check
+
     def finish(status: Status, message: str, path: np.ndarray | None = None, verified: bool = False) -> PlanResult:
         return PlanResult(
             status, planner.name, q_start, q_goal, paths=paths, path=path, stage_times=times, stage_counts=counts,
             iterations=iterations, trees=trees, seed=seed_int, message=message, verified=verified,
-            goal_report=None if report is None else GoalReport(**report),
+            goal_report=None if report is None else GoalReport(**report), verification_fallbacks=tuple(fallbacks),
         )
 
     t0, c0 = time.perf_counter(), space.counts()
@@ -233,9 +235,10 @@ def _solve(
                 break
             if verdict:
                 final, verified = candidate, True
-                if name != stages[-1][0]:
-                    message = f"{stages[-1][0]} path failed verification; returning the {name} path"
+                if fallbacks:
+                    message = f"{', '.join(fallbacks)} path failed verification; returning the {name} path"
                 break
+            fallbacks.append(name)
         else:
             status = Status.VERIFICATION_FAILED
             message = "no stage's path passed the fine independent check"

@@ -147,6 +147,10 @@ class PlanResult:
         seed: the seed the query's generator was made from, if known.
         message: a human-readable reason for a failure, empty on success.
         verified: True when ``path`` passed the space's finer independent check.
+        verification_fallbacks: the stages whose path failed that check, latest first (``("smoothed",)``: the
+            smoothed path failed and ``path`` is an earlier stage's), and ``"start departure"`` /
+            ``"goal departure"`` for a departure that failed it. Every path is certified, so any entry is a
+            soundness failure of the certifier: benchmarks count it and the dev-split tests fail on it.
         goal_report: for goal objects (pose, position, set): the candidates tried, the one
             reached and the final pose error (:class:`~manip_planner.goals.GoalReport`); else ``None``.
     """
@@ -165,6 +169,7 @@ class PlanResult:
     message: str = ""
     verified: bool = False
     goal_report: "GoalReport | None" = None
+    verification_fallbacks: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         for name in ("paths", "stage_times", "stage_counts"):
@@ -172,6 +177,7 @@ class PlanResult:
             if not isinstance(value, FrozenDict):
                 object.__setattr__(self, name, FrozenDict(value))
         object.__setattr__(self, "trees", tuple(self.trees))
+        object.__setattr__(self, "verification_fallbacks", tuple(str(x) for x in self.verification_fallbacks))
         if not isinstance(self.status, Status):
             raise InvalidParameterError(f"status must be a Status, got {self.status!r}")
         if not self.status.solved and (self.path is not None or self.verified):
@@ -240,6 +246,7 @@ class PlanResult:
             "seed": self.seed,
             "message": self.message,
             "verified": self.verified,
+            "verification_fallbacks": list(self.verification_fallbacks),
             "iterations": self.iterations,
             "tree_sizes": list(self.tree_sizes),
             "timings": dict(self.stage_times),

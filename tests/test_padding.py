@@ -253,6 +253,14 @@ def test_playback_of_the_mbm_dev_split_touches_nothing(dev_runs):
         assert out.playback.obstacle_contacts == 0, (prob.name, out.playback.contacts)
 
 
+def test_no_dev_path_falls_back_from_a_failed_verification(dev_runs):
+    """Every path is certified, so a stage whose path fails the fine re-check is a soundness failure of the
+    certifier: on the dev split it must never happen (the result's field, not only its message)."""
+    fallbacks = [(p.name, o.result.verification_fallbacks) for p, _, o in dev_runs
+                 if o is not None and o.result.verification_fallbacks]
+    assert fallbacks == []
+
+
 def test_dev_paths_keep_the_padding_by_the_oracle(dev_runs):
     """Every solved dev path, outside its departures, keeps the default padding by coal's distances
     (states 0.02 rad apart), and its departures never touch."""

@@ -60,7 +60,7 @@ def run_ours(spec: PlannerSpec, problem: Problem, space: PlanningSpace, start, g
         stage_counts=dict(r.stage_counts),
         tree_sizes=r.tree_sizes,
         iterations=r.iterations,
-        extra={"settings": settings},
+        extra={"settings": settings, "verification_fallbacks": list(r.verification_fallbacks)},
     )
 
 

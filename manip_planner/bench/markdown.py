@@ -37,6 +37,7 @@ COLUMNS: list[tuple[str, Callable[[dict], str]]] = [
     ("success @0.25x", lambda s: pct(s.get("success_verify_grid"))),
     ("claimed", lambda s: pct(s["claimed"])),
     ("invalid paths", lambda s: f"{s['invalid_paths']}"),
+    ("verification fallbacks", lambda s: _int(s.get("verification_fallbacks"))),
     ("median time (ms)", lambda s: _ms(s["time_median"])),
     ("mean time (ms)", lambda s: _ms(s["time_mean"])),
     ("p95 time (ms)", lambda s: _ms(s["time_p95"])),

@@ -80,6 +80,9 @@ def summarize(records: Sequence[dict]) -> dict[tuple[str, str], dict[str, object
             "clearance_median": median(r.get("clearance_min_final") for r in ok),
             "clearance_exact_median": median(r.get("clearance_exact_final") for r in ok),
             "playback_touching": sum((r.get("playback_contact_steps") or 0) > 0 for r in ok),
+            # runs whose certified path failed solve's fine re-check (a soundness failure; None: not recorded)
+            "verification_fallbacks": (sum(bool(r.get("verification_fallbacks")) for r in rs)
+                                       if any("verification_fallbacks" in r for r in rs) else None),
             "playback_clearance_min": min((r["playback_clearance"] for r in ok if r.get("playback_clearance") is not None),
                                           default=None),
             "checks_median": median(r.get("state_checks") for r in valid if r.get("state_checks") is not None),
