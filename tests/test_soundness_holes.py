@@ -10,9 +10,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from manip_planner.robots import load_robot
-from manip_planner.scenes import load_scene
-from manip_planner.worlds.arm_checker import PROVEN, ArmValidityChecker
+from manip_planner.robot.loader import load_robot
+from manip_planner.scene.scene import load_scene
+from manip_planner.collision.arm_checker import PROVEN, ArmValidityChecker
 
 PANDA = load_robot("panda")
 
@@ -68,9 +68,9 @@ def _two_held_space():
     """A rod in the hand and a bar on the elbow (link 3): MuJoCo collides the two (different links)."""
     import dataclasses
 
-    from manip_planner.cell import HeldObject
-    from manip_planner.scenes import Obstacle, Scene
-    from manip_planner.worlds.arm import ArmSpace
+    from manip_planner.scene.cell import HeldObject
+    from manip_planner.scene.scene import Obstacle, Scene
+    from manip_planner.spaces.arm import ArmSpace
 
     scene = dataclasses.replace(Scene("empty"), held=(
         HeldObject(Obstacle.box((0.0, 0.0, 0.15), (0.03, 0.03, 0.1)), "panda_hand", name="rod"),
@@ -158,8 +158,8 @@ def test_the_chain_speed_bound_holds_with_a_prismatic_joint_below_a_revolute_one
     """The chain bound (m per unit of motion, every point of a link, over any motion) is at least the speed of
     every covering sphere's centre, measured by finite differences of its position (the lever arm of the turret
     includes the slide's travel)."""
-    from manip_planner.broadphase.model import SphereBroadPhase
-    from manip_planner.scenes import Scene
+    from manip_planner.collision.broadphase.model import SphereBroadPhase
+    from manip_planner.scene.scene import Scene
 
     robot = slider_arm
     try:
@@ -188,9 +188,9 @@ def test_the_broad_phase_box_of_a_mesh_holds_mujocos_vertices_far_from_its_frame
     """MuJoCo stores mesh vertices in single precision, so their rounding grows with the coordinates: the box
     that stands for a mesh must hold every vertex MuJoCo collides, also for a mesh whose vertices lie 200 m from
     its frame's origin (the frame moved back near the robot)."""
-    from manip_planner.broadphase.model import pack_scene
-    from manip_planner.collision import CollisionChecker
-    from manip_planner.scenes import Obstacle, Scene
+    from manip_planner.collision.broadphase.model import pack_scene
+    from manip_planner.collision.mujoco import CollisionChecker
+    from manip_planner.scene.scene import Obstacle, Scene
 
     rng = np.random.default_rng(6)
     offset = np.array([200.0, -150.0, 120.0])
@@ -220,8 +220,8 @@ def test_links_that_do_not_move_are_checked_on_every_piece_of_a_scoped_motion():
     from one to the other moves the wrist alone; between the two scopes the elbow's contact is not allowed, so
     the motion collides there and must not be proven (each piece's start is valid only under its own mask)."""
 
-    from manip_planner.scenes import Obstacle, Scene
-    from manip_planner.worlds.arm import ArmSpace
+    from manip_planner.scene.scene import Obstacle, Scene
+    from manip_planner.spaces.arm import ArmSpace
 
     qa = np.array(PANDA.configurations["home"], dtype=float)
     qb = qa.copy()
@@ -251,7 +251,7 @@ class _CornerCutter:
 def test_a_stage_path_that_fails_verification_is_reported_in_a_field_not_only_the_message():
     from manip_planner import solve
     from manip_planner.postprocess.pipeline import Pipeline
-    from manip_planner.worlds.arm import ArmSpace
+    from manip_planner.spaces.arm import ArmSpace
 
     space = ArmSpace(PANDA, load_scene("shelf"))
     start, goal = space.configuration("home"), space.configuration("mid_right")
@@ -269,8 +269,8 @@ def test_a_departure_that_fails_verification_is_verification_failed_without_a_pa
     """The branch that catches a departure failing the fine check (it is certified, so the fault is put in):
     the result is VERIFICATION_FAILED, carries no path, and names the departure in a field."""
     from manip_planner import departure, solve
-    from manip_planner.result import Status
-    from manip_planner.worlds.arm import ArmSpace
+    from manip_planner.query.result import Status
+    from manip_planner.spaces.arm import ArmSpace
 
     space = ArmSpace(PANDA, load_scene("shelf"), padding=0.03)
     start, goal = space.configuration("home"), space.configuration("mid_right")
