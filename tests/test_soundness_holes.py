@@ -268,7 +268,8 @@ def test_a_stage_path_that_fails_verification_is_reported_in_a_field_not_only_th
 def test_a_departure_that_fails_verification_is_verification_failed_without_a_path(monkeypatch):
     """The branch that catches a departure failing the fine check (it is certified, so the fault is put in):
     the result is VERIFICATION_FAILED, carries no path, and names the departure in a field."""
-    from manip_planner import departure, solve
+    from manip_planner import solve
+    from manip_planner.query import departure
     from manip_planner.query.result import Status
     from manip_planner.spaces.arm import ArmSpace
 
