@@ -170,18 +170,24 @@ def test_link_speed_bounds_hold_for_every_vertex(panda):
 
 
 def test_reach_is_a_true_bound_along_the_ray(panda):
-    """From a free state, the reach along a direction is never past the first contact on that ray (MuJoCo at
-    zero margin, exact-sphere and exact-distance reaches alike), and not absurdly short of it."""
+    """From a free state, the reach along a direction is never past the first contact on that ray, bracketed from
+    both sides by the dense oracle (coal's distances with a Lipschitz bound: every state before ``lo`` proven
+    free, a state in contact at ``hi``, ``hi - lo <= 1e-6`` rad), for exact-sphere and exact-distance reaches
+    alike; rays are followed up to 3 rad, past the joint limits (contact is geometry), so no ray that hits within
+    that is skipped; and the reach is not absurdly short of the contact."""
     from manip_planner.collision.arm_checker import ArmValidityChecker
+    from manip_planner.spaces.arm import ArmSpace
+    from manip_planner.testing.dense import DenseOracle
 
     scene = load_mbm_problem(MBM / "box.json", 4).scene
     checker = ArmValidityChecker(panda, scene)
     mj = CollisionChecker(panda, scene, margin=0.0)
+    oracle = DenseOracle(ArmSpace(panda, scene, padding=0.0))
     rng = np.random.default_rng(8)
-    ratios = []
-    while len(ratios) < 80:
+    ratios, missed = [], 0
+    while len(ratios) + missed < 80:
         q = rng.uniform(panda.lower, panda.upper)
-        if not mj.is_free(q):
+        if not mj.is_free(q) or oracle.distance(q) <= 1e-4:
             continue
         u = rng.normal(size=panda.dof)
         u /= np.linalg.norm(u)
@@ -189,25 +195,15 @@ def test_reach_is_a_true_bound_along_the_ray(panda):
         r = checker.broad.reach(q, profile, floor=0.0)
         if r < 0:  # spheres touch: the exact reach
             r = checker._exact_reach(q, profile)
-        # first contact along the ray: march, then bisect (a graze thinner than the march step may be missed;
-        # it can only make the reference contact later, so the test stays one-sided)
-        s, step, hit = 0.0, 4e-3, None
-        while s < 1.0:
-            s += step
-            x = q + s * u
-            if np.any(x < panda.lower) or np.any(x > panda.upper):
-                break
-            if not mj.is_free(x):
-                hit = s
-                break
-        if hit is None:
+        lo, hi = oracle.first_contact(q, q + 3.0 * u, tol=1e-6)
+        if hi == np.inf:  # proven free for 3 rad: any reach up to that is true
+            missed += 1
+            assert lo == pytest.approx(3.0)
             continue
-        lo, hi = hit - step, hit
-        for _ in range(14):
-            mid = 0.5 * (lo + hi)
-            lo, hi = (mid, hi) if mj.is_free(q + mid * u) else (lo, mid)
-        assert r <= hi, f"reach {r} beyond the first contact at {hi} rad"
+        assert hi - lo <= 1e-6 and lo > 0
+        assert r <= hi, f"reach {r} beyond the first contact in [{lo}, {hi}] rad"
         ratios.append(r / hi)
+    assert len(ratios) >= 40, (len(ratios), missed)
     # a useful bound (a reach of 0 would pass the first assert); measured: median about 0.08 on random rays,
     # which is what clearance over the fastest point's speed gives when the ray does not head for the obstacle
     assert np.median(ratios) > 0.03

@@ -214,6 +214,9 @@ class DenseOracle:
         self._pb = np.array([b + (G if kind == 0 else 0) for _, b, kind, _ in pairs], dtype=np.int64)
         self._req = coal.DistanceRequest()
         self.states = 0
+        #: after a failed segment: (arc length proven up to, arc length of the state found below its threshold or
+        #: nan when the failure was an unproven interval), rad from the segment's start
+        self.failure: tuple[float, float] = (math.nan, math.nan)
 
     def _add(self, shape, joint: int, placement: pin.SE3, slot: str) -> None:
         self.shapes.append(shape)
@@ -354,6 +357,7 @@ class DenseOracle:
             ds = at(s, everything)
             for k in everything:
                 if bad(k, s, ds[k]):
+                    self.failure = (0.0, s)
                     return False, min(lower, ds[k]), describe(k, s, ds[k])
                 if self.pairs[k][2] == 0 and not (scoped[k] and self._allowed(self.pairs[k], state(s))):
                     sampled = min(sampled, ds[k])
@@ -376,17 +380,47 @@ class DenseOracle:
             if not rest:
                 continue
             if b - a < min_step:
+                self.failure = (a, math.nan)
                 return False, lower, f"{self._label(rest[0])} unproven on [{a:.9g}, {b:.9g}] rad"
             m = 0.5 * (a + b)
             dm = at(m, rest)
             for k in rest:
                 if bad(k, m, dm[k]):
+                    self.failure = (a, m)
                     return False, min(lower, dm[k]), describe(k, m, dm[k])
                 if self.pairs[k][2] == 0 and not (scoped[k] and self._allowed(self.pairs[k], state(m))):
                     sampled = min(sampled, dm[k])
-            stack.append((a, m, rest))
             stack.append((m, b, rest))
+            stack.append((a, m, rest))  # the earlier half first: a failure leaves everything before it proven
         return True, lower, ""
+
+    def first_contact(self, q0: np.ndarray, q1: np.ndarray, tol: float = 1e-6,
+                      padding: float = 0.0) -> tuple[float, float]:
+        """Where the first state below ``padding`` (m, less :data:`ORACLE_TOL`) lies on ``q0 -> q1``, bracketed:
+        ``(lo, hi)`` rad from ``q0`` with every state before ``lo`` proven to keep it and the state at ``hi``
+        found below it, ``hi - lo <= tol`` (or, at a graze the bisection cannot settle, ``hi = lo + MIN_STEP``: some
+        state before it comes within ``V * MIN_STEP`` m of the threshold); ``(length, inf)`` when the whole segment
+        is proven."""
+        q0, q1 = np.asarray(q0, dtype=float), np.asarray(q1, dtype=float)
+        d = q1 - q0
+        length = float(np.linalg.norm(d))
+        u = d / length
+        lo, hi = 0.0, math.nan
+        end = length
+        while True:
+            ok, _, _ = self._segment(q0 + lo * u, q0 + end * u, padding, MIN_STEP)
+            if ok:
+                if math.isnan(hi):
+                    return length, math.inf
+                lo = end
+            else:
+                proven, bad = self.failure
+                if math.isnan(bad):  # a graze: within MIN_STEP of it some state is within V * MIN_STEP m of it
+                    return lo + proven, lo + proven + MIN_STEP
+                lo, hi = lo + proven, lo + bad
+            if hi - lo <= tol:
+                return lo, hi
+            end = 0.5 * (lo + hi)
 
     def _scope_covers(self, k: int, qa: np.ndarray, qb: np.ndarray) -> bool:
         """Whether pair ``k``'s contact is allowed at every state between ``qa`` and ``qb``: one rule holds at both
