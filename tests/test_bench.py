@@ -8,6 +8,7 @@ import math
 import os
 import sqlite3
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -363,3 +364,21 @@ def test_ompl_set_up_is_reported_apart_from_its_planning_time():
     setup, plan = raw.extra["settings"]["setup_s"], raw.stage_times["plan"]
     assert raw.solved and setup > 0.0 and plan > 0.0
     assert setup + plan <= wall
+
+
+def test_targets_find_the_ompl_planners_by_their_spec_and_print_a_miss_as_missed():
+    """The round-3 run names OMPL ``ompl-rrtconnect(range=0.6)``: the targets against OMPL are matched by spec
+    (kind, validator), so they are evaluated (both missed there), not "n/a"."""
+    from manip_planner.bench.records import load_meta, load_runs
+    from manip_planner.bench.stats import planner_by_spec, summarize, targets
+
+    folder = Path(__file__).resolve().parents[1] / "results" / "round3" / "mbm-eval"
+    runs = load_runs(folder)
+    names = records.planners_in(runs)
+    assert planner_by_spec(names, "ompl-rrtconnect") == "ompl-rrtconnect(range=0.6)"
+    assert planner_by_spec(names, "ompl-rrtconnect-simplified") == "ompl-rrtconnect-simplified(range=0.6)"
+    assert planner_by_spec(names, "ompl-rrtconnect(validator=ours)") == "ompl-rrtconnect(range=0.6,validator=ours)"
+    assert planner_by_spec(names + ["ompl-rrtconnect(range=0.3)"], "ompl-rrtconnect") is None  # ambiguous
+    got = {what: (measured, met) for what, measured, met in targets(runs, summarize(runs), load_meta(folder))}
+    ompl = {w: v for w, v in got.items() if "ompl-rrtconnect" in w}
+    assert len(ompl) == 2 and all(met is False and measured != "n/a" for measured, met in ompl.values()), ompl
