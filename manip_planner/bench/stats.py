@@ -25,6 +25,33 @@ from manip_planner.bench.records import (
 )
 
 
+def planner_by_spec(names: Sequence[str], wanted: str) -> str | None:
+    """The one planner of ``names`` (record labels) whose spec matches ``wanted``: the same label, else the same
+    kind and OMPL validator (default ``ompl``) with every setting ``wanted`` gives (``ompl-rrtconnect`` finds
+    ``ompl-rrtconnect(range=0.6)``); ``None`` when none or more than one does."""
+    if wanted in names:
+        return wanted
+    from manip_planner.errors import ManipPlannerError
+    from manip_planner.planners.spec import parse_planner
+
+    try:
+        want = parse_planner(wanted)
+    except ManipPlannerError:
+        return None
+    given = dict(want.settings)
+    found = []
+    for n in names:
+        try:
+            spec = parse_planner(n)
+        except ManipPlannerError:
+            continue
+        have = dict(spec.settings)
+        if (spec.kind == want.kind and have.get("validator", "ompl") == given.get("validator", "ompl")
+                and all(have.get(k) == v for k, v in given.items() if k != "validator")):
+            found.append(n)
+    return found[0] if len(found) == 1 else None
+
+
 def median(xs: Iterable[float | None]) -> float | None:
     v = [x for x in (num(x) for x in xs) if x is not None]
     return statistics.median(v) if v else None
@@ -140,7 +167,10 @@ def ratios(records: Sequence[dict], summary: dict, scene: str = ALL, improved: s
     Time medians are over all runs on valid problems (as in the tables); length and
     post-processing medians over the runs both planners succeeded on.
     """
-    planners = set(planners_in(records))
+    names = planners_in(records)
+    planners = set(names)
+    ompl_raw, ompl_simplified, ompl_ours = (planner_by_spec(names, p) or p
+                                            for p in (OMPL_RAW, OMPL_SIMPLIFIED, OMPL_OURS))
     out = []
 
     def t(p: str, q: str):
@@ -156,20 +186,20 @@ def ratios(records: Sequence[dict], summary: dict, scene: str = ALL, improved: s
                     _paired(records, improved, baseline, "time", scene)))
         out.append((f"final length {improved} / {baseline}", c(improved, baseline, "length_final"),
                     _paired(records, improved, baseline, "length_final", scene)))
-    if {improved, OMPL_RAW} <= planners:
-        out.append((f"time {improved} (all stages) / {OMPL_RAW} (plan only)", t(improved, OMPL_RAW),
-                    _paired(records, improved, OMPL_RAW, "time", scene)))
-    if {improved, OMPL_SIMPLIFIED} <= planners:
-        out.append((f"time {improved} / {OMPL_SIMPLIFIED}", t(improved, OMPL_SIMPLIFIED),
-                    _paired(records, improved, OMPL_SIMPLIFIED, "time", scene)))
-        out.append((f"final length {improved} / {OMPL_SIMPLIFIED}", c(improved, OMPL_SIMPLIFIED, "length_final"),
-                    _paired(records, improved, OMPL_SIMPLIFIED, "length_final", scene)))
-    if {OMPL_OURS, OMPL_SIMPLIFIED} <= planners:
-        out.append(("post-processing time, ours / OMPL simplifier (same raw paths)", c(OMPL_OURS, OMPL_SIMPLIFIED, "post"),
-                    _paired(records, OMPL_OURS, OMPL_SIMPLIFIED, "post", scene)))
+    if {improved, ompl_raw} <= planners:
+        out.append((f"time {improved} (all stages) / {ompl_raw} (plan only)", t(improved, ompl_raw),
+                    _paired(records, improved, ompl_raw, "time", scene)))
+    if {improved, ompl_simplified} <= planners:
+        out.append((f"time {improved} / {ompl_simplified}", t(improved, ompl_simplified),
+                    _paired(records, improved, ompl_simplified, "time", scene)))
+        out.append((f"final length {improved} / {ompl_simplified}", c(improved, ompl_simplified, "length_final"),
+                    _paired(records, improved, ompl_simplified, "length_final", scene)))
+    if {ompl_ours, ompl_simplified} <= planners:
+        out.append(("post-processing time, ours / OMPL simplifier (same raw paths)", c(ompl_ours, ompl_simplified, "post"),
+                    _paired(records, ompl_ours, ompl_simplified, "post", scene)))
         out.append(("final length, ours / OMPL simplifier (same raw paths)",
-                    c(OMPL_OURS, OMPL_SIMPLIFIED, "length_final"),
-                    _paired(records, OMPL_OURS, OMPL_SIMPLIFIED, "length_final", scene)))
+                    c(ompl_ours, ompl_simplified, "length_final"),
+                    _paired(records, ompl_ours, ompl_simplified, "length_final", scene)))
     return out
 
 
@@ -181,18 +211,21 @@ def targets(records: Sequence[dict], summary: dict, meta: dict | None = None, im
         return None if v is None else v.get(k)
 
     out: list[tuple[str, str, bool | None]] = []
+    names = planners_in(records)
+    ompl_raw = planner_by_spec(names, OMPL_RAW) or OMPL_RAW
+    ompl_simplified = planner_by_spec(names, OMPL_SIMPLIFIED) or OMPL_SIMPLIFIED
     limit = records[0].get("time_limit_s") if records else None
     sr, sg, sc = s(improved, "success"), s(improved, "success_verify_grid"), s(improved, "claimed")
     out.append((f"{improved} solves >= 99% of valid problems within {limit:g} s" if limit else "success >= 99%",
                 "n/a" if sr is None else
                 f"{100 * sr:.1f}% with paths valid at the 0.1x check ({pct(sg)} at 0.25x; {pct(sc)} claimed)",
                 None if sr is None else sr >= 0.99))
-    a, b = s(improved, "time_median"), s(OMPL_RAW, "time_median")
-    out.append((f"median total time of {improved} <= median time of {OMPL_RAW} (no simplification)",
+    a, b = s(improved, "time_median"), s(ompl_raw, "time_median")
+    out.append((f"median total time of {improved} <= median time of {ompl_raw} (no simplification)",
                 "n/a" if a is None or b is None else f"{1e3 * a:.1f} ms vs {1e3 * b:.1f} ms (ratio {a / b:.2f})",
                 None if a is None or b is None else a <= b))
-    a, b, n = common_medians(records, improved, OMPL_SIMPLIFIED, "length_final")
-    out.append((f"median final length of {improved} >= 10% shorter than {OMPL_SIMPLIFIED}",
+    a, b, n = common_medians(records, improved, ompl_simplified, "length_final")
+    out.append((f"median final length of {improved} >= 10% shorter than {ompl_simplified}",
                 "n/a" if a is None or b is None else
                 f"{a:.3f} vs {b:.3f} on the {n} runs both solved validly ({100 * (1 - a / b):+.1f}% shorter)",
                 None if a is None or b is None else a <= 0.9 * b))
@@ -234,4 +267,5 @@ def roles_in(records: Sequence[dict], roles: Sequence[tuple[str, str]] | None = 
     return out
 
 
-__all__ = ["common_medians", "mean", "median", "pct", "percentile", "ratios", "roles_in", "summarize", "targets"]
+__all__ = ["common_medians", "mean", "median", "pct", "percentile", "planner_by_spec", "ratios", "roles_in", "summarize",
+           "targets"]
