@@ -13,6 +13,7 @@ from manip_planner import plan, solve
 from manip_planner.bench.problems import problem_seed, select_problems
 from manip_planner.cli import main as _main  # the command line as users run it
 from manip_planner.query.departure import DEPARTURE_SLACK, MAX_DEPARTURE
+from manip_planner.query.solve import VERIFY_RESOLUTION_FACTOR
 from manip_planner.errors import InvalidParameterError, InvalidStateError, SceneFileError
 from manip_planner.query.result import Status
 from manip_planner.robot.loader import load_description, load_robot
@@ -314,11 +315,18 @@ def test_the_benchmark_measures_exact_and_playback_clearance(table):
     space = ArmSpace(PANDA, prob.scene)
     r = solve(space, np.array(prob.start), np.array(prob.goal), seed=0)
     m = path_and_playback_clearance(space, r.path)
-    # the same grid (waypoints and states space.resolution apart) by coal: the same distance
-    assert abs(m["clearance_exact_final"] - oracle.path_distance(r.path, space.resolution)) < ORACLE_TOL
+    # the same grid (waypoints and states space.resolution / 4 apart, the verification grid) by coal: the same
+    # distance (this test compared it with coal on a 4x coarser grid, and read 4.43 mm against 5.15 mm)
+    grid = space.resolution * VERIFY_RESOLUTION_FACTOR
+    assert abs(m["clearance_exact_final"] - oracle.path_distance(r.path, grid)) < ORACLE_TOL
     assert m["clearance_exact_final"] >= space.padding - ORACLE_TOL
+    # the sampled figure is an upper bound of the path's minimum; the dense oracle's is a proven lower one, close
+    fine = oracle.path_distance(r.path, 0.001)
+    assert space.padding - ORACLE_TOL <= m["clearance_lower_bound_final"] <= fine <= m["clearance_exact_final"]
+    assert fine - m["clearance_lower_bound_final"] < 3e-4
     assert m["playback_contact_steps"] == 0 and 0 < m["playback_clearance"] < 0.3
-    assert "median exact clearance (mm)" in table_header() and "playbacks touching" in table_header()
+    assert "median sampled clearance (mm, upper bound)" in table_header() and "playbacks touching" in table_header()
+    assert "median clearance lower bound (mm)" in table_header()
 
 
 def test_self_pairs_keep_zero_padding():
