@@ -50,7 +50,8 @@ COLUMNS: list[tuple[str, Callable[[dict], str]]] = [
     ("median clearance", lambda s: _f(s["clearance_median"], 3)),
     ("median checks", lambda s: _int(s["checks_median"])),
     ("median tree nodes", lambda s: _int(s["tree_nodes_median"])),
-    ("median exact clearance (mm)", lambda s: _mm(s.get("clearance_exact_median"))),
+    ("median sampled clearance (mm, upper bound)", lambda s: _mm(s.get("clearance_exact_median"))),
+    ("median clearance lower bound (mm)", lambda s: _mm(s.get("clearance_lower_bound_median"))),
     ("playbacks touching", lambda s: str(s.get("playback_touching", "-"))),
     ("min playback clearance (mm)", lambda s: _mm(s.get("playback_clearance_min"))),
 ]

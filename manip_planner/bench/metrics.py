@@ -15,6 +15,7 @@ space), never from what a planner says about itself:
 
 from __future__ import annotations
 
+import math
 import weakref
 from collections.abc import Callable
 
@@ -56,6 +57,8 @@ REQUIRED_KEYS = (
 
 #: Arm clearance is measured up to this distance (m); farther counts as this.
 ARM_CLEARANCE_CAP_M = 0.3
+#: The proven clearance lower bound is refined to within this of the smallest sampled distance (m).
+LOWER_BOUND_TIGHT_M = 2e-4
 
 _FK: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 _PROXIMITY: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
@@ -128,13 +131,17 @@ def path_and_playback_clearance(space: PlanningSpace, path: np.ndarray | None) -
     """Exact clearance of an arm's final path and of its PD playback (m, capped at :data:`ARM_CLEARANCE_CAP_M`),
     and the playback's steps with a robot-obstacle contact; ``{}`` for other spaces or no path.
 
-    The path's clearance is :func:`manip_planner.testing.path_clearance` (``mj_geomDistance`` of every
-    moving-link / obstacle pair at the waypoints and at states ``space.resolution`` apart); the playback
+    The path's sampled clearance is :func:`manip_planner.testing.path_clearance` (``mj_geomDistance`` of every
+    moving-link / obstacle pair at the waypoints and at states ``space.resolution / 4`` apart, the verification
+    grid): an upper bound of the path's minimum. ``clearance_lower_bound_final`` is a proven lower bound of it, by
+    the dense oracle (:class:`manip_planner.testing.dense.DenseOracle`: coal distances and a Lipschitz bound
+    between samples, refined to within :data:`LOWER_BOUND_TIGHT_M` of the smallest sampled distance); the playback
     executes the trajectory :func:`manip_planner.plan` would (TOPP-RA at the robot's limits, replaced by
     the exact stop-and-go polyline when the spline fails the collision check at the path's padding) with
     :class:`PDPlayback`, and its clearance is taken at every 4th 2 ms step (joined by states
     ``space.resolution`` apart).
-    Keys: ``clearance_exact_final``, ``playback_contact_steps``, ``playback_clearance``.
+    Keys: ``clearance_exact_final``, ``clearance_lower_bound_final``, ``playback_contact_steps``,
+    ``playback_clearance``.
     """
     robot, scene = getattr(space, "robot", None), getattr(space, "scene", None)
     if path is None or len(path) == 0 or robot is None or scene is None or not hasattr(robot, "velocity_limits"):
@@ -148,6 +155,7 @@ def path_and_playback_clearance(space: PlanningSpace, path: np.ndarray | None) -
     cap = ARM_CLEARANCE_CAP_M
     out: dict[str, object] = {"clearance_exact_final": min(path_clearance(space, path, cap).distance, cap)}
     path = np.asarray(path, dtype=float)
+    out["clearance_lower_bound_final"] = clearance_lower_bound(space, path)
     try:
         settings = TimeParameterization()
         traj = time_parameterize(path, robot.velocity_limits, robot.acceleration_limits, settings)
@@ -161,6 +169,23 @@ def path_and_playback_clearance(space: PlanningSpace, path: np.ndarray | None) -
     out["playback_contact_steps"] = int(report.obstacle_contacts)
     out["playback_clearance"] = min(path_clearance(space, report.positions[::4], cap).distance, cap)
     return out
+
+
+def clearance_lower_bound(space: PlanningSpace, path: np.ndarray) -> float | None:
+    """A proven lower bound (m, at most :data:`ARM_CLEARANCE_CAP_M`) of the smallest distance between the moving
+    links (and held objects) and the obstacles along ``path``, allowed contacts aside; ``None`` when the dense
+    oracle cannot model the space (not a URDF robot)."""
+    from manip_planner.errors import ManipPlannerError
+    from manip_planner.testing.dense import DenseOracle
+
+    try:
+        oracle = DenseOracle(space, padding=0.0)
+    except ManipPlannerError:
+        return None
+    rep = oracle.check(path, padding=-math.inf, tight=LOWER_BOUND_TIGHT_M)
+    if not rep.ok:  # a self pair the oracle could not prove apart: no bound is claimed
+        return None
+    return float(min(rep.lower_bound, ARM_CLEARANCE_CAP_M))
 
 
 def _departure_space(space: PlanningSpace, path: np.ndarray | None) -> PlanningSpace:
@@ -318,5 +343,6 @@ __all__ = [
     "evaluate",
     "independent_check",
     "min_clearance",
+    "clearance_lower_bound",
     "path_and_playback_clearance",
 ]

@@ -106,6 +106,7 @@ def summarize(records: Sequence[dict]) -> dict[tuple[str, str], dict[str, object
             "smoothness_final_median": median(r.get("smoothness_final") for r in ok),
             "clearance_median": median(r.get("clearance_min_final") for r in ok),
             "clearance_exact_median": median(r.get("clearance_exact_final") for r in ok),
+            "clearance_lower_bound_median": median(r.get("clearance_lower_bound_final") for r in ok),
             "playback_touching": sum((r.get("playback_contact_steps") or 0) > 0 for r in ok),
             # runs whose certified path failed solve's fine re-check (a soundness failure; None: not recorded)
             "verification_fallbacks": (sum(bool(r.get("verification_fallbacks")) for r in rs)
