@@ -155,6 +155,9 @@ def run_task(task: BenchTask) -> list[dict]:
                 rec["problem_valid"] = False
             records.append(rec)
         return records
+    padding = task.group[0].get("padding")  # a group shares its settings
+    if padding is not None and hasattr(space, "with_padding"):
+        space = space.with_padding(float(padding))
     free = space.with_padding(0.0) if hasattr(space, "with_padding") else space  # a start within the padding departs
     valid = bool(free.is_valid(start) and free.is_valid(goal))
     tp = time_parameterizer(space) if task.time_param else None

@@ -22,6 +22,8 @@ key                planners                               meaning
 ``postprocess``    apf-rrt-connect, rrt-connect           ``true``: shortening + smoothing (default)
 ``range``          OMPL variants                          OMPL RRTConnect's range, space units
 ``validator``      OMPL variants                          ``ompl`` (its own) or ``ours``
+``padding``        OMPL variants                          the benchmark plans and checks the run at this
+                                                          padding (m) instead of the robot's (0 allowed)
 =================  =====================================  ==========================================
 
 Old spelling: ``step_size`` is read as ``step`` (suite files written before the keys were unified
@@ -48,12 +50,14 @@ SETTINGS: dict[str, dict[str, type]] = {
     "apf-rrt-connect": {"step": float, "C": float, "K": float, "R": float, "attraction": str, "goal_weight": float,
                         "postprocess": bool},
     "rrt-connect": {"step": float, "postprocess": bool},
-    **{v: {"range": float, "validator": str} for v in OMPL_VARIANTS},
+    **{v: {"range": float, "validator": str, "padding": float} for v in OMPL_VARIANTS},
 }
+#: Largest ``padding`` setting, m (the checker's own limit).
+MAX_PADDING_M = 0.2
 #: Old spellings of setting keys, and their canonical key.
 OLD_SPELLINGS = {"step_size": "step"}
 #: Settings that may be zero.
-ZERO_ALLOWED = ("K", "goal_weight")
+ZERO_ALLOWED = ("K", "goal_weight", "padding")
 #: Values of an OMPL variant's ``validator``: OMPL's own discrete motion validator, or our planners'
 #: motion-validator object (the same instance, wrapped as an ``ompl.base.MotionValidator``).
 OMPL_VALIDATORS = ("ompl", "ours")
@@ -177,7 +181,10 @@ def _check_value(kind: str, key: str, kind_of: type, value: object) -> object:
             number = float(value)  # type: ignore[arg-type]
         except (TypeError, ValueError):
             raise InvalidParameterError(f"planner {kind}: {key} must be a number, got {value!r}") from None
-        return check_positive(f"planner {kind}: {key}", number, allow_zero=key in ZERO_ALLOWED)
+        number = check_positive(f"planner {kind}: {key}", number, allow_zero=key in ZERO_ALLOWED)
+        if key == "padding" and number > MAX_PADDING_M:
+            raise InvalidParameterError(f"planner {kind}: padding must be at most {MAX_PADDING_M} m, got {number!r}")
+        return number
     value = str(getattr(value, "value", value))  # an Attraction member reads as its value
     valid = OMPL_VALIDATORS if key == "validator" else _attraction_modes()
     if value not in valid:
