@@ -283,3 +283,70 @@ def test_a_departure_that_fails_verification_is_verification_failed_without_a_pa
     r = solve(space, start, goal, "apf-rrt-connect", seed=0)
     assert r.status is Status.VERIFICATION_FAILED and r.path is None and not r.verified
     assert "departure" in r.message and r.verification_fallbacks == ("goal departure",)
+
+
+# ----------------------------------------------------------------------------- hole 5: GJK's tolerance
+def _reference_distances(checker_model_owner, q, robot_geoms, obstacle_geoms):
+    """Converged distances (MuJoCo at 500 iterations and a 1e-12 tolerance) of every robot / obstacle pair, m."""
+    m, d = checker_model_owner.model, checker_model_owner.data
+    d.qpos[:] = q
+    mujoco.mj_kinematics(m, d)
+    ft = np.zeros(6)
+    return min(mujoco.mj_geomDistance(m, d, g, o, 0.5, ft) for g in robot_geoms for o in obstacle_geoms)
+
+
+def test_every_collision_model_states_its_gjk_settings():
+    """MuJoCo's ccd_tolerance and ccd_iterations are set on purpose, not left at MuJoCo's defaults."""
+    from manip_planner.collision.distance_bound import CCD_ITERATIONS, CCD_TOLERANCE
+    from manip_planner.collision.mujoco import CollisionChecker
+    from manip_planner.scene.scene import load_scene as scene_by_name
+
+    for margin in (0.0, 0.05):
+        m = CollisionChecker(PANDA, scene_by_name("shelf"), margin=margin).model
+        assert (m.opt.ccd_tolerance, m.opt.ccd_iterations) == (CCD_TOLERANCE, CCD_ITERATIONS)
+
+
+def test_a_gjk_that_stops_early_never_makes_a_state_valid_at_the_padding():
+    """With MuJoCo's GJK cut to 3 iterations (it then over-states distances, by up to centimetres), the checker at a
+    3 mm padding still calls no state valid whose converged distance is below the padding: the separating-plane
+    bound catches the non-convergence and counts it."""
+    from manip_planner.collision.mujoco import CollisionChecker
+    from manip_planner.scene.scene import load_mbm_problem
+    from manip_planner.spaces.arm import ArmSpace
+
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from arm_support import MBM
+
+    prob = load_mbm_problem(MBM / "table_pick.json", 2)
+    space = ArmSpace(PANDA, prob.scene, padding=0.003)
+    ch = space.checker
+    ch.narrow.model.opt.ccd_iterations = 3
+    ref = CollisionChecker(PANDA, prob.scene, self_collision=False)
+    ref.model.opt.ccd_iterations, ref.model.opt.ccd_tolerance = 500, 1e-12
+    idx = ref.index
+    robot_geoms = [g for g in range(ref.model.ngeom) if idx.link_index[g] >= 0
+                   and PANDA.links[int(idx.link_index[g])] not in PANDA.static_links]
+    obstacle_geoms = [g for g in range(ref.model.ngeom) if idx.obstacle_index[g] >= 0]
+    rng = np.random.default_rng(9)
+    s, g = np.array(prob.start), np.array(prob.goal)
+    wrong = near = 0
+    for _ in range(300):  # pairs of a free and a colliding state, bisected to states 0-3 mm from the obstacles
+        a = np.clip(s + rng.random() * (g - s) + rng.normal(0, 0.3, 7), PANDA.lower, PANDA.upper)
+        b = np.clip(a + rng.normal(0, 0.3, 7), PANDA.lower, PANDA.upper)
+        if not ref.is_free(a) or ref.is_free(b):
+            continue
+        for _ in range(30):
+            mid = 0.5 * (a + b)
+            if ref.is_free(mid) and _reference_distances(ref, mid, robot_geoms, obstacle_geoms) >= 0.003:
+                a = mid
+            elif ref.is_free(mid):
+                near += 1
+                wrong += ch.is_valid(mid)
+                break
+            else:
+                b = mid
+    assert near > 30 and wrong == 0, (near, wrong)
+    assert ch.distance_gaps > 0
