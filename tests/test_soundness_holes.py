@@ -268,7 +268,7 @@ def test_a_stage_path_that_fails_verification_is_reported_in_a_field_not_only_th
 def test_a_departure_that_fails_verification_is_verification_failed_without_a_path(monkeypatch):
     """The branch that catches a departure failing the fine check (it is certified, so the fault is put in):
     the result is VERIFICATION_FAILED, carries no path, and names the departure in a field."""
-    from manip_planner import solve
+    from manip_planner import Budget, solve
     from manip_planner.query import departure
     from manip_planner.query.result import Status
     from manip_planner.spaces.arm import ArmSpace
@@ -277,10 +277,11 @@ def test_a_departure_that_fails_verification_is_verification_failed_without_a_pa
     start, goal = space.configuration("home"), space.configuration("mid_right")
     assert space.with_padding(0.0).is_valid(goal) and not space.is_valid(goal), "the goal must lie in the padding"
     assert space.is_valid(start)
-    ok = solve(space, start, goal, "apf-rrt-connect", seed=0)
-    assert ok.solved and ok.verification_fallbacks == ()
+    budget = Budget(time_limit=60.0)  # room for a loaded machine: the test is about the result, not the time
+    ok = solve(space, start, goal, "apf-rrt-connect", seed=0, budget=budget)
+    assert ok.solved and ok.verification_fallbacks == (), ok.message
     monkeypatch.setattr(departure, "departure_passes", lambda space, dep, resolution: False)
-    r = solve(space, start, goal, "apf-rrt-connect", seed=0)
+    r = solve(space, start, goal, "apf-rrt-connect", seed=0, budget=budget)
     assert r.status is Status.VERIFICATION_FAILED and r.path is None and not r.verified
     assert "departure" in r.message and r.verification_fallbacks == ("goal departure",)
 

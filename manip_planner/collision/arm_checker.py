@@ -52,11 +52,6 @@ import numpy as np
 
 from manip_planner.collision.broadphase.model import SphereBroadPhase
 from manip_planner.collision.broadphase.spheres import RobotSpheres
-from manip_planner.scene.cell import StaticContactWarning
-from manip_planner.collision.mujoco import CollisionChecker
-from manip_planner.errors import InvalidParameterError, check_positive
-from manip_planner.robot.loader import Robot
-from manip_planner.scene.scene import Scene
 from manip_planner.collision.certify import (
     COLLIDES,
     EXACT_DISTMAX,
@@ -66,7 +61,12 @@ from manip_planner.collision.certify import (
     exact_reach,
 )
 from manip_planner.collision.contacts import ContactRules
-
+from manip_planner.collision.distance_bound import DistanceBound
+from manip_planner.collision.mujoco import CollisionChecker
+from manip_planner.errors import InvalidParameterError, check_positive
+from manip_planner.robot.loader import Robot
+from manip_planner.scene.cell import StaticContactWarning
+from manip_planner.scene.scene import Scene
 
 #: Largest padding accepted, m (exact distances are taken up to ``EXACT_DISTMAX``).
 MAX_PADDING = 0.2
@@ -160,7 +160,14 @@ class ArmValidityChecker:
             self._obstacle_geoms_list = [int(g) for g in self._obstacle_geoms]
             self._link_of_slot_list = [int(l) for l in self._link_of_slot]
         self._fromto = np.zeros(6)
+        self._bound = DistanceBound(self.narrow.model)  # every exact distance, with GJK's non-convergence caught
         self._new_scratch()
+
+    @property
+    def distance_gaps(self) -> int:
+        """Exact distances whose separating-plane bound fell short of ``mj_geomDistance`` (a GJK that did not
+        converge; the bound was used), over this checker and those sharing its MuJoCo model."""
+        return self._bound.gaps
 
     def _new_scratch(self) -> None:
         # scratch of certify, refilled by every call (no state passes between calls)
@@ -214,11 +221,12 @@ class ArmValidityChecker:
         obs, _ = broad.geom_bounds(q)
         if not obs.size:
             return True
-        m, d, ft = self.narrow.model, self.narrow.data, self._fromto
+        d = self.narrow.data
         limit = self.padding + self.distance_tolerance
         pg, og = self._pair_geoms, self._obstacle_geoms
+        dist = self._bound.distance
         for i, j in zip(*np.nonzero(obs <= 0.0)):
-            if mujoco.mj_geomDistance(m, d, int(pg[i]), int(og[j]), EXACT_DISTMAX, ft) < limit:
+            if dist(d, int(pg[i]), int(og[j]), EXACT_DISTMAX) < limit:
                 return False
         return True
 
@@ -230,7 +238,7 @@ class ArmValidityChecker:
             return []
         q = np.asarray(q, dtype=float)
         broad = self._active(q)[0]
-        m, d, ft = self.narrow.model, self.narrow.data, self._fromto
+        m, d = self.narrow.model, self.narrow.data
         d.qpos[:] = q
         mujoco.mj_kinematics(m, d)
         obs, _ = broad.geom_bounds(q)
@@ -238,7 +246,7 @@ class ArmValidityChecker:
         label = self.narrow.index.label
         for i, j in zip(*np.nonzero(obs <= 0.0)):
             g, o = int(self._pair_geoms[i]), int(self._obstacle_geoms[j])
-            dist = mujoco.mj_geomDistance(m, d, g, o, EXACT_DISTMAX, ft)
+            dist = self._bound.distance(d, g, o, EXACT_DISTMAX)
             if dist < self.padding + self.distance_tolerance:
                 out.append((label(g), label(o), float(dist)))
         return sorted(out, key=lambda t: t[2])
@@ -323,18 +331,18 @@ class ArmValidityChecker:
         """Lower bounds at a state MuJoCo found free (its kinematics are current in ``narrow.data``)."""
         if broad is None:
             return 0.0, 0.0
-        m, d = self.narrow.model, self.narrow.data
+        d = self.narrow.data
         obs, slf = broad.geom_bounds(q)
-        thr, tol, ft = self.exact_below, self.distance_tolerance, self._fromto
+        thr, tol = self.exact_below, self.distance_tolerance
         far = EXACT_DISTMAX
         pg, og = self._pair_geoms, self._obstacle_geoms
-        gd = mujoco.mj_geomDistance
+        bd = self._bound.distance
         a = math.inf
         if obs.size:
             ii, jj = np.nonzero(obs < thr)
             tol_p = tol + self.padding
             for i, j in zip(ii.tolist(), jj.tolist()):
-                exact = gd(m, d, int(pg[i]), int(og[j]), far, ft) - tol_p
+                exact = bd(d, int(pg[i]), int(og[j]), far) - tol_p
                 if exact > obs[i, j]:
                     obs[i, j] = exact
             a = float(obs.min())
@@ -345,7 +353,7 @@ class ArmValidityChecker:
         if pairs.size:
             for k in np.flatnonzero(pairs < thr).tolist():
                 i, j = self._self_rows[k], self._self_cols[k]
-                exact = gd(m, d, int(pg[i]), int(pg[j]), far, ft) - tol
+                exact = bd(d, int(pg[i]), int(pg[j]), far) - tol
                 if exact > pairs[k]:
                     pairs[k] = exact
             b = float(pairs.min())

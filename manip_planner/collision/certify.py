@@ -46,23 +46,23 @@ def exact_reach(
     m, d = checker.narrow.model, checker.narrow.data
     d.qpos[:] = q
     mujoco.mj_kinematics(m, d)
-    tol, ft, far = checker.distance_tolerance, checker._fromto, EXACT_DISTMAX
+    tol, far = checker.distance_tolerance, EXACT_DISTMAX
     pad = checker.padding
     pg, og, link_of = checker._pair_geoms_list, checker._obstacle_geoms_list, checker._link_of_slot_list
     v = v_link.tolist()
-    gd, sqrt = mujoco.mj_geomDistance, math.sqrt
+    gd, sqrt = checker._bound.distance, math.sqrt  # mj_geomDistance, non-convergence caught
     touching = False
     for kind, i, j, bound, A, B in rows.tolist():
         i, j = int(i), int(j)
         if kind == 0.0:
-            exact = gd(m, d, pg[i], og[j], far, ft)
+            exact = gd(d, pg[i], og[j], far)
             speed = v[link_of[i]]
             if pad > 0.0:  # padded: a pair nearer than the padding makes the state invalid, outright
                 exact -= pad
                 if exact < tol:
                     return -1.0
         else:
-            exact = gd(m, d, pg[i], pg[j], far, ft)
+            exact = gd(d, pg[i], pg[j], far)
             speed = v[link_of[i]] + v[link_of[j]]
         if exact <= tol:
             touching = True

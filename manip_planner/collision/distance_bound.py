@@ -16,6 +16,7 @@ import math
 
 import mujoco
 import numpy as np
+from numba import njit
 
 #: MuJoCo's ``opt.ccd_tolerance`` on every collision model of the project (m).
 CCD_TOLERANCE = 1e-9
@@ -31,6 +32,54 @@ def set_ccd(model) -> None:
     model.opt.ccd_iterations = CCD_ITERATIONS
 
 
+_SPHERE, _CAPSULE, _ELLIPSOID, _CYLINDER, _BOX, _MESH = (int(mujoco.mjtGeom.mjGEOM_SPHERE), int(mujoco.mjtGeom.mjGEOM_CAPSULE),
+                                                        int(mujoco.mjtGeom.mjGEOM_ELLIPSOID),
+                                                        int(mujoco.mjtGeom.mjGEOM_CYLINDER),
+                                                        int(mujoco.mjtGeom.mjGEOM_BOX), int(mujoco.mjtGeom.mjGEOM_MESH))
+
+
+@njit(cache=True)
+def support(kind: int, size: np.ndarray, c: np.ndarray, xmat: np.ndarray, verts: np.ndarray,
+            nx: float, ny: float, nz: float) -> float:
+    """``max_{x in geom} n . x`` (m) of a MuJoCo geom at world centre ``c`` and rotation ``xmat`` (row-major 9);
+    ``inf`` for a shape without one here (a plane, a height field)."""
+    lx = xmat[0] * nx + xmat[3] * ny + xmat[6] * nz  # n in the geom's frame: R^T n
+    ly = xmat[1] * nx + xmat[4] * ny + xmat[7] * nz
+    lz = xmat[2] * nx + xmat[5] * ny + xmat[8] * nz
+    base = c[0] * nx + c[1] * ny + c[2] * nz
+    if kind == _SPHERE:
+        return base + size[0]
+    if kind == _CAPSULE:
+        return base + size[0] + size[1] * abs(lz)
+    if kind == _CYLINDER:
+        return base + size[1] * abs(lz) + size[0] * math.sqrt(max(0.0, 1.0 - lz * lz))
+    if kind == _BOX:
+        return base + size[0] * abs(lx) + size[1] * abs(ly) + size[2] * abs(lz)
+    if kind == _ELLIPSOID:
+        return base + math.sqrt((size[0] * lx) ** 2 + (size[1] * ly) ** 2 + (size[2] * lz) ** 2)
+    if kind == _MESH:
+        best = -math.inf
+        for k in range(verts.shape[0]):
+            x = verts[k, 0] * lx + verts[k, 1] * ly + verts[k, 2] * lz
+            if x > best:
+                best = x
+        return base + best
+    return math.inf
+
+
+@njit(cache=True)
+def plane_bound(ft: np.ndarray, k1: int, s1: np.ndarray, c1: np.ndarray, m1: np.ndarray, v1: np.ndarray,
+                k2: int, s2: np.ndarray, c2: np.ndarray, m2: np.ndarray, v2: np.ndarray) -> float:
+    """The separating-plane lower bound (m) of two geoms' distance along the witness direction ``ft[3:] - ft[:3]``
+    (``mj_geomDistance``'s from-to points); ``-inf`` if the direction is degenerate."""
+    nx, ny, nz = ft[3] - ft[0], ft[4] - ft[1], ft[5] - ft[2]
+    norm = math.sqrt(nx * nx + ny * ny + nz * nz)
+    if norm == 0.0:
+        return -math.inf
+    nx, ny, nz = nx / norm, ny / norm, nz / norm
+    return -support(k2, s2, c2, m2, v2, -nx, -ny, -nz) - support(k1, s1, c1, m1, v1, nx, ny, nz)
+
+
 class DistanceBound:
     """Proven lower bounds of ``mj_geomDistance`` on one model (see the module's docstring).
 
@@ -41,41 +90,20 @@ class DistanceBound:
 
     def __init__(self, model) -> None:
         self.model = model
-        self._verts: dict[int, np.ndarray] = {}
-        G = mujoco.mjtGeom
+        empty = np.zeros((0, 3))
         self._kind = [int(t) for t in model.geom_type]
+        self._verts = []
         for g in range(model.ngeom):
-            if self._kind[g] == G.mjGEOM_MESH:
+            if self._kind[g] == _MESH:
                 m = int(model.geom_dataid[g])
                 a, n = int(model.mesh_vertadr[m]), int(model.mesh_vertnum[m])
-                self._verts[g] = np.asarray(model.mesh_vert[a : a + n], dtype=float)
-        self._size = np.asarray(model.geom_size, dtype=float)
+                self._verts.append(np.ascontiguousarray(model.mesh_vert[a : a + n], dtype=float))
+            else:
+                self._verts.append(empty)
+        self._size = [np.array(model.geom_size[g], dtype=float) for g in range(model.ngeom)]
         self.gaps = 0
         self.worst_gap = 0.0
         self._fromto = np.zeros(6)
-
-    def support(self, data, g: int, n: np.ndarray) -> float:
-        """``max_{x in geom g} n . x`` at ``data``'s kinematics (world frame), m; ``inf`` for shapes without one."""
-        G = mujoco.mjtGeom
-        c = data.geom_xpos[g]
-        R = data.geom_xmat[g].reshape(3, 3)
-        local = R.T @ n  # n in the geom's frame
-        s = self._size[g]
-        kind = self._kind[g]
-        base = float(n @ c)
-        if kind == G.mjGEOM_SPHERE:
-            return base + s[0]
-        if kind == G.mjGEOM_CAPSULE:
-            return base + s[0] + s[1] * abs(local[2])
-        if kind == G.mjGEOM_CYLINDER:
-            return base + s[1] * abs(local[2]) + s[0] * math.sqrt(max(0.0, 1.0 - local[2] ** 2))
-        if kind == G.mjGEOM_BOX:
-            return base + float(np.abs(local) @ s)
-        if kind == G.mjGEOM_ELLIPSOID:
-            return base + float(np.linalg.norm(local * s))
-        if kind == G.mjGEOM_MESH:
-            return base + float((self._verts[g] @ local).max())
-        return math.inf
 
     def distance(self, data, g1: int, g2: int, distmax: float) -> float:
         """A proven lower bound of the distance between geoms ``g1`` and ``g2`` (m), up to ``distmax``: MuJoCo's
@@ -84,12 +112,9 @@ class DistanceBound:
         dist = mujoco.mj_geomDistance(self.model, data, g1, g2, distmax, ft)
         if dist >= distmax or dist <= 0.0:
             return dist  # beyond the query (bounding volumes) or touching: the callers' own rules apply
-        n = ft[3:] - ft[:3]
-        norm = float(np.linalg.norm(n))
-        if norm == 0.0:
-            return 0.0
-        n /= norm
-        bound = -self.support(data, g2, -n) - self.support(data, g1, n)
+        xpos, xmat = data.geom_xpos, data.geom_xmat
+        bound = plane_bound(ft, self._kind[g1], self._size[g1], xpos[g1], xmat[g1], self._verts[g1],
+                            self._kind[g2], self._size[g2], xpos[g2], xmat[g2], self._verts[g2])
         gap = dist - bound
         if gap > GAP_TOLERANCE:
             self.gaps += 1
@@ -98,4 +123,4 @@ class DistanceBound:
         return dist
 
 
-__all__ = ["CCD_ITERATIONS", "CCD_TOLERANCE", "DistanceBound", "GAP_TOLERANCE", "set_ccd"]
+__all__ = ["CCD_ITERATIONS", "CCD_TOLERANCE", "GAP_TOLERANCE", "DistanceBound", "plane_bound", "set_ccd", "support"]

@@ -41,10 +41,11 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from manip_planner.collision.contacts import default_touch
+from manip_planner.collision.distance_bound import set_ccd
 from manip_planner.errors import check_positive
 from manip_planner.robot.loader import Robot
 from manip_planner.scene.scene import Scene
-from manip_planner.collision.contacts import default_touch
 
 _GEOM_TYPES = {
     "box": mujoco.mjtGeom.mjGEOM_BOX,
@@ -250,6 +251,7 @@ class CollisionChecker:
         self.robot, self.scene, self.margin = robot, scene, float(margin)
         self.spec = build_spec(robot, scene, obstacle_margin=margin, self_collision=self_collision)
         self.model = self.spec.compile()
+        set_ccd(self.model)
         self.data = mujoco.MjData(self.model)
         self.index = GeomIndex(robot, scene, self.model)
         adr = qpos_addresses(robot, self.model)
@@ -371,6 +373,7 @@ class ProximityModel:
         self.links = tuple(robot.moving_links if links is None else links)
         spec = build_spec(robot, scene, obstacle_margin=radius, self_collision=False, robot_links=self.links)
         self.model = spec.compile()
+        set_ccd(self.model)
         self.data = mujoco.MjData(self.model)
         self.index = GeomIndex(robot, scene, self.model)
         self._qpos = self.data.qpos

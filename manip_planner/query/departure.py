@@ -74,14 +74,14 @@ def obstacle_distance(space, q: np.ndarray) -> float:
     """Exact distance (m) between the moving links and the obstacles at ``q``, looked for up to the
     space's padding (``mj_geomDistance`` less the checker's tolerance; the padding if none is nearer)."""
     checker = space.with_padding(0.0).checker
-    m, d, ft = checker.narrow.model, checker.narrow.data, np.zeros(6)
+    m, d = checker.narrow.model, checker.narrow.data
     d.qpos[:] = q
     mujoco.mj_kinematics(m, d)
     pad = space.padding
     obs, _ = checker.broad.geom_bounds(q)
     best = pad
     for i, j in zip(*np.nonzero(obs < pad)):
-        x = mujoco.mj_geomDistance(m, d, int(checker._pair_geoms[i]), int(checker._obstacle_geoms[j]), 0.5, ft)
+        x = checker._bound.distance(d, int(checker._pair_geoms[i]), int(checker._obstacle_geoms[j]), 0.5)
         best = min(best, x - checker.distance_tolerance)
     return float(best)
 
