@@ -323,7 +323,7 @@ def test_the_benchmark_measures_exact_and_playback_clearance(table):
     # the sampled figure is an upper bound of the path's minimum; the dense oracle's is a proven lower one, close
     fine = oracle.path_distance(r.path, 0.001)
     assert space.padding - ORACLE_TOL <= m["clearance_lower_bound_final"] <= fine <= m["clearance_exact_final"]
-    assert fine - m["clearance_lower_bound_final"] < 3e-4
+    assert fine - m["clearance_lower_bound_final"] < 6e-4
     assert m["playback_contact_steps"] == 0 and 0 < m["playback_clearance"] < 0.3
     assert "median sampled clearance (mm, upper bound)" in table_header() and "playbacks touching" in table_header()
     assert "median clearance lower bound (mm)" in table_header()

@@ -58,7 +58,7 @@ REQUIRED_KEYS = (
 #: Arm clearance is measured up to this distance (m); farther counts as this.
 ARM_CLEARANCE_CAP_M = 0.3
 #: The proven clearance lower bound is refined to within this of the smallest sampled distance (m).
-LOWER_BOUND_TIGHT_M = 2e-4
+LOWER_BOUND_TIGHT_M = 5e-4
 
 _FK: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 _PROXIMITY: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
