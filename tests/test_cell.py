@@ -201,8 +201,9 @@ def test_cage_goals_refused_today_plan_as_grasp_goals(panda):
     for pid in (1, 2, 4):
         bare = plan_mbm(MBM / "cage.json", pid, seed=0, playback=None, budget=Budget(time_limit=5.0))
         assert bare.result.status.name == "INVALID_GOAL" and "Cube1" in bare.message
-        grasp = plan_mbm(MBM / "cage.json", pid, seed=0, playback=None, budget=Budget(time_limit=10.0),
-                         goal_contact=0.5)
+        # an iteration cap, not a time limit: problem 1 needs about 9,100 iterations, 8-10 s on a loaded machine
+        grasp = plan_mbm(MBM / "cage.json", pid, seed=0, playback=None,
+                         budget=Budget(time_limit=None, max_iterations=40_000), goal_contact=0.5)
         assert grasp.result.status.name == "SOLVED", grasp.result.message
         prob = load_mbm_problem(MBM / "cage.json", pid)
         mj = mj_cache.setdefault(pid, CollisionChecker(panda, prob.scene))

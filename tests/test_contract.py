@@ -172,10 +172,22 @@ def test_same_seed_is_bit_identical_across_processes(kind):
 
 
 # --------------------------------------------------------------------------- budgets
+#: Wall-clock room (s) a deadline test gives beyond the planner's own slack: what another process can take of a
+#: 2-core machine at load 4 over a short query (time slices and wake-ups), not the planner's latency.
+LOADED_WALL_S = 2.0
+
+
 def _solve_impossible(imp, pid, budget, seed=0):
     t0 = time.perf_counter()
     r = solve(imp.space, imp.start, imp.goal, ps.planner(pid), seed=seed, budget=budget)
     return r, time.perf_counter() - t0
+
+
+def _solve_impossible_cpu(imp, pid, budget, seed=0):
+    """``(result, wall s, CPU s)``: a planner's own overrun shows in CPU time, another process's in wall time only."""
+    t0, c0 = time.perf_counter(), time.process_time()
+    r = solve(imp.space, imp.start, imp.goal, ps.planner(pid), seed=seed, budget=budget)
+    return r, time.perf_counter() - t0, time.process_time() - c0
 
 
 def test_impossible_query_is_really_impossible(impossible):
@@ -188,29 +200,32 @@ def test_impossible_query_is_really_impossible(impossible):
 def test_time_limit_gives_timeout_within_slack(impossible, planner_id):
     limit = 0.02
     _solve_impossible(impossible, planner_id, Budget(time_limit=limit))  # warm-up (first-use costs)
-    worst = 0.0
+    worst = worst_cpu = 0.0
     for seed in range(3):
-        r, elapsed = _solve_impossible(impossible, planner_id, Budget(time_limit=limit), seed)
+        r, elapsed, cpu = _solve_impossible_cpu(impossible, planner_id, Budget(time_limit=limit), seed)
         assert r.status is Status.TIMEOUT, r.status
         assert r.path is None and not r.paths
         assert r.message
-        worst = max(worst, elapsed)
+        worst, worst_cpu = max(worst, elapsed), max(worst_cpu, cpu)
         _check_trees(r, impossible.space)
-    assert worst < limit + impossible.slack, f"TIMEOUT after {worst:.3f} s for a {limit} s limit"
+    # the planner's own latency (CPU time) within the slack; the wall clock within what a loaded machine adds
+    assert worst_cpu < limit + impossible.slack, f"TIMEOUT after {worst_cpu:.3f} s of CPU for a {limit} s limit"
+    assert worst < limit + impossible.slack + LOADED_WALL_S, f"TIMEOUT after {worst:.3f} s for a {limit} s limit"
 
 
 def test_time_limit_on_a_solvable_query_is_honoured(case, planner_id):
     """A tight limit on a real query: solved or TIMEOUT, within the limit plus slack, never an invalid path."""
     limit = 0.01
     for seed in range(3):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         r = ps.run(case, planner_id, seed, Budget(time_limit=limit))
-        elapsed = time.perf_counter() - t0
+        elapsed, cpu = time.perf_counter() - t0, time.process_time() - c0
         assert r.status in (Status.SOLVED, Status.TIMEOUT), r.status
         if r.solved:
             assert case.check(r.path) is None
         slack = 0.05 if case.kind == "maze" else 0.1
-        assert elapsed < limit + slack, f"{r.status} after {elapsed:.3f} s for a {limit} s limit"
+        assert cpu < limit + slack, f"{r.status} after {cpu:.3f} s of CPU for a {limit} s limit"
+        assert elapsed < limit + slack + LOADED_WALL_S, f"{r.status} after {elapsed:.3f} s for a {limit} s limit"
 
 
 def test_iteration_limit_is_exact(impossible, planner_id):
@@ -236,7 +251,7 @@ def test_cancel_from_another_thread(impossible, planner_id):
     token = CancelToken()
     delay = 0.05
     timer = threading.Timer(delay, token.cancel)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     timer.start()
     try:
         # the time limit only guards against a hang if cancellation is broken
@@ -244,9 +259,10 @@ def test_cancel_from_another_thread(impossible, planner_id):
                   budget=Budget(time_limit=5.0, cancel=token))
     finally:
         timer.cancel()
-    elapsed = time.perf_counter() - t0
+    elapsed, cpu = time.perf_counter() - t0, time.process_time() - c0
     assert r.status is Status.CANCELLED, r.status
-    assert elapsed < delay + impossible.slack, f"cancelled after {elapsed:.3f} s (token set at {delay} s)"
+    assert cpu < delay + impossible.slack, f"cancelled after {cpu:.3f} s of CPU (token set at {delay} s)"
+    assert elapsed < delay + impossible.slack + LOADED_WALL_S, f"cancelled after {elapsed:.3f} s (token set at {delay} s)"
     assert r.path is None
     _check_trees(r, impossible.space)
 

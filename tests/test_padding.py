@@ -263,23 +263,23 @@ def test_no_dev_path_falls_back_from_a_failed_verification(dev_runs):
 
 
 def test_dev_paths_keep_the_padding_by_the_oracle(dev_runs):
-    """Every solved dev path, outside its departures, keeps the default padding by coal's distances
-    (states 0.02 rad apart), and its departures never touch."""
-    checked = 0
+    """Every solved dev path keeps the default padding at every state, by the dense oracle (coal's distances and a
+    Lipschitz bound between samples), and its departures keep theirs (``max(0, d - 1 mm)``, ``d`` coal's distance
+    at the start or goal they leave); not just at states 0.02 rad apart."""
+    from manip_planner.testing.dense import DenseOracle, departure_paddings
+
+    checked = departures = 0
     for prob, space, out in dev_runs:
         if out is None or not out.result.solved:
             continue
         r = out.result
-        if not r.solved:
-            continue
-        oracle = CoalDistance(PANDA, space.scene)
-        lo = 1 if not space.is_valid(r.path[0]) else 0
-        hi = len(r.path) - (1 if not space.is_valid(r.path[-1]) else 0)
-        assert oracle.path_distance(r.path[lo:hi], 0.02) >= DEFAULT_PADDING - ORACLE_TOL, prob.name
-        if lo or hi < len(r.path):
-            assert oracle.path_distance(r.path, 0.01) > 0, prob.name
+        oracle = DenseOracle(space)
+        floors = departure_paddings(space, oracle, r.path, DEPARTURE_SLACK)
+        rep = oracle.check(r.path, segment_padding=floors)
+        assert rep.ok, (prob.name, rep.violation)
         checked += 1
-    assert checked >= 60
+        departures += len(floors)
+    assert checked >= 60 and departures > 0, (checked, departures)
 
 
 # ------------------------------------------------------------------ batch queries

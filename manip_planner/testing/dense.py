@@ -299,9 +299,11 @@ class DenseOracle:
 
     # ------------------------------------------------------------------ paths
     def check(self, path: np.ndarray, padding: float | None = None, *, skip_segments: tuple[int, ...] = (),
-              min_step: float = MIN_STEP, tight: float | None = None) -> DenseReport:
+              min_step: float = MIN_STEP, tight: float | None = None,
+              segment_padding: dict[int, float] | None = None) -> DenseReport:
         """Prove every state of ``path`` (its straight segments) keeps the thresholds; ``padding`` (m) overrides
-        the obstacle threshold. ``skip_segments`` are checked at zero obstacle padding only (departures). With
+        the obstacle threshold. ``skip_segments`` are checked at zero obstacle padding only, and the segments of
+        ``segment_padding`` at their own padding (departures, see :func:`departure_paddings`). With
         ``tight`` (m), obstacle intervals are also split until their bound is within ``tight`` of the smallest
         sampled distance, so that ``lower_bound`` is that close to the path's true minimum."""
         path = np.asarray(path, dtype=float)
@@ -309,6 +311,8 @@ class DenseOracle:
         lower = math.inf
         for i in range(len(path) - 1):
             seg_pad = 0.0 if i in skip_segments else pad
+            if segment_padding and i in segment_padding:
+                seg_pad = float(segment_padding[i])
             ok, lb, where = self._segment(path[i], path[i + 1], seg_pad, min_step, tight)
             lower = min(lower, lb)
             if not ok:
@@ -448,4 +452,19 @@ def departure_segments(space, path: np.ndarray) -> tuple[int, ...]:
     return tuple(out)
 
 
-__all__ = ["FAR_M", "DenseOracle", "DenseReport", "MIN_STEP", "ORACLE_TOL", "departure_segments"]
+def departure_paddings(space, oracle: DenseOracle, path: np.ndarray, slack: float = 1e-3) -> dict[int, float]:
+    """The padding each departure of ``path`` must keep (m): ``max(0, d - slack)``, ``d`` the oracle's own distance
+    at the start or goal it leaves (the departure rule: along it the robot comes at most ``slack`` nearer any
+    obstacle than it started), by segment index (see :func:`departure_segments`)."""
+    path = np.asarray(path, dtype=float)
+    out: dict[int, float] = {}
+    if len(path) < 2:
+        return out
+    for k, end in ((0, path[0]), (len(path) - 2, path[-1])):
+        if not space.is_valid(end):
+            floor = max(0.0, oracle.distance(end) - slack)
+            out[k] = min(out.get(k, floor), floor)
+    return out
+
+
+__all__ = ["FAR_M", "MIN_STEP", "ORACLE_TOL", "DenseOracle", "DenseReport", "departure_paddings", "departure_segments"]
