@@ -85,3 +85,16 @@ def test_build_fills_the_gains_not_given_from_the_space(maze):
     with pytest.raises(InvalidParameterError, match="OMPL"):
         parse_planner("ompl-rrtconnect").build(maze)
     assert parse_planner("rrt-connect(postprocess=false)").pipeline().passes == ()
+
+
+def test_an_ompl_variant_takes_a_padding_for_the_benchmark():
+    from manip_planner.errors import InvalidParameterError, UnknownNameError
+    from manip_planner.planners.spec import parse_planner
+
+    spec = parse_planner("ompl-rrtconnect(range=0.6,validator=ours,padding=0)")
+    assert spec.get("padding") == 0.0 and parse_planner(spec.label) == spec
+    for bad, error in (("ompl-rrtconnect(padding=-0.001)", InvalidParameterError),
+                       ("ompl-rrtconnect(padding=0.5)", InvalidParameterError),
+                       ("rrt-connect(padding=0)", UnknownNameError)):
+        with pytest.raises(error):
+            parse_planner(bad)
