@@ -56,13 +56,13 @@ def test_a_dying_or_hanging_task_is_recorded_and_the_run_completes(tmp_path, eng
                     (1.0, 1.0), (2.0, 2.0), 1)
     fine = select_problems("maze-random", "dev", count=2)
     t0 = time.monotonic()
-    # a task's deadline is 0.5 s x 2 + 20 s: a fresh worker's start-up (imports, numba's cache, a Ray worker) on a
+    # a task's deadline is 0.5 s x 2 + 45 s: a fresh worker's start-up (imports, numba's cache, a Ray worker) on a
     # loaded machine fits in it many times over (at 3 s a fine maze query was killed beside other work), and the
     # hang (600 s) is still far past it
     res = runner.run_benchmark([dies, hangs, *fine], "apf-rrt-connect,rrt-connect", seeds=1, time_limit=0.5,
                                workers=2, engine=engine, out=tmp_path, progress=False, timeout_factor=2.0,
-                               timeout_grace=20.0)
-    assert time.monotonic() - t0 < 240
+                               timeout_grace=45.0)
+    assert time.monotonic() - t0 < 400
     st = {(r["problem"], r["planner"]): r for r in res.records}
     assert len(st) == 8 and res.meta["state"] == "finished"
     for p in ("apf-rrt-connect", "rrt-connect"):

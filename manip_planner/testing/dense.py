@@ -195,7 +195,7 @@ class DenseOracle:
             touch = default_touch(robot, obj.link) if obj.touch is None else obj.touch
             welded = welded_links(robot, obj.link)
             for k in range(n_robot):
-                if self.slot[k] not in touch and self.slot[k] not in welded and self.slot[k] not in static:
+                if self.slot[k] not in touch and self.slot[k] not in welded:
                     pairs.append((i, k, 1, 0.0))
             for h2 in range(h + 1, len(held)):
                 if robot.link_joint[held[h2].link] != robot.link_joint[obj.link]:
