@@ -20,14 +20,16 @@ import os
 import tempfile
 import time
 import uuid
-from collections.abc import Iterable
 from pathlib import Path
 
-import pyarrow as pa
-import pyarrow.compute as pc
-import pyarrow.parquet as pq
-
 from manip_planner.errors import InvalidParameterError
+from manip_planner.extras import require_extra
+
+require_extra("batch", "manip_planner.batch.store (Parquet results)", ("pyarrow",))
+
+import pyarrow as pa  # noqa: E402  (after the check, so that a missing pyarrow is named with its extra)
+import pyarrow.compute as pc  # noqa: E402
+import pyarrow.parquet as pq  # noqa: E402
 
 MANIFEST = "manifest.json"
 #: Version of the folder layout.
@@ -182,10 +184,6 @@ class ResultStore:
         self._buffer.append(row)
         if len(self._buffer) >= self.rows_per_part or time.monotonic() - self._since >= self.seconds_per_part:
             self.flush()
-
-    def add_many(self, rows: Iterable[dict[str, object]]) -> None:
-        for r in rows:
-            self.add(r)
 
     def flush(self) -> Path | None:
         """Write the buffered rows as one part (atomically); ``None`` when there was nothing."""
