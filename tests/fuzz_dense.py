@@ -99,8 +99,8 @@ class Cells:
             scene = random_arm_scene(self.kind, rng)
         elif self.kind == "held":
             scene = random_arm_scene("random", rng)
-            held = [HeldObject(Obstacle.box((0.0, 0.0, 0.15), tuple(rng.uniform([0.01, 0.01, 0.02], [0.04, 0.04, 0.06]))),
-                               "panda_hand", name="parcel")]
+            half = tuple(rng.uniform([0.01, 0.01, 0.02], [0.04, 0.04, 0.06]))
+            held = [HeldObject(Obstacle.box((0.0, 0.0, 0.15), half), "panda_hand", name="parcel")]
             if rng.uniform() < 0.5:
                 held.append(HeldObject(Obstacle.box((0.0, 0.0, 0.0), (0.15, 0.03, 0.03)), "panda_link5", name="bar"))
             scene = dataclasses.replace(scene, held=tuple(held))

@@ -7,9 +7,9 @@ import coal
 import mujoco
 import numpy as np
 import pytest
-
 from arm_support import MBM
 from padding_support import CoalDistance
+
 from manip_planner import solve
 from manip_planner.robot.loader import load_robot
 from manip_planner.scene.scene import load_mbm_problem, load_scene

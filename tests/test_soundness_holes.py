@@ -10,9 +10,9 @@ import mujoco
 import numpy as np
 import pytest
 
+from manip_planner.collision.arm_checker import PROVEN, ArmValidityChecker
 from manip_planner.robot.loader import load_robot
 from manip_planner.scene.scene import load_scene
-from manip_planner.collision.arm_checker import PROVEN, ArmValidityChecker
 
 PANDA = load_robot("panda")
 
@@ -311,12 +311,12 @@ def test_a_gjk_that_stops_early_never_makes_a_state_valid_at_the_padding():
     """With MuJoCo's GJK cut to 3 iterations (it then over-states distances, by up to centimetres), the checker at a
     3 mm padding still calls no state valid whose converged distance is below the padding: the separating-plane
     bound catches the non-convergence and counts it."""
+    import sys
+    from pathlib import Path
+
     from manip_planner.collision.mujoco import CollisionChecker
     from manip_planner.scene.scene import load_mbm_problem
     from manip_planner.spaces.arm import ArmSpace
-
-    import sys
-    from pathlib import Path
 
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     from arm_support import MBM

@@ -27,15 +27,14 @@ GAP_TOLERANCE = 1e-7
 
 
 def set_ccd(model) -> None:
-    """Set MuJoCo's convex-collision options on ``model`` (in place) to :data:`CCD_TOLERANCE` and :data:`CCD_ITERATIONS`."""
+    """Set MuJoCo's convex-collision options on ``model`` (in place): :data:`CCD_TOLERANCE`, :data:`CCD_ITERATIONS`."""
     model.opt.ccd_tolerance = CCD_TOLERANCE
     model.opt.ccd_iterations = CCD_ITERATIONS
 
 
-_SPHERE, _CAPSULE, _ELLIPSOID, _CYLINDER, _BOX, _MESH = (int(mujoco.mjtGeom.mjGEOM_SPHERE), int(mujoco.mjtGeom.mjGEOM_CAPSULE),
-                                                        int(mujoco.mjtGeom.mjGEOM_ELLIPSOID),
-                                                        int(mujoco.mjtGeom.mjGEOM_CYLINDER),
-                                                        int(mujoco.mjtGeom.mjGEOM_BOX), int(mujoco.mjtGeom.mjGEOM_MESH))
+_G = mujoco.mjtGeom
+_SPHERE, _CAPSULE, _ELLIPSOID = int(_G.mjGEOM_SPHERE), int(_G.mjGEOM_CAPSULE), int(_G.mjGEOM_ELLIPSOID)
+_CYLINDER, _BOX, _MESH = int(_G.mjGEOM_CYLINDER), int(_G.mjGEOM_BOX), int(_G.mjGEOM_MESH)
 
 
 @njit(cache=True)

@@ -21,8 +21,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
-import coal
+import coal  # type: ignore[import-untyped]
 import numpy as np
 import pinocchio as pin
 
@@ -138,7 +139,10 @@ class DenseOracle:
                 raise InvalidParameterError("the dense oracle handles one-variable joints only")
         gm = pin.buildGeomFromUrdfString(model, robot.urdf_xml, pin.COLLISION)
         # geometries: (shape, joint id, placement in the joint's frame, slot name)
-        self.shapes, self.joint, self.local, self.slot = [], [], [], []
+        self.shapes: list[Any] = []
+        self.joint: list[int] = []
+        self.local: list[pin.SE3] = []
+        self.slot: list[str] = []
         for g in gm.geometryObjects:
             shape = g.geometry
             if isinstance(shape, coal.BVHModelBase):
@@ -165,7 +169,7 @@ class DenseOracle:
                 self.obstacles.append((_primitive(ob), coal.Transform3s(_rotation(ob.quat_wxyz),
                                                                         np.asarray(ob.pos, dtype=float))))
         # allowed contacts: slot name -> list of (obstacle index, centre or None, within)
-        from manip_planner.collision.contacts import GROUPS, link_group, welded_links, default_touch
+        from manip_planner.collision.contacts import GROUPS, default_touch, link_group, welded_links
 
         named = {**{k: np.asarray(v, dtype=float) for k, v in robot.configurations.items()},
                  **{k: np.asarray(v, dtype=float) for k, v in scene.named_configurations(robot.name).items()}}
@@ -345,7 +349,7 @@ class DenseOracle:
             q, placed, known = entry
             missing = [k for k in which if k not in known]
             if missing:
-                known.update(zip(missing, self._distances(placed, missing)))
+                known.update(zip(missing, self._distances(placed, missing), strict=True))
             return known
 
         def bad(k: int, s: float, d: float) -> bool:
