@@ -299,11 +299,11 @@ def _reference_distances(checker_model_owner, q, robot_geoms, obstacle_geoms):
 def test_every_collision_model_states_its_gjk_settings():
     """MuJoCo's ccd_tolerance and ccd_iterations are set on purpose, not left at MuJoCo's defaults."""
     from manip_planner.collision.distance_bound import CCD_ITERATIONS, CCD_TOLERANCE
-    from manip_planner.collision.mujoco import CollisionChecker
+    from manip_planner.collision.mujoco import CollisionChecker, ProximityModel
     from manip_planner.scene.scene import load_scene as scene_by_name
 
-    for margin in (0.0, 0.05):
-        m = CollisionChecker(PANDA, scene_by_name("shelf"), margin=margin).model
+    shelf = scene_by_name("shelf")
+    for m in (CollisionChecker(PANDA, shelf).model, ProximityModel(PANDA, shelf, radius=0.05).model):
         assert (m.opt.ccd_tolerance, m.opt.ccd_iterations) == (CCD_TOLERANCE, CCD_ITERATIONS)
 
 
