@@ -13,7 +13,8 @@ cell: 0, the robot's 3 mm or 1 cm. Endpoints: random valid ones, or random anywh
 
 Per query: no exception (crash); wall time within the limit plus :data:`SLACK_S` (an overrun, also timed in CPU);
 a solved path starts and ends at the query's endpoints and passes the dense oracle at the cell's padding, its
-departures at zero padding (an invalid path). Target: 0 crashes, 0 invalid paths.
+departures at their own floor ``max(0, d - 1 mm)`` (an invalid path). Target: 0 crashes, 0 invalid paths.
+(The run in ``results/soundness/fuzz_dense.json`` checked departures at zero padding: the floor came after it.)
 """
 
 from __future__ import annotations
@@ -145,7 +146,7 @@ class Cells:
 
 
 def run(arm: int, seed: int = 0, max_seconds: float | None = None, progress: bool = False) -> dict:
-    from manip_planner.testing.dense import departure_segments
+    from manip_planner.testing.dense import departure_paddings
 
     folder = Path(tempfile.mkdtemp(prefix="fuzz_dense_"))
     cells = Cells(seed, folder)
@@ -192,7 +193,7 @@ def run(arm: int, seed: int = 0, max_seconds: float | None = None, progress: boo
                 invalid.append(f"{label} {pid}: endpoints")
             else:
                 before = cells.oracle.states
-                rep = cells.oracle.check(path, skip_segments=departure_segments(space, path))
+                rep = cells.oracle.check(path, segment_padding=departure_paddings(space, cells.oracle, path))
                 oracle_states += cells.oracle.states - before
                 checked += 1
                 if not rep.ok:

@@ -57,3 +57,20 @@ def test_the_exact_maze_oracle_agrees_with_dense_sampling():
             flagged += exact
             agree += exact == dense
     assert flagged > 100 and agree >= 995, (flagged, agree)
+
+
+@pytest.mark.soak
+def test_fuzz_dense():
+    """Arm fuzzing with the dense oracle on every final path (``fuzz_dense.py``): random, held, grasp and MJCF
+    cells at 0, 3 and 10 mm padding. ``FUZZ_DENSE_ARM`` (default 10^5) and ``FUZZ_MAX_SECONDS`` as above."""
+    from fuzz_dense import run
+
+    arm = int(os.environ.get("FUZZ_DENSE_ARM", "100000"))
+    bound = float(os.environ.get("FUZZ_MAX_SECONDS", "0")) or None
+    s = run(arm, seed=int(os.environ.get("FUZZ_SEED", "0")), max_seconds=bound, progress=True)
+    print(json.dumps(s, indent=2))
+    assert s["crashes"] == 0, s["crash_details"]
+    assert s["invalid_final_paths"] == 0, s["invalid_details"]
+    assert s["verification_fallbacks"] == 0, s["fallback_details"]
+    assert s["budget_overruns_in_cpu_time"] == 0, s["overrun_details"]
+    assert not s["stopped_by_time_limit"], f"only {s['queries_run']} of {s['queries_asked']} queries ran"
