@@ -194,7 +194,7 @@ def test_reach_is_a_true_bound_along_the_ray(panda):
         profile = checker.speed_profile(u)
         r = checker.broad.reach(q, profile, floor=0.0)
         if r < 0:  # spheres touch: the exact reach
-            r = checker._exact_reach(q, profile)
+            r = checker.exact_reach(q, profile)
         lo, hi = oracle.first_contact(q, q + 3.0 * u, tol=1e-6)
         if hi == np.inf:  # proven free for 3 rad: any reach up to that is true
             missed += 1

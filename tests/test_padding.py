@@ -325,8 +325,10 @@ def test_the_benchmark_measures_exact_and_playback_clearance(table):
     assert space.padding - ORACLE_TOL <= m["clearance_lower_bound_final"] <= fine <= m["clearance_exact_final"]
     assert fine - m["clearance_lower_bound_final"] < 6e-4
     assert m["playback_contact_steps"] == 0 and 0 < m["playback_clearance"] < 0.3
+    assert m["trajectory_clearance_1khz"] >= space.padding - ORACLE_TOL  # the executed trajectory, at 1 kHz
     assert "median sampled clearance (mm, upper bound)" in table_header() and "playbacks touching" in table_header()
     assert "median clearance lower bound (mm)" in table_header()
+    assert "median s/rad" in table_header() and "trajectory clearance bound (mm)" in table_header()
 
 
 def test_self_pairs_keep_zero_padding():

@@ -21,16 +21,27 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import warnings
 import json
 import math
 import re
+import sys
+import warnings
 from pathlib import Path
 
 from manip_planner.atomic import write_text
-from manip_planner.commands import EXIT_OK, cancel_on_sigint, check_outputs, check_seed, check_time_limit, exit_code_for
-from manip_planner.errors import InvalidParameterError
+from manip_planner.commands import (
+    EXIT_OK,
+    cancel_on_sigint,
+    check_outputs,
+    check_seed,
+    check_time_limit,
+    exit_code_for,
+    robot_input_files,
+    scene_input_file,
+)
+from manip_planner.errors import InvalidParameterError, as_vec3, as_vec4
 from manip_planner.execution.export import DEFAULT_RATE_HZ, check_rate
+from manip_planner.execution.trajectory import TIMINGS
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -41,13 +52,18 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "plan",
         help="plan one arm query (scene or MotionBenchMaker problem), time-parameterise and play it back",
         description=(
-            "Plan a collision-free motion for the Panda or the UR5, shorten and smooth it, time-parameterise it "
+            "Plan a collision-free motion for an arm (the Panda, the UR5, the xArm7 or a robot file), shorten and "
+            "smooth it, time-parameterise it "
             "within the joint limits and execute it in MuJoCo. START and GOAL are configuration names (the "
             "scene's or the robot's, e.g. 'home') or joint values in rad ('0, -0.78, 0, -2.36, 0, 1.57, 0.78')."
         ),
     )
-    p.add_argument("--robot", default=None, help="robot name (default panda; not with --mbm)")
-    p.add_argument("--scene", default=None, help="scene name or .toml path (default empty; not with --mbm)")
+    p.add_argument("--robot", default=None,
+                   help="robot: a name (panda, ur5, xarm7; 'manip-planner robots' lists them) or a robot .toml file "
+                        "(default panda; not with --mbm)")
+    p.add_argument("--scene", default=None,
+                   help="scene: a name (empty, table, shelf ...), a scene .toml file or a MuJoCo MJCF .xml file "
+                        "(default empty; not with --mbm)")
     p.add_argument("--start", default=None,
                    help="start configuration: name or joint values, separated by commas or spaces, negative values "
                         "allowed ('--start -1.5,0.2,...' or '--start=-1.5 0.2 ...') (default home; MBM: the problem's)")
@@ -58,7 +74,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="goal pose of --frame: position (m) and unit quaternion w,x,y,z (world frame), reached by IK")
     p.add_argument("--goal-position", default=None, metavar="X,Y,Z",
                    help="goal position of --frame (m, world frame), any orientation, reached by IK")
-    p.add_argument("--frame", default=None, help="frame for --goal-pose/--goal-position (default: the robot's end effector)")
+    p.add_argument("--frame", default=None, help="frame for --goal-pose/--goal-position/--cartesian (default: the robot's end effector)")
     p.add_argument("--position-tolerance", type=float, default=None, help="pose/position goal tolerance, m (default 0.001)")
     p.add_argument("--orientation-tolerance", type=float, default=None, help="pose goal tolerance, rad (default 0.01)")
     p.add_argument("--mbm", type=Path, help="a MotionBenchMaker problem file (JSON); plans its problem --problem")
@@ -73,6 +89,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--padding", type=float, default=None,
                    help="distance (m) the path keeps from obstacles (default: the robot's [planning] padding)")
     p.add_argument("--playback", choices=("pd", "kinematic", "none"), default="pd", help="MuJoCo playback mode (default pd)")
+    p.add_argument("--timing", choices=TIMINGS, default="blend",
+                   help="blend: corners passed along blends proven to keep the padding (default); "
+                        "stop-and-go: the exact polyline, at rest at every waypoint")
     p.add_argument("--json", type=Path, help="write the result as JSON here (with the sampled trajectory, see --rate)")
     p.add_argument("--rate", type=float, default=DEFAULT_RATE_HZ, metavar="HZ",
                    help=f"sampling rate of the trajectory in --json and --csv, Hz (default {DEFAULT_RATE_HZ:g})")
@@ -80,6 +99,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="write the trajectory as CSV here: time_s, then each joint's position, velocity, acceleration")
     p.add_argument("--rrd", type=Path, help="write a rerun recording (scene, robot, trees, paths, executed motion) here")
     p.add_argument("--spawn", action="store_true", help="open the rerun viewer with the recording (no display: writes a file)")
+    from manip_planner.commands.cartesian import add_arguments
+
+    add_arguments(p)
     p.set_defaults(run=run)
 
 
@@ -101,7 +123,8 @@ def _numeric_token(token: str) -> bool:
 
 
 def join_configuration_args(argv: list[str]) -> list[str]:
-    """Rewrite ``--goal -1.5,-0.78 ...`` and ``--goal -1.5 -0.78 ...`` as ``--goal=-1.5,-0.78 ...``.
+    """Rewrite ``--goal -1.5,-0.78 ...``, ``--goal -1.5 -0.78 ...`` and ``--goal=-1.5 -0.78 ...`` (unquoted)
+    as one ``--goal=-1.5 -0.78 ...`` argument.
 
     argparse reads a value that starts with ``-`` (and is not a plain negative number) as an
     option and fails with "expected one argument". After a configuration option, the next token
@@ -120,6 +143,15 @@ def join_configuration_args(argv: list[str]) -> list[str]:
                     values.append(argv[i])
                     i += 1
             out.append(f"{tok}={' '.join(values)}")
+            continue
+        option, eq, value = tok.partition("=")
+        if eq and option in CONFIGURATION_OPTIONS and _numeric_token(value):  # '--goal=-1.5 -0.78 ...' unquoted
+            values = [value]
+            i += 1
+            while i < len(argv) and _numeric_token(argv[i]):
+                values.append(argv[i])
+                i += 1
+            out.append(f"{option}={' '.join(values)}")
             continue
         out.append(tok)
         i += 1
@@ -164,7 +196,12 @@ def parse_numbers(text: str, n: int, option: str) -> list[float]:
 
 def goal_from_args(args: argparse.Namespace):
     """The goal of ``plan``'s arguments: a configuration (name or values), a named pose, or a pose/position goal."""
-    from manip_planner.query.goals import PoseGoal, PositionGoal
+    from manip_planner.query.goals import (
+        DEFAULT_ORIENTATION_TOLERANCE,
+        DEFAULT_POSITION_TOLERANCE,
+        PoseGoal,
+        PositionGoal,
+    )
 
     given = [o for o, v in (("--goal", args.goal), ("--goal-pose", args.goal_pose), ("--goal-position", args.goal_position))
              if v is not None]
@@ -180,15 +217,16 @@ def goal_from_args(args: argparse.Namespace):
             if v is not None:
                 raise InvalidParameterError(f"{option} applies to --goal-pose or --goal-position only")
         return parse_configuration(args.goal)
-    tol = {} if args.position_tolerance is None else {"position_tolerance": args.position_tolerance}
+    p_tol = DEFAULT_POSITION_TOLERANCE if args.position_tolerance is None else args.position_tolerance
     if args.goal_pose is not None:
         v = parse_numbers(args.goal_pose, 7, "--goal-pose (x,y,z,qw,qx,qy,qz)")
-        if args.orientation_tolerance is not None:
-            tol["orientation_tolerance"] = args.orientation_tolerance
-        return PoseGoal(tuple(v[:3]), tuple(v[3:]), frame=args.frame, **tol)
+        o_tol = DEFAULT_ORIENTATION_TOLERANCE if args.orientation_tolerance is None else args.orientation_tolerance
+        return PoseGoal(as_vec3(v[:3]), as_vec4(v[3:]), frame=args.frame, position_tolerance=p_tol,
+                        orientation_tolerance=o_tol)
     if args.orientation_tolerance is not None:
         raise InvalidParameterError("--orientation-tolerance applies to --goal-pose only")
-    return PositionGoal(tuple(parse_numbers(args.goal_position, 3, "--goal-position (x,y,z)")), frame=args.frame, **tol)
+    return PositionGoal(as_vec3(parse_numbers(args.goal_position, 3, "--goal-position (x,y,z)")), frame=args.frame,
+                        position_tolerance=p_tol)
 
 
 def _summary_lines(plan) -> list[str]:
@@ -212,7 +250,10 @@ def _summary_lines(plan) -> list[str]:
         reached = "" if report.reached is None else f", reached solution {report.reached}"
         lines.append(f"  goal ({report.kind} of {ik.frame}): {len(ik.solutions)} IK solutions tried{reached}{err}")
     if plan.trajectory is not None:
-        lines.append(f"  trajectory: {plan.trajectory.duration:.3f} s ({plan.trajectory.method})")
+        tr = plan.trajectory
+        proof = "" if plan.trajectory_valid is None else (", proven free" if plan.trajectory_valid else ", NOT proven free")
+        lines.append(f"  trajectory: {tr.duration:.3f} s ({tr.method}, {tr.corners_blended} of {tr.corners} corners "
+                     f"blended{proof})")
     if plan.playback is not None:
         pb = plan.playback
         contacts = "none" if pb.collision_free else f"{pb.obstacle_contacts} steps with obstacle contact"
@@ -238,33 +279,44 @@ def cell_warnings():
     from manip_planner.scene.cell import StaticContactWarning
 
     out: list[str] = []
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", StaticContactWarning)
-        try:
-            yield out
-        finally:
-            for w in caught:
-                text = str(w.message)
-                if issubclass(w.category, StaticContactWarning):
-                    if text not in out:
-                        out.append(text)
-                else:  # everything else goes out as it would have
-                    warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    others: list[warnings.WarningMessage] = []
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", StaticContactWarning)
+            try:
+                yield out
+            finally:
+                for w in caught:
+                    if issubclass(w.category, StaticContactWarning):
+                        if str(w.message) not in out:
+                            out.append(str(w.message))
+                    else:
+                        others.append(w)
+    finally:
+        # Re-emitted only once the recording has ended: inside it, each re-emitted warning would be
+        # appended to the very list being read (a loop that never ends and grows without bound).
+        for w in others:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
 
 
 def run(args: argparse.Namespace) -> int:
     """Run ``plan``; returns the exit code."""
     from manip_planner.api import build_space, plan, plan_mbm
-    from manip_planner.query.budget import Budget
+    from manip_planner.collision.arm_checker import check_padding
+    from manip_planner.execution.playback import MAX_TRACKING_ERROR, KinematicPlayback, PDPlayback
+    from manip_planner.execution.trajectory import TimeParameterization
     from manip_planner.planners.spec import parse_our_planner
-    from manip_planner.execution.playback import KinematicPlayback, PDPlayback
+    from manip_planner.query.budget import Budget
     from manip_planner.robot.loader import load_robot
     from manip_planner.scene.scene import allow_goal_contact, load_mbm_problem, load_scene
-    from manip_planner.collision.arm_checker import check_padding
 
     check_rate(args.rate, "--rate")
-    check_outputs({"--json": args.json, "--rrd": args.rrd, "--csv": args.csv},
-                  {"--mbm": args.mbm, "--scene": Path(args.scene) if args.scene and args.scene.endswith((".toml", ".xml")) else None})
+    inputs: dict[str, Path | None] = {"--mbm": args.mbm}
+    if args.scene is not None:
+        inputs.update(scene_input_file(args.scene))
+    if args.mbm is None or args.robot is not None:
+        inputs.update(robot_input_files(args.robot or "panda"))  # an output must not replace its URDF, SRDF ...
+    check_outputs({"--json": args.json, "--rrd": args.rrd, "--csv": args.csv}, inputs)
     if args.rrd is not None:
         from manip_planner.commands.recording import check_recording_args
 
@@ -276,7 +328,18 @@ def run(args: argparse.Namespace) -> int:
     pad = {} if args.padding is None else {"padding": args.padding}
     spec = parse_our_planner(args.planner)
     custom_gains = any(spec.get(k) is not None for k in ("C", "K", "R"))  # the gains not given are the world's
-    playback = {"pd": PDPlayback(), "kinematic": KinematicPlayback(), "none": None}[args.playback]
+    playbacks: dict[str, PDPlayback | KinematicPlayback | None] = {"pd": PDPlayback(), "kinematic": KinematicPlayback(),
+                                                                   "none": None}
+    playback = playbacks[args.playback]
+    timing = TimeParameterization(timing=args.timing)
+    if args.cartesian is not None:
+        from manip_planner.commands import cartesian
+
+        with cell_warnings() as seen:
+            code = cartesian.run(args, parse_configuration(args.start or "home"), playback, _json_ready)
+        for text in seen:
+            print(f"warning: {text}")
+        return code
     with cell_warnings() as seen, cancel_on_sigint() as token:
         budget = Budget(time_limit=args.time_limit, cancel=token)
         if args.mbm is not None:
@@ -299,7 +362,7 @@ def run(args: argparse.Namespace) -> int:
                 space = build_space(load_robot(prob.robot), prob.scene)
             result = plan_mbm(args.mbm, args.problem, spec.build(space), seed=args.seed, budget=budget,
                               playback=playback, postprocess=spec.pipeline(), space=space,
-                              goal_contact=args.allow_goal_contact, **pad)
+                              goal_contact=args.allow_goal_contact, time_parameterization=timing, **pad)
         else:
             if args.allow_goal_contact is not None:
                 raise InvalidParameterError("--allow-goal-contact needs --mbm (a scene file declares [[allow]] instead)")
@@ -313,11 +376,16 @@ def run(args: argparse.Namespace) -> int:
                 robot, scene = load_robot(robot), load_scene(scene)
                 space = build_space(robot, scene)
             result = plan(robot, scene, start, goal, spec.build(space), seed=args.seed, budget=budget,
-                          playback=playback, postprocess=spec.pipeline(), space=space, **pad)
+                          playback=playback, postprocess=spec.pipeline(), space=space,
+                          time_parameterization=timing, **pad)
     for text in seen:
         print(f"warning: {text}")
     for line in _summary_lines(result):
         print(line)
+    if result.playback is not None and result.playback.max_tracking_error > MAX_TRACKING_ERROR:
+        print(f"warning: the playback tracked the trajectory within {result.playback.max_tracking_error:.3f} rad, "
+              f"more than {MAX_TRACKING_ERROR:g} rad (the bound suites check by default): the executed motion "
+              "is not the planned one", file=sys.stderr)
     samples = result.trajectory_samples(args.rate) if (args.json or args.csv) else None
     if args.json is not None:
         out = result.summary()

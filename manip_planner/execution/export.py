@@ -1,8 +1,8 @@
 """A time-parameterised trajectory as a controller takes it: samples at a stated rate, as JSON or CSV.
 
 :func:`sample_trajectory` evaluates a :class:`~manip_planner.execution.trajectory.Trajectory` at ``rate`` Hz
-through its own exact evaluation (:meth:`Trajectory.sample`: the spline and TOPP-RA's timing, or
-the stop-and-go profile), never by interpolating stored samples, and always includes the final
+through its own exact evaluation (:meth:`Trajectory.sample`: the closed-form pieces of the blended or
+stop-and-go timing), never by interpolating stored samples, and always includes the final
 instant (so the last sample is the goal, at rest). :func:`write_csv` writes one row per sample::
 
     time_s,panda_joint1_pos_rad,...,panda_joint1_vel_rad_s,...,panda_joint1_acc_rad_s2,...
@@ -24,6 +24,7 @@ import numpy as np
 from manip_planner.atomic import atomic_open
 from manip_planner.errors import InvalidParameterError
 from manip_planner.execution.trajectory import Trajectory
+from manip_planner.robot.model import Robot
 
 #: Sampling rate of the exported trajectory unless one is given, Hz.
 DEFAULT_RATE_HZ = 100.0
@@ -50,7 +51,7 @@ class TrajectorySamples:
         units: ``"rad"`` or ``"m"`` per joint (velocities and accelerations per s and per s^2).
         times: ``(T,)`` s.
         positions, velocities, accelerations: ``(T, dof)``.
-        method: how it was timed (``"toppra"`` or ``"stop-and-go"``).
+        method: how it was timed (``"blend"`` or ``"stop-and-go"``).
     """
 
     rate_hz: float
@@ -89,7 +90,7 @@ class TrajectorySamples:
         return ["time_s", *pos, *vel, *acc]
 
 
-def joint_units(robot: object) -> tuple[str, ...]:
+def joint_units(robot: Robot) -> tuple[str, ...]:
     """``"m"`` for each prismatic arm joint of ``robot`` (a :class:`~manip_planner.robot.loader.Robot`), else ``"rad"``."""
     model = robot.model
     out = []

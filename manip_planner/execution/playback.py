@@ -39,6 +39,9 @@ from manip_planner.scene.scene import Scene
 from manip_planner.execution.trajectory import Trajectory
 
 
+#: Tracking error (rad) above which a playback is poor: ``plan`` warns, and suites fail a query by default.
+MAX_TRACKING_ERROR = 0.02
+
 #: Playback steps between two looks at the cancel token.
 CANCEL_POLL_STEPS = 256
 
@@ -46,6 +49,10 @@ CANCEL_POLL_STEPS = 256
 @dataclass(frozen=True)
 class PDPlayback:
     """Physics playback with position servos.
+
+    The servos stand for the robot's joint controllers, which compensate the joints' own friction and
+    damping: the model's passive ``damping`` and ``frictionloss`` of the arm joints (the xArm7's URDF gives
+    2 to 10 N m s/rad and 1 N m, more than a servo tuned to a 1.4e-4 kg m^2 wrist can overcome) are not simulated.
 
     Attributes:
         timestep: simulation step, s.
@@ -175,15 +182,19 @@ class Player:
                 act.forcelimited = mujoco.mjtLimited.mjLIMITED_FALSE
         self.model = spec.compile()
         self.data = mujoco.MjData(self.model)
+        if isinstance(settings, PDPlayback):  # the joint controllers compensate friction and damping
+            for j in robot.joint_names:
+                dof = self.model.jnt_dofadr[self.model.joint(j).id]
+                self.model.dof_damping[dof] = 0.0
+                self.model.dof_frictionloss[dof] = 0.0
         self.index = GeomIndex(robot, scene, self.model)
         self.rules = ContactRules(robot, scene) if getattr(scene, "allowed", ()) else None
         self._adr = qpos_addresses(robot, self.model)
         self._dof_adr = np.array([self.model.jnt_dofadr[self.model.joint(n).id] for n in robot.joint_names])
 
-    def _set_gains(self, q0: np.ndarray) -> np.ndarray:
-        """Servo gains for the inertia at ``q0``; returns the per-joint inertia (kg m^2)."""
+    def _set_gains(self, q0: np.ndarray, s: PDPlayback) -> np.ndarray:
+        """Servo gains of ``s`` for the inertia at ``q0``; returns the per-joint inertia (kg m^2)."""
         m, d = self.model, self.data
-        s = self.settings
         d.qpos[self._adr] = q0
         d.qvel[:] = 0
         mujoco.mj_forward(m, d)
@@ -209,8 +220,9 @@ class Player:
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
         dt = self.settings.timestep
-        pd = isinstance(self.settings, PDPlayback)
-        settle = self.settings.settle_time if pd else 0.0
+        settings = self.settings
+        pd = isinstance(settings, PDPlayback)
+        settle = settings.settle_time if isinstance(settings, PDPlayback) else 0.0
         n = int(np.ceil((trajectory.duration + settle) / dt - 1e-9)) + 1
         times = np.arange(n) * dt
         ref = trajectory.sample(1.0 / dt) if trajectory.duration > 0 else trajectory
@@ -219,8 +231,8 @@ class Player:
             return arr[min(k, len(arr) - 1)] if order == 0 or k < len(arr) else np.zeros(self.robot.dof)
 
         q0 = trajectory.positions[0]
-        if pd:
-            self._set_gains(q0)
+        if isinstance(settings, PDPlayback):
+            self._set_gains(q0, settings)
         d.qpos[self._adr] = q0
         d.qvel[:] = 0.0
         positions = np.empty((n, self.robot.dof))

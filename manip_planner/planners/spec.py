@@ -34,6 +34,8 @@ Nothing is built while parsing; :meth:`PlannerSpec.build` builds our planner obj
 
 from __future__ import annotations
 
+import dataclasses
+import math
 import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -58,6 +60,13 @@ MAX_PADDING_M = 0.2
 OLD_SPELLINGS = {"step_size": "step"}
 #: Settings that may be zero.
 ZERO_ALLOWED = ("K", "goal_weight", "padding")
+#: Largest value of each numeric setting (the smallest is > 0, or >= 0 for :data:`ZERO_ALLOWED`), and the
+#: smallest step: a step is a joint-space distance (rad), and beyond about pi every step crosses the whole space;
+#: below 1e-3 rad the trees grow by too little to finish. Suites check the same ranges.
+SETTING_BOUNDS: dict[str, tuple[float, float]] = {
+    "step": (1e-3, 3.2), "range": (1e-3, 3.2), "goal_weight": (0.0, 1e3), "C": (0.0, 1e6), "K": (0.0, 1e6),
+    "R": (0.0, 1e6), "padding": (0.0, MAX_PADDING_M),
+}
 #: Values of an OMPL variant's ``validator``: OMPL's own discrete motion validator, or our planners'
 #: motion-validator object (the same instance, wrapped as an ``ompl.base.MotionValidator``).
 OMPL_VALIDATORS = ("ompl", "ours")
@@ -120,6 +129,15 @@ class PlannerSpec:
     def get(self, key: str, default: object = None) -> object:
         return dict(self.settings).get(key, default)
 
+    def number(self, key: str) -> float | None:
+        """A numeric setting (checked by :meth:`from_settings`) as a float; ``None`` when it is not set."""
+        value = self.get(key)
+        if value is None:
+            return None
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise InvalidParameterError(f"planner {self.label}: {key} must be a number, got {value!r}")
+        return float(value)
+
     @property
     def postprocess(self) -> bool:
         """Whether our planner's path is shortened and smoothed (OMPL variants say it by their name)."""
@@ -141,10 +159,10 @@ class PlannerSpec:
 
         if self.is_ompl:
             raise InvalidParameterError(f"{self.kind} is an OMPL planner; only {', '.join(OURS)} build a planner object")
-        step = self.get("step")
+        step = self.number("step")
         if self.kind == "rrt-connect":
             return RRTConnect(StraightSteering(step), name=self.label)
-        gains = {k: float(self.get(k)) for k in ("C", "K", "R") if self.get(k) is not None}
+        gains = {k: v for k in ("C", "K", "R") if (v := self.number(k)) is not None}
         base = apf if apf is not None else (space.default_apf_params() if space is not None else None)
         params = None  # None: the space's gains, looked up when steering
         if base is not None:
@@ -156,9 +174,12 @@ class PlannerSpec:
         elif gains:
             raise InvalidParameterError(f"planner {self.label}: the gains it does not set are the space's; "
                                         "build it with the planning space")
-        kwargs = {"goal_weight": float(self.get("goal_weight"))} if self.get("goal_weight") is not None else {}
+        goal_weight = self.number("goal_weight")
         attraction = Attraction(self.get("attraction", Attraction.SAMPLE.value))
-        return RRTConnect(APFSteering(step_size=step, params=params, attraction=attraction, **kwargs), name=self.label)
+        steering = APFSteering(step_size=step, params=params, attraction=attraction)
+        if goal_weight is not None:
+            steering = dataclasses.replace(steering, goal_weight=goal_weight)
+        return RRTConnect(steering, name=self.label)
 
     def pipeline(self):
         """The post-processing passes of our planner: the default pipeline, or none (``postprocess=false``)."""
@@ -182,8 +203,9 @@ def _check_value(kind: str, key: str, kind_of: type, value: object) -> object:
         except (TypeError, ValueError):
             raise InvalidParameterError(f"planner {kind}: {key} must be a number, got {value!r}") from None
         number = check_positive(f"planner {kind}: {key}", number, allow_zero=key in ZERO_ALLOWED)
-        if key == "padding" and number > MAX_PADDING_M:
-            raise InvalidParameterError(f"planner {kind}: padding must be at most {MAX_PADDING_M} m, got {number!r}")
+        low, high = SETTING_BOUNDS.get(key, (0.0, math.inf))
+        if not low <= number <= high:
+            raise InvalidParameterError(f"planner {kind}: {key} must be in [{low:g}, {high:g}], got {value!r}")
         return number
     value = str(getattr(value, "value", value))  # an Attraction member reads as its value
     valid = OMPL_VALIDATORS if key == "validator" else _attraction_modes()

@@ -11,6 +11,7 @@ import enum
 import numbers
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from manip_planner.errors import InvalidParameterError, check_positive
@@ -18,6 +19,8 @@ from manip_planner.errors import InvalidParameterError, check_positive
 #: Largest ``time_limit`` a :class:`Budget` accepts, s (one hour). A query that may run longer
 #: states ``time_limit=None`` and bounds itself with ``max_iterations`` or ``max_checks``.
 MAX_TIME_LIMIT_S = 3600.0
+#: ``time_limit`` of a default :class:`Budget`, s.
+DEFAULT_TIME_LIMIT_S = 1.0
 
 
 def _real(name: str, value: object) -> None:
@@ -66,7 +69,7 @@ class Budget:
         cancel: optional token to stop the query from another thread.
     """
 
-    time_limit: float | None = 1.0
+    time_limit: float | None = DEFAULT_TIME_LIMIT_S
     max_iterations: int | None = None
     max_checks: int | None = None
     cancel: CancelToken | None = field(default=None, compare=False)
@@ -87,7 +90,7 @@ class Budget:
         if self.cancel is not None and not isinstance(self.cancel, CancelToken):
             raise InvalidParameterError(f"cancel must be a CancelToken, got {type(self.cancel).__name__}")
 
-    def start(self, check_counter: "callable[[], int] | None" = None) -> "BudgetClock":
+    def start(self, check_counter: Callable[[], int] | None = None) -> "BudgetClock":
         """Start the clock now. ``check_counter`` returns the space's current state-check count."""
         return BudgetClock(self, check_counter)
 

@@ -17,24 +17,27 @@ import numpy as np
 import pinocchio as pin
 
 from manip_planner.collision.broadphase import kernel, packed
+from manip_planner.collision.broadphase.layout import Chain, Links, Obstacles, Spheres
 from manip_planner.collision.broadphase.spheres import RobotSpheres, robot_spheres
-from manip_planner.errors import StateDimensionError
+from manip_planner.errors import StateDimensionError, as_vec3
 from manip_planner.robot.loader import Robot
+from manip_planner.scene.obstacle import shape_size
 from manip_planner.scene.scene import Scene
 from manip_planner.collision.contacts import held_geometry
 
 #: Kernel shape of each obstacle type (a capsule is bounded by a cylinder and a mesh by a box, see pack_scene).
 _OBSTACLE_CODES = {"box": kernel.BOX, "cylinder": kernel.CYLINDER, "sphere": kernel.SPHERE,
                    "capsule": kernel.CYLINDER, "mesh": kernel.BOX}
-#: Growth of a mesh obstacle's bounding box, m, plus :data:`MESH_BOX_PAD_REL` times its largest vertex coordinate:
-#: covers MuJoCo's float32 rounding of its vertices (relative 2**-24 per rounding; the pad allows four).
+#: Growth of a mesh obstacle's bounding box, m: covers MuJoCo's float32 rounding of its vertices.
 MESH_BOX_PAD_M = 1e-6
-#: The relative part of the mesh box's growth (per m of the largest vertex coordinate in the mesh's frame).
-MESH_BOX_PAD_REL = 4.0 * 2.0**-24
+#: Growth of it relative to the size of the mesh's coordinates: MuJoCo rounds vertices, taken about the
+#: mesh's centre of mass, to single precision (relative error 2**-24 per coordinate, below 2**-21 of the
+#: largest vertex norm as a vector, since the centre lies within the hull).
+MESH_BOX_PAD_REL = 2.0**-21
 _AXES = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
 
 
-def _joint_axis(joint: object) -> tuple[int, tuple[float, float, float]]:
+def _joint_axis(joint: pin.JointModel) -> tuple[int, tuple[float, float, float]]:
     """Kernel joint type and unit axis (joint frame) of a Pinocchio joint model."""
     short = joint.shortname()
     for prefix, code in (("JointModelR", kernel.REVOLUTE), ("JointModelP", kernel.PRISMATIC)):
@@ -44,11 +47,11 @@ def _joint_axis(joint: object) -> tuple[int, tuple[float, float, float]]:
                 return code, _AXES[rest]
             if rest in ("evoluteUnaligned", "rismaticUnaligned"):
                 a = np.asarray(joint.axis, dtype=float)
-                return code, tuple((a / np.linalg.norm(a)).tolist())
+                return code, as_vec3((a / np.linalg.norm(a)).tolist())
     raise StateDimensionError(f"joint type {short} is not supported by the sphere broad phase")
 
 
-def pack_chain(robot: Robot) -> tuple:
+def pack_chain(robot: Robot) -> Chain:
     """The kinematic chain of ``robot`` as kernel arrays (joints in Pinocchio's topological order)."""
     model = robot.model
     J = model.njoints - 1
@@ -65,7 +68,7 @@ def pack_chain(robot: Robot) -> tuple:
         jtype[j - 1] = code
         M = model.jointPlacements[j]
         R[j - 1], p[j - 1], axis[j - 1] = M.rotation, M.translation, ax
-    return (parent, qidx, jtype, R, p, axis, np.eye(3), np.zeros(3))
+    return Chain(parent, qidx, jtype, R, p, axis, np.eye(3), np.zeros(3))
 
 
 def _link_frames(robot: Robot) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -82,15 +85,15 @@ def _link_frames(robot: Robot) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return joint, R, p
 
 
-def pack_scene(scene: Scene, allowed: np.ndarray | None = None, n_slots: int = 0, padding: float = 0.0) -> tuple:
+def pack_scene(scene: Scene, allowed: np.ndarray | None = None, n_slots: int = 0, padding: float = 0.0) -> Obstacles:
     """The scene's primitives as kernel arrays (type code, world rotation, position, MuJoCo size triple), and the
     ``(n_slots, O)`` mask of allowed slot / obstacle contacts (1: skipped; default none).
 
     Shapes without a kernel distance get a shape that contains them, so a bound on the distance to it
     is a bound on the distance to them: a capsule its bounding cylinder (radius r, half length
     l/2 + r), a mesh the box of its vertices' extents in its own frame (which contains their convex
-    hull, the geometry MuJoCo collides), grown by :func:`mesh_box_pad` because MuJoCo stores mesh
-    vertices in single precision (each moves by up to ``2**-24`` times its coordinates).
+    hull, the geometry MuJoCo collides), grown by :data:`MESH_BOX_PAD_M` plus :data:`MESH_BOX_PAD_REL`
+    times twice its largest vertex norm, because MuJoCo stores mesh vertices in single precision.
 
     With ``padding`` (m) > 0 every kernel shape is then grown by it (a box's half extents, a cylinder's
     radius and half length, a sphere's radius), so the grown shape contains the set of points within
@@ -110,11 +113,12 @@ def pack_scene(scene: Scene, allowed: np.ndarray | None = None, n_slots: int = 0
         R[i] = pin.Quaternion(w, x, y, z).normalized().toRotationMatrix()
         p[i] = ob.pos
         if ob.type == "capsule":
-            size[i] = (ob.radius, 0.5 * ob.length + ob.radius, 0.0)
+            size[i] = (shape_size(ob.radius), 0.5 * shape_size(ob.length) + shape_size(ob.radius), 0.0)
         elif ob.type == "mesh":
             centre, half = ob.local_bounds()
             p[i] = np.asarray(ob.pos) + R[i] @ centre
-            size[i] = half + mesh_box_pad(ob)
+            reach = 2.0 * float(np.linalg.norm(np.asarray(ob.vertices, dtype=float), axis=1).max())
+            size[i] = half + MESH_BOX_PAD_M + MESH_BOX_PAD_REL * reach
         else:
             size[i] = ob.mujoco_size()
     _grow(code, size, padding)
@@ -123,13 +127,7 @@ def pack_scene(scene: Scene, allowed: np.ndarray | None = None, n_slots: int = 0
         if allowed.shape != (n_slots, O):
             raise StateDimensionError(f"allowed-contact mask has shape {allowed.shape}, expected {(n_slots, O)}")
         skip[:] = allowed
-    return (code, R, p, size, skip)
-
-
-def mesh_box_pad(ob) -> float:
-    """Growth (m) of the box of a mesh obstacle's vertices: :data:`MESH_BOX_PAD_M` plus :data:`MESH_BOX_PAD_REL`
-    times its largest vertex coordinate (float32 rounding is relative to the coordinate)."""
-    return MESH_BOX_PAD_M + MESH_BOX_PAD_REL * float(np.max(np.abs(np.asarray(ob.vertices, dtype=float))))
+    return Obstacles(code, R, p, size, skip)
 
 
 def _grow(code: np.ndarray, size: np.ndarray, padding: float) -> None:
@@ -137,14 +135,6 @@ def _grow(code: np.ndarray, size: np.ndarray, padding: float) -> None:
     half length, a sphere's radius (the grown shape contains every point within ``padding`` of the shape)."""
     for i, c in enumerate(code.tolist()):
         size[i, : 3 if c == kernel.BOX else 2 if c == kernel.CYLINDER else 1] += padding
-
-
-def held_pairs(robot: Robot, held: list, first_slot: int) -> list[tuple[int, int]]:
-    """Slot pairs of two held objects that MuJoCo collides: carried by links that move relative to each other
-    (two objects on one link, or on links welded together, never move apart, so MuJoCo skips them too)."""
-    joint = [robot.link_joint[robot.links[hg.link_index]] for hg in held]
-    return [(first_slot + h, first_slot + k) for h in range(len(held)) for k in range(h + 1, len(held))
-            if joint[h] != joint[k]]
 
 
 class SphereBroadPhase:
@@ -208,13 +198,12 @@ class SphereBroadPhase:
                 l_c[l] = centre
                 l_r[l] = float((np.linalg.norm(c - centre, axis=1) + r).max())
         moving = np.array([l not in robot.static_links for l in robot.links] + [True] * len(held), dtype=np.bool_)
-        self.spheres_packed = (s_joint, s_c, radii)
-        self.links_packed = (starts, ends, joint.copy(), l_c, l_r, moving)
+        self.spheres_packed = Spheres(s_joint, s_c, radii)
+        self.links_packed = Links(starts, ends, joint.copy(), l_c, l_r, moving)
         index = {l: i for i, l in enumerate(robot.links)}
         pairs = [(index[a], index[b]) for a, b in robot.self_pairs if a in index and b in index]
         for h, hg in enumerate(held):
             pairs += [(L0 + h, l) for l in hg.checked_links if ends[l] > starts[l]]
-        pairs += held_pairs(robot, held, L0)
         self.pairs = np.array(pairs, dtype=np.int64).reshape(-1, 2)
         self.scene_packed = pack_scene(scene, allowed, L, self.padding)
         S = len(radii)
@@ -226,7 +215,7 @@ class SphereBroadPhase:
         self._speed_radii = self._link_speed_radii()
         moving_u8 = moving.astype(np.int64)
         self._ints, self._floats = packed.pack(
-            self.chain, self.spheres_packed, (starts, ends, joint.copy(), l_c, l_r, moving_u8), self.pairs,
+            self.chain, self.spheres_packed, Links(starts, ends, joint.copy(), l_c, l_r, moving_u8), self.pairs,
             self.scene_packed, self._s_slot,
         )
         self._scratch = np.empty(packed.scratch_size(self._ints))
@@ -249,7 +238,6 @@ class SphereBroadPhase:
         v = self.speed_profile(np.ones(self.robot.dof))
         self.reach(q, v)
         self.near_pairs(q, v, 0.01)
-        self.certify(q, q + 0.1, v, 0.0, 1e-9, 4, np.zeros(4), np.zeros(4), 0, np.empty((8, 4)), 0)
         self.calls = self.states = 0
 
     @property
@@ -288,17 +276,16 @@ class SphereBroadPhase:
         """``(L, dof)``: per link and joint, a bound (m) on the distance of the link's spheres from the joint's axis.
 
         Triangle inequality along the chain: the distances between consecutive
-        joint origins (constant for a revolute joint; for a prismatic joint its
-        placement plus its largest travel ``max(|lower|, |upper|)``), plus the
-        largest ``|centre - origin| + radius`` of the link's spheres about the
-        origin of the joint that carries them (constant). Zero where the joint
-        does not move the link; 1 for a prismatic joint (every point moves 1 m per m).
+        joint origins (constant), plus the largest ``|centre - origin| + radius``
+        of the link's spheres about the origin of the joint that carries them
+        (constant too). Zero where the joint does not move the link; 1 for a
+        prismatic joint (every point moves 1 m per m).
         """
-        parent, qidx, jtype, R, p, axis, _, _ = self.chain
-        s_joint, s_c, s_r = self.spheres_packed
-        starts, ends, l_joint = self.links_packed[0], self.links_packed[1], self.links_packed[2]
+        ch, sp, lk = self.chain, self.spheres_packed, self.links_packed
+        parent, qidx, jtype, p = ch.parent, ch.q_index, ch.kind, ch.p
+        s_c, s_r = sp.centre, sp.radius
+        starts, ends, l_joint = lk.start, lk.end, lk.joint
         L, dof = len(starts), self.robot.dof
-        travel = np.maximum(np.abs(self.robot.lower), np.abs(self.robot.upper))
         out = np.zeros((L, dof))
         for l in range(L):
             j = int(l_joint[l])
@@ -307,13 +294,15 @@ class SphereBroadPhase:
             tail = float((np.linalg.norm(s_c[starts[l] : ends[l]], axis=1) + s_r[starts[l] : ends[l]]).max())
             acc, k = tail, j
             while k >= 0:
-                prismatic = jtype[k] == kernel.PRISMATIC
-                out[l, qidx[k]] = 1.0 if prismatic else max(out[l, qidx[k]], acc)
+                out[l, qidx[k]] = 1.0 if jtype[k] == kernel.PRISMATIC else max(out[l, qidx[k]], acc)
                 acc += float(np.linalg.norm(p[k]))  # this joint's origin in its parent's frame
-                if prismatic:  # ... moved along its axis by the joint's travel
-                    acc += float(travel[qidx[k]])
                 k = int(parent[k])
         return out
+
+    def chain_speeds(self, w_abs: np.ndarray) -> np.ndarray:
+        """``(L,)``: per link, the chain bound (m per unit of motion) of its points' speed along any motion whose
+        coordinates are at most ``w_abs`` in absolute value (linear in ``w_abs``)."""
+        return self._speed_radii @ np.asarray(w_abs, dtype=float)
 
     def speed_profile(self, direction: np.ndarray) -> np.ndarray:
         """``(L + dof,)``: per link, a bound (m per unit of motion) of the speed of every point of the link along
@@ -349,26 +338,24 @@ class SphereBroadPhase:
                                              self._scratch, float(threshold), self._geom_link, out)
         return reach, out[:count]
 
-    def certify(
-        self, q0: np.ndarray, q1: np.ndarray, v_link: np.ndarray, floor: float, min_reach: float, max_states: int,
-        known_s: np.ndarray, known_r: np.ndarray, n_known: int, stack: np.ndarray, top: int,
-    ) -> tuple[int, float, int, int]:
-        """Bisection certification of ``q0 -> q1`` on spheres (see :func:`packed.p_certify`):
-        ``(status, s, states, top)``."""
-        self.calls += 1
-        status, s, states, top = packed.p_certify(
-            q0, q1, v_link, self._ints, self._floats, self._scratch, float(floor), float(min_reach), int(max_states),
-            known_s, known_r, int(n_known), stack, int(top),
-        )
-        self.states += states
-        return int(status), float(s), int(states), int(top)
+    def packed_model(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(ints, floats, scratch, slot_links)``: the packed model of the kernels (:func:`packed.unpack`), its
+        scratch buffer, and the link of each geom slot (rows of :meth:`geom_bounds`), for compiled callers."""
+        return self._ints, self._floats, self._scratch, self._geom_link
+
+    @property
+    def slot_frames(self) -> np.ndarray:
+        """``(G,)`` the kernel joint that carries each geom slot (``-1``: the chain's base)."""
+        return self.links_packed.joint[self._geom_link]
 
     def sphere_centres(self, q: np.ndarray) -> np.ndarray:
         """World centres ``(S, 3)`` of the spheres at ``q`` (order of :attr:`sphere_geom`), m."""
-        parent, qidx, jtype, R, p, axis, bR, bp = self.chain
+        ch = self.chain
+        parent, qidx, jtype, R, p, axis = ch.parent, ch.q_index, ch.kind, ch.R, ch.p, ch.axis
+        bR, bp = ch.base_R, ch.base_p
         oR, op = np.empty_like(R), np.empty_like(p)
         kernel.forward_kinematics(np.asarray(q, dtype=float), parent, qidx, jtype, R, p, axis, oR, op)
-        s_joint, s_c, _ = self.spheres_packed
+        s_joint, s_c = self.spheres_packed.joint, self.spheres_packed.centre
         out = np.empty_like(s_c)
         for s in range(len(s_c)):
             j = s_joint[s]
@@ -376,4 +363,4 @@ class SphereBroadPhase:
         return out
 
 
-__all__ = ["MESH_BOX_PAD_M", "MESH_BOX_PAD_REL", "SphereBroadPhase", "held_pairs", "mesh_box_pad", "pack_chain", "pack_scene"]
+__all__ = ["SphereBroadPhase", "pack_chain", "pack_scene"]
