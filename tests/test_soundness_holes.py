@@ -309,8 +309,8 @@ def test_every_collision_model_states_its_gjk_settings():
 
 def test_a_gjk_that_stops_early_never_makes_a_state_valid_at_the_padding():
     """With MuJoCo's GJK cut to 3 iterations (it then over-states distances, by up to centimetres), the checker at a
-    3 mm padding still calls no state valid whose converged distance is below the padding: the separating-plane
-    bound catches the non-convergence and counts it."""
+    3 mm padding still calls no state valid whose converged distance is below the padding (today its exact
+    distances are the compiled GJK's dual lower bound, which states its own bound)."""
     import sys
     from pathlib import Path
 
@@ -350,4 +350,3 @@ def test_a_gjk_that_stops_early_never_makes_a_state_valid_at_the_padding():
             else:
                 b = mid
     assert near > 30 and wrong == 0, (near, wrong)
-    assert ch.distance_gaps > 0

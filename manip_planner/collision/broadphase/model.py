@@ -137,6 +137,14 @@ def _grow(code: np.ndarray, size: np.ndarray, padding: float) -> None:
         size[i, : 3 if c == kernel.BOX else 2 if c == kernel.CYLINDER else 1] += padding
 
 
+def held_pairs(robot: Robot, held: list, first_slot: int) -> list[tuple[int, int]]:
+    """Slot pairs of two held objects that MuJoCo collides: carried by links that move relative to each other
+    (two objects on one link, or on links welded together, never move apart, so MuJoCo skips them too)."""
+    joint = [robot.link_joint[robot.links[hg.link_index]] for hg in held]
+    return [(first_slot + h, first_slot + k) for h in range(len(held)) for k in range(h + 1, len(held))
+            if joint[h] != joint[k]]
+
+
 class SphereBroadPhase:
     """Lower bounds of a robot's clearance among a scene's primitives, from covering spheres.
 
@@ -204,6 +212,7 @@ class SphereBroadPhase:
         pairs = [(index[a], index[b]) for a, b in robot.self_pairs if a in index and b in index]
         for h, hg in enumerate(held):
             pairs += [(L0 + h, l) for l in hg.checked_links if ends[l] > starts[l]]
+        pairs += held_pairs(robot, held, L0)
         self.pairs = np.array(pairs, dtype=np.int64).reshape(-1, 2)
         self.scene_packed = pack_scene(scene, allowed, L, self.padding)
         S = len(radii)
@@ -276,7 +285,8 @@ class SphereBroadPhase:
         """``(L, dof)``: per link and joint, a bound (m) on the distance of the link's spheres from the joint's axis.
 
         Triangle inequality along the chain: the distances between consecutive
-        joint origins (constant), plus the largest ``|centre - origin| + radius``
+        joint origins (constant; for a prismatic joint plus its largest travel
+        ``max(|lower|, |upper|)``), plus the largest ``|centre - origin| + radius``
         of the link's spheres about the origin of the joint that carries them
         (constant too). Zero where the joint does not move the link; 1 for a
         prismatic joint (every point moves 1 m per m).
@@ -286,6 +296,7 @@ class SphereBroadPhase:
         s_c, s_r = sp.centre, sp.radius
         starts, ends, l_joint = lk.start, lk.end, lk.joint
         L, dof = len(starts), self.robot.dof
+        travel = np.maximum(np.abs(self.robot.lower), np.abs(self.robot.upper))
         out = np.zeros((L, dof))
         for l in range(L):
             j = int(l_joint[l])
@@ -294,8 +305,11 @@ class SphereBroadPhase:
             tail = float((np.linalg.norm(s_c[starts[l] : ends[l]], axis=1) + s_r[starts[l] : ends[l]]).max())
             acc, k = tail, j
             while k >= 0:
-                out[l, qidx[k]] = 1.0 if jtype[k] == kernel.PRISMATIC else max(out[l, qidx[k]], acc)
+                prismatic = jtype[k] == kernel.PRISMATIC
+                out[l, qidx[k]] = 1.0 if prismatic else max(out[l, qidx[k]], acc)
                 acc += float(np.linalg.norm(p[k]))  # this joint's origin in its parent's frame
+                if prismatic:  # ... moved along its axis by the joint's travel
+                    acc += float(travel[qidx[k]])
                 k = int(parent[k])
         return out
 
@@ -363,4 +377,4 @@ class SphereBroadPhase:
         return out
 
 
-__all__ = ["SphereBroadPhase", "pack_chain", "pack_scene"]
+__all__ = ["SphereBroadPhase", "held_pairs", "pack_chain", "pack_scene"]
