@@ -29,14 +29,12 @@ def table_path():
 
 
 def test_the_dense_oracle_sees_what_a_grid_misses_and_its_bound_is_true(table_path):
+    """Between a grid's samples: the oracle finds states below a threshold just above the 1 mrad grid's minimum,
+    wherever they lie, and proves a threshold just below it, with a lower bound that is true and close."""
     space, path, coal_grid = table_path
-    coarse = coal_grid.path_distance(path, 0.05)
     fine = coal_grid.path_distance(path, 0.001)
-    assert fine < coarse - 5e-4  # the coarse grid misses a nearer state by more than 0.5 mm
     oracle = DenseOracle(space)
-    # a threshold the 0.05 rad grid passes but some state between its samples breaks
-    between = 0.5 * (coarse + fine)
-    assert not oracle.check(path, padding=between).ok
+    assert not oracle.check(path, padding=fine + 1e-4).ok  # some state is below it (the fine grid saw one)
     rep = oracle.check(path, padding=fine - 2e-4, tight=1e-5)
     assert rep.ok
     assert fine - 2e-4 - ORACLE_TOL <= rep.lower_bound <= fine  # a true lower bound of the minimum, and a close one

@@ -321,8 +321,8 @@ def test_the_benchmark_measures_exact_and_playback_clearance(table):
     assert abs(m["clearance_exact_final"] - oracle.path_distance(r.path, grid)) < ORACLE_TOL
     assert m["clearance_exact_final"] >= space.padding - ORACLE_TOL
     # the sampled figure is an upper bound of the path's minimum; the dense oracle's is a proven lower one, close
-    fine = oracle.path_distance(r.path, 0.001)
-    assert space.padding - ORACLE_TOL <= m["clearance_lower_bound_final"] <= fine <= m["clearance_exact_final"]
+    fine = oracle.path_distance(r.path, 0.001)  # the two grids are not nested: either may find the nearer state
+    assert space.padding - ORACLE_TOL <= m["clearance_lower_bound_final"] <= min(fine, m["clearance_exact_final"])
     assert fine - m["clearance_lower_bound_final"] < 6e-4
     assert m["playback_contact_steps"] == 0 and 0 < m["playback_clearance"] < 0.3
     assert m["trajectory_clearance_1khz"] >= space.padding - ORACLE_TOL  # the executed trajectory, at 1 kHz
