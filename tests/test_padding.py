@@ -15,6 +15,7 @@ from manip_planner.collision.arm_checker import COLLIDES, PROVEN, UNPROVEN, ArmV
 from manip_planner.errors import InvalidParameterError, InvalidStateError, SceneFileError
 from manip_planner.query.departure import DEPARTURE_SLACK, MAX_DEPARTURE
 from manip_planner.query.result import Status
+from manip_planner.query.solve import VERIFY_RESOLUTION_FACTOR
 from manip_planner.robot.loader import load_description, load_robot
 from manip_planner.scene.scene import load_mbm_problem
 from manip_planner.spaces.arm import ArmSpace
@@ -252,24 +253,32 @@ def test_playback_of_the_mbm_dev_split_touches_nothing(dev_runs):
         assert out.playback.obstacle_contacts == 0, (prob.name, out.playback.contacts)
 
 
+def test_no_dev_path_falls_back_from_a_failed_verification(dev_runs):
+    """Every path is certified, so a stage whose path fails the fine re-check is a soundness failure of the
+    certifier: on the dev split it must never happen (the result's field, not only its message)."""
+    fallbacks = [(p.name, o.result.verification_fallbacks) for p, _, o in dev_runs
+                 if o is not None and o.result.verification_fallbacks]
+    assert fallbacks == []
+
+
 def test_dev_paths_keep_the_padding_by_the_oracle(dev_runs):
-    """Every solved dev path, outside its departures, keeps the default padding by coal's distances
-    (states 0.02 rad apart), and its departures never touch."""
-    checked = 0
+    """Every solved dev path keeps the default padding at every state, by the dense oracle (coal's distances and a
+    Lipschitz bound between samples), and its departures keep theirs (``max(0, d - 1 mm)``, ``d`` coal's distance
+    at the start or goal they leave); not just at states 0.02 rad apart."""
+    from manip_planner.testing.dense import DenseOracle, departure_paddings
+
+    checked = departures = 0
     for prob, space, out in dev_runs:
         if out is None or not out.result.solved:
             continue
         r = out.result
-        if not r.solved:
-            continue
-        oracle = CoalDistance(PANDA, space.scene)
-        lo = 1 if not space.is_valid(r.path[0]) else 0
-        hi = len(r.path) - (1 if not space.is_valid(r.path[-1]) else 0)
-        assert oracle.path_distance(r.path[lo:hi], 0.02) >= DEFAULT_PADDING - ORACLE_TOL, prob.name
-        if lo or hi < len(r.path):
-            assert oracle.path_distance(r.path, 0.01) > 0, prob.name
+        oracle = DenseOracle(space)
+        floors = departure_paddings(space, oracle, r.path, DEPARTURE_SLACK)
+        rep = oracle.check(r.path, segment_padding=floors)
+        assert rep.ok, (prob.name, rep.violation)
         checked += 1
-    assert checked >= 60
+        departures += len(floors)
+    assert checked >= 60 and departures > 0, (checked, departures)
 
 
 # ------------------------------------------------------------------ batch queries
@@ -311,12 +320,19 @@ def test_the_benchmark_measures_exact_and_playback_clearance(table):
     space = ArmSpace(PANDA, prob.scene)
     r = solve(space, np.array(prob.start), np.array(prob.goal), seed=0)
     m = path_and_playback_clearance(space, r.path)
-    # the same grid (waypoints and states space.resolution apart) by coal: the same distance
-    assert abs(m["clearance_exact_final"] - oracle.path_distance(r.path, space.resolution)) < ORACLE_TOL
+    # the same grid (waypoints and states space.resolution / 4 apart, the verification grid) by coal: the same
+    # distance (this test compared it with coal on a 4x coarser grid, and read 4.43 mm against 5.15 mm)
+    grid = space.resolution * VERIFY_RESOLUTION_FACTOR
+    assert abs(m["clearance_exact_final"] - oracle.path_distance(r.path, grid)) < ORACLE_TOL
     assert m["clearance_exact_final"] >= space.padding - ORACLE_TOL
+    # the sampled figure is an upper bound of the path's minimum; the dense oracle's is a proven lower one, close
+    fine = oracle.path_distance(r.path, 0.001)  # the two grids are not nested: either may find the nearer state
+    assert space.padding - ORACLE_TOL <= m["clearance_lower_bound_final"] <= min(fine, m["clearance_exact_final"])
+    assert fine - m["clearance_lower_bound_final"] < 6e-4
     assert m["playback_contact_steps"] == 0 and 0 < m["playback_clearance"] < 0.3
     assert m["trajectory_clearance_1khz"] >= space.padding - ORACLE_TOL  # the executed trajectory, at 1 kHz
-    assert "median exact clearance (mm)" in table_header() and "playbacks touching" in table_header()
+    assert "median sampled clearance (mm, upper bound)" in table_header() and "playbacks touching" in table_header()
+    assert "median clearance lower bound (mm)" in table_header()
     assert "median s/rad" in table_header() and "trajectory clearance bound (mm)" in table_header()
 
 

@@ -15,6 +15,7 @@ space), never from what a planner says about itself:
 
 from __future__ import annotations
 
+import math
 import weakref
 from collections.abc import Callable
 from typing import TYPE_CHECKING, TypeVar
@@ -62,9 +63,11 @@ REQUIRED_KEYS = (
 
 #: Arm clearance is measured up to this distance (m); farther counts as this.
 ARM_CLEARANCE_CAP_M = 0.3
+#: The proven clearance lower bound is refined to within this of the smallest sampled distance (m).
+LOWER_BOUND_TIGHT_M = 5e-4
 
-_FK: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
-_PROXIMITY: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+_FK: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+_PROXIMITY: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 def end_effector_positions(space: PlanningSpace, states: np.ndarray) -> np.ndarray | None:
@@ -136,13 +139,17 @@ def path_and_playback_clearance(space: PlanningSpace, path: np.ndarray | None,
     :data:`ARM_CLEARANCE_CAP_M`), and the playback's steps with a robot-obstacle contact; ``{}`` for other
     spaces or no path.
 
-    The path's clearance is :func:`manip_planner.testing.path_clearance` (``mj_geomDistance`` of every
-    moving-link / obstacle pair at the waypoints and at states ``space.resolution`` apart). ``trajectory``
-    is the one :func:`manip_planner.plan` would execute (the bench's trajectory stage,
+    The path's sampled clearance is :func:`manip_planner.testing.path_clearance` (``mj_geomDistance`` of every
+    moving-link / obstacle pair at the waypoints and at states ``space.resolution / 4`` apart, the verification
+    grid): an upper bound of the path's minimum. ``clearance_lower_bound_final`` is a proven lower bound of it, by
+    the dense oracle (:class:`manip_planner.testing.dense.DenseOracle`: coal distances and a Lipschitz bound
+    between samples, refined to within :data:`LOWER_BOUND_TIGHT_M` of the smallest sampled distance).
+    ``trajectory`` is the one :func:`manip_planner.plan` would execute (the bench's trajectory stage,
     :func:`manip_planner.bench.tasks.time_parameterizer`; run here when not given); its clearance is taken
     at its 1 kHz samples (``trajectory_clearance_1khz``), and it is played with :class:`PDPlayback`, whose
     clearance is taken at every 4th 2 ms step (joined by states ``space.resolution`` apart).
-    Keys: ``clearance_exact_final``, ``trajectory_clearance_1khz``, ``playback_contact_steps``, ``playback_clearance``.
+    Keys: ``clearance_exact_final``, ``clearance_lower_bound_final``, ``trajectory_clearance_1khz``,
+    ``playback_contact_steps``, ``playback_clearance``.
     """
     from manip_planner.spaces.arm import ArmSpace
 
@@ -156,6 +163,7 @@ def path_and_playback_clearance(space: PlanningSpace, path: np.ndarray | None,
     cap = ARM_CLEARANCE_CAP_M
     out: dict[str, object] = {"clearance_exact_final": min(path_clearance(space, path, cap).distance, cap)}
     path = np.asarray(path, dtype=float)
+    out["clearance_lower_bound_final"] = clearance_lower_bound(space, path)
     try:
         if trajectory is None:
             stage = time_parameterizer(space)
@@ -171,6 +179,23 @@ def path_and_playback_clearance(space: PlanningSpace, path: np.ndarray | None,
     out["playback_contact_steps"] = int(report.obstacle_contacts)
     out["playback_clearance"] = min(path_clearance(space, report.positions[::4], cap).distance, cap)
     return out
+
+
+def clearance_lower_bound(space: PlanningSpace, path: np.ndarray) -> float | None:
+    """A proven lower bound (m, at most :data:`ARM_CLEARANCE_CAP_M`) of the smallest distance between the moving
+    links (and held objects) and the obstacles along ``path``, allowed contacts aside; ``None`` when the dense
+    oracle cannot model the space (not a URDF robot)."""
+    from manip_planner.errors import ManipPlannerError
+    from manip_planner.testing.dense import DenseOracle
+
+    try:
+        oracle = DenseOracle(space, padding=0.0)
+    except ManipPlannerError:
+        return None
+    rep = oracle.check(path, padding=-math.inf, tight=LOWER_BOUND_TIGHT_M)
+    if not rep.ok:  # a self pair the oracle could not prove apart: no bound is claimed
+        return None
+    return float(min(rep.lower_bound, ARM_CLEARANCE_CAP_M))
 
 
 def _departure_space(space: _Space, path: np.ndarray | None) -> _Space:
@@ -219,7 +244,12 @@ def independent_check(
         bad = np.array([i for i, q in enumerate(states) if not space.is_valid(q)][:1], dtype=int)
     if bad.size:
         i = int(bad[0])
-        return False, f"state {i} of {len(states)} in collision: {np.round(states[i], 4).tolist()}", len(states), resolution
+        return (
+            False,
+            f"state {i} of {len(states)} in collision: {np.round(states[i], 4).tolist()}",
+            len(states),
+            resolution,
+        )
     return True, "", len(states), resolution
 
 
@@ -324,5 +354,6 @@ __all__ = [
     "evaluate",
     "independent_check",
     "min_clearance",
+    "clearance_lower_bound",
     "path_and_playback_clearance",
 ]

@@ -25,6 +25,33 @@ from manip_planner.bench.records import (
 )
 
 
+def planner_by_spec(names: Sequence[str], wanted: str) -> str | None:
+    """The one planner of ``names`` (record labels) whose spec matches ``wanted``: the same label, else the same
+    kind and OMPL validator (default ``ompl``) with every setting ``wanted`` gives (``ompl-rrtconnect`` finds
+    ``ompl-rrtconnect(range=0.6)``); ``None`` when none or more than one does."""
+    if wanted in names:
+        return wanted
+    from manip_planner.errors import ManipPlannerError
+    from manip_planner.planners.spec import parse_planner
+
+    try:
+        want = parse_planner(wanted)
+    except ManipPlannerError:
+        return None
+    given = dict(want.settings)
+    found = []
+    for n in names:
+        try:
+            spec = parse_planner(n)
+        except ManipPlannerError:
+            continue
+        have = dict(spec.settings)
+        if (spec.kind == want.kind and have.get("validator", "ompl") == given.get("validator", "ompl")
+                and all(have.get(k) == v for k, v in given.items() if k != "validator")):
+            found.append(n)
+    return found[0] if len(found) == 1 else None
+
+
 def median(xs: Iterable[float | None]) -> float | None:
     v = [x for x in (num(x) for x in xs) if x is not None]
     return statistics.median(v) if v else None
@@ -62,10 +89,13 @@ def summarize(records: Sequence[dict]) -> dict[tuple[str, str], dict[str, object
             "runs_invalid_problem": len(rs) - n,
             "success": len(ok) / n if n else None,
             "success_verify_grid": sum(bool(r.get("solved")) and r.get("valid_verify_grid") is True for r in valid) / n
-            if n else None,
+            if n
+            else None,
             "claimed": sum(bool(r.get("solved")) for r in valid) / n if n else None,
-            "invalid_paths": sum(bool(r.get("solved")) and (r.get("valid_independent") is False
-                                                            or r.get("valid_verify_grid") is False) for r in valid),
+            "invalid_paths": sum(
+                bool(r.get("solved")) and (r.get("valid_independent") is False or r.get("valid_verify_grid") is False)
+                for r in valid
+            ),
             "crashes": sum(r.get("status") == "crash" for r in valid),
             "overruns": sum(r.get("status") == "overrun" for r in valid),
             "time_median": median(run_time(r) for r in valid),
@@ -79,22 +109,34 @@ def summarize(records: Sequence[dict]) -> dict[tuple[str, str], dict[str, object
             "smoothness_final_median": median(r.get("smoothness_final") for r in ok),
             "clearance_median": median(r.get("clearance_min_final") for r in ok),
             "clearance_exact_median": median(r.get("clearance_exact_final") for r in ok),
+            "clearance_lower_bound_median": median(r.get("clearance_lower_bound_final") for r in ok),
             "playback_touching": sum((r.get("playback_contact_steps") or 0) > 0 for r in ok),
-            "playback_clearance_min": min((r["playback_clearance"] for r in ok if r.get("playback_clearance") is not None),
-                                          default=None),
+            # runs whose certified path failed solve's fine re-check (a soundness failure; None: not recorded)
+            "verification_fallbacks": (
+                sum(bool(r.get("verification_fallbacks")) for r in rs)
+                if any("verification_fallbacks" in r for r in rs)
+                else None
+            ),
+            "playback_clearance_min": min(
+                (r["playback_clearance"] for r in ok if r.get("playback_clearance") is not None), default=None
+            ),
             "checks_median": median(r.get("state_checks") for r in valid if r.get("state_checks") is not None),
             "tree_nodes_median": median(r.get("tree_nodes") for r in valid if r.get("tree_nodes") is not None),
             "time_param_median": median(r.get("time_param_s") for r in ok),
             "time_param_p95": percentile((r.get("time_param_s") for r in ok if r.get("time_param_s") is not None), 95),
             "trajectory_check_median": median(r.get("trajectory_check_s") for r in ok),
             "trajectory_s_per_rad_median": median(r.get("trajectory_s_per_rad") for r in ok),
-            "trajectory_s_per_rad_max": max((r["trajectory_s_per_rad"] for r in ok
-                                             if r.get("trajectory_s_per_rad") is not None), default=None),
+            "trajectory_s_per_rad_max": max(
+                (r["trajectory_s_per_rad"] for r in ok if r.get("trajectory_s_per_rad") is not None), default=None
+            ),
             "trajectory_unproven": sum(r.get("trajectory_proven") is False for r in ok),
-            "trajectory_clearance_bound_min": min((r["trajectory_clearance_bound_m"] for r in ok
-                                                   if r.get("trajectory_proven") is True), default=None),
-            "trajectory_clearance_1khz_min": min((r["trajectory_clearance_1khz"] for r in ok
-                                                  if r.get("trajectory_clearance_1khz") is not None), default=None),
+            "trajectory_clearance_bound_min": min(
+                (r["trajectory_clearance_bound_m"] for r in ok if r.get("trajectory_proven") is True), default=None
+            ),
+            "trajectory_clearance_1khz_min": min(
+                (r["trajectory_clearance_1khz"] for r in ok if r.get("trajectory_clearance_1khz") is not None),
+                default=None,
+            ),
         }
     return out
 
@@ -147,7 +189,10 @@ def ratios(records: Sequence[dict], summary: dict, scene: str = ALL, improved: s
     Time medians are over all runs on valid problems (as in the tables); length and
     post-processing medians over the runs both planners succeeded on.
     """
-    planners = set(planners_in(records))
+    names = planners_in(records)
+    planners = set(names)
+    ompl_raw, ompl_simplified, ompl_ours = (planner_by_spec(names, p) or p
+                                            for p in (OMPL_RAW, OMPL_SIMPLIFIED, OMPL_OURS))
     out = []
 
     def t(p: str, q: str):
@@ -163,20 +208,25 @@ def ratios(records: Sequence[dict], summary: dict, scene: str = ALL, improved: s
                     _paired(records, improved, baseline, "time", scene)))
         out.append((f"final length {improved} / {baseline}", c(improved, baseline, "length_final"),
                     _paired(records, improved, baseline, "length_final", scene)))
-    if {improved, OMPL_RAW} <= planners:
-        out.append((f"time {improved} (all stages) / {OMPL_RAW} (plan only)", t(improved, OMPL_RAW),
-                    _paired(records, improved, OMPL_RAW, "time", scene)))
-    if {improved, OMPL_SIMPLIFIED} <= planners:
-        out.append((f"time {improved} / {OMPL_SIMPLIFIED}", t(improved, OMPL_SIMPLIFIED),
-                    _paired(records, improved, OMPL_SIMPLIFIED, "time", scene)))
-        out.append((f"final length {improved} / {OMPL_SIMPLIFIED}", c(improved, OMPL_SIMPLIFIED, "length_final"),
-                    _paired(records, improved, OMPL_SIMPLIFIED, "length_final", scene)))
-    if {OMPL_OURS, OMPL_SIMPLIFIED} <= planners:
-        out.append(("post-processing time, ours / OMPL simplifier (same raw paths)", c(OMPL_OURS, OMPL_SIMPLIFIED, "post"),
-                    _paired(records, OMPL_OURS, OMPL_SIMPLIFIED, "post", scene)))
+    if {improved, ompl_raw} <= planners:
+        out.append((f"time {improved} (all stages) / {ompl_raw} (plan only)", t(improved, ompl_raw),
+                    _paired(records, improved, ompl_raw, "time", scene)))
+    if {improved, ompl_simplified} <= planners:
+        out.append((f"time {improved} / {ompl_simplified}", t(improved, ompl_simplified),
+                    _paired(records, improved, ompl_simplified, "time", scene)))
+        out.append((f"final length {improved} / {ompl_simplified}", c(improved, ompl_simplified, "length_final"),
+                    _paired(records, improved, ompl_simplified, "length_final", scene)))
+    if {ompl_ours, ompl_simplified} <= planners:
+        out.append(
+            (
+                "post-processing time, ours / OMPL simplifier (same raw paths)",
+                c(ompl_ours, ompl_simplified, "post"),
+                _paired(records, ompl_ours, ompl_simplified, "post", scene),
+            )
+        )
         out.append(("final length, ours / OMPL simplifier (same raw paths)",
-                    c(OMPL_OURS, OMPL_SIMPLIFIED, "length_final"),
-                    _paired(records, OMPL_OURS, OMPL_SIMPLIFIED, "length_final", scene)))
+                    c(ompl_ours, ompl_simplified, "length_final"),
+                    _paired(records, ompl_ours, ompl_simplified, "length_final", scene)))
     return out
 
 
@@ -188,18 +238,21 @@ def targets(records: Sequence[dict], summary: dict, meta: dict | None = None, im
         return None if v is None else v.get(k)
 
     out: list[tuple[str, str, bool | None]] = []
+    names = planners_in(records)
+    ompl_raw = planner_by_spec(names, OMPL_RAW) or OMPL_RAW
+    ompl_simplified = planner_by_spec(names, OMPL_SIMPLIFIED) or OMPL_SIMPLIFIED
     limit = records[0].get("time_limit_s") if records else None
     sr, sg, sc = s(improved, "success"), s(improved, "success_verify_grid"), s(improved, "claimed")
     out.append((f"{improved} solves >= 99% of valid problems within {limit:g} s" if limit else "success >= 99%",
                 "n/a" if sr is None else
                 f"{100 * sr:.1f}% with paths valid at the 0.1x check ({pct(sg)} at 0.25x; {pct(sc)} claimed)",
                 None if sr is None else sr >= 0.99))
-    a, b = s(improved, "time_median"), s(OMPL_RAW, "time_median")
-    out.append((f"median total time of {improved} <= median time of {OMPL_RAW} (no simplification)",
+    a, b = s(improved, "time_median"), s(ompl_raw, "time_median")
+    out.append((f"median total time of {improved} <= median time of {ompl_raw} (no simplification)",
                 "n/a" if a is None or b is None else f"{1e3 * a:.1f} ms vs {1e3 * b:.1f} ms (ratio {a / b:.2f})",
                 None if a is None or b is None else a <= b))
-    a, b, n = common_medians(records, improved, OMPL_SIMPLIFIED, "length_final")
-    out.append((f"median final length of {improved} >= 10% shorter than {OMPL_SIMPLIFIED}",
+    a, b, n = common_medians(records, improved, ompl_simplified, "length_final")
+    out.append((f"median final length of {improved} >= 10% shorter than {ompl_simplified}",
                 "n/a" if a is None or b is None else
                 f"{a:.3f} vs {b:.3f} on the {n} runs both solved validly ({100 * (1 - a / b):+.1f}% shorter)",
                 None if a is None or b is None else a <= 0.9 * b))
@@ -215,9 +268,13 @@ def targets(records: Sequence[dict], summary: dict, meta: dict | None = None, im
         k = len(meta.get("planners", []))
         wall = float(meta["wall_time_s"])
         size_ok = n >= 700 and k >= 3
-        out.append((f"a run of 700 problems x 1 seed x 3 planners takes < 15 min on 2 cores",
-                    f"this run: {n} problem-seeds x {k} planners on {meta.get('workers')} workers in {wall / 60:.1f} min",
-                    (wall < 900) if size_ok else None))
+        out.append(
+            (
+                "a run of 700 problems x 1 seed x 3 planners takes < 15 min on 2 cores",
+                f"this run: {n} problem-seeds x {k} planners on {meta.get('workers')} workers in {wall / 60:.1f} min",
+                (wall < 900) if size_ok else None,
+            )
+        )
     return out
 
 
@@ -241,4 +298,15 @@ def roles_in(records: Sequence[dict], roles: Sequence[tuple[str, str]] | None = 
     return out
 
 
-__all__ = ["common_medians", "mean", "median", "pct", "percentile", "ratios", "roles_in", "summarize", "targets"]
+__all__ = [
+    "common_medians",
+    "mean",
+    "median",
+    "pct",
+    "percentile",
+    "planner_by_spec",
+    "ratios",
+    "roles_in",
+    "summarize",
+    "targets",
+]

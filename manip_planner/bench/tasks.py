@@ -39,7 +39,7 @@ from manip_planner.bench.trajectory_stage import time_parameterizer
 from manip_planner.errors import InvalidStateError
 from manip_planner.planners.spec import PlannerSpec
 from manip_planner.query.goals import PoseGoal
-from manip_planner.spaces.base import PlanningSpace
+from manip_planner.spaces.base import PaddedSpace, PlanningSpace
 
 #: Worlds a process keeps.
 WORLD_CACHE_SIZE = 2
@@ -174,7 +174,10 @@ def run_task(task: BenchTask) -> list[dict]:
                 rec["problem_valid"] = False
             records.append(rec)
         return records
-    free = space.with_padding(0.0) if hasattr(space, "with_padding") else space  # a start within the padding departs
+    padding = task.group[0].number("padding")  # a group shares its settings
+    if padding is not None and isinstance(space, PaddedSpace):
+        space = space.with_padding(padding)
+    free = space.with_padding(0.0) if isinstance(space, PaddedSpace) else space  # a start within the padding departs
     valid = bool(free.is_valid(start) and free.is_valid(goal))
     tp = time_parameterizer(space) if task.time_param else None
     pose_goal = pose_goal_of(space, goal) if task.goals == "pose" else None

@@ -53,6 +53,27 @@ _STATUSES = tuple(CertifyStatus)  # by value: a tuple lookup is cheaper than Cer
 MAX_EXACT = 160
 
 
+#: Speed (m per unit of motion) given to links that do not move along a scoped motion
+#: (see :func:`_still_links_watched`).
+STILL_LINK_SPEED = 1e-12
+
+
+def _still_links_watched(broad: SphereBroadPhase, v_link: np.ndarray) -> np.ndarray:
+    """``v_link`` with every moving link (or held object) whose chain speed along the motion is 0 given
+    :data:`STILL_LINK_SPEED`: the kernels skip a link of zero speed, which holds only from a start valid with the
+    same allowed pairs, and a piece of a scoped motion may start valid only under its neighbour's looser set. At
+    a tiny speed the link's pairs are bounded at every state the bisection visits (touching ones exactly), at a
+    reach so long that they cost no extra states."""
+    moving = np.asarray(broad.links_packed.moving, dtype=bool)
+    L = len(moving)
+    still = moving & (v_link[:L] <= 0.0)
+    if not still.any():
+        return v_link
+    out = np.array(v_link, dtype=float)
+    out[:L][still] = STILL_LINK_SPEED
+    return out
+
+
 class MotionCertifier:
     """Proves straight arm motions free; owns its scratch buffers (one per thread, like its checker).
 
@@ -93,6 +114,7 @@ class MotionCertifier:
             return self.piece(q0, q1, v_link, min_reach, max_states, max_exact, self.broad_for(()))[0]
         d = q1 - q0
         used = 0
+        v_link = _still_links_watched(self.broad_for(()), v_link)
         for t0, t1, key in self.rules.pieces(q0, q1, SCOPE_SHRINK):
             a = q0 if t0 == 0.0 else q0 + t0 * d
             b = q1 if t1 == 1.0 else q0 + t1 * d

@@ -40,10 +40,11 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from manip_planner.collision.contacts import default_touch
+from manip_planner.collision.distance_bound import set_ccd
 from manip_planner.errors import check_positive
 from manip_planner.robot.loader import Robot
 from manip_planner.scene.scene import Scene
-from manip_planner.collision.contacts import default_touch
 
 _GEOM_TYPES = {
     "box": mujoco.mjtGeom.mjGEOM_BOX,
@@ -61,7 +62,7 @@ def obstacle_geom_name(i: int) -> str:
     return f"obstacle:{i}"
 
 
-def add_obstacles(spec: "mujoco.MjSpec", scene: Scene, margin: float = 0.0, rgba=(0.6, 0.6, 0.65, 1.0)) -> None:
+def add_obstacles(spec: mujoco.MjSpec, scene: Scene, margin: float = 0.0, rgba=(0.6, 0.6, 0.65, 1.0)) -> None:
     """Add the scene's obstacles to ``spec``'s world body (``contype 0, conaffinity 1``, given margin in m)."""
     for i, ob in enumerate(scene.obstacles):
         g = spec.worldbody.add_geom()
@@ -95,7 +96,7 @@ def build_spec(
     obstacle_margin: float = 0.0,
     self_collision: bool = True,
     robot_links: tuple[str, ...] | None = None,
-) -> "mujoco.MjSpec":
+) -> mujoco.MjSpec:
     """The spec of ``robot`` among ``scene``'s obstacles, with collision filtering set up.
 
     Args:
@@ -129,7 +130,7 @@ def held_geom_name(i: int) -> str:
     return f"held:{i}"
 
 
-def add_held(spec: "mujoco.MjSpec", robot: Robot, scene: Scene, self_collision: bool = True,
+def add_held(spec: mujoco.MjSpec, robot: Robot, scene: Scene, self_collision: bool = True,
              rgba=(0.85, 0.55, 0.2, 1.0)) -> None:
     """Add ``scene.held`` to ``spec``: one body welded to each carrying link, excluded from the links it may touch."""
     for i, h in enumerate(getattr(scene, "held", ())):
@@ -176,11 +177,11 @@ class Contact:
 class GeomIndex:
     """Per-geom lookups shared by the checker and the proximity model."""
 
-    def __init__(self, robot: Robot, scene: Scene, model: "mujoco.MjModel") -> None:
+    def __init__(self, robot: Robot, scene: Scene, model: mujoco.MjModel) -> None:
         self.link_index = np.full(model.ngeom, -1, dtype=np.int64)
         self.obstacle_index = np.full(model.ngeom, -1, dtype=np.int64)
         self.held_index = np.full(model.ngeom, -1, dtype=np.int64)
-        link_pos = {l: i for i, l in enumerate(robot.links)}
+        link_pos = {name: i for i, name in enumerate(robot.links)}
         held = getattr(scene, "held", ())
         #: per geom: its collision slot (link index, or L + held index; -1 for obstacles) and the link carrying it
         self.slot_index = np.full(model.ngeom, -1, dtype=np.int64)
@@ -220,7 +221,7 @@ class GeomIndex:
         return self.robot.links[int(self.link_index[g])]
 
 
-def qpos_addresses(robot: Robot, model: "mujoco.MjModel") -> np.ndarray:
+def qpos_addresses(robot: Robot, model: mujoco.MjModel) -> np.ndarray:
     """``qpos`` address of each arm joint in ``model`` (state order)."""
     return np.array([model.jnt_qposadr[model.joint(n).id] for n in robot.joint_names], dtype=np.int64)
 
@@ -248,6 +249,7 @@ class CollisionChecker:
         self.robot, self.scene = robot, scene
         self.spec = build_spec(robot, scene, obstacle_margin=0.0, self_collision=self_collision)
         self.model = self.spec.compile()
+        set_ccd(self.model)
         self.data = mujoco.MjData(self.model)
         self.index = GeomIndex(robot, scene, self.model)
         adr = qpos_addresses(robot, self.model)
@@ -260,7 +262,9 @@ class CollisionChecker:
     def _static_contacts(self) -> tuple[Contact, ...]:
         m, d = self.model, self.data
         mujoco.mj_kinematics(m, d)
-        static_geoms = [g for g in range(m.ngeom) if self.index.link_index[g] >= 0 and m.body_weldid[m.geom_bodyid[g]] == 0]
+        static_geoms = [
+            g for g in range(m.ngeom) if self.index.link_index[g] >= 0 and m.body_weldid[m.geom_bodyid[g]] == 0
+        ]
         obstacles = np.flatnonzero(self.index.obstacle_index >= 0)
         out = []
         fromto = np.zeros(6)
@@ -365,6 +369,7 @@ class ProximityModel:
         self.links = tuple(robot.moving_links if links is None else links)
         spec = build_spec(robot, scene, obstacle_margin=radius, self_collision=False, robot_links=self.links)
         self.model = spec.compile()
+        set_ccd(self.model)
         self.data = mujoco.MjData(self.model)
         self.index = GeomIndex(robot, scene, self.model)
         self._qpos = self.data.qpos

@@ -22,6 +22,8 @@ key                planners                               meaning
 ``postprocess``    apf-rrt-connect, rrt-connect           ``true``: shortening + smoothing (default)
 ``range``          OMPL variants                          OMPL RRTConnect's range, space units
 ``validator``      OMPL variants                          ``ompl`` (its own) or ``ours``
+``padding``        OMPL variants                          the benchmark plans and checks the run at this
+                                                          padding (m) instead of the robot's (0 allowed)
 =================  =====================================  ==========================================
 
 Old spelling: ``step_size`` is read as ``step`` (suite files written before the keys were unified
@@ -50,18 +52,20 @@ SETTINGS: dict[str, dict[str, type]] = {
     "apf-rrt-connect": {"step": float, "C": float, "K": float, "R": float, "attraction": str, "goal_weight": float,
                         "postprocess": bool},
     "rrt-connect": {"step": float, "postprocess": bool},
-    **{v: {"range": float, "validator": str} for v in OMPL_VARIANTS},
+    **{v: {"range": float, "validator": str, "padding": float} for v in OMPL_VARIANTS},
 }
+#: Largest ``padding`` setting, m (the checker's own limit).
+MAX_PADDING_M = 0.2
 #: Old spellings of setting keys, and their canonical key.
 OLD_SPELLINGS = {"step_size": "step"}
 #: Settings that may be zero.
-ZERO_ALLOWED = ("K", "goal_weight")
+ZERO_ALLOWED = ("K", "goal_weight", "padding")
 #: Largest value of each numeric setting (the smallest is > 0, or >= 0 for :data:`ZERO_ALLOWED`), and the
 #: smallest step: a step is a joint-space distance (rad), and beyond about pi every step crosses the whole space;
 #: below 1e-3 rad the trees grow by too little to finish. Suites check the same ranges.
 SETTING_BOUNDS: dict[str, tuple[float, float]] = {
     "step": (1e-3, 3.2), "range": (1e-3, 3.2), "goal_weight": (0.0, 1e3), "C": (0.0, 1e6), "K": (0.0, 1e6),
-    "R": (0.0, 1e6),
+    "R": (0.0, 1e6), "padding": (0.0, MAX_PADDING_M),
 }
 #: Values of an OMPL variant's ``validator``: OMPL's own discrete motion validator, or our planners'
 #: motion-validator object (the same instance, wrapped as an ``ompl.base.MotionValidator``).

@@ -9,8 +9,9 @@ start (or goal) is joined to a nearby *exit* state that keeps the padding by a s
   ``INVALID_GOAL``, with the contacts named);
 * the exit keeps the padding, and lies at most :data:`MAX_DEPARTURE` rad (joint-space distance) away;
 * the departure is certified free with the padding ``max(0, d - DEPARTURE_SLACK)``, where ``d`` is the
-  state's exact distance to the nearest obstacle (a lower bound from compiled GJK less the checker's tolerance): along it the
-  robot never comes more than :data:`DEPARTURE_SLACK` nearer any obstacle than it started, and never touches one;
+  state's exact distance to the nearest obstacle (a lower bound from compiled GJK less the checker's
+  tolerance): along it the robot never comes more than :data:`DEPARTURE_SLACK` nearer any obstacle than it
+  started, and never touches one;
 * the shortest such exit is taken among :data:`LENGTHS` along the potential field's repulsion and along
   :data:`DIRECTIONS` directions drawn from the query's generator.
 
@@ -24,13 +25,13 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
-from manip_planner.query.budget import DEFAULT_TIME_LIMIT_S, Budget
 from manip_planner.errors import check_real_coordinates
+from manip_planner.query.budget import DEFAULT_TIME_LIMIT_S, Budget
 from manip_planner.query.goals import GoalSet, JointGoal, PoseGoal, PositionGoal
 from manip_planner.query.result import PlanResult, Status
 from manip_planner.spaces.base import NamedConfigurations
@@ -152,10 +153,13 @@ def solve_departing(
             status = Status.INVALID_START if k == 0 else Status.INVALID_GOAL
             name = planner if isinstance(planner, str) else getattr(planner, "name", str(planner))
             return PlanResult(
-                status, name, q_start if q_start is not None else np.full(space.dof, np.nan),
+                status,
+                name,
+                q_start if q_start is not None else np.full(space.dof, np.nan),
                 q_goal if q_goal is not None else np.full(space.dof, np.nan),
                 message=f"{what} is within the padding ({space.explain(q)}) and no state keeping it was found "
-                f"within {MAX_DEPARTURE} rad along a motion certified at {1000 * max(0.0, obstacle_distance(space, q) - DEPARTURE_SLACK):.2f} mm",
+                f"within {MAX_DEPARTURE} rad along a motion certified at "
+                f"{1000 * max(0.0, obstacle_distance(space, q) - DEPARTURE_SLACK):.2f} mm",
             )
         departures[k] = dep
     spent = time.perf_counter() - t0
@@ -175,7 +179,9 @@ def _joined(space, inner: PlanResult, departures, q_start, q_goal, spent: float,
     ds, dg = departures
 
     def join(path: np.ndarray) -> np.ndarray:
-        parts = ([ds.state[None, :]] if ds is not None else []) + [path] + ([dg.state[None, :]] if dg is not None else [])
+        parts = (
+            ([ds.state[None, :]] if ds is not None else []) + [path] + ([dg.state[None, :]] if dg is not None else [])
+        )
         return np.concatenate(parts)
 
     times = {"depart": spent, **inner.stage_times}
@@ -185,13 +191,17 @@ def _joined(space, inner: PlanResult, departures, q_start, q_goal, spent: float,
             notes.append(f"{what} {1000 * dep.distance:.2f} mm from an obstacle leaves the padding along "
                          f"{dep.length:.3f} rad (certified at {1000 * dep.floor:.2f} mm)")
     status, verified, message = inner.status, inner.verified, inner.message
+    fallbacks = list(inner.verification_fallbacks)
+    path = inner.path
     if verify and inner.path is not None:
         t1 = time.perf_counter()
         fine = space.resolution * verify_factor
-        for dep in (ds, dg):
-            if dep is not None and not space.with_padding(dep.floor).is_motion_valid(dep.state, dep.exit, fine):
-                status, verified = Status.VERIFICATION_FAILED, False  # pragma: no cover - the departure is certified
-                message = "a departure from the padding failed the fine independent check"
+        for what, dep in (("start", ds), ("goal", dg)):
+            if dep is not None and not departure_passes(space, dep, fine):
+                # certified, so this is a soundness failure: loud in the status and in a field
+                status, verified, path = Status.VERIFICATION_FAILED, False, None
+                message = f"the {what} departure from the padding failed the fine independent check"
+                fallbacks.append(f"{what} departure")
         times["verify"] = times.get("verify", 0.0) + time.perf_counter() - t1
     message = "; ".join([m for m in [message] if m] + notes)
     return dataclasses.replace(
@@ -200,11 +210,26 @@ def _joined(space, inner: PlanResult, departures, q_start, q_goal, spent: float,
         start=q_start if q_start is not None else inner.start,
         goal=q_goal if (q_goal is not None and dg is not None) else inner.goal,
         paths={k: join(v) for k, v in inner.paths.items()},
-        path=None if inner.path is None else join(inner.path),
+        path=None if path is None else join(path),
         stage_times=times,
         verified=verified,
         message=message,
+        verification_fallbacks=tuple(fallbacks),
     )
 
 
-__all__ = ["DEPARTURE_SLACK", "Departure", "departure_floor", "MAX_DEPARTURE", "find_departure", "obstacle_distance", "solve_departing"]
+def departure_passes(space, dep: Departure, resolution: float) -> bool:
+    """The fine independent check of a departure: its straight motion valid at its floor padding, ``resolution`` rad."""
+    return bool(space.with_padding(dep.floor).is_motion_valid(dep.state, dep.exit, resolution))
+
+
+__all__ = [
+    "DEPARTURE_SLACK",
+    "Departure",
+    "departure_floor",
+    "MAX_DEPARTURE",
+    "departure_passes",
+    "find_departure",
+    "obstacle_distance",
+    "solve_departing",
+]

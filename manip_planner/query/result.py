@@ -15,9 +15,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from manip_planner.query.budget import StopReason
 from manip_planner.errors import InvalidParameterError, PlanningFailedError
 from manip_planner.paths import path_length
+from manip_planner.query.budget import StopReason
 
 if TYPE_CHECKING:  # pragma: no cover
     from manip_planner.query.goals import GoalReport
@@ -43,7 +43,7 @@ class Status(enum.Enum):
         return self is Status.SOLVED
 
     @classmethod
-    def from_stop(cls, reason: StopReason) -> "Status":
+    def from_stop(cls, reason: StopReason) -> Status:
         """Map a budget :class:`StopReason` to a failure status."""
         return {
             StopReason.TIME: cls.TIMEOUT,
@@ -86,7 +86,7 @@ class CheckCounts:
     nearest_queries: int = 0
     exact_checks: int = 0
 
-    def __add__(self, other: "CheckCounts") -> "CheckCounts":
+    def __add__(self, other: CheckCounts) -> CheckCounts:
         return CheckCounts(
             self.state_checks + other.state_checks,
             self.motion_checks + other.motion_checks,
@@ -94,7 +94,7 @@ class CheckCounts:
             self.exact_checks + other.exact_checks,
         )
 
-    def __sub__(self, other: "CheckCounts") -> "CheckCounts":
+    def __sub__(self, other: CheckCounts) -> CheckCounts:
         return CheckCounts(
             self.state_checks - other.state_checks,
             self.motion_checks - other.motion_checks,
@@ -118,10 +118,10 @@ class FrozenDict(dict):
     def __reduce__(self):
         return (type(self), (dict(self),))
 
-    def __copy__(self) -> "FrozenDict":
+    def __copy__(self) -> FrozenDict:
         return self
 
-    def __deepcopy__(self, memo: dict) -> "FrozenDict":
+    def __deepcopy__(self, memo: dict) -> FrozenDict:
         return type(self)({k: copy.deepcopy(v, memo) for k, v in self.items()})
 
 
@@ -147,6 +147,10 @@ class PlanResult:
         seed: the seed the query's generator was made from, if known.
         message: a human-readable reason for a failure, empty on success.
         verified: True when ``path`` passed the space's finer independent check.
+        verification_fallbacks: the stages whose path failed that check, latest first (``("smoothed",)``: the
+            smoothed path failed and ``path`` is an earlier stage's), and ``"start departure"`` /
+            ``"goal departure"`` for a departure that failed it. Every path is certified, so any entry is a
+            soundness failure of the certifier: benchmarks count it and the dev-split tests fail on it.
         goal_report: for goal objects (pose, position, set): the candidates tried, the one
             reached and the final pose error (:class:`~manip_planner.query.goals.GoalReport`); else ``None``.
     """
@@ -164,7 +168,8 @@ class PlanResult:
     seed: int | None = None
     message: str = ""
     verified: bool = False
-    goal_report: "GoalReport | None" = None
+    goal_report: GoalReport | None = None
+    verification_fallbacks: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         for name in ("paths", "stage_times", "stage_counts"):
@@ -172,11 +177,13 @@ class PlanResult:
             if not isinstance(value, FrozenDict):
                 object.__setattr__(self, name, FrozenDict(value))
         object.__setattr__(self, "trees", tuple(self.trees))
+        object.__setattr__(self, "verification_fallbacks", tuple(str(x) for x in self.verification_fallbacks))
         if not isinstance(self.status, Status):
             raise InvalidParameterError(f"status must be a Status, got {self.status!r}")
         if not self.status.solved and (self.path is not None or self.verified):
             raise InvalidParameterError(
-                f"a {self.status.value} result cannot carry a final path (path and verified are for solved results only)"
+                f"a {self.status.value} result cannot carry a final path "
+                "(path and verified are for solved results only)"
             )
         if self.verified and self.path is None:
             raise InvalidParameterError("verified=True needs a path")
@@ -217,7 +224,7 @@ class PlanResult:
         """Length of the final path in space units (``nan`` when unsolved)."""
         return path_length(self.path)
 
-    def raise_for_status(self) -> "PlanResult":
+    def raise_for_status(self) -> PlanResult:
         """Return self if solved, else raise :class:`PlanningFailedError` with the reason."""
         if not self.solved:
             raise PlanningFailedError(f"{self.planner}: {self.status.value}: {self.message}".rstrip(": "))
@@ -235,6 +242,7 @@ class PlanResult:
             "seed": self.seed,
             "message": self.message,
             "verified": self.verified,
+            "verification_fallbacks": list(self.verification_fallbacks),
             "iterations": self.iterations,
             "tree_sizes": list(self.tree_sizes),
             "timings": dict(self.stage_times),

@@ -8,13 +8,13 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from manip_planner.query.budget import Budget, BudgetClock, StopReason
-from manip_planner.query.departure import solve_departing
 from manip_planner.errors import InvalidParameterError, check_real_coordinates
-from manip_planner.query.goals import GoalReport, GoalSet, JointGoal, PoseGoal, PositionGoal
 from manip_planner.planners import RRTConnect, make_planner
 from manip_planner.planners.base import Planner
 from manip_planner.postprocess import Pipeline
+from manip_planner.query.budget import Budget, BudgetClock, StopReason
+from manip_planner.query.departure import solve_departing
+from manip_planner.query.goals import GoalReport, GoalSet, JointGoal, PoseGoal, PositionGoal
 from manip_planner.query.result import CheckCounts, PlanResult, Status, TreeData
 from manip_planner.spaces.base import NamedConfigurations, PaddedSpace, PlanningSpace, RobotSpace
 
@@ -48,7 +48,7 @@ def solve(
     seed: int | np.random.Generator = 0,
     budget: Budget | None = None,
     verify: bool = True,
-    ik: "IKSettings | None" = None,
+    ik: IKSettings | None = None,
     padding: float | None = None,
 ) -> PlanResult:
     """Plan from ``start`` to ``goal`` in ``space`` and post-process the path.
@@ -81,7 +81,7 @@ def _solve(
     seed: int | np.random.Generator = 0,
     budget: Budget | None = None,
     verify: bool = True,
-    ik: "IKSettings | None" = None,
+    ik: IKSettings | None = None,
 ) -> PlanResult:
     """Plan from ``start`` to ``goal`` in ``space`` (at its padding) and post-process the path.
 
@@ -125,7 +125,9 @@ def _solve(
     members = None
     if task is not None:
         if not isinstance(space, RobotSpace):
-            raise InvalidParameterError(f"a {type(task).__name__} needs an arm space (ArmSpace), not {type(space).__name__}")
+            raise InvalidParameterError(
+                f"a {type(task).__name__} needs an arm space (ArmSpace), not {type(space).__name__}"
+            )
         q_goal = np.full(space.dof, np.nan)
     elif isinstance(goal, GoalSet):
         members = [_configuration(space, c, f"goal set member {i}") for i, c in enumerate(goal.configurations)]
@@ -159,11 +161,13 @@ def _solve(
         times[name] = time.perf_counter() - t0
         counts[name] = space.counts() - c0
 
+    fallbacks: list[str] = []  # stages whose path failed the fine check
+
     def finish(status: Status, message: str, path: np.ndarray | None = None, verified: bool = False) -> PlanResult:
         return PlanResult(
             status, planner.name, q_start, q_goal, paths=paths, path=path, stage_times=times, stage_counts=counts,
             iterations=iterations, trees=trees, seed=seed_int, message=message, verified=verified,
-            goal_report=report,
+            goal_report=report, verification_fallbacks=tuple(fallbacks),
         )
 
     t0, c0 = time.perf_counter(), space.counts()
@@ -239,9 +243,10 @@ def _solve(
                 break
             if verdict:
                 final, verified = candidate, True
-                if name != stages[-1][0]:
-                    message = f"{stages[-1][0]} path failed verification; returning the {name} path"
+                if fallbacks:
+                    message = f"{', '.join(fallbacks)} path failed verification; returning the {name} path"
                 break
+            fallbacks.append(name)
         else:
             status = Status.VERIFICATION_FAILED
             message = "no stage's path passed the fine independent check"
@@ -275,7 +280,7 @@ def _verify(space: PlanningSpace, path: np.ndarray, resolution: float, clock: Bu
     """The fine check of ``path``, segment by segment; ``None`` if the time ran out first."""
     if not space.is_path_valid(path[:1], resolution):
         return False
-    for a, b in zip(path[:-1], path[1:]):
+    for a, b in zip(path[:-1], path[1:], strict=True):
         if clock.out_of_time():
             return None
         if not space.is_motion_valid(a, b, resolution):
