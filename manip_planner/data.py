@@ -165,11 +165,12 @@ class Fields:
             raise SceneFileError(path, prefix or "(top)", f"must be a table, got {type(table).__name__}")
         self.table, self.path, self.prefix = table, path, prefix
 
-    def _name(self, key: str) -> str:
+    def field_name(self, key: str) -> str:
+        """The dotted name of ``key`` in the file (``prefix.key``), for messages."""
         return f"{self.prefix}.{key}" if self.prefix else key
 
     def error(self, key: str, problem: str) -> SceneFileError:
-        return SceneFileError(self.path, self._name(key), problem)
+        return SceneFileError(self.path, self.field_name(key), problem)
 
     def only(self, *allowed: str) -> Fields:
         """Raise :class:`SceneFileError` for a key not in ``allowed`` (a misspelt key is an error, not ignored)."""
@@ -204,7 +205,7 @@ class Fields:
 
     def vector(self, key: str, length: int | None = None, default: object = ...) -> list[float]:
         value = self.get(key, default)
-        return check_vector(value, self.path, self._name(key), length)
+        return check_vector(value, self.path, self.field_name(key), length)
 
     def tables(self, key: str, max_items: int = 10_000) -> list[Fields]:
         value = self.get(key, [])
@@ -212,10 +213,10 @@ class Fields:
             raise self.error(key, "must be an array of tables")
         if len(value) > max_items:
             raise self.error(key, f"has {len(value)} entries; the limit is {max_items}")
-        return [Fields(v, self.path, f"{self._name(key)}[{i}]") for i, v in enumerate(value)]
+        return [Fields(v, self.path, f"{self.field_name(key)}[{i}]") for i, v in enumerate(value)]
 
     def sub(self, key: str) -> Fields:
-        return Fields(self.get(key, {}), self.path, self._name(key))
+        return Fields(self.get(key, {}), self.path, self.field_name(key))
 
 
 def _is_finite_number(value: object) -> TypeGuard[int | float]:

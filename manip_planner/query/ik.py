@@ -125,6 +125,17 @@ class IKSolver:
         self._lo, self._hi = np.asarray(robot.lower, float), np.asarray(robot.upper, float)
         self._eye = np.eye(self.model.nv)
 
+
+    @property
+    def lower(self) -> np.ndarray:
+        """The joint limits the solver keeps to, rad (or m), ``(dof,)``."""
+        return self._lo
+
+    @property
+    def upper(self) -> np.ndarray:
+        """See :attr:`lower`."""
+        return self._hi
+
     def reach(self) -> tuple[np.ndarray, float]:
         """The first joint's origin (fixed in the world, m) and a bound on the frame's distance from it, m.
 
@@ -335,7 +346,7 @@ class GoalRegion:
             return self._first[k]
         if reached is not None and len(reached) and k % 2 == 0:
             return reached[int(self.rng.integers(len(reached)))]
-        return self.rng.uniform(self.solver._lo, self.solver._hi)
+        return self.rng.uniform(self.solver.lower, self.solver.upper)
 
     def _try_one(self, reached: np.ndarray | None = None) -> np.ndarray | None:
         """One descent from the next seed; the new collision-free solution, or ``None``."""

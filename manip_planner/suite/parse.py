@@ -72,7 +72,7 @@ class _Parser:
             if key not in allowed:
                 hint = " (golden_length belongs to each query)" if key == "golden_length" else ""
                 raise self.error(
-                    f._name(key), f"unknown key in {what}{hint}; valid keys: {', '.join(allowed)}", allowed
+                    f.field_name(key), f"unknown key in {what}{hint}; valid keys: {', '.join(allowed)}", allowed
                 )
 
     # ------------------------------------------------------------------ parts
@@ -158,7 +158,7 @@ class _Parser:
     def _seed(self, f: Fields, key: str, default: int) -> int:
         value = f.get(key, default)
         if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value < 2**63:
-            raise self.error(f._name(key), f"must be an integer in [0, 2**63), got {_short(value)}")
+            raise self.error(f.field_name(key), f"must be an integer in [0, 2**63), got {_short(value)}")
         return int(value)
 
     def _planner(self, f: Fields) -> PlannerSpec:
@@ -167,7 +167,7 @@ class _Parser:
         self.check_keys(f, PLANNER_KEYS, "[planner]")
         name = f.text("name", "apf-rrt-connect")
         if name not in OURS:
-            raise self.error(f._name("name"), f"unknown planner {name!r}; valid planner names: {', '.join(OURS)}",
+            raise self.error(f.field_name("name"), f"unknown planner {name!r}; valid planner names: {', '.join(OURS)}",
                              list(OURS))
         settings: dict[str, object] = {}
         for key in PLANNER_KEYS[1:]:
@@ -184,9 +184,9 @@ class _Parser:
             try:
                 PlannerSpec.from_settings(name, {key: value})
             except UnknownNameError as exc:
-                raise self.error(f._name(key), str(exc), exc.valid) from None
+                raise self.error(f.field_name(key), str(exc), exc.valid) from None
             except InvalidParameterError as exc:
-                raise self.error(f._name(key), str(exc)) from None
+                raise self.error(f.field_name(key), str(exc)) from None
             settings[key] = value
         try:
             return PlannerSpec.from_settings(name, settings)
@@ -200,7 +200,7 @@ class _Parser:
             if f.has(key):
                 v = self._number(f, key, "a fraction of the robot's limit", lower=0.0, strict=True)
                 if v > 1.0:
-                    raise self.error(f._name(key), f"must be in (0, 1] (a fraction of the robot's limit), got {v}")
+                    raise self.error(f.field_name(key), f"must be in (0, 1] (a fraction of the robot's limit), got {v}")
                 scales[key] = v
         return TimeParameterization(
             velocity_scale=scales.get("velocity_scale", TimeParameterization.velocity_scale),
@@ -212,7 +212,7 @@ class _Parser:
         mode = f.text("mode", "pd")
         if mode not in PLAYBACK_MODES:
             raise self.error(
-                f._name("mode"), f"must be one of {', '.join(PLAYBACK_MODES)}, got {mode!r}", PLAYBACK_MODES
+                f.field_name("mode"), f"must be one of {', '.join(PLAYBACK_MODES)}, got {mode!r}", PLAYBACK_MODES
             )
         modes: dict[str, PDPlayback | KinematicPlayback | None] = {"pd": PDPlayback(), "kinematic": KinematicPlayback(),
                                                                    "none": None}
@@ -223,28 +223,28 @@ class _Parser:
         value = f.get(key)
         note = f" ({unit})" if unit else ""
         if not _is_finite_number(value):
-            raise self.error(f._name(key), f"must be a finite number{note}, got {_short(value)}")
+            raise self.error(f.field_name(key), f"must be a finite number{note}, got {_short(value)}")
         v = float(value)
         if key in SETTING_RANGES:  # sane bounds: a tiny resolution or step would allocate or run for ever
             lower, upper = SETTING_RANGES[key]
             strict = lower == 0.0 and key not in ZERO_ALLOWED
         if lower is not None and (v <= lower if strict else v < lower):
             bound = f"> {lower:g}" if strict else f">= {lower:g}"
-            raise self.error(f._name(key), f"must be {bound}{note}, got {value!r}")
+            raise self.error(f.field_name(key), f"must be {bound}{note}, got {value!r}")
         if upper is not None and v > upper:
-            raise self.error(f._name(key), f"must be <= {upper:g}{note}, got {value!r}")
+            raise self.error(f.field_name(key), f"must be <= {upper:g}{note}, got {value!r}")
         return v
 
     def _bool(self, f: Fields, key: str, default: bool) -> bool:
         value = f.get(key, default)
         if not isinstance(value, bool):
-            raise self.error(f._name(key), f"must be true or false, got {_short(value)}")
+            raise self.error(f.field_name(key), f"must be true or false, got {_short(value)}")
         return value
 
     def _configuration(self, f: Fields, key: str, robot: Robot, scene: Scene,
                        valid: list[str]) -> str | tuple[float, ...]:
         value = f.get(key)
-        field_name = f._name(key)
+        field_name = f.field_name(key)
         if isinstance(value, str):
             if value not in valid:
                 raise self.error(field_name, f"unknown configuration {value!r}; valid configuration names of "
@@ -275,14 +275,14 @@ class _Parser:
             return value
         if isinstance(value, dict):
             try:
-                return parse_pose(Fields(value, self.path, qf._name("goal")))
+                return parse_pose(Fields(value, self.path, qf.field_name("goal")))
             except SceneFileError as exc:
                 raise self.located(exc) from None
             except InvalidParameterError as exc:
-                raise self.error(qf._name("goal"), str(exc)) from None
+                raise self.error(qf.field_name("goal"), str(exc)) from None
         if isinstance(value, str) and value not in valid and poses:
             names = sorted(set(valid) | set(poses))
-            raise self.error(qf._name("goal"), f"unknown configuration or pose {value!r}; valid names of "
+            raise self.error(qf.field_name("goal"), f"unknown configuration or pose {value!r}; valid names of "
                              f"{robot.name} in scene {scene.name!r}: {', '.join(names) or '(none)'}", names)
         return self._configuration(qf, "goal", robot, scene, valid)
 
@@ -294,18 +294,18 @@ class _Parser:
             raise self.error(f"queries[{i}]", f"give one of {', '.join(QUERY_KINDS)} (a goal, a Cartesian move such "
                              f"as 'dz=-0.1', or a task file), got {' and '.join(kinds) or 'none'}")
         if not qf.has("cartesian") and qf.has("cartesian_axes"):
-            raise self.error(qf._name("cartesian_axes"), "applies to a cartesian query only")
+            raise self.error(qf.field_name("cartesian_axes"), "applies to a cartesian query only")
         cartesian, axes, task, goal = None, "world", None, None
         if qf.has("task"):
             if qf.has("start"):
-                raise self.error(qf._name("start"), "a task query starts where its task file says")
+                raise self.error(qf.field_name("start"), "a task query starts where its task file says")
             ref = qf.text("task")
             try:  # a path relative to the suite file, or the name of a task in tasks/
                 loaded = load_task(self._file_ref(ref) if ref.endswith(".toml") else ref)
             except SceneFileError as exc:
                 raise self.located(exc) from None
             except UnknownNameError as exc:
-                raise self.error(qf._name("task"), str(exc), exc.valid) from None
+                raise self.error(qf.field_name("task"), str(exc), exc.valid) from None
             task = Path(loaded.source)
             given: object = loaded.start
             start: str | tuple[float, ...] = (
@@ -319,10 +319,10 @@ class _Parser:
                 try:
                     parse_delta(cartesian)
                 except InvalidParameterError as exc:
-                    raise self.error(qf._name("cartesian"), str(exc)) from None
+                    raise self.error(qf.field_name("cartesian"), str(exc)) from None
                 axes = qf.text("cartesian_axes", "world")
                 if axes not in ("world", "tool"):
-                    raise self.error(qf._name("cartesian_axes"), f"must be 'world' or 'tool', got {axes!r}",
+                    raise self.error(qf.field_name("cartesian_axes"), f"must be 'world' or 'tool', got {axes!r}",
                                      ["world", "tool"])
                 default_name = f"{start} {cartesian}" if isinstance(start, str) else f"query{i}"
             else:
@@ -330,7 +330,7 @@ class _Parser:
                 default_name = f"{start}->{goal}" if isinstance(start, str) and isinstance(goal, str) else f"query{i}"
         name = qf.text("name", default_name).strip()
         if not name:
-            raise self.error(qf._name("name"), "must not be empty")
+            raise self.error(qf.field_name("name"), "must not be empty")
         q_seed = self._seed(qf, "seed", seed) if qf.has("seed") else seed
 
         def pick(key: str) -> Fields | None:
@@ -347,7 +347,7 @@ class _Parser:
             if src is not None:
                 values[key] = self._bool(src, key, False)
         if "golden_length" in values and "golden_tolerance" not in values:
-            raise self.error(qf._name("golden_length"), "has no tolerance: add golden_tolerance (a fraction of "
+            raise self.error(qf.field_name("golden_length"), "has no tolerance: add golden_tolerance (a fraction of "
                              "golden_length, e.g. 0.05 = 5 %) to this query or to [defaults]")
         expect = replace(base, **values)
         return QuerySpec(i, name, start, goal, q_seed, expect, self.lines.line_of(f"queries[{i}]"), cartesian, axes,
