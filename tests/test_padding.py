@@ -8,7 +8,7 @@ import pytest
 from arm_support import MBM
 from padding_support import CoalDistance
 
-from manip_planner import plan, solve
+from manip_planner import Budget, plan, solve
 from manip_planner.bench.problems import problem_seed, select_problems
 from manip_planner.cli import main as _main  # the command line as users run it
 from manip_planner.collision.arm_checker import COLLIDES, PROVEN, UNPROVEN, ArmValidityChecker
@@ -218,16 +218,23 @@ def test_the_command_line_padding_reaches_the_plan(capsys, tmp_path):
 
 
 # ------------------------------------------------------------------ the MBM dev split at the default padding
+#: The planner's iteration cap on the dev split (in place of a wall-clock budget).
+DEV_ITERATIONS = 30_000
+
+
 @pytest.fixture(scope="module")
 def dev_runs():
-    """Every MBM dev problem (7 scenes x ids 1-10), planned with the robot's default padding and the
-    planner's normal 1 s budget, time-parameterised and played back with PD control."""
+    """Every MBM dev problem (7 scenes x ids 1-10), planned with the robot's default padding, time-parameterised
+    and played back with PD control. The planner gets an iteration cap instead of its normal 1 s budget, so that
+    a loaded machine cannot decide which problems are solved (cage#8, whose goal needs a departure, takes about
+    26,000 iterations)."""
     runs = []
     for prob in select_problems("mbm", "dev"):
         space = prob.world()
         try:
             out = plan(space.robot, space.scene, np.array(prob.start), np.array(prob.goal),
-                       seed=problem_seed(prob, 0), time_limit=1.0, space=space)
+                       seed=problem_seed(prob, 0), budget=Budget(time_limit=None, max_iterations=DEV_ITERATIONS),
+                       space=space)
         except InvalidStateError:  # an endpoint outside the joint limits: refused before any work
             out = None
         runs.append((prob, space, out))

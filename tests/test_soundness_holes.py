@@ -297,14 +297,22 @@ def _reference_distances(checker_model_owner, q, robot_geoms, obstacle_geoms):
 
 
 def test_every_collision_model_states_its_gjk_settings():
-    """MuJoCo's ccd_tolerance and ccd_iterations are set on purpose, not left at MuJoCo's defaults."""
-    from manip_planner.collision.distance_bound import CCD_ITERATIONS, CCD_TOLERANCE
+    """MuJoCo's ccd_tolerance and ccd_iterations are set on purpose, not left to MuJoCo's defaults: the tight ones
+    on the checker whose verdicts count, the field's own stated ones on the APF's margin model."""
+    from manip_planner.collision.distance_bound import (
+        CCD_ITERATIONS,
+        CCD_TOLERANCE,
+        FIELD_CCD_ITERATIONS,
+        FIELD_CCD_TOLERANCE,
+    )
     from manip_planner.collision.mujoco import CollisionChecker, ProximityModel
     from manip_planner.scene.scene import load_scene as scene_by_name
 
     shelf = scene_by_name("shelf")
-    for m in (CollisionChecker(PANDA, shelf).model, ProximityModel(PANDA, shelf, radius=0.05).model):
-        assert (m.opt.ccd_tolerance, m.opt.ccd_iterations) == (CCD_TOLERANCE, CCD_ITERATIONS)
+    m = CollisionChecker(PANDA, shelf).model
+    assert (m.opt.ccd_tolerance, m.opt.ccd_iterations) == (CCD_TOLERANCE, CCD_ITERATIONS)
+    m = ProximityModel(PANDA, shelf, radius=0.05).model
+    assert (m.opt.ccd_tolerance, m.opt.ccd_iterations) == (FIELD_CCD_TOLERANCE, FIELD_CCD_ITERATIONS)
 
 
 def test_a_gjk_that_stops_early_never_makes_a_state_valid_at_the_padding():

@@ -22,14 +22,20 @@ from numba import njit
 CCD_TOLERANCE = 1e-9
 #: MuJoCo's ``opt.ccd_iterations`` on every collision model of the project.
 CCD_ITERATIONS = 200
+#: The field's margin-R model (:class:`~manip_planner.collision.mujoco.ProximityModel`) states its own settings:
+#: MuJoCo's defaults, on purpose. No validity verdict rests on it (it only shapes the reference field's
+#: repulsion), and the planner's seeded paths with ``field="python"`` were recorded with these.
+FIELD_CCD_TOLERANCE = 1e-6
+FIELD_CCD_ITERATIONS = 35
 #: A separating-plane bound this far (m) below ``mj_geomDistance``'s figure counts as a non-converged GJK.
 GAP_TOLERANCE = 1e-7
 
 
-def set_ccd(model) -> None:
-    """Set MuJoCo's convex-collision options on ``model`` (in place): :data:`CCD_TOLERANCE`, :data:`CCD_ITERATIONS`."""
-    model.opt.ccd_tolerance = CCD_TOLERANCE
-    model.opt.ccd_iterations = CCD_ITERATIONS
+def set_ccd(model, tolerance: float = CCD_TOLERANCE, iterations: int = CCD_ITERATIONS) -> None:
+    """Set MuJoCo's convex-collision options on ``model`` (in place): ``tolerance`` (m), ``iterations``
+    (default :data:`CCD_TOLERANCE`, :data:`CCD_ITERATIONS`)."""
+    model.opt.ccd_tolerance = tolerance
+    model.opt.ccd_iterations = iterations
 
 
 _G = mujoco.mjtGeom
@@ -122,4 +128,9 @@ class DistanceBound:
         return dist
 
 
-__all__ = ["CCD_ITERATIONS", "CCD_TOLERANCE", "GAP_TOLERANCE", "DistanceBound", "plane_bound", "set_ccd", "support"]
+__all__ = [
+    "CCD_ITERATIONS",
+    "CCD_TOLERANCE",
+    "FIELD_CCD_ITERATIONS",
+    "FIELD_CCD_TOLERANCE",
+    "GAP_TOLERANCE", "DistanceBound", "plane_bound", "set_ccd", "support"]

@@ -41,7 +41,7 @@ import mujoco
 import numpy as np
 
 from manip_planner.collision.contacts import default_touch
-from manip_planner.collision.distance_bound import set_ccd
+from manip_planner.collision.distance_bound import FIELD_CCD_ITERATIONS, FIELD_CCD_TOLERANCE, set_ccd
 from manip_planner.errors import check_positive
 from manip_planner.robot.loader import Robot
 from manip_planner.scene.scene import Scene
@@ -369,7 +369,7 @@ class ProximityModel:
         self.links = tuple(robot.moving_links if links is None else links)
         spec = build_spec(robot, scene, obstacle_margin=radius, self_collision=False, robot_links=self.links)
         self.model = spec.compile()
-        set_ccd(self.model)
+        set_ccd(self.model, FIELD_CCD_TOLERANCE, FIELD_CCD_ITERATIONS)  # no verdict rests on this model
         self.data = mujoco.MjData(self.model)
         self.index = GeomIndex(robot, scene, self.model)
         self._qpos = self.data.qpos
