@@ -50,6 +50,9 @@ ENTRIES: tuple[tuple[str, str, str, float], ...] = (
                             f"{_F}, int64, int64, {_A2}, {_A2})", 8.0),
     ("manip_planner.spaces.arm_field_kernel", "field_eval",
      f"(int64, {_A1}, {_A1}, {_A1}, {_A1}, {_I1}, {_A1}, int8[:, ::1], {_A1})", 8.0),
+    ("manip_planner.planners.arm_loop_kernel", "run_chunk",
+     f"({_A2}, {_I1}, {_I1}, {_A2}, {_I1}, {_I1}, {_I1}, {_I1}, {_A1}, {_A2}, {_A2}, int64, {_A1}, {_I1}, {_A1}, "
+     f"int8[:, ::1], {_A2}, {_I1}, {_A1}, {_A1}, {_I1}, {_A1}, {_I1}, {_A2}, {_A2}, {_I1})", 20.0),
 )
 
 

@@ -70,6 +70,7 @@ from manip_planner.collision.certify import (
     MAX_EXACT,
     PROVEN,
     UNPROVEN,
+    CertifyBuffers,
     CertifyStatus,
     MotionCertifier,
 )
@@ -506,6 +507,19 @@ class ArmValidityChecker:
         self.state_checks += c.states - n
         self.exact_checks += c.exact_states - e
         return out
+
+    def compiled_certification(self, min_reach: float, max_states: int) -> CertifyBuffers | None:
+        """The compiled certifier's inputs for loops that check motions in compiled code (see
+        :meth:`MotionCertifier.buffers`), or ``None`` (no broad phase, or ``near`` scopes)."""
+        if self.certifier is None or self.broad is None:
+            return None
+        return self.certifier.buffers(self.broad.speed_radii, min_reach, max_states)
+
+    def record_certified(self, states: int, exact_states: int) -> None:
+        """Count the states a compiled loop bounded with :meth:`compiled_certification`."""
+        self._certifier().record(states, exact_states)
+        self.state_checks += int(states)
+        self.exact_checks += int(exact_states)
 
     def allowed_mask(self, q: np.ndarray) -> np.ndarray | None:
         """The ``(slots, obstacles)`` allowed-contact mask at ``q`` (``None``: nothing is allowed anywhere)."""

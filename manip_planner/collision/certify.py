@@ -36,6 +36,7 @@ along it are smaller than the distance lower bounds at its two ends; otherwise i
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import NamedTuple
 
 import numpy as np
 
@@ -72,6 +73,37 @@ def _still_links_watched(broad: SphereBroadPhase, v_link: np.ndarray) -> np.ndar
     out = np.array(v_link, dtype=float)
     out[:L][still] = STILL_LINK_SPEED
     return out
+
+
+class CertifyBuffers(NamedTuple):
+    """The compiled certifier's inputs (:func:`~manip_planner.collision.broadphase.certify_kernel.certify_motion`).
+
+    Attributes:
+        speed_radii: ``(L, dof)`` per slot and joint, the chain bound of the slot's speed (m per rad of that joint).
+        ints, floats, scratch, geom_link: the broad phase's packed model
+            (:mod:`~manip_planner.collision.broadphase.layout`).
+        shape_ints, shape_floats: the exact shapes (:func:`~manip_planner.collision.broadphase.exact.flatten_shapes`).
+        stack, rows: the certifier's scratch (``(K, 4)``, ``(R, 6)``).
+        floor, threshold, padding, tolerance: m (see :class:`~manip_planner.collision.certify.MotionCertifier`).
+        min_reach: rad; max_states, max_exact: the caps of one motion.
+    """
+
+    speed_radii: np.ndarray
+    ints: np.ndarray
+    floats: np.ndarray
+    scratch: np.ndarray
+    geom_link: np.ndarray
+    shape_ints: np.ndarray
+    shape_floats: np.ndarray
+    stack: np.ndarray
+    rows: np.ndarray
+    floor: float
+    threshold: float
+    padding: float
+    tolerance: float
+    min_reach: float
+    max_states: int
+    max_exact: int
 
 
 class MotionCertifier:
@@ -124,6 +156,22 @@ class MotionCertifier:
                 return status
         return PROVEN
 
+    def buffers(self, speed_radii: np.ndarray, min_reach: float, max_states: int,
+                max_exact: int = MAX_EXACT) -> CertifyBuffers | None:
+        """The inputs of the compiled certification of this certifier's motions (no ``near`` scope: one active set),
+        for compiled loops; ``None`` with ``near`` scopes (their motions are cut into pieces in Python)."""
+        if self.rules.scope_centres:
+            return None
+        ints, floats, scratch, geom_link = self.broad_for(()).packed_model()
+        return CertifyBuffers(np.array(speed_radii, dtype=np.float64), ints, floats, scratch, geom_link,
+                              self._si, self._sf, self._stack, self._rows, self.sphere_floor, self.exact_below,
+                              self.padding, self.tolerance, float(min_reach), int(max_states), int(max_exact))
+
+    def record(self, states: int, exact_states: int) -> None:
+        """Count ``states`` bounded (``exact_states`` of them exactly) by a compiled loop with :meth:`buffers`."""
+        self.states += int(states)
+        self.exact_states += int(exact_states)
+
     def warm_up(self, q: np.ndarray, v_link: np.ndarray) -> None:
         """Run the compiled certification once (so that compiling or loading numba's cache happens here, not
         inside a query's budget); counters unchanged."""
@@ -150,5 +198,5 @@ class MotionCertifier:
         return _STATUSES[status], int(states)
 
 
-__all__ = ["COLLIDES", "CertifyStatus", "MAX_EXACT", "MotionCertifier", "PROVEN", "SCOPE_SHRINK",
+__all__ = ["COLLIDES", "CertifyBuffers", "CertifyStatus", "MAX_EXACT", "MotionCertifier", "PROVEN", "SCOPE_SHRINK",
            "UNPROVEN"]

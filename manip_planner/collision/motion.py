@@ -169,6 +169,12 @@ class CertifiedMotionValidator:
             self.unproven += 1
         return outcome == 0
 
+    def record(self, motions: int, unproven: int) -> None:
+        """Count ``motions`` checked (``unproven`` of them not provable) by a compiled loop on this validator's
+        checker, with its ``min_reach`` and ``max_states``."""
+        self.motion_checks += int(motions)
+        self.unproven += int(unproven)
+
     def are_valid(self, q0s: np.ndarray, q1s: np.ndarray) -> np.ndarray:
         return np.array([self.is_valid(a, b) for a, b in zip(q0s, q1s, strict=False)], dtype=bool)
 

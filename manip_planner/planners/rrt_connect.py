@@ -14,11 +14,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from manip_planner.errors import check_positive
+import manip_planner.planners.arm_loop as arm_loop
+from manip_planner.errors import InvalidParameterError, check_positive
+from manip_planner.planners.arm_loop import LOOP_KINDS
+from manip_planner.planners.output import PlannerOutput, joined_path
 from manip_planner.planners.steering import APFSteering, Attraction, Steering, StraightSteering
 from manip_planner.planners.tree import Tree
 from manip_planner.query.budget import BudgetClock
-from manip_planner.query.result import Status, TreeData
+from manip_planner.query.result import Status
+from manip_planner.spaces.arm_compiled import ArmWorld
 from manip_planner.spaces.base import APFParams, PlanningSpace
 
 #: Samples are drawn from the generator this many at a time (cheaper than one by one).
@@ -35,24 +39,6 @@ class ExtendResult(enum.Enum):
     REACHED = "reached"
 
 
-@dataclass
-class PlannerOutput:
-    """What a planner hands to the query runner: a status, the raw path and the trees.
-
-    ``goal_index`` is the goal root the path ends at (0: ``goal``, then ``goal_roots``, then
-    sampled roots, in the order added); ``goal_roots`` is how many roots the goal tree had.
-    """
-
-    status: Status
-    path: np.ndarray | None
-    trees: tuple[TreeData, ...]
-    iterations: int
-    nearest_queries: int
-    message: str = ""
-    goal_index: int | None = None
-    goal_roots: int = 1
-
-
 @dataclass(frozen=True)
 class RRTConnect:
     """Bidirectional RRT with EXTEND/CONNECT and tree swapping.
@@ -64,20 +50,43 @@ class RRTConnect:
         max_connect_steps: cap on EXTEND calls within one CONNECT; CONNECT also
             stops when a step does not bring the tree closer to its target.
         name: label used in results and reports.
+        loop: ``"auto"`` (default): the compiled loop (:mod:`~manip_planner.planners.arm_loop`) when the space
+            offers a compiled world and the steering is straight or APF, else the Python loop; ``"python"``:
+            always the Python loop (the reference); ``"compiled"``: the compiled loop or an
+            :class:`InvalidParameterError` saying why not. Both loops give the same trees from the same seed
+            (up to floating-point rounding in the certificates' speed bounds).
     """
 
     steering: Steering = field(default_factory=StraightSteering)
     connect_steering: Steering | None = None
     max_connect_steps: int = 10_000
     name: str = ""
+    loop: str = "auto"
 
     def __post_init__(self) -> None:
         check_positive("max_connect_steps", self.max_connect_steps)
+        if self.loop not in LOOP_KINDS:
+            raise InvalidParameterError(f"loop must be one of {', '.join(LOOP_KINDS)}; got {self.loop!r}")
         if not self.name:
             label = "apf-rrt-connect" if isinstance(self.steering, APFSteering) else "rrt-connect"
             object.__setattr__(self, "name", label)
 
     # ------------------------------------------------------------------ core
+    def _compiled_loop(self, space: PlanningSpace) -> tuple[ArmWorld, tuple] | None:
+        """The compiled world and steering kinds when this solve runs the compiled loop, else ``None``."""
+        if self.loop == "python":
+            return None
+        world = arm_loop.compiled_world(space)
+        kinds = arm_loop.steering_kinds(self.steering, self.connect_steering)
+        if world is not None and kinds is not None:
+            return world, kinds
+        if self.loop == "compiled":
+            why = ("the space has no compiled world (it needs an ArmSpace with certified motions, the compiled field "
+                   "and no near scopes)" if world is None else
+                   "the steering is not StraightSteering or APFSteering (or EXTEND and CONNECT differ in APF gains)")
+            raise InvalidParameterError(f"loop='compiled' cannot run here: {why}; use loop='auto' or 'python'")
+        return None
+
     def _extend(
         self,
         space: PlanningSpace,
@@ -164,6 +173,7 @@ class RRTConnect:
         Reaching any root solves the query.
         """
         step = self.steering.step_size if self.steering.step_size is not None else space.default_step_size
+        compiled = self._compiled_loop(space)
         t_start, t_goal = Tree(start), Tree(goal)
         for q in goal_roots:
             t_goal.add_root(q)
@@ -181,6 +191,11 @@ class RRTConnect:
                     path = np.stack([start, np.asarray(q, dtype=float)])
                     status, goal_index = Status.SOLVED, k
                     break
+        if status is None and compiled is not None:
+            world, kinds = compiled
+            return arm_loop.solve(self.max_connect_steps, space, world, kinds, step,  # type: ignore[arg-type]
+                                  start, goal, rng, clock, goal_roots, goal_sampler, goal_sample_interval,
+                                  _SAMPLE_BATCH)
         while status is None:
             reason = clock.stop_reason()
             if reason is not None:
@@ -200,11 +215,8 @@ class RRTConnect:
                 q_new = ta.node(i_a)
                 res_b, i_b = self._connect(space, tb, q_new, ta.root, step, it, clock)
                 if res_b is ExtendResult.REACHED:
-                    pa = ta.path_to_root(i_a)[::-1]
-                    pb = tb.path_to_root(i_b)[1:]  # node i_b equals q_new
-                    path = np.concatenate([pa, pb]) if ta is t_start else np.concatenate([pb[::-1], pa[::-1]])
+                    path, goal_index = joined_path(t_start, t_goal, ta is t_start, i_a, i_b)
                     status = Status.SOLVED
-                    goal_index = t_goal.root_of(i_b if ta is t_start else i_a)
                     break
             ta, tb = tb, ta
         message = "" if status is Status.SOLVED else f"no connection after {it} iterations"

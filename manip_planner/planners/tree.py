@@ -47,13 +47,34 @@ class Tree:
     def node(self, i: int) -> np.ndarray:
         return self._nodes[i]
 
+    def reserve(self, free: int) -> None:
+        """Make room for at least ``free`` more nodes (the buffers grow by doubling)."""
+        need = self.size + int(free)
+        cap = self._nodes.shape[0]
+        if need <= cap:
+            return
+        while cap < need:
+            cap *= 2
+        self._nodes = np.resize(self._nodes, (cap, self.dof))
+        self._parents = np.resize(self._parents, cap)
+        self._iters = np.resize(self._iters, cap)
+
+    def buffers(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The whole ``(capacity, dof)`` node, parent and iteration buffers, for compiled loops that append rows
+        and then report the new size with :meth:`grown_to` (a later :meth:`reserve` may replace them)."""
+        return self._nodes, self._parents, self._iters
+
+    def grown_to(self, size: int, nearest_queries: int = 0) -> None:
+        """A compiled loop appended rows to :meth:`buffers` up to ``size`` and made ``nearest_queries`` queries."""
+        if not self.size <= size <= self._nodes.shape[0]:
+            raise ValueError(f"a tree of {self.size} nodes (capacity {self._nodes.shape[0]}) cannot grow to {size}")
+        self.size = int(size)
+        self.nearest_queries += int(nearest_queries)
+
     def add(self, q: np.ndarray, parent: int, iteration: int = 0) -> int:
         """Append ``q`` as a child of ``parent``; return its index."""
         if self.size == self._nodes.shape[0]:
-            cap = 2 * self.size
-            self._nodes = np.resize(self._nodes, (cap, self.dof))
-            self._parents = np.resize(self._parents, cap)
-            self._iters = np.resize(self._iters, cap)
+            self.reserve(1)
         i = self.size
         self._nodes[i] = q
         self._parents[i] = parent

@@ -149,6 +149,13 @@ class BudgetClock:
                 return StopReason.CHECKS
         return None
 
+    def checks_left(self) -> int | None:
+        """State checks the budget still allows (``None``: no check limit)."""
+        b = self.budget
+        if b.max_checks is None or self._check_counter is None:
+            return None
+        return max(0, b.max_checks - (self._check_counter() - self._checks0))
+
     def exhausted(self) -> bool:
         """True when any limit is reached."""
         return self.stop_reason() is not None

@@ -47,6 +47,7 @@ from manip_planner.query.result import CheckCounts
 from manip_planner.robot.loader import Robot, load_robot
 from manip_planner.scene.cell import HeldObject
 from manip_planner.scene.scene import Obstacle, Scene, load_scene
+from manip_planner.spaces.arm_compiled import ArmWorld, LoopCounts
 from manip_planner.spaces.arm_field import ArmAPF, ArmPotentialField
 from manip_planner.spaces.base import APFParams, SpaceBase
 from manip_planner.startup import first_use
@@ -152,6 +153,8 @@ class ArmSpace(SpaceBase):
             else DiscreteMotionValidator(checker, self.resolution)
         )
         self._fine: dict[float, DiscreteMotionValidator] = {}
+        self._world: ArmWorld | None = None
+        self._world_checked = False
 
     @property
     def padding(self) -> float:
@@ -404,6 +407,31 @@ class ArmSpace(SpaceBase):
         if not isinstance(self.checker, ExplainingChecker):
             return ""
         return self.checker.explain(np.asarray(q, dtype=float))
+
+    # ------------------------------------------------------------ compiled loops
+    def compiled_world(self) -> ArmWorld | None:
+        """The packed world of compiled planner loops (:mod:`~manip_planner.spaces.arm_compiled`), or ``None``
+        when a motion check or a field evaluation of this space needs Python: uncertified motions, another
+        checker, the reference field, or ``near`` scopes. Built on first use; valid in this space's thread."""
+        if self._world is None and not self._world_checked:
+            self._world_checked = True
+            validator = self.motion_validator
+            if isinstance(self.checker, ArmValidityChecker) and isinstance(validator, CertifiedMotionValidator):
+                certify = self.checker.compiled_certification(validator.min_reach, validator.max_states)
+                field = self.field.compiled_buffers()
+                if certify is not None and field is not None:
+                    bounds = np.ascontiguousarray(np.stack([self.lower, self.upper, np.asarray(self._lo),
+                                                            np.asarray(self._hi)]), dtype=np.float64)
+                    self._world = ArmWorld(bounds, certify, field)
+        return self._world
+
+    def record_compiled(self, counts: LoopCounts) -> None:
+        """Add what a compiled loop on :meth:`compiled_world` did to this space's counters."""
+        validator = self.motion_validator
+        assert isinstance(validator, CertifiedMotionValidator) and isinstance(self.checker, ArmValidityChecker)
+        validator.record(counts.motions, counts.unproven)
+        self.checker.record_certified(counts.states, counts.exact_states)
+        self.field.record_calls(counts.apf_calls)
 
     # --------------------------------------------------------------------- APF
     def attraction(self, q: np.ndarray, target: np.ndarray) -> np.ndarray:

@@ -41,6 +41,7 @@ from manip_planner.robot.apf_defaults import FALLBACK as APF_FALLBACK
 from manip_planner.robot.loader import Robot
 from manip_planner.scene.scene import Scene
 from manip_planner.spaces import arm_field_kernel as fk
+from manip_planner.spaces.arm_compiled import FieldBuffers
 from manip_planner.spaces.base import APFParams
 
 #: The field implementations (:class:`ArmPotentialField`'s ``kind``).
@@ -160,6 +161,19 @@ class ArmPotentialField:
         out = self._out
         fk.field_eval(mode, q, target, g, pr, pk.ints, pk.floats, self._allowed(q), out)
         return out.copy()
+
+    def compiled_buffers(self) -> FieldBuffers | None:
+        """The compiled field's inputs for loops that steer in compiled code, or ``None`` (the MuJoCo reference
+        field, or ``near`` scopes, whose allowed mask depends on the state)."""
+        if self._pack is None or self.rules.scope_centres:
+            return None
+        allowed = self._allowed(np.clip(np.zeros(self.dof), self.robot.lower, self.robot.upper))
+        return FieldBuffers(self._pack.ints, self._pack.floats, allowed, float(self.apf.task_weight), float(self._rho2),
+                            float(self.apf.min_distance))
+
+    def record_calls(self, calls: int) -> None:
+        """Count ``calls`` field evaluations with repulsion made by a compiled loop on :meth:`compiled_buffers`."""
+        self.apf_calls += int(calls)
 
     def _support_masks(self) -> np.ndarray:
         """``(n_links, dof)``: which joints move each link."""

@@ -316,6 +316,14 @@ class SphereBroadPhase:
                 k = int(parent[k])
         return out
 
+    @property
+    def speed_radii(self) -> np.ndarray:
+        """``(L, dof)``: per slot and joint, the chain bound of the slot's speed (m per rad of that joint); the
+        matrix of :meth:`chain_speeds` (read-only)."""
+        out = self._speed_radii.view()
+        out.flags.writeable = False
+        return out
+
     def chain_speeds(self, w_abs: np.ndarray) -> np.ndarray:
         """``(L,)``: per link, the chain bound (m per unit of motion) of its points' speed along any motion whose
         coordinates are at most ``w_abs`` in absolute value (linear in ``w_abs``)."""
