@@ -3,6 +3,7 @@
 Usage (from the repository's top folder)::
 
     python benchmarks/query_costs.py --out results/query_costs/NAME [--fields compiled,python] [--seeds 1]
+        [--planners 'apf-rrt-connect,apf-rrt-connect(loop=python)']
 
 One process. For every dev problem whose start and goal are valid (at the robot's 3 mm padding), runs
 ``solve`` (apf-rrt-connect, 1 s budget, verification on, seed = problem id + 1000 * repetition) once per
@@ -10,7 +11,8 @@ field variant, the variants interleaved per query so that the machine's load fal
 variant: the median RRT iteration cost (plan-stage time over planner iterations, us), the median and p95 of
 the full query (plan, shorten, smooth, verify; ms), the success rate, the median path length (rad) and the
 median plan-stage time. ``--fields``: the space's APF implementations to compare (``ArmSpace(field=...)``);
-``default`` uses whatever the space does by default (for code without the option). Writes
+``default`` uses whatever the space does by default (for code without the option). ``--planners``: planner
+specs to compare (default ``apf-rrt-connect``); the variants are every field with every planner. Writes
 ``query_costs.json`` (one row per query and variant) and ``query_costs.md`` atomically. With
 ``--max-iterations N`` the budget is N planner iterations and no time limit, so that the variants' outcomes
 (success, length) can be compared without the clock deciding them.
@@ -46,9 +48,10 @@ def _length(path: np.ndarray | None) -> float | None:
 
 
 def run(fields: list[str], seeds: int, limit: int | None, max_iterations: int | None = None,
-        only: set[str] | None = None) -> list[dict]:
+        only: set[str] | None = None, planners: tuple[str, ...] = ("apf-rrt-connect",)) -> list[dict]:
     """One row per (problem, seed, field)."""
     import manip_planner as mp
+    from manip_planner.planners.spec import parse_planner
     from manip_planner.query.budget import Budget
     from manip_planner.scene.scene import load_mbm_problems
 
@@ -67,14 +70,15 @@ def run(fields: list[str], seeds: int, limit: int | None, max_iterations: int | 
         if limit is not None and n_valid > limit:
             break
         for rep in range(seeds):
-            for f in fields:
+            for f, planner in ((f, pl) for f in fields for pl in planners):
                 t0 = time.perf_counter()
-                r = mp.solve(spaces[f], p.start, p.goal, "apf-rrt-connect", seed=p.id + 1000 * rep,
-                             budget=budget)
+                r = mp.solve(spaces[f], p.start, p.goal, parse_planner(planner).build(spaces[f]),
+                             seed=p.id + 1000 * rep, budget=budget)
                 wall = time.perf_counter() - t0
                 plan = float(r.stage_times.get("plan", 0.0))
                 rows.append({
-                    "problem": f"{p.family}/{p.id}", "seed": p.id + 1000 * rep, "field": f,
+                    "problem": f"{p.family}/{p.id}", "seed": p.id + 1000 * rep,
+                    "field": f if len(planners) == 1 else f"{f}/{planner}",
                     "status": r.status.value, "iterations": int(r.iterations), "plan_s": plan,
                     "total_s": float(r.total_time) if hasattr(r, "total_time") else wall, "wall_s": wall,
                     "length": _length(r.path),
@@ -109,6 +113,7 @@ def main() -> int:
     ap.add_argument("--seeds", type=int, default=1, help="repetitions per problem (seed = id + 1000 * rep)")
     ap.add_argument("--limit", type=int, default=None, help="at most this many valid problems (for a quick look)")
     ap.add_argument("--only", default=None, help="comma-separated problems (scene/id) instead of the whole split")
+    ap.add_argument("--planners", default="apf-rrt-connect", help="planner specs, split at top-level commas")
     ap.add_argument("--max-iterations", type=int, default=None,
                     help="an iteration cap and no time limit instead of the 1 s budget (outcomes then do not "
                          "depend on the machine's load)")
@@ -116,14 +121,19 @@ def main() -> int:
     fields = [f.strip() for f in args.fields.split(",") if f.strip()]
     t0 = time.perf_counter()
     only = set(args.only.split(",")) if args.only else None
-    rows = run(fields, args.seeds, args.limit, args.max_iterations, only)
-    summary = summarise(rows, fields)
+    from manip_planner.planners.spec import split_top
+
+    planners = tuple(split_top(args.planners))
+    rows = run(fields, args.seeds, args.limit, args.max_iterations, only, planners)
+    variants = fields if len(planners) == 1 else [f"{f}/{pl}" for f in fields for pl in planners]
+    summary = summarise(rows, variants)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     meta = {"command": f"python benchmarks/query_costs.py --out {args.out} --fields {args.fields} --seeds {args.seeds}"
                        + (f" --limit {args.limit}" if args.limit else "")
                        + (f" --max-iterations {args.max_iterations}" if args.max_iterations else "")
-                       + (f" --only {args.only}" if args.only else ""),
+                       + (f" --only {args.only}" if args.only else "")
+                       + (f" --planners '{args.planners}'" if len(planners) > 1 else ""),
             "machine": platform.processor() or platform.machine(), "seconds": time.perf_counter() - t0}
     write_text(out / "query_costs.json", json.dumps({"meta": meta, "summary": summary, "rows": rows}, indent=1))
     what = "1 s budget" if args.max_iterations is None else f"at most {args.max_iterations} iterations, no time limit"
@@ -138,11 +148,11 @@ def main() -> int:
         lines.append(f"| {f} | {s['queries']} | {s['solved']} | {fmt(s['iteration_us_median'])} | "
                      f"{fmt(s['query_ms_median'])} | {fmt(s['query_ms_p95'])} | {fmt(s['plan_ms_median'])} | "
                      f"{fmt(s['iterations_median'], '.0f')} | {fmt(s['length_median'], '.2f')} |")
-    if len(fields) == 2:
-        a, b = (summary[f] for f in fields)
+    if len(variants) == 2:
+        a, b = (summary[f] for f in variants)
         for key in ("iteration_us_median", "query_ms_median", "query_ms_p95", "plan_ms_median"):
             if a[key] and b[key]:
-                lines.append(f"\n{key}: {fields[0]} / {fields[1]} = {a[key] / b[key]:.2f}")
+                lines.append(f"\n{key}: {variants[0]} / {variants[1]} = {a[key] / b[key]:.2f}")
     write_text(out / "query_costs.md", "\n".join(lines) + "\n")
     print("\n".join(lines))
     return 0

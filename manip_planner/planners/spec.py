@@ -20,6 +20,8 @@ key                planners                               meaning
 ``attraction``     apf-rrt-connect                        an :class:`~manip_planner.planners.Attraction`
 ``goal_weight``    apf-rrt-connect                        goal attraction weight (``sample_and_goal``)
 ``postprocess``    apf-rrt-connect, rrt-connect           ``true``: shortening + smoothing (default)
+``loop``           apf-rrt-connect, rrt-connect           ``auto`` (default), ``python`` or ``compiled``
+                                                          (:class:`~manip_planner.planners.RRTConnect`)
 ``range``          OMPL variants                          OMPL RRTConnect's range, space units
 ``validator``      OMPL variants                          ``ompl`` (its own) or ``ours``
 ``padding``        OMPL variants                          the benchmark plans and checks the run at this
@@ -42,6 +44,7 @@ from dataclasses import dataclass
 
 from manip_planner.bench.ompl_adapter import VARIANTS as OMPL_VARIANTS
 from manip_planner.errors import InvalidParameterError, UnknownNameError, check_positive
+from manip_planner.planners.arm_loop import LOOP_KINDS
 
 #: Our planners (run through :func:`manip_planner.solve`).
 OURS = ("apf-rrt-connect", "rrt-connect")
@@ -50,8 +53,8 @@ PLANNERS = OURS + OMPL_VARIANTS
 #: Settings each planner accepts, with their type.
 SETTINGS: dict[str, dict[str, type]] = {
     "apf-rrt-connect": {"step": float, "C": float, "K": float, "R": float, "attraction": str, "goal_weight": float,
-                        "postprocess": bool},
-    "rrt-connect": {"step": float, "postprocess": bool},
+                        "postprocess": bool, "loop": str},
+    "rrt-connect": {"step": float, "postprocess": bool, "loop": str},
     **{v: {"range": float, "validator": str, "padding": float} for v in OMPL_VARIANTS},
 }
 #: Largest ``padding`` setting, m (the checker's own limit).
@@ -163,7 +166,7 @@ class PlannerSpec:
             )
         step = self.number("step")
         if self.kind == "rrt-connect":
-            return RRTConnect(StraightSteering(step), name=self.label)
+            return RRTConnect(StraightSteering(step), name=self.label, loop=str(self.get("loop", "auto")))
         gains = {k: v for k in ("C", "K", "R") if (v := self.number(k)) is not None}
         base = apf if apf is not None else (space.default_apf_params() if space is not None else None)
         params = None  # None: the space's gains, looked up when steering
@@ -181,7 +184,7 @@ class PlannerSpec:
         steering = APFSteering(step_size=step, params=params, attraction=attraction)
         if goal_weight is not None:
             steering = dataclasses.replace(steering, goal_weight=goal_weight)
-        return RRTConnect(steering, name=self.label)
+        return RRTConnect(steering, name=self.label, loop=str(self.get("loop", "auto")))
 
     def pipeline(self):
         """The post-processing passes of our planner: the default pipeline, or none (``postprocess=false``)."""
@@ -210,9 +213,10 @@ def _check_value(kind: str, key: str, kind_of: type, value: object) -> object:
             raise InvalidParameterError(f"planner {kind}: {key} must be in [{low:g}, {high:g}], got {value!r}")
         return number
     value = str(getattr(value, "value", value))  # an Attraction member reads as its value
-    valid = OMPL_VALIDATORS if key == "validator" else _attraction_modes()
+    what, valid = {"validator": ("OMPL motion validator", list(OMPL_VALIDATORS)),
+                   "loop": ("planner loop", list(LOOP_KINDS))}.get(key, ("attraction mode", _attraction_modes()))
     if value not in valid:
-        raise UnknownNameError("OMPL motion validator" if key == "validator" else "attraction mode", value, valid)
+        raise UnknownNameError(what, value, valid)
     return value
 
 
