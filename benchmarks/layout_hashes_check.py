@@ -1,6 +1,11 @@
 """Not a test (kept out of the suite): its hashes matched in some processes and not in others on a clean
 clone (round four), which needs finding out before it can guard anything. Run: pytest benchmarks/layout_hashes_check.py
 
+Round five, at 85139da (the compiled loop gives the Python loop's trees, so these hashes still apply): all 35
+matched in fresh processes with PYTHONHASHSEED 1 and 777, and in a clean clone with a cold numba cache beside
+two CPU-bound processes. Not yet tried: the check run inside the full suite, after the tests before it (the
+failing round-four run had it there), which would point at state left by an earlier test.
+
 The round-four layout moves changed no behaviour: 35 seeded MotionBenchMaker dev queries (5 per scene),
 iteration-capped so that the clock cannot change them, give the final paths whose SHA-256 was recorded on the
 code before the moves (``tests/data/layout_path_hashes.json``, made by the same loop at commit 4006fd0).
