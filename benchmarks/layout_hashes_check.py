@@ -1,7 +1,7 @@
 """Not a test (kept out of the suite): its hashes matched in some processes and not in others on a clean
 clone (round four), which needs finding out before it can guard anything. Run: pytest benchmarks/layout_hashes_check.py
 
-Round five, at 85139da (the compiled loop gives the Python loop's trees, so these hashes still apply): all 35
+Round five, at e8c46a3 (the reference field takes the Python loop, so the compiled loop changes nothing here): all 35
 matched in fresh processes with PYTHONHASHSEED 1 and 777, and in a clean clone with a cold numba cache beside
 two CPU-bound processes. Not yet tried: the check run inside the full suite, after the tests before it (the
 failing round-four run had it there), which would point at state left by an earlier test.
