@@ -144,7 +144,7 @@ def _steer(kind, q_near, target, tree_goal, step, bounds, fparams, f_ints, f_flo
             force[k] = C * (target[k] - q_near[k])
         if K > 0.0:
             counts[APF_CALLS] += 1
-            field_eval(MODE_REPULSION, q_near, q_near, q_near, fparams, f_ints, f_floats, f_allowed, tmp)
+            field_eval(np.int64(MODE_REPULSION), q_near, q_near, q_near, fparams, f_ints, f_floats, f_allowed, tmp)
             nr = _norm(tmp)
             if nr > 0.0:
                 for k in range(n):
@@ -154,7 +154,7 @@ def _steer(kind, q_near, target, tree_goal, step, bounds, fparams, f_ints, f_flo
             counts[APF_CALLS] += 1
         fparams[7] = 1.0 if kind == APF_SAMPLE_AND_GOAL else 0.0
         goal = tree_goal if kind == APF_SAMPLE_AND_GOAL else target
-        field_eval(MODE_FORCE, q_near, target, goal, fparams, f_ints, f_floats, f_allowed, force)
+        field_eval(np.int64(MODE_FORCE), q_near, target, goal, fparams, f_ints, f_floats, f_allowed, force)
     nf = _norm(force)
     if nf > 0.0:
         for k in range(n):
@@ -172,15 +172,21 @@ def _steer(kind, q_near, target, tree_goal, step, bounds, fparams, f_ints, f_flo
 
 
 @njit(cache=True)
-def _extend(t, nodes, parents, iters, state, target, tree_goal, it, has_near, i_near, d_near, kind, config, real,
+def _near(t, nodes, state, target, counts):
+    """The node of tree ``t`` nearest to ``target`` and its distance (one counted nearest-neighbour query)."""
+    counts[NEAREST0 + t] += 1
+    i_near = _nearest(nodes, state[t], target)
+    return i_near, _distance(nodes[i_near], target)
+
+
+@njit(cache=True)
+def _extend(t, nodes, parents, iters, state, target, tree_goal, it, i_near, d_near, kind, config, real,
             bounds, fparams, f_ints, f_floats, f_allowed, speed_radii, c_ints, c_floats, c_scratch, si, sf, geom_link,
             stack, rows, v_link, force, tmp, q_new, counts):
-    """EXTEND tree ``t`` toward ``target``: ``(outcome, node, distance to target)`` (RRTConnect._extend)."""
+    """EXTEND tree ``t`` from its node ``i_near`` (at ``d_near`` rad from ``target``, see :func:`_near`) toward
+    ``target``: ``(outcome, node, distance to target)`` (RRTConnect._extend). Every argument has one type
+    (no literals), so the function compiles once."""
     size = state[t]
-    if not has_near:
-        counts[NEAREST0 + t] += 1
-        i_near = _nearest(nodes, size, target)
-        d_near = _distance(nodes[i_near], target)
     q_near = nodes[i_near]
     step = real[STEP]
     reached = d_near <= step
@@ -243,14 +249,16 @@ def run_chunk(nodes0, parents0, iters0, nodes1, parents1, iters1, state, config,
         na, pa, ia = (nodes0, parents0, iters0) if a == 0 else (nodes1, parents1, iters1)
         nb, pb, ib = (nodes1, parents1, iters1) if a == 0 else (nodes0, parents0, iters0)
         q_rand = samples[it - first_sample]
-        res_a, i_a, _ = _extend(a, na, pa, ia, state, q_rand, nb[0], it, False, 0, 0.0, config[EXTEND_KIND], config,
+        i_n, d_n = _near(a, na, state, q_rand, counts)
+        res_a, i_a, _ = _extend(a, na, pa, ia, state, q_rand, nb[0], it, i_n, d_n, config[EXTEND_KIND], config,
                                 real, bounds, fparams, f_ints, f_floats, f_allowed, speed_radii, c_ints, c_floats,
                                 c_scratch, si, sf, geom_link, stack, rows, v_link, force, tmp, q_new, counts)
         if res_a == _TRAPPED:
             continue
         target[:] = na[i_a]
         kind = config[CONNECT_KIND]
-        res, i, d = _extend(b, nb, pb, ib, state, target, na[0], it, False, 0, 0.0, kind, config, real, bounds,
+        i_n, d_n = _near(b, nb, state, target, counts)
+        res, i, d = _extend(b, nb, pb, ib, state, target, na[0], it, i_n, d_n, kind, config, real, bounds,
                             fparams, f_ints, f_floats, f_allowed, speed_radii, c_ints, c_floats, c_scratch, si, sf,
                             geom_link, stack, rows, v_link, force, tmp, q_new, counts)
         steps = 0
@@ -260,7 +268,7 @@ def run_chunk(nodes0, parents0, iters0, nodes1, parents1, iters1, state, config,
                 break
             steps += 1
             best = d
-            res, i, d = _extend(b, nb, pb, ib, state, target, na[0], it, True, i, d, kind, config, real, bounds,
+            res, i, d = _extend(b, nb, pb, ib, state, target, na[0], it, i, d, kind, config, real, bounds,
                                 fparams, f_ints, f_floats, f_allowed, speed_radii, c_ints, c_floats, c_scratch, si,
                                 sf, geom_link, stack, rows, v_link, force, tmp, q_new, counts)
             if (res == _ADVANCED and d >= best - 1e-12) or steps >= max_connect:  # no progress, or the cap
