@@ -139,3 +139,35 @@ def test_a_space_without_the_certified_validator_gets_no_blends_and_says_so():
                      np.array(prob.goal)])
     cert = certify_path(space, path)
     assert np.all(cert.blends == 0.0) and "no blends" in cert.message
+
+
+class _OnlyWholeSegments:
+    """A space whose motion proofs give up on everything but the given whole segments (as a bisection can
+    give up on a part of a segment near a tangent state while the whole segment is proven)."""
+
+    def __init__(self, space, segments: list[tuple[np.ndarray, np.ndarray]]) -> None:
+        self._space, self._segments = space, segments
+
+    def __getattr__(self, name):
+        return getattr(self._space, name)
+
+    def is_motion_valid(self, a: np.ndarray, b: np.ndarray) -> bool:
+        whole = any(np.array_equal(a, p) and np.array_equal(b, q) for p, q in self._segments)
+        return whole and self._space.is_motion_valid(a, b)
+
+    def with_padding(self, padding: float):
+        return _OnlyWholeSegments(self._space.with_padding(padding), self._segments)
+
+
+def test_a_straight_part_is_proven_by_its_whole_segment_when_its_own_proof_gives_up(planned):
+    """Each straight part lies on a segment of the path: a segment proven free proves its parts, so a part
+    whose own proof gives up does not fail the executed path (mbm/bookshelf_tall/96 of the eval split was
+    such a case); when the segment is not proven either, the part fails and is named."""
+    prob, space, res = planned[0]
+    pts = clean_path(res.path)
+    segments = [(pts[k], pts[k + 1]) for k in range(len(pts) - 1)]
+    cert = certify_path(_OnlyWholeSegments(space, segments), res.path)
+    assert np.count_nonzero(cert.blends) >= 1, prob.name  # some straight parts are strict parts of a segment
+    assert cert.proven is True and cert.failed_parts == (), (prob.name, cert.message)
+    refused = certify_path(_OnlyWholeSegments(space, segments[1:]), res.path)  # the first segment unprovable
+    assert refused.proven is False and refused.failed_parts[:1] == (0,), refused.message

@@ -14,6 +14,8 @@ chooses the ``l_i`` and proves the executed path free:
 * every straight part (between two blends) is proven by the space's certified motion validator, at the
   padding, or at its departure's own floor on the first and last segment when the start or goal lies
   within the padding (:mod:`manip_planner.query.departure`); blends next to a departure keep the padding.
+  A straight part whose own proof gives up is free when its whole segment is proven at the same padding
+  (it lies on that segment);
 
 Blends are proven with the active set without allowed contacts (a contact allowed near a goal is not
 used on a blend). A space without the sphere broad phase gets no blends (every corner passed at rest).
@@ -181,7 +183,11 @@ def certify_path(
         check = space if floor is None else space.with_padding(floor)
         degenerate = float(np.linalg.norm(b - a)) <= DEGENERATE  # two blends meet: a state, not a motion
         if not (check.is_valid(a) if degenerate else check.is_motion_valid(a, b)):
-            failed.append(k)
+            # The straight part lies on the segment pts[k] -> pts[k + 1]: if the whole segment is proven free
+            # at the same padding, so is every part of it. (The bisection of a part can meet a near-tangent
+            # state that the whole segment's bisection steps over, and give up where the segment is proven.)
+            if degenerate or not check.is_motion_valid(pts[k], pts[k + 1]):
+                failed.append(k)
     if failed:
         notes.append(f"straight parts {failed} of the executed path could not be proven free")
     return PathCertificate(blends, not failed, space.padding, floors, tried, states, late, "; ".join(notes),
