@@ -11,7 +11,10 @@ For each source tree ``--src`` (default: the one this script is in), in fresh su
   an empty numba cache (``NUMBA_CACHE_DIR``) and an empty sphere cache (``MANIP_PLANNER_CACHE``), wall time
   its CPU time (user + system, helper processes included) and its stderr (the first-use message);
 * warm: the same command again with those caches filled;
-* the cold parts: sphere fitting alone and the first ``ArmSpace`` (numba compile) alone, cold caches.
+* the cold parts: sphere fitting alone and the first ``ArmSpace`` (numba compile) alone, cold caches;
+* the compile census: every entry point of ``manip_planner.precompile.ENTRIES`` compiled one after the other in
+  one process on a cold cache, its CPU time, the number of numba compilations, and the functions compiled for
+  more than one signature (each extra signature is compile time spent twice; literal arguments cause them).
 
 Nothing outside temporary folders is written or deleted except the outputs: ``startup.json`` and
 ``startup.md`` (atomically). The machine's load average is recorded beside each figure.
@@ -49,6 +52,25 @@ ArmSpace(robot, "shelf")
 t3 = time.perf_counter()
 print(f"imports+robot {t1 - t0:.3f} spheres {t2 - t1:.3f} space {t3 - t2:.3f}")
 """
+CENSUS = r"""
+import collections, json, time
+from numba.core import event
+from manip_planner import precompile
+sigs = collections.defaultdict(set)
+class Census(event.Listener):
+    def on_start(self, e):
+        sigs[e.data["dispatcher"].py_func.__module__ + "." + e.data["dispatcher"].py_func.__qualname__].add(
+            str(e.data["args"]))
+    def on_end(self, e):
+        pass
+event.register("numba:compile", Census())
+c0 = time.process_time()
+for module, name, types, _ in precompile.ENTRIES:
+    precompile._dispatcher(module, name).compile(precompile._signature(types))
+cpu = time.process_time() - c0
+print("CENSUS " + json.dumps({"cpu_s": cpu, "functions": len(sigs), "compiles": sum(map(len, sigs.values())),
+                              "repeated": {k: len(v) for k, v in sigs.items() if len(v) > 1}}))
+"""
 
 
 def _env(src: Path, numba_dir: str, sphere_dir: str) -> dict[str, str]:
@@ -78,7 +100,7 @@ def _load() -> float:
 
 def measure(src: Path, repeat: int) -> dict:
     out: dict = {"src": str(src), "import_s": [], "importtime_s": [], "cold_s": [], "cold_cpu_s": [], "warm_s": [],
-                 "warm_cpu_s": [], "parts": [], "load": []}
+                 "warm_cpu_s": [], "parts": [], "census": [], "load": []}
     for _ in range(repeat):
         with tempfile.TemporaryDirectory() as tmp:
             nb, sph, work = Path(tmp) / "numba", Path(tmp) / "spheres", Path(tmp) / "work"
@@ -108,6 +130,11 @@ def measure(src: Path, repeat: int) -> dict:
             m = re.search(r"imports\+robot (\S+) spheres (\S+) space (\S+)", res.stdout)
             out["parts"].append({"imports_robot_s": float(m.group(1)), "spheres_s": float(m.group(2)),
                                  "space_s": float(m.group(3))} if m else {"error": res.stderr[-500:]})
+        with tempfile.TemporaryDirectory() as tmp:
+            env = _env(src, str(Path(tmp) / "numba"), str(Path(tmp) / "spheres"))
+            _, res = _run(["-c", CENSUS], env, Path(tmp))
+            line = [ln for ln in res.stdout.splitlines() if ln.startswith("CENSUS ")]
+            out["census"].append(json.loads(line[-1][7:]) if line else {"error": res.stderr[-500:]})
     return out
 
 
@@ -133,14 +160,23 @@ def main() -> int:
              "the cold runs. Seconds (median of the repeats); load = 1-minute load average at the start.", "",
              "| source | import (wall) | import (-X importtime) | first plan, cold | its CPU (with helpers) "
              "| plan, warm "
-             "| its CPU | spheres alone, cold | first ArmSpace (numba) alone, cold | load |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+             "| its CPU | spheres alone, cold | first ArmSpace (numba) alone, cold "
+             "| every kernel, one process, CPU | compilations (functions) | load |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         parts = [p for p in r["parts"] if "spheres_s" in p]
+        census = [c for c in r["census"] if "cpu_s" in c]
         lines.append(f"| {r['src']} | {med(r['import_s']):.2f} | {med(r['importtime_s']):.2f} | {med(r['cold_s']):.1f} "
                      f"| {med(r['cold_cpu_s']):.1f} | {med(r['warm_s']):.1f} | {med(r['warm_cpu_s']):.1f} "
                      f"| {med([p['spheres_s'] for p in parts]):.1f} "
-                     f"| {med([p['space_s'] for p in parts]):.1f} | {med(r['load']):.1f} |")
+                     f"| {med([p['space_s'] for p in parts]):.1f} "
+                     f"| {med([c['cpu_s'] for c in census]):.1f} "
+                     f"| {med([c['compiles'] for c in census]):.0f} ({med([c['functions'] for c in census]):.0f}) "
+                     f"| {med(r['load']):.1f} |")
+    for r in rows:
+        repeated = {k: v for c in r["census"] for k, v in c.get("repeated", {}).items()}
+        lines += ["", f"Functions compiled for more than one signature ({r['src']}): "
+                  + (", ".join(f"`{k}` x{v}" for k, v in sorted(repeated.items())) or "none")]
     for r in rows:
         lines += ["", f"Cold run's stderr ({r['src']}, exit {r.get('cold_rc')}):", "", "```",
                   r.get("cold_stderr", "").strip() or "(nothing)", "```"]
