@@ -167,3 +167,37 @@ def test_the_reference_field_and_uncertified_spaces_take_the_python_loop():
     assert ArmSpace(p.robot, p.scene, field="python").compiled_world() is None
     assert ArmSpace(p.robot, p.scene, certified=False).compiled_world() is None
     assert ArmSpace(p.robot, p.scene).compiled_world() is not None
+
+
+def test_a_space_that_overrides_what_the_loop_computes_takes_the_python_loop():
+    """A constrained space projects and checks its constraints in ``clip`` and ``is_motion_valid``; the compiled
+    loop computes neither, so such a space (or any subclass overriding one of ``COMPILED_LOOP_METHODS``) gets
+    no compiled world: ``loop='auto'`` plans in Python and keeps the constraint, ``loop='compiled'`` refuses."""
+    from manip_planner.api import build_space
+    from manip_planner.constraints import OrientationConstraint, constrain
+    from manip_planner.paths import densify
+    from manip_planner.robot.loader import load_robot
+    from manip_planner.scene.scene import load_scene
+    from manip_planner.spaces.arm import COMPILED_LOOP_METHODS
+
+    panda = load_robot("panda")
+    plain = build_space(panda, load_scene("table"))
+    assert plain.compiled_world() is not None
+    level = OrientationConstraint(axis=(0.0, 0.0, 1.0), direction=(0.0, 0.0, -1.0), tolerance=0.1)
+    cs = constrain(plain, level)
+    assert cs.compiled_world() is None
+
+    class Checked(ArmSpace):
+        def is_motion_valid(self, q0, q1, resolution=None):
+            return super().is_motion_valid(q0, q1, resolution)
+
+    assert "is_motion_valid" in COMPILED_LOOP_METHODS
+    assert Checked(panda, load_scene("table")).compiled_world() is None
+    with pytest.raises(InvalidParameterError, match="COMPILED_LOOP_METHODS"):
+        mp.solve(cs, cs.configuration("home"), cs.configuration("home"), RRTConnect(APFSteering(), loop="compiled"),
+                 seed=0, budget=CAP)
+    start = cs.configuration("home")
+    goal = cs.project(start + np.array([0.8, 0.3, 0.0, 0.0, 0.0, 0.0, 0.0]))
+    r = mp.solve(cs, start, goal, "apf-rrt-connect", seed=0, budget=CAP)
+    assert r.solved, r.message
+    assert all(cs.satisfies(q) for q in densify(r.path, 0.01))  # the hand level at every 0.01 rad

@@ -81,8 +81,9 @@ class RRTConnect:
         if world is not None and kinds is not None:
             return world, kinds
         if self.loop == "compiled":
-            why = ("the space has no compiled world (it needs an ArmSpace with certified motions, the compiled field "
-                   "and no near scopes)" if world is None else
+            why = ("the space has no compiled world (it needs an ArmSpace with certified motions, the compiled field, "
+                   "no near scopes, and none of ArmSpace.COMPILED_LOOP_METHODS overridden, as a constrained "
+                   "space does)" if world is None else
                    "the steering is not StraightSteering or APFSteering (or EXTEND and CONNECT differ in APF gains)")
             raise InvalidParameterError(f"loop='compiled' cannot run here: {why}; use loop='auto' or 'python'")
         return None

@@ -71,6 +71,12 @@ class _ArmSettings(TypedDict):
     field: str
 
 
+#: The space's methods that a compiled planner loop computes itself (from the packed world): a subclass that
+#: overrides one of them gets no compiled world, and planners take the Python loop, which calls them.
+COMPILED_LOOP_METHODS = ("clip", "distance", "is_valid", "_is_valid", "states_valid", "_are_valid",
+                         "is_motion_valid", "motions_valid", "apf_force", "repulsion", "attraction")
+
+
 class ArmSpace(SpaceBase):
     """Joint space of ``robot`` among ``scene``'s obstacles.
 
@@ -144,6 +150,8 @@ class ArmSpace(SpaceBase):
     def _use_checker(self, checker: ClearanceChecker, certified: bool) -> None:
         self.checker = checker
         self.certified = certified
+        # a runtime Protocol check costs about 0.2 ms: made once here, not in padding and counts (every stage)
+        self._checker_padded = isinstance(checker, PaddedChecker)
         if certified and not isinstance(checker, ReachChecker):
             raise InvalidParameterError(f"certified motions need a checker that proves motions free (speed_profile, "
                                         f"certify); {type(checker).__name__} does not: give certified=False")
@@ -159,7 +167,7 @@ class ArmSpace(SpaceBase):
     @property
     def padding(self) -> float:
         """The distance (m) valid states keep from the obstacles (0 for a checker without padding)."""
-        return float(self.checker.padding) if isinstance(self.checker, PaddedChecker) else 0.0
+        return float(self.checker.padding) if self._checker_padded else 0.0
 
     def with_padding(self, padding: float) -> ArmSpace:
         """This space at another padding (m): the same robot, scene, field and MuJoCo models, its own
@@ -396,7 +404,7 @@ class ArmSpace(SpaceBase):
             self.checker.state_checks,
             motions,
             0,
-            self.checker.narrow_checks if isinstance(self.checker, PaddedChecker) else 0,
+            self.checker.narrow_checks if self._checker_padded else 0,
         )
 
     def state_check_count(self) -> int:
@@ -412,7 +420,11 @@ class ArmSpace(SpaceBase):
     def compiled_world(self) -> ArmWorld | None:
         """The packed world of compiled planner loops (:mod:`~manip_planner.spaces.arm_compiled`), or ``None``
         when a motion check or a field evaluation of this space needs Python: uncertified motions, another
-        checker, the reference field, or ``near`` scopes. Built on first use; valid in this space's thread."""
+        checker, the reference field, ``near`` scopes, or a subclass that overrides a method the loop stands in
+        for (:data:`COMPILED_LOOP_METHODS`: a constrained space projects and checks its constraints there).
+        Built on first use; valid in this space's thread."""
+        if not all(getattr(type(self), m) is getattr(ArmSpace, m) for m in COMPILED_LOOP_METHODS):
+            return None  # checked on every call: a copy made into a subclass keeps the parent's world
         if self._world is None and not self._world_checked:
             self._world_checked = True
             validator = self.motion_validator
@@ -467,4 +479,4 @@ class ArmSpace(SpaceBase):
         return self.field.apf_calls
 
 
-__all__ = ["ArmAPF", "ArmSpace"]
+__all__ = ["COMPILED_LOOP_METHODS", "ArmAPF", "ArmSpace"]
