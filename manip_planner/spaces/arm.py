@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-from typing import TypedDict
+from typing import TypedDict, cast
 
 import mujoco
 import numpy as np
@@ -167,7 +167,7 @@ class ArmSpace(SpaceBase):
     @property
     def padding(self) -> float:
         """The distance (m) valid states keep from the obstacles (0 for a checker without padding)."""
-        return float(self.checker.padding) if self._checker_padded else 0.0
+        return float(cast(PaddedChecker, self.checker).padding) if self._checker_padded else 0.0
 
     def with_padding(self, padding: float) -> ArmSpace:
         """This space at another padding (m): the same robot, scene, field and MuJoCo models, its own
@@ -404,7 +404,7 @@ class ArmSpace(SpaceBase):
             self.checker.state_checks,
             motions,
             0,
-            self.checker.narrow_checks if self._checker_padded else 0,
+            cast(PaddedChecker, self.checker).narrow_checks if self._checker_padded else 0,
         )
 
     def state_check_count(self) -> int:
