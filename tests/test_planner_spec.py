@@ -37,7 +37,7 @@ def test_step_size_is_read_as_the_old_spelling_of_step():
     [
         ("prm", UnknownNameError, ["unknown planner 'prm'", ", ".join(sorted(PLANNERS))]),
         ("apf-rrt-connect(Q=1)", UnknownNameError,
-         ["unknown apf-rrt-connect setting 'Q'", "C, K, R, attraction, goal_weight, postprocess, step"]),
+         ["unknown apf-rrt-connect setting 'Q'", "C, K, R, attraction, goal_weight, loop, postprocess, step"]),
         ("rrt-connect(C=1)", UnknownNameError, ["unknown rrt-connect setting 'C'", "postprocess, step"]),
         ("ompl-rrtconnect(step=1)", UnknownNameError, ["range, validator"]),
         ("apf-rrt-connect(attraction=magnet)", UnknownNameError, ["attraction mode 'magnet'", "sample_and_goal"]),
