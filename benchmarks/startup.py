@@ -65,8 +65,7 @@ class Census(event.Listener):
         pass
 event.register("numba:compile", Census())
 c0 = time.process_time()
-for module, name, types, _ in precompile.ENTRIES:
-    precompile._dispatcher(module, name).compile(precompile._signature(types))
+precompile.compile_entries(list(precompile.ENTRIES))
 cpu = time.process_time() - c0
 print("CENSUS " + json.dumps({"cpu_s": cpu, "functions": len(sigs), "compiles": sum(map(len, sigs.values())),
                               "repeated": {k: len(v) for k, v in sigs.items() if len(v) > 1}}))
