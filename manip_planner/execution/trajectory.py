@@ -117,7 +117,7 @@ class Trajectory:
             vel = np.stack([np.interp(times, self.times, self.velocities[:, j]) for j in range(self.dof)], axis=1)
             acc = np.stack([np.interp(times, self.times, self.accelerations[:, j]) for j in range(self.dof)], axis=1)
         else:
-            pos, vel, acc = (self._evaluate(times, k) for k in range(3))
+            pos, vel, acc = (self._evaluate(times, k) for k in range(3))  # exact, per order
         return Trajectory(times, pos, vel, acc, self.method, self._evaluate, self.waypoints, self.blends)
 
     def at(self, t: float) -> np.ndarray:
@@ -314,8 +314,10 @@ def _speeds(
     e[0] = x[0] = e[-1] = x[-1] = 0.0
     reach = (2.0 * A * D).tolist()
 
-    def through(rows: list, lo: float) -> float:
-        return float(np.min(rows[0] + rows[1] * lo)) if rows else lo
+    def through(rows: list | None, lo: float) -> float:
+        if rows is None:
+            return lo
+        return min([a + b * lo for a, b in rows], default=np.inf)
 
     for k in range(n - 1):  # forward
         lim = x[k] + reach[k]
@@ -357,8 +359,8 @@ def _lspb(pts: np.ndarray, blends: np.ndarray, vlim: np.ndarray, alim: np.ndarra
         A = np.min(np.where(au > 0, alim / au, np.inf), axis=1)  # path acceleration limit per segment, rad/s^2
     half = blends.copy()
     caps = np.zeros(n)
-    rows_f: list = [[]] * n
-    rows_b: list = [[]] * n
+    rows_f: list = [None] * n
+    rows_b: list = [None] * n
     if n > 2:
         du = np.abs(u[1:] - u[:-1])  # (n-2, dof)
         vcap = np.minimum(V[:-1], V[1:]) ** 2
@@ -369,9 +371,11 @@ def _lspb(pts: np.ndarray, blends: np.ndarray, vlim: np.ndarray, alim: np.ndarra
         on = np.flatnonzero(half[1:-1] > 0.0)
         if len(on):
             af, bf, ab, bb = _blend_rows(half[1:-1][on], u[:-1][on], u[1:][on], alim)
-            rows_f, rows_b = list(rows_f), list(rows_b)
-            for r, i in enumerate((on + 1).tolist()):
-                rows_f[i], rows_b[i] = (af[r], bf[r]), (ab[r], bb[r])
+            finite_f, finite_b = np.isfinite(af).tolist(), np.isfinite(ab).tolist()
+            af, bf, ab, bb = af.tolist(), bf.tolist(), ab.tolist(), bb.tolist()
+            for r, i in enumerate((on + 1).tolist()):  # rows as (a, b) floats, the unbounded (a = inf) left out
+                rows_f[i] = [(a, b) for a, b, f in zip(af[r], bf[r], finite_f[r], strict=True) if f]
+                rows_b[i] = [(a, b) for a, b, f in zip(ab[r], bb[r], finite_b[r], strict=True) if f]
     e, x = _speeds(np.maximum(L - half[:-1] - half[1:], 0.0), A, caps, rows_f, rows_b)
     half[(e <= 0.0) & (x <= 0.0)] = 0.0
     x[half == 0.0] = e[half == 0.0] = np.minimum(e, x)[half == 0.0]
@@ -423,28 +427,33 @@ def _lspb(pts: np.ndarray, blends: np.ndarray, vlim: np.ndarray, alim: np.ndarra
     duration = float(t0[-1] + dt[-1])
     goal = pts[-1].copy()
 
-    def evaluate(times: np.ndarray, order: int) -> np.ndarray:
+    def evaluate_all(times: np.ndarray, orders: int = 3) -> list[np.ndarray]:
+        """Positions, velocities and accelerations (the first ``orders`` of them) at ``times``, in one pass."""
         times = np.asarray(times, dtype=float)
         idx = np.clip(np.searchsorted(t0, times, side="right") - 1, 0, len(t0) - 1)
         tau = np.clip(times - t0[idx], 0.0, dt[idx])
         a1, a2 = c1[idx], c2[idx]
         t = (a1 * tau + 0.5 * a2 * tau * tau)[:, None]
         w1, w2 = W1[idx], W2[idx]
-        if order == 0:
-            out = P[idx] + t * w1 + t * t * w2
-            out[times >= duration] = goal
-            return out
-        td = (a1 + a2 * tau)[:, None]
-        tangent = w1 + 2.0 * t * w2
-        if order == 1:
-            out = tangent * td
-            out[(times <= 0.0) | (times >= duration)] = 0.0
-            return out
-        return tangent * a2[:, None] + 2.0 * w2 * td * td
+        pos = P[idx] + t * w1 + t * t * w2
+        pos[times >= duration] = goal
+        out = [pos]
+        if orders > 1:
+            td = (a1 + a2 * tau)[:, None]
+            tangent = w1 + 2.0 * t * w2
+            vel = tangent * td
+            vel[(times <= 0.0) | (times >= duration)] = 0.0
+            out.append(vel)
+            if orders > 2:
+                out.append(tangent * a2[:, None] + 2.0 * w2 * td * td)
+        return out
+
+    def evaluate(times: np.ndarray, order: int) -> np.ndarray:
+        return evaluate_all(times, order + 1)[order]
 
     times = _sample_times(duration, rate)
-    return Trajectory(times, evaluate(times, 0), evaluate(times, 1), evaluate(times, 2), method, evaluate,
-                      pts.copy(), half)
+    pos, vel, acc = evaluate_all(times)
+    return Trajectory(times, pos, vel, acc, method, evaluate, pts.copy(), half)
 
 
 __all__ = ["LIMIT_SAFETY", "TIMINGS", "TimeParameterization", "Trajectory", "clean_path", "max_blends",
