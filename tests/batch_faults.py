@@ -63,3 +63,36 @@ def interrupting(job: Job) -> dict:
         os.kill(os.getppid(), signal.SIGINT)
         time.sleep(5)
     return execute_job(job)
+
+
+class SlowToStart:
+    """A job function (execute_job) whose unpickling sleeps ``seconds``: a Ray actor unpickles it once, when it
+    starts, so it stands for a worker start-up (imports, numba's cache) slower than a task's deadline."""
+
+    def __init__(self, seconds: float) -> None:
+        self.seconds = seconds
+
+    def __reduce__(self):
+        return _slow_to_start, (self.seconds,)
+
+    def __call__(self, job: Job) -> dict:
+        return execute_job(job)
+
+
+def _slow_to_start(seconds: float) -> SlowToStart:
+    time.sleep(seconds)
+    return SlowToStart(seconds)
+
+
+class PlainTask:
+    """The smallest engine task (the contract's ``budget_s`` and ``failure``), for engine-level tests."""
+
+    budget_s = 1.0
+
+    def failure(self, status: str, message: str) -> dict:
+        return {"status": status, "message": message}
+
+
+def report_niceness(task: PlainTask) -> dict:
+    """The worker process's niceness (``os.nice(0)``)."""
+    return {"status": "ok", "niceness": os.nice(0)}

@@ -3,6 +3,7 @@ failures recorded, the Ray it found left running."""
 
 from __future__ import annotations
 
+import os
 import time
 
 import batch_faults
@@ -55,6 +56,28 @@ def test_a_hung_ray_task_is_cancelled_after_its_deadline(tmp_path):
     assert time.monotonic() - t0 < 40
     assert len(rows) == 6 and s.failed == 1 and rows["shelf-5"]["status"] == "hung"
     assert sum(row["solved"] for row in rows.values()) >= 4
+
+
+def test_a_worker_start_slower_than_the_deadline_does_not_count_against_its_tasks(tmp_path):
+    # every worker takes 8 s to start; a task's deadline is 1 s x 1 + 5 s, which the queries keep
+    qs = random_queries("shelf", 4, seed=11, time_limit=1.0)
+    s = plan_many(qs, out=tmp_path, engine="ray", workers=2, progress=False, execute=batch_faults.SlowToStart(8.0),
+                  timeout_factor=1.0, timeout_grace=5.0)
+    rows = _rows(tmp_path)
+    assert len(rows) == 4 and s.failed == 0, [(r["id"], r["status"], r["message"]) for r in rows]
+
+
+def test_ray_workers_run_at_the_drivers_priority():
+    # Ray starts its workers at niceness 15: beside CPU-bound work they get a few % of a CPU and miss deadlines
+    from manip_planner.batch.engines import make_engine
+
+    eng = make_engine("ray", workers=2, execute=batch_faults.report_niceness)
+    out: list[dict] = []
+    try:
+        eng.run([batch_faults.PlainTask() for _ in range(4)], out.append)
+    finally:
+        eng.close()
+    assert [r.get("niceness") for r in out] == [os.nice(0)] * 4, out
 
 
 def test_ray_resumes_a_local_dataset(tmp_path):

@@ -46,7 +46,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seeds", type=int, default=1, help="runs per problem and planner (default 1)")
     p.add_argument("--time-limit", type=float, default=1.0, help="budget per run in s, all stages (default 1)")
     p.add_argument("--engine", choices=ENGINES, default="local",
-                   help="local worker processes, or Ray tasks (a local Ray, or the cluster at --address)")
+                   help="local worker processes, or Ray actors (a local Ray, or the cluster at --address)")
     p.add_argument("--address", help="a Ray cluster address, HOST:PORT (ray engine; default: start a local Ray)")
     p.add_argument("--workers", type=int, default=None,
                    help="worker processes (local, default 2; 0 = in this process) or tasks in flight "

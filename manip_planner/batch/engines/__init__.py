@@ -26,7 +26,7 @@ from manip_planner.batch.engines.ray_engine import RayEngine
 from manip_planner.batch.execute import execute_job
 from manip_planner.errors import InvalidParameterError, UnknownNameError, check_positive
 
-#: Most worker processes (or Ray tasks in flight) of one engine, as for ``bench --workers``.
+#: Most worker processes (or Ray actors) of one engine, as for ``bench --workers``.
 MAX_WORKERS = 64
 
 

@@ -1,15 +1,20 @@
-"""The Ray engine: one Ray task per engine task (a batch query, a benchmark run), on a local Ray or on a cluster.
+"""The Ray engine: engine tasks (batch queries, benchmark runs) on Ray actors, on a local Ray or on a cluster.
 
 ``RayEngine(address=None)`` starts a local Ray with ``workers`` CPUs (or
 reuses the Ray already running in this process); ``address="HOST:PORT"``
 (or ``"auto"``, or ``"ray://HOST:PORT"``) joins a cluster, after a check that
-the address answers. Tasks run :func:`~manip_planner.batch.execute.execute_job`
-with ``max_retries=0``: Ray reuses its worker processes across tasks, so the
-per-process world cache of :mod:`manip_planner.batch.execute` works as in the
-local engine. A task whose worker dies gives ``worker_died``; a task past its
-deadline is cancelled with ``force=True`` (which kills its worker; Ray starts
-another) and gives ``hung``. At most ``workers`` tasks are in flight, so a
-task's deadline starts when it is submitted.
+the address answers. Each of the ``workers`` slots is one Ray actor (one
+process, one CPU) that runs :func:`~manip_planner.batch.execute.execute_job`
+for one task at a time, so the per-process world cache of
+:mod:`manip_planner.batch.execute` works as in the local engine, and a task's
+deadline starts when its actor takes it. An actor's start (a new process,
+the imports, numba's cache) is awaited apart, within
+:data:`~manip_planner.batch.engines.contract.WORKER_START_TIMEOUT_S`, and never
+counts against a task: on a loaded machine a task that lands on a fresh worker
+is not killed for the worker's start-up. The actors run at niceness 0 (:data:`ACTOR_RUNTIME_ENV`), not at
+Ray's default 15. A task whose actor dies gives
+``worker_died``; a task past its deadline gets its actor killed
+(``ray.kill``) and gives ``hung``; the slot then starts a new actor.
 """
 
 from __future__ import annotations
@@ -20,17 +25,21 @@ import socket
 import threading
 import time
 from collections.abc import Iterable, Iterator
+from dataclasses import dataclass
+from typing import Any
 
 from manip_planner.batch.engines.contract import (
     TIMEOUT_FACTOR,
     TIMEOUT_GRACE_S,
+    WORKER_START_TIMEOUT_S,
+    EngineError,
     RayUnavailableError,
     ResultSink,
     Task,
     TaskFunction,
     deadline_s,
 )
-from manip_planner.batch.execute import STATUS_ERROR, STATUS_HUNG, STATUS_WORKER_DIED, execute_job
+from manip_planner.batch.execute import STATUS_ERROR, STATUS_HUNG, STATUS_WORKER_DIED, execute_job, worker_pid
 from manip_planner.errors import InvalidParameterError
 from manip_planner.extras import install_hint
 
@@ -38,6 +47,38 @@ from manip_planner.extras import install_hint
 CONNECT_TIMEOUT_S = 5.0
 #: Seconds between two looks of the watchdog.
 POLL_S = 0.1
+#: Actors that may fail to start in a row before the engine gives up.
+MAX_START_FAILURES = 3
+#: The actors' runtime environment: Ray starts its worker processes at niceness 15, where a machine whose
+#: cores are taken leaves them a few % of a CPU (a query then runs tens of times slower than on the local
+#: engine's workers and past its deadline); the engine's workers run at the driver's priority, as Ray's own job
+#: supervisor does for its driver. Env vars merge with a job-level runtime environment.
+ACTOR_RUNTIME_ENV = {"env_vars": {"RAY_worker_niceness": "0"}}
+
+
+class _Worker:
+    """The body of a Ray actor: one process that runs one task at a time."""
+
+    def __init__(self, execute: TaskFunction) -> None:
+        self._execute = execute
+
+    def ready(self) -> int:
+        """The actor's pid, after the heavy imports (called once, before its first task)."""
+        return worker_pid()
+
+    def run(self, task: Task) -> object:
+        return self._execute(task)
+
+
+@dataclass
+class _Slot:
+    """One actor and what it is doing: starting (``started`` pending), idle, or running ``job``."""
+
+    actor: Any
+    started: Any  # the ObjectRef of ``ready()``, None once the actor is up
+    since: float
+    job: Task | None = None
+    ref: Any = None  # the ObjectRef of ``run(job)``
 
 
 @contextlib.contextmanager
@@ -100,6 +141,8 @@ class RayEngine:
         self._ray = ray
         self.timeout_factor, self.timeout_grace = float(timeout_factor), float(timeout_grace)
         self._started = False
+        self._slots: list[_Slot] = []
+        self.replaced = 0
         if address is not None:
             check_address(address)
         if not ray.is_initialized():
@@ -122,55 +165,104 @@ class RayEngine:
                 "against their deadline); leave --workers out to use every CPU"
             )
         self.workers = int(workers) if workers else max(1, cpus)
-        self._task = ray.remote(num_cpus=1, max_retries=0)(execute)
+        self._actor_class = ray.remote(num_cpus=1, max_restarts=0, max_task_retries=0,
+                                       runtime_env=ACTOR_RUNTIME_ENV)(_Worker)
+        self._execute = execute
 
     def close(self) -> None:
-        """Shut down the Ray this engine started (a Ray it joined or found stays up)."""
+        """Stop this engine's actors, and shut down the Ray it started (a Ray it joined or found stays up)."""
+        self._kill_all()
         if self._started and self._ray.is_initialized():
             self._ray.shutdown()
         self._started = False
 
+    # --------------------------------------------------------------- actors
+    def _new_slot(self) -> _Slot:
+        actor = self._actor_class.remote(self._execute)
+        return _Slot(actor, actor.ready.remote(), time.monotonic())
+
+    def _kill(self, slot: _Slot) -> None:
+        with contextlib.suppress(Exception):  # an actor already gone
+            self._ray.kill(slot.actor, no_restart=True)
+
+    def _kill_all(self) -> None:
+        if self._ray.is_initialized():
+            for slot in self._slots:
+                self._kill(slot)
+        self._slots = []
+
+    def _replace(self, i: int) -> None:
+        self._kill(self._slots[i])
+        self._slots[i] = self._new_slot()
+        self.replaced += 1
+
+    # --------------------------------------------------------------- running
     def run(self, jobs: Iterable[Task], emit: ResultSink) -> None:
         """Run ``jobs`` (tasks) and ``emit`` one result per task; see :mod:`manip_planner.batch.engines`."""
         ray = self._ray
-        from ray.exceptions import RayError, TaskCancelledError, WorkerCrashedError
+        from ray.exceptions import RayActorError, RayError, TaskCancelledError
 
         it = iter(jobs)
         exhausted = False
-        running: dict[object, tuple[Task, float]] = {}
+        start_failures = 0
+        if not self._slots:
+            self._slots = [self._new_slot() for _ in range(self.workers)]
         try:
             while True:
-                while not exhausted and len(running) < self.workers:
+                for s in self._slots:  # idle actors take the next task
+                    if s.started is not None or s.job is not None or exhausted:
+                        continue
                     job = next(it, None)
                     if job is None:
                         exhausted = True
                         break
-                    running[self._task.remote(job)] = (job, time.monotonic())
-                if not running:
+                    s.job, s.since, s.ref = job, time.monotonic(), s.actor.run.remote(job)
+                if exhausted and all(s.job is None for s in self._slots):
                     return
-                ready, _ = ray.wait(list(running), num_returns=1, timeout=POLL_S)  # returns at the first done
-                for ref in ready:
-                    job, _t = running.pop(ref)
-                    try:
-                        emit(ray.get(ref))
-                    except WorkerCrashedError:
-                        emit(job.failure(STATUS_WORKER_DIED, "the Ray worker process died while running this task"))
-                    except TaskCancelledError:
-                        emit(job.failure(STATUS_HUNG, "the Ray task was cancelled"))
-                    except RayError as exc:
-                        emit(job.failure(STATUS_ERROR, f"{type(exc).__name__}: {str(exc).splitlines()[0][:300]}"))
+                pending = [s.started if s.started is not None else s.ref for s in self._slots
+                           if s.started is not None or s.job is not None]
+                ready = set(ray.wait(pending, num_returns=1, timeout=POLL_S)[0]) if pending else set()
                 now = time.monotonic()
-                for ref, (job, since) in list(running.items()):
-                    limit = deadline_s(job, self.timeout_factor, self.timeout_grace)
-                    if now - since > limit:
-                        ray.cancel(ref, force=True)
-                        running.pop(ref)
+                for i, s in enumerate(self._slots):
+                    if s.started is not None:
+                        if s.started in ready:
+                            try:
+                                ray.get(s.started)
+                                s.started = None
+                                start_failures = 0
+                            except RayError as exc:
+                                start_failures += 1
+                                if start_failures >= MAX_START_FAILURES:
+                                    raise EngineError(f"Ray workers do not start: {str(exc).splitlines()[0][:300]}"
+                                                      ) from None
+                                self._replace(i)
+                        elif now - s.since > WORKER_START_TIMEOUT_S:
+                            raise EngineError(f"a Ray worker did not start within {WORKER_START_TIMEOUT_S:g} s")
+                        continue
+                    if s.job is None:
+                        continue
+                    job = s.job
+                    if s.ref in ready:
+                        s.job = None
+                        try:
+                            emit(ray.get(s.ref))
+                        except RayActorError:
+                            emit(job.failure(STATUS_WORKER_DIED, "the Ray worker process died while running this task"))
+                            self._replace(i)
+                        except TaskCancelledError:
+                            emit(job.failure(STATUS_HUNG, "the Ray task was cancelled"))
+                            self._replace(i)
+                        except RayError as exc:
+                            emit(job.failure(STATUS_ERROR, f"{type(exc).__name__}: {str(exc).splitlines()[0][:300]}"))
+                    elif now - s.since > deadline_s(job, self.timeout_factor, self.timeout_grace):
+                        limit = deadline_s(job, self.timeout_factor, self.timeout_grace)
+                        s.job = None
                         emit(job.failure(STATUS_HUNG,
-                                         f"killed after {now - since:.1f} s (deadline {limit:g} s = "
+                                         f"killed after {now - s.since:.1f} s (deadline {limit:g} s = "
                                          f"{job.budget_s:g} s x {self.timeout_factor:g} + {self.timeout_grace:g} s)"))
+                        self._replace(i)
         except BaseException:
-            for ref in running:
-                ray.cancel(ref, force=True)
+            self._kill_all()
             raise
 
 
