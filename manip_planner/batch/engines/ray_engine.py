@@ -178,7 +178,7 @@ class RayEngine:
 
     # --------------------------------------------------------------- actors
     def _new_slot(self) -> _Slot:
-        actor = self._actor_class.remote(self._execute)
+        actor: Any = self._actor_class.remote(self._execute)  # an ActorHandle: Ray's methods have .remote
         return _Slot(actor, actor.ready.remote(), time.monotonic())
 
     def _kill(self, slot: _Slot) -> None:
