@@ -1,11 +1,12 @@
 """Where the executed trajectory's duration goes, and what the blend settings change (issue 21's s/rad target).
 
-On the dev split (apf-rrt-connect, its defaults, 2 s, seed per problem), every solved query's final path
-(smoothed) and its shortened path (the stage before smoothing) are timed with certified blends under several
-blend settings, and uncertified (each corner's blend as long as the segments allow, which may touch an
-obstacle: a bound on what blending could give). ``lower bound`` is a time no timing can beat: every segment
-at its own velocity-limited speed, plus half a start-up and half a braking at the ends. Durations are per rad
-of the final path, so that the two polylines are compared on the same length.
+On the dev split (apf-rrt-connect, its defaults, at most 20,000 iterations and no time limit, seed per
+problem), every solved query's final path (smoothed) and its shortened path (the stage before smoothing) are
+timed with certified blends under several blend settings, and uncertified (each corner's blend as long as the
+segments allow, which may touch an obstacle: a bound on what blending could give). ``lower bound`` is a time
+no timing can beat: every segment at its own velocity-limited speed, plus half a start-up and half a braking
+at the ends. Durations are per rad of the final path, so that the two polylines are compared on the same
+length.
 
     python benchmarks/blend_tuning.py --out results/trajectory/blend-tuning-dev.json
 
@@ -20,17 +21,16 @@ import time
 from pathlib import Path
 
 import numpy as np
+from solved_queries import solved_queries  # this folder is on sys.path
 
-from manip_planner import solve
 from manip_planner.atomic import write_text
-from manip_planner.bench.problems import problem_seed, select_problems
 from manip_planner.collision.certify import PROVEN
-from manip_planner.errors import InvalidStateError
 from manip_planner.execution.blend_certify import certify_blend
 from manip_planner.execution.trajectory import TimeParameterization, clean_path, max_blends, time_parameterize
-from manip_planner.planners import make_planner
 from manip_planner.query.budget import Budget
 
+#: Planning is iteration-capped, not timed, so that the paths do not depend on the machine's load.
+MAX_ITERATIONS = 20000
 # name -> (max_blend rad, lengths tried as fractions of the longest; None: uncertified)
 VARIANTS: dict[str, tuple[float, tuple[float, ...] | None]] = {
     "default (0.25 rad, thirds x3)": (0.25, (1.0, 1 / 3, 1 / 9)),
@@ -75,15 +75,7 @@ def main() -> None:
     per: dict[str, list[float]] = {}
     cpu: dict[str, float] = {}
     solved = 0
-    for prob in select_problems("mbm", "dev"):
-        space = prob.world()
-        try:
-            r = solve(space, np.array(prob.start), np.array(prob.goal), make_planner("apf-rrt-connect"), None,
-                      seed=problem_seed(prob, 0), budget=Budget(time_limit=2.0))
-        except InvalidStateError:
-            continue
-        if not r.solved:
-            continue
+    for _prob, space, r in solved_queries("dev", Budget(time_limit=None, max_iterations=MAX_ITERATIONS)):
         solved += 1
         final_len = float(np.linalg.norm(np.diff(r.path, axis=0), axis=1).sum())
         vlim, alim = space.robot.velocity_limits, space.robot.acceleration_limits

@@ -23,15 +23,12 @@ from pathlib import Path
 import numpy as np
 import toppra.algorithm as algo
 import toppra.constraint as constraint
+from solved_queries import solved_queries  # this folder is on sys.path
 from toppra.interpolator import AbstractGeometricPath
 
-from manip_planner import solve
 from manip_planner.atomic import write_text
-from manip_planner.bench.problems import problem_seed, select_problems
-from manip_planner.errors import InvalidStateError
 from manip_planner.execution.blend_certify import certify_path
 from manip_planner.execution.trajectory import clean_path, time_parameterize
-from manip_planner.planners import make_planner
 from manip_planner.query.budget import Budget
 
 
@@ -155,16 +152,8 @@ def main() -> None:
     logging.getLogger("toppra").setLevel(logging.ERROR)
     rows = []
     robo = None
-    for prob in select_problems("mbm", args.split):
-        space = prob.world()
+    for prob, space, res in solved_queries(args.split, Budget(time_limit=1.0)):
         robot = space.robot
-        try:
-            res = solve(space, np.array(prob.start), np.array(prob.goal), make_planner("apf-rrt-connect"), None,
-                        seed=problem_seed(prob, 0), budget=Budget(time_limit=1.0))
-        except InvalidStateError:
-            continue
-        if not res.solved:
-            continue
         if robo is None:
             robo = roboplan_timer(robot) or (lambda p: None)
         vlim, alim = robot.velocity_limits, robot.acceleration_limits
