@@ -248,10 +248,14 @@ def test_check_limit(impossible, planner_id):
 
 
 def test_cancel_from_another_thread(impossible, planner_id):
+    # warm-up: a planner's first use compiles its kernels, which is not the latency this test is about
+    _solve_impossible(impossible, planner_id, Budget(time_limit=None, max_iterations=50))
     token = CancelToken()
     delay = 0.05
     timer = threading.Timer(delay, token.cancel)
-    t0, c0 = time.perf_counter(), time.process_time()
+    # the planner runs on this thread: its CPU time is this thread's, not the process's (another thread of the
+    # process, such as a library's worker left from an earlier test, must not count against the planner)
+    t0, c0 = time.perf_counter(), time.thread_time()
     timer.start()
     try:
         # the time limit only guards against a hang if cancellation is broken
@@ -259,7 +263,7 @@ def test_cancel_from_another_thread(impossible, planner_id):
                   budget=Budget(time_limit=5.0, cancel=token))
     finally:
         timer.cancel()
-    elapsed, cpu = time.perf_counter() - t0, time.process_time() - c0
+    elapsed, cpu = time.perf_counter() - t0, time.thread_time() - c0
     assert r.status is Status.CANCELLED, r.status
     assert cpu < delay + impossible.slack, f"cancelled after {cpu:.3f} s of CPU (token set at {delay} s)"
     assert elapsed < delay + impossible.slack + LOADED_WALL_S, (

@@ -117,7 +117,7 @@ class Trajectory:
             vel = np.stack([np.interp(times, self.times, self.velocities[:, j]) for j in range(self.dof)], axis=1)
             acc = np.stack([np.interp(times, self.times, self.accelerations[:, j]) for j in range(self.dof)], axis=1)
         else:
-            pos, vel, acc = (self._evaluate(times, k) for k in range(3))  # exact, per order
+            pos, vel, acc = (self._evaluate(times, k) for k in range(3))
         return Trajectory(times, pos, vel, acc, self.method, self._evaluate, self.waypoints, self.blends)
 
     def at(self, t: float) -> np.ndarray:
@@ -427,29 +427,33 @@ def _lspb(pts: np.ndarray, blends: np.ndarray, vlim: np.ndarray, alim: np.ndarra
     duration = float(t0[-1] + dt[-1])
     goal = pts[-1].copy()
 
-    def evaluate_all(times: np.ndarray, orders: int = 3) -> list[np.ndarray]:
-        """Positions, velocities and accelerations (the first ``orders`` of them) at ``times``, in one pass."""
+    def evaluate_all(times: np.ndarray, orders: tuple[int, ...] = (0, 1, 2)) -> list[np.ndarray]:
+        """Positions (order 0), velocities (1) and accelerations (2) at ``times``, the ``orders`` asked for, in
+        one pass over the pieces."""
         times = np.asarray(times, dtype=float)
         idx = np.clip(np.searchsorted(t0, times, side="right") - 1, 0, len(t0) - 1)
         tau = np.clip(times - t0[idx], 0.0, dt[idx])
         a1, a2 = c1[idx], c2[idx]
         t = (a1 * tau + 0.5 * a2 * tau * tau)[:, None]
         w1, w2 = W1[idx], W2[idx]
-        pos = P[idx] + t * w1 + t * t * w2
-        pos[times >= duration] = goal
-        out = [pos]
-        if orders > 1:
+        out = []
+        if 0 in orders:
+            pos = P[idx] + t * w1 + t * t * w2
+            pos[times >= duration] = goal
+            out.append(pos)
+        if 1 in orders or 2 in orders:
             td = (a1 + a2 * tau)[:, None]
             tangent = w1 + 2.0 * t * w2
-            vel = tangent * td
-            vel[(times <= 0.0) | (times >= duration)] = 0.0
-            out.append(vel)
-            if orders > 2:
+            if 1 in orders:
+                vel = tangent * td
+                vel[(times <= 0.0) | (times >= duration)] = 0.0
+                out.append(vel)
+            if 2 in orders:
                 out.append(tangent * a2[:, None] + 2.0 * w2 * td * td)
         return out
 
     def evaluate(times: np.ndarray, order: int) -> np.ndarray:
-        return evaluate_all(times, order + 1)[order]
+        return evaluate_all(times, (order,))[0]
 
     times = _sample_times(duration, rate)
     pos, vel, acc = evaluate_all(times)

@@ -142,7 +142,6 @@ class RayEngine:
         self.timeout_factor, self.timeout_grace = float(timeout_factor), float(timeout_grace)
         self._started = False
         self._slots: list[_Slot] = []
-        self.replaced = 0
         if address is not None:
             check_address(address)
         if not ray.is_initialized():
@@ -194,13 +193,12 @@ class RayEngine:
     def _replace(self, i: int) -> None:
         self._kill(self._slots[i])
         self._slots[i] = self._new_slot()
-        self.replaced += 1
 
     # --------------------------------------------------------------- running
     def run(self, jobs: Iterable[Task], emit: ResultSink) -> None:
         """Run ``jobs`` (tasks) and ``emit`` one result per task; see :mod:`manip_planner.batch.engines`."""
         ray = self._ray
-        from ray.exceptions import RayActorError, RayError, TaskCancelledError
+        from ray.exceptions import RayActorError, RayError
 
         it = iter(jobs)
         exhausted = False
@@ -249,13 +247,9 @@ class RayEngine:
                         except RayActorError:
                             emit(job.failure(STATUS_WORKER_DIED, "the Ray worker process died while running this task"))
                             self._replace(i)
-                        except TaskCancelledError:
-                            emit(job.failure(STATUS_HUNG, "the Ray task was cancelled"))
-                            self._replace(i)
                         except RayError as exc:
                             emit(job.failure(STATUS_ERROR, f"{type(exc).__name__}: {str(exc).splitlines()[0][:300]}"))
-                    elif now - s.since > deadline_s(job, self.timeout_factor, self.timeout_grace):
-                        limit = deadline_s(job, self.timeout_factor, self.timeout_grace)
+                    elif now - s.since > (limit := deadline_s(job, self.timeout_factor, self.timeout_grace)):
                         s.job = None
                         emit(job.failure(STATUS_HUNG,
                                          f"killed after {now - s.since:.1f} s (deadline {limit:g} s = "
