@@ -3,8 +3,9 @@
 :func:`follow` walks a :class:`~manip_planner.cartesian.path.CartesianPath` from its start in steps of
 path length (at most ``max_step`` m, never across a pose of the path). For each step it
 
-1. solves IK for the step's pose by damped least squares (Pinocchio), seeded at the last waypoint and
-   with the joint step per iteration capped, so the solution stays on the branch it started on;
+1. solves IK for the step's pose by damped least squares (compiled:
+   :mod:`~manip_planner.cartesian.ik_kernel`), seeded at the last waypoint and with the joint step per
+   iteration capped, so the solution stays on the branch it started on;
 2. refuses a step whose joints move more than ``max_joint_step`` rad (any joint) or whose straight
    joint-space motion leaves the path by more than ``max_deviation`` m / ``max_angle_deviation``
    rad at ``deviation_checks`` interior points (forward kinematics);
@@ -28,13 +29,14 @@ from __future__ import annotations
 import enum
 import math
 import time
+import weakref
 from dataclasses import dataclass, field
 
 import numpy as np
-import pinocchio as pin
-from scipy.linalg.lapack import dposv as _posv
 
+from manip_planner.cartesian.ik_kernel import frame_pose, leaves_segment, solve_ik
 from manip_planner.cartesian.path import CartesianPath
+from manip_planner.collision.broadphase.model import pack_chain
 from manip_planner.errors import InvalidParameterError, UnknownNameError, check_positive
 from manip_planner.query.departure import departure_floor
 
@@ -146,64 +148,78 @@ class CartesianResult:
         }
 
 
-class _Tracker:
-    """Pinocchio IK and forward kinematics of one frame (one instance per call)."""
+#: Per robot, per frame: the packed chain, the frame's joint and placement, and the joints it hangs from
+#: (read-only arrays, shared by every call on that robot).
+_FRAME_CHAINS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
-    def __init__(self, robot, frame: str, settings: CartesianSettings) -> None:
-        self.model = robot.model
-        names = [f.name for f in self.model.frames]
+
+#: The packed chain's arrays that the kernels take: parent, q index, kind, R, p, axis.
+_ChainArrays = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+
+
+def _frame_chain(robot, frame: str) -> tuple[_ChainArrays, int, np.ndarray, np.ndarray, np.ndarray]:
+    """``(chain, joint, R, p, ancestor)`` of ``frame`` (see :mod:`manip_planner.cartesian.ik_kernel`), cached."""
+    per_robot = _FRAME_CHAINS.setdefault(robot, {})
+    if frame not in per_robot:
+        model = robot.model
+        names = [f.name for f in model.frames]
         if frame not in names:
             raise UnknownNameError(f"{robot.name} frame", frame, names)
-        self.fid = int(self.model.getFrameId(frame))
-        self.data = self.model.createData()
+        f = model.frames[model.getFrameId(frame)]
+        packed = pack_chain(robot)
+        chain: _ChainArrays = (
+            np.ascontiguousarray(packed.parent),
+            np.ascontiguousarray(packed.q_index),
+            np.ascontiguousarray(packed.kind),
+            np.ascontiguousarray(packed.R),
+            np.ascontiguousarray(packed.p),
+            np.ascontiguousarray(packed.axis),
+        )
+        fj = int(f.parentJoint) - 1
+        fR = np.ascontiguousarray(f.placement.rotation, dtype=float)
+        fp = np.ascontiguousarray(f.placement.translation, dtype=float)
+        ancestor = np.zeros(len(chain[0]), dtype=np.bool_)
+        j = fj
+        while j >= 0:
+            ancestor[j] = True
+            j = int(chain[0][j])
+        for a in (*chain, fR, fp, ancestor):
+            a.setflags(write=False)
+        per_robot[frame] = (chain, fj, fR, fp, ancestor)
+    return per_robot[frame]
+
+
+class _Tracker:
+    """IK and forward kinematics of one frame, in compiled code (:mod:`manip_planner.cartesian.ik_kernel`); one
+    instance per call."""
+
+    def __init__(self, robot, frame: str, settings: CartesianSettings) -> None:
+        self.chain, self.fj, self.fR, self.fp, self.ancestor = _frame_chain(robot, frame)
+        parent = self.chain[0]
         self.lo, self.hi = np.asarray(robot.lower, float), np.asarray(robot.upper, float)
-        self.eye = np.eye(self.model.nv)
         self.s = settings
+        self.params = np.array([settings.ik_position_tolerance, settings.ik_orientation_tolerance,
+                                float(settings.ik_iterations), settings.ik_max_step, settings.ik_damping])
+        J = len(parent)
+        self._oR, self._op = np.empty((J, 3, 3)), np.empty((J, 3))
         self.iterations = 0
 
     def pose(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        pin.framesForwardKinematics(self.model, self.data, q)
-        M = self.data.oMf[self.fid]
-        return M.translation.copy(), M.rotation.copy()
+        """The frame's world position (m) and rotation at ``q``."""
+        P, R = np.empty(3), np.empty((3, 3))
+        frame_pose(np.ascontiguousarray(q, dtype=float), *self.chain, self.fj, self.fR, self.fp, self._oR, self._op,
+                   P, R)
+        return P, R
 
     def solve(self, q0: np.ndarray, p: np.ndarray, R: np.ndarray) -> tuple[np.ndarray, bool]:
-        """LM from ``q0`` to the pose; the configuration and whether it converged."""
-        s, m, d, fid = self.s, self.model, self.data, self.fid
-        q = q0.copy()
-        free = np.ones(len(q), dtype=bool)  # joints not held at a limit (an active set: a joint the step pushes
-        history: list[float] = []  # past its limit is fixed there, and the others solve without it)
-        for k in range(s.ik_iterations + 1):
-            J = pin.computeFrameJacobian(m, d, q, fid, pin.LOCAL_WORLD_ALIGNED)
-            M = d.oMf[fid]
-            ep = p - M.translation
-            eo = pin.log3(R @ M.rotation.T)
-            if (
-                math.sqrt(float(ep @ ep)) <= s.ik_position_tolerance
-                and math.sqrt(float(eo @ eo)) <= s.ik_orientation_tolerance
-            ):
-                return q, True
-            e = np.concatenate([ep, eo])
-            ee = float(e @ e)
-            history.append(ee)
-            if k >= 6 and ee > 0.25 * history[k - 3]:  # no longer converging (quadratically or at all): give up
-                break
-            self.iterations += 1
-            for _ in range(len(q)):
-                Jf = J[:, free]
-                dqf = _posv(Jf.T @ Jf + (0.1 * ee + s.ik_damping) * self.eye[: Jf.shape[1], : Jf.shape[1]], Jf.T @ e)[1]
-                dq = np.zeros(len(q))
-                dq[free] = dqf
-                blocked = free & (
-                    ((q + dq) < self.lo) & (q <= self.lo + 1e-9) | ((q + dq) > self.hi) & (q >= self.hi - 1e-9)
-                )
-                if not blocked.any() or blocked.sum() == free.sum():
-                    break
-                free &= ~blocked
-            n = math.sqrt(float(dq @ dq))
-            if n > s.ik_max_step:
-                dq *= s.ik_max_step / n
-            q = np.minimum(np.maximum(q + dq, self.lo), self.hi)
-        return q, False
+        """LM from ``q0`` to the pose (see :func:`~manip_planner.cartesian.ik_kernel.solve_ik`); the configuration
+        and whether it converged."""
+        q = np.empty(len(q0))
+        ok, steps = solve_ik(np.ascontiguousarray(q0, dtype=float), np.ascontiguousarray(p, dtype=float),
+                             np.ascontiguousarray(R, dtype=float), *self.chain, self.ancestor, self.fj, self.fR,
+                             self.fp, self.lo, self.hi, self.params, q)
+        self.iterations += steps
+        return q, bool(ok)
 
     def at_limit(self, q: np.ndarray) -> list[int]:
         """Indices of the joints at (within 1e-6 rad of) a limit."""
@@ -224,21 +240,14 @@ def _leaves_path(
     """True when the straight motion ``qa -> qb`` leaves the path between ``sa`` and ``sb`` (poses ``pa, Ra`` and
     ``pb``) by more than the tolerances at one of the interior check points."""
     st = tr.s
-    chord = pb - pa
-    cc = float(chord @ chord)
     n = st.deviation_checks
-    for k in range(1, n + 1):
-        t = k / (n + 1)
-        p, R = tr.pose(qa + t * (qb - qa))
-        v = p - pa
-        u = min(max(float(v @ chord) / cc, 0.0), 1.0) if cc > 0 else 0.0
-        if float(np.linalg.norm(v - u * chord)) > st.max_deviation:
-            return True
-        R_ref = Ra if path.orientation == "hold" else path.pose_at(sa + t * (sb - sa))[1]
-        c = (float(np.trace(R_ref.T @ R)) - 1.0) / 2.0
-        if math.acos(min(1.0, max(-1.0, c))) > st.max_angle_deviation:
-            return True
-    return False
+    if path.orientation == "hold":
+        refs = np.broadcast_to(Ra, (n, 3, 3))
+    else:
+        refs = np.stack([path.pose_at(sa + k / (n + 1) * (sb - sa))[1] for k in range(1, n + 1)])
+    return bool(leaves_segment(qa, qb, np.ascontiguousarray(pa, dtype=float), np.ascontiguousarray(pb, dtype=float),
+                               np.ascontiguousarray(refs, dtype=float), st.max_deviation, st.max_angle_deviation,
+                               *tr.chain, tr.fj, tr.fR, tr.fp))
 
 
 def follow(
