@@ -114,6 +114,23 @@ def impossible(request) -> ImpossibleQuery:
     return _IMPOSSIBLE_CACHE[kind]
 
 
+# --------------------------------------------------------------------------- parallel runs
+#: Test files that start a local Ray cluster (module fixtures), besides tests marked ``xdist_group("ray")``.
+RAY_FILES = frozenset({"test_batch_ray.py", "test_bench_engines.py"})
+
+
+def pytest_collection_modifyitems(config, items):
+    """Groups for ``pytest -n 2 --dist loadgroup`` (the README's test command): a test file stays on one worker,
+    so its module fixtures are built once and its tests run in their order; every test that starts Ray shares
+    one group, so two Ray clusters never run at once (each would see the other's processes). Without xdist the
+    marks do nothing."""
+    for item in items:
+        if item.get_closest_marker("xdist_group") is not None:
+            continue
+        name = item.path.name
+        item.add_marker(pytest.mark.xdist_group("ray" if name in RAY_FILES else name))
+
+
 # --------------------------------------------------------------------------- CI: no green skips
 # In CI every dependency (mujoco, pinocchio, coal, ompl, ray, the notebook kernel) is installed, so a
 # skipped test means one failed to import: the run fails instead of passing with the tests unrun.

@@ -238,6 +238,7 @@ def _session_members(sid: int) -> list[str]:
     return found
 
 
+@pytest.mark.xdist_group("ray")  # never beside another test that starts Ray (see conftest.py)
 def test_ctrl_c_on_a_ray_batch_exits_130_and_leaves_no_ray_process(tmp_path):
     pytest.importorskip("ray")
     out = tmp_path / "o"
