@@ -92,8 +92,31 @@ def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
     return float(np.linalg.norm(p - (a + u * d)))
 
 
-def oracle(space, robot, q0: np.ndarray, path: CartesianPath, step: float) -> tuple[str, float]:
-    """The independent walk along the line (see the module docstring): its stop reason and fraction."""
+def _bounded_ik(robot, p: np.ndarray, R: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, bool]:
+    """The pose by scipy's bounded least squares (trust-region reflective) from ``q``: an IK that moves along a
+    joint limit instead of stalling at it (a projected LM step does). Converged within 0.1 mm / 0.001 rad."""
+    from scipy.optimize import least_squares
+
+    model, data = robot.model, robot.model.createData()
+    fid = model.getFrameId(robot.ee_frame)
+    lo, hi = np.asarray(robot.lower, float), np.asarray(robot.upper, float)
+
+    def residual(x: np.ndarray) -> np.ndarray:
+        pin.framesForwardKinematics(model, data, x)
+        M = data.oMf[fid]
+        return np.concatenate([M.translation - p, pin.log3(M.rotation @ R.T)])
+
+    x0 = np.clip(q, lo + 1e-9, hi - 1e-9)
+    sol = least_squares(residual, x0, bounds=(lo, hi), method="trf", xtol=1e-14, ftol=1e-14, gtol=1e-14,
+                        max_nfev=400)
+    r = residual(sol.x)
+    return sol.x, bool(np.linalg.norm(r[:3]) <= 1e-4 and np.linalg.norm(r[3:]) <= 1e-3)
+
+
+def oracle(space, robot, q0: np.ndarray, path: CartesianPath, step: float,
+           bounded: bool = True) -> tuple[str, float]:
+    """The independent walk along the line (see the module docstring): its stop reason and fraction. Where the
+    LM descent does not converge, ``bounded`` tries :func:`_bounded_ik` from the same seed before stopping."""
     ik = IKSolver(robot, settings=IKSettings(max_iterations=200, stall_iterations=1000))  # no stall exit
     L = path.length
     n = int(np.ceil(L / step))
@@ -103,14 +126,19 @@ def oracle(space, robot, q0: np.ndarray, path: CartesianPath, step: float) -> tu
         s = min(L, i * step)
         p, R = path.pose_at(s)
         att = ik.descend(PoseGoal.from_pose(p, R, position_tolerance=1e-3, orientation_tolerance=1e-2), q)
-        if not att.converged:
-            at_limit = bool(np.any(att.q <= lo + 1e-6) or np.any(att.q >= hi - 1e-6))
+        qn, ok = att.q, att.converged
+        if not ok and bounded:
+            qb, ok_b = _bounded_ik(robot, p, R, q)
+            if ok_b:
+                qn, ok = qb, True
+        if not ok:
+            at_limit = bool(np.any(qn <= lo + 1e-6) or np.any(qn >= hi - 1e-6))
             return ("joint_limit" if at_limit else "unreachable"), (i - 1) * step / L
-        if float(np.max(np.abs(att.q - q))) > 0.05:
+        if float(np.max(np.abs(qn - q))) > 0.05:
             return "jump", (i - 1) * step / L
-        if not space.is_valid(att.q) or not space.is_motion_valid(q, att.q, resolution=0.002):
+        if not space.is_valid(qn) or not space.is_motion_valid(q, qn, resolution=0.002):
             return "collision", (i - 1) * step / L
-        q = att.q
+        q = qn
     return "completed", 1.0
 
 
