@@ -8,7 +8,7 @@ import pytest
 from arm_support import MBM
 from padding_support import CoalDistance
 
-from manip_planner import plan
+from manip_planner import Budget, plan
 from manip_planner.bench.problems import problem_seed, select_problems
 from manip_planner.collision.certify import PROVEN
 from manip_planner.execution.blend_certify import certify_blend, certify_path, cone_profile
@@ -29,20 +29,24 @@ def _on_segment(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 #: Dev problems planned for the oracle test: cage#8's goal lies within the padding (a departure).
-ORACLE_PROBLEMS = {"mbm/bookshelf_small/1": 1.0, "mbm/box/1": 1.0, "mbm/table_under_pick/7": 1.0, "mbm/cage/8": 10.0}
+ORACLE_PROBLEMS = ("mbm/bookshelf_small/1", "mbm/box/1", "mbm/table_under_pick/7", "mbm/cage/8")
+#: Their planning budget, in RRT iterations rather than seconds, so that a loaded machine cannot decide the
+#: outcome (with their seeds they solve in 13, 11, 19 and 25,597 iterations; cage#8 takes 3.4 s idle, and
+#: timed out at a 10 s limit beside two CPU-bound processes and a second test worker).
+ORACLE_ITERATIONS = 50_000
 
 
 @pytest.fixture(scope="module")
 def planned():
-    """:data:`ORACLE_PROBLEMS`, planned and timed by plan() with its defaults (cage#8 with a longer budget:
-    it is here for its departure, not for its planning time)."""
+    """:data:`ORACLE_PROBLEMS`, planned and timed by plan() with its defaults but an iteration budget (cage#8 is
+    here for its departure, not for its planning time)."""
     out = []
     for prob in select_problems("mbm", "dev"):
         if prob.name not in ORACLE_PROBLEMS:
             continue
         space = prob.world()
         res = plan(space.robot, space.scene, np.array(prob.start), np.array(prob.goal), seed=problem_seed(prob, 0),
-                   time_limit=ORACLE_PROBLEMS[prob.name], space=space, playback=None)
+                   budget=Budget(time_limit=None, max_iterations=ORACLE_ITERATIONS), space=space, playback=None)
         assert res.result.solved, (prob.name, res.message)
         out.append((prob, space, res))
     return out
