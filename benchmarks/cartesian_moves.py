@@ -214,6 +214,7 @@ def report(records: list[dict], meta: dict) -> str:
     done = [r for r in feas if r["reason"] == "completed"]
     same_reason = [r for r in infeas if r["reason"] == r["oracle_reason"]]
     close = [r for r in infeas if abs(r["fraction"] - r["oracle_fraction"]) * r["length"] <= 0.005]
+    as_far = [r for r in infeas if (r["fraction"] - r["oracle_fraction"]) * r["length"] >= -0.005]
     over = [r for r in infeas if r["reason"] == "completed"]
     timed = [r for r in records if "max_position_error" in r]
     times = [r["time_s"] for r in records]
@@ -234,6 +235,7 @@ def report(records: list[dict], meta: dict) -> str:
         f"| infeasible moves | {len(infeas)} (oracle: {dict(Counter(r['oracle_reason'] for r in infeas))}) |",
         f"| infeasible: same stop reason as the oracle | {len(same_reason)} / {len(infeas)} |",
         f"| infeasible: stop within 5 mm of the oracle's | {len(close)} / {len(infeas)} |",
+        f"| infeasible: ours reaches at least the oracle's stop (-5 mm) | {len(as_far)} / {len(infeas)} |",
         f"| infeasible but completed (the oracle stopped) | {len(over)} |",
         f"| median time per move (follow: IK + certification) | {ms * statistics.median(times):.2f} ms |",
         f"| p90 / max time per move | {ms * float(np.percentile(times, 90)):.2f} / {ms * max(times):.2f} ms |",
