@@ -15,6 +15,9 @@ certification of every step, ``time_s``) and judges it independently:
   0.05 rad per step, every state collision-free at the padding the move is followed at (MuJoCo), and every
   step free at a 0.002 rad discrete grid; else the oracle's stop (collision, joint_limit, unreachable, jump)
   and its fraction are the expected ones;
+* a move that stops is checked at its stop (``stop_check``): an independent attempt at the next 1 mm of the
+  line from our last waypoint must find the reason we give (IK by the oracle's solvers, the jump and the line
+  by Pinocchio, collision by MuJoCo at the move's padding);
 * the timed trajectory (``time_move``: the trajectory stage's, or stop-and-go if that leaves the line) is sampled
   at 1 kHz and every sample's hand pose compared with the line by Pinocchio (closed-form distance to the segment,
   angle to the start orientation).
@@ -142,6 +145,39 @@ def oracle(space, robot, q0: np.ndarray, path: CartesianPath, step: float,
     return "completed", 1.0
 
 
+def stop_check(space, robot, q: np.ndarray, path: CartesianPath, s_stop: float, step: float = 1e-3,
+               max_joint_step: float = 0.15, max_deviation: float = 2e-4) -> str:
+    """What an independent attempt finds on the next ``step`` m of the line from our last waypoint ``q`` (at
+    ``s_stop`` m): the oracle's IK (LM, then bounded least squares) for the pose there, then the checks with
+    their own implementations: ``joint_limit`` / ``unreachable`` (no IK solution, with / without a joint at a
+    limit), ``jump`` (a joint moves more than ``max_joint_step`` rad, or the straight joint motion leaves the
+    line by more than ``max_deviation`` m at one of 20 interior points, Pinocchio), ``collision`` (the state or
+    the motion at a 0.002 rad grid is not free at the move's padding, MuJoCo), or ``free`` (the step could be
+    taken: our stop is not confirmed). Our follow refuses a step of its smallest size, 1 mm, before it stops."""
+    s1 = min(path.length, s_stop + step)
+    p, R = path.pose_at(s1)
+    ik = IKSolver(robot, settings=IKSettings(max_iterations=200, stall_iterations=1000))
+    att = ik.descend(PoseGoal.from_pose(p, R, position_tolerance=1e-3, orientation_tolerance=1e-2), q)
+    q1, ok = att.q, att.converged
+    if not ok:
+        q1, ok = _bounded_ik(robot, p, R, q)
+    if not ok:
+        lo, hi = np.asarray(robot.lower), np.asarray(robot.upper)
+        return "joint_limit" if bool(np.any(q1 <= lo + 1e-6) or np.any(q1 >= hi - 1e-6)) else "unreachable"
+    if float(np.max(np.abs(q1 - q))) > max_joint_step:
+        return "jump"
+    model, data = robot.model, robot.model.createData()
+    fid = model.getFrameId(robot.ee_frame)
+    a, b = path.pose_at(s_stop)[0], p
+    for t in np.linspace(0.0, 1.0, 22)[1:-1]:
+        pin.framesForwardKinematics(model, data, q + t * (q1 - q))
+        if _segment_distance(data.oMf[fid].translation, a, b) > max_deviation:
+            return "jump"
+    if not space.is_valid(q1) or not space.is_motion_valid(q, q1, resolution=0.002):
+        return "collision"
+    return "free"
+
+
 def run(moves: list[dict], oracle_step: float, sink=None) -> list[dict]:
     """Each move followed, timed and judged (see the module docstring); ``sink(record)`` gets each record as soon
     as it is made (the runs file is written as the run goes, so an interrupted run keeps what it did)."""
@@ -180,6 +216,8 @@ def run(moves: list[dict], oracle_step: float, sink=None) -> list[dict]:
             "oracle_fraction": o_frac,
             "stats": res.stats,
         }
+        if not res.completed:
+            rec["stop_check"] = stop_check(check, robot, res.path[-1], path, float(res.s[-1]))
         if len(res.path) >= 2:
             t1 = time.perf_counter()
             traj, valid, _, _, message, _ = time_move(space, res)
@@ -215,6 +253,9 @@ def report(records: list[dict], meta: dict) -> str:
     same_reason = [r for r in infeas if r["reason"] == r["oracle_reason"]]
     close = [r for r in infeas if abs(r["fraction"] - r["oracle_fraction"]) * r["length"] <= 0.005]
     as_far = [r for r in infeas if (r["fraction"] - r["oracle_fraction"]) * r["length"] >= -0.005]
+    checked = [r for r in records if "stop_check" in r]
+    confirmed = [r for r in checked if r["stop_check"] == r["reason"]]
+    stop_kinds = Counter((r["reason"], r["stop_check"]) for r in checked if r["stop_check"] != r["reason"])
     over = [r for r in infeas if r["reason"] == "completed"]
     timed = [r for r in records if "max_position_error" in r]
     times = [r["time_s"] for r in records]
@@ -237,6 +278,10 @@ def report(records: list[dict], meta: dict) -> str:
         f"| infeasible: stop within 5 mm of the oracle's | {len(close)} / {len(infeas)} |",
         f"| infeasible: ours reaches at least the oracle's stop (-5 mm) | {len(as_far)} / {len(infeas)} |",
         f"| infeasible but completed (the oracle stopped) | {len(over)} |",
+        f"| stopped moves whose reason an independent check of the next 1 mm from our stop confirms | "
+        f"{len(confirmed)} / {len(checked)} (others, ours / the check's: {dict(stop_kinds)}) |"
+        if checked
+        else "| stop check | not run |",
         f"| median time per move (follow: IK + certification) | {ms * statistics.median(times):.2f} ms |",
         f"| p90 / max time per move | {ms * float(np.percentile(times, 90)):.2f} / {ms * max(times):.2f} ms |",
         f"| median CPU time per move (this thread) | {ms * statistics.median(r['cpu_s'] for r in records):.2f} ms |",
