@@ -150,6 +150,7 @@ def solve_ik(q0, target_p, target_R, j_parent, j_q, j_type, j_R, j_p, j_axis, an
     x = np.empty(n)
     dq = np.empty(n)
     free = np.empty(n, dtype=np.bool_)
+    push = np.empty(n, dtype=np.bool_)  # free joints this step pushes past the limit they sit at
     idx = np.empty(n, dtype=np.int64)
     history = np.empty(iters + 1)
     for i in range(n):
@@ -204,14 +205,13 @@ def solve_ik(q0, target_p, target_R, j_parent, j_q, j_type, j_R, j_p, j_axis, an
                 dq[idx[a]] = x[a]
             blocked = 0
             for i in range(n):
-                if free[i] and ((q_out[i] + dq[i] < lo[i] and q_out[i] <= lo[i] + 1e-9)
-                                or (q_out[i] + dq[i] > hi[i] and q_out[i] >= hi[i] - 1e-9)):
-                    blocked += 1
+                push[i] = free[i] and ((q_out[i] + dq[i] < lo[i] and q_out[i] <= lo[i] + 1e-9)
+                                       or (q_out[i] + dq[i] > hi[i] and q_out[i] >= hi[i] - 1e-9))
+                blocked += push[i]
             if blocked == 0 or blocked == m:
                 break
             for i in range(n):
-                if free[i] and ((q_out[i] + dq[i] < lo[i] and q_out[i] <= lo[i] + 1e-9)
-                                or (q_out[i] + dq[i] > hi[i] and q_out[i] >= hi[i] - 1e-9)):
+                if push[i]:
                     free[i] = False
         norm = 0.0
         for i in range(n):
