@@ -14,10 +14,14 @@ certification of every step, ``time_s``) and judges it independently:
   ``--oracle-step`` (2 mm) from the last solution, each within 0.1 mm / 0.001 rad, no joint moving more than
   0.05 rad per step, every state collision-free at the padding the move is followed at (MuJoCo), and every
   step free at a 0.002 rad discrete grid; else the oracle's stop (collision, joint_limit, unreachable, jump)
-  and its fraction are the expected ones;
+  and its fraction are the expected ones (a stop for want of IK is ``joint_limit`` when IK with the limits
+  lifted continues past a limit, ``jump`` when it finds only a far solution, else ``unreachable``: follow's
+  definitions, ``StopReason``);
 * a move that stops is checked at its stop (``stop_check``): an independent attempt at the next 1 mm of the
-  line from our last waypoint must find the reason we give (IK by the oracle's solvers, the jump and the line
-  by Pinocchio, collision by MuJoCo at the move's padding);
+  line from our last waypoint, under follow's contract (its IK tolerances, joint step and deviation bounds)
+  and its definitions of the reasons, must find the reason we give (IK by the oracle's LM and scipy's least
+  squares with and without the limits, the jump and the line by Pinocchio, collision by MuJoCo at the move's
+  padding);
 * the timed trajectory (``time_move``: the trajectory stage's, or stop-and-go if that leaves the line) is sampled
   at 1 kHz and every sample's hand pose compared with the line by Pinocchio (closed-form distance to the segment,
   angle to the start orientation).
@@ -43,7 +47,7 @@ import pinocchio as pin
 
 from manip_planner.atomic import write_text
 from manip_planner.bench.problems import default_mbm_dir, mbm_problems
-from manip_planner.cartesian import CartesianPath, follow
+from manip_planner.cartesian import CartesianPath, CartesianSettings, follow
 from manip_planner.cartesian.plan import frame_pose, time_move
 from manip_planner.errors import InvalidStateError
 from manip_planner.query.goals import PoseGoal
@@ -95,9 +99,12 @@ def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
     return float(np.linalg.norm(p - (a + u * d)))
 
 
-def _bounded_ik(robot, p: np.ndarray, R: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, bool]:
-    """The pose by scipy's bounded least squares (trust-region reflective) from ``q``: an IK that moves along a
-    joint limit instead of stalling at it (a projected LM step does). Converged within 0.1 mm / 0.001 rad."""
+def _least_squares_ik(robot, p: np.ndarray, R: np.ndarray, q: np.ndarray, bounded: bool = True,
+                      position_tolerance: float = 1e-4, orientation_tolerance: float = 1e-3) -> tuple[np.ndarray, bool]:
+    """The pose by scipy's least squares from ``q``: within the joint limits (``bounded``: trust-region reflective,
+    an IK that moves along a limit instead of stalling at it, as a projected LM step does) or with the limits
+    lifted (the same method, unbounded: MINPACK's LM needs at least as many residuals as joints). Converged
+    within the tolerances (m, rad)."""
     from scipy.optimize import least_squares
 
     model, data = robot.model, robot.model.createData()
@@ -109,34 +116,49 @@ def _bounded_ik(robot, p: np.ndarray, R: np.ndarray, q: np.ndarray) -> tuple[np.
         M = data.oMf[fid]
         return np.concatenate([M.translation - p, pin.log3(M.rotation @ R.T)])
 
-    x0 = np.clip(q, lo + 1e-9, hi - 1e-9)
-    sol = least_squares(residual, x0, bounds=(lo, hi), method="trf", xtol=1e-14, ftol=1e-14, gtol=1e-14,
-                        max_nfev=400)
+    if bounded:
+        sol = least_squares(residual, np.clip(q, lo + 1e-9, hi - 1e-9), bounds=(lo, hi), method="trf", xtol=1e-14,
+                            ftol=1e-14, gtol=1e-14, max_nfev=400)
+    else:
+        sol = least_squares(residual, q, method="trf", xtol=1e-14, ftol=1e-14, gtol=1e-14, max_nfev=400)
     r = residual(sol.x)
-    return sol.x, bool(np.linalg.norm(r[:3]) <= 1e-4 and np.linalg.norm(r[3:]) <= 1e-3)
+    return sol.x, bool(np.linalg.norm(r[:3]) <= position_tolerance and np.linalg.norm(r[3:]) <= orientation_tolerance)
+
+
+def _outside(robot, q: np.ndarray) -> bool:
+    return bool(np.any(q < np.asarray(robot.lower)) or np.any(q > np.asarray(robot.upper)))
+
+
+def _failed_ik_reason(robot, p: np.ndarray, R: np.ndarray, q: np.ndarray, max_jump: float) -> str:
+    """The reason when no IK solution within the limits continues from ``q`` (follow's definitions,
+    :class:`~manip_planner.cartesian.StopReason`): ``joint_limit`` when one exists with the limits lifted (within
+    ``max_jump`` rad of ``q``, past a limit), ``jump`` when only a far one exists, else ``unreachable``."""
+    qu, ok = _least_squares_ik(robot, p, R, q, bounded=False)
+    if not ok:
+        return "unreachable"
+    return "joint_limit" if float(np.max(np.abs(qu - q))) <= max_jump and _outside(robot, qu) else "jump"
 
 
 def oracle(space, robot, q0: np.ndarray, path: CartesianPath, step: float,
            bounded: bool = True) -> tuple[str, float]:
     """The independent walk along the line (see the module docstring): its stop reason and fraction. Where the
-    LM descent does not converge, ``bounded`` tries :func:`_bounded_ik` from the same seed before stopping."""
+    LM descent does not converge, ``bounded`` tries :func:`_least_squares_ik` from the same seed before stopping;
+    a stop for want of IK is labelled by :func:`_failed_ik_reason`."""
     ik = IKSolver(robot, settings=IKSettings(max_iterations=200, stall_iterations=1000))  # no stall exit
     L = path.length
     n = int(np.ceil(L / step))
     q = q0
-    lo, hi = np.asarray(robot.lower), np.asarray(robot.upper)
     for i in range(1, n + 1):
         s = min(L, i * step)
         p, R = path.pose_at(s)
         att = ik.descend(PoseGoal.from_pose(p, R, position_tolerance=1e-3, orientation_tolerance=1e-2), q)
         qn, ok = att.q, att.converged
         if not ok and bounded:
-            qb, ok_b = _bounded_ik(robot, p, R, q)
+            qb, ok_b = _least_squares_ik(robot, p, R, q)
             if ok_b:
                 qn, ok = qb, True
         if not ok:
-            at_limit = bool(np.any(qn <= lo + 1e-6) or np.any(qn >= hi - 1e-6))
-            return ("joint_limit" if at_limit else "unreachable"), (i - 1) * step / L
+            return _failed_ik_reason(robot, p, R, q, 0.05), (i - 1) * step / L
         if float(np.max(np.abs(qn - q))) > 0.05:
             return "jump", (i - 1) * step / L
         if not space.is_valid(qn) or not space.is_motion_valid(q, qn, resolution=0.002):
@@ -146,36 +168,63 @@ def oracle(space, robot, q0: np.ndarray, path: CartesianPath, step: float,
 
 
 def stop_check(space, robot, q: np.ndarray, path: CartesianPath, s_stop: float, step: float = 1e-3,
-               max_joint_step: float = 0.15, max_deviation: float = 2e-4) -> str:
+               settings: CartesianSettings | None = None, blocked: np.ndarray | None = None) -> str:
     """What an independent attempt finds on the next ``step`` m of the line from our last waypoint ``q`` (at
-    ``s_stop`` m): the oracle's IK (LM, then bounded least squares) for the pose there, then the checks with
-    their own implementations: ``joint_limit`` / ``unreachable`` (no IK solution, with / without a joint at a
-    limit), ``jump`` (a joint moves more than ``max_joint_step`` rad, or the straight joint motion leaves the
-    line by more than ``max_deviation`` m at one of 20 interior points, Pinocchio), ``collision`` (the state or
-    the motion at a 0.002 rad grid is not free at the move's padding, MuJoCo), or ``free`` (the step could be
-    taken: our stop is not confirmed). Our follow refuses a step of its smallest size, 1 mm, before it stops."""
+    ``s_stop`` m), under follow's own contract (``settings``: IK tolerances, largest joint step, largest
+    deviation from the line in position and angle) and follow's definitions of the reasons
+    (:class:`~manip_planner.cartesian.StopReason`), each computed here with other implementations: IK within the
+    limits by the oracle's LM and scipy's bounded least squares, IK with the limits lifted by scipy's LM, the
+    line at 20 interior points by Pinocchio, collision by MuJoCo (state, and motion at a 0.002 rad grid) at the
+    move's padding. ``collision``: a continuous solution within the limits exists but its motion is not free;
+    ``joint_limit``: a continuous solution exists only past a limit; ``jump``: only a discontinuous one;
+    ``unreachable``: none; ``free``: the step could be taken (our stop is not confirmed). Our follow refuses a
+    step of its smallest size, 1 mm, before it stops. ``blocked`` (follow's configuration for that pose, if any)
+    joins the candidates when Pinocchio finds it within the IK tolerances of the pose: a witness, checked here
+    like the others."""
+    st = settings or CartesianSettings()
     s1 = min(path.length, s_stop + step)
     p, R = path.pose_at(s1)
-    ik = IKSolver(robot, settings=IKSettings(max_iterations=200, stall_iterations=1000))
-    att = ik.descend(PoseGoal.from_pose(p, R, position_tolerance=1e-3, orientation_tolerance=1e-2), q)
-    q1, ok = att.q, att.converged
-    if not ok:
-        q1, ok = _bounded_ik(robot, p, R, q)
-    if not ok:
-        lo, hi = np.asarray(robot.lower), np.asarray(robot.upper)
-        return "joint_limit" if bool(np.any(q1 <= lo + 1e-6) or np.any(q1 >= hi - 1e-6)) else "unreachable"
-    if float(np.max(np.abs(q1 - q))) > max_joint_step:
-        return "jump"
+    tol = {"position_tolerance": st.ik_position_tolerance, "orientation_tolerance": st.ik_orientation_tolerance}
+    ik = IKSolver(robot, settings=IKSettings(max_iterations=200, stall_iterations=1000, tolerance_factor=1.0))
+    att = ik.descend(PoseGoal.from_pose(p, R, **tol), q)
+    candidates = [att.q] if att.converged else []
+    qb, ok = _least_squares_ik(robot, p, R, q, **tol)
+    if ok:
+        candidates.append(qb)
+    qu, ok_u = _least_squares_ik(robot, p, R, q, bounded=False, **tol)
     model, data = robot.model, robot.model.createData()
     fid = model.getFrameId(robot.ee_frame)
-    a, b = path.pose_at(s_stop)[0], p
-    for t in np.linspace(0.0, 1.0, 22)[1:-1]:
-        pin.framesForwardKinematics(model, data, q + t * (q1 - q))
-        if _segment_distance(data.oMf[fid].translation, a, b) > max_deviation:
-            return "jump"
-    if not space.is_valid(q1) or not space.is_motion_valid(q, q1, resolution=0.002):
-        return "collision"
-    return "free"
+    if blocked is not None:
+        pin.framesForwardKinematics(model, data, blocked)
+        M = data.oMf[fid]
+        if (float(np.linalg.norm(M.translation - p)) <= st.ik_position_tolerance
+                and float(np.linalg.norm(pin.log3(M.rotation @ R.T))) <= st.ik_orientation_tolerance):
+            if _outside(robot, blocked):
+                if not ok_u:
+                    qu, ok_u = blocked, True
+            else:
+                candidates.append(blocked)
+    a = path.pose_at(s_stop)[0]
+
+    def continuous(x: np.ndarray) -> bool:
+        if float(np.max(np.abs(x - q))) > st.max_joint_step:
+            return False
+        for t in np.linspace(0.0, 1.0, 22)[1:-1]:
+            pin.framesForwardKinematics(model, data, q + t * (x - q))
+            M = data.oMf[fid]
+            R_ref = path.pose_at(s_stop + t * (s1 - s_stop))[1]
+            if (_segment_distance(M.translation, a, p) > st.max_deviation
+                    or float(np.linalg.norm(pin.log3(R_ref.T @ M.rotation))) > st.max_angle_deviation):
+                return False
+        return True
+
+    within = [x for x in [*candidates, *([qu] if ok_u and not _outside(robot, qu) else [])] if continuous(x)]
+    if within:
+        free = any(space.is_valid(x) and space.is_motion_valid(q, x, resolution=0.002) for x in within)
+        return "free" if free else "collision"
+    if ok_u and _outside(robot, qu) and continuous(qu):
+        return "joint_limit"
+    return "jump" if candidates or ok_u else "unreachable"
 
 
 def run(moves: list[dict], oracle_step: float, sink=None) -> list[dict]:
@@ -217,7 +266,7 @@ def run(moves: list[dict], oracle_step: float, sink=None) -> list[dict]:
             "stats": res.stats,
         }
         if not res.completed:
-            rec["stop_check"] = stop_check(check, robot, res.path[-1], path, float(res.s[-1]))
+            rec["stop_check"] = stop_check(check, robot, res.path[-1], path, float(res.s[-1]), blocked=res.blocked)
         if len(res.path) >= 2:
             t1 = time.perf_counter()
             traj, valid, _, _, message, _ = time_move(space, res)

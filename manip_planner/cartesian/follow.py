@@ -12,12 +12,12 @@ path length (at most ``max_step`` m, never across a pose of the path). For each 
 3. certifies the joint-space motion with the space's motion validator (the certified one by default:
    padding, allowed contacts and held objects as for planned motions).
 
-A refused step is halved, down to ``min_step`` m; a step still refused there ends the walk with the
-reason (:class:`StopReason`): ``COLLISION`` (the motion, or the start, is not free), ``JOINT_LIMIT``
-(IK stalled with a joint at its limit), ``UNREACHABLE`` (IK stalled inside the limits), ``JUMP``
-(the joints jump, or leave the path, even on the smallest step). After an accepted step the step
-grows back (doubles, up to ``max_step``). The result keeps the waypoints reached and the fraction of
-the path length they cover, as MoveIt's ``computeCartesianPath`` does.
+A refused step is halved, down to ``min_step`` m. A step refused there is tried once more with IK seeded at the
+last waypoint itself (not the extrapolation); refused again, it ends the walk with its reason
+(:class:`StopReason`). To tell the reasons apart, IK for that pose is also solved from the last waypoint with the
+joint limits lifted (a solution inside the limits found this way is judged as a step like any other). After an
+accepted step the step grows back (doubles, up to ``max_step``). The result keeps the waypoints reached and the
+fraction of the path length they cover, as MoveIt's ``computeCartesianPath`` does.
 
 A start that is collision-free but nearer an obstacle than the padding is followed at the padding
 ``max(0, d - 1 mm)`` (``d``: its exact distance), as planned departures are
@@ -42,7 +42,15 @@ from manip_planner.query.departure import departure_floor
 
 
 class StopReason(enum.Enum):
-    """Why a Cartesian move ended."""
+    """Why a Cartesian move ended, judged on the smallest step (``min_step``) past the last waypoint.
+
+    * ``COLLISION``: IK gives a continuous configuration (no joint jump, the frame stays on the path) within the
+      limits, but the motion to it is not free (or the start is not);
+    * ``JOINT_LIMIT``: no continuous configuration within the limits, but one past them (IK with the limits
+      lifted); the message names the joints past their limits;
+    * ``JUMP``: the pose is reachable only by a jump of the joints (or a joint motion that leaves the path);
+    * ``UNREACHABLE``: IK finds no configuration for the pose, with or without the limits.
+    """
 
     COMPLETED = "completed"
     COLLISION = "collision"
@@ -115,6 +123,9 @@ class CartesianResult:
         message: what stopped it, in words.
         time: seconds.
         stats: counts: ``ik_iterations``, ``steps`` tried, ``motion_checks``, refusals by kind.
+        blocked: ``(dof,)`` IK's configuration (rad) for the pose just past the stop, the one the last refusal
+            judged: in collision (``COLLISION``), past the limits (``JOINT_LIMIT``) or far (``JUMP``); None when
+            the move completed, the start is not free, or IK found none (``UNREACHABLE``).
     """
 
     reason: StopReason
@@ -127,6 +138,7 @@ class CartesianResult:
     message: str = ""
     time: float = 0.0
     stats: dict[str, int] = field(default_factory=dict)
+    blocked: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def completed(self) -> bool:
@@ -144,6 +156,7 @@ class CartesianResult:
             "message": self.message,
             "time_s": self.time,
             "stats": dict(self.stats),
+            "blocked": None if self.blocked is None else self.blocked.tolist(),
             "path": self.path.tolist(),
         }
 
@@ -197,6 +210,7 @@ class _Tracker:
         self.chain, self.fj, self.fR, self.fp, self.ancestor = _frame_chain(robot, frame)
         parent = self.chain[0]
         self.lo, self.hi = np.asarray(robot.lower, float), np.asarray(robot.upper, float)
+        self._no_lo, self._no_hi = np.full(len(self.lo), -np.inf), np.full(len(self.hi), np.inf)
         self.s = settings
         self.params = np.array([settings.ik_position_tolerance, settings.ik_orientation_tolerance,
                                 float(settings.ik_iterations), settings.ik_max_step, settings.ik_damping])
@@ -211,19 +225,20 @@ class _Tracker:
                    P, R)
         return P, R
 
-    def solve(self, q0: np.ndarray, p: np.ndarray, R: np.ndarray) -> tuple[np.ndarray, bool]:
-        """LM from ``q0`` to the pose (see :func:`~manip_planner.cartesian.ik_kernel.solve_ik`); the configuration
-        and whether it converged."""
+    def solve(self, q0: np.ndarray, p: np.ndarray, R: np.ndarray, bounded: bool = True) -> tuple[np.ndarray, bool]:
+        """LM from ``q0`` to the pose (see :func:`~manip_planner.cartesian.ik_kernel.solve_ik`), within the joint
+        limits or (``bounded=False``) with them lifted; the configuration and whether it converged."""
         q = np.empty(len(q0))
+        lo, hi = (self.lo, self.hi) if bounded else (self._no_lo, self._no_hi)
         ok, steps = solve_ik(np.ascontiguousarray(q0, dtype=float), np.ascontiguousarray(p, dtype=float),
                              np.ascontiguousarray(R, dtype=float), *self.chain, self.ancestor, self.fj, self.fR,
-                             self.fp, self.lo, self.hi, self.params, q)
+                             self.fp, lo, hi, self.params, q)
         self.iterations += steps
         return q, bool(ok)
 
-    def at_limit(self, q: np.ndarray) -> list[int]:
-        """Indices of the joints at (within 1e-6 rad of) a limit."""
-        return np.flatnonzero((q <= self.lo + 1e-6) | (q >= self.hi - 1e-6)).tolist()
+    def outside(self, q: np.ndarray) -> list[int]:
+        """Indices of the joints outside their limits."""
+        return np.flatnonzero((q < self.lo) | (q > self.hi)).tolist()
 
 
 def _leaves_path(
@@ -294,13 +309,17 @@ def follow(
         check = space.with_padding(departure_floor(space, np.stack([q, q])))
     waypoints, ss = [q], [0.0]
 
-    def done(reason: StopReason, message: str = "") -> CartesianResult:
+    def done(reason: StopReason, message: str = "", blocked: np.ndarray | None = None) -> CartesianResult:
         stats["ik_iterations"] = tr.iterations
         P = np.array(waypoints)
         P.setflags(write=False)
+        if blocked is not None:
+            blocked = blocked.copy()
+            blocked.setflags(write=False)
         frac = 1.0 if reason is StopReason.COMPLETED else min(1.0, ss[-1] / path.length)
         return CartesianResult(
-            reason, frac, P, np.array(ss), path, frame, check.padding, message, time.perf_counter() - t0, stats
+            reason, frac, P, np.array(ss), path, frame, check.padding, message, time.perf_counter() - t0, stats,
+            blocked,
         )
 
     if not check.is_valid(q):
@@ -310,6 +329,26 @@ def follow(
     s, ds, L = 0.0, st.max_step, path.length
     pa, Ra = path.pose_at(0.0)
     rate = np.zeros(len(q))  # dq/ds of the last accepted step: the next IK starts from the extrapolation
+
+    def judge(q1: np.ndarray, s1: float, p: np.ndarray) -> tuple[StopReason | None, str]:
+        """Why the converged IK solution ``q1`` for the pose at ``s1`` is refused as the next waypoint (None:
+        accepted)."""
+        jump = float(np.max(np.abs(q1 - q)))
+        if jump > st.max_joint_step:
+            stats["refused_jump"] += 1
+            return StopReason.JUMP, (
+                f"the joints jump {jump:.3f} rad (> {st.max_joint_step} rad) on a {s1 - s:.4f} m step at {s:.4f} m"
+            )
+        if _leaves_path(tr, path, q, q1, s, s1, pa, Ra, p):
+            stats["refused_deviation"] += 1
+            return StopReason.JUMP, f"the joint motion leaves the line on a {s1 - s:.4f} m step at {s:.4f} m"
+        stats["motion_checks"] += 1
+        if not check.is_motion_valid(q, q1):
+            stats["refused_collision"] += 1
+            hit = check.explain(q1)
+            return StopReason.COLLISION, f"the motion to {s1:.4f} m is not free" + (f" ({hit})" if hit else "")
+        return None, ""
+
     while s < L - 1e-12:
         nxt = float(breaks[np.searchsorted(breaks, s + 1e-12, side="right")])  # the next pose of the path
         s1 = min(s + ds, nxt)
@@ -317,36 +356,36 @@ def follow(
         p, R = path.pose_at(s1)
         guess = np.minimum(np.maximum(q + rate * (s1 - s), tr.lo), tr.hi)
         q1, ok = tr.solve(guess, p, R)
-        kind, why = None, ""
-        if not ok:
-            stats["refused_ik"] += 1
-            limited = tr.at_limit(q1)
-            kind = StopReason.JOINT_LIMIT if limited else StopReason.UNREACHABLE
-            names = ", ".join(robot.joint_names[i] for i in limited)
-            why = (
-                f"IK stalls with {names} at its limit for the pose at {s1:.4f} m"
-                if limited
-                else f"IK finds no configuration within the limits for the pose at {s1:.4f} m"
-            )
-        elif float(np.max(np.abs(q1 - q))) > st.max_joint_step:
-            stats["refused_jump"] += 1
-            kind, why = (
-                StopReason.JUMP,
-                (
-                    f"the joints jump {float(np.max(np.abs(q1 - q))):.3f} rad "
-                    f"(> {st.max_joint_step} rad) on a {s1 - s:.4f} m step at {s:.4f} m"
-                ),
-            )
-        elif _leaves_path(tr, path, q, q1, s, s1, pa, Ra, p):
-            stats["refused_deviation"] += 1
-            kind, why = StopReason.JUMP, f"the joint motion leaves the line on a {s1 - s:.4f} m step at {s:.4f} m"
+        kind: StopReason | None
+        blocked: np.ndarray | None = q1 if ok else None
+        if ok:
+            kind, why = judge(q1, s1, p)
         else:
-            stats["motion_checks"] += 1
-            if not check.is_motion_valid(q, q1):
-                stats["refused_collision"] += 1
-                kind = StopReason.COLLISION
-                hit = check.explain(q1)
-                why = f"the motion to {s1:.4f} m is not free" + (f" ({hit})" if hit else "")
+            stats["refused_ik"] += 1
+            kind = StopReason.UNREACHABLE
+            why = f"IK finds no configuration within the limits for the pose at {s1:.4f} m"
+        smallest = s1 - s <= st.min_step * (1 + 1e-9)
+        if kind is not None and smallest and rate.any():
+            rate = np.zeros(len(q))  # once more from the last waypoint itself, before anything else
+            continue
+        if kind is not None and smallest and kind is not StopReason.COLLISION:
+            # The stop's reason, by its definition (StopReason): IK from the last waypoint with the limits lifted
+            # tells a limit in the way from a pose reachable only by a jump, or not at all.
+            qu, ok_u = tr.solve(q, p, R, bounded=False)
+            stats["unbounded_ik"] = stats.get("unbounded_ik", 0) + 1
+            outside = tr.outside(qu)
+            if ok_u and not outside:
+                kind, why = judge(qu, s1, p)
+                q1 = blocked = qu
+            elif ok_u and float(np.max(np.abs(qu - q))) <= st.max_joint_step and not _leaves_path(
+                tr, path, q, qu, s, s1, pa, Ra, p
+            ):
+                names = ", ".join(robot.joint_names[i] for i in outside)
+                kind, why = StopReason.JOINT_LIMIT, f"the pose at {s1:.4f} m needs {names} past its limit"
+                blocked = qu
+            elif ok_u and kind is StopReason.UNREACHABLE:
+                kind, why = StopReason.JUMP, f"the pose at {s1:.4f} m is reachable only by a jump of the joints"
+                blocked = qu
         if kind is None:
             rate = (q1 - q) / (s1 - s)
             q, s, pa, Ra = q1, s1, p, R
@@ -354,10 +393,10 @@ def follow(
             ss.append(s)
             ds = min(2.0 * ds, st.max_step)
             continue
-        if s1 - s > st.min_step * (1 + 1e-9):
+        if not smallest:
             ds = max(0.5 * (s1 - s), st.min_step)
             continue
-        return done(kind, why)
+        return done(kind, why, blocked)
     return done(StopReason.COMPLETED)
 
 
