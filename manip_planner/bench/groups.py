@@ -1,14 +1,15 @@
 """Planner groups: the planners that run together on one benchmark run, and running them.
 
 Each of our planners is a group of its own. The OMPL variants with the same settings
-form one group, since they share one OMPL plan (see :mod:`manip_planner.bench.ompl_adapter`).
+form one group, since they share one OMPL plan (see :mod:`manip_planner.bench.ompl_adapter`); so do the
+RoboPlan variants with the same settings (:mod:`manip_planner.bench.roboplan_adapter`).
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 
-from manip_planner.bench import ompl_adapter
+from manip_planner.bench import ompl_adapter, roboplan_adapter
 from manip_planner.bench.ompl_adapter import Outcome
 from manip_planner.bench.problems import Problem
 from manip_planner.planners.spec import PlannerSpec
@@ -18,15 +19,17 @@ from manip_planner.spaces.base import PlanningSpace
 
 
 def planner_groups(specs: Sequence[PlannerSpec]) -> list[tuple[PlannerSpec, ...]]:
-    """Planners that run together: each of ours alone, OMPL variants with the same settings as one plan."""
+    """Planners that run together: each of ours alone, the OMPL (or RoboPlan) variants with the same settings as
+    one plan."""
     groups: list[list[PlannerSpec]] = []
-    ompl_index: dict[tuple, int] = {}
+    index: dict[tuple, int] = {}
     for s in specs:
-        if s.is_ompl:
-            if s.settings in ompl_index:
-                groups[ompl_index[s.settings]].append(s)
+        if s.is_reference:
+            key = (s.is_ompl, s.settings)
+            if key in index:
+                groups[index[key]].append(s)
                 continue
-            ompl_index[s.settings] = len(groups)
+            index[key] = len(groups)
         groups.append([s])
     return [tuple(g) for g in groups]
 
@@ -67,6 +70,12 @@ def run_ours(spec: PlannerSpec, problem: Problem, space: PlanningSpace, start, g
 def run_group(group: Sequence[PlannerSpec], problem: Problem, space: PlanningSpace, start, goal, seed: int,
               time_limit: float) -> list[Outcome]:
     """The outcomes of one planner group on one run."""
+    if group[0].is_roboplan:
+        outs = roboplan_adapter.run_roboplan(space, start, goal, seed, time_limit, tuple(s.kind for s in group),
+                                             planner_range=group[0].number("range"))
+        for s, o in zip(group, outs, strict=True):
+            o.planner = s.label
+        return outs
     if group[0].is_ompl:
         ours = group[0].get("validator", "ompl") == "ours"
         outs = ompl_adapter.run_ompl(space, start, goal, seed, time_limit, tuple(s.kind for s in group),

@@ -50,7 +50,7 @@ import numpy as np
 
 from manip_planner.atomic import check_output_folder, write_text
 from manip_planner.batch.engines import ENGINES, make_engine
-from manip_planner.bench import ompl_adapter, tasks
+from manip_planner.bench import ompl_adapter, roboplan_adapter, tasks
 from manip_planner.bench.groups import planner_groups
 from manip_planner.bench.metrics import INDEPENDENT_RESOLUTION_FACTOR
 from manip_planner.bench.output import OutputLock, remove_previous_run
@@ -138,6 +138,7 @@ def run_benchmark(
     Raises (before anything runs):
         InvalidParameterError, UnknownNameError: bad settings or names, no problems.
         OMPLUnavailableError: an OMPL planner was asked for and OMPL is not installed.
+        RoboPlanUnavailableError: a RoboPlan planner was asked for and RoboPlan is not installed.
         RayUnavailableError: Ray missing, or the address unreachable.
     """
     specs = parse_planners(planners) if isinstance(planners, str) else list(planners)
@@ -158,6 +159,13 @@ def run_benchmark(
     if any(s.is_ompl for s in specs) and not ompl_adapter.ompl_available():
         raise ompl_adapter.OMPLUnavailableError(
             f"the OMPL planners need OMPL's Python bindings; {ompl_adapter.INSTALL_HINT}")
+    if any(s.is_roboplan for s in specs) and not roboplan_adapter.roboplan_available():
+        raise roboplan_adapter.RoboPlanUnavailableError(
+            f"the RoboPlan planners need RoboPlan's bindings; {roboplan_adapter.INSTALL_HINT}")
+    if any(s.is_roboplan for s in specs):
+        mazes = [p.name for p in problems if p.source not in ("mbm", "scenes")]
+        if mazes:
+            raise InvalidParameterError(f"the RoboPlan planners need arm problems; {mazes[0]} is not one")
     names = [p.name for p in problems]
     if len(set(names)) != len(names):
         raise InvalidParameterError("problem names must be unique")
@@ -168,7 +176,7 @@ def run_benchmark(
     if goals not in GOAL_KINDS:
         raise UnknownNameError("goal kind", goals, GOAL_KINDS)
     if goals == "pose":
-        others = [s.label for s in specs if s.is_ompl]
+        others = [s.label for s in specs if s.is_reference]
         if others:
             raise InvalidParameterError(f"pose goals are for our planners (IK goal trees); not for {', '.join(others)}")
         arms = [p.name for p in problems if p.source not in ("mbm", "scenes")]

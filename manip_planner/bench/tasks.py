@@ -31,7 +31,7 @@ import numpy as np
 import pinocchio as pin
 
 from manip_planner.batch.execute import STATUS_ERROR, STATUS_HUNG, STATUS_WORKER_DIED
-from manip_planner.bench import groups, ompl_adapter
+from manip_planner.bench import groups, ompl_adapter, roboplan_adapter
 from manip_planner.bench.metrics import REQUIRED_KEYS, evaluate
 from manip_planner.bench.ompl_adapter import Outcome
 from manip_planner.bench.problems import Problem
@@ -184,7 +184,7 @@ def run_task(task: BenchTask) -> list[dict]:
     target = goal if pose_goal is None else pose_goal
     try:
         outcomes = groups.run_group(task.group, problem, space, start, target, task.run_seed, task.time_limit)
-    except ompl_adapter.OMPLUnavailableError:
+    except (ompl_adapter.OMPLUnavailableError, roboplan_adapter.RoboPlanUnavailableError):
         raise
     except Exception as exc:
         tb = traceback.format_exception_only(type(exc), exc)[-1].strip()

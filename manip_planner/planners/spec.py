@@ -22,9 +22,10 @@ key                planners                               meaning
 ``postprocess``    apf-rrt-connect, rrt-connect           ``true``: shortening + smoothing (default)
 ``loop``           apf-rrt-connect, rrt-connect           ``auto`` (default), ``python`` or ``compiled``
                                                           (:class:`~manip_planner.planners.RRTConnect`)
-``range``          OMPL variants                          OMPL RRTConnect's range, space units
+``range``          OMPL and RoboPlan variants             OMPL RRTConnect's range / RoboPlan RRT's
+                                                          ``max_connection_distance``, space units
 ``validator``      OMPL variants                          ``ompl`` (its own) or ``ours``
-``padding``        OMPL variants                          the benchmark plans and checks the run at this
+``padding``        OMPL and RoboPlan variants             the benchmark plans and checks the run at this
                                                           padding (m) instead of the robot's (0 allowed)
 =================  =====================================  ==========================================
 
@@ -43,19 +44,21 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 from manip_planner.bench.ompl_adapter import VARIANTS as OMPL_VARIANTS
+from manip_planner.bench.roboplan_adapter import VARIANTS as ROBOPLAN_VARIANTS
 from manip_planner.errors import InvalidParameterError, UnknownNameError, check_positive
 from manip_planner.planners.arm_loop import LOOP_KINDS
 
 #: Our planners (run through :func:`manip_planner.solve`).
 OURS = ("apf-rrt-connect", "rrt-connect")
 #: Every planner name.
-PLANNERS = OURS + OMPL_VARIANTS
+PLANNERS = OURS + OMPL_VARIANTS + ROBOPLAN_VARIANTS
 #: Settings each planner accepts, with their type.
 SETTINGS: dict[str, dict[str, type]] = {
     "apf-rrt-connect": {"step": float, "C": float, "K": float, "R": float, "attraction": str, "goal_weight": float,
                         "postprocess": bool, "loop": str},
     "rrt-connect": {"step": float, "postprocess": bool, "loop": str},
     **{v: {"range": float, "validator": str, "padding": float} for v in OMPL_VARIANTS},
+    **{v: {"range": float, "padding": float} for v in ROBOPLAN_VARIANTS},
 }
 #: Largest ``padding`` setting, m (the checker's own limit).
 MAX_PADDING_M = 0.2
@@ -129,6 +132,15 @@ class PlannerSpec:
     def is_ompl(self) -> bool:
         return self.kind in OMPL_VARIANTS
 
+    @property
+    def is_roboplan(self) -> bool:
+        return self.kind in ROBOPLAN_VARIANTS
+
+    @property
+    def is_reference(self) -> bool:
+        """A reference planner (OMPL or RoboPlan), run by the benchmark's adapters, not one of ours."""
+        return self.is_ompl or self.is_roboplan
+
     def get(self, key: str, default: object = None) -> object:
         return dict(self.settings).get(key, default)
 
@@ -154,15 +166,16 @@ class PlannerSpec:
             apf: APF gains to use instead of the space's (a benchmark problem may prescribe them).
 
         Raises:
-            InvalidParameterError: an OMPL variant (it is run by the benchmark's OMPL adapter), or
+            InvalidParameterError: an OMPL or RoboPlan variant (run by the benchmark's adapters), or
                 some but not all of ``C``, ``K``, ``R`` given with neither ``space`` nor ``apf``.
         """
         from manip_planner.planners import APFSteering, Attraction, RRTConnect, StraightSteering
         from manip_planner.spaces.base import APFParams
 
-        if self.is_ompl:
+        if self.is_reference:
             raise InvalidParameterError(
-                f"{self.kind} is an OMPL planner; only {', '.join(OURS)} build a planner object"
+                f"{self.kind} is {'an OMPL' if self.is_ompl else 'a RoboPlan'} planner (a reference of the benchmark,"
+                f" run by its adapter); only {', '.join(OURS)} build a planner object"
             )
         step = self.number("step")
         if self.kind == "rrt-connect":
@@ -282,14 +295,15 @@ def parse_planners(text: str | Sequence[str]) -> list[PlannerSpec]:
 
 
 def parse_our_planner(text: str) -> PlannerSpec:
-    """One of our planners (:data:`OURS`) from text; OMPL variants are refused (they need the benchmark).
+    """One of our planners (:data:`OURS`) from text; OMPL and RoboPlan variants are refused (they need the
+    benchmark).
 
     Raises:
-        UnknownNameError: an unknown planner or setting, or an OMPL variant (our planners listed).
+        UnknownNameError: an unknown planner or setting, or a reference planner (our planners listed).
         InvalidParameterError: malformed text or a bad value.
     """
     spec = parse_planner(text)
-    if spec.is_ompl:
+    if spec.is_reference:
         raise UnknownNameError("planner", spec.kind, OURS)
     return spec
 
