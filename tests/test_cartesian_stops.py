@@ -100,3 +100,20 @@ def test_a_joint_limit_stop_names_the_joints_its_blocked_configuration_passes(st
             b = res.blocked
             past = [robot.joint_names[i] for i in np.flatnonzero((b < robot.lower) | (b > robot.upper))]
             assert past and all(name in res.message for name in past), mid
+
+
+def test_self_motion_seeds_keep_the_hand_to_first_order_and_exist_only_for_a_redundant_arm():
+    from manip_planner.cartesian.follow import SELF_MOTION_STEPS, _self_motion_seeds
+    from manip_planner.robot.loader import load_robot
+
+    panda, ur5 = load_robot("panda"), load_robot("ur5")
+    q = np.asarray(panda.configurations["home"], dtype=float)
+    seeds = _self_motion_seeds(panda, q)
+    assert len(seeds) == len(SELF_MOTION_STEPS)
+    p0, R0 = frame_pose(panda, q)
+    for t, seed in zip(SELF_MOTION_STEPS, seeds, strict=True):
+        p, R = frame_pose(panda, seed)
+        # along the Jacobian's null space the hand moves only to second order in the step (|t| <= 0.2 rad)
+        assert np.linalg.norm(p - p0) < 0.5 * t * t and np.linalg.norm(pin.log3(R0.T @ R)) < 2.0 * t * t
+        assert abs(float(np.max(np.abs(seed - q)))) > 0.3 * abs(t)  # and the joints do move
+    assert _self_motion_seeds(ur5, np.asarray(ur5.configurations["home"], dtype=float)) == []

@@ -15,7 +15,9 @@ path length (at most ``max_step`` m, never across a pose of the path). For each 
 A refused step is halved, down to ``min_step`` m. A step refused there is tried once more with IK seeded at the
 last waypoint itself (not the extrapolation); refused again, it ends the walk with its reason
 (:class:`StopReason`). To tell the reasons apart, IK for that pose is also solved from the last waypoint with the
-joint limits lifted (a solution inside the limits found this way is judged as a step like any other). After an
+joint limits lifted (a solution inside the limits found this way is judged as a step like any other); before a
+collision stops a redundant arm, IK is seeded at a few points along its self-motion (``SELF_MOTION_STEPS``), and a
+configuration found there that passes every check is taken. After an
 accepted step the step grows back (doubles, up to ``max_step``). The result keeps the waypoints reached and the
 fraction of the path length they cover, as MoveIt's ``computeCartesianPath`` does.
 
@@ -49,7 +51,8 @@ class StopReason(enum.Enum):
     * ``JOINT_LIMIT``: no continuous configuration within the limits, but one past them (IK with the limits
       lifted); the message names the joints past their limits;
     * ``JUMP``: the pose is reachable only by a jump of the joints (or a joint motion that leaves the path);
-    * ``UNREACHABLE``: IK finds no configuration for the pose, with or without the limits.
+    * ``UNREACHABLE``: IK finds no configuration for the pose, with or without the limits, from the last
+      waypoint, the move's start or a few random seeds (``FAR_SEEDS``).
     """
 
     COMPLETED = "completed"
@@ -202,6 +205,9 @@ def _frame_chain(robot, frame: str) -> tuple[_ChainArrays, int, np.ndarray, np.n
     return per_robot[frame]
 
 
+#: LM iterations of the IK that tells the stop reasons apart (limits lifted, no stall exit).
+THOROUGH_IK_ITERATIONS = 200
+
 class _Tracker:
     """IK and forward kinematics of one frame, in compiled code (:mod:`manip_planner.cartesian.ik_kernel`); one
     instance per call."""
@@ -213,7 +219,10 @@ class _Tracker:
         self._no_lo, self._no_hi = np.full(len(self.lo), -np.inf), np.full(len(self.hi), np.inf)
         self.s = settings
         self.params = np.array([settings.ik_position_tolerance, settings.ik_orientation_tolerance,
-                                float(settings.ik_iterations), settings.ik_max_step, settings.ik_damping])
+                                float(settings.ik_iterations), settings.ik_max_step, settings.ik_damping, 1.0])
+        # the reasons' IK (limits lifted): no stall exit and more iterations, as it runs once per stop
+        self.params_thorough = self.params.copy()
+        self.params_thorough[2], self.params_thorough[5] = float(THOROUGH_IK_ITERATIONS), 0.0
         J = len(parent)
         self._oR, self._op = np.empty((J, 3, 3)), np.empty((J, 3))
         self.iterations = 0
@@ -227,12 +236,14 @@ class _Tracker:
 
     def solve(self, q0: np.ndarray, p: np.ndarray, R: np.ndarray, bounded: bool = True) -> tuple[np.ndarray, bool]:
         """LM from ``q0`` to the pose (see :func:`~manip_planner.cartesian.ik_kernel.solve_ik`), within the joint
-        limits or (``bounded=False``) with them lifted; the configuration and whether it converged."""
+        limits or (``bounded=False``: the reasons' IK) with them lifted, no stall exit and
+        :data:`THOROUGH_IK_ITERATIONS`; the configuration and whether it converged."""
         q = np.empty(len(q0))
         lo, hi = (self.lo, self.hi) if bounded else (self._no_lo, self._no_hi)
+        params = self.params if bounded else self.params_thorough
         ok, steps = solve_ik(np.ascontiguousarray(q0, dtype=float), np.ascontiguousarray(p, dtype=float),
                              np.ascontiguousarray(R, dtype=float), *self.chain, self.ancestor, self.fj, self.fR,
-                             self.fp, lo, hi, self.params, q)
+                             self.fp, lo, hi, params, q)
         self.iterations += steps
         return q, bool(ok)
 
@@ -263,6 +274,42 @@ def _leaves_path(
     return bool(leaves_segment(qa, qb, np.ascontiguousarray(pa, dtype=float), np.ascontiguousarray(pb, dtype=float),
                                np.ascontiguousarray(refs, dtype=float), st.max_deviation, st.max_angle_deviation,
                                *tr.chain, tr.fj, tr.fR, tr.fp))
+
+
+#: Steps (rad, along the unit null-space direction of the frame's Jacobian) of the self-motion seeds tried at a
+#: collision stop.
+SELF_MOTION_STEPS = (0.05, -0.05, 0.1, -0.1, 0.2, -0.2)
+
+
+def _self_motion_seeds(robot, q: np.ndarray) -> list[np.ndarray]:
+    """IK seeds beside ``q`` along its self-motion (the null space of the frame's 6-row Jacobian, when it has one:
+    a 7-joint arm); empty for a non-redundant arm."""
+    import pinocchio as pin
+
+    data = robot.model.createData()
+    J = pin.computeFrameJacobian(robot.model, data, q, robot.ee_frame_id, pin.LOCAL_WORLD_ALIGNED)
+    _, sv, Vt = np.linalg.svd(J)
+    if len(q) <= 6 or (len(sv) == 6 and sv[-1] < 1e-9):
+        return []
+    n = Vt[-1]
+    lo, hi = np.asarray(robot.lower, float), np.asarray(robot.upper, float)
+    return [np.clip(q + t * n, lo, hi) for t in SELF_MOTION_STEPS]
+
+
+#: Random seeds (besides the move's start) IK tries before a stop is called ``UNREACHABLE``; their generator's seed.
+FAR_SEEDS, FAR_SEED = 4, 0
+
+
+def _far_solution(tr: _Tracker, q_start: np.ndarray, p: np.ndarray, R: np.ndarray) -> np.ndarray | None:
+    """A configuration for the pose ``p, R`` with the limits lifted, by IK from the move's start and from
+    :data:`FAR_SEEDS` configurations drawn uniformly within the limits (a generator seeded by :data:`FAR_SEED`:
+    the same stop gives the same answer); ``None`` when none converges."""
+    rng = np.random.default_rng(FAR_SEED)
+    for seed in (q_start, *rng.uniform(tr.lo, tr.hi, size=(FAR_SEEDS, len(tr.lo)))):
+        q, ok = tr.solve(seed, p, R, bounded=False)
+        if ok:
+            return q
+    return None
 
 
 def follow(
@@ -386,6 +433,21 @@ def follow(
             elif ok_u and kind is StopReason.UNREACHABLE:
                 kind, why = StopReason.JUMP, f"the pose at {s1:.4f} m is reachable only by a jump of the joints"
                 blocked = qu
+            if kind is StopReason.UNREACHABLE:  # before calling it unreachable: IK from elsewhere, limits lifted
+                far = _far_solution(tr, waypoints[0], p, R)
+                if far is not None:
+                    kind, blocked = StopReason.JUMP, far
+                    why = f"the pose at {s1:.4f} m is reachable only by a jump of the joints"
+        if kind is StopReason.COLLISION and smallest and blocked is not None:
+            # a redundant arm: other configurations for the same pose lie along the self-motion; try a few
+            for alt in _self_motion_seeds(robot, blocked):
+                qa, ok_a = tr.solve(alt, p, R)
+                stats["self_motion_ik"] = stats.get("self_motion_ik", 0) + 1
+                if ok_a:
+                    kind_a, why_a = judge(qa, s1, p)
+                    if kind_a is None:
+                        kind, q1 = None, qa
+                        break
         if kind is None:
             rate = (q1 - q) / (s1 - s)
             q, s, pa, Ra = q1, s1, p, R

@@ -20,7 +20,7 @@ from numba import njit
 from manip_planner.collision.broadphase.kernel import PRISMATIC, forward_kinematics
 
 #: Entries of the ``params`` vector of :func:`solve_ik`, in order.
-IK_PARAMS = ("position_tolerance", "orientation_tolerance", "iterations", "max_step", "damping")
+IK_PARAMS = ("position_tolerance", "orientation_tolerance", "iterations", "max_step", "damping", "stall_exit")
 
 
 @njit(cache=True)
@@ -128,14 +128,16 @@ def solve_ik(q0, target_p, target_R, j_parent, j_q, j_type, j_R, j_p, j_axis, an
 
     ``params``: :data:`IK_PARAMS`. Each iteration solves ``(J^T J + (0.1 |e|^2 + damping) I) dq = J^T e`` over the
     joints not held at a limit (a joint the step pushes past the limit it sits at is fixed there and the others
-    solve without it), caps ``|dq|`` at ``max_step`` rad and clamps ``q`` to the limits. It gives up when the
-    squared error no longer falls by 4x over three iterations (from the sixth on). The solution, in ``q_out``.
+    solve without it), caps ``|dq|`` at ``max_step`` rad and clamps ``q`` to the limits. With ``stall_exit`` > 0 it
+    gives up when the squared error no longer falls by 4x over three iterations (from the sixth on); with 0 it
+    runs all ``iterations``. The solution, in ``q_out``.
 
     Returns:
         ``(converged, iterations)``: whether the pose is within the tolerances, and the LM steps taken.
     """
     n = q0.shape[0]
     tol_p, tol_o, iters, max_step, damping = params[0], params[1], int(params[2]), params[3], params[4]
+    stall_exit = params[5] > 0.0
     J = j_parent.shape[0]
     oR = np.empty((J, 3, 3))
     op = np.empty((J, 3))
@@ -171,7 +173,7 @@ def solve_ik(q0, target_p, target_R, j_parent, j_q, j_type, j_R, j_p, j_axis, an
         for r in range(6):
             ee += e[r] * e[r]
         history[k] = ee
-        if k >= 6 and ee > 0.25 * history[k - 3]:  # no longer converging (quadratically or at all): give up
+        if stall_exit and k >= 6 and ee > 0.25 * history[k - 3]:  # no longer converging (fast or at all): give up
             break
         steps += 1
         _jacobian(j_q, j_type, j_axis, ancestor, oR, op, P, Jac)
