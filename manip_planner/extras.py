@@ -30,7 +30,7 @@ from manip_planner.errors import MissingExtraError
 EXTRA_MODULES: dict[str, tuple[str, ...]] = {
     "batch": ("pyarrow", "ray"),
     "suite": ("tomlkit", "junitparser"),
-    "bench": ("ompl", "matplotlib", "toppra"),
+    "bench": ("ompl", "roboplan", "matplotlib", "toppra"),
 }
 
 

@@ -134,6 +134,8 @@ def test_each_extra_imported_without_it_names_its_install_command(tmp_path):
         attempt("ray engine", lambda: make_engine("ray", workers=1))
         from manip_planner.bench.ompl_adapter import require_ompl
         attempt("ompl", require_ompl)
+        from manip_planner.bench.roboplan_adapter import roboplan_scene
+        attempt("roboplan", lambda: roboplan_scene(None))
         from manip_planner.cli import main
         err = io.StringIO()
         with contextlib.redirect_stderr(err):
@@ -145,7 +147,8 @@ def test_each_extra_imported_without_it_names_its_install_command(tmp_path):
     )
     expected = {
         "manip_planner.suite": "suite", "manip_planner.suite.junit": "suite", "manip_planner.batch.store": "batch",
-        "plan_many": "batch", "parquet queries": "batch", "ray engine": "batch", "ompl": "bench", "check": "suite",
+        "plan_many": "batch", "parquet queries": "batch", "ray engine": "batch", "ompl": "bench", "roboplan": "bench",
+        "check": "suite",
     }
     assert set(result) == set(expected)
     for key, extra in expected.items():

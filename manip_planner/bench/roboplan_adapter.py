@@ -1,6 +1,6 @@
 """RoboPlan's RRT-Connect (and its path shortcutter) as a reference planner on an arm space.
 
-RoboPlan (PyPI ``roboplan-rrt``; C++ on Pinocchio and coal, with Python bindings) plans with its own collision
+RoboPlan (PyPI ``roboplan``; C++ on Pinocchio and coal, with Python bindings) plans with its own collision
 checker, as raw OMPL does with its own motion validator: a RoboPlan ``Scene`` built once per arm space
 (:func:`roboplan_scene`) from
 
@@ -59,7 +59,7 @@ class RoboPlanUnavailableError(MissingExtraError):
     """RoboPlan's Python bindings are not installed (they come with the ``bench`` extra)."""
 
 
-INSTALL_HINT = f"install the bench extra: {install_hint('bench')} (PyPI package roboplan-rrt>=0.7)"
+INSTALL_HINT = f"install the bench extra: {install_hint('bench')} (PyPI package roboplan>=0.7)"
 
 
 def roboplan_available() -> bool:
