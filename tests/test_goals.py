@@ -16,6 +16,7 @@ from manip_planner.errors import InvalidParameterError, SceneFileError, UnknownN
 from manip_planner.planners import Tree
 from manip_planner.query.budget import Budget
 from manip_planner.query.goals import GoalSet, JointGoal, PoseGoal, PositionGoal
+from manip_planner.query.ik import IKSettings
 from manip_planner.query.result import Status
 from manip_planner.query.solve import solve
 from manip_planner.rotations import matrix_to_quat as matrix_quaternion
@@ -132,12 +133,24 @@ def test_position_goal(table, fk):
 
 
 def test_unreachable_pose_is_invalid_goal_with_the_distance(table):
-    res = solve(table, table.configuration("home"), PoseGoal((1.8, 0.0, 0.5)), seed=0)
+    """Beyond the reach bound: INVALID_GOAL at once, whatever the budget or the machine's load (a 1 ms budget
+    too: the bound is a proof, not a search that could run out of time)."""
+    for budget in (None, Budget(time_limit=1e-3)):
+        res = solve(table, table.configuration("home"), PoseGoal((1.8, 0.0, 0.5)), seed=0, budget=budget)
+        assert res.status is Status.INVALID_GOAL and res.path is None
+        ik = res.goal_report.ik
+        assert ik.found == 0 and ik.seeds == 0 and ik.beyond_reach and ik.reach_excess > 0.5
+        assert "out of reach" in res.message
+        assert f"at least {ik.reach_excess:.4f} m outside the workspace" in res.message
+
+
+def test_a_pose_within_reach_that_ik_cannot_reach_is_invalid_goal_after_its_seeds(table):
+    res = solve(table, table.configuration("home"), PoseGoal((0.8, 0.0, 0.433), (0.7071, 0.0, -0.7071, 0.0)), seed=0,
+                budget=Budget(time_limit=None, max_iterations=100), ik=IKSettings(stage_seeds=30))
     assert res.status is Status.INVALID_GOAL and res.path is None
     ik = res.goal_report.ik
-    assert ik.found == 0 and ik.seeds > 0 and ik.best_position_error > 0.5
-    assert "out of reach" in res.message and "distance to the workspace" in res.message
-    assert f"{ik.seeds} seeds" in res.message
+    assert ik.found == 0 and ik.seeds == 30 and not ik.beyond_reach and ik.best_position_error > 0.05
+    assert "distance to the workspace" in res.message and f"{ik.seeds} seeds" in res.message
 
 
 def test_pose_inside_an_obstacle_is_invalid_goal_with_the_collision_count(table):

@@ -139,12 +139,23 @@ def test_lazy_calls_add_new_solutions_until_exhausted(table_space):
 
 
 def test_unreachable_reason_names_the_distance(table_space):
+    """A pose within the reach bound that no descent reaches (0.8 m out, the hand turned back): the reason gives
+    the closest error found."""
+    goal = PoseGoal((0.8, 0.0, 0.433), (0.7071, 0.0, -0.7071, 0.0))
+    res = GoalRegion(table_space, goal, np.random.default_rng(0), IKSettings(stage_seeds=20)).stage()
+    assert len(res.solutions) == 0 and res.found == 0 and res.seeds == 20 and not res.beyond_reach
+    assert 0.05 < res.best_position_error < 1.0
+    assert "out of reach" in res.reason() and f"{res.best_position_error:.4f} m" in res.reason()
+
+
+def test_a_target_beyond_the_reach_bound_is_refused_without_a_descent(table_space):
+    """~1.6 m from the base, beyond the Panda's ~1.09 m bound from the shoulder: no configuration can reach it
+    (the bound is checked by test_reach_bound_holds_for_random_configurations), so no seed is tried."""
     region = GoalRegion(table_space, PoseGoal((1.6, 0.0, 0.5)), np.random.default_rng(0), IKSettings(stage_seeds=20))
     res = region.stage()
-    assert len(res.solutions) == 0 and res.found == 0 and res.seeds == 20
-    # the target is ~1.6 m from the base, beyond the Panda's ~0.86 m reach from the shoulder
-    assert 0.5 < res.best_position_error < 1.6
-    assert "out of reach" in res.reason() and f"{res.best_position_error:.4f} m" in res.reason()
+    assert res.beyond_reach and res.seeds == 0 and res.iterations == 0 and len(res.solutions) == 0
+    assert region.exhausted and region() is None
+    assert "out of reach" in res.reason() and f"at least {res.reach_excess:.4f} m outside" in res.reason()
 
 
 @pytest.mark.parametrize("name", ["panda", "ur5", "xarm7"])

@@ -236,6 +236,8 @@ class IKResult:
         reach_excess: how far (m) the target position lies beyond ``reach``, the bound on the frame's
             distance from the first joint (:meth:`IKSolver.reach`): a lower bound on its distance to
             the workspace, 0 when it is within that sphere.
+        beyond_reach: ``reach_excess`` exceeds the goal's position tolerance: no configuration can satisfy the
+            goal, so no descent is run (the stage ends at once, whatever the budget).
         frame: the frame the goal constrains.
     """
 
@@ -253,6 +255,7 @@ class IKResult:
     best_orientation_error: float | None = None
     reach_excess: float = 0.0
     reach: float = math.inf
+    beyond_reach: bool = False
 
     @property
     def found(self) -> int:
@@ -261,6 +264,12 @@ class IKResult:
 
     def reason(self) -> str:
         """Why there is no collision-free solution (for ``INVALID_GOAL``)."""
+        if self.beyond_reach:
+            return (
+                f"the pose is out of reach: the target is at least {self.reach_excess:.4f} m outside the workspace "
+                f"(beyond the {self.reach:.4f} m reach of {self.frame} from the first joint, more than the goal's "
+                "position tolerance); no IK descent was needed"
+            )
         if self.found == 0:
             ori = "" if self.best_orientation_error is None else f" and {self.best_orientation_error:.4f} rad"
             beyond = ""
@@ -293,6 +302,7 @@ class IKResult:
             "best_position_error_m": self.best_position_error,
             "best_orientation_error_rad": self.best_orientation_error,
             "reach_excess_m": self.reach_excess,
+            "beyond_reach": self.beyond_reach,
         }
 
 
@@ -328,7 +338,8 @@ class GoalRegion:
         self._found: list[np.ndarray] = []  # distinct converged solutions, valid or not (for deduplication)
         origin, reach = self.solver.reach()
         excess = max(0.0, float(np.linalg.norm(np.asarray(goal.position) - origin)) - reach)
-        self.result = IKResult(self.solver.frame, np.empty((0, self.solver.model.nq)), reach_excess=excess, reach=reach)
+        self.result = IKResult(self.solver.frame, np.empty((0, self.solver.model.nq)), reach_excess=excess, reach=reach,
+                               beyond_reach=excess > goal.position_tolerance)
         self._best = math.inf
 
     @property
@@ -338,7 +349,7 @@ class GoalRegion:
     @property
     def exhausted(self) -> bool:
         s = self.settings
-        return len(self._kept) >= s.max_solutions or self.result.seeds >= s.max_seeds
+        return self.result.beyond_reach or len(self._kept) >= s.max_solutions or self.result.seeds >= s.max_seeds
 
     def _seed(self, reached: np.ndarray | None) -> np.ndarray:
         k = self.result.seeds

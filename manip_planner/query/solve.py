@@ -187,7 +187,7 @@ def _solve(
         if len(found.solutions) == 0:
             status, message = Status.INVALID_GOAL, found.reason()
             reason = work_clock.stop_reason()
-            if reason is not None and found.seeds < region.settings.stage_seeds:
+            if reason is not None and found.seeds < region.settings.stage_seeds and not found.beyond_reach:
                 status = Status.from_stop(reason)
                 message = f"the budget ran out in the IK stage; {found.reason()}"
         else:
