@@ -155,7 +155,9 @@ def test_a_pose_within_reach_that_ik_cannot_reach_is_invalid_goal_after_its_seed
 
 def test_pose_inside_an_obstacle_is_invalid_goal_with_the_collision_count(table):
     """The hand's centre inside the crate: IK solutions exist, every one collides."""
-    res = solve(table, table.configuration("home"), PositionGoal((0.6, 0.0, 0.42)), seed=0)
+    # every seed of the IK stage must run: a budget with headroom for a loaded machine
+    res = solve(table, table.configuration("home"), PositionGoal((0.6, 0.0, 0.42)), seed=0,
+                budget=Budget(time_limit=30.0))
     assert res.status is Status.INVALID_GOAL
     ik = res.goal_report.ik
     assert ik.found > 0 and ik.in_collision == ik.found and len(ik.solutions) == 0

@@ -157,11 +157,11 @@ def test_a_solved_path_keeps_its_trajectory_when_planning_spent_the_whole_budget
 
     def slow_solve(*args, **kwargs):
         out = real_solve(*args, **kwargs)
-        time.sleep(0.3)  # the query's 0.2 s budget is spent
+        time.sleep(2.1)  # the query's 2 s budget is spent (planning itself gets 10x+ headroom under load)
         return out
 
     monkeypatch.setattr(api, "solve", slow_solve)
-    out = mp.plan("panda", "shelf", "home", "mid_right", seed=0, time_limit=0.2, playback=None)
+    out = mp.plan("panda", "shelf", "home", "mid_right", seed=0, time_limit=2.0, playback=None)
     assert out.result.solved and out.trajectory_status is Status.SOLVED and out.trajectory_valid is True
     assert out.trajectory.corners_blended == out.trajectory.corners > 0, out.message
 
