@@ -37,6 +37,7 @@ import weakref
 from collections.abc import Sequence
 
 import numpy as np
+import pinocchio as pin
 
 from manip_planner.bench.ompl_adapter import Outcome
 from manip_planner.errors import InvalidParameterError, MissingExtraError
@@ -81,7 +82,7 @@ def srdf_for(robot) -> str:
     """An SRDF for RoboPlan: the group :data:`GROUP` of the arm joints, and every link pair that the robot does not
     check (:attr:`Robot.self_pairs`) disabled."""
     checked = {frozenset(p) for p in robot.self_pairs}
-    frames = sorted({f.name for f in robot.model.frames if f.type == _body_type()})
+    frames = sorted({f.name for f in robot.model.frames if f.type == pin.FrameType.BODY})
     lines = [f'<robot name="{robot.name}">', f'  <group name="{GROUP}">']
     lines += [f'    <joint name="{j}"/>' for j in robot.joint_names]
     lines.append("  </group>")
@@ -91,12 +92,6 @@ def srdf_for(robot) -> str:
                 lines.append(f'  <disable_collisions link1="{a}" link2="{b}" reason="not checked"/>')
     lines.append("</robot>")
     return "\n".join(lines) + "\n"
-
-
-def _body_type():
-    import pinocchio as pin
-
-    return pin.FrameType.BODY
 
 
 def _pose(pos, quat_wxyz) -> np.ndarray:

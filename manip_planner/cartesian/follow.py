@@ -350,6 +350,8 @@ def follow(
         "refused_jump": 0,
         "refused_deviation": 0,
         "refused_collision": 0,
+        "unbounded_ik": 0,
+        "self_motion_ik": 0,
     }
     check = space
     if not space.is_valid(q) and space.padding > 0:
@@ -419,7 +421,7 @@ def follow(
             # The stop's reason, by its definition (StopReason): IK from the last waypoint with the limits lifted
             # tells a limit in the way from a pose reachable only by a jump, or not at all.
             qu, ok_u = tr.solve(q, p, R, bounded=False)
-            stats["unbounded_ik"] = stats.get("unbounded_ik", 0) + 1
+            stats["unbounded_ik"] += 1
             outside = tr.outside(qu)
             if ok_u and not outside:
                 kind, why = judge(qu, s1, p)
@@ -442,7 +444,7 @@ def follow(
             # a redundant arm: other configurations for the same pose lie along the self-motion; try a few
             for alt in _self_motion_seeds(robot, blocked):
                 qa, ok_a = tr.solve(alt, p, R)
-                stats["self_motion_ik"] = stats.get("self_motion_ik", 0) + 1
+                stats["self_motion_ik"] += 1
                 if ok_a:
                     kind_a, why_a = judge(qa, s1, p)
                     if kind_a is None:
